@@ -1,0 +1,13 @@
+#pragma once
+// Each subcommand lives in its own cmd_*.cpp and registers itself on the root app.
+
+#include <CLI/CLI.hpp>
+
+namespace treekit::cli {
+
+void add_grow_command(CLI::App& app);
+void add_info_command(CLI::App& app);
+void add_convert_command(CLI::App& app);
+void add_species_command(CLI::App& app);
+
+}  // namespace treekit::cli

@@ -1,0 +1,46 @@
+// treekit: the command line. Each subcommand is a thin layer over a library call.
+
+#include <cstdio>
+#include <exception>
+
+#include <CLI/CLI.hpp>
+
+#include "commands.h"
+#include "treekit/errors.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"treekit: model, mesh and animate trees as hierarchies of curves.\n"
+               "Run 'treekit <command> --help' for each command's options and examples."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "treekit 0.1.0");
+  app.footer(
+      "Examples:\n"
+      "  treekit species\n"
+      "  treekit grow --species black_tupelo --seed 7 -o tupelo.tree\n"
+      "  treekit info tupelo.tree --json\n"
+      "  treekit convert tupelo.tree tupelo.tree.json");
+
+  treekit::cli::add_grow_command(app);
+  treekit::cli::add_info_command(app);
+  treekit::cli::add_convert_command(app);
+  treekit::cli::add_species_command(app);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const treekit::Cancelled&) {
+    std::fprintf(stderr, "treekit: interrupted; no output was written\n");
+    return 130;
+  } catch (const treekit::Error& e) {
+    std::fprintf(stderr, "treekit: error: %s\n", e.what());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "treekit: error: out of memory\n");
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "treekit: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

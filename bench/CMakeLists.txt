@@ -1,0 +1,1 @@
+# Google Benchmark programs; each prints JSON with --benchmark_format=json.

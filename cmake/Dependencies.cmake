@@ -1,0 +1,32 @@
+# Every third-party dependency is found here, once.
+
+find_package(glm CONFIG REQUIRED)
+find_package(TBB CONFIG REQUIRED)
+find_package(nlohmann_json 3.10 CONFIG REQUIRED)
+find_package(pugixml CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(Threads REQUIRED)
+
+# CGAL brings its own FindOpenMesh.cmake: ask for OpenMesh's config file instead.
+find_package(OpenMesh CONFIG REQUIRED)
+find_package(CGAL CONFIG REQUIRED)
+find_package(TinyGLTF CONFIG REQUIRED)
+
+# Debian's OpenVDB ships only a find module, in the multiarch library folder.
+foreach(_dir IN ITEMS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/lib/cmake/OpenVDB)
+  if(EXISTS ${_dir}/FindOpenVDB.cmake)
+    list(APPEND CMAKE_MODULE_PATH ${_dir})
+  endif()
+endforeach()
+find_package(OpenVDB REQUIRED)
+
+find_path(STB_INCLUDE_DIR stb/stb_image_write.h PATHS /usr/include REQUIRED)
+add_library(treekit_stb INTERFACE)
+target_include_directories(treekit_stb SYSTEM INTERFACE ${STB_INCLUDE_DIR})
+
+if(TREEKIT_BUILD_TESTS)
+  find_package(GTest CONFIG REQUIRED)
+endif()
+if(TREEKIT_BUILD_BENCH)
+  find_package(benchmark CONFIG REQUIRED)
+endif()

@@ -1,0 +1,1 @@
+# The fillet library (OpenVDB) is added by the hero-mesh work.

@@ -1,0 +1,14 @@
+add_library(treekit_tree
+  src/curve.cpp
+  src/file_util.cpp
+  src/tree.cpp
+  src/tree_io.cpp
+  src/validate.cpp
+)
+add_library(treekit::tree ALIAS treekit_tree)
+target_include_directories(treekit_tree PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(treekit_tree
+  PUBLIC glm::glm
+  PRIVATE nlohmann_json::nlohmann_json pugixml::pugixml TBB::tbb)
+target_compile_definitions(treekit_tree PUBLIC GLM_FORCE_XYZW_ONLY GLM_ENABLE_EXPERIMENTAL)
+treekit_set_warnings(treekit_tree)

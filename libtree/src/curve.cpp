@@ -1,0 +1,222 @@
+#include "treekit/curve.h"
+
+#include <algorithm>
+#include <array>
+#include <cassert>
+#include <cmath>
+
+#include <glm/geometric.hpp>
+
+namespace treekit {
+namespace {
+
+struct HermiteBasis {
+  float h00, h10, h01, h11;     // position weights
+  float d00, d10, d01, d11;     // derivative weights (per unit of local s)
+};
+
+HermiteBasis basis(float s) {
+  const float s2 = s * s, s3 = s2 * s;
+  return {2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2,
+          6 * s2 - 6 * s,      3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s};
+}
+
+glm::vec3 reflect_across(glm::vec3 v, glm::vec3 axis, float axis_len2) {
+  return v - (2.0f / axis_len2) * glm::dot(axis, v) * axis;
+}
+
+// One double-reflection step (Wang, Jüttler, Zheng, Liu 2008) from frame normal `r` at
+// (x0, t0) to the point x1 with tangent t1.
+glm::vec3 double_reflect(glm::vec3 r, glm::vec3 x0, glm::vec3 t0, glm::vec3 x1, glm::vec3 t1) {
+  const glm::vec3 v1 = x1 - x0;
+  const float c1 = glm::dot(v1, v1);
+  glm::vec3 rl = r, tl = t0;
+  if (c1 > 1e-20f) {
+    rl = reflect_across(r, v1, c1);
+    tl = reflect_across(t0, v1, c1);
+  }
+  const glm::vec3 v2 = t1 - tl;
+  const float c2 = glm::dot(v2, v2);
+  glm::vec3 r1 = c2 > 1e-20f ? reflect_across(rl, v2, c2) : rl;
+  // Re-orthonormalise against drift.
+  r1 -= glm::dot(r1, t1) * t1;
+  const float len = glm::length(r1);
+  return len > 1e-12f ? r1 / len : default_normal(t1);
+}
+
+glm::vec3 safe_normalize(glm::vec3 v, glm::vec3 fallback) {
+  const float len = glm::length(v);
+  return len > 1e-20f ? v / len : fallback;
+}
+
+}  // namespace
+
+BranchCurve make_curve(std::span<const ControlVertex> cvs) {
+  assert(cvs.size() >= 2);
+  BranchCurve c;
+  const std::size_t n = cvs.size();
+  c.points.resize(n);
+  c.radii.resize(n);
+  c.knots.resize(n);
+  c.derivatives.resize(n);
+  double total = 0.0;
+  std::vector<double> cumulative(n, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    c.points[i] = cvs[i].position;
+    c.radii[i] = cvs[i].radius;
+    if (i > 0) total += glm::length(cvs[i].position - cvs[i - 1].position);
+    cumulative[i] = total;
+  }
+  c.polyline_length = static_cast<float>(total);
+  const double inv = total > 0.0 ? 1.0 / total : 0.0;
+  for (std::size_t i = 0; i < n; ++i) c.knots[i] = static_cast<float>(cumulative[i] * inv);
+  c.knots[n - 1] = 1.0f;
+
+  auto secant = [&](std::size_t i) {  // dp/du over segment i
+    const float h = c.knots[i + 1] - c.knots[i];
+    return h > 0.0f ? (c.points[i + 1] - c.points[i]) / h : glm::vec3(0.0f);
+  };
+  if (n == 2) {
+    c.derivatives[0] = c.derivatives[1] = secant(0);
+    return c;
+  }
+  // Interior: the derivative of the parabola through three neighbouring CVs (Bessel),
+  // which is exact for CVs evenly spaced on a circle's arc and keeps the spline C1.
+  for (std::size_t i = 1; i + 1 < n; ++i) {
+    const float h0 = c.knots[i] - c.knots[i - 1], h1 = c.knots[i + 1] - c.knots[i];
+    const float sum = h0 + h1;
+    c.derivatives[i] = sum > 0.0f ? (h1 * secant(i - 1) + h0 * secant(i)) / sum : glm::vec3(0.0f);
+  }
+  // Ends: the same parabola's derivative at the end CV.
+  c.derivatives[0] = 2.0f * secant(0) - c.derivatives[1];
+  c.derivatives[n - 1] = 2.0f * secant(n - 2) - c.derivatives[n - 2];
+  return c;
+}
+
+std::size_t segment_at(const BranchCurve& curve, float u) {
+  const auto& k = curve.knots;
+  if (u <= k.front()) return 0;
+  if (u >= k.back()) return k.size() - 2;
+  const auto it = std::upper_bound(k.begin(), k.end(), u);
+  return std::min<std::size_t>(static_cast<std::size_t>(it - k.begin()) - 1, k.size() - 2);
+}
+
+namespace {
+struct SegmentEval {
+  glm::vec3 position;
+  glm::vec3 derivative;  // dp/du
+  float radius;
+};
+
+SegmentEval eval_segment(const BranchCurve& c, std::size_t seg, float u) {
+  const float k0 = c.knots[seg], h = c.knots[seg + 1] - k0;
+  const float s = h > 0.0f ? std::clamp((u - k0) / h, 0.0f, 1.0f) : 0.0f;
+  const HermiteBasis b = basis(s);
+  const glm::vec3 &p0 = c.points[seg], &p1 = c.points[seg + 1];
+  const glm::vec3 m0 = c.derivatives[seg] * h, m1 = c.derivatives[seg + 1] * h;
+  SegmentEval e;
+  e.position = b.h00 * p0 + b.h10 * m0 + b.h01 * p1 + b.h11 * m1;
+  const glm::vec3 dps = b.d00 * p0 + b.d10 * m0 + b.d01 * p1 + b.d11 * m1;
+  e.derivative = h > 0.0f ? dps / h : p1 - p0;
+  e.radius = c.radii[seg] + s * (c.radii[seg + 1] - c.radii[seg]);
+  return e;
+}
+
+glm::vec3 segment_direction(const BranchCurve& c, std::size_t seg) {
+  return safe_normalize(c.points[seg + 1] - c.points[seg], glm::vec3(0, 0, 1));
+}
+}  // namespace
+
+CurvePoint evaluate(const BranchCurve& curve, float u) {
+  u = std::clamp(u, 0.0f, 1.0f);
+  const std::size_t seg = segment_at(curve, u);
+  const SegmentEval e = eval_segment(curve, seg, u);
+  return {e.position, safe_normalize(e.derivative, segment_direction(curve, seg)), e.radius};
+}
+
+glm::vec3 evaluate_position(const BranchCurve& curve, float u) {
+  u = std::clamp(u, 0.0f, 1.0f);
+  return eval_segment(curve, segment_at(curve, u), u).position;
+}
+
+float arc_length(const BranchCurve& curve, float u0, float u1) {
+  u0 = std::clamp(u0, 0.0f, 1.0f);
+  u1 = std::clamp(u1, 0.0f, 1.0f);
+  if (u1 <= u0) return 0.0f;
+  static constexpr std::array<double, 5> x = {0.0, -0.5384693101056831, 0.5384693101056831,
+                                               -0.9061798459386640, 0.9061798459386640};
+  static constexpr std::array<double, 5> w = {0.5688888888888889, 0.4786286704993665,
+                                               0.4786286704993665, 0.2369268850561891,
+                                               0.2369268850561891};
+  double total = 0.0;
+  for (std::size_t seg = segment_at(curve, u0); seg + 1 < curve.knots.size(); ++seg) {
+    const float a = std::max(u0, curve.knots[seg]);
+    const float b = std::min(u1, curve.knots[seg + 1]);
+    if (b > a) {
+      const double half = 0.5 * (b - a), mid = 0.5 * (a + b);
+      for (int q = 0; q < 5; ++q) {
+        const float uq = static_cast<float>(mid + half * x[q]);
+        total += w[q] * half * glm::length(eval_segment(curve, seg, uq).derivative);
+      }
+    }
+    if (curve.knots[seg + 1] >= u1) break;
+  }
+  return static_cast<float>(total);
+}
+
+glm::vec3 default_normal(glm::vec3 tangent) {
+  const glm::vec3 helper = std::abs(tangent.z) < 0.9f ? glm::vec3(0, 0, 1) : glm::vec3(1, 0, 0);
+  return safe_normalize(glm::cross(helper, tangent), glm::vec3(1, 0, 0));
+}
+
+std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve,
+                                                   std::span<const float> us,
+                                                   glm::vec3 initial_normal,
+                                                   const FrameOptions& options) {
+  const int steps = std::max(1, options.steps_per_segment);
+  const std::size_t segments = curve.knots.size() - 1;
+  const std::size_t grid = segments * static_cast<std::size_t>(steps) + 1;
+
+  // Frames on the fixed grid.
+  std::vector<float> grid_u(grid);
+  std::vector<glm::vec3> grid_x(grid), grid_t(grid), grid_r(grid);
+  for (std::size_t s = 0; s < segments; ++s)
+    for (int j = 0; j < steps; ++j)
+      grid_u[s * steps + j] = curve.knots[s] + (curve.knots[s + 1] - curve.knots[s]) * (float(j) / float(steps));
+  grid_u[grid - 1] = 1.0f;
+  for (std::size_t g = 0; g < grid; ++g) {
+    const std::size_t seg = std::min(g / steps, segments - 1);
+    const SegmentEval e = eval_segment(curve, seg, grid_u[g]);
+    grid_x[g] = e.position;
+    grid_t[g] = safe_normalize(e.derivative, segment_direction(curve, seg));
+  }
+  glm::vec3 r0 = initial_normal - glm::dot(initial_normal, grid_t[0]) * grid_t[0];
+  grid_r[0] = safe_normalize(r0, default_normal(grid_t[0]));
+  for (std::size_t g = 1; g < grid; ++g)
+    grid_r[g] = double_reflect(grid_r[g - 1], grid_x[g - 1], grid_t[g - 1], grid_x[g], grid_t[g]);
+
+  std::vector<CurveFrame> frames(us.size());
+  for (std::size_t q = 0; q < us.size(); ++q) {
+    const float u = std::clamp(us[q], 0.0f, 1.0f);
+    const std::size_t seg = segment_at(curve, u);
+    const SegmentEval e = eval_segment(curve, seg, u);
+    const glm::vec3 t = safe_normalize(e.derivative, segment_direction(curve, seg));
+    // Grid point at or before u, within the same segment.
+    const float local = curve.knots[seg + 1] > curve.knots[seg]
+                            ? (u - curve.knots[seg]) / (curve.knots[seg + 1] - curve.knots[seg])
+                            : 0.0f;
+    std::size_t g = seg * steps + std::min<std::size_t>(steps - 1, static_cast<std::size_t>(std::max(0.0f, local) * steps));
+    if (g + 1 < grid && grid_u[g + 1] <= u) ++g;
+    const glm::vec3 r = grid_u[g] == u ? grid_r[g] : double_reflect(grid_r[g], grid_x[g], grid_t[g], e.position, t);
+    CurveFrame& f = frames[q];
+    f.position = e.position;
+    f.tangent = t;
+    f.normal = r;
+    f.binormal = glm::cross(t, r);
+    f.radius = e.radius;
+    f.u = u;
+  }
+  return frames;
+}
+
+}  // namespace treekit

@@ -1,0 +1,20 @@
+include(GoogleTest)
+
+# One test executable per library; every test case is visible to CTest.
+function(treekit_add_test_suite name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main GTest::gmock)
+  target_compile_definitions(${name} PRIVATE
+    TREEKIT_REFERENCE_DIR="${TREEKIT_REFERENCE_DIR}"
+    TREEKIT_CLI="$<TARGET_FILE:treekit>")
+  treekit_set_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+treekit_add_test_suite(tree_tests
+  SOURCES
+    tree/curve_test.cpp
+    tree/tree_io_test.cpp
+    tree/validate_test.cpp
+  LIBS treekit::tree)
