@@ -37,3 +37,23 @@ endif()
 if(TREEKIT_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# Fuzz smoke runs: the libFuzzer targets need clang, so they are a project of their own.
+find_program(TREEKIT_CLANGXX NAMES clang++ clang++-14)
+if(TREEKIT_BUILD_TESTS AND TREEKIT_CLANGXX)
+  include(ExternalProject)
+  set(TREEKIT_FUZZ_DIR ${CMAKE_BINARY_DIR}/fuzz)
+  ExternalProject_Add(treekit_fuzzers
+    SOURCE_DIR ${CMAKE_SOURCE_DIR}/fuzz
+    BINARY_DIR ${TREEKIT_FUZZ_DIR}
+    CMAKE_ARGS -DCMAKE_CXX_COMPILER=${TREEKIT_CLANGXX} -DCMAKE_BUILD_TYPE=RelWithDebInfo
+               -DCMAKE_CXX_COMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}
+    BUILD_ALWAYS ON
+    INSTALL_COMMAND ""
+    USES_TERMINAL_BUILD ON)
+  foreach(target IN ITEMS tree_binary tree_json)
+    add_test(NAME fuzz_smoke.${target}
+      COMMAND ${TREEKIT_FUZZ_DIR}/fuzz_${target} -runs=30000 -max_total_time=20 -timeout=10
+              -rss_limit_mb=2048 ${CMAKE_SOURCE_DIR}/fuzz/corpus/${target})
+  endforeach()
+endif()

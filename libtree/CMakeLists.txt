@@ -3,6 +3,7 @@ add_library(treekit_tree
   src/file_util.cpp
   src/tree.cpp
   src/tree_io.cpp
+  src/tree_stats.cpp
   src/validate.cpp
 )
 add_library(treekit::tree ALIAS treekit_tree)

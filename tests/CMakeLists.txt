@@ -5,6 +5,7 @@ function(treekit_add_test_suite name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main GTest::gmock)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
   target_compile_definitions(${name} PRIVATE
     TREEKIT_REFERENCE_DIR="${TREEKIT_REFERENCE_DIR}"
     TREEKIT_CLI="$<TARGET_FILE:treekit>")

@@ -221,6 +221,11 @@ Json parse_json(std::string_view text, std::string_view source, const char* what
     // "[json.exception.parse_error.101] parse error at line 3, column 5: ..." -> keep the tail.
     if (auto pos = msg.find("parse error"); pos != std::string::npos) msg = msg.substr(pos);
     throw FileError(std::string(source) + ": " + what + ": " + msg);
+  } catch (const nlohmann::json::exception& e) {
+    // e.g. "number overflow parsing '1e999'": a number no float can hold.
+    std::string msg = e.what();
+    if (auto pos = msg.find("] "); pos != std::string::npos) msg = msg.substr(pos + 2);
+    throw FileError(std::string(source) + ": " + what + ": " + msg);
   }
 }
 

@@ -1,0 +1,28 @@
+# libFuzzer targets for every reader, built with clang and AddressSanitizer as a project of
+# their own (the main build uses the system compiler). The top-level CMakeLists adds this as
+# an external project and registers a short smoke run of each target with CTest.
+cmake_minimum_required(VERSION 3.25)
+project(treekit_fuzz LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(TREEKIT_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/..)
+set(TREEKIT_BUILD_TESTS OFF)
+set(TREEKIT_BUILD_BENCH OFF)
+
+# Instrument everything linked into the fuzzers, not only their entry points.
+add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+add_link_options(-fsanitize=address,undefined)
+
+include(${TREEKIT_ROOT}/cmake/Dependencies.cmake)
+include(${TREEKIT_ROOT}/cmake/Warnings.cmake)
+add_subdirectory(${TREEKIT_ROOT}/libtree libtree)
+
+function(treekit_add_fuzzer name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE treekit::tree ${ARGN})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+endfunction()
+
+treekit_add_fuzzer(fuzz_tree_binary tree_binary_fuzz.cpp)
+treekit_add_fuzzer(fuzz_tree_json tree_json_fuzz.cpp)

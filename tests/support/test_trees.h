@@ -1,0 +1,76 @@
+#pragma once
+// Trees built in code for tests: a curved trunk with branches and twigs on it, every
+// child starting exactly on its parent.
+
+#include <cmath>
+#include <cstdint>
+
+#include <glm/geometric.hpp>
+
+#include "treekit/curve.h"
+#include "treekit/tree.h"
+
+namespace treekit::testing {
+
+// A curve of `n` CVs from `base` along `direction`, bending sideways by `bend` (metres at
+// the tip), tapering from `r0` to `r1`.
+inline std::vector<ControlVertex> make_curve_cvs(glm::vec3 base, glm::vec3 direction, float length, int n,
+                                                 float r0, float r1, glm::vec3 bend = glm::vec3(0.0f)) {
+  std::vector<ControlVertex> cvs(static_cast<std::size_t>(n));
+  const glm::vec3 d = glm::normalize(direction);
+  for (int i = 0; i < n; ++i) {
+    const float s = float(i) / float(n - 1);
+    cvs[i].position = base + d * (length * s) + bend * (s * s);
+    cvs[i].radius = r0 + (r1 - r0) * s;
+  }
+  return cvs;
+}
+
+inline Branch make_child(const Tree& tree, std::uint32_t parent_index, float u, glm::vec3 direction, float length,
+                         int n, float radius_fraction) {
+  const Branch& parent = tree.branches[parent_index];
+  const BranchCurve curve = make_curve(parent.cvs);
+  const CurvePoint at = evaluate(curve, u);
+  Branch b;
+  b.id = static_cast<std::uint32_t>(tree.branches.size());
+  b.parent = static_cast<std::int32_t>(parent.id);
+  b.parent_u = u;
+  b.level = static_cast<std::uint8_t>(parent.level + 1);
+  b.cvs = make_curve_cvs(at.position, direction, length, n, at.radius * radius_fraction, 0.0f,
+                         glm::vec3(0, 0, 0.1f * length));
+  b.cvs.front().position = evaluate_position(curve, u);  // exactly on the parent
+  return b;
+}
+
+// Trunk (level 0) with `branches` level-1 children spiralling up it, each with `twigs`
+// level-2 children, and a leaf on every twig.
+inline Tree make_test_tree(int branches = 6, int twigs = 3) {
+  Tree tree;
+  Branch trunk;
+  trunk.id = 0;
+  trunk.lobes = 3;
+  trunk.lobe_depth = 0.05f;
+  trunk.cvs = make_curve_cvs({0, 0, 0}, {0, 0, 1}, 6.0f, 8, 0.25f, 0.02f, {0.4f, 0.1f, 0});
+  tree.branches.push_back(trunk);
+  for (int i = 0; i < branches; ++i) {
+    const float u = 0.3f + 0.6f * float(i) / float(std::max(1, branches - 1)) * 0.9f;
+    const float a = 2.4f * float(i);
+    tree.branches.push_back(make_child(tree, 0, u, {std::cos(a), std::sin(a), 0.6f}, 2.0f, 6, 0.5f));
+    const std::uint32_t bi = static_cast<std::uint32_t>(tree.branches.size() - 1);
+    for (int k = 0; k < twigs; ++k) {
+      const float v = 0.35f + 0.5f * float(k) / float(std::max(1, twigs - 1));
+      const float b = a + 1.3f * float(k + 1);
+      tree.branches.push_back(make_child(tree, bi, v, {std::cos(b), std::sin(b), 0.8f}, 0.5f, 4, 0.6f));
+      Leaf leaf;
+      leaf.branch = static_cast<std::uint32_t>(tree.branches.size() - 1);
+      leaf.u = 0.8f;
+      leaf.orientation = glm::angleAxis(0.7f, glm::vec3(1, 0, 0));
+      leaf.scale = 0.1f;
+      tree.leaves.push_back(leaf);
+    }
+  }
+  tree.style.species = "test";
+  return tree;
+}
+
+}  // namespace treekit::testing

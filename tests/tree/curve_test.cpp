@@ -1,0 +1,148 @@
+#include "treekit/curve.h"
+
+#include <cmath>
+#include <numbers>
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <gtest/gtest.h>
+
+#include "test_trees.h"
+
+namespace treekit {
+namespace {
+
+std::vector<ControlVertex> arc_cvs(float radius, float angle, int n) {
+  std::vector<ControlVertex> cvs(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    const float a = angle * float(i) / float(n - 1);
+    cvs[i] = {{radius * std::cos(a), radius * std::sin(a), 0.0f}, 0.1f};
+  }
+  return cvs;
+}
+
+std::vector<ControlVertex> helix_cvs(int n) {
+  std::vector<ControlVertex> cvs(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    const float a = 0.5f * float(i);
+    cvs[i] = {{std::cos(a), std::sin(a), 0.3f * float(i)}, 0.2f - 0.01f * float(i)};
+  }
+  return cvs;
+}
+
+TEST(Curve, PassesThroughEveryControlVertex) {
+  const auto cvs = helix_cvs(9);
+  const BranchCurve c = make_curve(cvs);
+  for (std::size_t i = 0; i < cvs.size(); ++i) {
+    const CurvePoint p = evaluate(c, c.knots[i]);
+    EXPECT_LT(glm::length(p.position - cvs[i].position), 1e-5f) << "CV " << i;
+    EXPECT_NEAR(p.radius, cvs[i].radius, 1e-6f);
+  }
+  EXPECT_EQ(c.knots.front(), 0.0f);
+  EXPECT_EQ(c.knots.back(), 1.0f);
+}
+
+TEST(Curve, KnotsFollowChordLength) {
+  const std::vector<ControlVertex> cvs = {{{0, 0, 0}, 1}, {{0, 0, 1}, 1}, {{0, 0, 4}, 1}};
+  const BranchCurve c = make_curve(cvs);
+  EXPECT_FLOAT_EQ(c.knots[1], 0.25f);
+  EXPECT_FLOAT_EQ(c.polyline_length, 4.0f);
+  // A straight polyline stays straight and is traversed at constant speed.
+  EXPECT_NEAR(evaluate(c, 0.5f).position.z, 2.0f, 1e-5f);
+}
+
+TEST(Curve, TangentIsContinuousAcrossKnots) {
+  const auto cvs = helix_cvs(7);
+  const BranchCurve c = make_curve(cvs);
+  for (std::size_t i = 1; i + 1 < cvs.size(); ++i) {
+    const glm::vec3 before = evaluate(c, c.knots[i] - 1e-4f).tangent;
+    const glm::vec3 after = evaluate(c, c.knots[i] + 1e-4f).tangent;
+    EXPECT_GT(glm::dot(before, after), 0.9999f) << "knot " << i;
+  }
+}
+
+TEST(Curve, ArcLengthOfStraightLineAndCircle) {
+  const std::vector<ControlVertex> line = {{{0, 0, 0}, 1}, {{3, 4, 0}, 1}};
+  EXPECT_NEAR(arc_length(make_curve(line)), 5.0f, 1e-5f);
+  const BranchCurve quarter = make_curve(arc_cvs(2.0f, std::numbers::pi_v<float> / 2, 9));
+  EXPECT_NEAR(arc_length(quarter), std::numbers::pi_v<float>, 2e-3f);
+  EXPECT_NEAR(arc_length(quarter, 0.0f, 0.5f) + arc_length(quarter, 0.5f, 1.0f), arc_length(quarter), 1e-5f);
+}
+
+TEST(Curve, RadiusIsInterpolatedLinearlyAndNeverNegative) {
+  const std::vector<ControlVertex> cvs = {{{0, 0, 0}, 0.4f}, {{0, 0, 1}, 0.2f}, {{0, 0, 2}, 0.0f}};
+  const BranchCurve c = make_curve(cvs);
+  EXPECT_NEAR(evaluate(c, 0.25f).radius, 0.3f, 1e-6f);
+  for (int i = 0; i <= 100; ++i) EXPECT_GE(evaluate(c, float(i) / 100.0f).radius, 0.0f);
+}
+
+TEST(Frames, AreOrthonormalAndRightHanded) {
+  const BranchCurve c = make_curve(helix_cvs(12));
+  std::vector<float> us;
+  for (int i = 0; i <= 50; ++i) us.push_back(float(i) / 50.0f);
+  const auto frames = rotation_minimising_frames(c, us, default_normal(evaluate(c, 0).tangent));
+  for (const CurveFrame& f : frames) {
+    EXPECT_NEAR(glm::length(f.tangent), 1.0f, 1e-5f);
+    EXPECT_NEAR(glm::length(f.normal), 1.0f, 1e-5f);
+    EXPECT_NEAR(glm::dot(f.tangent, f.normal), 0.0f, 1e-5f);
+    EXPECT_LT(glm::length(glm::cross(f.normal, f.binormal) - f.tangent), 1e-5f);
+  }
+}
+
+TEST(Frames, DoNotTwistOnAPlanarCurve) {
+  // On a planar curve the rotation-minimising frame keeps its normal perpendicular to the
+  // plane when it starts so: no twist at all.
+  const BranchCurve c = make_curve(arc_cvs(1.5f, 2.5f, 10));
+  std::vector<float> us;
+  for (int i = 0; i <= 40; ++i) us.push_back(float(i) / 40.0f);
+  const auto frames = rotation_minimising_frames(c, us, {0, 0, 1});
+  for (const CurveFrame& f : frames) EXPECT_GT(std::abs(f.normal.z), 0.99999f) << "u=" << f.u;
+}
+
+TEST(Frames, DependOnTheParameterAloneNotOnWhatElseWasAsked) {
+  const BranchCurve c = make_curve(helix_cvs(10));
+  const glm::vec3 n0 = default_normal(evaluate(c, 0).tangent);
+  const std::vector<float> dense = {0.1f, 0.2f, 0.37f, 0.5f, 0.77f, 0.9f};
+  const std::vector<float> alone = {0.77f};
+  const CurveFrame a = rotation_minimising_frames(c, dense, n0)[4];
+  const CurveFrame b = rotation_minimising_frames(c, alone, n0)[0];
+  EXPECT_EQ(a.normal, b.normal);
+  EXPECT_EQ(a.position, b.position);
+}
+
+TEST(Frames, RotateWithTheCurve) {
+  const auto cvs = helix_cvs(10);
+  const glm::quat q = glm::angleAxis(1.1f, glm::normalize(glm::vec3(1, 2, 3)));
+  auto rotated = cvs;
+  for (auto& cv : rotated) cv.position = q * cv.position;
+  const BranchCurve c = make_curve(cvs), cr = make_curve(rotated);
+  const glm::vec3 n0 = default_normal(evaluate(c, 0).tangent);
+  const std::vector<float> us = {0.0f, 0.3f, 0.6f, 1.0f};
+  const auto f = rotation_minimising_frames(c, us, n0);
+  const auto fr = rotation_minimising_frames(cr, us, q * n0);
+  for (std::size_t i = 0; i < us.size(); ++i) {
+    EXPECT_LT(glm::length(q * f[i].position - fr[i].position), 1e-4f);
+    EXPECT_LT(glm::length(q * f[i].normal - fr[i].normal), 1e-4f);
+  }
+}
+
+TEST(Frames, DefaultNormalIsPerpendicular) {
+  for (glm::vec3 t : {glm::vec3(0, 0, 1), glm::vec3(1, 0, 0), glm::normalize(glm::vec3(0.3f, -0.2f, 0.9f))}) {
+    const glm::vec3 n = default_normal(t);
+    EXPECT_NEAR(glm::dot(n, t), 0.0f, 1e-6f);
+    EXPECT_NEAR(glm::length(n), 1.0f, 1e-6f);
+  }
+}
+
+TEST(Topology, OrdersParentsBeforeChildren) {
+  Tree tree = testing::make_test_tree(3, 2);
+  std::swap(tree.branches[0], tree.branches.back());  // storage order no longer parent-first
+  const TreeTopology topo = build_topology(tree);
+  std::vector<int> position(tree.branches.size());
+  for (std::size_t k = 0; k < topo.order.size(); ++k) position[topo.order[k]] = int(k);
+  for (std::size_t i = 0; i < tree.branches.size(); ++i)
+    if (topo.parent_index[i] >= 0) EXPECT_LT(position[topo.parent_index[i]], position[i]);
+}
+
+}  // namespace
+}  // namespace treekit

@@ -1,0 +1,237 @@
+#include "treekit/tree_io.h"
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "test_trees.h"
+#include "treekit/errors.h"
+#include "treekit/file_util.h"
+#include "treekit/validate.h"
+
+namespace treekit {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+constexpr std::size_t kHeader = 32;
+
+// Rewrites the header checksum after a deliberate edit, so the reader gets past the CRC
+// and must catch the edit itself.
+void fix_checksum(std::vector<std::byte>& bytes) {
+  const std::uint32_t crc = crc32(std::span(bytes).subspan(kHeader));
+  std::memcpy(bytes.data() + 24, &crc, 4);
+}
+
+// Offset of the data of the first section with this tag.
+std::size_t section_data(const std::vector<std::byte>& bytes, const char* tag) {
+  std::size_t pos = kHeader;
+  while (pos + 16 <= bytes.size()) {
+    std::uint64_t size;
+    std::memcpy(&size, bytes.data() + pos + 8, 8);
+    if (std::memcmp(bytes.data() + pos, tag, 4) == 0) return pos + 16;
+    pos += 16 + size;
+  }
+  return 0;
+}
+
+class TempDir : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("treekit_io_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST(TreeIo, BinaryRoundTripIsExact) {
+  const Tree tree = testing::make_test_tree();
+  const Tree back = decode_tree(encode_tree(tree));
+  EXPECT_EQ(back, tree);
+}
+
+TEST(TreeIo, JsonRoundTripKeepsEveryFloatBit) {
+  Tree tree = testing::make_test_tree();
+  // Values with no short decimal form.
+  tree.branches[0].cvs[1].position.x = std::nextafter(0.1f, 1.0f);
+  tree.branches[0].cvs[2].radius = 1.0f / 3.0f;
+  tree.branches[0].cvs[3].position.y = 1.0e-38f;  // subnormal-adjacent
+  const Tree back = tree_from_json(tree_to_json(tree));
+  EXPECT_EQ(back, tree);
+}
+
+TEST(TreeIo, BinaryToJsonToBinaryGivesTheSameBytes) {
+  const Tree tree = testing::make_test_tree();
+  const auto bytes = encode_tree(tree);
+  const auto again = encode_tree(tree_from_json(tree_to_json(decode_tree(bytes))));
+  EXPECT_EQ(bytes, again);
+}
+
+TEST(TreeIo, DefaultLayoutIs16BytesPerCvAnd24PerBranch) {
+  Tree tree = testing::make_test_tree();
+  tree.leaves.clear();
+  const auto bytes = encode_tree(tree);
+  const std::size_t meta = [&] {
+    std::uint64_t size;
+    std::memcpy(&size, bytes.data() + section_data(bytes, "META") - 8, 8);
+    return static_cast<std::size_t>(size) + 16;
+  }();
+  const std::size_t fixed = kHeader + meta + 2 * 16;  // header, META, two section headers
+  EXPECT_EQ(bytes.size(), fixed + 16 * total_cvs(tree) + 24 * tree.branches.size());
+}
+
+TEST(TreeIo, QuantisedFileIsSmallerAndStaysValid) {
+  const Tree tree = testing::make_test_tree();
+  const auto full = encode_tree(tree);
+  const auto small = encode_tree(tree, TreeWriteOptions{.quantize = true});
+  EXPECT_LT(small.size(), full.size() - 7 * total_cvs(tree));
+  const Tree back = decode_tree(small);
+  EXPECT_NO_THROW(validate(back)) << "children must be re-attached exactly";
+  const TreeBounds box = bounds(tree);
+  const float step = glm::length(box.max - box.min) / 65535.0f;
+  for (std::size_t b = 0; b < tree.branches.size(); ++b)
+    for (std::size_t i = 1; i < tree.branches[b].cvs.size(); ++i)
+      EXPECT_LT(glm::length(back.branches[b].cvs[i].position - tree.branches[b].cvs[i].position), 2 * step);
+  EXPECT_EQ(back.leaves, tree.leaves);
+}
+
+TEST(TreeIo, RefusesForeignFiles) {
+  const std::string png = "\x89PNG\r\n\x1a\n and some more bytes to fill a header";
+  const auto bytes = std::as_bytes(std::span(png.data(), png.size()));
+  EXPECT_THAT([&] { decode_tree(bytes, "x.tree"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("x.tree: header: not a treekit .tree file")));
+}
+
+TEST(TreeIo, EveryTruncationIsAnErrorNotACrash) {
+  const auto bytes = encode_tree(testing::make_test_tree(2, 1));
+  for (std::size_t n = 0; n < bytes.size(); ++n) {
+    const std::span<const std::byte> cut(bytes.data(), n);
+    EXPECT_THROW(decode_tree(cut, "cut.tree"), FileError) << "length " << n;
+  }
+}
+
+TEST(TreeIo, DetectsCorruptionByChecksum) {
+  auto bytes = encode_tree(testing::make_test_tree());
+  bytes[bytes.size() / 2] ^= std::byte{0x10};
+  EXPECT_THAT([&] { decode_tree(bytes, "c.tree"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("checksum")));
+}
+
+TEST(TreeIo, HostileCvCountIsRefusedWithoutAllocating) {
+  auto bytes = encode_tree(testing::make_test_tree());
+  const std::size_t brch = section_data(bytes, "BRCH");
+  const std::uint32_t huge = 0xFFFFFFF0u;
+  std::memcpy(bytes.data() + brch + 12, &huge, 4);  // cv count of branch 0
+  fix_checksum(bytes);
+  EXPECT_THAT([&] { decode_tree(bytes, "h.tree"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("CVs, the branches list")));
+}
+
+TEST(TreeIo, HostileSectionCountIsRefused) {
+  auto bytes = encode_tree(testing::make_test_tree());
+  const std::uint32_t huge = 0x7FFFFFFFu;
+  std::memcpy(bytes.data() + 12, &huge, 4);
+  EXPECT_THAT([&] { decode_tree(bytes, "h.tree"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("section_count")));
+}
+
+TEST(TreeIo, NewerVersionIsRefused) {
+  auto bytes = encode_tree(testing::make_test_tree());
+  const std::uint32_t v = kTreeFileVersion + 1;
+  std::memcpy(bytes.data() + 8, &v, 4);
+  EXPECT_THAT([&] { decode_tree(bytes, "v.tree"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("header.version")));
+}
+
+// Appends a section to a valid file (and fixes its header), as a newer writer would.
+std::vector<std::byte> with_extra_section(std::vector<std::byte> bytes, const char* tag, std::uint32_t flags) {
+  const std::string data = "future data";
+  std::vector<std::byte> section(16 + data.size());
+  std::memcpy(section.data(), tag, 4);
+  std::memcpy(section.data() + 4, &flags, 4);
+  const std::uint64_t size = data.size();
+  std::memcpy(section.data() + 8, &size, 8);
+  std::memcpy(section.data() + 16, data.data(), data.size());
+  bytes.insert(bytes.end(), section.begin(), section.end());
+  std::uint32_t count;
+  std::memcpy(&count, bytes.data() + 12, 4);
+  ++count;
+  std::memcpy(bytes.data() + 12, &count, 4);
+  const std::uint64_t payload = bytes.size() - kHeader;
+  std::memcpy(bytes.data() + 16, &payload, 8);
+  fix_checksum(bytes);
+  return bytes;
+}
+
+TEST(TreeIo, SkipsUnknownSections) {
+  const Tree tree = testing::make_test_tree();
+  const auto bytes = with_extra_section(encode_tree(tree), "XTRA", 0);
+  EXPECT_EQ(decode_tree(bytes), tree);
+}
+
+TEST(TreeIo, RefusesUnknownCriticalSections) {
+  const auto bytes = with_extra_section(encode_tree(testing::make_test_tree()), "XTRA", 1);
+  EXPECT_THAT([&] { decode_tree(bytes, "f.tree"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("section XTRA: required")));
+}
+
+TEST(TreeIo, JsonErrorsNameTheField) {
+  const std::string base = R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"parent":-1,"parent_u":0,"level":0,"cvs":[[0,0,0,0.1],[0,0,1,CV]]}]})";
+  auto with = [&](const std::string& cv) {
+    std::string s = base;
+    s.replace(s.find("CV"), 2, cv);
+    return s;
+  };
+  EXPECT_THAT([&] { tree_from_json(with("1e999"), "a.json"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("a.json: JSON: number overflow parsing '1e999'")));
+  EXPECT_THAT([&] { tree_from_json(with("\"x\""), "a.json"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("a.json: branches[0].cvs[1].radius: expected a number")));
+  EXPECT_THAT([&] { tree_from_json(with("-0.5"), "a.json"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("a.json: branches[0].cvs[1].radius: negative")));
+  EXPECT_THAT([&] { tree_from_json(with("NaN"), "a.json"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("a.json: JSON: parse error")));
+  EXPECT_THAT([&] { tree_from_json(R"({"format":"other"})", "b.json"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("b.json: format: not a treekit tree")));
+  EXPECT_THAT([&] { tree_from_json(R"({"format":"treekit-tree","version":9,"branches":[]})", "c.json"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("c.json: version: 9 is newer")));
+}
+
+TEST_F(TempDir, WriteThenReadBothKinds) {
+  const Tree tree = testing::make_test_tree();
+  write_tree(tree, dir_ / "t.tree");
+  write_tree(tree, dir_ / "t.tree.json");
+  EXPECT_EQ(read_tree(dir_ / "t.tree"), tree);
+  EXPECT_EQ(read_tree(dir_ / "t.tree.json"), tree);
+}
+
+TEST_F(TempDir, InvalidTreeIsNotWrittenAtAll) {
+  Tree tree = testing::make_test_tree();
+  tree.branches[1].cvs[1].radius = -1.0f;
+  EXPECT_THROW(write_tree(tree, dir_ / "bad.tree"), InvalidTree);
+  EXPECT_TRUE(fs::is_empty(dir_)) << "no output and no temporary may be left behind";
+}
+
+TEST_F(TempDir, ReadingAFileWithAnInvalidTreeNamesTheFile) {
+  Tree tree = testing::make_test_tree();
+  std::string json = tree_to_json(tree);
+  // Detach branch 1 from its parent by editing the text.
+  tree.branches[1].cvs[0].position.x += 1.0f;
+  write_file_atomically(dir_ / "d.tree.json", tree_to_json(tree));
+  EXPECT_THAT([&] { read_tree(dir_ / "d.tree.json"); },
+              ::testing::ThrowsMessage<InvalidTree>(HasSubstr("d.tree.json: branch 1: cvs[0]: does not start on its parent")));
+}
+
+TEST_F(TempDir, MissingFileIsAClearError) {
+  EXPECT_THAT([&] { read_tree(dir_ / "nope.tree"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("nope.tree: cannot open")));
+}
+
+}  // namespace
+}  // namespace treekit
