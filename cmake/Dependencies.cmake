@@ -20,6 +20,9 @@ foreach(_dir IN ITEMS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/
 endforeach()
 find_package(OpenVDB REQUIRED)
 
+# Embree 3 (ray tracing for treekit render); its config file defines the target `embree`.
+find_package(embree 3 CONFIG REQUIRED)
+
 find_path(STB_INCLUDE_DIR stb/stb_image_write.h PATHS /usr/include REQUIRED)
 add_library(treekit_stb INTERFACE)
 target_include_directories(treekit_stb SYSTEM INTERFACE ${STB_INCLUDE_DIR})

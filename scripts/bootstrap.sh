@@ -12,6 +12,7 @@ packages=(
   libopenvdb-dev libboost-iostreams-dev libblosc-dev zlib1g-dev
   libtinygltf-dev nlohmann-json3-dev libstb-dev
   libcli11-dev libpugixml-dev
+  libembree-dev                     # treekit render (Embree 3 ray tracing)
   libgtest-dev libgmock-dev libbenchmark-dev
   nodejs                            # glTF validator (npm package) in the tests
 )
