@@ -19,3 +19,9 @@ treekit_add_test_suite(tree_tests
     tree/tree_io_test.cpp
     tree/validate_test.cpp
   LIBS treekit::tree)
+
+# The command line end to end: needs the treekit executable built first.
+treekit_add_test_suite(cli_tests
+  SOURCES cli/cli_test.cpp
+  LIBS)
+add_dependencies(cli_tests treekit)
