@@ -1,9 +1,16 @@
 add_library(treekit_meshing
   src/mesh.cpp
+  src/tubes.cpp
+  src/leaves.cpp
+  src/mesh_io.cpp
+  src/gltf_writer.cpp
+  src/mesh_check.cpp
+  src/triangle_predicates.cpp
 )
 add_library(treekit::meshing ALIAS treekit_meshing)
 target_include_directories(treekit_meshing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(treekit_meshing
   PUBLIC treekit::tree
   PRIVATE CGAL::CGAL OpenMeshCore OpenMeshTools TBB::tbb)
+target_link_libraries(treekit_meshing PRIVATE nlohmann_json::nlohmann_json TinyGLTF::TinyGLTF)
 treekit_set_warnings(treekit_meshing)

@@ -1,0 +1,90 @@
+#include "triangle_predicates.h"
+
+#include <vector>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/box_intersection_d.h>
+#include <CGAL/intersections.h>
+
+namespace treekit::detail {
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = Kernel::Point_3;
+using Triangle = Kernel::Triangle_3;
+using Segment = Kernel::Segment_3;
+using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::uint32_t,
+                                                      CGAL::Box_intersection_d::ID_EXPLICIT>;
+
+Point point(const Mesh& mesh, std::uint32_t v) {
+  const glm::vec3& p = mesh.positions[v];
+  return {p.x, p.y, p.z};
+}
+
+struct LimitReached {};
+
+// Whether two triangles meet anywhere but in what their shared vertex indices make them share.
+bool intersect(const Mesh& mesh, std::uint32_t ta, std::uint32_t tb) {
+  const glm::uvec3 a = mesh.triangles[ta], b = mesh.triangles[tb];
+  int shared = 0;
+  int a_shared[3] = {-1, -1, -1};  // for each corner of a, the matching corner of b
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (a[i] == b[j]) {
+        a_shared[i] = j;
+        ++shared;
+      }
+  if (shared == 3) return true;  // the same triangle twice
+  if (shared == 0) {
+    return CGAL::do_intersect(Triangle(point(mesh, a[0]), point(mesh, a[1]), point(mesh, a[2])),
+                              Triangle(point(mesh, b[0]), point(mesh, b[1]), point(mesh, b[2])));
+  }
+  if (shared == 1) {
+    int i = 0;
+    while (a_shared[i] < 0) ++i;
+    const int j = a_shared[i];
+    const Triangle tri_a(point(mesh, a[0]), point(mesh, a[1]), point(mesh, a[2]));
+    const Triangle tri_b(point(mesh, b[0]), point(mesh, b[1]), point(mesh, b[2]));
+    const Segment opposite_a(point(mesh, a[(i + 1) % 3]), point(mesh, a[(i + 2) % 3]));
+    const Segment opposite_b(point(mesh, b[(j + 1) % 3]), point(mesh, b[(j + 2) % 3]));
+    return CGAL::do_intersect(opposite_a, tri_b) || CGAL::do_intersect(opposite_b, tri_a);
+  }
+  // A shared edge: they intersect when coplanar and folded onto the same side of it.
+  int free_a = 0, free_b = 0;
+  while (a_shared[free_a] >= 0) ++free_a;
+  for (int j = 0; j < 3; ++j)
+    if (b[j] != a[(free_a + 1) % 3] && b[j] != a[(free_a + 2) % 3]) free_b = j;
+  const Point p = point(mesh, a[(free_a + 1) % 3]), q = point(mesh, a[(free_a + 2) % 3]);
+  const Point r = point(mesh, a[free_a]), s = point(mesh, b[free_b]);
+  if (!CGAL::coplanar(p, q, r, s) || CGAL::collinear(p, q, r) || CGAL::collinear(p, q, s)) return false;
+  return CGAL::coplanar_orientation(p, q, r, s) == CGAL::POSITIVE;
+}
+
+}  // namespace
+
+std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint32_t> triangles,
+                                     std::size_t limit) {
+  std::vector<Box> boxes;
+  boxes.reserve(triangles.size());
+  for (std::uint32_t t : triangles) {
+    const glm::uvec3 tri = mesh.triangles[t];
+    const CGAL::Bbox_3 box = point(mesh, tri[0]).bbox() + point(mesh, tri[1]).bbox() + point(mesh, tri[2]).bbox();
+    boxes.emplace_back(box, t);
+  }
+  std::size_t count = 0;
+  try {
+    CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box& x, const Box& y) {
+      if (intersect(mesh, x.info(), y.info()) && ++count >= limit) throw LimitReached{};
+    });
+  } catch (const LimitReached&) {
+  }
+  return count;
+}
+
+bool is_degenerate_triangle(const Mesh& mesh, std::uint32_t triangle) {
+  const glm::uvec3 t = mesh.triangles[triangle];
+  if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return true;
+  return CGAL::collinear(point(mesh, t[0]), point(mesh, t[1]), point(mesh, t[2]));
+}
+
+}  // namespace treekit::detail

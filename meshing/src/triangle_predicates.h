@@ -1,0 +1,21 @@
+#pragma once
+// Exact geometric predicates on triangles (CGAL, kept to one translation unit because it
+// compiles slowly): what mesh_check needs beyond combinatorics.
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+
+#include "treekit/mesh.h"
+
+namespace treekit::detail {
+
+// Pairs among `triangles` (indices into mesh.triangles) that intersect other than in the
+// vertices or the edge they share, counted up to `limit`.
+std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint32_t> triangles,
+                                     std::size_t limit);
+
+// A repeated vertex index or three exactly collinear corners.
+bool is_degenerate_triangle(const Mesh& mesh, std::uint32_t triangle);
+
+}  // namespace treekit::detail
