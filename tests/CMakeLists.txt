@@ -15,10 +15,15 @@ endfunction()
 
 treekit_add_test_suite(tree_tests
   SOURCES
+    tree/animation_test.cpp
+    tree/bend_test.cpp
     tree/curve_test.cpp
+    tree/forces_test.cpp
+    tree/forest_test.cpp
+    tree/pose_test.cpp
     tree/tree_io_test.cpp
     tree/validate_test.cpp
-  LIBS treekit::tree)
+  LIBS treekit::tree TBB::tbb)
 
 # The command line end to end: needs the treekit executable built first.
 treekit_add_test_suite(cli_tests
