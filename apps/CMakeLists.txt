@@ -1,6 +1,8 @@
 add_executable(treekit
   cmd_convert.cpp
+  cmd_grow.cpp
   cmd_info.cpp
+  cmd_species.cpp
   main.cpp
   terminal.cpp
 )

@@ -20,8 +20,10 @@ int main(int argc, char** argv) {
       "  treekit info tupelo.tree --json\n"
       "  treekit convert tupelo.tree tupelo.tree.json");
 
+  treekit::cli::add_grow_command(app);
   treekit::cli::add_info_command(app);
   treekit::cli::add_convert_command(app);
+  treekit::cli::add_species_command(app);
 
   try {
     app.parse(argc, argv);

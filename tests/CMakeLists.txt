@@ -21,8 +21,10 @@ treekit_add_test_suite(tree_tests
     tree/forces_test.cpp
     tree/forest_test.cpp
     tree/pose_test.cpp
+    tree/species_params_test.cpp
     tree/tree_io_test.cpp
     tree/validate_test.cpp
+    tree/weber_penn_test.cpp
   LIBS treekit::tree TBB::tbb)
 
 # The command line end to end: needs the treekit executable built first.

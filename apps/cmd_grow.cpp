@@ -1,0 +1,84 @@
+// treekit grow: a Weber–Penn tree from a bundled species or a parameter file.
+
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "commands.h"
+#include "terminal.h"
+#include "treekit/errors.h"
+#include "treekit/species_params.h"
+#include "treekit/tree_io.h"
+#include "treekit/weber_penn.h"
+
+namespace treekit::cli {
+namespace {
+
+Branch read_single_branch(const std::string& path) {
+  const Tree tree = read_tree(path);
+  if (tree.branches.size() != 1)
+    throw FileError(path + ": branches: a trunk file must hold exactly one branch, this one has " +
+                    std::to_string(tree.branches.size()));
+  return tree.branches.front();
+}
+
+}  // namespace
+
+void add_grow_command(CLI::App& app) {
+  struct Args {
+    std::string species;
+    std::string params;
+    std::string trunk;
+    std::uint64_t seed = 1;
+    int levels = -1;
+    bool no_leaves = false;
+    bool no_prune = false;
+    bool quantize = false;
+    std::string output;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("grow", "Grow a Weber-Penn tree (branches as curves, leaves as instances)");
+  auto* species = cmd->add_option("--species", args->species, "Bundled species preset (see 'treekit species')");
+  auto* params = cmd->add_option("--params", args->params, "Species parameters: .json or Arbaro .xml file");
+  species->excludes(params);
+  params->excludes(species);
+  cmd->add_option("--trunk", args->trunk,
+                  "Hand-modelled trunk: a .tree/.tree.json with one branch; its curve and radii replace the "
+                  "generated trunk");
+  cmd->add_option("--seed", args->seed, "Random seed (same seed, same tree)")->capture_default_str();
+  cmd->add_option("--levels", args->levels, "Recursion levels 1..9 (default: the species' Levels)");
+  cmd->add_flag("--no-leaves", args->no_leaves, "Grow no leaves");
+  cmd->add_flag("--no-prune", args->no_prune, "Ignore PruneRatio (no pruning to the envelope)");
+  cmd->add_flag("--quantize", args->quantize, "Store CVs as 16-bit integers in a .tree file");
+  cmd->add_option("-o,--output", args->output, "Output: .tree (binary) or .tree.json")->required();
+  cmd->footer(
+      "Examples:\n"
+      "  treekit grow --species black_tupelo --seed 7 -o tupelo.tree\n"
+      "  treekit grow --params ../shared/reference/weber-penn/weeping_willow.xml -o willow.tree.json\n"
+      "  treekit grow --species quaking_aspen --trunk my_trunk.tree.json --levels 2 --no-leaves -o aspen.tree");
+  cmd->callback([args] {
+    if (args->species.empty() == args->params.empty())
+      throw InvalidParameter("grow: give exactly one of --species NAME or --params FILE");
+    const WeberPennParams p =
+        args->species.empty() ? load_species_params(args->params) : bundled_species_params(args->species);
+    std::unique_ptr<Branch> trunk;
+    if (!args->trunk.empty()) trunk = std::make_unique<Branch>(read_single_branch(args->trunk));
+
+    ProgressBar bar;
+    GrowOptions options;
+    options.seed = args->seed;
+    options.levels = args->levels;
+    options.trunk = trunk.get();
+    options.leaves = !args->no_leaves;
+    options.prune = !args->no_prune;
+    options.progress = bar.progress();
+    const Tree tree = grow_tree(p, options);
+    bar.finish();
+    TreeWriteOptions write;
+    write.quantize = args->quantize;
+    write_tree(tree, args->output, write);
+    std::printf("%s: %zu branches, %zu leaves\n", args->output.c_str(), tree.branches.size(), tree.leaves.size());
+  });
+}
+
+}  // namespace treekit::cli

@@ -1,0 +1,31 @@
+#pragma once
+// The Weber & Penn (SIGGRAPH 95) generator: recursive stems of curved segments with taper,
+// flare, lobes, splits (clones), down angle and rotation, attraction up, the branch
+// distribution formulas, pruning to an envelope, and leaf instances.
+//
+// Each stem becomes one Branch per piece between splits: a stem that splits ends at the
+// split, and its continuations are branches with continues_parent = true, parent_u = 1 and
+// the same level. Branches come out parent-first with id == index. The same parameters and
+// seed give the same Tree on every platform (explicit PRNG, per-stem seeds).
+
+#include <cstdint>
+
+#include "treekit/progress.h"
+#include "treekit/species_params.h"
+#include "treekit/tree.h"
+
+namespace treekit {
+
+struct GrowOptions {
+  std::uint64_t seed = 1;
+  int levels = -1;                // recursion depth; -1 takes the species' Levels
+  const Branch* trunk = nullptr;  // hand-modelled trunk (>= 2 CVs) replacing the level-0 stem
+  bool leaves = true;
+  bool prune = true;              // apply PruneRatio (false: grow as if PruneRatio were 0)
+  const Progress* progress = nullptr;
+};
+
+// Throws InvalidParameter for out-of-range params, levels or a malformed trunk.
+Tree grow_tree(const WeberPennParams& params, const GrowOptions& options = {});
+
+}  // namespace treekit
