@@ -1,5 +1,6 @@
 add_executable(treekit
   cmd_convert.cpp
+  cmd_fillet.cpp
   cmd_grow.cpp
   cmd_info.cpp
   cmd_species.cpp
@@ -7,4 +8,5 @@ add_executable(treekit
   terminal.cpp
 )
 target_link_libraries(treekit PRIVATE treekit::tree treekit::meshing CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(treekit PRIVATE treekit::fillet)
 treekit_set_warnings(treekit)

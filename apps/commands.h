@@ -8,6 +8,7 @@ namespace treekit::cli {
 void add_grow_command(CLI::App& app);
 void add_info_command(CLI::App& app);
 void add_convert_command(CLI::App& app);
+void add_fillet_command(CLI::App& app);
 void add_species_command(CLI::App& app);
 
 }  // namespace treekit::cli

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   treekit::cli::add_info_command(app);
   treekit::cli::add_convert_command(app);
   treekit::cli::add_species_command(app);
+  treekit::cli::add_fillet_command(app);
 
   try {
     app.parse(argc, argv);

@@ -1,5 +1,7 @@
 add_library(treekit_meshing
   src/mesh.cpp
+  src/mesh_repair.cpp
+  src/decimate.cpp
   src/tubes.cpp
   src/leaves.cpp
   src/mesh_io.cpp

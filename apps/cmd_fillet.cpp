@@ -1,0 +1,113 @@
+// treekit fillet: the hero mesh of a tree (voxelized branch union with junction fillets,
+// cleaned and decimated), with the thin branches as tubes and the leaves.
+
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "commands.h"
+#include "terminal.h"
+#include "treekit/file_util.h"
+#include "treekit/hero_mesh.h"
+#include "treekit/leaves.h"
+#include "treekit/mesh_io.h"
+#include "treekit/tree_io.h"
+
+namespace treekit::cli {
+
+void add_fillet_command(CLI::App& app) {
+  struct Args {
+    std::string input, output, vdb, leaves = "instances";
+    float voxel = 0.0f;
+    float voxels_per_trunk_radius = 24.0f;
+    float fillet = 1.0f;
+    float min_radius_voxels = 2.0f;
+    std::size_t target_faces = 0;
+    double max_error = 0.0;
+    std::uint64_t max_voxels = 0;
+    bool no_twigs = false;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "fillet", "Hero mesh: the branch union voxelized with large fillets at junctions, cleaned and decimated");
+  cmd->add_option("input", args->input, "Tree file (.tree or .tree.json)")->required();
+  cmd->add_option("-o,--output", args->output, "Mesh file (.ply, .obj or .glb)")->required();
+  auto* voxel = cmd->add_option("--voxel", args->voxel, "Voxel size in metres")->check(CLI::PositiveNumber);
+  cmd->add_option("--voxels-per-trunk-radius", args->voxels_per_trunk_radius,
+                  "Voxel size as a fraction of the trunk base radius (default 24)")
+      ->check(CLI::PositiveNumber)
+      ->excludes(voxel);
+  cmd->add_option("--fillet", args->fillet, "Collar size as a multiple of the child radius (default 1; 0: none)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--min-radius-voxels", args->min_radius_voxels,
+                  "Branch parts thinner than this many voxels stay tubes (default 2)")
+      ->check(CLI::Range(1.0f, 1000.0f));
+  auto* faces = cmd->add_option("--target-faces", args->target_faces, "Decimate the hero surface to this many faces");
+  cmd->add_option("--max-error", args->max_error, "Decimate as far as this surface error allows (metres)")
+      ->check(CLI::PositiveNumber)
+      ->excludes(faces);
+  cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
+  cmd->add_option("--leaves", args->leaves, "Leaves: instances (GLB instancing), merged, or none")
+      ->check(CLI::IsMember({"instances", "merged", "none"}));
+  cmd->add_flag("--no-twigs", args->no_twigs, "Leave out the branches too thin for the voxels");
+  cmd->add_option("--max-voxels", args->max_voxels,
+                  "Refuse voxel sizes needing more narrow-band voxels than this (default: half the memory)");
+  cmd->footer(
+      "Examples:\n"
+      "  treekit fillet tupelo.tree -o tupelo_hero.glb\n"
+      "  treekit fillet tupelo.tree -o hero.ply --target-faces 200000 --no-twigs --leaves none\n"
+      "  treekit fillet tupelo.tree -o hero.obj --voxel 0.01 --fillet 1.5 --vdb hero.vdb");
+  cmd->callback([args] {
+    const Tree tree = read_tree(args->input);
+    (void)mesh_format(args->output);  // refuse an unknown extension before any work
+    ProgressBar bar;
+    HeroMeshOptions options;
+    options.shape.voxel = args->voxel;
+    options.shape.voxels_per_trunk_radius = args->voxels_per_trunk_radius;
+    options.shape.min_radius_voxels = args->min_radius_voxels;
+    options.fillet.fillet = args->fillet;
+    options.target_faces = args->target_faces;
+    options.max_error = args->max_error;
+    options.max_voxels = args->max_voxels;
+    options.twigs = !args->no_twigs;
+    options.keep_field = !args->vdb.empty();
+    options.progress = bar.progress();
+    HeroMesh hero = make_hero_mesh(tree, options);
+
+    MeshScene scene;
+    scene.bark = std::move(hero.hero);
+    if (!hero.twigs.empty()) {
+      // Tubes carry UVs the hero surface has none of: both go out with normals only.
+      hero.twigs.uvs.clear();
+      append(scene.bark, hero.twigs);
+    }
+    scene.bark_color = tree.style.bark_color;
+    scene.leaf_color = tree.style.leaf_color;
+    if (args->leaves != "none" && !tree.leaves.empty()) {
+      LeafPrototypeOptions prototype;
+      prototype.aspect = tree.style.leaf_aspect;
+      const LeafShape shape = tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade : tree.style.leaf_shape;
+      scene.leaf_prototype = make_leaf_prototype(shape, prototype);
+      scene.leaf_instances = leaf_instances(tree);
+      if (args->leaves == "merged") {
+        scene.merged_leaves = merge_leaves(scene.leaf_prototype, scene.leaf_instances);
+        scene.leaf_instances.clear();
+      }
+    }
+    throw_if_cancelled(bar.progress());
+    write_scene(args->output, scene);
+    if (!args->vdb.empty()) {
+      try {
+        write_level_set(hero.field, args->vdb);
+      } catch (...) {
+        std::filesystem::remove(args->output);  // both files or neither
+        throw;
+      }
+    }
+    bar.finish();
+    std::printf("%s: %s\n", args->output.c_str(), summary_line(hero.summary).c_str());
+  });
+}
+
+}  // namespace treekit::cli

@@ -1,0 +1,405 @@
+#include "treekit/branch_sdf.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cassert>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include <glm/geometric.hpp>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+#include <unistd.h>
+
+#include "treekit/curve.h"
+#include "treekit/errors.h"
+#include "treekit/fillet.h"
+
+namespace treekit {
+namespace {
+
+constexpr float kPi = 3.14159265358979f;
+
+float round_cone_distance(glm::vec3 p, glm::vec3 a, glm::vec3 b, float r1, float r2) {
+  // Quílez: exact distance to the convex hull of two spheres.
+  const glm::vec3 ba = b - a;
+  const float l2 = glm::dot(ba, ba);
+  const float rr = r1 - r2;
+  const float a2 = l2 - rr * rr;
+  if (l2 <= 1e-20f || a2 <= 0.0f) {  // one sphere contains the other
+    return std::min(glm::length(p - a) - r1, glm::length(p - b) - r2);
+  }
+  const float il2 = 1.0f / l2;
+  const glm::vec3 pa = p - a;
+  const float y = glm::dot(pa, ba);
+  const float z = y - l2;
+  const glm::vec3 x = pa * l2 - ba * y;
+  const float x2 = glm::dot(x, x);
+  const float y2 = y * y * l2;
+  const float z2 = z * z * l2;
+  const float k = (rr > 0.0f ? 1.0f : (rr < 0.0f ? -1.0f : 0.0f)) * rr * rr * x2;
+  if ((z > 0.0f ? 1.0f : (z < 0.0f ? -1.0f : 0.0f)) * a2 * z2 > k) return std::sqrt(x2 + z2) * il2 - r2;
+  if ((y > 0.0f ? 1.0f : (y < 0.0f ? -1.0f : 0.0f)) * a2 * y2 < k) return std::sqrt(x2 + y2) * il2 - r1;
+  return (std::sqrt(x2 * a2 * il2) + y * rr) * il2 - r1;
+}
+
+std::uint64_t brick_key(glm::ivec3 brick) {
+  constexpr std::int64_t bias = std::int64_t{1} << 20;
+  const auto f = [](int v) { return static_cast<std::uint64_t>(std::int64_t(v) + bias) & 0x1FFFFF; };
+  return (f(brick.x) << 42) | (f(brick.y) << 21) | f(brick.z);
+}
+
+glm::ivec3 brick_of_key(std::uint64_t key) {
+  constexpr std::int64_t bias = std::int64_t{1} << 20;
+  const auto g = [](std::uint64_t v) { return static_cast<int>(std::int64_t(v & 0x1FFFFF) - bias); };
+  return {g(key >> 42), g(key >> 21), g(key)};
+}
+
+int floor_div(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+glm::ivec3 brick_containing(glm::vec3 world, float voxel) {
+  const glm::vec3 idx = glm::floor(world / voxel + 0.5f);
+  return {floor_div(int(idx.x), kBrickSize), floor_div(int(idx.y), kBrickSize), floor_div(int(idx.z), kBrickSize)};
+}
+
+glm::vec3 brick_centre(glm::ivec3 brick, float voxel) {
+  return (glm::vec3(brick * kBrickSize) + 0.5f * float(kBrickSize - 1)) * voxel;
+}
+
+// Parameter at which the piecewise linear radius first falls below `r_min`; 1 if never.
+float cut_parameter(const BranchCurve& curve, float r_min) {
+  for (std::size_t i = 0; i + 1 < curve.radii.size(); ++i) {
+    const float r0 = curve.radii[i], r1 = curve.radii[i + 1];
+    if (r1 < r_min && r0 >= r_min) {
+      const float t = (r0 - r_min) / (r0 - r1);
+      return curve.knots[i] + t * (curve.knots[i + 1] - curve.knots[i]);
+    }
+  }
+  return 1.0f;
+}
+
+// Parameters splitting [u0, u1] into pieces whose chords stay within `tolerance` of the curve.
+void split_span(const BranchCurve& curve, float u0, float u1, float tolerance, float max_length,
+                std::vector<float>& us) {
+  const float length = glm::length(evaluate_position(curve, u1) - evaluate_position(curve, u0));
+  int m = std::max(1, int(std::ceil(length / max_length)));
+  for (; m < 4096; m *= 2) {
+    float worst = 0.0f;
+    for (int i = 0; i < m && worst <= tolerance; ++i) {
+      const float a = u0 + (u1 - u0) * float(i) / float(m), b = u0 + (u1 - u0) * float(i + 1) / float(m);
+      const glm::vec3 pa = evaluate_position(curve, a), pb = evaluate_position(curve, b);
+      for (float s : {0.25f, 0.5f, 0.75f}) {
+        const glm::vec3 q = evaluate_position(curve, a + s * (b - a));
+        const glm::vec3 chord = pa + s * (pb - pa);
+        worst = std::max(worst, glm::length(q - chord));
+      }
+    }
+    if (worst <= tolerance) break;
+  }
+  for (int i = 1; i <= m; ++i) us.push_back(u0 + (u1 - u0) * float(i) / float(m));
+}
+
+float trunk_radius(const Tree& tree) {
+  float r = 0.0f;
+  for (const Branch& b : tree.branches)
+    if (b.parent == kNoParent && !b.cvs.empty()) r = std::max(r, b.cvs.front().radius);
+  return r;
+}
+
+}  // namespace
+
+float piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec3 p) {
+  const float d = round_cone_distance(p, piece.a, piece.b, piece.ra, piece.rb);
+  if (shape.lobes == 0 || shape.lobe_depth == 0.0f) return d;
+  const glm::vec3 axis = piece.b - piece.a;
+  const float l2 = glm::dot(axis, axis);
+  const float t = l2 > 0.0f ? std::clamp(glm::dot(p - piece.a, axis) / l2, 0.0f, 1.0f) : 0.0f;
+  const glm::vec3 tangent = l2 > 0.0f ? axis / std::sqrt(l2) : glm::vec3(0, 0, 1);
+  glm::vec3 n = piece.normal_a + t * (piece.normal_b - piece.normal_a);
+  n -= glm::dot(n, tangent) * tangent;
+  const float nl = glm::length(n);
+  if (nl < 1e-12f) return d;
+  n /= nl;
+  const glm::vec3 bn = glm::cross(tangent, n);
+  const glm::vec3 q = p - (piece.a + t * axis);
+  const float x = glm::dot(q, n), y = glm::dot(q, bn);
+  const float angle = std::atan2(y, x);
+  const float radius = piece.ra + t * (piece.rb - piece.ra);
+  const float lobes = float(shape.lobes);
+  // Over the round end caps the lobes fade with the sine of the polar angle, so the
+  // surface stays continuous at the poles, where the angle around the axis is undefined.
+  const float q_length = glm::length(q);
+  const float fade = q_length > 0.0f ? std::sqrt(x * x + y * y) / q_length : 0.0f;
+  const float offset = fade * radius * shape.lobe_depth * std::sin(lobes * angle);
+  const float slope = shape.lobe_depth * lobes * std::cos(lobes * angle);
+  return (d - offset) / std::sqrt(1.0f + slope * slope);
+}
+
+float shape_distance(const BranchUnion& shapes, std::uint32_t shape_index, glm::vec3 p) {
+  const BranchShape& shape = shapes.shapes[shape_index];
+  float d = std::numeric_limits<float>::max();
+  for (std::uint32_t i = 0; i < shape.piece_count; ++i)
+    d = std::min(d, piece_distance(shapes.pieces[shape.first_piece + i], shape, p));
+  return d;
+}
+
+float union_distance(const BranchUnion& shapes, glm::vec3 p) {
+  float d = std::numeric_limits<float>::max();
+  for (std::uint32_t s = 0; s < shapes.shapes.size(); ++s) d = std::min(d, shape_distance(shapes, s, p));
+  return d;
+}
+
+BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& options) {
+  BranchUnion result;
+  const float trunk_r = trunk_radius(tree);
+  float voxel = options.voxel;
+  if (voxel == 0.0f) {
+    if (!(options.voxels_per_trunk_radius > 0.0f))
+      throw InvalidParameter("fillet: voxels_per_trunk_radius must be positive, got " +
+                             std::to_string(options.voxels_per_trunk_radius));
+    voxel = trunk_r / options.voxels_per_trunk_radius;
+  }
+  if (!(voxel > 0.0f) || !std::isfinite(voxel))
+    throw InvalidParameter("fillet: voxel size must be positive, got " + std::to_string(voxel));
+  result.voxel = voxel;
+  const float r_min = options.min_radius_voxels * voxel;
+  const float tolerance = options.chord_tolerance_voxels * voxel;
+  const float max_length = options.max_piece_voxels * voxel;
+
+  const TreeTopology topology = build_topology(tree);
+  result.shape_of_branch.assign(tree.branches.size(), -1);
+  for (std::uint32_t bi : topology.order) {
+    const Branch& branch = tree.branches[bi];
+    if (branch.cvs.size() < 2 || branch.cvs.front().radius < r_min) continue;
+    const std::int32_t parent = topology.parent_index[bi];
+    std::int32_t parent_shape = -1;
+    if (parent >= 0) {
+      parent_shape = result.shape_of_branch[static_cast<std::size_t>(parent)];
+      if (parent_shape < 0 || branch.parent_u > result.shapes[static_cast<std::size_t>(parent_shape)].cut_u)
+        continue;  // its parent is a tube where it starts: so is it
+    }
+    const BranchCurve curve = make_curve(branch.cvs);
+    BranchShape shape;
+    shape.branch = bi;
+    shape.parent_shape = parent_shape;
+    shape.cut_u = cut_parameter(curve, r_min);
+    shape.lobes = branch.lobes;
+    shape.lobe_depth = branch.lobe_depth;
+    shape.first_piece = static_cast<std::uint32_t>(result.pieces.size());
+
+    std::vector<float> us{0.0f};
+    for (std::size_t s = 0; s + 1 < curve.knots.size() && curve.knots[s] < shape.cut_u; ++s)
+      split_span(curve, curve.knots[s], std::min(curve.knots[s + 1], shape.cut_u), tolerance, max_length, us);
+
+    // The frame the tubes use: a continuation inherits its parent's normal at u = 1.
+    glm::vec3 initial = default_normal(evaluate(curve, 0.0f).tangent);
+    if (branch.continues_parent && parent_shape >= 0) {
+      const BranchShape& ps = result.shapes[static_cast<std::size_t>(parent_shape)];
+      if (ps.piece_count > 0) initial = result.pieces[ps.first_piece + ps.piece_count - 1].normal_b;
+    }
+    const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial);
+    for (std::size_t i = 0; i + 1 < frames.size(); ++i) {
+      ShapePiece piece;
+      piece.a = frames[i].position;
+      piece.b = frames[i + 1].position;
+      // The hull of two spheres is wider than the cone through their radii by
+      // sqrt(1 + slope²); shrink both so the cross-section radius is the branch's.
+      const float length = glm::length(frames[i + 1].position - frames[i].position);
+      const float slope = length > 0.0f ? (frames[i].radius - frames[i + 1].radius) / length : 0.0f;
+      const float hull = 1.0f / std::sqrt(1.0f + slope * slope);
+      piece.ra = frames[i].radius * hull;
+      piece.rb = frames[i + 1].radius * hull;
+      piece.normal_a = frames[i].normal;
+      piece.normal_b = frames[i + 1].normal;
+      piece.ua = frames[i].u;
+      piece.ub = frames[i + 1].u;
+      piece.branch = bi;
+      const float slant = std::sqrt(glm::dot(piece.b - piece.a, piece.b - piece.a) + (piece.ra - piece.rb) * (piece.ra - piece.rb));
+      result.lateral_area += double(kPi) * double(piece.ra + piece.rb) * double(slant);
+      result.pieces.push_back(piece);
+    }
+    shape.piece_count = static_cast<std::uint32_t>(result.pieces.size()) - shape.first_piece;
+    const float tip_r = frames.back().radius;
+    result.lateral_area += 2.0 * double(kPi) * double(tip_r) * double(tip_r);  // round tip cap
+    result.shape_of_branch[bi] = static_cast<std::int32_t>(result.shapes.size());
+    result.shapes.push_back(shape);
+  }
+  if (result.shapes.empty())
+    throw InvalidTree("fillet: no branch has a radius of at least " + std::to_string(options.min_radius_voxels) +
+                      " voxels of " + std::to_string(voxel) + " m (thickest trunk base radius " +
+                      std::to_string(trunk_r) + " m)");
+  return result;
+}
+
+std::size_t SparseDistanceField::active_voxels() const {
+  std::size_t n = 0;
+  for (const auto& brick : bricks)
+    for (float v : brick)
+      if (std::abs(v) < band) ++n;
+  return n;
+}
+
+std::uint64_t estimate_band_voxels(const BranchUnion& shapes, float band_voxels) {
+  const double surface_voxels = shapes.lateral_area / (double(shapes.voxel) * double(shapes.voxel));
+  return static_cast<std::uint64_t>(std::ceil(surface_voxels * 2.0 * double(band_voxels)));
+}
+
+std::uint64_t default_max_voxels() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  const double memory = pages > 0 && page > 0 ? double(pages) * double(page) : 8.0 * double(1ull << 30);
+  // About 64 bytes per band voxel over the whole pipeline: the bricks themselves, the
+  // surface extracted from them, its halfedge mesh and the decimation copies.
+  return static_cast<std::uint64_t>(0.5 * memory / 64.0);
+}
+
+namespace {
+
+enum class RefKind : std::uint8_t { Interior = 0, Piece = 1, Fillet = 2 };
+
+struct BrickRef {
+  std::uint64_t key;
+  std::uint32_t index;  // piece or fillet
+  RefKind kind;
+  bool operator<(const BrickRef& o) const {
+    if (key != o.key) return key < o.key;
+    if (kind != o.kind) return kind < o.kind;
+    return index < o.index;
+  }
+};
+
+}  // namespace
+
+SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
+                              const RasterizeOptions& options) {
+  const float voxel = shapes.voxel;
+  const std::uint64_t limit = options.max_voxels ? options.max_voxels : default_max_voxels();
+  const std::uint64_t needed = estimate_band_voxels(shapes, options.band_voxels);
+  if (needed > limit)
+    throw InvalidParameter("fillet: voxel size " + std::to_string(voxel) + " m needs about " +
+                           std::to_string(needed) + " narrow-band voxels, more than max_voxels " +
+                           std::to_string(limit) + "; use a larger voxel");
+  SparseDistanceField field;
+  field.voxel = voxel;
+  field.band = options.band_voxels * voxel;
+  const float band = field.band;
+  const float half_diagonal = 0.5f * float(kBrickSize - 1) * std::sqrt(3.0f) * voxel;
+  const Progress* progress = options.progress;
+  report_progress(progress, "voxelize", 0.0);
+
+  // Bricks each piece can reach, into per-piece slots.
+  std::vector<std::vector<BrickRef>> per_piece(shapes.pieces.size());
+  std::vector<std::uint32_t> shape_of_piece(shapes.pieces.size());
+  for (std::uint32_t s = 0; s < shapes.shapes.size(); ++s)
+    for (std::uint32_t i = 0; i < shapes.shapes[s].piece_count; ++i) shape_of_piece[shapes.shapes[s].first_piece + i] = s;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, shapes.pieces.size(), 16), [&](const auto& range) {
+    for (std::size_t pi = range.begin(); pi != range.end(); ++pi) {
+      const ShapePiece& piece = shapes.pieces[pi];
+      const BranchShape& shape = shapes.shapes[shape_of_piece[pi]];
+      const float r_max = std::max(piece.ra, piece.rb);
+      const float lobe_margin = r_max * shape.lobe_depth;
+      const float reach = r_max + lobe_margin + band;
+      const glm::ivec3 lo = brick_containing(glm::min(piece.a, piece.b) - reach, voxel);
+      const glm::ivec3 hi = brick_containing(glm::max(piece.a, piece.b) + reach, voxel);
+      const float margin = band + half_diagonal + lobe_margin;
+      auto& out = per_piece[pi];
+      for (int x = lo.x; x <= hi.x; ++x)
+        for (int y = lo.y; y <= hi.y; ++y)
+          for (int z = lo.z; z <= hi.z; ++z) {
+            const glm::ivec3 brick(x, y, z);
+            const float d = round_cone_distance(brick_centre(brick, voxel), piece.a, piece.b, piece.ra, piece.rb);
+            if (d > margin) continue;
+            out.push_back({brick_key(brick), static_cast<std::uint32_t>(pi), d < -margin ? RefKind::Interior : RefKind::Piece});
+          }
+    }
+  });
+  throw_if_cancelled(progress);
+
+  std::vector<BrickRef> refs;
+  {
+    std::size_t total = 0;
+    for (const auto& v : per_piece) total += v.size();
+    refs.reserve(total);
+    for (auto& v : per_piece) {
+      refs.insert(refs.end(), v.begin(), v.end());
+      std::vector<BrickRef>().swap(v);
+    }
+  }
+  for (std::uint32_t fi = 0; fi < fillets.size(); ++fi) {
+    const JunctionFillet& f = fillets[fi];
+    if (f.size <= 0.0f) continue;
+    const float reach = f.reach + band;
+    const glm::ivec3 lo = brick_containing(f.centre - reach, voxel), hi = brick_containing(f.centre + reach, voxel);
+    for (int x = lo.x; x <= hi.x; ++x)
+      for (int y = lo.y; y <= hi.y; ++y)
+        for (int z = lo.z; z <= hi.z; ++z) {
+          const glm::ivec3 brick(x, y, z);
+          if (crease_distance(f, brick_centre(brick, voxel)) > f.weight_outer + half_diagonal) continue;
+          refs.push_back({brick_key(brick), fi, RefKind::Fillet});
+        }
+  }
+  tbb::parallel_sort(refs.begin(), refs.end());
+  throw_if_cancelled(progress);
+
+  // One entry per brick: [begin, end) of its refs.
+  std::vector<std::size_t> starts;
+  for (std::size_t i = 0; i < refs.size(); ++i)
+    if (i == 0 || refs[i].key != refs[i - 1].key) starts.push_back(i);
+  starts.push_back(refs.size());
+  const std::size_t brick_count = starts.size() - 1;
+
+  std::vector<std::array<float, 512>> values(brick_count);
+  std::vector<char> keep(brick_count, 0);
+  const float nudge = 1e-3f * voxel;  // no value exactly on the iso-surface: no coincident vertices
+  const std::size_t chunk = 2048;
+  for (std::size_t c0 = 0; c0 < brick_count; c0 += chunk) {
+    const std::size_t c1 = std::min(brick_count, c0 + chunk);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(c0, c1, 4), [&](const auto& range) {
+      std::vector<std::uint32_t> near_pieces, near_fillets;
+      for (std::size_t bi = range.begin(); bi != range.end(); ++bi) {
+        near_pieces.clear();
+        near_fillets.clear();
+        bool interior = false;
+        for (std::size_t r = starts[bi]; r < starts[bi + 1]; ++r) {
+          if (refs[r].kind == RefKind::Interior) interior = true;
+          else if (refs[r].kind == RefKind::Piece) near_pieces.push_back(refs[r].index);
+          else near_fillets.push_back(refs[r].index);
+        }
+        if (interior) continue;  // every voxel is deeper than the band inside some piece
+        const glm::ivec3 origin = brick_of_key(refs[starts[bi]].key) * kBrickSize;
+        auto& brick = values[bi];
+        bool any = false;
+        for (int x = 0; x < kBrickSize; ++x)
+          for (int y = 0; y < kBrickSize; ++y)
+            for (int z = 0; z < kBrickSize; ++z) {
+              const glm::vec3 p = glm::vec3(origin + glm::ivec3(x, y, z)) * voxel;
+              float d = band;
+              for (std::uint32_t pi : near_pieces)
+                d = std::min(d, piece_distance(shapes.pieces[pi], shapes.shapes[shape_of_piece[pi]], p));
+              for (std::uint32_t fi : near_fillets) d = std::min(d, fillet_distance(shapes, fillets[fi], p));
+              d = std::clamp(d, -band, band);
+              if (std::abs(d) < nudge) d = d < 0.0f ? -nudge : nudge;
+              any = any || std::abs(d) < band;
+              brick[static_cast<std::size_t>((x * kBrickSize + y) * kBrickSize + z)] = d;
+            }
+        keep[bi] = any ? 1 : 0;
+      }
+    });
+    throw_if_cancelled(progress);
+    report_progress(progress, "voxelize", double(c1) / double(brick_count));
+  }
+
+  std::size_t kept = 0;
+  for (char k : keep) kept += k ? 1 : 0;
+  field.brick_origins.reserve(kept);
+  field.bricks.reserve(kept);
+  for (std::size_t bi = 0; bi < brick_count; ++bi) {
+    if (!keep[bi]) continue;
+    field.brick_origins.push_back(brick_of_key(refs[starts[bi]].key) * kBrickSize);
+    field.bricks.push_back(values[bi]);
+  }
+  report_progress(progress, "voxelize", 1.0);
+  return field;
+}
+
+}  // namespace treekit

@@ -1,0 +1,186 @@
+#include "treekit/hero_mesh.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <unordered_map>
+
+#include "treekit/decimate.h"
+#include "treekit/leaves.h"
+#include "treekit/tubes.h"
+
+namespace treekit {
+namespace {
+
+class StageClock {
+ public:
+  explicit StageClock(std::vector<HeroStage>& stages) : stages_(stages) {}
+  template <typename F>
+  auto run(const char* name, F&& work) {
+    const auto start = std::chrono::steady_clock::now();
+    auto finish = [&] {
+      stages_.push_back({name, std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()});
+    };
+    if constexpr (std::is_void_v<decltype(work())>) {
+      work();
+      finish();
+    } else {
+      auto result = work();
+      finish();
+      return result;
+    }
+  }
+
+ private:
+  std::vector<HeroStage>& stages_;
+};
+
+// The tube triangles outside the voxelized parts: everything of a branch that is not a
+// shape, and of a shape only what lies beyond its cut (the open rim sits at the cut,
+// where the shape's round tip cap covers it).
+Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptions& options) {
+  TubeOptions tube_options;
+  tube_options.tolerance = options.tube_tolerance;
+  tube_options.progress = options.progress;
+  tube_options.branch_filter = [&](const Branch& branch) {
+    const std::int32_t bi = find_branch(tree, branch.id);
+    if (bi < 0) return false;
+    const std::int32_t s = shapes.shape_of_branch[static_cast<std::size_t>(bi)];
+    return s < 0 || shapes.shapes[static_cast<std::size_t>(s)].cut_u < 1.0f;
+  };
+  const TubeMesh tubes = make_tubes(tree, tube_options);
+  const auto buried = [&](std::uint32_t v) {
+    const std::int32_t s = shapes.shape_of_branch[tubes.vertex_branch[v]];
+    return s >= 0 && tubes.vertex_u[v] <= shapes.shapes[static_cast<std::size_t>(s)].cut_u;
+  };
+  Mesh out;
+  std::vector<std::uint32_t> remap(tubes.mesh.positions.size(), UINT32_MAX);
+  const bool normals = !tubes.mesh.normals.empty(), uvs = !tubes.mesh.uvs.empty();
+  for (const glm::uvec3& t : tubes.mesh.triangles) {
+    if (buried(t.x) && buried(t.y) && buried(t.z)) continue;
+    glm::uvec3 n;
+    for (int c = 0; c < 3; ++c) {
+      std::uint32_t& r = remap[t[c]];
+      if (r == UINT32_MAX) {
+        r = static_cast<std::uint32_t>(out.positions.size());
+        out.positions.push_back(tubes.mesh.positions[t[c]]);
+        if (normals) out.normals.push_back(tubes.mesh.normals[t[c]]);
+        if (uvs) out.uvs.push_back(tubes.mesh.uvs[t[c]]);
+      }
+      n[c] = r;
+    }
+    out.triangles.push_back(n);
+  }
+  return out;
+}
+
+std::string count(double n) {
+  char buf[32];
+  if (n >= 1e6) std::snprintf(buf, sizeof buf, "%.2fM", n / 1e6);
+  else if (n >= 1e4) std::snprintf(buf, sizeof buf, "%.0fk", n / 1e3);
+  else std::snprintf(buf, sizeof buf, "%.0f", n);
+  return buf;
+}
+
+}  // namespace
+
+double HeroMeshSummary::total_seconds() const {
+  double t = 0.0;
+  for (const HeroStage& s : stages) t += s.seconds;
+  return t;
+}
+
+HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
+  HeroMesh result;
+  HeroMeshSummary& summary = result.summary;
+  StageClock clock(summary.stages);
+  const Progress* progress = options.progress;
+
+  result.shapes = clock.run("shapes", [&] {
+    report_progress(progress, "shapes", 0.0);
+    BranchUnion u = make_branch_union(tree, options.shape);
+    report_progress(progress, "shapes", 1.0);
+    return u;
+  });
+  summary.voxel = result.shapes.voxel;
+  summary.shapes = result.shapes.shapes.size();
+  summary.estimated_voxels = estimate_band_voxels(result.shapes, options.band_voxels);
+  throw_if_cancelled(progress);
+
+  result.fillets = clock.run("fillets", [&] {
+    report_progress(progress, "fillets", 0.0);
+    auto f = make_junction_fillets(result.shapes, options.fillet);
+    report_progress(progress, "fillets", 1.0);
+    return f;
+  });
+  for (const JunctionFillet& f : result.fillets) {
+    if (f.size > 0.0f) ++summary.junctions;
+    if (f.size < f.requested_size) ++summary.limited_fillets;
+  }
+  throw_if_cancelled(progress);
+
+  RasterizeOptions raster;
+  raster.band_voxels = options.band_voxels;
+  raster.max_voxels = options.max_voxels;
+  raster.progress = progress;
+  SparseDistanceField field = clock.run("voxelize", [&] { return rasterize(result.shapes, result.fillets, raster); });
+  summary.bricks = field.bricks.size();
+  summary.active_voxels = field.active_voxels();
+
+  Mesh raw = clock.run("extract", [&] { return extract_surface(field, progress); });
+  summary.extracted_faces = raw.triangles.size();
+  if (options.keep_field) result.field = std::move(field);
+  else SparseDistanceField().bricks.swap(field.bricks);
+
+  TriMesh mesh = clock.run("clean", [&] {
+    report_progress(progress, "clean", 0.0);
+    RepairResult repaired = repair_mesh(raw, {});
+    summary.repair = repaired.report;
+    report_progress(progress, "clean", 1.0);
+    return std::move(repaired.mesh);
+  });
+  Mesh().triangles.swap(raw.triangles);
+  summary.faces_before = mesh.n_faces();
+  throw_if_cancelled(progress);
+
+  clock.run("decimate", [&] {
+    DecimateOptions d;
+    d.target_faces = options.target_faces;
+    d.max_error = options.max_error;
+    d.progress = progress;
+    const DecimateReport report = decimate(mesh, d);
+    summary.faces_after = report.faces_after;
+    summary.decimation_error = report.max_error;
+  });
+  result.hero = to_mesh(mesh);
+  result.hero.normals = vertex_normals(result.hero);
+  throw_if_cancelled(progress);
+
+  if (options.twigs) {
+    result.twigs = clock.run("twigs", [&] { return twig_tubes(tree, result.shapes, options); });
+    summary.twig_faces = result.twigs.triangles.size();
+  }
+  return result;
+}
+
+std::string summary_line(const HeroMeshSummary& s) {
+  char head[256];
+  std::snprintf(head, sizeof head, "voxels %s (voxel %.4g m, %zu branches, %zu fillets) · faces %s → %s · error %.3g m",
+                count(double(s.active_voxels)).c_str(), double(s.voxel), s.shapes, s.junctions,
+                count(double(s.faces_before)).c_str(), count(double(s.faces_after)).c_str(), s.decimation_error);
+  std::string line = head;
+  if (s.twig_faces) line += " · twigs " + count(double(s.twig_faces)) + " faces";
+  line += " ·";
+  for (const HeroStage& st : s.stages) {
+    char part[64];
+    std::snprintf(part, sizeof part, " %s %.2f s", st.name.c_str(), st.seconds);
+    line += part;
+  }
+  char total[48];
+  std::snprintf(total, sizeof total, " · total %.2f s", s.total_seconds());
+  return line + total;
+}
+
+}  // namespace treekit

@@ -1,0 +1,166 @@
+#include "treekit/branch_sdf.h"
+
+#include <cmath>
+#include <random>
+#include <string>
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include "test_trees.h"
+#include "treekit/errors.h"
+#include "treekit/fillet.h"
+
+namespace treekit {
+namespace {
+
+Tree straight_trunk(float radius0, float radius1, std::uint8_t lobes = 0, float depth = 0.0f) {
+  Tree tree;
+  Branch b;
+  b.lobes = lobes;
+  b.lobe_depth = depth;
+  b.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 2.0f, 5, radius0, radius1);
+  tree.branches.push_back(b);
+  return tree;
+}
+
+TEST(BranchSdf, ExactDistanceToATaperedTrunk) {
+  const Tree tree = straight_trunk(0.2f, 0.1f);
+  BranchUnionOptions options;
+  options.voxel = 0.01f;
+  const BranchUnion u = make_branch_union(tree, options);
+  ASSERT_EQ(u.shapes.size(), 1u);
+  // Halfway up, a point 0.3 m from the axis: the cone's slant makes the distance
+  // (0.3 - r) cos(atan(dr/dz)).
+  const float slope = 0.1f / 2.0f;
+  const float r = 0.15f;
+  const float expected = (0.3f - r) / std::sqrt(1.0f + slope * slope);
+  EXPECT_NEAR(union_distance(u, {0.3f, 0.0f, 1.0f}), expected, 1e-4f);
+  EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, 1.0f}), -r / std::sqrt(1.0f + slope * slope), 1e-3f);
+  // Below the base: the round cap.
+  EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, -0.5f}), 0.5f - 0.2f, 1e-4f);
+}
+
+TEST(BranchSdf, LobesModulateTheRadius) {
+  const Tree tree = straight_trunk(0.2f, 0.2f, 4, 0.1f);
+  BranchUnionOptions options;
+  options.voxel = 0.01f;
+  const BranchUnion u = make_branch_union(tree, options);
+  // The surface in some direction lies at 0.2 (1 + 0.1 sin(4 angle)): find the extremes.
+  float lo = 1.0f, hi = 0.0f;
+  for (int i = 0; i < 360; ++i) {
+    const float a = float(i) * 3.14159265f / 180.0f;
+    const glm::vec3 dir(std::cos(a), std::sin(a), 0.0f);
+    float inside = 0.0f, outside = 0.5f;
+    for (int it = 0; it < 40; ++it) {
+      const float mid = 0.5f * (inside + outside);
+      (union_distance(u, glm::vec3(0, 0, 1) + mid * dir) < 0.0f ? inside : outside) = mid;
+    }
+    lo = std::min(lo, inside);
+    hi = std::max(hi, inside);
+  }
+  EXPECT_NEAR(lo, 0.18f, 5e-4f);
+  EXPECT_NEAR(hi, 0.22f, 5e-4f);
+}
+
+TEST(BranchSdf, ThinPartsAndThinBranchesStayOut) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  BranchUnionOptions options;
+  options.voxel = 0.025f;
+  const BranchUnion u = make_branch_union(tree, options);
+  ASSERT_GE(u.shapes.size(), 2u);
+  const float r_min = options.min_radius_voxels * options.voxel;
+  for (const BranchShape& s : u.shapes) {
+    for (std::uint32_t i = 0; i < s.piece_count; ++i) {
+      const ShapePiece& p = u.pieces[s.first_piece + i];
+      EXPECT_GE(p.rb, r_min * 0.99f);
+      EXPECT_LE(p.ub, s.cut_u + 1e-6f);
+    }
+    if (s.parent_shape >= 0) {
+      const Branch& b = tree.branches[s.branch];
+      EXPECT_LE(b.parent_u, u.shapes[static_cast<std::size_t>(s.parent_shape)].cut_u);
+    }
+  }
+  for (std::size_t bi = 0; bi < tree.branches.size(); ++bi)
+    if (tree.branches[bi].cvs.front().radius < r_min) EXPECT_EQ(u.shape_of_branch[bi], -1);
+}
+
+TEST(BranchSdf, NothingThickEnoughIsAClearError) {
+  const Tree tree = straight_trunk(0.01f, 0.005f);
+  BranchUnionOptions options;
+  options.voxel = 0.01f;
+  try {
+    (void)make_branch_union(tree, options);
+    FAIL() << "expected InvalidTree";
+  } catch (const InvalidTree& e) {
+    EXPECT_NE(std::string(e.what()).find("no branch has a radius of at least"), std::string::npos) << e.what();
+  }
+  options.voxel = -1.0f;
+  EXPECT_THROW((void)make_branch_union(tree, options), InvalidParameter);
+}
+
+TEST(BranchSdf, RefusesTooManyVoxelsUpFrontWithTheFigure) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  BranchUnionOptions options;
+  options.voxel = 0.001f;
+  const BranchUnion u = make_branch_union(tree, options);
+  RasterizeOptions raster;
+  raster.max_voxels = 1'000'000;
+  const std::uint64_t needed = estimate_band_voxels(u, raster.band_voxels);
+  ASSERT_GT(needed, raster.max_voxels);
+  try {
+    (void)rasterize(u, {}, raster);
+    FAIL() << "expected InvalidParameter";
+  } catch (const InvalidParameter& e) {
+    EXPECT_NE(std::string(e.what()).find(std::to_string(needed)), std::string::npos) << e.what();
+  }
+}
+
+TEST(BranchSdf, BandMatchesTheAnalyticUnionAndIsSparse) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  const BranchUnion u = make_branch_union(tree, options);
+  const SparseDistanceField field = rasterize(u, {});
+  ASSERT_FALSE(field.bricks.empty());
+  std::size_t checked = 0;
+  for (std::size_t b = 0; b < field.bricks.size(); b += 7)
+    for (int i = 0; i < 512; i += 37) {
+      const float v = field.bricks[b][static_cast<std::size_t>(i)];
+      if (std::abs(v) >= field.band) continue;
+      const glm::ivec3 idx = field.brick_origins[b] + glm::ivec3(i / 64, (i / 8) % 8, i % 8);
+      EXPECT_NEAR(v, union_distance(u, glm::vec3(idx) * field.voxel), 2e-3f * field.voxel);
+      ++checked;
+    }
+  EXPECT_GT(checked, 100u);
+  // Memory follows the surface: the bricks hold a few band widths per unit of area,
+  // nowhere near the bounding box.
+  const double stored = double(field.bricks.size()) * 512.0;
+  const TreeBounds box = bounds(tree);
+  const glm::vec3 extent = (box.max - box.min) / field.voxel;
+  EXPECT_LT(stored, 0.05 * double(extent.x) * double(extent.y) * double(extent.z));
+  const double estimate = double(estimate_band_voxels(u, 3.0f));
+  EXPECT_GT(double(field.active_voxels()), 0.5 * estimate);
+  EXPECT_LT(double(field.active_voxels()), 2.0 * estimate);
+}
+
+TEST(BranchSdf, DeterministicForAnyThreadCount) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  BranchUnionOptions options;
+  options.voxel = 0.025f;
+  const BranchUnion u = make_branch_union(tree, options);
+  const std::vector<JunctionFillet> fillets = make_junction_fillets(u);
+  SparseDistanceField one, two;
+  {
+    tbb::global_control single(tbb::global_control::max_allowed_parallelism, 1);
+    one = rasterize(u, make_junction_fillets(u));
+  }
+  two = rasterize(u, fillets);
+  ASSERT_EQ(one.brick_origins, two.brick_origins);
+  ASSERT_EQ(one.bricks.size(), two.bricks.size());
+  for (std::size_t b = 0; b < one.bricks.size(); ++b) ASSERT_EQ(one.bricks[b], two.bricks[b]);
+}
+
+}  // namespace
+}  // namespace treekit

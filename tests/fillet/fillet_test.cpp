@@ -1,0 +1,116 @@
+#include "treekit/fillet.h"
+
+#include <cmath>
+#include <random>
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+#include "test_trees.h"
+
+namespace treekit {
+namespace {
+
+// A vertical trunk with one branch leaving it at a right angle and one at 45°.
+Tree tee() {
+  Tree tree;
+  Branch trunk;
+  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 3.0f, 4, 0.2f, 0.15f);
+  tree.branches.push_back(trunk);
+  tree.branches.push_back(testing::make_child(tree, 0, 0.4f, {1, 0, 0}, 1.2f, 4, 0.5f));
+  tree.branches.push_back(testing::make_child(tree, 0, 0.7f, {-1, 0.2f, 1}, 1.2f, 4, 0.5f));
+  for (Branch& b : tree.branches) b.cvs.back().radius = 0.05f;  // stay voxelized to the tip
+  return tree;
+}
+
+BranchUnion tee_union() {
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  return make_branch_union(tee(), options);
+}
+
+TEST(Fillet, SmoothMinOnlyAddsMaterialAndOnlyNearTheCrease) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+  for (int i = 0; i < 1000; ++i) {
+    const float a = value(rng), b = value(rng), k = 0.5f * (value(rng) + 1.0f);
+    const float s = smooth_min(a, b, k);
+    EXPECT_LE(s, std::min(a, b));
+    EXPECT_GE(s, std::min(a, b) - 0.25f * k - 1e-6f);
+    if (std::abs(a - b) >= k) EXPECT_EQ(s, std::min(a, b));
+  }
+}
+
+TEST(Fillet, CreaseLiesOnBothSurfacesAroundEachChild) {
+  const BranchUnion u = tee_union();
+  ASSERT_EQ(u.shapes.size(), 3u);
+  const std::vector<JunctionFillet> fillets = make_junction_fillets(u);
+  ASSERT_EQ(fillets.size(), 2u);
+  for (const JunctionFillet& f : fillets) {
+    EXPECT_EQ(f.crease.size(), 32u);
+    EXPECT_NEAR(f.size, f.child_radius, 1e-6f);  // fillet 1.0 × child radius, nothing in the way
+    // The child tapers from half its parent's radius: where it leaves the parent it is a little thinner.
+    EXPECT_GT(f.child_radius, 0.06f);
+    EXPECT_LT(f.child_radius, 0.5f * 0.2f);
+    for (const glm::vec3& p : f.crease) {
+      EXPECT_NEAR(shape_distance(u, f.child_shape, p), 0.0f, 1e-3f);
+      EXPECT_NEAR(shape_distance(u, f.parent_shape, p), 0.0f, 1e-3f);
+      EXPECT_FLOAT_EQ(fillet_weight(f, p), 1.0f);
+      // The blend stands off the crease by k/4 there (a = b = 0).
+      EXPECT_NEAR(fillet_distance(u, f, p), -0.25f * f.size, 2e-3f);
+    }
+  }
+}
+
+TEST(Fillet, AddsMaterialOnlyWithinTwoFilletSizesOfTheCrease) {
+  const BranchUnion u = tee_union();
+  const std::vector<JunctionFillet> fillets = make_junction_fillets(u);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> x(-1.0f, 1.0f), z(0.0f, 3.0f);
+  int changed = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const glm::vec3 p(x(rng), 0.5f * x(rng), z(rng));
+    const float plain = union_distance(u, p);
+    const float filleted = filleted_union_distance(u, fillets, p);
+    EXPECT_LE(filleted, plain);
+    if (filleted < plain) {
+      ++changed;
+      float nearest = 1e9f;
+      for (const JunctionFillet& f : fillets) nearest = std::min(nearest, crease_distance(f, p) / f.size);
+      EXPECT_LE(nearest, 2.0f + 1e-4f);
+    }
+  }
+  EXPECT_GT(changed, 50);
+}
+
+TEST(Fillet, ShrinksToKeepClearOfANeighbour) {
+  Tree tree = tee();
+  // A second trunk standing just beside the first junction's crease.
+  Branch other;
+  other.id = 3;
+  other.cvs = testing::make_curve_cvs({0.35f, 0.25f, 0.0f}, {0, 0, 1}, 3.0f, 4, 0.1f, 0.1f);
+  tree.branches.push_back(other);
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  const BranchUnion u = make_branch_union(tree, options);
+  const std::vector<JunctionFillet> fillets = make_junction_fillets(u);
+  ASSERT_EQ(fillets.size(), 2u);
+  const JunctionFillet& near = fillets[0].child_radius > 0 && fillets[0].crease[0].z < 1.5f ? fillets[0] : fillets[1];
+  EXPECT_LT(near.size, near.requested_size);
+  // The blend never reaches the neighbour.
+  const std::uint32_t neighbour = static_cast<std::uint32_t>(u.shape_of_branch[3]);
+  for (float t = 0.0f; t < 1.0f; t += 0.01f)
+    for (const glm::vec3& c : near.crease) {
+      const glm::vec3 p = c + t * (glm::vec3(0.35f, 0.25f, c.z) - c);
+      if (shape_distance(u, neighbour, p) < 0.0f) EXPECT_FLOAT_EQ(fillet_weight(near, p), 0.0f);
+    }
+}
+
+TEST(Fillet, ZeroFilletMeansNone) {
+  FilletOptions options;
+  options.fillet = 0.0f;
+  EXPECT_TRUE(make_junction_fillets(tee_union(), options).empty());
+}
+
+}  // namespace
+}  // namespace treekit

@@ -1,0 +1,225 @@
+#include "treekit/hero_mesh.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <gtest/gtest.h>
+
+#include "test_trees.h"
+#include "treekit/decimate.h"
+#include "treekit/errors.h"
+#include "treekit/mesh_check.h"
+#include "treekit/species_params.h"
+#include "treekit/weber_penn.h"
+
+namespace treekit {
+namespace {
+
+constexpr float kVoxel = 0.02f;
+
+// The shared test tree, its twigs long enough to stay tubes and its branches thick
+// enough to be voxelized with fillets at kVoxel.
+Tree test_tree() { return testing::make_test_tree(6, 3); }
+
+HeroMeshOptions coarse() {
+  HeroMeshOptions options;
+  options.shape.voxel = kVoxel;
+  return options;
+}
+
+const HeroMesh& hero() {
+  static const HeroMesh h = make_hero_mesh(test_tree(), coarse());
+  return h;
+}
+
+const ComponentReport& only_component(const MeshCheckReport& r) {
+  EXPECT_EQ(r.components.size(), 1u);
+  return r.components.front();
+}
+
+TEST(HeroMesh, OneClosedOutwardManifoldOfGenusZero) {
+  const HeroMesh& h = hero();
+  ASSERT_GE(h.summary.shapes, 3u);
+  ASSERT_GE(h.summary.junctions, 2u);
+  const MeshCheckReport r = check_mesh(h.hero);
+  const ComponentReport& c = only_component(r);
+  EXPECT_TRUE(r.passed()) << to_text(r);
+  EXPECT_TRUE(c.closed);
+  EXPECT_TRUE(c.edge_manifold);
+  EXPECT_TRUE(c.vertex_manifold);
+  EXPECT_TRUE(c.outward_oriented);
+  EXPECT_EQ(c.self_intersections, 0u);
+  EXPECT_EQ(c.degenerate_triangles, 0u);
+  EXPECT_EQ(c.euler_characteristic, 2);
+  EXPECT_EQ(c.genus, 0);
+}
+
+// Smallest distance from p to any junction's crease, in units of that junction's child radius.
+float crease_distance_in_child_radii(const HeroMesh& h, glm::vec3 p) {
+  float nearest = 1e9f;
+  for (const JunctionFillet& f : h.fillets) nearest = std::min(nearest, crease_distance(f, p) / f.child_radius);
+  return nearest;
+}
+
+TEST(HeroMesh, WithinHalfAVoxelOfTheUnionAwayFromJunctions) {
+  const HeroMesh& h = hero();
+  std::size_t far = 0;
+  for (const glm::vec3& p : h.hero.positions) {
+    const float d = union_distance(h.shapes, p);
+    // Material is added, never removed.
+    EXPECT_GE(d, -0.5f * kVoxel) << p.x << " " << p.y << " " << p.z;
+    if (crease_distance_in_child_radii(h, p) > 2.0f) {
+      ++far;
+      EXPECT_LE(std::abs(d), 0.5f * kVoxel) << p.x << " " << p.y << " " << p.z;
+    }
+  }
+  EXPECT_GT(far, h.hero.positions.size() / 2);
+}
+
+TEST(HeroMesh, EveryJunctionHasItsFillet) {
+  // Measure: each crease point (the union's concave edge) lies inside the hero surface
+  // and at least 15% of the fillet size from it; the smooth minimum predicts k/4 = 25%
+  // for w = 1, and without fillets the surface passes through the crease.
+  const HeroMesh& h = hero();
+  for (const JunctionFillet& f : h.fillets) {
+    ASSERT_GT(f.size, 2.0f * kVoxel);
+    const std::vector<double> d = distances_to_surface(h.hero, f.crease);
+    for (std::size_t i = 0; i < d.size(); ++i) {
+      EXPECT_GE(d[i], 0.15 * f.size) << "junction of shape " << f.child_shape << " point " << i;
+      EXPECT_LT(filleted_union_distance(h.shapes, h.fillets, f.crease[i]), 0.0f);
+    }
+  }
+  HeroMeshOptions none = coarse();
+  none.fillet.fillet = 0.0f;
+  none.twigs = false;
+  const HeroMesh plain = make_hero_mesh(test_tree(), none);
+  EXPECT_EQ(plain.summary.junctions, 0u);
+  for (const JunctionFillet& f : h.fillets) {
+    const std::vector<double> d = distances_to_surface(plain.hero, f.crease);
+    EXPECT_LT(*std::max_element(d.begin(), d.end()), 0.5 * kVoxel + 0.1 * f.size);
+  }
+}
+
+TEST(HeroMesh, SmoothBeforeDecimation) {
+  const MeshCheckReport r = check_mesh(hero().hero);
+  EXPECT_LE(r.dihedral_p99, 15.0);
+  EXPECT_LE(r.dihedral_max, 40.0);
+}
+
+TEST(HeroMesh, TenTimesDecimationKeepsQualityAndTheBound) {
+  HeroMeshOptions options = coarse();
+  options.twigs = false;
+  options.target_faces = hero().summary.faces_before / 10;
+  options.max_error = 0.5 * kVoxel;
+  const HeroMesh d = make_hero_mesh(test_tree(), options);
+  EXPECT_LE(d.summary.faces_after, options.target_faces + 2);
+  EXPECT_LE(d.summary.decimation_error, options.max_error);
+  EXPECT_LE(surface_distance(hero().hero, d.hero).max, options.max_error);
+  const MeshCheckReport r = check_mesh(d.hero);
+  EXPECT_TRUE(r.passed()) << to_text(r);
+  EXPECT_EQ(only_component(r).genus, 0);
+  std::size_t below_10 = 0, total = 0;
+  for (std::size_t bin = 0; bin < r.min_angle_histogram.size(); ++bin) {
+    total += r.min_angle_histogram[bin];
+    if ((double(bin) + 1.0) * r.histogram_bin_degrees <= 10.0) below_10 += r.min_angle_histogram[bin];
+  }
+  EXPECT_EQ(total, d.hero.triangles.size());
+  EXPECT_LE(double(below_10), 0.01 * double(total));
+  EXPECT_GE(r.min_angle_min, 1.0);
+}
+
+TEST(HeroMesh, MovesWithTheTree) {
+  // Rotation about z keeps the lobes' reference direction (default_normal uses z), so the
+  // moved tree's shape is the moved shape; the lattice does not move, so allow a voxel.
+  const glm::quat rotation = glm::angleAxis(0.65f, glm::vec3(0, 0, 1));
+  const glm::vec3 offset(1.234f, -0.567f, 0.089f);
+  Tree moved = test_tree();
+  for (Branch& b : moved.branches)
+    for (ControlVertex& cv : b.cvs) cv.position = rotation * cv.position + offset;
+  HeroMeshOptions options = coarse();
+  options.twigs = false;
+  const HeroMesh m = make_hero_mesh(moved, options);
+  Mesh expected = hero().hero;
+  for (glm::vec3& p : expected.positions) p = rotation * p + offset;
+  EXPECT_LE(surface_distance(expected, m.hero).max, kVoxel);
+  EXPECT_NEAR(signed_volume(m.hero), signed_volume(hero().hero), 0.02 * signed_volume(hero().hero));
+}
+
+TEST(HeroMesh, ThinBranchesStayTubesBuriedInTheHero) {
+  const HeroMesh& h = hero();
+  ASSERT_GT(h.twigs.triangles.size(), 0u);
+  // Every tube vertex is outside the voxelized shapes or on their surface: nothing of a
+  // voxelized part was left as a tube.
+  std::size_t inside = 0;
+  for (const glm::vec3& p : h.twigs.positions)
+    if (union_distance(h.shapes, p) < -0.25f * kVoxel) ++inside;
+  // Only the bases of twigs (inside their parent) may be inside.
+  EXPECT_LT(inside, h.twigs.positions.size() / 5);
+}
+
+TEST(HeroMesh, CancelsCleanly) {
+  std::atomic<bool> cancel{true};
+  Progress progress;
+  progress.cancel = &cancel;
+  HeroMeshOptions options = coarse();
+  options.progress = &progress;
+  EXPECT_THROW((void)make_hero_mesh(test_tree(), options), Cancelled);
+}
+
+TEST(HeroMesh, ReportsEveryStage) {
+  const HeroMeshSummary& s = hero().summary;
+  std::vector<std::string> names;
+  for (const HeroStage& st : s.stages) names.push_back(st.name);
+  EXPECT_EQ(names, (std::vector<std::string>{"shapes", "fillets", "voxelize", "extract", "clean", "decimate", "twigs"}));
+  const std::string line = summary_line(s);
+  EXPECT_NE(line.find("voxels"), std::string::npos);
+  EXPECT_NE(line.find("voxelize"), std::string::npos);
+  EXPECT_GT(s.active_voxels, 0u);
+  EXPECT_EQ(s.faces_before, s.faces_after);
+}
+
+TEST(HeroMesh, SpeciesTreeAtCoarseVoxelsIsOneGenusZeroComponent) {
+  GrowOptions grow;
+  grow.leaves = false;
+  const Tree tree = grow_tree(bundled_species_params("black_tupelo"), grow);
+  HeroMeshOptions options;
+  options.shape.voxels_per_trunk_radius = 8.0f;
+  options.twigs = false;
+  const HeroMesh h = make_hero_mesh(tree, options);
+  const MeshCheckReport r = check_mesh(h.hero);
+  EXPECT_TRUE(r.passed()) << to_text(r);
+  EXPECT_EQ(only_component(r).genus, 0);
+}
+
+}  // namespace
+}  // namespace treekit
+namespace treekit {
+TEST(HeroMeshDebug, WorstDihedral) {
+  const HeroMesh& h = hero();
+  TriMesh m = repair_mesh(h.hero).mesh;
+  m.request_face_normals();
+  m.update_face_normals();
+  std::vector<std::pair<float, glm::vec3>> worst;
+  for (auto e : m.edges()) {
+    if (m.is_boundary(e)) continue;
+    auto h0 = m.halfedge_handle(e, 0), h1 = m.halfedge_handle(e, 1);
+    auto n0 = m.normal(m.face_handle(h0)), n1 = m.normal(m.face_handle(h1));
+    float ang = std::acos(std::clamp(float(n0 | n1), -1.0f, 1.0f)) * 57.2958f;
+    auto p = (m.point(m.to_vertex_handle(h0)) + m.point(m.from_vertex_handle(h0))) * 0.5f;
+    if (ang > 30) worst.push_back({ang, glm::vec3(p[0], p[1], p[2])});
+  }
+  std::sort(worst.begin(), worst.end(), [](auto& a, auto& b) { return a.first > b.first; });
+  for (std::size_t i = 0; i < std::min<std::size_t>(40, worst.size()); i += 1) {
+    const glm::vec3 p = worst[i].second;
+    float cd = crease_distance_in_child_radii(h, p);
+    // radius of nearest shape
+    float best = 1e9f; std::uint32_t bs = 0;
+    for (std::uint32_t s = 0; s < h.shapes.shapes.size(); ++s) { float d = shape_distance(h.shapes, s, p); if (d < best) { best = d; bs = s; } }
+    printf("%6.1f deg at %7.3f %7.3f %7.3f crease/rc %.2f nearest shape %u d %.4f\n", worst[i].first, p.x, p.y, p.z, cd, bs, best);
+  }
+  printf("edges > 30: %zu of %zu\n", worst.size(), m.n_edges());
+}
+}

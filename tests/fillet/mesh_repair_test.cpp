@@ -1,0 +1,105 @@
+#include "treekit/mesh_repair.h"
+
+#include <map>
+#include <utility>
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+namespace treekit {
+namespace {
+
+// An octahedron subdivided `levels` times and pushed onto the unit sphere, wound outward.
+Mesh sphere(int levels) {
+  Mesh m;
+  m.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  m.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  for (int l = 0; l < levels; ++l) {
+    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mid;
+    auto midpoint = [&](std::uint32_t a, std::uint32_t b) {
+      const auto key = std::minmax(a, b);
+      const auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      m.positions.push_back(glm::normalize(m.positions[a] + m.positions[b]));
+      return mid[key] = static_cast<std::uint32_t>(m.positions.size() - 1);
+    };
+    std::vector<glm::uvec3> next;
+    for (const glm::uvec3& t : m.triangles) {
+      const std::uint32_t ab = midpoint(t.x, t.y), bc = midpoint(t.y, t.z), ca = midpoint(t.z, t.x);
+      next.insert(next.end(), {{t.x, ab, ca}, {ab, t.y, bc}, {ca, bc, t.z}, {ab, bc, ca}});
+    }
+    m.triangles = std::move(next);
+  }
+  return m;
+}
+
+// Every triangle with its own three vertices, wound inward: what a raw extractor emits.
+Mesh unwelded_inward(const Mesh& in) {
+  Mesh out;
+  for (const glm::uvec3& t : in.triangles) {
+    const auto base = static_cast<std::uint32_t>(out.positions.size());
+    out.positions.insert(out.positions.end(), {in.positions[t.x], in.positions[t.y], in.positions[t.z]});
+    out.triangles.emplace_back(base, base + 2, base + 1);
+  }
+  return out;
+}
+
+long euler_characteristic(const TriMesh& m) {
+  return long(m.n_vertices()) - long(m.n_edges()) + long(m.n_faces());
+}
+
+TEST(MeshRepair, WeldsOrientsAndBuildsAClosedManifold) {
+  const Mesh ball = sphere(3);
+  const RepairResult r = repair_mesh(unwelded_inward(ball));
+  EXPECT_EQ(r.mesh.n_vertices(), ball.positions.size());
+  EXPECT_EQ(r.mesh.n_faces(), ball.triangles.size());
+  EXPECT_EQ(r.report.flipped_components, 1u);
+  EXPECT_EQ(r.report.boundary_edges, 0u);
+  EXPECT_EQ(r.report.components, 1u);
+  EXPECT_EQ(r.report.non_manifold_triangles, 0u);
+  EXPECT_EQ(euler_characteristic(r.mesh), 2);
+  EXPECT_GT(r.report.signed_volume, 0.0);
+  EXPECT_NEAR(r.report.signed_volume, signed_volume(ball), 1e-9);
+}
+
+TEST(MeshRepair, RemovesZeroAreaTrianglesWithoutOpeningTheSurface) {
+  const Mesh ball = sphere(2);
+  Mesh m = ball;
+  // Split triangle (x, y, z) at the midpoint of its edge (x, y) and close the crack with a
+  // flat triangle (x, y, mid): closed and manifold, but one triangle has zero area.
+  const glm::uvec3 t = m.triangles[0];
+  const auto mid = static_cast<std::uint32_t>(m.positions.size());
+  m.positions.push_back(0.5f * (m.positions[t.x] + m.positions[t.y]));
+  m.triangles[0] = {t.x, mid, t.z};
+  m.triangles.push_back({mid, t.y, t.z});
+  m.triangles.push_back({t.x, t.y, mid});
+
+  const RepairResult r = repair_mesh(m);
+  EXPECT_GE(r.report.degenerate_removed, 1u);
+  EXPECT_EQ(r.report.degenerate_left, 0u);
+  EXPECT_EQ(r.report.boundary_edges, 0u);
+  EXPECT_EQ(r.mesh.n_faces(), ball.triangles.size());
+  EXPECT_EQ(euler_characteristic(r.mesh), 2);
+  EXPECT_NEAR(r.report.signed_volume, signed_volume(ball), 1e-6);
+}
+
+TEST(MeshRepair, CountsComponents) {
+  Mesh two = sphere(1);
+  Mesh shifted = sphere(1);
+  for (glm::vec3& p : shifted.positions) p += glm::vec3(5, 0, 0);
+  append(two, shifted);
+  const RepairResult r = repair_mesh(two);
+  EXPECT_EQ(r.report.components, 2u);
+  EXPECT_EQ(r.report.flipped_components, 0u);
+}
+
+TEST(MeshRepair, RoundTripsThroughToMesh) {
+  const Mesh ball = sphere(2);
+  const RepairResult r = repair_mesh(ball);
+  const Mesh back = to_mesh(r.mesh);
+  EXPECT_EQ(back.positions, ball.positions);
+  EXPECT_EQ(back.triangles, ball.triangles);
+}
+
+}  // namespace
+}  // namespace treekit
