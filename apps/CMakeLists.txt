@@ -1,8 +1,10 @@
 add_executable(treekit
+  cmd_check.cpp
   cmd_convert.cpp
   cmd_fillet.cpp
   cmd_grow.cpp
   cmd_info.cpp
+  cmd_mesh.cpp
   cmd_species.cpp
   main.cpp
   terminal.cpp

@@ -10,5 +10,7 @@ void add_info_command(CLI::App& app);
 void add_convert_command(CLI::App& app);
 void add_fillet_command(CLI::App& app);
 void add_species_command(CLI::App& app);
+void add_mesh_command(CLI::App& app);
+void add_check_command(CLI::App& app);
 
 }  // namespace treekit::cli

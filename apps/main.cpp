@@ -24,6 +24,8 @@ int main(int argc, char** argv) {
   treekit::cli::add_info_command(app);
   treekit::cli::add_convert_command(app);
   treekit::cli::add_species_command(app);
+  treekit::cli::add_mesh_command(app);
+  treekit::cli::add_check_command(app);
   treekit::cli::add_fillet_command(app);
 
   try {

@@ -32,3 +32,20 @@ treekit_add_test_suite(cli_tests
   SOURCES cli/cli_test.cpp
   LIBS)
 add_dependencies(cli_tests treekit)
+
+# Tubes, leaves, mesh files and checks; the glTF validator runs when node is present.
+treekit_add_test_suite(meshing_tests
+  SOURCES
+    meshing/gltf_validator_test.cpp
+    meshing/leaves_test.cpp
+    meshing/mesh_check_test.cpp
+    meshing/mesh_io_test.cpp
+    meshing/species_tubes_test.cpp
+    meshing/tubes_test.cpp
+  LIBS treekit::meshing TinyGLTF::TinyGLTF TBB::tbb nlohmann_json::nlohmann_json)
+find_program(TREEKIT_NODE_EXECUTABLE node)
+find_program(TREEKIT_NPM_EXECUTABLE npm)
+target_compile_definitions(meshing_tests PRIVATE
+  TREEKIT_GLTF_VALIDATOR_DIR="${CMAKE_CURRENT_SOURCE_DIR}/gltf_validator"
+  TREEKIT_NODE="${TREEKIT_NODE_EXECUTABLE}"
+  TREEKIT_NPM="${TREEKIT_NPM_EXECUTABLE}")

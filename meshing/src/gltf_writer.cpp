@@ -147,7 +147,7 @@ std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions
   const int bark_material = b.material("bark", scene.bark_color, 0.9, false);
   const bool leaves = !scene.merged_leaves.empty() || (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty());
   const int leaf_material = leaves ? b.material("leaf", scene.leaf_color, 0.7, true) : -1;
-  if (!scene.bark.empty()) b.node("bark", b.mesh("bark", to_y_up(split_uv_seams(scene.bark)), bark_material, options));
+  if (!scene.bark.empty()) b.node("bark", b.mesh("bark", to_y_up(split_uv_seams(scene.bark, scene.bark_uv_poles)), bark_material, options));
   if (!scene.merged_leaves.empty())
     b.node("leaves", b.mesh("leaves", to_y_up(scene.merged_leaves), leaf_material, options));
   if (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty()) {

@@ -92,7 +92,8 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
     const std::uint32_t root = vertex_sets.find(mesh.triangles[t][0]);
     if (component_of_root[root] < 0) {
       component_of_root[root] = static_cast<std::int64_t>(report.components.size());
-      report.components.emplace_back().index = report.components.size() - 1;
+      ComponentReport& added = report.components.emplace_back();
+      added.index = report.components.size() - 1;
     }
     triangle_component[t] = static_cast<std::uint32_t>(component_of_root[root]);
     ComponentReport& c = report.components[triangle_component[t]];

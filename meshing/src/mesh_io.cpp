@@ -7,7 +7,8 @@
 #include <cstring>
 #include <string>
 #include <string_view>
-#include <unordered_map>
+#include <map>
+#include <tuple>
 
 #include "treekit/errors.h"
 #include "treekit/file_util.h"
@@ -181,6 +182,52 @@ class PlyBody {
   std::size_t line_;
   std::size_t pos_ = 0;
 };
+
+// UVs per triangle corner: across the seam the corners below u = 0.5 move to u + 1, and
+// poles (cap centres, apices: no angle around the axis) take the mean u of the other
+// corners, so interpolation inside every triangle is continuous. `changed` marks corners
+// whose UV differs from their vertex's.
+struct CornerUvs {
+  std::vector<glm::vec2> uv;  // 3 per triangle
+  std::vector<char> changed;
+};
+
+CornerUvs corner_uvs(const Mesh& m, const std::vector<std::uint32_t>& poles) {
+  std::vector<char> is_pole(m.positions.size(), 0);
+  for (std::uint32_t p : poles)
+    if (p < is_pole.size()) is_pole[p] = 1;
+  CornerUvs c;
+  c.uv.resize(3 * m.triangles.size());
+  c.changed.assign(3 * m.triangles.size(), 0);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+    float lo = 2.0f, hi = -2.0f;
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t v = m.triangles[t][k];
+      c.uv[3 * t + k] = m.uvs[v];
+      if (is_pole[v]) continue;
+      lo = std::min(lo, m.uvs[v].x);
+      hi = std::max(hi, m.uvs[v].x);
+    }
+    float sum = 0.0f;
+    int count = 0;
+    for (int k = 0; k < 3; ++k) {
+      glm::vec2& uv = c.uv[3 * t + k];
+      if (is_pole[m.triangles[t][k]]) continue;
+      if (hi - lo > 0.5f && uv.x < 0.5f) {
+        uv.x += 1.0f;
+        c.changed[3 * t + k] = 1;
+      }
+      sum += uv.x;
+      ++count;
+    }
+    for (int k = 0; k < 3; ++k)
+      if (is_pole[m.triangles[t][k]] && count > 0) {
+        c.uv[3 * t + k].x = sum / float(count);
+        c.changed[3 * t + k] = c.uv[3 * t + k] != m.uvs[m.triangles[t][k]];
+      }
+  }
+  return c;
+}
 
 template <typename T>
 void put(std::string& out, T v) {
@@ -446,26 +493,24 @@ Mesh read_ply(const std::filesystem::path& path) {
   return mesh;
 }
 
-Mesh split_uv_seams(const Mesh& mesh) {
+Mesh split_uv_seams(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
   if (mesh.uvs.empty()) return mesh;
+  const CornerUvs corners = corner_uvs(mesh, poles);
   Mesh out = mesh;
-  std::unordered_map<std::uint32_t, std::uint32_t> wrapped;  // vertex -> its copy at u + 1
-  for (glm::uvec3& t : out.triangles) {
-    const float lo = std::min({mesh.uvs[t[0]].x, mesh.uvs[t[1]].x, mesh.uvs[t[2]].x});
-    const float hi = std::max({mesh.uvs[t[0]].x, mesh.uvs[t[1]].x, mesh.uvs[t[2]].x});
-    if (hi - lo <= 0.5f) continue;
+  std::map<std::tuple<std::uint32_t, float, float>, std::uint32_t> copies;
+  for (std::size_t t = 0; t < out.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k) {
-      const std::uint32_t v = t[k];
-      if (mesh.uvs[v].x >= 0.5f) continue;
-      auto [it, inserted] = wrapped.try_emplace(v, static_cast<std::uint32_t>(out.positions.size()));
+      if (!corners.changed[3 * t + k]) continue;
+      const std::uint32_t v = mesh.triangles[t][k];
+      const glm::vec2 uv = corners.uv[3 * t + k];
+      auto [it, inserted] = copies.try_emplace({v, uv.x, uv.y}, static_cast<std::uint32_t>(out.positions.size()));
       if (inserted) {
         out.positions.push_back(mesh.positions[v]);
         if (!out.normals.empty()) out.normals.push_back(mesh.normals[v]);
-        out.uvs.push_back(mesh.uvs[v] + glm::vec2(1.0f, 0.0f));
+        out.uvs.push_back(uv);
       }
-      t[k] = it->second;
+      out.triangles[t][k] = it->second;
     }
-  }
   return out;
 }
 
@@ -480,9 +525,10 @@ void write_scene(const std::filesystem::path& path, const MeshScene& scene, cons
     case MeshFormat::Obj: write_obj(path, scene, options); return;
     case MeshFormat::Glb: write_glb(path, scene, options); return;
     case MeshFormat::Ply: {
+      // append() keeps an attribute only when both sides have it: skip empty parts.
       Mesh all = scene.bark;
-      append(all, scene.merged_leaves);
-      append(all, merge_leaves(scene.leaf_prototype, scene.leaf_instances));
+      if (!scene.merged_leaves.empty()) append(all, scene.merged_leaves);
+      if (!scene.leaf_instances.empty()) append(all, merge_leaves(scene.leaf_prototype, scene.leaf_instances));
       write_ply(path, all, options);
       return;
     }
@@ -496,7 +542,7 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
   mtl.replace_extension(".mtl");
   std::string out = "# treekit tube mesh, Z up, metres\nmtllib " + mtl.filename().string() + "\n";
   std::uint32_t v_base = 1, vt_base = 1, vn_base = 1;
-  auto emit = [&](const char* name, const Mesh& m) {
+  auto emit = [&](const char* name, const Mesh& m, const std::vector<std::uint32_t>& poles) {
     if (m.empty()) return;
     const bool normals = options.normals && !m.normals.empty();
     const bool uvs = options.uvs && !m.uvs.empty();
@@ -526,19 +572,18 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
     std::vector<glm::uvec3> tri_vt;
     if (uvs) {
       vts = m.uvs;
-      std::unordered_map<std::uint32_t, std::uint32_t> wrapped;
+      const CornerUvs corners = corner_uvs(m, poles);
+      std::map<std::tuple<std::uint32_t, float, float>, std::uint32_t> extra;
       tri_vt.reserve(m.triangles.size());
-      for (const glm::uvec3& t : m.triangles) {
-        glm::uvec3 tv = t;
-        const float lo = std::min({m.uvs[t[0]].x, m.uvs[t[1]].x, m.uvs[t[2]].x});
-        const float hi = std::max({m.uvs[t[0]].x, m.uvs[t[1]].x, m.uvs[t[2]].x});
-        if (hi - lo > 0.5f)
-          for (int k = 0; k < 3; ++k)
-            if (m.uvs[t[k]].x < 0.5f) {
-              auto [it, inserted] = wrapped.try_emplace(t[k], static_cast<std::uint32_t>(vts.size()));
-              if (inserted) vts.push_back(m.uvs[t[k]] + glm::vec2(1.0f, 0.0f));
-              tv[k] = it->second;
-            }
+      for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+        glm::uvec3 tv = m.triangles[t];
+        for (int k = 0; k < 3; ++k) {
+          if (!corners.changed[3 * t + k]) continue;
+          const glm::vec2 uv = corners.uv[3 * t + k];
+          auto [it, inserted] = extra.try_emplace({tv[k], uv.x, uv.y}, static_cast<std::uint32_t>(vts.size()));
+          if (inserted) vts.push_back(uv);
+          tv[k] = it->second;
+        }
         tri_vt.push_back(tv);
       }
       for (const glm::vec2& uv : vts) {
@@ -569,11 +614,11 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
     if (normals) vn_base += static_cast<std::uint32_t>(m.normals.size());
     if (uvs) vt_base += static_cast<std::uint32_t>(vts.size());
   };
-  emit("bark", scene.bark);
+  emit("bark", scene.bark, scene.bark_uv_poles);
   if (leaves) {
     Mesh all_leaves = scene.merged_leaves;
-    append(all_leaves, instanced);
-    emit("leaves", all_leaves);
+    if (!instanced.empty()) append(all_leaves, instanced);
+    emit("leaves", all_leaves, {});
   }
   auto colour = [](const char* name, glm::vec3 c) {
     std::string s = std::string("newmtl ") + name + "\nKd ";

@@ -34,6 +34,9 @@ struct Ring {
   bool apex = false;    // radius too small for a ring: a single vertex on the axis
 };
 
+// Below this radius a ring is a point: such rings are dropped or become apices.
+float smallest_ring_radius(const TubeOptions& options) { return std::max(1e-6f, 1e-3f * options.tolerance); }
+
 float lobe_scale(int lobes, float lobe_depth) { return lobes > 0 ? 1.0f + std::abs(lobe_depth) : 1.0f; }
 float outer_radius(const Ring& r) { return r.radius * lobe_scale(r.lobes, r.lobe_depth); }
 
@@ -41,30 +44,40 @@ std::string branch_name(const Tree& tree, std::uint32_t index) {
   return "branch " + std::to_string(tree.branches[index].id);
 }
 
-// Splits [u0, u1] until the outer fibre of the tube deviates from its chord by at most
-// `tolerance`: the curve's own sagitta plus the radius's share of the bend.
-void refine(const BranchCurve& curve, float u0, float u1, const CurvePoint& p0, const CurvePoint& p1,
-            float radius_scale, float tolerance, int depth, std::vector<float>& out) {
-  const float um = 0.5f * (u0 + u1);
-  const CurvePoint pm = evaluate(curve, um);
+// Parameter of the fraction n / 2^kMaxRefinement of CV segment s, computed the way
+// rotation_minimising_frames computes its grid (knot + length * fraction, the fraction exact
+// in float), so that samples on that grid hit it bit for bit and get the grid's frame
+// instead of a reflection across a vanishing step.
+float segment_parameter(const BranchCurve& curve, std::size_t s, int n) {
+  const float k0 = curve.knots[s], h = curve.knots[s + 1] - k0;
+  return n == (1 << kMaxRefinement) ? curve.knots[s + 1] : k0 + h * (float(n) / float(1 << kMaxRefinement));
+}
+
+// Splits the fractions [n0, n1] of segment s until the outer fibre of the tube deviates
+// from its chord by at most `tolerance`: the curve's own sagitta plus the radius's share
+// of the bend.
+void refine(const BranchCurve& curve, std::size_t s, int n0, int n1, const CurvePoint& p0, const CurvePoint& p1,
+            float radius_scale, float tolerance, std::vector<float>& out) {
+  const int nm = (n0 + n1) / 2;
+  const CurvePoint pm = evaluate(curve, segment_parameter(curve, s, nm));
   const float sagitta = glm::length(pm.position - 0.5f * (p0.position + p1.position));
   const float half_bend = 0.5f * std::acos(std::clamp(glm::dot(p0.tangent, p1.tangent), -1.0f, 1.0f));
   const float radius = std::max({p0.radius, pm.radius, p1.radius}) * radius_scale;
   const float deviation = sagitta + radius * (1.0f - std::cos(half_bend));
-  if (depth < kMaxRefinement && deviation > tolerance) {
-    refine(curve, u0, um, p0, pm, radius_scale, tolerance, depth + 1, out);
-    refine(curve, um, u1, pm, p1, radius_scale, tolerance, depth + 1, out);
+  if (n1 - n0 > 1 && deviation > tolerance) {
+    refine(curve, s, n0, nm, p0, pm, radius_scale, tolerance, out);
+    refine(curve, s, nm, n1, pm, p1, radius_scale, tolerance, out);
   } else {
-    out.push_back(u1);
+    out.push_back(segment_parameter(curve, s, n1));
   }
 }
 
 std::vector<float> ring_parameters(const BranchCurve& curve, float radius_scale, float tolerance) {
   std::vector<float> us{0.0f};
-  for (std::size_t s = 0; s + 1 < curve.knots.size(); ++s) {
-    const float u0 = curve.knots[s], u1 = curve.knots[s + 1];
-    refine(curve, u0, u1, evaluate(curve, u0), evaluate(curve, u1), radius_scale, tolerance, 0, us);
-  }
+  constexpr int kFull = 1 << kMaxRefinement;
+  for (std::size_t s = 0; s + 1 < curve.knots.size(); ++s)
+    refine(curve, s, 0, kFull, evaluate(curve, curve.knots[s]), evaluate(curve, curve.knots[s + 1]), radius_scale,
+           tolerance, us);
   return us;
 }
 
@@ -120,7 +133,7 @@ std::vector<Ring> chain_rings(const Tree& tree, const std::vector<std::uint32_t>
 // ring lies strictly in front of the previous ring's plane and behind the next one's.
 void space_rings(std::vector<Ring>& rings, const Tree& tree, const TubeOptions& options) {
   const float min_spacing = std::max(1e-6f, 0.01f * options.tolerance);
-  const float min_radius = std::max(1e-6f, 1e-3f * options.tolerance);
+  const float min_radius = smallest_ring_radius(options);
   auto fail = [&](const char* what) {
     throw InvalidTree(branch_name(tree, rings.front().branch) + ": " + what + "; its tube cannot be meshed");
   };
@@ -139,8 +152,21 @@ void space_rings(std::vector<Ring>& rings, const Tree& tree, const TubeOptions& 
   if (kept.size() < 2) fail("chain is shorter than the smallest ring spacing");
   kept.front().forced = kept.back().forced = true;
 
-  for (std::size_t i = 1; i + 1 < kept.size(); ++i)
-    if (kept[i].radius < min_radius && !kept[i].forced) kept[i].radius = min_radius;
+  // Vanishing rings inside the chain go (a joint keeps a minimal ring).
+  {
+    std::vector<Ring> thick;
+    thick.reserve(kept.size());
+    for (std::size_t i = 0; i < kept.size(); ++i) {
+      Ring r = kept[i];
+      const bool end = i == 0 || i + 1 == kept.size();
+      if (!end && r.radius < min_radius) {
+        if (!r.forced) continue;
+        r.radius = min_radius;
+      }
+      thick.push_back(r);
+    }
+    kept = std::move(thick);
+  }
 
   for (int pass = 0; pass < 64; ++pass) {
     bool changed = false;
@@ -192,7 +218,7 @@ void space_rings(std::vector<Ring>& rings, const Tree& tree, const TubeOptions& 
 
 struct ChainBuilder {
   Mesh mesh;
-  std::vector<std::uint32_t> triangle_branch, vertex_branch, cap_centres;
+  std::vector<std::uint32_t> triangle_branch, vertex_branch, cap_centres, poles;
   std::vector<float> vertex_u;
 
   std::uint32_t vertex(glm::vec3 p, glm::vec3 n, glm::vec2 uv, std::uint32_t branch, float u) {
@@ -266,10 +292,12 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain, 
   bool start_is_apex = first.apex;
   if (first.apex) {
     start_point = out.vertex(first.centre, -first.tangent, {0.0f, first.arc}, first.branch, first.u);
+    out.poles.push_back(start_point);
   } else {
     prev_sides = ring_sides(first.radius, first.lobes, first.lobe_depth, options);
     const std::uint32_t centre = out.vertex(first.centre, -first.tangent, {0.0f, first.arc}, first.branch, first.u);
     out.cap_centres.push_back(centre);
+    out.poles.push_back(centre);
     prev_first = out.ring(first, prev_sides, 0.0f, 1.0f, 0.0f, first.arc);
     out.fan_behind(centre, prev_first, prev_sides, first.branch);
   }
@@ -280,6 +308,7 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain, 
     // ring carries its parent's index, so a continuation starts right after its joint.
     if (r.apex) {  // a cone to the tip point
       const std::uint32_t tip = out.vertex(r.centre, r.tangent, {0.0f, r.arc}, r.branch, r.u);
+      out.poles.push_back(tip);
       out.fan_ahead(prev_first, prev_sides, tip, r.branch);
       break;
     }
@@ -293,6 +322,7 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain, 
       if (options.tip_cap == TipCap::Flat) {
         const std::uint32_t centre = out.vertex(r.centre, r.tangent, {0.0f, r.arc}, r.branch, r.u);
         out.cap_centres.push_back(centre);
+        out.poles.push_back(centre);
         out.fan_ahead(prev_first, prev_sides, centre, r.branch);
       } else {
         // A hemisphere: rings every angle step whose chord stays within the tolerance.
@@ -312,6 +342,7 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain, 
         }
         const std::uint32_t tip = out.vertex(r.centre + r.radius * r.tangent, r.tangent,
                                              {0.0f, r.arc + 0.5f * kPi * r.radius}, r.branch, r.u);
+        out.poles.push_back(tip);
         out.fan_ahead(prev_first, prev_sides, tip, r.branch);
       }
     }
@@ -323,6 +354,7 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain, 
   result.vertex_branch = std::move(out.vertex_branch);
   result.vertex_u = std::move(out.vertex_u);
   result.cap_centres = std::move(out.cap_centres);
+  result.poles = std::move(out.poles);
   TubePiece piece;
   piece.branches = chain;
   piece.vertex_count = static_cast<std::uint32_t>(result.mesh.positions.size());
@@ -339,6 +371,7 @@ void append_tube(TubeMesh& to, const TubeMesh& from) {
   to.vertex_branch.insert(to.vertex_branch.end(), from.vertex_branch.begin(), from.vertex_branch.end());
   to.vertex_u.insert(to.vertex_u.end(), from.vertex_u.begin(), from.vertex_u.end());
   for (std::uint32_t c : from.cap_centres) to.cap_centres.push_back(c + vertex_offset);
+  for (std::uint32_t p : from.poles) to.poles.push_back(p + vertex_offset);
   for (TubePiece p : from.pieces) {
     p.first_vertex += vertex_offset;
     p.first_triangle += triangle_offset;
@@ -383,10 +416,10 @@ std::vector<std::vector<std::uint32_t>> tube_chains(const Tree& tree, const Tube
     if (p >= 0 && options.max_level >= 0 && !included[static_cast<std::size_t>(p)] &&
         tree.branches[static_cast<std::size_t>(p)].level > options.max_level)
       keep = false;
-    if (keep && options.min_radius > 0.0f) {
+    if (keep) {  // a branch of zero radius has no tube
       float largest = 0.0f;
       for (const ControlVertex& cv : b.cvs) largest = std::max(largest, cv.radius);
-      keep = largest >= options.min_radius;
+      keep = largest >= std::max(options.min_radius, smallest_ring_radius(options));
     }
     if (keep && options.branch_filter) keep = options.branch_filter(b);
     included[i] = keep ? 1 : 0;

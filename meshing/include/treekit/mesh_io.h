@@ -38,6 +38,7 @@ struct MeshWriteOptions {
 // instances of one prototype (in prototype space, see leaves.h).
 struct MeshScene {
   Mesh bark;
+  std::vector<std::uint32_t> bark_uv_poles;  // bark vertices with no angle around (TubeMesh::poles)
   Mesh merged_leaves;
   Mesh leaf_prototype;
   std::vector<LeafInstance> leaf_instances;
@@ -64,8 +65,10 @@ void write_glb(const std::filesystem::path& path, const MeshScene& scene, const 
 // The GLB bytes write_glb writes.
 std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions& options = {});
 
-// Duplicates the vertices of triangles that span the u = 0 seam (UVs that wrap around),
-// giving them u + 1, so interpolated UVs are continuous. Positions become duplicated.
-Mesh split_uv_seams(const Mesh& mesh);
+// Duplicates vertices so that UVs interpolate continuously: corners of triangles that span
+// the u = 0 seam get u + 1, and each pole (a vertex with no angle around, e.g. a cap
+// centre) gets, per triangle, the mean u of the triangle's other corners. Positions
+// become duplicated (a render mesh, no longer watertight by index).
+Mesh split_uv_seams(const Mesh& mesh, const std::vector<std::uint32_t>& poles = {});
 
 }  // namespace treekit

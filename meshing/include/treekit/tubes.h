@@ -33,6 +33,7 @@
 // The base cap is flat (a fan around a centre vertex on the axis); the tip cap is a
 // hemisphere or flat; a ring of zero radius at either end becomes a cone apex.
 //
+// Branches whose radius is zero everywhere (below 1e-3 · tolerance) have no tube.
 // Degenerate input: a chain whose curve folds back onto itself at a joint (the two
 // tangents opposite), or where no ring survives, throws InvalidTree naming the branch.
 
@@ -79,6 +80,7 @@ struct TubeMesh {
   std::vector<std::uint32_t> vertex_branch;    // per vertex: branch index
   std::vector<float> vertex_u;                 // per vertex: curve parameter on that branch
   std::vector<std::uint32_t> cap_centres;      // vertices at the centre of flat caps (on the axis)
+  std::vector<std::uint32_t> poles;            // cap centres and apices: no angle around, UV u arbitrary
   std::vector<TubePiece> pieces;               // in the order of the tree's topology
 };
 

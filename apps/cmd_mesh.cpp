@@ -1,0 +1,135 @@
+// treekit mesh: tube meshes of a tree's branches, with leaves, to OBJ, PLY or GLB.
+
+#include <algorithm>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "commands.h"
+#include "terminal.h"
+#include "treekit/errors.h"
+#include "treekit/leaves.h"
+#include "treekit/mesh_check.h"
+#include "treekit/mesh_io.h"
+#include "treekit/tree_io.h"
+#include "treekit/tubes.h"
+
+namespace treekit::cli {
+namespace {
+
+struct MeshArgs {
+  std::string input;
+  std::string output;
+  std::string leaves = "instanced";
+  std::string leaf_shape;
+  int max_level = -1;
+  float tolerance = TubeOptions{}.tolerance;
+  std::string junctions = "stitch";
+  std::string tip = "rounded";
+  bool no_verify = false;
+};
+
+// The branches of the tube piece that holds `triangle`, as ids.
+std::string piece_branches(const Tree& tree, const TubeMesh& tubes, std::uint32_t triangle) {
+  for (const TubePiece& p : tubes.pieces) {
+    if (triangle < p.first_triangle || triangle >= p.first_triangle + p.triangle_count) continue;
+    std::string s;
+    for (std::size_t i = 0; i < p.branches.size(); ++i) {
+      if (i == 4) {
+        s += ", ...";
+        break;
+      }
+      s += (i ? ", " : "") + std::to_string(tree.branches[p.branches[i]].id);
+    }
+    return (p.branches.size() > 1 ? "branches " : "branch ") + s;
+  }
+  return "unknown branch";
+}
+
+void run_mesh(const MeshArgs& args) {
+  const MeshFormat format = mesh_format(args.output);
+  const Tree tree = read_tree(args.input);
+  ProgressBar bar;
+
+  TubeOptions tube;
+  tube.tolerance = args.tolerance;
+  tube.max_level = args.max_level;
+  tube.junctions = args.junctions == "overlap" ? TubeOptions::Junctions::Overlap : TubeOptions::Junctions::Stitch;
+  tube.tip_cap = args.tip == "flat" ? TipCap::Flat : TipCap::Rounded;
+  tube.progress = bar.progress();
+  const TubeMesh tubes = make_tubes(tree, tube);
+
+  // Nothing is written unless every tube piece is a closed, outward-oriented 2-manifold
+  // (and, unless --no-verify, free of self-intersections).
+  MeshCheckOptions check;
+  check.check_self_intersections = !args.no_verify;
+  check.progress = bar.progress();
+  const MeshCheckReport report = check_mesh(tubes.mesh, check);
+  for (const ComponentReport& c : report.components)
+    if (!c.passed())
+      throw InvalidTree(args.input + ": the tube of " + piece_branches(tree, tubes, c.triangle_indices.front()) +
+                        " is not a valid closed mesh (" + c.problems.front() + "); nothing written");
+
+  MeshScene scene;
+  scene.bark = tubes.mesh;
+  scene.bark_uv_poles = tubes.poles;
+  scene.bark_color = tree.style.bark_color;
+  scene.leaf_color = tree.style.leaf_color;
+  std::size_t leaf_count = 0;
+  if (args.leaves != "none" && !tree.leaves.empty()) {
+    Mesh prototype;
+    if (args.leaf_shape.empty()) {
+      const LeafShape shape = tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade : tree.style.leaf_shape;
+      prototype = make_leaf_prototype(shape, {.aspect = tree.style.leaf_aspect});
+    } else if (args.leaf_shape == "quad") {
+      prototype = make_quad_leaf({.aspect = tree.style.leaf_aspect});
+    } else if (args.leaf_shape == "blade") {
+      prototype = make_blade_leaf({.aspect = tree.style.leaf_aspect});
+    } else {
+      prototype = read_leaf_prototype(args.leaf_shape);
+    }
+    std::vector<LeafInstance> instances = leaf_instances(tree, {.max_level = args.max_level});
+    leaf_count = instances.size();
+    if (args.leaves == "merged" || format != MeshFormat::Glb) {
+      scene.merged_leaves = merge_leaves(prototype, instances);
+    } else {
+      scene.leaf_prototype = std::move(prototype);
+      scene.leaf_instances = std::move(instances);
+    }
+  }
+  throw_if_cancelled(bar.progress());
+  write_scene(args.output, scene);
+  bar.finish();
+  std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s\n", args.output.c_str(),
+              tubes.mesh.triangles.size(), tubes.pieces.size(), leaf_count,
+              leaf_count == 0 ? "" : (scene.leaf_instances.empty() ? " (merged)" : " (instanced)"));
+}
+
+}  // namespace
+
+void add_mesh_command(CLI::App& app) {
+  auto args = std::make_shared<MeshArgs>();
+  CLI::App* cmd = app.add_subcommand("mesh", "Tube meshes of a tree's branches, with leaves, to OBJ, PLY or GLB");
+  cmd->add_option("input", args->input, "Tree file (.tree or .tree.json)")->required();
+  cmd->add_option("-o,--output", args->output, "Mesh file: .obj, .ply or .glb")->required();
+  cmd->add_option("--leaves", args->leaves, "Leaves as GLB instances, merged geometry, or none (OBJ and PLY always merge)")
+      ->check(CLI::IsMember({"instanced", "merged", "none"}))
+      ->default_str("instanced");
+  cmd->add_option("--leaf-shape", args->leaf_shape, "Leaf prototype: quad, blade, or an OBJ/PLY file (default: the tree's style)");
+  cmd->add_option("--max-level", args->max_level, "Leave out branches above this level (-1: all)")->default_str("-1");
+  cmd->add_option("--tolerance", args->tolerance, "Largest distance from the mesh to the ideal tube, metres")
+      ->check(CLI::PositiveNumber)
+      ->default_str(std::to_string(args->tolerance));
+  cmd->add_option("--junctions", args->junctions, "Stitch branches that continue one another, or overlap separate tubes")
+      ->check(CLI::IsMember({"overlap", "stitch"}))
+      ->default_str("stitch");
+  cmd->add_option("--tip", args->tip, "Tip caps: rounded or flat")->check(CLI::IsMember({"rounded", "flat"}))->default_str("rounded");
+  cmd->add_flag("--no-verify", args->no_verify, "Skip the self-intersection check before writing (topology is still checked)");
+  cmd->footer(
+      "Examples:\n"
+      "  treekit mesh tupelo.tree -o tupelo.glb\n"
+      "  treekit mesh tupelo.tree -o tupelo.obj --leaves none --max-level 2 --tolerance 0.005");
+  cmd->callback([args] { run_mesh(*args); });
+}
+
+}  // namespace treekit::cli
