@@ -3,3 +3,19 @@
 add_executable(grow_bench grow_bench.cpp)
 target_link_libraries(grow_bench PRIVATE treekit::tree benchmark::benchmark)
 treekit_set_warnings(grow_bench)
+
+add_executable(tree_io_bench tree_io_bench.cpp)
+target_link_libraries(tree_io_bench PRIVATE treekit::tree benchmark::benchmark)
+treekit_set_warnings(tree_io_bench)
+
+add_executable(fillet_bench fillet_bench.cpp)
+target_link_libraries(fillet_bench PRIVATE treekit::fillet treekit::meshing OpenMeshCore OpenVDB::openvdb benchmark::benchmark)
+treekit_set_warnings(fillet_bench)
+
+add_executable(pose_bench pose_bench.cpp)
+target_link_libraries(pose_bench PRIVATE treekit::tree benchmark::benchmark TBB::tbb)
+treekit_set_warnings(pose_bench)
+
+add_executable(tubes_bench tubes_bench.cpp)
+target_link_libraries(tubes_bench PRIVATE treekit::meshing treekit::tree benchmark::benchmark)
+treekit_set_warnings(tubes_bench)

@@ -7,6 +7,8 @@
 #include <cstring>
 #include <limits>
 
+#include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
 #include <nlohmann/json.hpp>
 
 #include "treekit/curve.h"
@@ -32,6 +34,8 @@ constexpr std::size_t kCv32Bytes = 16;
 constexpr std::size_t kCv16Bytes = 8;
 constexpr std::size_t kCv16HeaderBytes = 32;
 constexpr std::size_t kLeafRecordBytes = 28;
+constexpr std::size_t kLeaf16HeaderBytes = 8;
+constexpr std::size_t kLeaf16RecordBytes = 16;
 constexpr std::uint32_t kSectionCritical = 1u;  // a reader that does not know it must refuse the file
 constexpr std::uint16_t kBranchContinuesParent = 1u;
 
@@ -40,7 +44,8 @@ constexpr std::uint32_t tag(const char (&s)[5]) {
          std::uint32_t(std::uint8_t(s[2])) << 16 | std::uint32_t(std::uint8_t(s[3])) << 24;
 }
 constexpr std::uint32_t kMeta = tag("META"), kBranches = tag("BRCH"), kCv32 = tag("CV32"),
-                        kCv16 = tag("CV16"), kLeaves = tag("LEAF");
+                        kCv16 = tag("CV16"), kLeaves = tag("LEAF"),
+                        kLeaves16 = tag("LF16");
 
 std::string tag_name(std::uint32_t t) {
   std::string s(4, ' ');
@@ -53,13 +58,19 @@ std::string tag_name(std::uint32_t t) {
 
 class ByteWriter {
  public:
+  void reserve(std::size_t n) { out_.reserve(n); }
   template <class T>
   void put(T v) {
     static_assert(std::is_trivially_copyable_v<T>);
-    const auto* p = reinterpret_cast<const std::byte*>(&v);
-    out_.insert(out_.end(), p, p + sizeof(T));
+    const std::size_t at = out_.size();
+    out_.resize(at + sizeof(T));
+    std::memcpy(out_.data() + at, &v, sizeof(T));
   }
-  void put_bytes(std::span<const std::byte> b) { out_.insert(out_.end(), b.begin(), b.end()); }
+  void put_bytes(std::span<const std::byte> b) {
+    const std::size_t at = out_.size();
+    out_.resize(at + b.size());
+    if (!b.empty()) std::memcpy(out_.data() + at, b.data(), b.size());
+  }
   std::size_t size() const { return out_.size(); }
   std::vector<std::byte>& bytes() { return out_; }
 
@@ -329,8 +340,9 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
     }
     sections.push_back({kCv16, kSectionCritical, std::move(w.bytes())});
   }
-  if (!tree.leaves.empty()) {
+  if (!tree.leaves.empty() && !options.quantize) {
     ByteWriter w;
+    w.reserve(tree.leaves.size() * kLeafRecordBytes);
     for (const Leaf& l : tree.leaves) {
       w.put<std::uint32_t>(l.branch);
       w.put<float>(l.u);
@@ -341,6 +353,27 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
       w.put<float>(l.scale);
     }
     sections.push_back({kLeaves, 0, std::move(w.bytes())});
+  } else if (!tree.leaves.empty()) {
+    // 16 bytes a leaf: u and scale as 16-bit fractions, the orientation as four signed
+    // 16-bit components (renormalised on reading; error below 1e-4 rad).
+    float max_scale = 0.0f;
+    for (const Leaf& l : tree.leaves) max_scale = std::max(max_scale, l.scale);
+    ByteWriter w;
+    w.reserve(kLeaf16HeaderBytes + tree.leaves.size() * kLeaf16RecordBytes);
+    w.put<float>(max_scale);
+    w.put<std::uint32_t>(0);
+    auto snorm = [](float v) { return static_cast<std::int16_t>(std::lround(std::clamp(v, -1.0f, 1.0f) * 32767.0f)); };
+    for (const Leaf& l : tree.leaves) {
+      w.put<std::uint32_t>(l.branch);
+      w.put<std::uint16_t>(static_cast<std::uint16_t>(std::lround(std::clamp(l.u, 0.0f, 1.0f) * 65535.0f)));
+      w.put<std::uint16_t>(static_cast<std::uint16_t>(
+          std::max(1L, std::lround(std::clamp(l.scale / max_scale, 0.0f, 1.0f) * 65535.0f))));
+      w.put(snorm(l.orientation.w));
+      w.put(snorm(l.orientation.x));
+      w.put(snorm(l.orientation.y));
+      w.put(snorm(l.orientation.z));
+    }
+    sections.push_back({kLeaves16, 0, std::move(w.bytes())});
   }
 
   ByteWriter payload;
@@ -387,7 +420,7 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
 
   Tree tree;
   std::span<const std::byte> branch_data, cv_data, leaf_data, meta_data;
-  std::uint32_t cv_tag = 0;
+  std::uint32_t cv_tag = 0, leaf_tag = 0;
   ByteReader r(payload, source, "sections");
   for (std::uint32_t s = 0; s < section_count; ++s) {
     const auto t = r.get<std::uint32_t>();
@@ -406,7 +439,11 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
       if (cv_tag != 0) throw FileError(src + ": section " + tag_name(t) + ": a second CV section");
       cv_tag = t;
       cv_data = data;
-    } else if (t == kLeaves) once(leaf_data);
+    } else if (t == kLeaves || t == kLeaves16) {
+      if (leaf_tag != 0) throw FileError(src + ": section " + tag_name(t) + ": a second leaf section");
+      leaf_tag = t;
+      leaf_data = data;
+    }
     else if (flags & kSectionCritical)
       throw FileError(src + ": section " + tag_name(t) + ": required by the file but unknown to this treekit");
     // Other unknown sections are skipped: files from newer writers stay readable.
@@ -473,7 +510,7 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
     }
   }
 
-  if (leaf_data.data() != nullptr) {
+  if (leaf_tag == kLeaves) {
     if (leaf_data.size() % kLeafRecordBytes != 0)
       throw FileError(src + ": section LEAF: size " + std::to_string(leaf_data.size()) + " is not a whole number of leaves");
     tree.leaves.resize(leaf_data.size() / kLeafRecordBytes);
@@ -486,6 +523,24 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
       l.orientation.y = lr.get<float>();
       l.orientation.z = lr.get<float>();
       l.scale = lr.get<float>();
+    }
+  } else if (leaf_tag == kLeaves16) {
+    if (leaf_data.size() < kLeaf16HeaderBytes || (leaf_data.size() - kLeaf16HeaderBytes) % kLeaf16RecordBytes != 0)
+      throw FileError(src + ": section LF16: size " + std::to_string(leaf_data.size()) + " is not a whole number of leaves");
+    ByteReader lr(leaf_data, source, "section LF16");
+    const float max_scale = lr.get<float>();
+    lr.get<std::uint32_t>();
+    tree.leaves.resize((leaf_data.size() - kLeaf16HeaderBytes) / kLeaf16RecordBytes);
+    for (Leaf& l : tree.leaves) {
+      l.branch = lr.get<std::uint32_t>();
+      l.u = float(lr.get<std::uint16_t>()) / 65535.0f;
+      l.scale = max_scale * (float(lr.get<std::uint16_t>()) / 65535.0f);
+      glm::vec4 q;
+      for (int k = 0; k < 4; ++k) q[k] = float(lr.get<std::int16_t>()) / 32767.0f;
+      const float len = glm::length(q);
+      if (!(len > 0.5f)) throw FileError(src + ": section LF16: leaf orientation is not a rotation");
+      q /= len;
+      l.orientation = glm::quat(q[0], q[1], q[2], q[3]);
     }
   }
   if (cv_tag == kCv16) {

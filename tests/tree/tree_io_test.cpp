@@ -99,7 +99,14 @@ TEST(TreeIo, QuantisedFileIsSmallerAndStaysValid) {
   for (std::size_t b = 0; b < tree.branches.size(); ++b)
     for (std::size_t i = 1; i < tree.branches[b].cvs.size(); ++i)
       EXPECT_LT(glm::length(back.branches[b].cvs[i].position - tree.branches[b].cvs[i].position), 2 * step);
-  EXPECT_EQ(back.leaves, tree.leaves);
+  ASSERT_EQ(back.leaves.size(), tree.leaves.size());
+  for (std::size_t i = 0; i < tree.leaves.size(); ++i) {
+    EXPECT_EQ(back.leaves[i].branch, tree.leaves[i].branch);
+    EXPECT_NEAR(back.leaves[i].u, tree.leaves[i].u, 1.0f / 65535.0f);
+    EXPECT_NEAR(back.leaves[i].scale, tree.leaves[i].scale, 1e-4f * tree.leaves[i].scale + 1e-6f);
+    const float dot = std::abs(glm::dot(back.leaves[i].orientation, tree.leaves[i].orientation));
+    EXPECT_GT(dot, 0.9999995f) << "orientation off by more than 0.1 degree";
+  }
 }
 
 TEST(TreeIo, RefusesForeignFiles) {

@@ -7,7 +7,8 @@
 //   payload  sections, each: tag (4 ASCII) · flags u32 · size u64 · data (size bytes)
 // Sections: META (JSON object: style and free-form metadata), BRCH (24 bytes a branch),
 // CV32 (16 bytes a CV: x y z r as float32) or CV16 (quantised: bounds, then 8 bytes a CV),
-// LEAF (leaves). Readers skip sections whose tag they do not know.
+// LEAF (28 bytes a leaf) or LF16 (quantised: 16 bytes a leaf). Readers skip sections whose
+// tag they do not know, unless the section's flags mark it as required.
 
 #include <cstddef>
 #include <filesystem>
@@ -24,7 +25,8 @@ inline constexpr std::uint32_t kTreeFileVersion = 1;
 
 struct TreeWriteOptions {
   // Store positions and radii as 16-bit integers over the tree's bounds (8 bytes a CV
-  // instead of 16). Children are re-attached exactly to their parents on reading.
+  // instead of 16) and leaves in 16 bytes instead of 28. Children are re-attached exactly
+  // to their parents on reading.
   bool quantize = false;
 };
 
