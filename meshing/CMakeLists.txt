@@ -8,6 +8,11 @@ add_library(treekit_meshing
   src/gltf_writer.cpp
   src/mesh_check.cpp
   src/triangle_predicates.cpp
+  src/curve_frames.cpp
+  src/skin_bind.cpp
+  src/skin_deform.cpp
+  src/skin_io.cpp
+  src/skin_gltf.cpp
 )
 add_library(treekit::meshing ALIAS treekit_meshing)
 target_include_directories(treekit_meshing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -42,6 +42,10 @@ treekit_add_test_suite(meshing_tests
     meshing/mesh_io_test.cpp
     meshing/species_tubes_test.cpp
     meshing/tubes_test.cpp
+    meshing/skin_bind_test.cpp
+    meshing/skin_deform_test.cpp
+    meshing/skin_gltf_test.cpp
+    meshing/skin_io_test.cpp
   LIBS treekit::meshing TinyGLTF::TinyGLTF TBB::tbb nlohmann_json::nlohmann_json)
 find_program(TREEKIT_NODE_EXECUTABLE node)
 find_program(TREEKIT_NPM_EXECUTABLE npm)

@@ -1,0 +1,511 @@
+#include "treekit/skin_gltf.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <string>
+#include <unordered_map>
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <glm/mat4x4.hpp>
+#include <tbb/parallel_for.h>
+#include <tiny_gltf.h>
+
+#include "treekit/errors.h"
+#include "treekit/file_util.h"
+#include "treekit/mesh_io.h"
+
+namespace treekit {
+namespace {
+
+// Z-up to glTF's Y-up: -90° about x, (x, y, z) -> (x, z, -y).
+const glm::dmat4 kToYUp = glm::rotate(glm::dmat4(1.0), -0.5 * 3.14159265358979323846, glm::dvec3(1, 0, 0));
+glm::vec3 to_y_up(glm::vec3 v) { return {v.x, v.z, -v.y}; }
+
+double srgb_to_linear(float c) {
+  const double x = std::clamp(static_cast<double>(c), 0.0, 1.0);
+  return x <= 0.04045 ? x / 12.92 : std::pow((x + 0.055) / 1.055, 2.4);
+}
+
+glm::dmat4 frame_transform(const CurveFrame& f) {
+  glm::dmat4 m(1.0);
+  m[0] = glm::dvec4(glm::dvec3(f.normal), 0.0);
+  m[1] = glm::dvec4(glm::dvec3(f.binormal), 0.0);
+  m[2] = glm::dvec4(glm::dvec3(f.tangent), 0.0);
+  m[3] = glm::dvec4(glm::dvec3(f.position), 1.0);
+  return kToYUp * m;
+}
+
+// Inverse of a rigid transform.
+glm::dmat4 rigid_inverse(const glm::dmat4& m) {
+  const glm::dmat3 rt = glm::transpose(glm::dmat3(m));
+  glm::dmat4 out(rt);
+  out[3] = glm::dvec4(-(rt * glm::dvec3(m[3])), 1.0);
+  return out;
+}
+
+class Builder {
+ public:
+  Builder() {
+    model_.asset.version = "2.0";
+    model_.asset.generator = "treekit";
+    model_.buffers.emplace_back();
+    model_.scenes.emplace_back();
+    model_.defaultScene = 0;
+  }
+  int view(const void* data, std::size_t bytes, int target) {
+    std::vector<unsigned char>& buffer = model_.buffers[0].data;
+    while (buffer.size() % 4 != 0) buffer.push_back(0);
+    const std::size_t offset = buffer.size();
+    buffer.resize(offset + bytes);
+    if (bytes) std::memcpy(buffer.data() + offset, data, bytes);
+    tinygltf::BufferView v;
+    v.buffer = 0;
+    v.byteOffset = offset;
+    v.byteLength = bytes;
+    if (target) v.target = target;
+    model_.bufferViews.push_back(v);
+    return static_cast<int>(model_.bufferViews.size() - 1);
+  }
+  int accessor(int view, std::size_t byte_offset, std::size_t count, int component, int type,
+               std::vector<double> min = {}, std::vector<double> max = {}) {
+    tinygltf::Accessor a;
+    a.bufferView = view;
+    a.byteOffset = byte_offset;
+    a.componentType = component;
+    a.count = count;
+    a.type = type;
+    a.minValues = std::move(min);
+    a.maxValues = std::move(max);
+    model_.accessors.push_back(a);
+    return static_cast<int>(model_.accessors.size() - 1);
+  }
+  template <class T>
+  int data(const std::vector<T>& v, int component, int type, int target, std::vector<double> min = {},
+           std::vector<double> max = {}) {
+    return accessor(view(v.data(), v.size() * sizeof(T), target), 0, v.size(), component, type, std::move(min),
+                    std::move(max));
+  }
+  int vec3(const std::vector<glm::vec3>& v, int target, bool bounds) {
+    std::vector<double> lo, hi;
+    if (bounds) {
+      lo.assign(3, std::numeric_limits<double>::max());
+      hi.assign(3, std::numeric_limits<double>::lowest());
+      for (const glm::vec3& p : v)
+        for (int k = 0; k < 3; ++k) {
+          lo[k] = std::min(lo[k], double(p[k]));
+          hi[k] = std::max(hi[k], double(p[k]));
+        }
+    }
+    return data(v, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, target, std::move(lo), std::move(hi));
+  }
+  int material(const std::string& name, glm::vec3 srgb, double roughness, bool double_sided) {
+    tinygltf::Material m;
+    m.name = name;
+    m.pbrMetallicRoughness.baseColorFactor = {srgb_to_linear(srgb.x), srgb_to_linear(srgb.y), srgb_to_linear(srgb.z),
+                                              1.0};
+    m.pbrMetallicRoughness.metallicFactor = 0.0;
+    m.pbrMetallicRoughness.roughnessFactor = roughness;
+    m.doubleSided = double_sided;
+    model_.materials.push_back(m);
+    return static_cast<int>(model_.materials.size() - 1);
+  }
+  int node(tinygltf::Node n) {
+    model_.nodes.push_back(std::move(n));
+    return static_cast<int>(model_.nodes.size() - 1);
+  }
+  tinygltf::Model& model() { return model_; }
+
+ private:
+  tinygltf::Model model_;
+};
+
+void set_trs(tinygltf::Node& node, const glm::dmat4& local) {
+  const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local)));
+  node.translation = {local[3].x, local[3].y, local[3].z};
+  node.rotation = {q.x, q.y, q.z, q.w};
+}
+
+struct Joint {
+  std::uint32_t branch = 0;
+  float u = 0.0f;
+  int parent = -1;  // joint index, -1: hangs from the skeleton root
+};
+
+void unit_normals(const std::vector<glm::vec3>& normals, std::vector<glm::vec3>& out) {
+  out.resize(normals.size());
+  for (std::size_t i = 0; i < normals.size(); ++i) {
+    const float len = glm::length(normals[i]);
+    out[i] = len > 0.0f && std::isfinite(len) ? normals[i] / len : glm::vec3(0, 1, 0);
+  }
+}
+
+}  // namespace
+
+std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
+                                          const Mesh& leaf_prototype, const SkinnedGltfOptions& options) {
+  const Tree& rest = rig.rest;
+  const std::size_t branch_count = rest.branches.size();
+  if (animation.poses.size() != animation.times.size())
+    throw InvalidParameter("glb: " + std::to_string(animation.poses.size()) + " poses but " +
+                           std::to_string(animation.times.size()) + " times");
+  for (std::size_t f = 0; f < animation.times.size(); ++f) {
+    if (!std::isfinite(animation.times[f]) || (f > 0 && !(animation.times[f] > animation.times[f - 1])))
+      throw InvalidParameter("glb: animation times must be finite and increasing (frame " + std::to_string(f) + ")");
+  }
+  if (options.cvs_per_joint < 1) throw InvalidParameter("glb: cvs_per_joint must be at least 1");
+  const bool with_leaves = !leaf_prototype.empty() && !rest.leaves.empty();
+
+  // Branches that need joints: those holding vertices or leaves, and their ancestors.
+  const TreeTopology topo = build_topology(rest);
+  std::vector<std::uint8_t> jointed(branch_count, 0);
+  for (const SkinInfluence& in : skin.influences) jointed[in.branch] = 1;
+  std::vector<std::int32_t> leaf_branch(rest.leaves.size(), -1);
+  if (with_leaves) {
+    std::unordered_map<std::uint32_t, std::int32_t> index_of;
+    for (std::size_t b = 0; b < branch_count; ++b) index_of.emplace(rest.branches[b].id, static_cast<std::int32_t>(b));
+    for (std::size_t i = 0; i < rest.leaves.size(); ++i) {
+      const auto found = index_of.find(rest.leaves[i].branch);
+      leaf_branch[i] = found == index_of.end() ? -1 : found->second;
+      if (leaf_branch[i] >= 0) jointed[static_cast<std::size_t>(leaf_branch[i])] = 1;
+    }
+  }
+  for (auto it = topo.order.rbegin(); it != topo.order.rend(); ++it)
+    if (jointed[*it] && topo.parent_index[*it] >= 0) jointed[static_cast<std::size_t>(topo.parent_index[*it])] = 1;
+
+  // Joint CVs per branch at a stride that keeps the count within max_joints.
+  auto joint_cvs = [&](std::size_t cv_count, int stride) {
+    std::vector<std::uint32_t> cvs;
+    for (std::size_t i = 0; i + 1 < cv_count; i += static_cast<std::size_t>(stride)) cvs.push_back(std::uint32_t(i));
+    cvs.push_back(static_cast<std::uint32_t>(cv_count - 1));
+    return cvs;
+  };
+  int stride = options.cvs_per_joint;
+  for (;;) {
+    std::size_t total = 0;
+    for (std::size_t b = 0; b < branch_count; ++b)
+      if (jointed[b]) total += joint_cvs(rest.branches[b].cvs.size(), stride).size();
+    if (total <= std::min<std::size_t>(options.max_joints, 65535)) break;
+    const int longest = static_cast<int>(std::max_element(rest.branches.begin(), rest.branches.end(),
+                                                          [](const Branch& a, const Branch& b) {
+                                                            return a.cvs.size() < b.cvs.size();
+                                                          })->cvs.size());
+    if (stride >= longest)
+      throw InvalidParameter("glb: the tree needs " + std::to_string(total) + " joints even at two a branch (limit " +
+                             std::to_string(options.max_joints) + ")");
+    stride *= 2;
+  }
+
+  std::vector<Joint> joints;
+  std::vector<std::uint32_t> first_joint(branch_count + 1, 0);
+  std::vector<std::vector<float>> joint_us(branch_count);
+  for (std::uint32_t b : topo.order) {
+    if (!jointed[b]) continue;
+    const BranchCurve& curve = rig.rest_skeleton.curves[b];
+    const auto cvs = joint_cvs(rest.branches[b].cvs.size(), stride);
+    first_joint[b] = static_cast<std::uint32_t>(joints.size());
+    int parent = -1;
+    if (topo.parent_index[b] >= 0) {
+      const auto p = static_cast<std::size_t>(topo.parent_index[b]);
+      const auto& us = joint_us[p];
+      const auto at = std::upper_bound(us.begin(), us.end(), rest.branches[b].parent_u);
+      parent = static_cast<int>(first_joint[p] + static_cast<std::uint32_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1)));
+    }
+    for (std::uint32_t cv : cvs) {
+      joints.push_back({b, curve.knots[cv], parent});
+      joint_us[b].push_back(curve.knots[cv]);
+      parent = static_cast<int>(joints.size() - 1);
+    }
+  }
+  const std::size_t joint_count = joints.size();
+
+  // Joint frames: rest, then per pose.
+  auto joint_globals = [&](const SkeletonCurves& skeleton, std::vector<glm::dmat4>& out) {
+    out.resize(joint_count);
+    tbb::parallel_for(std::size_t{0}, branch_count, [&](std::size_t b) {
+      if (!jointed[b]) return;
+      const auto frames = branch_frames(skeleton, static_cast<std::uint32_t>(b), joint_us[b], options.deform.frames);
+      for (std::size_t k = 0; k < frames.size(); ++k) out[first_joint[b] + k] = frame_transform(frames[k]);
+    });
+  };
+  auto locals = [&](const std::vector<glm::dmat4>& globals, std::vector<glm::dmat4>& out) {
+    out.resize(joint_count);
+    for (std::size_t j = 0; j < joint_count; ++j)
+      out[j] = joints[j].parent < 0 ? globals[j] : rigid_inverse(globals[static_cast<std::size_t>(joints[j].parent)]) * globals[j];
+  };
+  std::vector<glm::dmat4> rest_global, rest_local;
+  joint_globals(rig.rest_skeleton, rest_global);
+  locals(rest_global, rest_local);
+
+  const std::size_t frame_count = animation.poses.size();
+  std::vector<glm::vec3> translations(joint_count * frame_count);
+  std::vector<glm::vec4> rotations(joint_count * frame_count);
+  {
+    std::vector<glm::dmat4> global, local;
+    for (std::size_t f = 0; f < frame_count; ++f) {
+      throw_if_cancelled(options.progress);
+      report_progress(options.progress, "glb", double(f) / double(std::max<std::size_t>(1, frame_count)));
+      const SkeletonCurves posed = posed_skeleton(rest, rig.rest_skeleton, animation.poses[f], options.deform.frames);
+      joint_globals(posed, global);
+      locals(global, local);
+      for (std::size_t j = 0; j < joint_count; ++j) {
+        glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local[j])));
+        if (f > 0) {
+          const glm::vec4& prev = rotations[j * frame_count + f - 1];
+          if (q.x * prev.x + q.y * prev.y + q.z * prev.z + q.w * prev.w < 0.0) q = -q;
+        }
+        translations[j * frame_count + f] = glm::vec3(local[j][3]);
+        rotations[j * frame_count + f] = glm::vec4(float(q.x), float(q.y), float(q.z), float(q.w));
+      }
+    }
+  }
+
+  // Joint weights per vertex from the curve influences.
+  const std::size_t vertex_count = skin.vertex_count();
+  std::vector<std::array<std::uint16_t, 4>> vertex_joints(vertex_count);
+  std::vector<glm::vec4> vertex_weights(vertex_count);
+  tbb::parallel_for(std::size_t{0}, vertex_count, [&](std::size_t v) {
+    std::array<std::pair<std::uint32_t, float>, 2 * kMaxSkinInfluences> w{};
+    int n = 0;
+    auto add = [&](std::uint32_t joint, float weight) {
+      if (!(weight > 0.0f)) return;
+      for (int i = 0; i < n; ++i)
+        if (w[i].first == joint) {
+          w[i].second += weight;
+          return;
+        }
+      w[n++] = {joint, weight};
+    };
+    for (std::uint32_t k = skin.influence_offsets[v]; k < skin.influence_offsets[v + 1]; ++k) {
+      const SkinInfluence& in = skin.influences[k];
+      const auto& us = joint_us[in.branch];
+      const auto at = std::upper_bound(us.begin(), us.end(), in.u);
+      const std::size_t lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1));
+      if (lo + 1 >= us.size()) {
+        add(first_joint[in.branch] + static_cast<std::uint32_t>(lo), in.weight);
+        continue;
+      }
+      const float s = std::clamp((in.u - us[lo]) / (us[lo + 1] - us[lo]), 0.0f, 1.0f);
+      add(first_joint[in.branch] + static_cast<std::uint32_t>(lo), in.weight * (1.0f - s));
+      add(first_joint[in.branch] + static_cast<std::uint32_t>(lo + 1), in.weight * s);
+    }
+    // Largest weights first (ties: lower joint); insertion sort over at most eight entries.
+    for (int i = 1; i < n; ++i)
+      for (int k = i; k > 0; --k) {
+        const auto &a = w[k], &prev = w[k - 1];
+        if (!(a.second > prev.second || (a.second == prev.second && a.first < prev.first))) break;
+        std::swap(w[k], w[k - 1]);
+      }
+    n = std::min(n, 4);
+    float sum = 0.0f;
+    for (int i = 0; i < n; ++i) sum += w[i].second;
+    std::array<std::uint16_t, 4> j{0, 0, 0, 0};
+    glm::vec4 weights(0.0f);
+    for (int i = 0; i < n; ++i) {
+      j[i] = static_cast<std::uint16_t>(w[i].first);
+      weights[i] = w[i].second / sum;
+    }
+    vertex_joints[v] = j;
+    vertex_weights[v] = weights;
+  });
+
+  Builder b;
+  // Mesh with its UV seam split (new vertices copy their original's skinning).
+  const Mesh split = split_uv_seams(skin.mesh);
+  std::vector<std::uint32_t> original(split.positions.size());
+  for (std::size_t v = 0; v < vertex_count; ++v) original[v] = static_cast<std::uint32_t>(v);
+  for (std::size_t t = 0; t < split.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      if (split.triangles[t][k] >= vertex_count) original[split.triangles[t][k]] = skin.mesh.triangles[t][k];
+  std::vector<glm::vec3> positions(split.positions.size()), normals;
+  for (std::size_t v = 0; v < positions.size(); ++v) positions[v] = to_y_up(split.positions[v]);
+  std::vector<std::array<std::uint16_t, 4>> joints_attr(positions.size());
+  std::vector<glm::vec4> weights_attr(positions.size());
+  for (std::size_t v = 0; v < positions.size(); ++v) {
+    joints_attr[v] = vertex_joints[original[v]];
+    weights_attr[v] = vertex_weights[original[v]];
+  }
+
+  tinygltf::Primitive prim;
+  prim.mode = TINYGLTF_MODE_TRIANGLES;
+  prim.material = b.material("bark", options.bark_color, 0.9, false);
+  prim.attributes["POSITION"] = b.vec3(positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+  if (!split.normals.empty()) {
+    std::vector<glm::vec3> n(split.normals.size());
+    for (std::size_t v = 0; v < n.size(); ++v) n[v] = to_y_up(split.normals[v]);
+    unit_normals(n, normals);
+    prim.attributes["NORMAL"] = b.vec3(normals, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+  }
+  if (!split.uvs.empty()) {
+    std::vector<glm::vec2> uv(split.uvs.size());
+    for (std::size_t v = 0; v < uv.size(); ++v) uv[v] = {split.uvs[v].x, 1.0f - split.uvs[v].y};
+    prim.attributes["TEXCOORD_0"] =
+        b.data(uv, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, TINYGLTF_TARGET_ARRAY_BUFFER);
+  }
+  prim.attributes["JOINTS_0"] =
+      b.data(joints_attr, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["WEIGHTS_0"] =
+      b.data(weights_attr, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.indices = b.data(split.triangles, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR,
+                        TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+  b.model().accessors[static_cast<std::size_t>(prim.indices)].count = 3 * split.triangles.size();
+  tinygltf::Mesh bark;
+  bark.name = "bark";
+  bark.primitives.push_back(prim);
+  b.model().meshes.push_back(bark);
+
+  tinygltf::Node mesh_node;
+  mesh_node.name = rest.style.species.empty() ? "tree" : rest.style.species;
+  mesh_node.mesh = 0;
+  mesh_node.skin = 0;
+  const int mesh_node_index = b.node(mesh_node);
+  tinygltf::Node root;
+  root.name = "skeleton";
+  const int root_index = b.node(root);
+  b.model().scenes[0].nodes = {mesh_node_index, root_index};
+
+  const int first_joint_node = static_cast<int>(b.model().nodes.size());
+  for (std::size_t j = 0; j < joint_count; ++j) {
+    tinygltf::Node n;
+    n.name = "branch" + std::to_string(rest.branches[joints[j].branch].id) + "_j" +
+             std::to_string(j - first_joint[joints[j].branch]);
+    set_trs(n, rest_local[j]);
+    b.node(n);
+  }
+  for (std::size_t j = 0; j < joint_count; ++j) {
+    const int parent = joints[j].parent < 0 ? root_index : first_joint_node + joints[j].parent;
+    b.model().nodes[static_cast<std::size_t>(parent)].children.push_back(first_joint_node + static_cast<int>(j));
+  }
+
+  tinygltf::Skin gskin;
+  gskin.name = "curves";
+  gskin.skeleton = root_index;
+  std::vector<glm::mat4> inverse_bind(joint_count);
+  for (std::size_t j = 0; j < joint_count; ++j) {
+    gskin.joints.push_back(first_joint_node + static_cast<int>(j));
+    inverse_bind[j] = glm::mat4(rigid_inverse(rest_global[j]));
+  }
+  gskin.inverseBindMatrices = b.data(inverse_bind, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_MAT4, 0);
+  b.model().skins.push_back(gskin);
+
+  if (frame_count > 0) {
+    std::vector<float> times(frame_count);
+    for (std::size_t f = 0; f < frame_count; ++f) times[f] = static_cast<float>(animation.times[f]);
+    const int input = b.data(times, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, 0, {double(times.front())},
+                             {double(times.back())});
+    const int tview = b.view(translations.data(), translations.size() * sizeof(glm::vec3), 0);
+    const int rview = b.view(rotations.data(), rotations.size() * sizeof(glm::vec4), 0);
+    tinygltf::Animation anim;
+    anim.name = "sway";
+    for (std::size_t j = 0; j < joint_count; ++j) {
+      const int t = b.accessor(tview, j * frame_count * sizeof(glm::vec3), frame_count, TINYGLTF_COMPONENT_TYPE_FLOAT,
+                               TINYGLTF_TYPE_VEC3);
+      const int r = b.accessor(rview, j * frame_count * sizeof(glm::vec4), frame_count, TINYGLTF_COMPONENT_TYPE_FLOAT,
+                               TINYGLTF_TYPE_VEC4);
+      for (const auto& [output, path] : {std::pair{t, "translation"}, std::pair{r, "rotation"}}) {
+        tinygltf::AnimationSampler sampler;
+        sampler.input = input;
+        sampler.output = output;
+        sampler.interpolation = "LINEAR";
+        anim.samplers.push_back(sampler);
+        tinygltf::AnimationChannel channel;
+        channel.sampler = static_cast<int>(anim.samplers.size() - 1);
+        channel.target_node = first_joint_node + static_cast<int>(j);
+        channel.target_path = path;
+        anim.channels.push_back(channel);
+      }
+    }
+    b.model().animations.push_back(anim);
+  }
+
+  if (with_leaves) {
+    // Leaves grouped under the joint at or below their u; instance transforms in its space.
+    const SkinPose rest_pose = make_skin_pose(rig, rest, options.deform);
+    const std::vector<LeafInstance> placed = posed_leaves(rig, rest_pose, options.deform);
+    std::vector<std::vector<std::uint32_t>> by_joint(joint_count);
+    for (std::uint32_t i = 0; i < rest.leaves.size(); ++i) {
+      if (leaf_branch[i] < 0) continue;
+      const auto lb = static_cast<std::size_t>(leaf_branch[i]);
+      const auto& us = joint_us[lb];
+      const auto at = std::upper_bound(us.begin(), us.end(), rest.leaves[i].u);
+      by_joint[first_joint[lb] + static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1))].push_back(i);
+    }
+    tinygltf::Primitive lp;
+    lp.mode = TINYGLTF_MODE_TRIANGLES;
+    lp.material = b.material("leaf", options.leaf_color, 0.7, true);
+    lp.attributes["POSITION"] = b.vec3(leaf_prototype.positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+    if (!leaf_prototype.normals.empty()) {
+      std::vector<glm::vec3> n;
+      unit_normals(leaf_prototype.normals, n);
+      lp.attributes["NORMAL"] = b.vec3(n, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+    }
+    if (!leaf_prototype.uvs.empty()) {
+      std::vector<glm::vec2> uv(leaf_prototype.uvs.size());
+      for (std::size_t v = 0; v < uv.size(); ++v) uv[v] = {leaf_prototype.uvs[v].x, 1.0f - leaf_prototype.uvs[v].y};
+      lp.attributes["TEXCOORD_0"] =
+          b.data(uv, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, TINYGLTF_TARGET_ARRAY_BUFFER);
+    }
+    lp.indices = b.data(leaf_prototype.triangles, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR,
+                        TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+    b.model().accessors[static_cast<std::size_t>(lp.indices)].count = 3 * leaf_prototype.triangles.size();
+    tinygltf::Mesh leaf_mesh;
+    leaf_mesh.name = "leaf";
+    leaf_mesh.primitives.push_back(lp);
+    b.model().meshes.push_back(leaf_mesh);
+    const int leaf_mesh_index = static_cast<int>(b.model().meshes.size() - 1);
+
+    for (std::size_t j = 0; j < joint_count; ++j) {
+      if (by_joint[j].empty()) continue;
+      const glm::dmat4 to_joint = rigid_inverse(rest_global[j]);
+      std::vector<glm::vec3> translation, scale;
+      std::vector<glm::vec4> rotation;
+      for (std::uint32_t i : by_joint[j]) {
+        const LeafInstance& leaf = placed[i];
+        const glm::dmat4 world = kToYUp * glm::translate(glm::dmat4(1.0), glm::dvec3(leaf.position)) *
+                                 glm::dmat4(glm::mat4_cast(glm::dquat(leaf.rotation)));
+        const glm::dmat4 local = to_joint * world;
+        const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local)));
+        translation.emplace_back(local[3]);
+        rotation.emplace_back(float(q.x), float(q.y), float(q.z), float(q.w));
+        scale.emplace_back(leaf.scale);
+      }
+      tinygltf::Node n;
+      n.name = "leaves_j" + std::to_string(j);
+      n.mesh = leaf_mesh_index;
+      tinygltf::Value::Object attributes;
+      attributes["TRANSLATION"] = tinygltf::Value(b.vec3(translation, 0, false));
+      attributes["ROTATION"] = tinygltf::Value(b.data(rotation, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, 0));
+      attributes["SCALE"] = tinygltf::Value(b.vec3(scale, 0, false));
+      tinygltf::Value::Object extension;
+      extension["attributes"] = tinygltf::Value(attributes);
+      n.extensions["EXT_mesh_gpu_instancing"] = tinygltf::Value(extension);
+      const int index = b.node(n);
+      b.model().nodes[static_cast<std::size_t>(first_joint_node) + j].children.push_back(index);
+    }
+    b.model().extensionsUsed.push_back("EXT_mesh_gpu_instancing");
+  }
+  report_progress(options.progress, "glb", 1.0);
+
+  b.model().buffers[0].data.resize((b.model().buffers[0].data.size() + 3) / 4 * 4, 0);
+  tinygltf::TinyGLTF writer;
+  std::ostringstream stream;
+  if (!writer.WriteGltfSceneToStream(&b.model(), stream, false, true))
+    throw FileError("glb: tinygltf could not encode the skinned scene");
+  const std::string bytes = stream.str();
+  std::vector<std::byte> out(bytes.size());
+  std::memcpy(out.data(), bytes.data(), bytes.size());
+  return out;
+}
+
+void write_skinned_glb(const std::filesystem::path& path, const SkinBinding& skin, const SkinRig& rig,
+                       const SkinnedAnimation& animation, const Mesh& leaf_prototype,
+                       const SkinnedGltfOptions& options) {
+  write_file_atomically(path, encode_skinned_glb(skin, rig, animation, leaf_prototype, options));
+}
+
+}  // namespace treekit
