@@ -23,7 +23,7 @@ void add_species_command(CLI::App& app) {
   cmd->footer(
       "Examples:\n"
       "  treekit species\n"
-      "  treekit species --show weeping_willow > willow.json");
+      "  treekit species --show weeping_willow > willow.json\n");
   cmd->callback([args] {
     if (!args->show.empty()) {
       std::fputs(species_params_to_json(bundled_species_params(args->show)).c_str(), stdout);

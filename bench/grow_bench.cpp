@@ -30,10 +30,10 @@ void BM_Grow(benchmark::State& state, const std::string& species) {
       benchmark::Counter(static_cast<double>(tree.branches.size()), benchmark::Counter::kIsIterationInvariantRate);
 }
 
-BENCHMARK_CAPTURE(BM_Grow, black_tupelo, std::string("black_tupelo"))->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Grow, ca_black_oak, std::string("ca_black_oak"))->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Grow, quaking_aspen, std::string("quaking_aspen"))->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Grow, weeping_willow, std::string("weeping_willow"))->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Grow, black_tupelo, std::string("black_tupelo"))->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Grow, ca_black_oak, std::string("ca_black_oak"))->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Grow, quaking_aspen, std::string("quaking_aspen"))->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Grow, weeping_willow, std::string("weeping_willow"))->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <span>
 #include <utility>
 #include <variant>
@@ -163,6 +164,16 @@ std::string format_number(double v) {
   return buf;
 }
 
+// The shortest decimal that reads back to the same float.
+std::string format_float(float v) {
+  char buf[40];
+  for (int digits = 6; digits <= 9; ++digits) {
+    std::snprintf(buf, sizeof buf, "%.*g", digits, static_cast<double>(v));
+    if (std::strtof(buf, nullptr) == v) break;
+  }
+  return buf;
+}
+
 [[noreturn]] void range_error(std::string_view source, const ParamSpec& s, double value) {
   throw InvalidParameter(std::string(source) + ": param " + s.name + ": value " + format_number(value) +
                          " is outside [" + format_number(s.min) + ", " + format_number(s.max) + "]");
@@ -244,7 +255,7 @@ std::string species_params_to_json(const WeberPennParams& params) {
     if (!v) continue;
     out += first ? "\n" : ",\n";
     first = false;
-    out += "    \"" + s.name + "\": " + format_number(is_integer_field(s.field) ? *v : double(float(*v)));
+    out += "    \"" + s.name + "\": " + (is_integer_field(s.field) ? format_number(*v) : format_float(static_cast<float>(*v)));
   }
   out += "\n  }\n}\n";
   return out;

@@ -10,6 +10,7 @@
 
 #include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
+#include <tbb/parallel_for.h>
 
 #include "treekit/curve.h"
 #include "treekit/errors.h"
@@ -622,9 +623,9 @@ void emit_branches(const WeberPennParams& p, const StemSpec& spec, GrownStem& st
 }
 
 void grow_children(const GrowContext& ctx, const StemSpec& spec, const GrownStem& stem, std::uint32_t first_branch,
-                   Tree& tree, const Progress* progress);
+                   Tree& tree);
 
-// Grows one stem and, recursively, everything on it.
+// Grows one stem and, recursively, everything on it, appending to `tree`.
 void grow_stem(const GrowContext& ctx, const StemSpec& spec, Tree& tree) {
   const float length = stem_length(ctx, spec);
   if (!(length >= kMinStemLength)) return;
@@ -633,18 +634,50 @@ void grow_stem(const GrowContext& ctx, const StemSpec& spec, Tree& tree) {
   const std::uint32_t first = std::uint32_t(tree.branches.size());
   emit_branches(ctx.params, spec, stem, tree);
   place_leaves(ctx, spec, stem, first, tree.leaves);
-  grow_children(ctx, spec, stem, first, tree, nullptr);
+  grow_children(ctx, spec, stem, first, tree);
 }
 
 void grow_children(const GrowContext& ctx, const StemSpec& spec, const GrownStem& stem, std::uint32_t first_branch,
-                   Tree& tree, const Progress* progress) {
+                   Tree& tree) {
   std::vector<StemSpec> children = place_children(ctx, spec, stem);
-  for (std::size_t i = 0; i < children.size(); ++i) {
-    throw_if_cancelled(progress);
-    report_progress(progress, "grow", double(i) / double(children.size()));
-    children[i].parent_branch += std::int32_t(first_branch);
-    grow_stem(ctx, children[i], tree);
+  for (StemSpec& child : children) {
+    child.parent_branch += std::int32_t(first_branch);
+    grow_stem(ctx, child, tree);
   }
+}
+
+// Appends a subtree grown on its own (ids from 0; its root's parent already global).
+void append_subtree(Tree& subtree, Tree& tree) {
+  const std::uint32_t offset = std::uint32_t(tree.branches.size());
+  for (std::size_t i = 0; i < subtree.branches.size(); ++i) {
+    Branch& b = subtree.branches[i];
+    b.id += offset;
+    if (i > 0) b.parent += std::int32_t(offset);
+    tree.branches.push_back(std::move(b));
+  }
+  for (Leaf& leaf : subtree.leaves) {
+    leaf.branch += offset;
+    tree.leaves.push_back(leaf);
+  }
+}
+
+// The trunk's children: their subtrees are independent (each has its own seeds), so they
+// grow in parallel, into separate trees appended in order: the result does not depend on
+// the number of threads.
+void grow_trunk_children(const GrowContext& ctx, const StemSpec& trunk, const GrownStem& stem, Tree& tree,
+                         const Progress* progress) {
+  std::vector<StemSpec> children = place_children(ctx, trunk, stem);
+  constexpr std::size_t kBatch = 8;  // progress and cancellation are checked between batches
+  std::vector<Tree> subtrees;
+  for (std::size_t begin = 0; begin < children.size(); begin += kBatch) {
+    throw_if_cancelled(progress);
+    report_progress(progress, "grow", double(begin) / double(children.size()));
+    const std::size_t end = std::min(children.size(), begin + kBatch);
+    subtrees.assign(end - begin, Tree{});
+    tbb::parallel_for(begin, end, [&](std::size_t i) { grow_stem(ctx, children[i], subtrees[i - begin]); });
+    for (Tree& subtree : subtrees) append_subtree(subtree, tree);
+  }
+  report_progress(progress, "grow", 1.0);
 }
 
 GrownStem stem_from_trunk(const Branch& trunk) {
@@ -754,8 +787,7 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
     emit_branches(params, trunk, stem, tree);
   }
   place_leaves(ctx, trunk, stem, 0, tree.leaves);
-  grow_children(ctx, trunk, stem, 0, tree, options.progress);
-  report_progress(options.progress, "grow", 1.0);
+  grow_trunk_children(ctx, trunk, stem, tree, options.progress);
 
   if (z_scale != 1.0f) apply_vertical_scale(tree, trunk.origin, z_scale);
   return tree;

@@ -10,6 +10,7 @@
 
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include "treekit/curve.h"
 #include "treekit/errors.h"
@@ -100,6 +101,25 @@ TEST(WeberPenn, SameSeedSameTreeDifferentSeedDifferentTree) {
   const Tree c = grow_tree(p, {.seed = 12});
   EXPECT_TRUE(a == b);
   EXPECT_FALSE(a == c);
+}
+
+TEST(WeberPenn, ThreadCountDoesNotChangeTheTree) {
+  const WeberPennParams p = bundled_species_params("black_tupelo");
+  const Tree parallel = grow_tree(p, {.seed = 21});
+  Tree serial;
+  tbb::task_arena(1).execute([&] { serial = grow_tree(p, {.seed = 21}); });
+  EXPECT_TRUE(parallel == serial);
+}
+
+TEST(WeberPenn, ZScaleStretchesTheTreeVertically) {
+  WeberPennParams p = bundled_species_params("quaking_aspen");
+  const Tree plain = grow_tree(p, {.seed = 4, .levels = 2});
+  p.z_scale = 2.0f;
+  const Tree tall = grow_tree(p, {.seed = 4, .levels = 2});
+  expect_well_formed(tall, "z-scaled");
+  ASSERT_EQ(tall.branches.size(), plain.branches.size());
+  EXPECT_NEAR(bounds(tall).max.z, 2.0f * bounds(plain).max.z, 0.02f * bounds(plain).max.z);
+  EXPECT_NEAR(bounds(tall).max.x, bounds(plain).max.x, 0.02f * bounds(plain).max.x);
 }
 
 // Parameters with no randomness in the trunk, so expected counts follow from the formulas.
