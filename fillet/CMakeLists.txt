@@ -5,6 +5,7 @@ add_library(treekit_fillet
   src/fillet.cpp
   src/hero_mesh.cpp
   src/level_set_vdb.cpp
+  src/surface_refine.cpp
 )
 add_library(treekit::fillet ALIAS treekit_fillet)
 target_include_directories(treekit_fillet PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

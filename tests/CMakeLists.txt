@@ -27,6 +27,15 @@ treekit_add_test_suite(tree_tests
     tree/weber_penn_test.cpp
   LIBS treekit::tree TBB::tbb)
 
+treekit_add_test_suite(fillet_tests
+  SOURCES
+    fillet/branch_sdf_test.cpp
+    fillet/decimate_test.cpp
+    fillet/fillet_test.cpp
+    fillet/hero_mesh_test.cpp
+    fillet/mesh_repair_test.cpp
+  LIBS treekit::fillet treekit::meshing OpenMeshCore TBB::tbb)
+
 # The command line end to end: needs the treekit executable built first.
 treekit_add_test_suite(cli_tests
   SOURCES cli/cli_test.cpp

@@ -127,10 +127,11 @@ float piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec
   const float angle = std::atan2(y, x);
   const float radius = piece.ra + t * (piece.rb - piece.ra);
   const float lobes = float(shape.lobes);
-  // Over the round end caps the lobes fade with the sine of the polar angle, so the
-  // surface stays continuous at the poles, where the angle around the axis is undefined.
+  // Over the round end caps the lobes fade with the sine of the polar angle to the power
+  // `lobes`: sin^L(polar) sin(L angle) is the imaginary part of ((x + iy)/|q|)^L, smooth
+  // at the poles, where the angle around the axis is undefined.
   const float q_length = glm::length(q);
-  const float fade = q_length > 0.0f ? std::sqrt(x * x + y * y) / q_length : 0.0f;
+  const float fade = q_length > 0.0f ? std::pow(std::sqrt(x * x + y * y) / q_length, std::max(2.0f, float(shape.lobes))) : 0.0f;
   const float offset = fade * radius * shape.lobe_depth * std::sin(lobes * angle);
   const float slope = shape.lobe_depth * lobes * std::cos(lobes * angle);
   return (d - offset) / std::sqrt(1.0f + slope * slope);
@@ -270,32 +271,29 @@ struct BrickRef {
 
 }  // namespace
 
-SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
-                              const RasterizeOptions& options) {
-  const float voxel = shapes.voxel;
+void check_voxel_budget(const BranchUnion& shapes, const RasterizeOptions& options) {
   const std::uint64_t limit = options.max_voxels ? options.max_voxels : default_max_voxels();
   const std::uint64_t needed = estimate_band_voxels(shapes, options.band_voxels);
   if (needed > limit)
-    throw InvalidParameter("fillet: voxel size " + std::to_string(voxel) + " m needs about " +
+    throw InvalidParameter("fillet: voxel size " + std::to_string(shapes.voxel) + " m needs about " +
                            std::to_string(needed) + " narrow-band voxels, more than max_voxels " +
                            std::to_string(limit) + "; use a larger voxel");
-  SparseDistanceField field;
-  field.voxel = voxel;
-  field.band = options.band_voxels * voxel;
-  const float band = field.band;
+}
+
+BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, float band_voxels) {
+  const float voxel = shapes.voxel;
+  BrickIndex index;
+  index.voxel = voxel;
+  index.band = band_voxels * voxel;
+  const float band = index.band;
   const float half_diagonal = 0.5f * float(kBrickSize - 1) * std::sqrt(3.0f) * voxel;
-  const Progress* progress = options.progress;
-  report_progress(progress, "voxelize", 0.0);
 
   // Bricks each piece can reach, into per-piece slots.
   std::vector<std::vector<BrickRef>> per_piece(shapes.pieces.size());
-  std::vector<std::uint32_t> shape_of_piece(shapes.pieces.size());
-  for (std::uint32_t s = 0; s < shapes.shapes.size(); ++s)
-    for (std::uint32_t i = 0; i < shapes.shapes[s].piece_count; ++i) shape_of_piece[shapes.shapes[s].first_piece + i] = s;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, shapes.pieces.size(), 16), [&](const auto& range) {
     for (std::size_t pi = range.begin(); pi != range.end(); ++pi) {
       const ShapePiece& piece = shapes.pieces[pi];
-      const BranchShape& shape = shapes.shapes[shape_of_piece[pi]];
+      const BranchShape& shape = shapes.shapes[static_cast<std::size_t>(shapes.shape_of_branch[piece.branch])];
       const float r_max = std::max(piece.ra, piece.rb);
       const float lobe_margin = r_max * shape.lobe_depth;
       const float reach = r_max + lobe_margin + band;
@@ -313,7 +311,6 @@ SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<Junct
           }
     }
   });
-  throw_if_cancelled(progress);
 
   std::vector<BrickRef> refs;
   {
@@ -339,15 +336,67 @@ SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<Junct
         }
   }
   tbb::parallel_sort(refs.begin(), refs.end());
-  throw_if_cancelled(progress);
 
-  // One entry per brick: [begin, end) of its refs.
-  std::vector<std::size_t> starts;
-  for (std::size_t i = 0; i < refs.size(); ++i)
-    if (i == 0 || refs[i].key != refs[i - 1].key) starts.push_back(i);
-  starts.push_back(refs.size());
-  const std::size_t brick_count = starts.size() - 1;
+  for (std::size_t i = 0; i < refs.size(); ++i) {
+    if (i == 0 || refs[i].key != refs[i - 1].key) {
+      index.keys.push_back(refs[i].key);
+      index.offsets.push_back(static_cast<std::uint32_t>(index.entries.size()));
+      index.interior.push_back(0);
+    }
+    if (refs[i].kind == RefKind::Interior) index.interior.back() = 1;
+    else if (refs[i].kind == RefKind::Piece) index.entries.push_back(refs[i].index);
+    else index.entries.push_back(BrickIndex::kFilletEntry | refs[i].index);
+  }
+  index.offsets.push_back(static_cast<std::uint32_t>(index.entries.size()));
+  return index;
+}
 
+namespace {
+
+float brick_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, const BrickIndex& index,
+                     std::size_t brick, glm::vec3 p) {
+  float d = index.band;
+  for (std::uint32_t e = index.offsets[brick]; e < index.offsets[brick + 1]; ++e) {
+    const std::uint32_t entry = index.entries[e];
+    if (entry & BrickIndex::kFilletEntry) {
+      d = std::min(d, fillet_distance(shapes, fillets[entry & ~BrickIndex::kFilletEntry], p));
+    } else {
+      const ShapePiece& piece = shapes.pieces[entry];
+      d = std::min(d, piece_distance(piece, shapes.shapes[static_cast<std::size_t>(shapes.shape_of_branch[piece.branch])], p));
+    }
+  }
+  return std::clamp(d, -index.band, index.band);
+}
+
+}  // namespace
+
+float indexed_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, const BrickIndex& index,
+                       glm::vec3 p) {
+  const std::uint64_t key = brick_key(brick_containing(p, index.voxel));
+  const auto it = std::lower_bound(index.keys.begin(), index.keys.end(), key);
+  if (it == index.keys.end() || *it != key) return index.band;
+  const std::size_t brick = static_cast<std::size_t>(it - index.keys.begin());
+  if (index.interior[brick]) return -index.band;
+  return brick_distance(shapes, fillets, index, brick, p);
+}
+
+SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
+                              const RasterizeOptions& options) {
+  check_voxel_budget(shapes, options);
+  return rasterize(shapes, fillets, build_brick_index(shapes, fillets, options.band_voxels), options);
+}
+
+SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
+                              const BrickIndex& index, const RasterizeOptions& options) {
+  check_voxel_budget(shapes, options);
+  const float voxel = shapes.voxel;
+  SparseDistanceField field;
+  field.voxel = voxel;
+  field.band = index.band;
+  const float band = field.band;
+  const Progress* progress = options.progress;
+  report_progress(progress, "voxelize", 0.0);
+  const std::size_t brick_count = index.keys.size();
   std::vector<std::array<float, 512>> values(brick_count);
   std::vector<char> keep(brick_count, 0);
   const float nudge = 1e-3f * voxel;  // no value exactly on the iso-surface: no coincident vertices
@@ -355,29 +404,16 @@ SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<Junct
   for (std::size_t c0 = 0; c0 < brick_count; c0 += chunk) {
     const std::size_t c1 = std::min(brick_count, c0 + chunk);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(c0, c1, 4), [&](const auto& range) {
-      std::vector<std::uint32_t> near_pieces, near_fillets;
       for (std::size_t bi = range.begin(); bi != range.end(); ++bi) {
-        near_pieces.clear();
-        near_fillets.clear();
-        bool interior = false;
-        for (std::size_t r = starts[bi]; r < starts[bi + 1]; ++r) {
-          if (refs[r].kind == RefKind::Interior) interior = true;
-          else if (refs[r].kind == RefKind::Piece) near_pieces.push_back(refs[r].index);
-          else near_fillets.push_back(refs[r].index);
-        }
-        if (interior) continue;  // every voxel is deeper than the band inside some piece
-        const glm::ivec3 origin = brick_of_key(refs[starts[bi]].key) * kBrickSize;
+        if (index.interior[bi]) continue;  // every voxel is deeper than the band inside some piece
+        const glm::ivec3 origin = brick_of_key(index.keys[bi]) * kBrickSize;
         auto& brick = values[bi];
         bool any = false;
         for (int x = 0; x < kBrickSize; ++x)
           for (int y = 0; y < kBrickSize; ++y)
             for (int z = 0; z < kBrickSize; ++z) {
               const glm::vec3 p = glm::vec3(origin + glm::ivec3(x, y, z)) * voxel;
-              float d = band;
-              for (std::uint32_t pi : near_pieces)
-                d = std::min(d, piece_distance(shapes.pieces[pi], shapes.shapes[shape_of_piece[pi]], p));
-              for (std::uint32_t fi : near_fillets) d = std::min(d, fillet_distance(shapes, fillets[fi], p));
-              d = std::clamp(d, -band, band);
+              float d = brick_distance(shapes, fillets, index, bi, p);
               if (std::abs(d) < nudge) d = d < 0.0f ? -nudge : nudge;
               any = any || std::abs(d) < band;
               brick[static_cast<std::size_t>((x * kBrickSize + y) * kBrickSize + z)] = d;
@@ -395,7 +431,7 @@ SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<Junct
   field.bricks.reserve(kept);
   for (std::size_t bi = 0; bi < brick_count; ++bi) {
     if (!keep[bi]) continue;
-    field.brick_origins.push_back(brick_of_key(refs[starts[bi]].key) * kBrickSize);
+    field.brick_origins.push_back(brick_of_key(index.keys[bi]) * kBrickSize);
     field.bricks.push_back(values[bi]);
   }
   report_progress(progress, "voxelize", 1.0);

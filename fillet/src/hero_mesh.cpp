@@ -9,6 +9,7 @@
 
 #include "treekit/decimate.h"
 #include "treekit/leaves.h"
+#include "treekit/surface_refine.h"
 #include "treekit/tubes.h"
 
 namespace treekit {
@@ -125,7 +126,13 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   raster.band_voxels = options.band_voxels;
   raster.max_voxels = options.max_voxels;
   raster.progress = progress;
-  SparseDistanceField field = clock.run("voxelize", [&] { return rasterize(result.shapes, result.fillets, raster); });
+  BrickIndex index;
+  SparseDistanceField field = clock.run("voxelize", [&] {
+    check_voxel_budget(result.shapes, raster);
+    index = build_brick_index(result.shapes, result.fillets, raster.band_voxels);
+    throw_if_cancelled(progress);
+    return rasterize(result.shapes, result.fillets, index, raster);
+  });
   summary.bricks = field.bricks.size();
   summary.active_voxels = field.active_voxels();
 
@@ -142,6 +149,31 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
     return std::move(repaired.mesh);
   });
   Mesh().triangles.swap(raw.triangles);
+  throw_if_cancelled(progress);
+
+  clock.run("refine", [&] {
+    if (options.chord_tolerance_voxels <= 0.0f) return;
+    report_progress(progress, "refine", 0.0);
+    const float voxel = result.shapes.voxel;
+    RefineOptions refine;
+    refine.chord_tolerance = options.chord_tolerance_voxels * voxel;
+    refine.gradient_step = 0.1f * voxel;
+    refine.max_move = 0.75f * voxel;
+    refine.progress = progress;
+    const auto distance = [&](glm::vec3 p) { return indexed_distance(result.shapes, result.fillets, index, p); };
+    const RefineReport r = refine_to_surface(mesh, distance, refine);
+    summary.refined_splits = r.split_edges;
+    summary.refine_max_move = r.max_move;
+    // Projection can bring two close vertices together: clean again.
+    RepairResult repaired = repair_mesh(to_mesh(mesh), {});
+    summary.repair.degenerate_removed += repaired.report.degenerate_removed + repaired.report.collapsed_triangles;
+    summary.repair.degenerate_left = repaired.report.degenerate_left;
+    summary.repair.components = repaired.report.components;
+    summary.repair.boundary_edges = repaired.report.boundary_edges;
+    mesh = std::move(repaired.mesh);
+    report_progress(progress, "refine", 1.0);
+  });
+  BrickIndex().keys.swap(index.keys);
   summary.faces_before = mesh.n_faces();
   throw_if_cancelled(progress);
 

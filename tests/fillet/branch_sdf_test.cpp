@@ -38,8 +38,8 @@ TEST(BranchSdf, ExactDistanceToATaperedTrunk) {
   const float expected = (0.3f - r) / std::sqrt(1.0f + slope * slope);
   EXPECT_NEAR(union_distance(u, {0.3f, 0.0f, 1.0f}), expected, 1e-4f);
   EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, 1.0f}), -r / std::sqrt(1.0f + slope * slope), 1e-3f);
-  // Below the base: the round cap.
-  EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, -0.5f}), 0.5f - 0.2f, 1e-4f);
+  // Below the base: the round cap, the sphere whose tangent cone is the tube.
+  EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, -0.5f}), 0.5f - 0.2f / std::sqrt(1.0f + slope * slope), 1e-5f);
 }
 
 TEST(BranchSdf, LobesModulateTheRadius) {

@@ -132,20 +132,25 @@ TEST(HeroMesh, TenTimesDecimationKeepsQualityAndTheBound) {
 }
 
 TEST(HeroMesh, MovesWithTheTree) {
-  // Rotation about z keeps the lobes' reference direction (default_normal uses z), so the
-  // moved tree's shape is the moved shape; the lattice does not move, so allow a voxel.
-  const glm::quat rotation = glm::angleAxis(0.65f, glm::vec3(0, 0, 1));
+  // The lobes' reference direction comes from default_normal, which is tied to the world
+  // axes, so the rigid motion is tested on the tree without lobes; the lattice does not
+  // move with the tree, so allow a voxel.
+  Tree tree = test_tree();
+  tree.branches.front().lobes = 0;
+  const glm::quat rotation = glm::angleAxis(0.65f, glm::normalize(glm::vec3(0.3f, -0.5f, 1.0f)));
   const glm::vec3 offset(1.234f, -0.567f, 0.089f);
-  Tree moved = test_tree();
+  Tree moved = tree;
   for (Branch& b : moved.branches)
     for (ControlVertex& cv : b.cvs) cv.position = rotation * cv.position + offset;
   HeroMeshOptions options = coarse();
   options.twigs = false;
+  const HeroMesh base = make_hero_mesh(tree, options);
   const HeroMesh m = make_hero_mesh(moved, options);
-  Mesh expected = hero().hero;
+  Mesh expected = base.hero;
   for (glm::vec3& p : expected.positions) p = rotation * p + offset;
   EXPECT_LE(surface_distance(expected, m.hero).max, kVoxel);
-  EXPECT_NEAR(signed_volume(m.hero), signed_volume(hero().hero), 0.02 * signed_volume(hero().hero));
+  EXPECT_NEAR(signed_volume(m.hero), signed_volume(base.hero), 0.01 * signed_volume(base.hero));
+  EXPECT_EQ(m.summary.junctions, base.summary.junctions);
 }
 
 TEST(HeroMesh, ThinBranchesStayTubesBuriedInTheHero) {
@@ -173,7 +178,7 @@ TEST(HeroMesh, ReportsEveryStage) {
   const HeroMeshSummary& s = hero().summary;
   std::vector<std::string> names;
   for (const HeroStage& st : s.stages) names.push_back(st.name);
-  EXPECT_EQ(names, (std::vector<std::string>{"shapes", "fillets", "voxelize", "extract", "clean", "decimate", "twigs"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"shapes", "fillets", "voxelize", "extract", "clean", "refine", "decimate", "twigs"}));
   const std::string line = summary_line(s);
   EXPECT_NE(line.find("voxels"), std::string::npos);
   EXPECT_NE(line.find("voxelize"), std::string::npos);
@@ -196,30 +201,3 @@ TEST(HeroMesh, SpeciesTreeAtCoarseVoxelsIsOneGenusZeroComponent) {
 
 }  // namespace
 }  // namespace treekit
-namespace treekit {
-TEST(HeroMeshDebug, WorstDihedral) {
-  const HeroMesh& h = hero();
-  TriMesh m = repair_mesh(h.hero).mesh;
-  m.request_face_normals();
-  m.update_face_normals();
-  std::vector<std::pair<float, glm::vec3>> worst;
-  for (auto e : m.edges()) {
-    if (m.is_boundary(e)) continue;
-    auto h0 = m.halfedge_handle(e, 0), h1 = m.halfedge_handle(e, 1);
-    auto n0 = m.normal(m.face_handle(h0)), n1 = m.normal(m.face_handle(h1));
-    float ang = std::acos(std::clamp(float(n0 | n1), -1.0f, 1.0f)) * 57.2958f;
-    auto p = (m.point(m.to_vertex_handle(h0)) + m.point(m.from_vertex_handle(h0))) * 0.5f;
-    if (ang > 30) worst.push_back({ang, glm::vec3(p[0], p[1], p[2])});
-  }
-  std::sort(worst.begin(), worst.end(), [](auto& a, auto& b) { return a.first > b.first; });
-  for (std::size_t i = 0; i < std::min<std::size_t>(40, worst.size()); i += 1) {
-    const glm::vec3 p = worst[i].second;
-    float cd = crease_distance_in_child_radii(h, p);
-    // radius of nearest shape
-    float best = 1e9f; std::uint32_t bs = 0;
-    for (std::uint32_t s = 0; s < h.shapes.shapes.size(); ++s) { float d = shape_distance(h.shapes, s, p); if (d < best) { best = d; bs = s; } }
-    printf("%6.1f deg at %7.3f %7.3f %7.3f crease/rc %.2f nearest shape %u d %.4f\n", worst[i].first, p.x, p.y, p.z, cd, bs, best);
-  }
-  printf("edges > 30: %zu of %zu\n", worst.size(), m.n_edges());
-}
-}

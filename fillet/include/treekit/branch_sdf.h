@@ -110,7 +110,33 @@ std::uint64_t estimate_band_voxels(const BranchUnion& shapes, float band_voxels)
 // The default max_voxels: what fits in half the physical memory.
 std::uint64_t default_max_voxels();
 
+// Which pieces and fillets can decide the distance within the band of each brick: what
+// rasterize evaluates, kept for exact queries near the surface afterwards.
+struct BrickIndex {
+  float voxel = 0.0f;
+  float band = 0.0f;
+  std::vector<std::uint64_t> keys;       // sorted brick keys
+  std::vector<std::uint32_t> offsets;    // CSR: entries of brick i are [offsets[i], offsets[i+1])
+  std::vector<std::uint32_t> entries;    // piece index, or kFilletEntry | fillet index
+  std::vector<char> interior;            // per brick: deeper than the band inside a piece
+  static constexpr std::uint32_t kFilletEntry = 0x80000000u;
+};
+
+BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
+                             float band_voxels = 3.0f);
+
+// The filleted union's distance at p, exact within the band (clamped to ±band outside it;
+// +band where no brick is indexed).
+float indexed_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
+                       const BrickIndex& index, glm::vec3 p);
+
 // Throws InvalidParameter when the estimate exceeds max_voxels (naming the figure).
+SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
+                              const BrickIndex& index, const RasterizeOptions& options = {});
+// Throws InvalidParameter when the estimated band exceeds max_voxels (the check rasterize
+// makes before any allocation).
+void check_voxel_budget(const BranchUnion& shapes, const RasterizeOptions& options);
+// Builds the index itself.
 SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
                               const RasterizeOptions& options = {});
 

@@ -5,7 +5,7 @@
 // voxels stay tubes (tubes.h) whose bases are buried in the hero surface.
 //
 // Stages, each reported through `progress` and cancellable between and inside them:
-// shapes, fillets, voxelize, extract, clean, decimate, twigs.
+// shapes, fillets, voxelize, extract, clean, refine, decimate, twigs.
 
 #include <cstdint>
 #include <filesystem>
@@ -30,6 +30,9 @@ struct HeroMeshOptions {
   // both 0: no decimation.
   std::size_t target_faces = 0;
   double max_error = 0.0;
+  // Fit the extracted surface to the exact filleted union: vertices projected onto it and
+  // edges split until every chord is within this many voxels of it (0: raw extraction).
+  float chord_tolerance_voxels = 0.02f;
   // Tubes for the branch parts thinner than the voxel limit (false: dropped).
   bool twigs = true;
   float tube_tolerance = 0.002f;  // metres, as TubeOptions::tolerance
@@ -61,6 +64,8 @@ struct HeroMeshSummary {
   double min_standoff = 0.0;
   double median_standoff = 0.0;
   RepairReport repair;
+  std::size_t refined_splits = 0;     // edges split to fit the surface
+  double refine_max_move = 0.0;       // largest vertex projection, metres
   std::vector<HeroStage> stages;
   double total_seconds() const;
 };

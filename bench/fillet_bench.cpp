@@ -1,0 +1,161 @@
+// The hero mesh of a species tree at default settings, stage by stage, against the naive
+// OpenVDB pipeline at the same voxel size: meshToLevelSet of the tube mesh, a closing by
+// LevelSetFilter::offset, volumeToMesh.
+//
+//   fillet_bench --benchmark_format=json [--benchmark_filter=...]
+// Counters: seconds per stage, peak RSS (GiB, of the whole process so far), faces,
+// and for the hero and naive surfaces the Euler characteristic, genus and component count
+// (from the cleaned halfedge mesh; check_mesh adds dihedral angles and self-intersections
+// for the hero).
+
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <string>
+
+#include <benchmark/benchmark.h>
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/LevelSetFilter.h>
+#include <openvdb/tools/MeshToVolume.h>
+#include <openvdb/tools/VolumeToMesh.h>
+
+#include "treekit/hero_mesh.h"
+#include "treekit/mesh_check.h"
+#include "treekit/mesh_repair.h"
+#include "treekit/species_params.h"
+#include "treekit/tubes.h"
+#include "treekit/weber_penn.h"
+
+namespace {
+
+double peak_rss_gib() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return double(usage.ru_maxrss) / (1024.0 * 1024.0);  // ru_maxrss is in KiB
+}
+
+const treekit::Tree& species_tree(const std::string& name) {
+  static std::map<std::string, treekit::Tree> trees;
+  auto it = trees.find(name);
+  if (it == trees.end()) it = trees.emplace(name, treekit::grow_tree(treekit::bundled_species_params(name))).first;
+  return it->second;
+}
+
+const char* const kSpecies[] = {"black_tupelo", "ca_black_oak", "quaking_aspen", "weeping_willow"};
+
+long euler(const treekit::TriMesh& m) { return long(m.n_vertices()) - long(m.n_edges()) + long(m.n_faces()); }
+
+// Seconds of our pipeline for black tupelo, shared with the naive benchmark's ratio.
+double g_hero_seconds = 0.0;
+
+void hero_mesh(benchmark::State& state) {
+  const std::string species = kSpecies[state.range(0)];
+  const treekit::Tree& tree = species_tree(species);
+  treekit::HeroMesh hero;
+  for (auto _ : state) {
+    hero = treekit::make_hero_mesh(tree, {});
+    benchmark::DoNotOptimize(hero.hero.triangles.data());
+  }
+  const treekit::HeroMeshSummary& s = hero.summary;
+  for (const treekit::HeroStage& st : s.stages) state.counters[st.name + "_s"] = st.seconds;
+  state.counters["total_s"] = s.total_seconds();
+  if (state.range(0) == 0) g_hero_seconds = s.total_seconds();
+  state.counters["peak_rss_gib"] = peak_rss_gib();
+  state.counters["voxel_m"] = s.voxel;
+  state.counters["active_voxels"] = double(s.active_voxels);
+  state.counters["branches_voxelized"] = double(s.shapes);
+  state.counters["fillets"] = double(s.junctions);
+  state.counters["fillets_limited"] = double(s.limited_fillets);
+  state.counters["faces"] = double(s.faces_before);
+  state.counters["twig_faces"] = double(s.twig_faces);
+  const treekit::MeshCheckReport check = treekit::check_mesh(hero.hero);
+  state.counters["hero_passed"] = check.passed() ? 1 : 0;
+  state.counters["hero_components"] = double(check.components.size());
+  state.counters["hero_genus"] = check.components.empty() ? -1.0 : double(check.components.front().genus);
+  state.counters["hero_self_intersections"] =
+      check.components.empty() ? -1.0 : double(check.components.front().self_intersections);
+  state.counters["dihedral_p99_deg"] = check.dihedral_p99;
+  state.counters["dihedral_max_deg"] = check.dihedral_max;
+  state.SetLabel(species + ": " + treekit::summary_line(s));
+}
+
+void naive_pipeline(benchmark::State& state) {
+  using clock = std::chrono::steady_clock;
+  const treekit::Tree& tree = species_tree("black_tupelo");
+  const treekit::BranchUnion shapes = treekit::make_branch_union(tree, {});
+  const float voxel = shapes.voxel;
+  // The closing radius: the median fillet size our pipeline uses, in whole half voxels
+  // (offset() moves the surface at most half a voxel per pass).
+  std::vector<float> sizes;
+  for (const auto& f : treekit::make_junction_fillets(shapes)) sizes.push_back(f.size);
+  std::nth_element(sizes.begin(), sizes.begin() + std::ptrdiff_t(sizes.size() / 2), sizes.end());
+  const float radius = sizes.empty() ? 4.0f * voxel : sizes[sizes.size() / 2];
+  treekit::TubeOptions tube_options;
+  tube_options.branch_filter = [&](const treekit::Branch& b) {
+    return shapes.shape_of_branch[std::size_t(treekit::find_branch(tree, b.id))] >= 0;
+  };
+  double mesh_s = 0, to_volume_s = 0, close_s = 0, extract_s = 0;
+  long chi = 0;
+  std::size_t components = 0, faces = 0;
+  openvdb::initialize();
+  for (auto _ : state) {
+    auto t0 = clock::now();
+    const treekit::TubeMesh tubes = treekit::make_tubes(tree, tube_options);
+    auto t1 = clock::now();
+    std::vector<openvdb::Vec3s> points;
+    std::vector<openvdb::Vec3I> triangles;
+    for (const glm::vec3& p : tubes.mesh.positions) points.emplace_back(p.x, p.y, p.z);
+    for (const glm::uvec3& t : tubes.mesh.triangles) triangles.emplace_back(t.x, t.y, t.z);
+    const auto transform = openvdb::math::Transform::createLinearTransform(double(voxel));
+    const float band = 3.0f + radius / voxel;  // room for the dilation
+    auto grid = openvdb::tools::meshToLevelSet<openvdb::FloatGrid>(*transform, points, triangles, band);
+    auto t2 = clock::now();
+    openvdb::tools::LevelSetFilter<openvdb::FloatGrid> filter(*grid);
+    filter.offset(-radius);
+    filter.offset(radius);
+    auto t3 = clock::now();
+    std::vector<openvdb::Vec3s> out_points;
+    std::vector<openvdb::Vec3I> out_triangles;
+    std::vector<openvdb::Vec4I> out_quads;
+    openvdb::tools::volumeToMesh(*grid, out_points, out_triangles, out_quads, 0.0, 0.0);
+    auto t4 = clock::now();
+    treekit::Mesh raw;
+    for (const auto& p : out_points) raw.positions.emplace_back(p.x(), p.y(), p.z());
+    for (const auto& t : out_triangles) raw.triangles.emplace_back(t[0], t[2], t[1]);
+    for (const auto& q : out_quads) {
+      raw.triangles.emplace_back(q[0], q[2], q[1]);
+      raw.triangles.emplace_back(q[0], q[3], q[2]);
+    }
+    const treekit::RepairResult repaired = treekit::repair_mesh(raw);
+    chi = euler(repaired.mesh);
+    components = repaired.report.components;
+    faces = repaired.mesh.n_faces();
+    using sec = std::chrono::duration<double>;
+    mesh_s = sec(t1 - t0).count();
+    to_volume_s = sec(t2 - t1).count();
+    close_s = sec(t3 - t2).count();
+    extract_s = sec(t4 - t3).count();
+  }
+  const double total = mesh_s + to_volume_s + close_s + extract_s;
+  state.counters["tubes_s"] = mesh_s;
+  state.counters["mesh_to_level_set_s"] = to_volume_s;
+  state.counters["closing_s"] = close_s;
+  state.counters["extract_s"] = extract_s;
+  state.counters["total_s"] = total;
+  state.counters["closing_radius_voxels"] = radius / voxel;
+  state.counters["faces"] = double(faces);
+  state.counters["euler_characteristic"] = double(chi);
+  state.counters["components"] = double(components);
+  state.counters["genus_if_one_component"] = components == 1 ? double(2 - chi) / 2.0 : -1.0;
+  if (g_hero_seconds > 0.0) state.counters["naive_over_hero_time"] = total / g_hero_seconds;
+  state.counters["peak_rss_gib"] = peak_rss_gib();
+}
+
+}  // namespace
+
+BENCHMARK(hero_mesh)->DenseRange(0, 3)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(naive_pipeline)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK_MAIN();

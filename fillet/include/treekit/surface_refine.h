@@ -1,0 +1,46 @@
+#pragma once
+// Fitting an extracted mesh to the implicit surface it came from: every vertex is
+// projected onto the zero set (Newton steps along the gradient), then edges whose
+// midpoint lies farther than `chord_tolerance` from the surface are split and the new
+// vertex projected, pass after pass. Where the voxels are coarse for the curvature (a
+// branch a few voxels thick, a round tip cap) this divides the angle between
+// neighbouring faces; where they are fine (the trunk) nothing is split. Edge flips
+// towards Delaunay then remove the needles that splitting leaves.
+
+#include <cstddef>
+#include <functional>
+
+#include <glm/vec3.hpp>
+
+#include "treekit/mesh_repair.h"
+#include "treekit/progress.h"
+
+namespace treekit {
+
+struct RefineOptions {
+  // Largest distance between an edge's midpoint and the surface, metres.
+  float chord_tolerance = 0.0f;
+  int max_passes = 4;
+  // Passes of Delaunay edge flips afterwards (never folding the surface).
+  int flip_passes = 4;
+  // Newton iterations per projection; step for the central-difference gradient (metres).
+  int newton_steps = 3;
+  float gradient_step = 0.0f;
+  // Vertices never move farther than this from where they started (metres).
+  float max_move = 0.0f;
+  const Progress* progress = nullptr;
+};
+
+struct RefineReport {
+  std::size_t projected_vertices = 0;
+  std::size_t split_edges = 0;
+  std::size_t flipped_edges = 0;
+  int passes = 0;
+  double max_move = 0.0;  // largest vertex displacement, metres
+};
+
+// `distance` must be safe to call from several threads at once.
+RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec3)>& distance,
+                               const RefineOptions& options);
+
+}  // namespace treekit

@@ -1,0 +1,138 @@
+#include "treekit/surface_refine.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <glm/geometric.hpp>
+#include <tbb/parallel_for.h>
+
+namespace treekit {
+namespace {
+
+glm::vec3 to_glm(const TriMesh::Point& p) { return {p[0], p[1], p[2]}; }
+
+// Newton steps towards the zero set along the (central-difference) gradient, never
+// leaving a ball of radius max_move around the start.
+glm::vec3 project(const std::function<float(glm::vec3)>& distance, glm::vec3 p, const RefineOptions& o) {
+  const glm::vec3 start = p;
+  const float h = o.gradient_step;
+  for (int i = 0; i < o.newton_steps; ++i) {
+    const float d = distance(p);
+    const glm::vec3 g((distance(p + glm::vec3(h, 0, 0)) - distance(p - glm::vec3(h, 0, 0))) / (2 * h),
+                      (distance(p + glm::vec3(0, h, 0)) - distance(p - glm::vec3(0, h, 0))) / (2 * h),
+                      (distance(p + glm::vec3(0, 0, h)) - distance(p - glm::vec3(0, 0, h))) / (2 * h));
+    const float g2 = glm::dot(g, g);
+    if (g2 < 1e-12f) break;
+    p -= (d / g2) * g;
+    const glm::vec3 moved = p - start;
+    const float m = glm::length(moved);
+    if (m > o.max_move) {
+      p = start + moved * (o.max_move / m);
+      break;
+    }
+    if (std::abs(d) < 1e-4f * h) break;
+  }
+  return p;
+}
+
+double angle_at(const glm::vec3& apex, const glm::vec3& b, const glm::vec3& c) {
+  const glm::vec3 u = glm::normalize(b - apex), v = glm::normalize(c - apex);
+  return std::acos(std::clamp(double(glm::dot(u, v)), -1.0, 1.0));
+}
+
+double dihedral(const glm::vec3& a, const glm::vec3& b, const glm::vec3& c, const glm::vec3& d) {
+  // Triangles (a, b, c) and (b, a, d) sharing edge (a, b).
+  const glm::vec3 n0 = glm::cross(b - a, c - a), n1 = glm::cross(a - b, d - b);
+  const float l0 = glm::length(n0), l1 = glm::length(n1);
+  if (l0 <= 0.0f || l1 <= 0.0f) return 3.14159265358979;
+  return std::acos(std::clamp(double(glm::dot(n0, n1)) / (double(l0) * double(l1)), -1.0, 1.0));
+}
+
+// Flips edges towards Delaunay (opposite angles summing to less than π) where that does
+// not fold the surface: splitting leaves needles, whose normals are poor even with every
+// vertex on the surface.
+std::size_t improve_by_flips(TriMesh& mesh, const RefineOptions& options) {
+  std::size_t flips = 0;
+  const double max_fold = 20.0 * 3.14159265358979 / 180.0;
+  for (int pass = 0; pass < options.flip_passes; ++pass) {
+    std::size_t count = 0;
+    for (auto e : mesh.edges()) {
+      if (mesh.is_boundary(e) || !mesh.is_flip_ok(e)) continue;
+      const auto h0 = mesh.halfedge_handle(e, 0), h1 = mesh.halfedge_handle(e, 1);
+      const glm::vec3 a = to_glm(mesh.point(mesh.from_vertex_handle(h0)));
+      const glm::vec3 b = to_glm(mesh.point(mesh.to_vertex_handle(h0)));
+      const glm::vec3 c = to_glm(mesh.point(mesh.to_vertex_handle(mesh.next_halfedge_handle(h0))));
+      const glm::vec3 d = to_glm(mesh.point(mesh.to_vertex_handle(mesh.next_halfedge_handle(h1))));
+      if (angle_at(c, a, b) + angle_at(d, b, a) <= 3.14159265358979 + 1e-6) continue;  // already Delaunay
+      // After the flip: triangles (c, d, b)... sharing edge (d, c): (d, c, a) and (c, d, b).
+      const double before = dihedral(a, b, c, d);
+      const double after = dihedral(d, c, a, b);
+      if (after > std::max(before, max_fold)) continue;
+      mesh.flip(e);
+      ++count;
+    }
+    flips += count;
+    if (count == 0) break;
+  }
+  return flips;
+}
+
+}  // namespace
+
+RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec3)>& distance,
+                               const RefineOptions& options) {
+  RefineReport report;
+  if (!(options.chord_tolerance > 0.0f) || !(options.gradient_step > 0.0f) || !(options.max_move > 0.0f))
+    return report;
+
+  // Project every vertex, in pre-sized slots.
+  {
+    const std::size_t n = mesh.n_vertices();
+    std::vector<glm::vec3> moved(n);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const auto& r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i)
+        moved[i] = project(distance, to_glm(mesh.point(TriMesh::VertexHandle{static_cast<int>(i)})), options);
+    });
+    for (std::size_t i = 0; i < n; ++i) {
+      const TriMesh::VertexHandle v{static_cast<int>(i)};
+      report.max_move = std::max(report.max_move, double(glm::length(moved[i] - to_glm(mesh.point(v)))));
+      mesh.set_point(v, TriMesh::Point(moved[i].x, moved[i].y, moved[i].z));
+    }
+    report.projected_vertices = n;
+  }
+  throw_if_cancelled(options.progress);
+
+  for (int pass = 0; pass < options.max_passes; ++pass) {
+    const std::size_t edges = mesh.n_edges();
+    std::vector<char> split(edges, 0);
+    std::vector<glm::vec3> target(edges);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, edges, 1024), [&](const auto& r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+        const TriMesh::EdgeHandle e{static_cast<int>(i)};
+        const auto h = mesh.halfedge_handle(e, 0);
+        const glm::vec3 mid = 0.5f * (to_glm(mesh.point(mesh.from_vertex_handle(h))) + to_glm(mesh.point(mesh.to_vertex_handle(h))));
+        if (std::abs(distance(mid)) <= options.chord_tolerance) continue;
+        split[i] = 1;
+        target[i] = project(distance, mid, options);
+      }
+    });
+    std::size_t count = 0;
+    for (std::size_t i = 0; i < edges; ++i) {
+      if (!split[i]) continue;
+      const glm::vec3& p = target[i];
+      const auto v = mesh.add_vertex(TriMesh::Point(p.x, p.y, p.z));
+      mesh.split_edge(TriMesh::EdgeHandle{static_cast<int>(i)}, v);
+      ++count;
+    }
+    report.split_edges += count;
+    report.passes = pass + 1;
+    throw_if_cancelled(options.progress);
+    report_progress(options.progress, "refine", double(pass + 1) / options.max_passes);
+    if (count == 0) break;
+  }
+  report.flipped_edges = improve_by_flips(mesh, options);
+  return report;
+}
+
+}  // namespace treekit
