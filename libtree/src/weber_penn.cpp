@@ -1,6 +1,7 @@
 #include "treekit/weber_penn.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cassert>
 #include <cmath>
 #include <limits>
@@ -373,6 +374,9 @@ struct GrowContext {
   bool prune = true;
   float tree_scale = 1.0f;
   PruningEnvelope envelope;
+  std::size_t max_branches = 0;
+  std::atomic<std::size_t>* branches_grown = nullptr;  // across threads, for the budget
+  const Progress* progress = nullptr;
 };
 
 // Every CV but the stem's first (which lies on its parent) is inside the envelope.
@@ -631,6 +635,12 @@ void grow_stem(const GrowContext& ctx, const StemSpec& spec, Tree& tree) {
   if (!(length >= kMinStemLength)) return;
   GrownStem stem = grow_cvs(ctx.params, spec, length);
   if (stem.pieces.empty()) return;
+  throw_if_cancelled(ctx.progress);
+  // The total is the same whatever the order stems are grown in, so whether the budget is
+  // exceeded does not depend on threads either.
+  if (ctx.branches_grown->fetch_add(stem.pieces.size()) + stem.pieces.size() > ctx.max_branches)
+    throw InvalidParameter("grow: the tree exceeds " + std::to_string(ctx.max_branches) +
+                           " branches; lower Levels or nBranches (or raise GrowOptions::max_branches)");
   const std::uint32_t first = std::uint32_t(tree.branches.size());
   emit_branches(ctx.params, spec, stem, tree);
   place_leaves(ctx, spec, stem, first, tree.leaves);
@@ -675,6 +685,13 @@ void grow_trunk_children(const GrowContext& ctx, const StemSpec& trunk, const Gr
     const std::size_t end = std::min(children.size(), begin + kBatch);
     subtrees.assign(end - begin, Tree{});
     tbb::parallel_for(begin, end, [&](std::size_t i) { grow_stem(ctx, children[i], subtrees[i - begin]); });
+    std::size_t branches = tree.branches.size(), leaves = tree.leaves.size();
+    for (const Tree& subtree : subtrees) {
+      branches += subtree.branches.size();
+      leaves += subtree.leaves.size();
+    }
+    tree.branches.reserve(branches);
+    tree.leaves.reserve(leaves);
     for (Tree& subtree : subtrees) append_subtree(subtree, tree);
   }
   report_progress(progress, "grow", 1.0);
@@ -746,7 +763,9 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
     return std::max(0.1f * nominal, nominal + tree_rng.variation(variation));
   };
   const float tree_scale = vary_size(params.scale, params.scale_v);
-  GrowContext ctx{params, levels, options.leaves, options.prune, tree_scale, {}};
+  std::atomic<std::size_t> branches_grown{0};
+  GrowContext ctx{params, levels, options.leaves, options.prune, tree_scale, {},
+                  options.max_branches, &branches_grown, options.progress};
   const float z_scale = vary_size(params.z_scale, params.z_scale_v);
   const LevelParams& trunk_params = params.level[0];
   const float trunk_length =

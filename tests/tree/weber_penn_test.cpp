@@ -1,6 +1,7 @@
 #include "treekit/weber_penn.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -14,6 +15,7 @@
 
 #include "treekit/curve.h"
 #include "treekit/errors.h"
+#include "treekit/progress.h"
 #include "treekit/species_params.h"
 #include "treekit/validate.h"
 
@@ -472,6 +474,20 @@ TEST(WeberPenn, RejectsBadOptions) {
   WeberPennParams bad = p;
   bad.level[1].curve_res = 0;
   EXPECT_THROW(grow_tree(bad), InvalidParameter);
+  GrowOptions small;
+  small.max_branches = 500;
+  EXPECT_THROW(grow_tree(p, small), InvalidParameter);
+  small.levels = 2;  // 1 trunk + 50 branches fit
+  EXPECT_NO_THROW(grow_tree(p, small));
+}
+
+TEST(WeberPenn, CancellationStopsGrowing) {
+  std::atomic<bool> cancel{true};
+  Progress progress;
+  progress.cancel = &cancel;
+  GrowOptions options;
+  options.progress = &progress;
+  EXPECT_THROW(grow_tree(bundled_species_params("black_tupelo"), options), Cancelled);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 // the same level. Branches come out parent-first with id == index. The same parameters and
 // seed give the same Tree on every platform (explicit PRNG, per-stem seeds).
 
+#include <cstddef>
 #include <cstdint>
 
 #include "treekit/progress.h"
@@ -22,7 +23,10 @@ struct GrowOptions {
   const Branch* trunk = nullptr;  // hand-modelled trunk (>= 2 CVs) replacing the level-0 stem
   bool leaves = true;
   bool prune = true;              // apply PruneRatio (false: grow as if PruneRatio were 0)
-  const Progress* progress = nullptr;
+  // Growing stops with InvalidParameter beyond this many branches (deep Levels multiply
+  // the counts: nine levels of a preset would not fit in memory).
+  std::size_t max_branches = 5'000'000;
+  const Progress* progress = nullptr;  // reports "grow"; cancellation throws Cancelled
 };
 
 // Throws InvalidParameter for out-of-range params, levels or a malformed trunk.
