@@ -1,10 +1,12 @@
 add_executable(treekit
+  cmd_animate.cpp
   cmd_check.cpp
   cmd_convert.cpp
   cmd_fillet.cpp
   cmd_grow.cpp
   cmd_info.cpp
   cmd_mesh.cpp
+  cmd_pose.cpp
   cmd_species.cpp
   main.cpp
   terminal.cpp

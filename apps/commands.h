@@ -12,5 +12,7 @@ void add_fillet_command(CLI::App& app);
 void add_species_command(CLI::App& app);
 void add_mesh_command(CLI::App& app);
 void add_check_command(CLI::App& app);
+void add_pose_command(CLI::App& app);
+void add_animate_command(CLI::App& app);
 
 }  // namespace treekit::cli

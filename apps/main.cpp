@@ -27,6 +27,8 @@ int main(int argc, char** argv) {
   treekit::cli::add_mesh_command(app);
   treekit::cli::add_check_command(app);
   treekit::cli::add_fillet_command(app);
+  treekit::cli::add_pose_command(app);
+  treekit::cli::add_animate_command(app);
 
   try {
     app.parse(argc, argv);

@@ -37,14 +37,6 @@ glm::vec3 slow_direction(glm::vec3 s, glm::vec3 bend_i, float axial, const BendO
 
 }  // namespace
 
-glm::vec3 sanitize_bend(glm::vec3 bend) {
-  for (int k = 0; k < 3; ++k)
-    if (!std::isfinite(bend[k])) return glm::vec3(0.0f);
-  const float len2 = glm::dot(bend, bend);
-  if (len2 > kMaxBendMagnitude * kMaxBendMagnitude) bend *= kMaxBendMagnitude / std::sqrt(len2);
-  return bend;
-}
-
 glm::vec3 bent_direction(glm::vec3 s, glm::vec3 bend_i, const BendOptions& o) {
   const float axial = glm::dot(bend_i, s);
   const glm::vec3 t = s + bend_i;
@@ -56,15 +48,21 @@ glm::vec3 bent_direction(glm::vec3 s, glm::vec3 bend_i, const BendOptions& o) {
   return slow_direction(s, bend_i, axial, o);
 }
 
+BendKernel make_bend_kernel(const BendOptions& options) {
+  const float c = std::cos(options.exact_turn_limit);
+  return {options, c * c};
+}
+
 void bend_polyline(glm::vec3 root, const glm::mat3& rotation, std::span<const glm::vec3> directions,
                    std::span<const float> lengths, glm::vec3 bend, std::span<ControlVertex> out,
-                   const BendOptions& o) {
+                   const BendKernel& kernel) {
+  const BendOptions& o = kernel.options;
   const std::size_t n = out.size();
   assert(directions.size() >= n && lengths.size() >= n);
   if (n == 0) return;
   out[0].position = root;
   const float inv = n > 1 ? 1.0f / float(n - 1) : 0.0f;
-  const float c2 = std::cos(o.exact_turn_limit) * std::cos(o.exact_turn_limit);
+  const float c2 = kernel.cos2_exact_limit;
   glm::vec3 p = root;
   for (std::size_t i = 1; i < n; ++i) {
     const float w = float(i) * inv;
@@ -96,7 +94,7 @@ std::vector<ControlVertex> bend_branch(std::span<const ControlVertex> cvs, glm::
   }
   std::vector<ControlVertex> out(cvs.begin(), cvs.end());
   if (n == 0) return out;
-  bend_polyline(cvs[0].position, glm::mat3(1.0f), directions, lengths, sanitize_bend(bend), out, options);
+  bend_polyline(cvs[0].position, glm::mat3(1.0f), directions, lengths, sanitize_bend(bend), out, make_bend_kernel(options));
   return out;
 }
 

@@ -129,9 +129,8 @@ glm::vec3 wind_velocity(const ForceField& field, glm::vec3 world_point, double t
 
 float wind_flexibility(const BranchRig& b, const BranchResponse& r, float scale) {
   const float radius = std::max(b.base_radius * scale, r.min_radius);
-  const float ratio = (b.length * scale) / radius;
-  const float k = 4.0f * r.air_density * r.drag_coefficient / (3.0f * std::numbers::pi_v<float> * r.wood_modulus);
-  return k * r.foliage_drag * ratio * ratio * ratio * level_scale(r, b.level);
+  const float slenderness = (b.length * scale) / radius;
+  return r.wind_coefficient * std::pow(slenderness, r.slenderness_exponent) * level_scale(r, b.level);
 }
 
 float point_flexibility(const BranchRig& b, const BranchResponse& r, float scale) {

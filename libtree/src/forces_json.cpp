@@ -158,13 +158,13 @@ void read_wind(const Reader& r, const Json& j, WindField& w) {
 
 void read_response(const Reader& r, const Json& j, BranchResponse& resp) {
   r.check_keys(j, "response",
-               {"wood_modulus", "air_density", "drag_coefficient", "foliage_drag", "level_scale", "frequency_scale",
+               {"wind_coefficient", "slenderness_exponent", "wood_modulus", "level_scale", "frequency_scale",
                 "min_frequency", "max_frequency"});
+  if (j.contains("wind_coefficient"))
+    resp.wind_coefficient = r.non_negative(j["wind_coefficient"], "response.wind_coefficient");
+  if (j.contains("slenderness_exponent"))
+    resp.slenderness_exponent = r.non_negative(j["slenderness_exponent"], "response.slenderness_exponent");
   if (j.contains("wood_modulus")) resp.wood_modulus = r.positive(j["wood_modulus"], "response.wood_modulus");
-  if (j.contains("air_density")) resp.air_density = r.non_negative(j["air_density"], "response.air_density");
-  if (j.contains("drag_coefficient"))
-    resp.drag_coefficient = r.non_negative(j["drag_coefficient"], "response.drag_coefficient");
-  if (j.contains("foliage_drag")) resp.foliage_drag = r.non_negative(j["foliage_drag"], "response.foliage_drag");
   if (j.contains("level_scale")) {
     const Json& a = j["level_scale"];
     if (!a.is_array() || a.empty()) r.fail("response.level_scale", "expected a non-empty array of numbers");

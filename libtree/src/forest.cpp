@@ -163,6 +163,11 @@ LoadedForest single_tree_forest(Tree tree, const std::filesystem::path& path) {
   return lf;
 }
 
+LoadedForest load_tree_or_forest(const std::filesystem::path& path, const Progress* progress) {
+  if (is_forest_path(path)) return load_forest(path, progress);
+  return single_tree_forest(read_tree(path), path);
+}
+
 void pose_forest(const LoadedForest& forest, const ForceField& field, double time, std::vector<PosedFrame>& frames,
                  const ForestPoseOptions& options) {
   const std::size_t n = forest.forest.instances.size();

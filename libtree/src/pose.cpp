@@ -27,6 +27,18 @@ glm::quat rotation_between(glm::vec3 from, glm::vec3 to) {
 
 bool is_identity(const glm::quat& q) { return q.w == 1.0f && q.x == 0.0f && q.y == 0.0f && q.z == 0.0f; }
 
+// The shortest-arc rotation taking unit `a` onto unit `b` as a matrix, without square roots:
+// R = c I + [v]x + v v^T / (1 + c), v = a x b, c = a . b.
+glm::mat3 rotation_matrix_between(glm::vec3 a, glm::vec3 b) {
+  const float c = glm::dot(a, b);
+  if (c < -0.99f) return glm::mat3_cast(rotation_between(a, b));
+  const glm::vec3 v = glm::cross(a, b);
+  const float k = 1.0f / (1.0f + c);
+  return glm::mat3(glm::vec3(c + k * v.x * v.x, k * v.x * v.y + v.z, k * v.x * v.z - v.y),
+                   glm::vec3(k * v.x * v.y - v.z, c + k * v.y * v.y, k * v.y * v.z + v.x),
+                   glm::vec3(k * v.x * v.z + v.y, k * v.y * v.z - v.x, c + k * v.z * v.z));
+}
+
 glm::vec3 safe_unit(glm::vec3 v, glm::vec3 fallback) {
   const float len2 = glm::dot(v, v);
   return len2 > 1e-30f ? v / std::sqrt(len2) : fallback;
@@ -71,21 +83,22 @@ bool may_touch(const BranchRig& b, glm::vec3 root, std::span<const Collider> col
 }
 
 void pose_branch(const PoseRig& rig, std::uint32_t bi, std::span<const glm::vec3> bends, PosedFrame& f,
-                 const PoseOptions& o, float& residual) {
+                 const PoseOptions& o, const BendKernel& kernel, float& residual) {
   const BranchRig& b = rig.branches[bi];
   const std::span<ControlVertex> out(f.cvs.data() + b.first_cv, b.cv_count);
   glm::vec3 bend = sanitize_bend(bends[bi]);
 
   glm::vec3 root;
-  glm::quat J;
+  glm::mat3 J(1.0f);
+  bool rotated = false;  // J is not exactly the identity
   bool parent_moved = false;
   if (b.parent < 0) {
     root = rig.rest_cvs[b.first_cv].position;
-    J = o.base_rotation;
+    rotated = !is_identity(o.base_rotation);
+    if (rotated) J = glm::mat3_cast(o.base_rotation);
   } else if (f.moved[static_cast<std::size_t>(b.parent)] == 0) {
     // The parent is exactly at rest, so is the attachment.
     root = rig.rest_cvs[b.first_cv].position;
-    J = glm::quat(1.0f, 0.0f, 0.0f, 0.0f);
   } else {
     const std::size_t p = static_cast<std::size_t>(b.parent);
     parent_moved = true;
@@ -97,22 +110,21 @@ void pose_branch(const PoseRig& rig, std::uint32_t bi, std::span<const glm::vec3
     }
     root = position;
     if (o.accumulate) {
-      const glm::quat Jp = f.orientation[p];
+      const glm::mat3& Jp = f.orientation[p];
       const glm::vec3 z = Jp * b.rest_parent_tangent;
       const glm::vec3 w = safe_unit(derivative, z);
-      J = glm::normalize(rotation_between(z, w) * Jp);
-    } else {
-      J = glm::quat(1.0f, 0.0f, 0.0f, 0.0f);
+      J = rotation_matrix_between(z, w) * Jp;
+      rotated = true;
     }
   }
 
   // Exactly at rest: copy, so a zero force gives back the rest tree bit for bit.
-  bool at_rest = !parent_moved && bend == glm::vec3(0.0f) && is_identity(J);
-  const glm::mat3 M = glm::mat3_cast(J);
+  bool at_rest = !parent_moved && !rotated && bend == glm::vec3(0.0f);
+  const glm::mat3& M = J;
   const std::span<const glm::vec3> dirs(rig.directions.data() + b.first_cv, b.cv_count);
   const std::span<const float> lens(rig.lengths.data() + b.first_cv, b.cv_count);
   if (at_rest) std::copy_n(rig.rest_cvs.begin() + b.first_cv, b.cv_count, out.begin());
-  else bend_polyline(root, M, dirs, lens, bend, out, o.bend);
+  else bend_polyline(root, M, dirs, lens, bend, out, kernel);
 
   if (!o.colliders.empty() && b.cv_count > 1 && may_touch(b, root, o.colliders)) {
     // Refine the bend: push the deepest CV outward by its penetration, through the
@@ -130,7 +142,7 @@ void pose_branch(const PoseRig& rig, std::uint32_t bi, std::span<const glm::vec3
       for (std::uint32_t j = 1; j <= probe.cv; ++j) gain += lens[j] * (float(j) * inv) * (float(j) * inv);
       gain = std::max(gain, 1e-6f);
       bend = sanitize_bend(bend + probe.outward * ((probe.penetration + 0.5f * o.collision.tolerance) / gain));
-      bend_polyline(root, M, dirs, lens, bend, out, o.bend);
+      bend_polyline(root, M, dirs, lens, bend, out, kernel);
       at_rest = false;
     }
   }
@@ -151,13 +163,14 @@ void pose_with_bends(const PoseRig& rig, std::span<const glm::vec3> bends, Posed
   f.moved.resize(nb);
   std::vector<float> residuals(o.colliders.empty() ? 0 : nb, 0.0f);
   float unused = 0.0f;
+  const BendKernel kernel = make_bend_kernel(o.bend);
 
   for (std::size_t g = 0; g + 1 < rig.generation_offsets.size(); ++g) {
     const std::uint32_t begin = rig.generation_offsets[g], end = rig.generation_offsets[g + 1];
     auto run = [&](std::uint32_t k0, std::uint32_t k1) {
       for (std::uint32_t k = k0; k < k1; ++k) {
         const std::uint32_t bi = rig.order[k];
-        pose_branch(rig, bi, bends, f, o, residuals.empty() ? unused : residuals[bi]);
+        pose_branch(rig, bi, bends, f, o, kernel, residuals.empty() ? unused : residuals[bi]);
       }
     };
     if (o.parallel && end - begin > 64) {
@@ -169,6 +182,12 @@ void pose_with_bends(const PoseRig& rig, std::span<const glm::vec3> bends, Posed
   }
   f.collision_residual = 0.0f;
   for (float r : residuals) f.collision_residual = std::max(f.collision_residual, r);
+}
+
+std::vector<glm::quat> orientations(const PosedFrame& frame) {
+  std::vector<glm::quat> q(frame.orientation.size());
+  for (std::size_t b = 0; b < q.size(); ++b) q[b] = glm::normalize(glm::quat_cast(frame.orientation[b]));
+  return q;
 }
 
 Tree posed_tree(const Tree& rest, const PoseRig& rig, const PosedFrame& frame) {
@@ -195,8 +214,7 @@ PoseResult pose(const Tree& tree, const ForceField& forces, double time, const P
   o.bend = forces.bend;
   PosedFrame frame;
   pose_with_bends(rig, bends, frame, o);
-  return {posed_tree(tree, rig, frame), std::move(frame.orientation), std::move(frame.bends),
-          frame.collision_residual};
+  return {posed_tree(tree, rig, frame), orientations(frame), std::move(frame.bends), frame.collision_residual};
 }
 
 std::vector<LeafTransform> posed_leaf_transforms(const Tree& rest, const Tree& posed,

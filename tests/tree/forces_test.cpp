@@ -40,7 +40,7 @@ TEST(ForcesJson, ReadsEveryPart) {
   const ForceField f = forces_from_json(R"({
     "format": "treekit-forces", "version": 1, "seed": 7, "loop_period": 12,
     "wind": {"direction": [0, 1, 0], "speed": 6, "gust_strength": 0.5, "sway": 0.2},
-    "response": {"level_scale": [1, 1.5, 2], "foliage_drag": 150},
+    "response": {"level_scale": [1, 1.5, 2], "slenderness_exponent": 2},
     "bend": {"exact_turn_limit_degrees": 30, "max_turn_degrees": 80},
     "keyed": [{"select": {"ids": [3, 4], "sphere": {"center": [0, 0, 3], "radius": 1}},
                "interpolation": "smoothstep",

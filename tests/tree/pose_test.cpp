@@ -218,7 +218,7 @@ TEST(Pose, IdenticalWithOneAndTwoThreads) {
   const PosedFrame one = run(1), two = run(2);
   ASSERT_EQ(one.cvs.size(), two.cvs.size());
   EXPECT_EQ(std::memcmp(one.cvs.data(), two.cvs.data(), one.cvs.size() * sizeof(ControlVertex)), 0);
-  EXPECT_EQ(std::memcmp(one.orientation.data(), two.orientation.data(), one.orientation.size() * sizeof(glm::quat)), 0);
+  EXPECT_EQ(std::memcmp(one.orientation.data(), two.orientation.data(), one.orientation.size() * sizeof(glm::mat3)), 0);
 }
 
 TEST(Pose, LeavesFollowTheirBranches) {
@@ -237,7 +237,7 @@ TEST(Pose, LeavesFollowTheirBranches) {
   const PoseRig rig = make_pose_rig(tree);
   PosedFrame frame;
   pose_with_bends(rig, std::vector<glm::vec3>(tree.branches.size(), glm::vec3(0.0f)), frame, o);
-  const auto turned = posed_leaf_transforms(tree, posed_tree(tree, rig, frame), frame.orientation);
+  const auto turned = posed_leaf_transforms(tree, posed_tree(tree, rig, frame), orientations(frame));
   const glm::vec3 root = tree.branches[0].cvs[0].position;
   for (std::size_t l = 0; l < rest.size(); ++l) {
     EXPECT_LT(glm::length(turned[l].position - (root + o.base_rotation * (rest[l].position - root))), 1e-5f);

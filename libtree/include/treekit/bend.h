@@ -16,6 +16,9 @@
 // smoothly (C1) towards `max_turn` < 90°, and a bend that pushes a segment back along
 // itself cannot reverse it: no force, however large, folds a branch or produces NaN.
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -38,12 +41,33 @@ struct BendOptions {
 // anyway, and clamping keeps the arithmetic finite for any input (NaN counts as zero).
 inline constexpr float kMaxBendMagnitude = 1.0e6f;
 
-// Returns `bend` made finite and clamped to kMaxBendMagnitude.
-glm::vec3 sanitize_bend(glm::vec3 bend);
+// Returns `bend` made finite (NaN or infinity gives zero) and clamped to kMaxBendMagnitude.
+inline glm::vec3 sanitize_bend(glm::vec3 bend) {
+  const float len2 = bend.x * bend.x + bend.y * bend.y + bend.z * bend.z;
+  if (len2 <= kMaxBendMagnitude * kMaxBendMagnitude) return bend;  // also false for NaN
+  if (!(len2 < std::numeric_limits<float>::infinity()) || !std::isfinite(bend.x) || !std::isfinite(bend.y) ||
+      !std::isfinite(bend.z)) {
+    // Infinite or NaN components; a finite vector whose square overflowed still has a direction.
+    if (std::isfinite(bend.x) && std::isfinite(bend.y) && std::isfinite(bend.z)) {
+      const float m = std::max({std::abs(bend.x), std::abs(bend.y), std::abs(bend.z)});
+      const glm::vec3 unit = bend / m;
+      return unit * (kMaxBendMagnitude / std::sqrt(unit.x * unit.x + unit.y * unit.y + unit.z * unit.z));
+    }
+    return glm::vec3(0.0f);
+  }
+  return bend * (kMaxBendMagnitude / std::sqrt(len2));
+}
 
 // The bent direction of one segment: `rest_direction` (unit) turned towards `bend_i`
 // (the bend vector already weighted for this CV).
 glm::vec3 bent_direction(glm::vec3 rest_direction, glm::vec3 bend_i, const BendOptions& options = {});
+
+// BendOptions with what the inner loop derives from them, computed once per pose.
+struct BendKernel {
+  BendOptions options;
+  float cos2_exact_limit = 0.5f;  // cos²(exact_turn_limit)
+};
+BendKernel make_bend_kernel(const BendOptions& options = {});
 
 // The length-exact bend of a polyline, in the form the posing loop uses: segment i (1..n-1)
 // has unit rest direction `rotation * directions[i]` and length lengths[i]; entries 0 are
@@ -51,7 +75,7 @@ glm::vec3 bent_direction(glm::vec3 rest_direction, glm::vec3 bend_i, const BendO
 // alone. `bend` must be sanitised.
 void bend_polyline(glm::vec3 root, const glm::mat3& rotation, std::span<const glm::vec3> directions,
                    std::span<const float> lengths, glm::vec3 bend, std::span<ControlVertex> out,
-                   const BendOptions& options = {});
+                   const BendKernel& kernel);
 
 // Convenience for one branch at rest: returns its CVs bent by `bend` about its first CV
 // (radii unchanged).

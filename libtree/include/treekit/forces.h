@@ -45,28 +45,30 @@ struct WindField {
   float damping_ratio = 0.15f;           // of each branch's oscillator
 };
 
-// How a branch of length L and base radius r answers loads. Wind: the tip slope of a
-// cantilever under a uniform drag load, (4 ρ C_d / (3 π E)) (L/r)^3 |v| v, multiplied by
-// foliage_drag for the sail area of leaves and twigs the branch carries. Keyed forces: a
-// point load F at the tip, 2 F L^2 / (π E r^4). Natural frequency f = frequency_scale / L:
-// the cantilever law f ∝ r / L^2 for branches that taper self-similarly (r ∝ L), with the
-// mass of what a branch carries folded into the constant (a 6 m trunk sways at 0.4 Hz, a
-// 0.5 m twig flutters at 5 Hz), clamped to [min_frequency, max_frequency]. Each
-// flexibility is multiplied by
-// level_scale[level] (the last entry repeats for deeper levels).
+// How a branch of length L and base radius r answers loads.
+// Wind: bend = wind_coefficient (L/r)^slenderness_exponent |v| v, sampled at the tip. A bare
+// cantilever under a uniform drag load would give the exponent 3 (tip slope
+// ∝ ρ C_d v² (L/r)³ / E); leaves and taper shift the load towards the base and stiffen
+// slender twigs relative to that, and 1.5 spreads the response over a tree the way trees
+// are seen to move (6 m/s: a 20 m trunk about 1°, twigs about 20°).
+// Keyed forces: a point load F (newtons) at the tip of a wooden cantilever,
+// bend = 2 F L² / (π E r⁴).
+// Natural frequency f = frequency_scale / L: the cantilever law f ∝ r / L² for branches
+// that taper self-similarly (r ∝ L), with the mass a branch carries folded into the
+// constant (a 6 m trunk sways at 0.4 Hz, a 0.5 m twig flutters at 5 Hz), clamped to
+// [min_frequency, max_frequency].
+// Every flexibility is multiplied by level_scale[level] (the last entry repeats).
 struct BranchResponse {
-  float wood_modulus = 1.0e10f;  // Pa
-  float air_density = 1.2f;      // kg/m^3
-  float drag_coefficient = 1.0f;
-  float foliage_drag = 200.0f;
+  float wind_coefficient = 2.5e-6f;    // s²/m²
+  float slenderness_exponent = 1.5f;
+  float wood_modulus = 1.0e10f;        // Pa
   std::vector<float> level_scale{1.0f};
-  float frequency_scale = 2.4f;    // Hz m
-  float min_frequency = 0.1f;      // Hz
-  float max_frequency = 12.0f;     // Hz
-  float min_radius = 1.0e-4f;      // radii below this count as this (m)
+  float frequency_scale = 2.4f;        // Hz m
+  float min_frequency = 0.1f;          // Hz
+  float max_frequency = 12.0f;         // Hz
+  float min_radius = 1.0e-4f;          // radii below this count as this (m)
 };
 
-// Branches whose id is listed, or whose rest tip lies in the sphere or the box.
 struct BranchSelection {
   std::vector<std::uint32_t> ids;
   bool has_sphere = false;

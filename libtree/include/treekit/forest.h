@@ -56,6 +56,8 @@ struct LoadedForest {
 LoadedForest load_forest(const std::filesystem::path& path, const Progress* progress = nullptr);
 // A forest of one tree at the origin, so a single tree goes through the same code.
 LoadedForest single_tree_forest(Tree tree, const std::filesystem::path& path);
+// A forest file (is_forest_path) or a single tree file, read as a forest.
+LoadedForest load_tree_or_forest(const std::filesystem::path& path, const Progress* progress = nullptr);
 
 struct ForestPoseOptions {
   PoseOptions pose;           // colliders are taken from the field

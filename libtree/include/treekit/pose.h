@@ -17,6 +17,7 @@
 #include <vector>
 
 #include <glm/gtc/quaternion.hpp>
+#include <glm/mat3x3.hpp>
 #include <glm/vec3.hpp>
 
 #include "treekit/bend.h"
@@ -47,7 +48,7 @@ struct PoseOptions {
 // per-frame loop allocates nothing.
 struct PosedFrame {
   std::vector<ControlVertex> cvs;
-  std::vector<glm::quat> orientation;  // per branch: accumulated orientation J
+  std::vector<glm::mat3> orientation;  // per branch: accumulated orientation J (a rotation)
   std::vector<glm::vec3> bends;        // per branch: bend applied (after collider refinement)
   std::vector<std::uint8_t> moved;     // per branch: 0 when it is exactly at rest
   float collision_residual = 0.0f;     // deepest penetration left by the colliders, metres
@@ -56,6 +57,9 @@ struct PosedFrame {
 // Poses `rig` with one bend vector per branch (tree storage order) into `frame`.
 void pose_with_bends(const PoseRig& rig, std::span<const glm::vec3> bends, PosedFrame& frame,
                      const PoseOptions& options = {});
+
+// The orientations of a posed frame as unit quaternions.
+std::vector<glm::quat> orientations(const PosedFrame& frame);
 
 // The posed tree: `rest` with every CV position replaced (ids, radii, leaves unchanged).
 Tree posed_tree(const Tree& rest, const PoseRig& rig, const PosedFrame& frame);

@@ -1,0 +1,107 @@
+// treekit animate: bake a frame range of a tree (or a forest) in a force field into a
+// compact animation cache of bend vectors.
+
+#include <charconv>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "terminal.h"
+#include "treekit/animation.h"
+#include "treekit/errors.h"
+#include "treekit/forces.h"
+#include "treekit/forest.h"
+
+namespace treekit::cli {
+namespace {
+
+struct FrameRange {
+  std::int32_t first = 0, last = 0;
+};
+
+// "A-B" (inclusive) or "A"; frames are non-negative.
+FrameRange parse_frames(const std::string& text) {
+  auto parse = [&](std::string_view s, std::int32_t& out) {
+    const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
+    return ec == std::errc{} && end == s.data() + s.size() && !s.empty() && out >= 0;
+  };
+  FrameRange r;
+  const std::size_t dash = text.find('-');
+  const bool ok = dash == std::string::npos
+                      ? parse(text, r.first) && (r.last = r.first, true)
+                      : parse(std::string_view(text).substr(0, dash), r.first) &&
+                            parse(std::string_view(text).substr(dash + 1), r.last);
+  if (!ok) throw InvalidParameter("animate: --frames: expected A-B with whole frame numbers A <= B (got \"" + text + "\")");
+  if (r.last < r.first)
+    throw InvalidParameter("animate: --frames: last frame " + std::to_string(r.last) + " is before the first " +
+                           std::to_string(r.first));
+  return r;
+}
+
+}  // namespace
+
+void add_animate_command(CLI::App& app) {
+  struct Args {
+    std::string input, forces, frames, output;
+    double fps = 24.0;
+    bool no_accumulate = false;
+    bool half = false;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "animate", "Bake a frame range in a force field into an animation cache (.treeanim: bend vectors per branch)");
+  cmd->add_option("input", args->input, "Tree (.tree, .tree.json) or forest (.forest.json)")->required();
+  cmd->add_option("--forces", args->forces, "Force-field description (JSON, see docs/forces.md)")->required();
+  cmd->add_option("--frames", args->frames, "Frame range A-B, inclusive; frame f is at t = f / fps")->required();
+  cmd->add_option("--fps", args->fps, "Frames per second")->capture_default_str();
+  cmd->add_flag("--no-accumulate", args->no_accumulate, "Bake for posing without accumulated rotations");
+  cmd->add_flag("--half", args->half, "Store bends as 16-bit half floats (6 bytes a branch instead of 12)");
+  cmd->add_option("-o,--output", args->output, "Animation cache to write (.treeanim)")->required();
+  cmd->footer(
+      "Examples:\n"
+      "  treekit animate tupelo.tree --forces data/forces/breeze.json --frames 0-239 -o tupelo.treeanim\n"
+      "  treekit animate grove.forest.json --forces breeze.json --frames 0-95 --fps 30 --half -o grove.treeanim\n"
+      "  treekit pose tupelo.tree --anim tupelo.treeanim --frame 120 -o frame120.tree");
+  cmd->callback([args] {
+    const FrameRange range = parse_frames(args->frames);
+    const ForceField field = read_forces(args->forces);
+    ProgressBar bar;
+    const LoadedForest forest = load_tree_or_forest(args->input, bar.progress());
+    std::vector<TreeSignature> signatures;
+    for (const Tree& t : forest.trees) signatures.push_back(tree_signature(t));
+    std::vector<AnimatedTree> trees;
+    for (std::size_t i = 0; i < forest.forest.instances.size(); ++i) {
+      const std::uint32_t k = forest.instance_tree[i];
+      const ForestInstance& inst = forest.forest.instances[i];
+      trees.push_back({&forest.rigs[k], signatures[k], SampleOptions{inst.placement, inst.seed, false}});
+    }
+    BakeOptions options;
+    options.fps = args->fps;
+    options.first_frame = range.first;
+    options.last_frame = range.last;
+    options.half_floats = args->half;
+    options.pose.accumulate = !args->no_accumulate;
+    options.progress = bar.progress();
+    const TreeAnimation animation = bake_animation(trees, field, options);
+    bar.finish();
+    write_animation(animation, args->output);
+
+    double cache = 0.0, cvs = 0.0, mesh = 0.0;
+    for (std::size_t i = 0; i < trees.size(); ++i) {
+      const AnimationFootprint f = animation_footprint(forest.trees[forest.instance_tree[i]], args->half);
+      cache += f.cache_bytes;
+      cvs += f.baked_cv_bytes;
+      mesh += f.baked_mesh_bytes;
+    }
+    const double n = double(trees.size());
+    std::printf(
+        "%s: %u frames of %zu tree(s); per tree per frame %.0f bytes of bends, against %.0f bytes of baked CVs "
+        "(%.0fx) and about %.0f bytes of baked tube mesh positions (%.0fx)\n",
+        args->output.c_str(), animation.frame_count, trees.size(), cache / n, cvs / n, cvs / cache, mesh / n,
+        mesh / cache);
+  });
+}
+
+}  // namespace treekit::cli
