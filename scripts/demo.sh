@@ -14,3 +14,13 @@ echo "== grow $species (seed $seed)"
 $tk grow --species "$species" --seed "$seed" -o "out/$species.tree"
 $tk convert "out/$species.tree" "out/$species.tree.json"
 $tk info "out/$species.tree"
+
+echo "== pose $species in a breeze: a few frames, and a 2 s animation cache"
+mkdir -p out/posed
+for t in 0.0 0.5 1.0 1.5; do
+  $tk pose "out/$species.tree" --forces data/forces/breeze.json --time "$t" -o "out/posed/$species-t$t.tree"
+done
+$tk pose "out/$species.tree" --forces data/forces/breeze.json --time 1.0 --no-accumulate \
+  -o "out/posed/$species-t1.0-no-accumulate.tree"
+$tk animate "out/$species.tree" --forces data/forces/breeze.json --frames 0-47 -o "out/$species.treeanim"
+$tk pose "out/$species.tree" --anim "out/$species.treeanim" --frame 24 -o "out/posed/$species-frame24.tree"
