@@ -28,6 +28,7 @@ include(cmake/Warnings.cmake)
 add_subdirectory(libtree)
 add_subdirectory(meshing)
 add_subdirectory(fillet)
+add_subdirectory(render)
 add_subdirectory(apps)
 
 if(TREEKIT_BUILD_TESTS)
@@ -51,9 +52,12 @@ if(TREEKIT_BUILD_TESTS AND TREEKIT_CLANGXX)
     BUILD_ALWAYS ON
     INSTALL_COMMAND ""
     USES_TERMINAL_BUILD ON)
-  foreach(target IN ITEMS tree_binary tree_json)
-    add_test(NAME fuzz_smoke.${target}
-      COMMAND ${TREEKIT_FUZZ_DIR}/fuzz_${target} -runs=30000 -max_total_time=20 -timeout=10
-              -rss_limit_mb=2048 ${CMAKE_SOURCE_DIR}/fuzz/corpus/${target})
+  # New inputs go to a scratch folder in the build tree (libFuzzer writes to its first
+  # corpus folder); the checked-in seeds and the reference data are only read.
+  set(_seeds_species_xml ${TREEKIT_REFERENCE_DIR}/weber-penn)
+  foreach(reader IN ITEMS tree_binary tree_json species_json species_xml forces_json treeanim forest_json)
+    set(_work ${TREEKIT_FUZZ_DIR}/work/${reader})
+    add_test(NAME fuzz_smoke.${reader}
+      COMMAND sh -c "mkdir -p '${_work}' && exec '${TREEKIT_FUZZ_DIR}/fuzz_${reader}' -runs=20000 -max_total_time=15 -timeout=10 -rss_limit_mb=2048 -artifact_prefix='${_work}/' '${_work}' '${CMAKE_SOURCE_DIR}/fuzz/corpus/${reader}' ${_seeds_${reader}}")
   endforeach()
 endif()

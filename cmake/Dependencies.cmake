@@ -18,7 +18,10 @@ foreach(_dir IN ITEMS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/
     list(APPEND CMAKE_MODULE_PATH ${_dir})
   endif()
 endforeach()
+# FindOpenVDB.cmake sets BUILD_SHARED_LIBS ON in the caller's scope: keep ours as it was.
+set(_treekit_shared_libs ${BUILD_SHARED_LIBS})
 find_package(OpenVDB REQUIRED)
+set(BUILD_SHARED_LIBS ${_treekit_shared_libs})
 
 # Embree 3 (ray tracing for treekit render); its config file defines the target `embree`.
 find_package(embree 3 CONFIG REQUIRED)

@@ -24,5 +24,6 @@ function(treekit_add_fuzzer name source)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
 endfunction()
 
-treekit_add_fuzzer(fuzz_tree_binary tree_binary_fuzz.cpp)
-treekit_add_fuzzer(fuzz_tree_json tree_json_fuzz.cpp)
+foreach(reader IN ITEMS tree_binary tree_json species_json species_xml forces_json treeanim forest_json)
+  treekit_add_fuzzer(fuzz_${reader} ${reader}_fuzz.cpp)
+endforeach()

@@ -1,0 +1,17 @@
+// Fuzzes the species-parameter JSON reader: any text parses and checks, or throws treekit::Error.
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+#include "treekit/errors.h"
+#include "treekit/species_params.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  try {
+    const std::string_view text(reinterpret_cast<const char*>(data), size);
+    const treekit::WeberPennParams params = treekit::species_params_from_json(text, "fuzz.json");
+    treekit::check_species_params(params, "fuzz.json");
+  } catch (const treekit::Error&) {
+  }
+  return 0;
+}
