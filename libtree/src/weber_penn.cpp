@@ -449,9 +449,12 @@ std::vector<CurveFrame> frames_at(const GrownStem& stem, const std::vector<Attac
   return frames;
 }
 
-// nRotate: successive children turn about the parent by Rotate ± RotateV; a negative
+// nRotate: successive children turn about the parent by Rotate ± RotateV (from a random
+// start, so that the first children of all stems do not face the same way); a negative
 // Rotate alternates sides at ±(180 + Rotate ± RotateV).
 struct RotationSequence {
+  RotationSequence(float rotate_, float rotate_v_, Random& rng)
+      : rotate(rotate_), rotate_v(rotate_v_), angle(rng.uniform() * 360.0f) {}
   float rotate = 0.0f, rotate_v = 0.0f;
   float angle = 0.0f;
   float side = 1.0f;
@@ -515,7 +518,7 @@ std::vector<StemSpec> place_children(const GrowContext& ctx, const StemSpec& spe
   }
   const std::vector<CurveFrame> frames = frames_at(stem, attachments);
 
-  RotationSequence rotation{cp.rotate, cp.rotate_v};
+  RotationSequence rotation(cp.rotate, cp.rotate_v, rng);
   std::vector<StemSpec> children;
   children.reserve(std::size_t(count));
   for (int i = 0; i < count; ++i) {
@@ -577,7 +580,7 @@ void place_leaves(const GrowContext& ctx, const StemSpec& spec, const GrownStem&
   }
   // Orientations are relative to the branch's rotation-minimising frame at u, so the
   // frames themselves are not needed here.
-  RotationSequence rotation{li.rotate.value_or(below.rotate), li.rotate_v.value_or(below.rotate_v)};
+  RotationSequence rotation(li.rotate.value_or(below.rotate), li.rotate_v.value_or(below.rotate_v), rng);
   const float down = li.down_angle.value_or(below.down_angle);
   const float down_v = li.down_angle_v.value_or(below.down_angle_v);
   const float relative_length =
