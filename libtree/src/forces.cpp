@@ -79,13 +79,17 @@ struct WindSampler {
         turbulence(layer_lattice(f.wind, f.loop_period, f.wind.turbulence_length, f.wind.turbulence_length,
                                  f.wind.turbulence_time, mix64(f.seed * 2ull + 2))) {}
 
-  glm::vec3 velocity(glm::vec3 x, double t) const {
+  struct Caches {
+    NoiseCellCache gusts, turbulence;
+  };
+
+  glm::vec3 velocity(glm::vec3 x, double t, Caches* caches = nullptr) const {
     const WindField& w = field.wind;
     if (w.speed <= 0.0f) return glm::vec3(0.0f);
     const std::array<double, 4> q = {double(glm::dot(x, frame.along)) - double(w.speed) * t,
                                      double(glm::dot(x, frame.across)), double(glm::dot(x, frame.up)), t};
-    const glm::vec3 g = value_noise(gusts, q);
-    const glm::vec3 n = value_noise(turbulence, q);
+    const glm::vec3 g = value_noise(gusts, q, caches ? &caches->gusts : nullptr);
+    const glm::vec3 n = value_noise(turbulence, q, caches ? &caches->turbulence : nullptr);
     const float along = 1.0f + w.gust_strength * g.x + w.turbulence * n.x;
     return w.speed * (along * frame.along + w.turbulence * (n.y * frame.across + 0.5f * n.z * frame.up));
   }
@@ -170,12 +174,12 @@ void sample_bends(const PoseRig& rig, const ForceField& field, double time, std:
   std::array<float, 3> gain{};
   for (int k = 0; k < 3; ++k) gain[k] = relative_response(kRatio[k], zeta);
 
-  auto one = [&](std::size_t bi) {
+  auto one = [&](std::size_t bi, WindSampler::Caches& caches) {
     const BranchRig& b = rig.branches[bi];
     const glm::vec3 tip = pl.translation + pl.rotation * (pl.scale * b.rest_tip);
     glm::vec3 bend(0.0f);
     if (w.speed > 0.0f) {
-      const glm::vec3 v = wind.velocity(tip, t);
+      const glm::vec3 v = wind.velocity(tip, t, &caches);
       const float speed = glm::length(v);
       const float flex = wind_flexibility(b, field.response, pl.scale);
       bend += flex * speed * v;
@@ -204,10 +208,12 @@ void sample_bends(const PoseRig& rig, const ForceField& field, double time, std:
   };
   if (options.parallel && nb > 256) {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 128), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t i = r.begin(); i < r.end(); ++i) one(i);
+      WindSampler::Caches caches;
+      for (std::size_t i = r.begin(); i < r.end(); ++i) one(i, caches);
     });
   } else {
-    for (std::size_t i = 0; i < nb; ++i) one(i);
+    WindSampler::Caches caches;
+    for (std::size_t i = 0; i < nb; ++i) one(i, caches);
   }
 }
 

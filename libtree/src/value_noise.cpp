@@ -23,7 +23,7 @@ glm::vec3 corner_values(std::uint64_t h) {
 
 }  // namespace
 
-glm::vec3 value_noise(const NoiseLattice& lat, const std::array<double, 4>& p) {
+glm::vec3 value_noise(const NoiseLattice& lat, const std::array<double, 4>& p, NoiseCellCache* cache) {
   std::array<std::int64_t, 4> base{};
   std::array<float, 4> w{};
   for (int a = 0; a < 4; ++a) {
@@ -32,24 +32,35 @@ glm::vec3 value_noise(const NoiseLattice& lat, const std::array<double, 4>& p) {
     base[a] = static_cast<std::int64_t>(f);
     w[a] = fade(static_cast<float>(x - f));
   }
-  // Hash of every corner's wrapped index, then multilinear blend with the faded weights.
-  glm::vec3 acc(0.0f);
-  for (int corner = 0; corner < 16; ++corner) {
-    std::uint64_t h = lat.seed;
-    float weight = 1.0f;
-    for (int a = 0; a < 4; ++a) {
-      const int bit = (corner >> a) & 1;
-      std::int64_t i = base[a] + bit;
-      if (lat.period[a] > 0) {
-        i %= lat.period[a];
-        if (i < 0) i += lat.period[a];
+  NoiseCellCache local;
+  NoiseCellCache& c = cache ? *cache : local;
+  if (!c.valid || c.cell != base) {
+    // One hash per corner of the wrapped lattice indices.
+    constexpr std::uint64_t kAxis[4] = {0x9E3779B97F4A7C15ull, 0xC2B2AE3D27D4EB4Full, 0x165667B19E3779F9ull,
+                                        0xD6E8FEB86659FD93ull};
+    for (int corner = 0; corner < 16; ++corner) {
+      std::uint64_t h = lat.seed;
+      for (int a = 0; a < 4; ++a) {
+        std::int64_t i = base[a] + ((corner >> a) & 1);
+        if (lat.period[a] > 0) {
+          i %= lat.period[a];
+          if (i < 0) i += lat.period[a];
+        }
+        h += static_cast<std::uint64_t>(i) * kAxis[a];
       }
-      h = mix64(h ^ static_cast<std::uint64_t>(i) * 0xD6E8FEB86659FD93ull ^ std::uint64_t(a + 1) << 60);
-      weight *= bit ? w[a] : 1.0f - w[a];
+      c.corners[corner] = corner_values(mix64(h));
     }
-    acc += weight * corner_values(h);
+    c.cell = base;
+    c.valid = true;
   }
-  return acc;
+  // Multilinear blend of the corners with the faded weights, one axis at a time.
+  std::array<glm::vec3, 16> v = c.corners;
+  int n = 16;
+  for (int a = 0; a < 4; ++a) {
+    n /= 2;
+    for (int k = 0; k < n; ++k) v[k] = v[2 * k] + w[a] * (v[2 * k + 1] - v[2 * k]);
+  }
+  return v[0];
 }
 
 }  // namespace treekit

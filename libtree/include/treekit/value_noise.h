@@ -17,6 +17,16 @@ struct NoiseLattice {
   std::uint64_t seed = 0;
 };
 
-glm::vec3 value_noise(const NoiseLattice& lattice, const std::array<double, 4>& point);
+// The corner values of the last lattice cell looked up; consecutive samples that fall in
+// the same cell (the tips of neighbouring branches) skip the hashing. Results are the same
+// with or without it.
+struct NoiseCellCache {
+  std::array<std::int64_t, 4> cell{};
+  bool valid = false;
+  std::array<glm::vec3, 16> corners{};
+};
+
+glm::vec3 value_noise(const NoiseLattice& lattice, const std::array<double, 4>& point,
+                      NoiseCellCache* cache = nullptr);
 
 }  // namespace treekit
