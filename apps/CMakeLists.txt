@@ -7,10 +7,12 @@ add_executable(treekit
   cmd_info.cpp
   cmd_mesh.cpp
   cmd_pose.cpp
+  cmd_render.cpp
   cmd_species.cpp
   main.cpp
   terminal.cpp
 )
 target_link_libraries(treekit PRIVATE treekit::tree treekit::meshing CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_link_libraries(treekit PRIVATE treekit::fillet)
+target_link_libraries(treekit PRIVATE treekit::render)
 treekit_set_warnings(treekit)

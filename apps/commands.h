@@ -14,5 +14,6 @@ void add_mesh_command(CLI::App& app);
 void add_check_command(CLI::App& app);
 void add_pose_command(CLI::App& app);
 void add_animate_command(CLI::App& app);
+void add_render_command(CLI::App& app);
 
 }  // namespace treekit::cli

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   treekit::cli::add_fillet_command(app);
   treekit::cli::add_pose_command(app);
   treekit::cli::add_animate_command(app);
+  treekit::cli::add_render_command(app);
 
   try {
     app.parse(argc, argv);

@@ -62,3 +62,16 @@ target_compile_definitions(meshing_tests PRIVATE
   TREEKIT_GLTF_VALIDATOR_DIR="${CMAKE_CURRENT_SOURCE_DIR}/gltf_validator"
   TREEKIT_NODE="${TREEKIT_NODE_EXECUTABLE}"
   TREEKIT_NPM="${TREEKIT_NPM_EXECUTABLE}")
+
+# The renderer: determinism, silhouettes against analytic areas, posed against rest, and
+# the render command end to end.
+treekit_add_test_suite(render_tests
+  SOURCES
+    render/camera_test.cpp
+    render/image_test.cpp
+    render/render_cli_test.cpp
+    render/render_input_test.cpp
+    render/render_test.cpp
+    render/tree_scene_test.cpp
+  LIBS treekit::render treekit::meshing treekit_stb TBB::tbb)
+add_dependencies(render_tests treekit)

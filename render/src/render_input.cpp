@@ -1,0 +1,136 @@
+#include "treekit/render_input.h"
+
+#include <algorithm>
+#include <cctype>
+#include <string>
+#include <system_error>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/quaternion.hpp>
+
+#include "treekit/errors.h"
+#include "treekit/mesh_io.h"
+#include "treekit/pose.h"
+#include "treekit/tree_io.h"
+
+namespace treekit {
+namespace {
+
+std::string lower_extension(const std::filesystem::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  return ext;
+}
+
+glm::mat4 placement_matrix(const Placement& p) {
+  return glm::translate(glm::mat4(1.0f), p.translation) * glm::mat4_cast(p.rotation) *
+         glm::scale(glm::mat4(1.0f), glm::vec3(p.scale));
+}
+
+}  // namespace
+
+RenderInput read_render_input(const std::filesystem::path& path, const Progress* progress) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec))
+    throw FileError(path.string() + ": no such file");
+  if (std::filesystem::is_directory(path, ec))
+    throw FileError(path.string() + ": is a folder, not a tree, mesh or forest file");
+  RenderInput input;
+  input.path = path;
+  const std::string ext = lower_extension(path);
+  if (is_forest_path(path)) {
+    input.kind = RenderInputKind::Forest;
+    input.trees = load_forest(path, progress);
+  } else if (ext == ".obj" || ext == ".ply") {
+    input.kind = RenderInputKind::Mesh;
+    input.mesh = read_mesh(path);
+    if (input.mesh.triangles.empty()) throw FileError(path.string() + ": the mesh has no triangles");
+  } else {
+    input.kind = RenderInputKind::Tree;
+    input.trees = single_tree_forest(read_tree(path), path);
+  }
+  return input;
+}
+
+RenderScene input_scene(const RenderInput& input, const ForceField* forces, double time,
+                        const InputSceneOptions& options) {
+  RenderScene scene;
+  if (input.kind == RenderInputKind::Mesh) {
+    scene.meshes.push_back({input.mesh, options.mesh_material});
+    return scene;
+  }
+  const LoadedForest& forest = input.trees;
+  const std::size_t n = forest.forest.instances.size();
+  std::vector<PosedFrame> frames;
+  if (forces) {
+    ForestPoseOptions pose_options;
+    pose_options.progress = options.progress;
+    pose_forest(forest, *forces, time, frames, pose_options);
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    throw_if_cancelled(options.progress);
+    report_progress(options.progress, "meshing", double(i) / double(n));
+    const Tree& rest = forest.trees[forest.instance_tree[i]];
+    const glm::mat4 placement = placement_matrix(forest.forest.instances[i].placement);
+    if (forces) {
+      const Tree posed = posed_tree(rest, forest.rigs[forest.instance_tree[i]], frames[i]);
+      const std::vector<LeafTransform> leaves = options.tree.leaves
+                                                    ? posed_leaf_transforms(rest, posed, orientations(frames[i]))
+                                                    : std::vector<LeafTransform>{};
+      add_tree(scene, posed, leaves, placement, options.tree);
+    } else {
+      const std::vector<LeafTransform> leaves =
+          options.tree.leaves ? rest_leaf_transforms(rest) : std::vector<LeafTransform>{};
+      add_tree(scene, rest, leaves, placement, options.tree);
+    }
+  }
+  report_progress(options.progress, "meshing", 1.0);
+  return scene;
+}
+
+Box3 input_bounds(const RenderInput& input, const ForceField* forces, double time) {
+  Box3 box;
+  if (input.kind == RenderInputKind::Mesh) {
+    for (const glm::vec3& p : input.mesh.positions) box.extend(p);
+    return box;
+  }
+  const LoadedForest& forest = input.trees;
+  std::vector<PosedFrame> frames;
+  if (forces) pose_forest(forest, *forces, time, frames);
+  for (std::size_t i = 0; i < forest.forest.instances.size(); ++i) {
+    const Tree& rest = forest.trees[forest.instance_tree[i]];
+    float leaf_reach = 0.0f;
+    for (const Leaf& leaf : rest.leaves) leaf_reach = std::max(leaf_reach, leaf.scale);
+    Box3 local;
+    const auto add_cvs = [&](std::span<const ControlVertex> cvs) {
+      for (const ControlVertex& cv : cvs) {
+        local.extend(cv.position - glm::vec3(cv.radius + leaf_reach));
+        local.extend(cv.position + glm::vec3(cv.radius + leaf_reach));
+      }
+    };
+    if (forces) {
+      add_cvs(frames[i].cvs);
+    } else {
+      for (const Branch& b : rest.branches) add_cvs(b.cvs);
+    }
+    if (local.empty()) continue;
+    const glm::mat4 m = placement_matrix(forest.forest.instances[i].placement);
+    for (int k = 0; k < 8; ++k)
+      box.extend(glm::vec3(m * glm::vec4((k & 1) ? local.max.x : local.min.x, (k & 2) ? local.max.y : local.min.y,
+                                         (k & 4) ? local.max.z : local.min.z, 1.0f)));
+  }
+  return box;
+}
+
+Tree input_tree(const RenderInput& input, const ForceField* forces, double time) {
+  if (input.kind != RenderInputKind::Tree)
+    throw InvalidParameter(input.path.string() + ": only a tree file has branches to focus on");
+  const LoadedForest& forest = input.trees;
+  const Tree& rest = forest.trees[forest.instance_tree[0]];
+  if (!forces) return rest;
+  std::vector<PosedFrame> frames;
+  pose_forest(forest, *forces, time, frames);
+  return posed_tree(rest, forest.rigs[forest.instance_tree[0]], frames[0]);
+}
+
+}  // namespace treekit

@@ -1,0 +1,65 @@
+#pragma once
+// Scenes and cameras made in code for the renderer's tests.
+
+#include <cmath>
+#include <cstddef>
+
+#include <glm/geometric.hpp>
+
+#include "treekit/camera.h"
+#include "treekit/image.h"
+#include "treekit/render.h"
+#include "treekit/tree.h"
+#include "treekit/tree_scene.h"
+#include "treekit/tubes.h"
+
+namespace treekit::testing {
+
+// One straight branch along +Z from the origin: a cylinder of radius r and length L.
+inline Tree straight_tube_tree(float radius, float length) {
+  Tree tree;
+  Branch b;
+  b.id = 0;
+  for (int i = 0; i < 3; ++i) b.cvs.push_back({glm::vec3(0.0f, 0.0f, length * float(i) / 2.0f), radius});
+  tree.branches.push_back(b);
+  return tree;
+}
+
+// Unit vector from the target towards an orthographic camera at (azimuth, elevation).
+inline glm::vec3 view_back(float azimuth_degrees, float elevation_degrees) {
+  const float az = glm::radians(azimuth_degrees), el = glm::radians(elevation_degrees);
+  return {std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
+}
+
+// Render options for silhouettes: no sky, no ground, alpha = coverage.
+inline RenderOptions mask_options(int width, int height, int samples) {
+  RenderOptions o;
+  o.width = width;
+  o.height = height;
+  o.samples = samples;
+  o.ground = false;
+  o.transparent_background = true;
+  o.unlit = true;
+  return o;
+}
+
+inline double alpha_sum(const Image& image) {
+  double sum = 0.0;
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x) sum += double(image.at(x, y)[3]) / 255.0;
+  return sum;
+}
+
+inline std::size_t differing_pixels(const Image& a, const Image& b) {
+  std::size_t n = 0;
+  for (int y = 0; y < a.height; ++y)
+    for (int x = 0; x < a.width; ++x)
+      for (int c = 0; c < a.channels; ++c)
+        if (a.at(x, y)[c] != b.at(x, y)[c]) {
+          ++n;
+          break;
+        }
+  return n;
+}
+
+}  // namespace treekit::testing

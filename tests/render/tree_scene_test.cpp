@@ -1,0 +1,140 @@
+#include "treekit/tree_scene.h"
+
+#include <algorithm>
+#include <vector>
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+#include "render_shapes.h"
+#include "test_trees.h"
+#include "treekit/pose.h"
+#include "treekit/pose_rig.h"
+#include "treekit/render.h"
+
+namespace treekit {
+namespace {
+
+using testing::differing_pixels;
+using testing::mask_options;
+
+struct PixelBox {
+  int x0 = 1 << 30, y0 = 1 << 30, x1 = -1, y1 = -1;
+  void add(glm::vec2 p) {
+    x0 = std::min(x0, int(std::floor(p.x)));
+    y0 = std::min(y0, int(std::floor(p.y)));
+    x1 = std::max(x1, int(std::ceil(p.x)));
+    y1 = std::max(y1, int(std::ceil(p.y)));
+  }
+  bool contains(int x, int y, int pad) const { return x >= x0 - pad && x <= x1 + pad && y >= y0 - pad && y <= y1 + pad; }
+};
+
+// Pixel position of p for an orthographic camera.
+glm::vec2 to_pixel(const Camera& cam, int w, int h, glm::vec3 p) {
+  const glm::vec3 f = glm::normalize(cam.target - cam.position);
+  const glm::vec3 r = glm::normalize(glm::cross(f, cam.up));
+  const glm::vec3 u = glm::cross(r, f);
+  const float half_h = 0.5f * cam.ortho_height, half_w = half_h * float(w) / float(h);
+  const glm::vec3 d = p - cam.target;
+  return {(glm::dot(d, r) / half_w + 1.0f) * 0.5f * float(w), (1.0f - glm::dot(d, u) / half_h) * 0.5f * float(h)};
+}
+
+TEST(TreeScene, BarkAndLeavesTakeTheStyleColours) {
+  Tree tree = testing::make_test_tree();
+  tree.style.bark_color = {1.0f, 0.5f, 0.0f};
+  tree.style.leaf_color = {0.0f, 1.0f, 0.5f};
+  const RenderScene scene = tree_scene(tree);
+  ASSERT_EQ(scene.meshes.size(), 1u);
+  ASSERT_EQ(scene.instanced.size(), 1u);
+  EXPECT_EQ(scene.meshes[0].material.color, srgb_to_linear(tree.style.bark_color));
+  EXPECT_NEAR(srgb_to_linear(glm::vec3(0.5f)).x, 0.214f, 0.001f);
+  EXPECT_EQ(scene.instanced[0].material.color, srgb_to_linear(tree.style.leaf_color));
+  EXPECT_EQ(scene.instanced[0].transforms.size(), tree.leaves.size());
+  EXPECT_GT(scene.instanced[0].material.translucency, 0.0f);
+
+  TreeSceneOptions bare;
+  bare.leaves = false;
+  EXPECT_TRUE(tree_scene(tree, bare).instanced.empty());
+}
+
+TEST(TreeScene, LeafInstancesCostATransformEach) {
+  Tree tree = testing::make_test_tree(6, 3);
+  const Leaf leaf = tree.leaves.front();
+  while (tree.leaves.size() < 20000) tree.leaves.push_back(leaf);
+  const RenderScene scene = tree_scene(tree);
+  ASSERT_EQ(scene.instanced.size(), 1u);
+  EXPECT_EQ(instance_count(scene), tree.leaves.size());
+  // One prototype, however many leaves.
+  EXPECT_LT(scene.instanced[0].prototype.positions.size(), 200u);
+  EXPECT_EQ(triangle_count(scene), scene.meshes[0].mesh.triangles.size() +
+                                       tree.leaves.size() * scene.instanced[0].prototype.triangles.size());
+}
+
+// One branch bent: the rest and posed renders differ, and only where that branch (with
+// what hangs from it) was or now is.
+TEST(TreeScene, PosedRenderDiffersFromRestOnlyWhereTheTreeMoved) {
+  const Tree tree = testing::make_test_tree();
+  const PoseRig rig = make_pose_rig(tree);
+  std::vector<glm::vec3> bends(tree.branches.size(), glm::vec3(0.0f));
+  const std::size_t bent = 1;
+  bends[bent] = {0.0f, 0.0f, -1.5f};
+  PosedFrame frame;
+  pose_with_bends(rig, bends, frame);
+  const Tree posed = posed_tree(tree, rig, frame);
+  ASSERT_NE(posed, tree);
+
+  TreeSceneOptions options;
+  options.tubes.tolerance = 0.005f;
+  const RayScene rest_scene(tree_scene(tree, options));
+  RenderScene posed_render_scene;
+  add_tree(posed_render_scene, posed, posed_leaf_transforms(tree, posed, orientations(frame)), glm::mat4(1.0f), options);
+  const RayScene posed_scene(std::move(posed_render_scene));
+
+  Box3 both = rest_scene.bounds();
+  both.extend(posed_scene.bounds());
+  const int w = 200, h = 200;
+  const Camera cam = frame_box(both, 1.0f, {.view = View::Front, .projection = Projection::Orthographic});
+  const RenderOptions mask = mask_options(w, h, 4);
+  const Image rest_image = render(rest_scene, cam, mask);
+  const Image posed_image = render(posed_scene, cam, mask);
+
+  // Where the moved branches are, in either pose (CVs inflated by their radius, leaves by
+  // their length).
+  PixelBox moved;
+  for (const Tree* t : {&tree, &posed})
+    for (std::size_t b = 0; b < t->branches.size(); ++b) {
+      if (!frame.moved[b]) continue;
+      for (const ControlVertex& cv : t->branches[b].cvs)
+        for (int k = 0; k < 8; ++k) {
+          const float s = cv.radius + 0.12f;
+          moved.add(to_pixel(cam, w, h, cv.position + s * glm::vec3((k & 1) ? 1 : -1, (k & 2) ? 1 : -1, (k & 4) ? 1 : -1)));
+        }
+    }
+  std::size_t inside = 0, outside = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const bool differs = !std::equal(rest_image.at(x, y), rest_image.at(x, y) + 4, posed_image.at(x, y));
+      if (!differs) continue;
+      (moved.contains(x, y, 1) ? inside : outside) += 1;
+    }
+  EXPECT_GT(inside, 50u);
+  EXPECT_EQ(outside, 0u);
+  EXPECT_EQ(differing_pixels(rest_image, posed_image), inside + outside);
+}
+
+TEST(TreeScene, PlacementMovesTheTree) {
+  const Tree tree = testing::make_test_tree();
+  RenderScene a, b;
+  TreeSceneOptions options;
+  options.tubes.tolerance = 0.01f;
+  add_tree(a, tree, rest_leaf_transforms(tree), glm::mat4(1.0f), options);
+  glm::mat4 shift(1.0f);
+  shift[3] = glm::vec4(10.0f, -2.0f, 0.5f, 1.0f);
+  add_tree(b, tree, rest_leaf_transforms(tree), shift, options);
+  const Box3 ba = scene_bounds(a), bb = scene_bounds(b);
+  EXPECT_NEAR(glm::distance(bb.min - ba.min, glm::vec3(10.0f, -2.0f, 0.5f)), 0.0f, 1e-4f);
+  EXPECT_NEAR(glm::distance(bb.max - ba.max, glm::vec3(10.0f, -2.0f, 0.5f)), 0.0f, 1e-4f);
+}
+
+}  // namespace
+}  // namespace treekit
