@@ -192,8 +192,10 @@ void sample_bends(const PoseRig& rig, const ForceField& field, double time, std:
           double f = double(f0) * kRatio[k];
           if (field.loop_period > 0.0)
             f = std::max(1.0, std::round(f * field.loop_period)) / field.loop_period;
-          const double phase = kTwoPi * double(unit_from(mix64(h + std::uint64_t(k) + 1)));
-          const float s = static_cast<float>(std::sin(std::fmod(kTwoPi * f * t, kTwoPi) + phase));
+          // The cycle count f t is reduced to its fraction in double, so long times keep
+          // their precision; the sine itself is float.
+          const double cycles = f * t + double(unit_from(mix64(h + std::uint64_t(k) + 1)));
+          const float s = std::sin(static_cast<float>(kTwoPi * (cycles - std::floor(cycles))));
           sway += (gain[k] * s) * dirs[k];
         }
         bend += (flex * speed * speed * w.sway) * sway;
