@@ -70,6 +70,70 @@ void BM_PoseRigSingleThread(benchmark::State& state) {
 }
 BENCHMARK(BM_PoseRigSingleThread)->Unit(benchmark::kMicrosecond);
 
+// A synthetic tree with long branches (a 64-CV trunk, 64 limbs of 48 CVs, 8 twigs of 24 CVs
+// on each): the per-CV bend loop itself, with the per-branch work spread over many CVs.
+const Tree& long_branched_tree() {
+  static const Tree tree = [] {
+    Tree t;
+    auto line = [](glm::vec3 base, glm::vec3 dir, float length, int n, float r0) {
+      std::vector<ControlVertex> cvs(static_cast<std::size_t>(n));
+      for (int i = 0; i < n; ++i) {
+        const float s = float(i) / float(n - 1);
+        cvs[i] = {base + dir * (length * s) + glm::vec3(0.0f, 0.0f, 0.2f * length * s * s), r0 * (1.0f - 0.9f * s)};
+      }
+      return cvs;
+    };
+    Branch trunk;
+    trunk.cvs = line({0, 0, 0}, {0, 0, 1}, 15.0f, 64, 0.4f);
+    t.branches.push_back(trunk);
+    for (int i = 0; i < 64; ++i) {
+      const float u = 0.2f + 0.75f * float(i) / 63.0f, a = 2.4f * float(i);
+      Branch limb;
+      limb.id = static_cast<std::uint32_t>(t.branches.size());
+      limb.parent = 0;
+      limb.parent_u = u;
+      limb.level = 1;
+      limb.cvs = line(evaluate_position(make_curve(trunk.cvs), u), glm::normalize(glm::vec3(std::cos(a), std::sin(a), 0.5f)),
+                      4.0f, 48, 0.08f);
+      t.branches.push_back(limb);
+      const std::uint32_t li = limb.id;
+      for (int k = 0; k < 8; ++k) {
+        const float v = 0.2f + 0.7f * float(k) / 7.0f, b = a + 1.1f * float(k + 1);
+        Branch twig;
+        twig.id = static_cast<std::uint32_t>(t.branches.size());
+        twig.parent = static_cast<std::int32_t>(li);
+        twig.parent_u = v;
+        twig.level = 2;
+        twig.cvs = line(evaluate_position(make_curve(t.branches[li].cvs), v),
+                        glm::normalize(glm::vec3(std::cos(b), std::sin(b), 0.7f)), 1.0f, 24, 0.02f);
+        t.branches.push_back(twig);
+      }
+    }
+    return t;
+  }();
+  return tree;
+}
+
+void BM_PoseRigLongBranchesSingleThread(benchmark::State& state) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  const PoseRig rig = make_pose_rig(long_branched_tree());
+  const std::vector<glm::vec3> bends = sample_bends(rig, breeze(), 1.0);
+  PosedFrame frame;
+  PoseOptions o;
+  o.parallel = false;
+  pose_with_bends(rig, bends, frame, o);
+  for (auto _ : state) {
+    pose_with_bends(rig, bends, frame, o);
+    benchmark::DoNotOptimize(frame.cvs.data());
+    benchmark::ClobberMemory();
+  }
+  const double cvs = double(rig.rest_cvs.size()) * double(state.iterations());
+  state.counters["cvs"] = double(rig.rest_cvs.size());
+  state.counters["branches"] = double(rig.branches.size());
+  state.counters["ns_per_cv"] = benchmark::Counter(cvs * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_PoseRigLongBranchesSingleThread)->Unit(benchmark::kMicrosecond);
+
 // Sampling the breeze into bends (per branch, one thread), reported per CV for comparison.
 void BM_SampleBendsSingleThread(benchmark::State& state) {
   const PoseRig& rig = tupelo_rig();
