@@ -75,7 +75,9 @@ struct PoseResult {
 };
 
 // pose(tree, forces, t): samples the force field at time t (forces.h), turns the moving
-// colliders at t into PoseOptions::colliders, and poses. Pure: same inputs, same output.
+// colliders at t into PoseOptions::colliders, and poses; the bend and collision settings
+// are the field's. Pure: same inputs, same output. For many frames of one tree, make the
+// rig once and call sample_bends / pose_with_bends with a reused PosedFrame.
 PoseResult pose(const Tree& tree, const ForceField& forces, double time,
                 const PoseOptions& options = {}, const SampleOptions& sample = {});
 
