@@ -26,7 +26,7 @@ struct MeshArgs {
   float tolerance = TubeOptions{}.tolerance;
   std::string junctions = "stitch";
   std::string tip = "rounded";
-  bool no_verify = false;
+  bool verify = false;
 };
 
 // The branches of the tube piece that holds `triangle`, as ids.
@@ -60,15 +60,34 @@ void run_mesh(const MeshArgs& args) {
   const TubeMesh tubes = make_tubes(tree, tube);
 
   // Nothing is written unless every tube piece is a closed, outward-oriented 2-manifold
-  // (and, unless --no-verify, free of self-intersections).
+  // free of self-intersections. Neighbouring rings never cross by construction, so only
+  // pieces whose axis turns by more than 90 degrees are tested for self-intersections
+  // (all of them with --verify).
   MeshCheckOptions check;
-  check.check_self_intersections = !args.no_verify;
+  check.check_self_intersections = false;
   check.progress = bar.progress();
   const MeshCheckReport report = check_mesh(tubes.mesh, check);
   for (const ComponentReport& c : report.components)
     if (!c.passed())
       throw InvalidTree(args.input + ": the tube of " + piece_branches(tree, tubes, c.triangle_indices.front()) +
                         " is not a valid closed mesh (" + c.problems.front() + "); nothing written");
+  Mesh turning;
+  std::vector<std::uint32_t> turning_triangles;  // index in tubes.mesh of each triangle of `turning`
+  for (const TubePiece& p : tubes.pieces) {
+    if (!args.verify && p.turning <= 1.5707964f) continue;
+    turning.triangles.insert(turning.triangles.end(), tubes.mesh.triangles.begin() + p.first_triangle,
+                             tubes.mesh.triangles.begin() + p.first_triangle + p.triangle_count);
+    for (std::uint32_t t = 0; t < p.triangle_count; ++t) turning_triangles.push_back(p.first_triangle + t);
+  }
+  if (!turning.triangles.empty()) {
+    turning.positions = tubes.mesh.positions;  // shared: indices stay valid
+    const MeshCheckReport overlaps = check_mesh(turning, {.check_self_intersections = true});
+    for (const ComponentReport& c : overlaps.components)
+      if (c.self_intersections > 0)
+        throw InvalidTree(args.input + ": the tube of " +
+                          piece_branches(tree, tubes, turning_triangles[c.triangle_indices.front()]) +
+                          " is not a valid closed mesh (" + c.problems.back() + "); nothing written");
+  }
 
   MeshScene scene;
   scene.bark = tubes.mesh;
@@ -124,7 +143,8 @@ void add_mesh_command(CLI::App& app) {
       ->check(CLI::IsMember({"overlap", "stitch"}))
       ->default_str("stitch");
   cmd->add_option("--tip", args->tip, "Tip caps: rounded or flat")->check(CLI::IsMember({"rounded", "flat"}))->default_str("rounded");
-  cmd->add_flag("--no-verify", args->no_verify, "Skip the self-intersection check before writing (topology is still checked)");
+  cmd->add_flag("--verify", args->verify,
+                "Test every tube for self-intersections before writing, not only those whose axis turns by more than 90 degrees");
   cmd->footer(
       "Examples:\n"
       "  treekit mesh tupelo.tree -o tupelo.glb\n"

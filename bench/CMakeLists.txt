@@ -19,3 +19,7 @@ treekit_set_warnings(pose_bench)
 add_executable(tubes_bench tubes_bench.cpp)
 target_link_libraries(tubes_bench PRIVATE treekit::meshing treekit::tree benchmark::benchmark)
 treekit_set_warnings(tubes_bench)
+
+add_executable(tubes_bench tubes_bench.cpp)
+target_link_libraries(tubes_bench PRIVATE treekit::meshing treekit::tree benchmark::benchmark)
+treekit_set_warnings(tubes_bench)

@@ -15,6 +15,7 @@ packages=(
   libembree-dev                     # treekit render (Embree 3 ray tracing)
   libgtest-dev libgmock-dev libbenchmark-dev
   nodejs                            # glTF validator (npm package) in the tests
+  npm                               # installs that validator (tests/gltf_validator)
 )
 
 missing=()
@@ -29,4 +30,11 @@ if [ ${#missing[@]} -gt 0 ]; then
   export DEBIAN_FRONTEND=noninteractive
   $sudo_cmd apt-get update -qq
   $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# The Khronos glTF validator the meshing tests run (tests/gltf_validator/node_modules, not in git).
+validator_dir="$(cd "$(dirname "$0")/.." && pwd)/tests/gltf_validator"
+if command -v npm >/dev/null && [ ! -d "$validator_dir/node_modules/gltf-validator" ]; then
+  (cd "$validator_dir" && npm install --no-audit --no-fund --silent) ||
+    echo "bootstrap: could not install gltf-validator; its test will be skipped"
 fi

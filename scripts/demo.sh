@@ -15,6 +15,11 @@ $tk grow --species "$species" --seed "$seed" -o "out/$species.tree"
 $tk convert "out/$species.tree" "out/$species.tree.json"
 $tk info "out/$species.tree"
 
+echo "== mesh $species: tubes stitched along chains, leaves instanced"
+$tk mesh "out/$species.tree" -o "out/$species.glb"
+$tk mesh "out/$species.tree" -o "out/$species-bark.obj" --leaves none
+$tk check "out/$species-bark.obj"
+
 echo "== pose $species in a breeze: a few frames, and a 2 s animation cache"
 mkdir -p out/posed
 for t in 0.0 0.5 1.0 1.5; do

@@ -48,6 +48,7 @@ treekit_add_test_suite(meshing_tests
     meshing/gltf_validator_test.cpp
     meshing/leaves_test.cpp
     meshing/mesh_check_test.cpp
+    meshing/mesh_cli_test.cpp
     meshing/mesh_io_test.cpp
     meshing/species_tubes_test.cpp
     meshing/tubes_test.cpp
@@ -62,6 +63,7 @@ target_compile_definitions(meshing_tests PRIVATE
   TREEKIT_GLTF_VALIDATOR_DIR="${CMAKE_CURRENT_SOURCE_DIR}/gltf_validator"
   TREEKIT_NODE="${TREEKIT_NODE_EXECUTABLE}"
   TREEKIT_NPM="${TREEKIT_NPM_EXECUTABLE}")
+add_dependencies(meshing_tests treekit)
 
 # The renderer: determinism, silhouettes against analytic areas, posed against rest, and
 # the render command end to end.

@@ -357,6 +357,8 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain, 
   result.poles = std::move(out.poles);
   TubePiece piece;
   piece.branches = chain;
+  for (std::size_t i = 1; i < rings.size(); ++i)
+    piece.turning += std::acos(std::clamp(glm::dot(rings[i - 1].tangent, rings[i].tangent), -1.0f, 1.0f));
   piece.vertex_count = static_cast<std::uint32_t>(result.mesh.positions.size());
   piece.triangle_count = static_cast<std::uint32_t>(result.mesh.triangles.size());
   result.pieces.push_back(std::move(piece));

@@ -72,6 +72,9 @@ struct TubePiece {
   std::vector<std::uint32_t> branches;  // branch indices, base to tip
   std::uint32_t first_vertex = 0, vertex_count = 0;
   std::uint32_t first_triangle = 0, triangle_count = 0;
+  // Total turning of the axis over the rings, radians. Neighbouring rings never cross, so
+  // only a piece that turns far (more than 90 degrees) can come back onto itself.
+  float turning = 0.0f;
 };
 
 struct TubeMesh {

@@ -1,0 +1,123 @@
+// `treekit mesh` and `treekit check` end to end.
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+#include <gtest/gtest.h>
+
+#include "../support/test_trees.h"
+#include "mesh_shapes.h"
+#include "treekit/mesh_io.h"
+#include "treekit/tree_io.h"
+
+namespace treekit {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CommandResult {
+  int status = -1;
+  std::string out;
+};
+
+CommandResult treekit(const std::string& args) {
+  CommandResult r;
+  FILE* pipe = ::popen((std::string("'") + TREEKIT_CLI + "' " + args + " 2>&1").c_str(), "r");
+  if (!pipe) return r;
+  char buf[4096];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, pipe)) r.out.append(buf, n);
+  const int rc = ::pclose(pipe);
+  r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  return r;
+}
+
+class MeshCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("treekit_mesh_cli_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  fs::path dir_;
+};
+
+TEST_F(MeshCli, MeshThenCheckPasses) {
+  write_tree(testing::make_test_tree(4, 2), path("t.tree"));
+  const CommandResult mesh = treekit("mesh " + path("t.tree") + " -o " + path("t.obj") + " --leaves none --tolerance 0.01");
+  ASSERT_EQ(mesh.status, 0) << mesh.out;
+  const CommandResult check = treekit("check " + path("t.obj") + " --json");
+  ASSERT_EQ(check.status, 0) << check.out;
+  const nlohmann::json j = nlohmann::json::parse(check.out);
+  EXPECT_TRUE(j["passed"].get<bool>());
+  EXPECT_EQ(j["component_count"].get<int>(), 13);
+
+  const CommandResult ply = treekit("mesh " + path("t.tree") + " -o " + path("t.ply") + " --leaves none --junctions overlap --tip flat");
+  ASSERT_EQ(ply.status, 0) << ply.out;
+  EXPECT_EQ(treekit("check " + path("t.ply")).status, 0);
+}
+
+TEST_F(MeshCli, GlbWithInstancedAndMergedLeaves) {
+  write_tree(testing::make_test_tree(3, 2), path("t.tree"));
+  for (const char* leaves : {"instanced", "merged"}) {
+    const CommandResult r = treekit("mesh " + path("t.tree") + " -o " + path(std::string(leaves) + ".glb") + " --leaves " + leaves +
+                          " --leaf-shape quad --verify");
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_NE(r.out.find(std::string("(") + leaves + ")"), std::string::npos) << r.out;
+    EXPECT_GT(fs::file_size(path(std::string(leaves) + ".glb")), 1000u);
+  }
+}
+
+TEST_F(MeshCli, CheckFailsOnABrokenMeshAndSaysWhy) {
+  Mesh m = testing::make_grid_cube(2);
+  m.triangles.pop_back();
+  write_mesh(path("hole.ply"), m);
+  const CommandResult text = treekit("check " + path("hole.ply"));
+  EXPECT_EQ(text.status, 1);
+  EXPECT_NE(text.out.find("3 boundary edges"), std::string::npos) << text.out;
+  const CommandResult json = treekit("check " + path("hole.ply") + " --json");
+  EXPECT_EQ(json.status, 1);
+  EXPECT_FALSE(nlohmann::json::parse(json.out)["passed"].get<bool>());
+}
+
+TEST_F(MeshCli, BadInputIsRefusedWithOneLineAndNoOutput) {
+  std::ofstream(path("junk.obj")) << "v 1 2\n";
+  const CommandResult junk = treekit("check " + path("junk.obj"));
+  EXPECT_EQ(junk.status, 1);
+  EXPECT_NE(junk.out.find("junk.obj:1: vertex needs three coordinates"), std::string::npos) << junk.out;
+
+  write_tree(testing::make_test_tree(1, 1), path("t.tree"));
+  const CommandResult format = treekit("mesh " + path("t.tree") + " -o " + path("t.stl"));
+  EXPECT_EQ(format.status, 1);
+  EXPECT_FALSE(fs::exists(path("t.stl")));
+  const CommandResult missing = treekit("mesh " + path("none.tree") + " -o " + path("t.obj"));
+  EXPECT_EQ(missing.status, 1);
+  EXPECT_FALSE(fs::exists(path("t.obj")));
+}
+
+TEST_F(MeshCli, OverlappingHairpinIsWrittenValidOrRefusedNamingTheBranch) {
+  // A U turn tighter than the radius whose legs overlap: the tube cannot avoid itself.
+  Tree tree;
+  Branch b;
+  b.id = 5;
+  b.cvs = {{{0, 0, 0}, 0.2f}, {{0, 0, 1}, 0.2f}, {{0.05f, 0, 1.05f}, 0.2f}, {{0.1f, 0, 1}, 0.2f}, {{0.1f, 0, 0}, 0.2f}};
+  tree.branches.push_back(b);
+  write_tree(tree, path("u.tree"));
+  for (const char* verify : {"", " --verify"}) {
+    const CommandResult r = treekit("mesh " + path("u.tree") + " -o " + path("u.obj") + verify);
+    if (r.status == 0) {
+      EXPECT_EQ(treekit("check " + path("u.obj")).status, 0);
+    } else {
+      EXPECT_EQ(r.status, 1);
+      EXPECT_NE(r.out.find("branch 5"), std::string::npos) << r.out;
+      EXPECT_FALSE(fs::exists(path("u.obj")));
+    }
+  }
+}
+
+}  // namespace
+}  // namespace treekit
