@@ -15,6 +15,11 @@ $tk grow --species "$species" --seed "$seed" -o "out/$species.tree"
 $tk convert "out/$species.tree" "out/$species.tree.json"
 $tk info "out/$species.tree"
 
+echo "== fillet $species: the hero mesh (voxelized union, large fillets), twigs as tubes"
+$tk fillet "out/$species.tree" -o "out/$species-hero.glb"
+$tk fillet "out/$species.tree" -o "out/$species-hero.ply" --no-twigs --leaves none
+$tk check "out/$species-hero.ply" --json > "out/$species-hero-check.json"
+
 echo "== mesh $species: tubes stitched along chains, leaves instanced"
 $tk mesh "out/$species.tree" -o "out/$species.glb"
 $tk mesh "out/$species.tree" -o "out/$species-bark.obj" --leaves none

@@ -107,6 +107,85 @@ float trunk_radius(const Tree& tree) {
   return r;
 }
 
+float segment_segment_distance(glm::vec3 p0, glm::vec3 p1, glm::vec3 q0, glm::vec3 q1, float& s_out, float& t_out) {
+  const glm::vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
+  const float a = glm::dot(d1, d1), e = glm::dot(d2, d2), f = glm::dot(d2, r);
+  float s = 0.0f, t = 0.0f;
+  if (a <= 1e-20f && e <= 1e-20f) {
+  } else if (a <= 1e-20f) {
+    t = std::clamp(f / e, 0.0f, 1.0f);
+  } else {
+    const float c = glm::dot(d1, r);
+    if (e <= 1e-20f) {
+      s = std::clamp(-c / a, 0.0f, 1.0f);
+    } else {
+      const float b = glm::dot(d1, d2), denom = a * e - b * b;
+      s = denom > 1e-20f ? std::clamp((b * f - c * e) / denom, 0.0f, 1.0f) : 0.0f;
+      t = (b * s + f) / e;
+      if (t < 0.0f) {
+        t = 0.0f;
+        s = std::clamp(-c / a, 0.0f, 1.0f);
+      } else if (t > 1.0f) {
+        t = 1.0f;
+        s = std::clamp((b - c) / a, 0.0f, 1.0f);
+      }
+    }
+  }
+  s_out = s;
+  t_out = t;
+  return glm::length((p0 + s * d1) - (q0 + t * d2));
+}
+
+// Whether the new shape touches an accepted one anywhere but around its own base. Near
+// its base it meets its parent by design, and siblings attached next to it there too;
+// those contacts are joined through the parent and close no loop. Anywhere else a contact
+// (within a voxel, the resolution at which the band would merge them) is a handle.
+bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::int32_t parent_shape, float voxel) {
+  if (shape.piece_count == 0) return false;
+  const ShapePiece& first = u.pieces[shape.first_piece];
+  const glm::vec3 base = first.a;
+  float parent_radius = 0.0f;
+  if (parent_shape >= 0) parent_radius = std::max(0.0f, -shape_distance(u, static_cast<std::uint32_t>(parent_shape), base));
+  const float own_radius = first.ra;
+  // Arc length from the base within which contacts belong to the junction.
+  const float junction = 2.0f * parent_radius + 3.0f * own_radius + 2.0f * voxel;
+  glm::vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
+  for (std::uint32_t i = 0; i < shape.piece_count; ++i) {
+    const ShapePiece& p = u.pieces[shape.first_piece + i];
+    const float r = std::max(p.ra, p.rb) * (1.0f + shape.lobe_depth) + voxel;
+    lo = glm::min(lo, glm::min(p.a, p.b) - r);
+    hi = glm::max(hi, glm::max(p.a, p.b) + r);
+  }
+  const std::int32_t grandparent = parent_shape >= 0 ? u.shapes[static_cast<std::size_t>(parent_shape)].parent_shape : -1;
+  for (std::uint32_t o = 0; o < u.shapes.size(); ++o) {
+    const BranchShape& other = u.shapes[o];
+    // Siblings count only when they share the attachment point (clones of a split).
+    const bool sibling_at_same_point = parent_shape >= 0 && other.parent_shape == parent_shape &&
+                                       glm::length(u.pieces[other.first_piece].a - base) <= voxel;
+    const bool related = std::int32_t(o) == parent_shape || std::int32_t(o) == grandparent || sibling_at_same_point;
+    for (std::uint32_t j = 0; j < other.piece_count; ++j) {
+      const ShapePiece& q = u.pieces[other.first_piece + j];
+      const float rq = std::max(q.ra, q.rb) * (1.0f + other.lobe_depth);
+      if (glm::any(glm::lessThan(glm::max(q.a, q.b) + rq, lo)) || glm::any(glm::greaterThan(glm::min(q.a, q.b) - rq, hi)))
+        continue;
+      float along = 0.0f;
+      for (std::uint32_t i = 0; i < shape.piece_count; ++i) {
+        const ShapePiece& p = u.pieces[shape.first_piece + i];
+        const float length = glm::length(p.b - p.a);
+        float s = 0.0f, t = 0.0f;
+        const float d = segment_segment_distance(p.a, p.b, q.a, q.b, s, t);
+        const float rp = std::max(p.ra, p.rb) * (1.0f + shape.lobe_depth);
+        if (d < rp + rq + voxel) {
+          const bool near_base = along + s * length <= junction;
+          if (!(related && near_base)) return true;
+        }
+        along += length;
+      }
+    }
+  }
+  return false;
+}
+
 }  // namespace
 
 float piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec3 p) {
@@ -131,7 +210,9 @@ float piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec
   // `lobes`: sin^L(polar) sin(L angle) is the imaginary part of ((x + iy)/|q|)^L, smooth
   // at the poles, where the angle around the axis is undefined.
   const float q_length = glm::length(q);
-  const float fade = q_length > 0.0f ? std::pow(std::sqrt(x * x + y * y) / q_length, std::max(2.0f, float(shape.lobes))) : 0.0f;
+  const float sine = q_length > 0.0f ? std::sqrt(x * x + y * y) / q_length : 0.0f;
+  float fade = sine * sine;
+  for (int i = 2; i < shape.lobes; ++i) fade *= sine;
   const float offset = fade * radius * shape.lobe_depth * std::sin(lobes * angle);
   const float slope = shape.lobe_depth * lobes * std::cos(lobes * angle);
   return (d - offset) / std::sqrt(1.0f + slope * slope);
@@ -181,6 +262,7 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
         continue;  // its parent is a tube where it starts: so is it
     }
     const BranchCurve curve = make_curve(branch.cvs);
+    const std::size_t pieces_before = result.pieces.size();
     BranchShape shape;
     shape.branch = bi;
     shape.parent_shape = parent_shape;
@@ -221,6 +303,12 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
       result.pieces.push_back(piece);
     }
     shape.piece_count = static_cast<std::uint32_t>(result.pieces.size()) - shape.first_piece;
+    if (options.avoid_crossings && crosses_other_shapes(result, shape, parent_shape, voxel)) {
+      // Its union with what is already there would close a loop (a handle): a tube instead.
+      result.pieces.resize(pieces_before);
+      ++result.crossing_branches;
+      continue;
+    }
     const float tip_r = frames.back().radius;
     result.lateral_area += 2.0 * double(kPi) * double(tip_r) * double(tip_r);  // round tip cap
     result.shape_of_branch[bi] = static_cast<std::int32_t>(result.shapes.size());

@@ -107,6 +107,7 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   });
   summary.voxel = result.shapes.voxel;
   summary.shapes = result.shapes.shapes.size();
+  summary.crossing_branches = result.shapes.crossing_branches;
   summary.estimated_voxels = estimate_band_voxels(result.shapes, options.band_voxels);
   throw_if_cancelled(progress);
 
@@ -143,7 +144,9 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
 
   TriMesh mesh = clock.run("clean", [&] {
     report_progress(progress, "clean", 0.0);
-    RepairResult repaired = repair_mesh(raw, {});
+    RepairOptions repair;
+    repair.keep_largest_component = true;
+    RepairResult repaired = repair_mesh(raw, repair);
     summary.repair = repaired.report;
     report_progress(progress, "clean", 1.0);
     return std::move(repaired.mesh);
@@ -203,6 +206,10 @@ std::string summary_line(const HeroMeshSummary& s) {
                 count(double(s.active_voxels)).c_str(), double(s.voxel), s.shapes, s.junctions,
                 count(double(s.faces_before)).c_str(), count(double(s.faces_after)).c_str(), s.decimation_error);
   std::string line = head;
+  if (s.crossing_branches) line += " · " + std::to_string(s.crossing_branches) + " crossing branches as tubes";
+  if (s.repair.dropped_components)
+    line += " · dropped " + std::to_string(s.repair.dropped_components) + " specks (" +
+            std::to_string(s.repair.dropped_triangles) + " faces)";
   if (s.twig_faces) line += " · twigs " + count(double(s.twig_faces)) + " faces";
   line += " ·";
   for (const HeroStage& st : s.stages) {

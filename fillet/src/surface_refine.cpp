@@ -36,6 +36,26 @@ glm::vec3 project(const std::function<float(glm::vec3)>& distance, glm::vec3 p, 
   return p;
 }
 
+glm::vec3 face_normal(const TriMesh& mesh, TriMesh::FaceHandle f, TriMesh::VertexHandle moved, glm::vec3 at) {
+  glm::vec3 p[3];
+  int i = 0;
+  for (auto v : mesh.fv_range(f)) p[i++] = v == moved ? at : to_glm(mesh.point(v));
+  return glm::cross(p[1] - p[0], p[2] - p[0]);
+}
+
+// Whether putting v at `at` keeps every face around it within 60° of its current normal
+// (a projection that jumps to a nearby sheet folds the faces instead).
+bool keeps_faces(const TriMesh& mesh, TriMesh::VertexHandle v, glm::vec3 at) {
+  for (auto f : mesh.vf_range(v)) {
+    const glm::vec3 before = face_normal(mesh, f, v, to_glm(mesh.point(v)));
+    const glm::vec3 after = face_normal(mesh, f, v, at);
+    const float lb = glm::length(before), la = glm::length(after);
+    if (la <= 0.0f) return false;
+    if (lb > 0.0f && glm::dot(before, after) < 0.5f * lb * la) return false;
+  }
+  return true;
+}
+
 double angle_at(const glm::vec3& apex, const glm::vec3& b, const glm::vec3& c) {
   const glm::vec3 u = glm::normalize(b - apex), v = glm::normalize(c - apex);
   return std::acos(std::clamp(double(glm::dot(u, v)), -1.0, 1.0));
@@ -96,6 +116,7 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
     });
     for (std::size_t i = 0; i < n; ++i) {
       const TriMesh::VertexHandle v{static_cast<int>(i)};
+      if (options.guard_folds && !keeps_faces(mesh, v, moved[i])) continue;
       report.max_move = std::max(report.max_move, double(glm::length(moved[i] - to_glm(mesh.point(v)))));
       mesh.set_point(v, TriMesh::Point(moved[i].x, moved[i].y, moved[i].z));
     }
@@ -120,9 +141,13 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
     std::size_t count = 0;
     for (std::size_t i = 0; i < edges; ++i) {
       if (!split[i]) continue;
+      const TriMesh::EdgeHandle e{static_cast<int>(i)};
+      const auto h = mesh.halfedge_handle(e, 0);
+      const glm::vec3 mid = 0.5f * (to_glm(mesh.point(mesh.from_vertex_handle(h))) + to_glm(mesh.point(mesh.to_vertex_handle(h))));
+      const auto v = mesh.add_vertex(TriMesh::Point(mid.x, mid.y, mid.z));
+      mesh.split_edge(e, v);
       const glm::vec3& p = target[i];
-      const auto v = mesh.add_vertex(TriMesh::Point(p.x, p.y, p.z));
-      mesh.split_edge(TriMesh::EdgeHandle{static_cast<int>(i)}, v);
+      if (!options.guard_folds || keeps_faces(mesh, v, p)) mesh.set_point(v, TriMesh::Point(p.x, p.y, p.z));
       ++count;
     }
     report.split_edges += count;

@@ -189,6 +189,21 @@ RepairResult repair_mesh(const Mesh& input, const RepairOptions& options) {
       if (volume[sets.find(t.x)] < 0.0) std::swap(t.y, t.z);
   }
 
+  if (options.keep_largest_component && volume.size() > 1) {
+    std::unordered_map<std::uint32_t, std::size_t> size;
+    for (const glm::uvec3& t : triangles) ++size[sets.find(t.x)];
+    std::uint32_t largest = 0;
+    std::size_t most = 0;
+    for (const auto& [root, n] : size)
+      if (n > most || (n == most && root < largest)) {
+        largest = root;
+        most = n;
+      }
+    report.dropped_components = size.size() - 1;
+    report.dropped_triangles = triangles.size() - most;
+    std::erase_if(triangles, [&](const glm::uvec3& t) { return sets.find(t.x) != largest; });
+  }
+
   // Halfedge mesh over the referenced vertices, in input order.
   TriMesh& mesh = result.mesh;
   std::vector<TriMesh::VertexHandle> handle(input.positions.size());

@@ -83,7 +83,34 @@ TEST(BranchSdf, ThinPartsAndThinBranchesStayOut) {
     }
   }
   for (std::size_t bi = 0; bi < tree.branches.size(); ++bi)
-    if (tree.branches[bi].cvs.front().radius < r_min) EXPECT_EQ(u.shape_of_branch[bi], -1);
+    if (tree.branches[bi].cvs.front().radius < r_min) {
+      EXPECT_EQ(u.shape_of_branch[bi], -1);
+    }
+}
+
+TEST(BranchSdf, ABranchCrossingAnotherStaysATube) {
+  // Two branches leaving the trunk on opposite sides; the second bends back across the
+  // first: voxelizing both would close a loop, so the second stays a tube.
+  Tree tree;
+  Branch trunk;
+  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 3.0f, 4, 0.2f, 0.15f);
+  tree.branches.push_back(trunk);
+  tree.branches.push_back(testing::make_child(tree, 0, 0.5f, {1, 0, 0.2f}, 1.5f, 4, 0.4f));
+  for (Branch& b : tree.branches) b.cvs.back().radius = 0.05f;
+  // Out along x below the first branch, then straight up through it.
+  Branch crossing = testing::make_child(tree, 0, 0.3f, {1, 0, 0}, 1.5f, 4, 0.4f);
+  const glm::vec3 start = crossing.cvs.front().position;
+  crossing.cvs = {{start, 0.07f}, {start + glm::vec3(0.6f, 0, 0), 0.07f}, {start + glm::vec3(0.6f, 0, 0.7f), 0.06f},
+                  {start + glm::vec3(0.6f, 0, 1.3f), 0.05f}};
+  tree.branches.push_back(crossing);
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  const BranchUnion u = make_branch_union(tree, options);
+  EXPECT_EQ(u.crossing_branches, 1u);
+  EXPECT_GE(u.shape_of_branch[1], 0);
+  EXPECT_EQ(u.shape_of_branch[2], -1);
+  options.avoid_crossings = false;
+  EXPECT_EQ(make_branch_union(tree, options).shape_of_branch[2], 2);
 }
 
 TEST(BranchSdf, NothingThickEnoughIsAClearError) {

@@ -37,7 +37,9 @@ TEST(Fillet, SmoothMinOnlyAddsMaterialAndOnlyNearTheCrease) {
     const float s = smooth_min(a, b, k);
     EXPECT_LE(s, std::min(a, b));
     EXPECT_GE(s, std::min(a, b) - 0.25f * k - 1e-6f);
-    if (std::abs(a - b) >= k) EXPECT_EQ(s, std::min(a, b));
+    if (std::abs(a - b) >= k) {
+      EXPECT_EQ(s, std::min(a, b));
+    }
   }
 }
 
@@ -102,7 +104,9 @@ TEST(Fillet, ShrinksToKeepClearOfANeighbour) {
   for (float t = 0.0f; t < 1.0f; t += 0.01f)
     for (const glm::vec3& c : near.crease) {
       const glm::vec3 p = c + t * (glm::vec3(0.35f, 0.25f, c.z) - c);
-      if (shape_distance(u, neighbour, p) < 0.0f) EXPECT_FLOAT_EQ(fillet_weight(near, p), 0.0f);
+      if (shape_distance(u, neighbour, p) < 0.0f) {
+        EXPECT_FLOAT_EQ(fillet_weight(near, p), 0.0f);
+      }
     }
 }
 

@@ -93,6 +93,20 @@ TEST(MeshRepair, CountsComponents) {
   EXPECT_EQ(r.report.flipped_components, 0u);
 }
 
+TEST(MeshRepair, KeepsTheLargestComponentWhenAsked) {
+  Mesh two = sphere(3);
+  Mesh speck = sphere(0);
+  for (glm::vec3& p : speck.positions) p = 0.01f * p + glm::vec3(5, 0, 0);
+  append(two, speck);
+  RepairOptions options;
+  options.keep_largest_component = true;
+  const RepairResult r = repair_mesh(two, options);
+  EXPECT_EQ(r.report.components, 1u);
+  EXPECT_EQ(r.report.dropped_components, 1u);
+  EXPECT_EQ(r.report.dropped_triangles, speck.triangles.size());
+  EXPECT_EQ(r.mesh.n_faces(), sphere(3).triangles.size());
+}
+
 TEST(MeshRepair, RoundTripsThroughToMesh) {
   const Mesh ball = sphere(2);
   const RepairResult r = repair_mesh(ball);

@@ -11,7 +11,8 @@
 // A branch is voxelized where its radius is at least `min_radius_voxels` voxels: from its
 // base to the first parameter where the radius falls below that, ending there with a
 // round cap; the thinner rest stays a tube. A branch takes part only if its parent does at
-// its attachment point, so the voxelized part of the tree is always connected.
+// its attachment point, so the voxelized part of the tree is always connected, and only if
+// it crosses no other voxelized branch (see avoid_crossings), so it stays genus 0.
 //
 // Rasterization works on 8³ bricks (OpenVDB's leaf size): every piece lists the bricks it
 // can reach within the band, the lists are merged sorted by brick, and every brick is then
@@ -42,6 +43,10 @@ struct BranchUnionOptions {
   float chord_tolerance_voxels = 0.05f;
   // Longest piece; shorter pieces cull bricks more tightly.
   float max_piece_voxels = 12.0f;
+  // A branch that would touch an already voxelized branch other than at its own base
+  // (crossing another branch, or falling back onto its parent) would close a loop in the
+  // union, a handle: it stays a tube instead, with everything hanging from it.
+  bool avoid_crossings = true;
 };
 
 // One round cone of a branch sweep, with the frame the lobes are measured in.
@@ -70,6 +75,7 @@ struct BranchUnion {
   std::vector<ShapePiece> pieces;     // grouped by shape
   std::vector<std::int32_t> shape_of_branch;  // per branch index: shape index or -1
   double lateral_area = 0.0;          // surface area of the voxelized sweeps, m²
+  std::size_t crossing_branches = 0;  // thick enough, but left as tubes (avoid_crossings)
 };
 
 // Throws InvalidParameter for a non-positive voxel size and InvalidTree when no branch

@@ -49,6 +49,7 @@ struct HeroStage {
 struct HeroMeshSummary {
   float voxel = 0.0f;
   std::size_t shapes = 0;          // branches voxelized
+  std::size_t crossing_branches = 0;  // thick enough but crossing another: tubes
   std::size_t junctions = 0;       // junctions filleted
   std::size_t limited_fillets = 0; // fillets reduced to keep clear of a neighbour
   std::uint64_t estimated_voxels = 0;

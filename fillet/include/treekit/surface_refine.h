@@ -28,6 +28,8 @@ struct RefineOptions {
   float gradient_step = 0.0f;
   // Vertices never move farther than this from where they started (metres).
   float max_move = 0.0f;
+  // Refuse a projection that turns a face around the vertex by more than 60°.
+  bool guard_folds = false;
   const Progress* progress = nullptr;
 };
 

@@ -23,6 +23,9 @@ struct RepairOptions {
   // Flip components whose signed volume is negative so that every closed component
   // faces outward.
   bool orient_outward = true;
+  // Keep only the component with the most triangles (reported in dropped_*): the specks a
+  // sub-voxel feature leaves in an iso-surface.
+  bool keep_largest_component = false;
 };
 
 struct RepairReport {
@@ -34,6 +37,8 @@ struct RepairReport {
   std::size_t degenerate_removed = 0;     // zero-area triangles removed by collapse or flip
   std::size_t degenerate_left = 0;        // ones no legal collapse or flip could remove
   std::size_t flipped_components = 0;
+  std::size_t dropped_components = 0;     // keep_largest_component
+  std::size_t dropped_triangles = 0;
   std::size_t components = 0;
   std::size_t boundary_edges = 0;
   double signed_volume = 0.0;             // after orientation, cubic metres
