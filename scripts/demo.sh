@@ -34,3 +34,8 @@ $tk pose "out/$species.tree" --forces data/forces/breeze.json --time 1.0 --no-ac
   -o "out/posed/$species-t1.0-no-accumulate.tree"
 $tk animate "out/$species.tree" --forces data/forces/breeze.json --frames 0-47 -o "out/$species.treeanim"
 $tk pose "out/$species.tree" --anim "out/$species.treeanim" --frame 24 -o "out/posed/$species-frame24.tree"
+
+echo "== render $species: a preview picture and a wind filmstrip"
+$tk render "out/$species.tree" -o "out/$species.png" --size 1024x1024
+$tk render "out/$species.tree" -o "out/$species-breeze.png" --forces data/forces/breeze.json \
+  --filmstrip 0:3:8 --size 320x420

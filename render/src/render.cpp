@@ -362,7 +362,7 @@ Lighting make_lighting(const RayScene::Impl& scene, const RenderOptions& options
   const float diagonal = b.empty() ? 1.0f : std::max(glm::length(b.size()), 1e-6f);
   l.ground_z = b.empty() ? 0.0f : b.min.z - 1e-4f * diagonal;
   l.ao_distance = std::max(1e-6f, options.ao_distance * diagonal);
-  l.haze_distance = 8.0f * diagonal;
+  l.haze_distance = 12.0f * diagonal;
   l.epsilon_scale = 2e-5f;
   return l;
 }

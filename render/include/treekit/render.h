@@ -35,19 +35,19 @@ struct RenderOptions {
   std::uint32_t seed = 0;
 
   // Direction towards the sun, by compass angle (counter-clockwise from +X) and elevation.
-  float sun_azimuth_degrees = 125.0f;
-  float sun_elevation_degrees = 50.0f;
+  float sun_azimuth_degrees = -100.0f;  // front-left of the three-quarter camera
+  float sun_elevation_degrees = 45.0f;
   float sun_angular_radius_degrees = 2.5f;  // larger: softer shadows
   glm::vec3 sun_color{1.0f, 0.93f, 0.82f};
   float sun_irradiance = 2.6f;              // on a surface facing the sun
-  glm::vec3 sky_zenith{0.30f, 0.46f, 0.80f};  // radiance, linear
-  glm::vec3 sky_horizon{0.78f, 0.84f, 0.92f};
+  glm::vec3 sky_zenith{0.20f, 0.36f, 0.75f};  // radiance, linear
+  glm::vec3 sky_horizon{0.62f, 0.72f, 0.88f};
   // Ambient-occlusion rays reach this far, as a fraction of the scene's bounding-box
   // diagonal; blockers further away do not darken.
   float ao_distance = 0.2f;
 
   bool ground = true;
-  glm::vec3 ground_color{0.34f, 0.33f, 0.27f};
+  glm::vec3 ground_color{0.20f, 0.22f, 0.14f};
   // No sky and no ground behind the scene: an RGBA image whose alpha is the fraction of
   // camera rays that hit the scene.
   bool transparent_background = false;
