@@ -1,5 +1,7 @@
 add_executable(treekit
   cmd_animate.cpp
+  cmd_bind.cpp
+  cmd_deform.cpp
   cmd_check.cpp
   cmd_convert.cpp
   cmd_fillet.cpp

@@ -15,5 +15,7 @@ void add_check_command(CLI::App& app);
 void add_pose_command(CLI::App& app);
 void add_animate_command(CLI::App& app);
 void add_render_command(CLI::App& app);
+void add_bind_command(CLI::App& app);
+void add_deform_command(CLI::App& app);
 
 }  // namespace treekit::cli

@@ -30,6 +30,8 @@ int main(int argc, char** argv) {
   treekit::cli::add_pose_command(app);
   treekit::cli::add_animate_command(app);
   treekit::cli::add_render_command(app);
+  treekit::cli::add_bind_command(app);
+  treekit::cli::add_deform_command(app);
 
   try {
     app.parse(argc, argv);

@@ -39,3 +39,13 @@ echo "== render $species: a preview picture and a wind filmstrip"
 $tk render "out/$species.tree" -o "out/$species.png" --size 1024x1024
 $tk render "out/$species.tree" -o "out/$species-breeze.png" --forces data/forces/breeze.json \
   --filmstrip 0:3:8 --size 320x420
+
+echo "== skin $species: bind the hero mesh to the curves, then deform it in the breeze"
+hero="out/$species-hero.ply"
+[ -f "$hero" ] || $tk fillet "out/$species.tree" -o "$hero" --target-faces 200000 --no-twigs --leaves none
+$tk bind "$hero" "out/$species.tree" -o "out/$species.skin"
+mkdir -p out/skinned
+$tk deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" --frames 0-3 \
+  -o "out/skinned/$species-%04d.ply"
+$tk check "out/skinned/$species-0002.ply"
+$tk deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" -o "out/$species-sway.glb"

@@ -166,17 +166,67 @@ void deform_skin(const SkinRig& rig, const SkinPose& pose, std::span<glm::vec3> 
   const SkinRig::Term* terms = rig.terms.data();
   const DualQuaternion* motion = pose.sample_motion.data();
   const bool with_normals = !normals.empty();
+  // Blocks of vertices: the gather and blend per vertex, then everything else over
+  // structure-of-arrays that the compiler turns into packed arithmetic (the same IEEE
+  // operations per vertex either way, so results do not depend on blocking or threads).
   auto run = [&](std::size_t begin, std::size_t end) {
-    for (std::size_t i = begin; i < end; ++i) {
-      const SkinRig::Vertex& v = vertices[i];
-      const DualQuaternion q = blend_terms(terms + v.first_term, v.term_count, motion);
-      positions[i] = transform_point(q, v.position);
-      if (with_normals) normals[i] = transform_direction(q, v.normal);
+    constexpr std::size_t kBlock = 64;
+    alignas(32) float r[4][kBlock], d[4][kBlock], p[3][kBlock], nrm[3][kBlock];
+    for (std::size_t block = begin; block < end; block += kBlock) {
+      const std::size_t count = std::min(kBlock, end - block);
+      for (std::size_t k = 0; k < count; ++k) {
+        const SkinRig::Vertex& v = vertices[block + k];
+        const SkinRig::Term* t = terms + v.first_term;
+        const DualQuaternion& first = motion[t[0].sample];
+        float b[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+        for (std::uint32_t j = 0; j < v.term_count; ++j) {
+          const DualQuaternion& q = motion[t[j].sample];
+          const float dot = q.real[0] * first.real[0] + q.real[1] * first.real[1] + q.real[2] * first.real[2] +
+                            q.real[3] * first.real[3];
+          const float w = dot < 0.0f ? -t[j].weight : t[j].weight;
+          for (int c = 0; c < 4; ++c) {
+            b[c] += w * q.real[c];
+            b[4 + c] += w * q.dual[c];
+          }
+        }
+        for (int c = 0; c < 4; ++c) {
+          r[c][k] = b[c];
+          d[c][k] = b[4 + c];
+        }
+        for (int c = 0; c < 3; ++c) {
+          p[c][k] = v.position[c];
+          nrm[c][k] = v.normal[c];
+        }
+      }
+      for (std::size_t k = 0; k < count; ++k) {
+        const float inv = 1.0f / std::sqrt(r[0][k] * r[0][k] + r[1][k] * r[1][k] + r[2][k] * r[2][k] + r[3][k] * r[3][k]);
+        const float x = r[0][k] * inv, y = r[1][k] * inv, z = r[2][k] * inv, w = r[3][k] * inv;
+        const float dx = d[0][k] * inv, dy = d[1][k] * inv, dz = d[2][k] * inv, dw = d[3][k] * inv;
+        const float xx = x * x, yy = y * y, zz = z * z, xy = x * y, xz = x * z, yz = y * z, wx = w * x, wy = w * y,
+                    wz = w * z;
+        const float m0 = 1.0f - 2.0f * (yy + zz), m1 = 2.0f * (xy - wz), m2 = 2.0f * (xz + wy);
+        const float m3 = 2.0f * (xy + wz), m4 = 1.0f - 2.0f * (xx + zz), m5 = 2.0f * (yz - wx);
+        const float m6 = 2.0f * (xz - wy), m7 = 2.0f * (yz + wx), m8 = 1.0f - 2.0f * (xx + yy);
+        const float tx = 2.0f * (w * dx - dw * x + (y * dz - z * dy));
+        const float ty = 2.0f * (w * dy - dw * y + (z * dx - x * dz));
+        const float tz = 2.0f * (w * dz - dw * z + (x * dy - y * dx));
+        const float px = p[0][k], py = p[1][k], pz = p[2][k];
+        const float nx = nrm[0][k], ny = nrm[1][k], nz = nrm[2][k];
+        p[0][k] = m0 * px + m1 * py + m2 * pz + tx;
+        p[1][k] = m3 * px + m4 * py + m5 * pz + ty;
+        p[2][k] = m6 * px + m7 * py + m8 * pz + tz;
+        nrm[0][k] = m0 * nx + m1 * ny + m2 * nz;
+        nrm[1][k] = m3 * nx + m4 * ny + m5 * nz;
+        nrm[2][k] = m6 * nx + m7 * ny + m8 * nz;
+      }
+      for (std::size_t k = 0; k < count; ++k) positions[block + k] = {p[0][k], p[1][k], p[2][k]};
+      if (with_normals)
+        for (std::size_t k = 0; k < count; ++k) normals[block + k] = {nrm[0][k], nrm[1][k], nrm[2][k]};
     }
   };
   if (options.parallel) {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
-                      [&](const tbb::blocked_range<std::size_t>& r) { run(r.begin(), r.end()); });
+                      [&](const tbb::blocked_range<std::size_t>& range) { run(range.begin(), range.end()); });
   } else {
     run(0, n);
   }

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <sstream>
 #include <string>
@@ -178,44 +179,76 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   for (auto it = topo.order.rbegin(); it != topo.order.rend(); ++it)
     if (jointed[*it] && topo.parent_index[*it] >= 0) jointed[static_cast<std::size_t>(topo.parent_index[*it])] = 1;
 
-  // Joint CVs per branch at a stride that keeps the count within max_joints.
-  auto joint_cvs = [&](std::size_t cv_count, int stride) {
-    std::vector<std::uint32_t> cvs;
-    for (std::size_t i = 0; i + 1 < cv_count; i += static_cast<std::size_t>(stride)) cvs.push_back(std::uint32_t(i));
-    cvs.push_back(static_cast<std::uint32_t>(cv_count - 1));
-    return cvs;
+  // Joints per branch: every stride-th CV and the last; where that is too many, the
+  // thinnest branches first get one joint (at their base: they move rigidly), then none
+  // (they ride on their parent's joints at parent_u), until the count fits.
+  const std::size_t limit = std::min<std::size_t>(options.max_joints, 65535);
+  const int stride = options.cvs_per_joint;
+  enum class Joints : std::uint8_t { None, Base, Along };
+  std::vector<Joints> mode(branch_count, Joints::None);
+  auto along_count = [&](std::size_t b) {
+    const std::size_t n = rest.branches[b].cvs.size();
+    return (n - 2) / static_cast<std::size_t>(stride) + 2;
   };
-  int stride = options.cvs_per_joint;
-  for (;;) {
-    std::size_t total = 0;
-    for (std::size_t b = 0; b < branch_count; ++b)
-      if (jointed[b]) total += joint_cvs(rest.branches[b].cvs.size(), stride).size();
-    if (total <= std::min<std::size_t>(options.max_joints, 65535)) break;
-    const int longest = static_cast<int>(std::max_element(rest.branches.begin(), rest.branches.end(),
-                                                          [](const Branch& a, const Branch& b) {
-                                                            return a.cvs.size() < b.cvs.size();
-                                                          })->cvs.size());
-    if (stride >= longest)
-      throw InvalidParameter("glb: the tree needs " + std::to_string(total) + " joints even at two a branch (limit " +
-                             std::to_string(options.max_joints) + ")");
-    stride *= 2;
+  std::size_t total = 0;
+  std::vector<std::uint32_t> thinnest_first;
+  for (std::uint32_t b = 0; b < branch_count; ++b)
+    if (jointed[b]) {
+      mode[b] = Joints::Along;
+      total += along_count(b);
+      thinnest_first.push_back(b);
+    }
+  std::stable_sort(thinnest_first.begin(), thinnest_first.end(), [&](std::uint32_t x, std::uint32_t y) {
+    return rest.branches[x].cvs.front().radius < rest.branches[y].cvs.front().radius;
+  });
+  for (std::uint32_t b : thinnest_first) {
+    if (total <= limit) break;
+    total -= along_count(b) - 1;
+    mode[b] = Joints::Base;
   }
+  for (std::uint32_t b : thinnest_first) {
+    if (total <= limit) break;
+    if (topo.parent_index[b] < 0) continue;
+    total -= 1;
+    mode[b] = Joints::None;
+  }
+  if (total > limit)
+    throw InvalidParameter("glb: the tree needs " + std::to_string(total) + " joints even with one a trunk (limit " +
+                           std::to_string(limit) + ")");
 
   std::vector<Joint> joints;
   std::vector<std::uint32_t> first_joint(branch_count + 1, 0);
   std::vector<std::vector<float>> joint_us(branch_count);
+  // The joints around u on branch b (lo, hi, fraction); a branch without joints resolves to
+  // its parent's joints at parent_u.
+  struct JointSpan {
+    std::uint32_t lo = 0, hi = 0;
+    float fraction = 0.0f;
+  };
+  std::function<JointSpan(std::size_t, float)> joint_at = [&](std::size_t branch, float u) -> JointSpan {
+    if (mode[branch] == Joints::None)
+      return joint_at(static_cast<std::size_t>(topo.parent_index[branch]), rest.branches[branch].parent_u);
+    const auto& us = joint_us[branch];
+    const auto at = std::upper_bound(us.begin(), us.end(), u);
+    const std::size_t lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1));
+    const std::uint32_t base = first_joint[branch];
+    if (lo + 1 >= us.size()) return {base + std::uint32_t(lo), base + std::uint32_t(lo), 0.0f};
+    return {base + std::uint32_t(lo), base + std::uint32_t(lo + 1),
+            std::clamp((u - us[lo]) / (us[lo + 1] - us[lo]), 0.0f, 1.0f)};
+  };
   for (std::uint32_t b : topo.order) {
-    if (!jointed[b]) continue;
+    if (mode[b] == Joints::None) continue;
     const BranchCurve& curve = rig.rest_skeleton.curves[b];
-    const auto cvs = joint_cvs(rest.branches[b].cvs.size(), stride);
-    first_joint[b] = static_cast<std::uint32_t>(joints.size());
-    int parent = -1;
-    if (topo.parent_index[b] >= 0) {
-      const auto p = static_cast<std::size_t>(topo.parent_index[b]);
-      const auto& us = joint_us[p];
-      const auto at = std::upper_bound(us.begin(), us.end(), rest.branches[b].parent_u);
-      parent = static_cast<int>(first_joint[p] + static_cast<std::uint32_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1)));
+    std::vector<std::uint32_t> cvs = {0};
+    if (mode[b] == Joints::Along) {
+      for (std::size_t i = static_cast<std::size_t>(stride); i + 1 < curve.knots.size(); i += static_cast<std::size_t>(stride))
+        cvs.push_back(std::uint32_t(i));
+      cvs.push_back(static_cast<std::uint32_t>(curve.knots.size() - 1));
     }
+    int parent = topo.parent_index[b] < 0
+                     ? -1
+                     : static_cast<int>(joint_at(static_cast<std::size_t>(topo.parent_index[b]), rest.branches[b].parent_u).lo);
+    first_joint[b] = static_cast<std::uint32_t>(joints.size());
     for (std::uint32_t cv : cvs) {
       joints.push_back({b, curve.knots[cv], parent});
       joint_us[b].push_back(curve.knots[cv]);
@@ -228,7 +261,7 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   auto joint_globals = [&](const SkeletonCurves& skeleton, std::vector<glm::dmat4>& out) {
     out.resize(joint_count);
     tbb::parallel_for(std::size_t{0}, branch_count, [&](std::size_t b) {
-      if (!jointed[b]) return;
+      if (mode[b] == Joints::None) return;
       const auto frames = branch_frames(skeleton, static_cast<std::uint32_t>(b), joint_us[b], options.deform.frames);
       for (std::size_t k = 0; k < frames.size(); ++k) out[first_joint[b] + k] = frame_transform(frames[k]);
     });
@@ -283,16 +316,9 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
     };
     for (std::uint32_t k = skin.influence_offsets[v]; k < skin.influence_offsets[v + 1]; ++k) {
       const SkinInfluence& in = skin.influences[k];
-      const auto& us = joint_us[in.branch];
-      const auto at = std::upper_bound(us.begin(), us.end(), in.u);
-      const std::size_t lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1));
-      if (lo + 1 >= us.size()) {
-        add(first_joint[in.branch] + static_cast<std::uint32_t>(lo), in.weight);
-        continue;
-      }
-      const float s = std::clamp((in.u - us[lo]) / (us[lo + 1] - us[lo]), 0.0f, 1.0f);
-      add(first_joint[in.branch] + static_cast<std::uint32_t>(lo), in.weight * (1.0f - s));
-      add(first_joint[in.branch] + static_cast<std::uint32_t>(lo + 1), in.weight * s);
+      const JointSpan span = joint_at(in.branch, in.u);
+      add(span.lo, in.weight * (1.0f - span.fraction));
+      if (span.hi != span.lo) add(span.hi, in.weight * span.fraction);
     }
     // Largest weights first (ties: lower joint); insertion sort over at most eight entries.
     for (int i = 1; i < n; ++i)
@@ -430,10 +456,7 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
     std::vector<std::vector<std::uint32_t>> by_joint(joint_count);
     for (std::uint32_t i = 0; i < rest.leaves.size(); ++i) {
       if (leaf_branch[i] < 0) continue;
-      const auto lb = static_cast<std::size_t>(leaf_branch[i]);
-      const auto& us = joint_us[lb];
-      const auto at = std::upper_bound(us.begin(), us.end(), rest.leaves[i].u);
-      by_joint[first_joint[lb] + static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1))].push_back(i);
+      by_joint[joint_at(static_cast<std::size_t>(leaf_branch[i]), rest.leaves[i].u).lo].push_back(i);
     }
     tinygltf::Primitive lp;
     lp.mode = TINYGLTF_MODE_TRIANGLES;

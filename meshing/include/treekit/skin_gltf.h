@@ -3,9 +3,10 @@
 // so the tree sways in any glTF player without treekit.
 //
 // Joints. One joint at every `cvs_per_joint`-th CV (and the last CV) of every branch that
-// holds vertices or leaves, and of their ancestors; the stride doubles until the joint
-// count is at most `max_joints` (glTF readers take 16-bit joint indices, and baked
-// animation grows with joints × frames). A joint's global transform is the branch's
+// holds vertices or leaves, and of their ancestors. Where that exceeds `max_joints` (glTF
+// readers take 16-bit joint indices, and baked animation grows with joints × frames), the
+// thinnest branches first get a single joint at their base (they move rigidly with it),
+// then none (they ride on their parent's joints at parent_u), until the count fits. A joint's global transform is the branch's
 // rotation-minimising frame at the CV's parameter (curve_frames.h: the same frames the
 // deformation uses) turned from treekit's Z-up to glTF's Y-up; joints are chained along
 // each branch and a branch's first joint hangs from the parent's joint at or below
@@ -54,8 +55,8 @@ struct SkinnedAnimation {
 };
 
 // `leaf_prototype` may be empty (no leaves). Throws InvalidParameter for mismatched poses
-// and times, non-increasing times, or a tree needing more joints than allowed even at two
-// joints a branch.
+// and times, non-increasing times, or a tree needing more joints than allowed even with
+// one joint a trunk.
 std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
                                           const Mesh& leaf_prototype, const SkinnedGltfOptions& options = {});
 

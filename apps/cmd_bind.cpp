@@ -1,0 +1,59 @@
+// treekit bind: tie a mesh (hero, tubes, a sculpted trunk) to the branch curves of its rest
+// tree, for deformation by `treekit deform`.
+
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "commands.h"
+#include "terminal.h"
+#include "treekit/errors.h"
+#include "treekit/leaves.h"
+#include "treekit/mesh_io.h"
+#include "treekit/skin_bind.h"
+#include "treekit/skin_io.h"
+#include "treekit/tree_io.h"
+
+namespace treekit::cli {
+
+void add_bind_command(CLI::App& app) {
+  struct Args {
+    std::string mesh, tree, output;
+    BindOptions bind;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("bind", "Bind a mesh to the branch curves of its rest tree (.skin)");
+  cmd->add_option("mesh", args->mesh, "Mesh to bind (.obj, .ply)")->required();
+  cmd->add_option("tree", args->tree, "Rest tree the mesh was made for (.tree, .tree.json)")->required();
+  cmd->add_option("-o,--output", args->output, "Skin file to write (.skin)")->required();
+  cmd->add_option("--reach", args->bind.reach, "A branch holds vertices within this many of its radii")
+      ->capture_default_str();
+  cmd->add_option("--blend", args->bind.blend, "Width of the parent-child blend at junctions, in child radii")
+      ->capture_default_str();
+  cmd->add_option("--max-influences", args->bind.max_influences, "Branches per vertex, 1 to 4")->capture_default_str();
+  cmd->footer(
+      "Examples:\n"
+      "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
+      "  treekit deform tupelo.skin tupelo.tree --forces breeze.json --frames 0-47 -o tupelo.glb");
+  cmd->callback([args] {
+    const Tree tree = read_tree(args->tree);
+    Mesh mesh = read_mesh(args->mesh);
+    if (mesh.positions.empty() || mesh.triangles.empty())
+      throw FileError(args->mesh + ": holds no triangles, nothing to bind");
+    if (mesh.normals.empty()) mesh.normals = vertex_normals(mesh);
+    ProgressBar bar;
+    args->bind.progress = bar.progress();
+    const BindResult result = bind_skin(std::move(mesh), tree, args->bind);
+    bar.finish();
+    throw_if_cancelled(bar.progress());
+    write_skin(result.skin, args->output);
+    const BindReport& r = result.report;
+    std::printf("%s: %zu vertices bound to %u branches; %zu blend two or more branches", args->output.c_str(),
+                r.vertices, result.skin.branch_count, r.blended_vertices);
+    if (r.far_vertices > 0)
+      std::printf("; %zu lie beyond every branch's reach and follow the nearest tube", r.far_vertices);
+    std::printf("\n");
+  });
+}
+
+}  // namespace treekit::cli

@@ -1,0 +1,253 @@
+// treekit deform: a bound mesh (.skin) following its tree through a frame range, posed in a
+// force field or from an animation cache; written as one mesh file per frame or as one
+// skinned, animated GLB.
+
+#include <charconv>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <system_error>
+#include <unistd.h>
+#include <vector>
+
+#include "commands.h"
+#include "terminal.h"
+#include "treekit/animation.h"
+#include "treekit/errors.h"
+#include "treekit/file_util.h"
+#include "treekit/forces.h"
+#include "treekit/leaves.h"
+#include "treekit/mesh_io.h"
+#include "treekit/pose.h"
+#include "treekit/pose_rig.h"
+#include "treekit/skin_deform.h"
+#include "treekit/skin_gltf.h"
+#include "treekit/skin_io.h"
+#include "treekit/tree_io.h"
+
+namespace treekit::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct FrameRange {
+  std::int32_t first = 0, last = 0;
+};
+
+FrameRange parse_frames(const std::string& text) {
+  auto parse = [&](std::string_view s, std::int32_t& out) {
+    const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
+    return ec == std::errc{} && end == s.data() + s.size() && !s.empty() && out >= 0;
+  };
+  FrameRange r;
+  const std::size_t dash = text.find('-');
+  const bool ok = dash == std::string::npos
+                      ? parse(text, r.first) && (r.last = r.first, true)
+                      : parse(std::string_view(text).substr(0, dash), r.first) &&
+                            parse(std::string_view(text).substr(dash + 1), r.last);
+  if (!ok) throw InvalidParameter("deform: --frames: expected A-B with whole frame numbers A <= B (got \"" + text + "\")");
+  if (r.last < r.first)
+    throw InvalidParameter("deform: --frames: last frame " + std::to_string(r.last) + " is before the first " +
+                           std::to_string(r.first));
+  return r;
+}
+
+// A file-name pattern with one frame field, "%d" or "%0Nd" (N < 10); "%%" is a percent sign.
+struct FramePattern {
+  std::string before, after;
+  int width = 0;
+  bool has_field = false;
+
+  std::string name(std::int32_t frame) const {
+    if (!has_field) return before;
+    std::string digits = std::to_string(frame);
+    if (static_cast<int>(digits.size()) < width) digits.insert(0, std::size_t(width) - digits.size(), '0');
+    return before + digits + after;
+  }
+};
+
+FramePattern parse_pattern(const std::string& text) {
+  FramePattern p;
+  std::string* out = &p.before;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    if (text[i] != '%') {
+      *out += text[i];
+      continue;
+    }
+    if (i + 1 < text.size() && text[i + 1] == '%') {
+      *out += '%';
+      ++i;
+      continue;
+    }
+    std::size_t j = i + 1;
+    int width = 0;
+    if (j < text.size() && text[j] == '0') ++j;
+    if (j < text.size() && text[j] >= '1' && text[j] <= '9') width = text[j++] - '0';
+    if (j >= text.size() || text[j] != 'd' || p.has_field)
+      throw InvalidParameter("deform: -o " + text + ": a name takes one frame field, %d or %04d");
+    p.has_field = true;
+    p.width = width;
+    out = &p.after;
+    i = j;
+  }
+  return p;
+}
+
+// A folder that disappears unless committed: frames are written into it under their final
+// names, then moved next to it together, so an interruption leaves no frame behind.
+class StagingFolder {
+ public:
+  explicit StagingFolder(fs::path destination) : destination_(std::move(destination)) {
+    staging_ = destination_ / (".treekit-deform-" + std::to_string(::getpid()));
+    fs::create_directories(staging_);
+  }
+  ~StagingFolder() {
+    std::error_code ec;
+    fs::remove_all(staging_, ec);
+  }
+  StagingFolder(const StagingFolder&) = delete;
+  StagingFolder& operator=(const StagingFolder&) = delete;
+  const fs::path& path() const { return staging_; }
+  void commit() {
+    for (const auto& entry : fs::directory_iterator(staging_)) fs::rename(entry.path(), destination_ / entry.path().filename());
+  }
+
+ private:
+  fs::path destination_, staging_;
+};
+
+}  // namespace
+
+void add_deform_command(CLI::App& app) {
+  struct Args {
+    std::string skin, tree, forces, anim, frames, output;
+    double fps = 24.0;
+    bool no_leaves = false;
+    int cvs_per_joint = 1;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "deform", "Deform a bound mesh (.skin) through a frame range: one mesh per frame, or one animated GLB");
+  cmd->add_option("skin", args->skin, "Skin made by 'treekit bind'")->required();
+  cmd->add_option("tree", args->tree, "The rest tree the skin was bound to")->required();
+  auto* forces = cmd->add_option("--forces", args->forces, "Force-field description (JSON)");
+  auto* anim = cmd->add_option("--anim", args->anim, "Animation cache (.treeanim) made by 'treekit animate'");
+  cmd->add_option("--frames", args->frames, "Frame range A-B, inclusive (with --anim: default all cached frames)");
+  auto* fps_option = cmd->add_option("--fps", args->fps, "Frames per second (with --forces)")->capture_default_str();
+  cmd->add_flag("--no-leaves", args->no_leaves, "Leave the leaves out");
+  cmd->add_option("--cvs-per-joint", args->cvs_per_joint, "GLB: a joint every this many CVs along a branch")
+      ->capture_default_str();
+  cmd->add_option("-o,--output", args->output,
+                  "OUT_%04d.ply / .obj (one file per frame, %04d is the frame number) or OUT.glb (skinned, animated)")
+      ->required();
+  forces->excludes(anim);
+  anim->excludes(forces);
+  fps_option->excludes(anim);
+  cmd->footer(
+      "Examples:\n"
+      "  treekit deform tupelo.skin tupelo.tree --forces breeze.json --frames 0-47 -o out/tupelo_%04d.ply\n"
+      "  treekit deform tupelo.skin tupelo.tree --anim tupelo.treeanim -o out/tupelo.glb");
+  cmd->callback([args] {
+    if (args->forces.empty() == args->anim.empty())
+      throw InvalidParameter("deform: give either --forces FILE with --frames A-B, or --anim FILE");
+    if (!args->forces.empty() && args->frames.empty())
+      throw InvalidParameter("deform: --forces needs --frames A-B");
+    if (!(args->fps > 0.0)) throw InvalidParameter("deform: --fps must be positive");
+    const MeshFormat format = mesh_format(args->output);
+
+    const Tree tree = read_tree(args->tree);
+    const SkinBinding skin = read_skin(args->skin);
+    SkinRig rig;
+    try {
+      rig = make_skin_rig(skin, tree);
+    } catch (const InvalidParameter& e) {
+      throw FileError(args->skin + ": " + e.what() + " (" + args->tree + ")");
+    }
+
+    // The poses to apply: a function of the frame number.
+    ForceField field;
+    TreeAnimation animation;
+    PoseRig pose_rig;
+    double fps = args->fps;
+    std::vector<std::int32_t> frames;
+    if (!args->forces.empty()) {
+      field = read_forces(args->forces);
+      const FrameRange range = parse_frames(args->frames);
+      for (std::int32_t f = range.first; f <= range.last; ++f) frames.push_back(f);
+    } else {
+      animation = read_animation(args->anim);
+      check_animation_matches(animation, 0, tree, args->anim);
+      fps = animation.fps;
+      pose_rig = make_pose_rig(tree);
+      FrameRange range{animation.first_frame, animation.first_frame + std::int32_t(animation.frame_count) - 1};
+      if (!args->frames.empty()) range = parse_frames(args->frames);
+      for (std::int32_t f = range.first; f <= range.last; ++f) frames.push_back(f);
+    }
+    auto posed_at = [&](std::int32_t frame) {
+      if (!args->forces.empty()) return pose(tree, field, double(frame) / fps).posed;
+      PoseOptions options;
+      options.accumulate = animation.accumulate;
+      PosedFrame posed;
+      pose_with_bends(pose_rig, animation.frame_bends(frame, 0), posed, options);
+      return posed_tree(tree, pose_rig, posed);
+    };
+
+    const bool leaves = !args->no_leaves && !tree.leaves.empty();
+    LeafPrototypeOptions leaf_options;
+    leaf_options.aspect = tree.style.leaf_aspect;
+    const Mesh leaf = leaves ? make_leaf_prototype(tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade
+                                                                                              : tree.style.leaf_shape,
+                                                   leaf_options)
+                             : Mesh{};
+
+    ProgressBar bar;
+    if (format == MeshFormat::Glb) {
+      std::vector<Tree> poses;
+      std::vector<double> times;
+      for (std::size_t i = 0; i < frames.size(); ++i) {
+        throw_if_cancelled(bar.progress());
+        report_progress(bar.progress(), "pose", double(i) / double(frames.size()));
+        poses.push_back(posed_at(frames[i]));
+        times.push_back(double(frames[i] - frames.front()) / fps);
+      }
+      SkinnedGltfOptions options;
+      options.cvs_per_joint = args->cvs_per_joint;
+      options.bark_color = tree.style.bark_color;
+      options.leaf_color = tree.style.leaf_color;
+      options.progress = bar.progress();
+      const auto bytes = encode_skinned_glb(skin, rig, {poses, times}, leaf, options);
+      bar.finish();
+      throw_if_cancelled(bar.progress());
+      write_file_atomically(args->output, bytes);
+      std::printf("%s: %zu frames at %g fps, %zu vertices\n", args->output.c_str(), frames.size(), fps,
+                  skin.vertex_count());
+      return;
+    }
+
+    const FramePattern pattern = parse_pattern(fs::path(args->output).filename().string());
+    if (!pattern.has_field && frames.size() > 1)
+      throw InvalidParameter("deform: -o " + args->output + ": several frames need a frame field in the name (e.g. %04d)");
+    const fs::path folder = fs::path(args->output).parent_path().empty() ? fs::path(".") : fs::path(args->output).parent_path();
+    StagingFolder staging(folder);
+    MeshScene scene;
+    scene.bark_color = tree.style.bark_color;
+    scene.leaf_color = tree.style.leaf_color;
+    scene.leaf_prototype = leaf;
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      throw_if_cancelled(bar.progress());
+      report_progress(bar.progress(), "deform", double(i) / double(frames.size()));
+      const SkinPose pose = make_skin_pose(rig, posed_at(frames[i]));
+      scene.bark = deformed_mesh(skin, rig, pose);
+      if (leaves) scene.leaf_instances = posed_leaves(rig, pose);
+      write_scene(staging.path() / pattern.name(frames[i]), scene);
+    }
+    bar.finish();
+    throw_if_cancelled(bar.progress());
+    staging.commit();
+    std::printf("%s: %zu frames, %zu vertices each\n", (folder / pattern.name(frames.front())).string().c_str(),
+                frames.size(), skin.vertex_count());
+  });
+}
+
+}  // namespace treekit::cli
