@@ -72,7 +72,9 @@ RayScene::RayScene(RenderScene scene) : impl_(std::make_unique<Impl>()) {
   rtcSetDeviceErrorFunction(impl.device, on_embree_error, &impl);
 
   impl.top = rtcNewScene(impl.device);
-  rtcSetSceneFlags(impl.top, RTC_SCENE_FLAG_ROBUST);
+  // Embree's fast traversal: the robust mode's watertightness costs about a sixth of the
+  // render time, and a pixel's samples hide the rare ray that slips between two triangles.
+  rtcSetSceneFlags(impl.top, RTC_SCENE_FLAG_NONE);
   rtcSetSceneBuildQuality(impl.top, RTC_BUILD_QUALITY_MEDIUM);
 
   for (std::size_t i = 0; i < impl.scene.meshes.size(); ++i) {
@@ -91,7 +93,7 @@ RayScene::RayScene(RenderScene scene) : impl_(std::make_unique<Impl>()) {
     const InstancedMesh& group = impl.scene.instanced[gi];
     if (group.prototype.triangles.empty() || group.transforms.empty()) continue;
     RTCScene proto = rtcNewScene(impl.device);
-    rtcSetSceneFlags(proto, RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneFlags(proto, RTC_SCENE_FLAG_NONE);
     rtcSetSceneBuildQuality(proto, RTC_BUILD_QUALITY_HIGH);
     RTCGeometry g = triangle_geometry(impl.device, group.prototype);
     rtcAttachGeometry(proto, g);
