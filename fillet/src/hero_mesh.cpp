@@ -9,6 +9,7 @@
 
 #include "treekit/decimate.h"
 #include "treekit/leaves.h"
+#include "treekit/mesh_check.h"
 #include "treekit/surface_refine.h"
 #include "treekit/tubes.h"
 
@@ -158,22 +159,35 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
     if (options.chord_tolerance_voxels <= 0.0f) return;
     report_progress(progress, "refine", 0.0);
     const float voxel = result.shapes.voxel;
-    RefineOptions refine;
-    refine.chord_tolerance = options.chord_tolerance_voxels * voxel;
-    refine.gradient_step = 0.1f * voxel;
-    refine.max_move = 0.75f * voxel;
-    refine.progress = progress;
     const auto distance = [&](glm::vec3 p) { return indexed_distance(result.shapes, result.fillets, index, p); };
-    const RefineReport r = refine_to_surface(mesh, distance, refine);
-    summary.refined_splits = r.split_edges;
-    summary.refine_max_move = r.max_move;
-    // Projection can bring two close vertices together: clean again.
-    RepairResult repaired = repair_mesh(to_mesh(mesh), {});
-    summary.repair.degenerate_removed += repaired.report.degenerate_removed + repaired.report.collapsed_triangles;
-    summary.repair.degenerate_left = repaired.report.degenerate_left;
-    summary.repair.components = repaired.report.components;
-    summary.repair.boundary_edges = repaired.report.boundary_edges;
-    mesh = std::move(repaired.mesh);
+    // Projection can jump across a gap narrower than a voxel onto a neighbouring sheet;
+    // every refined surface is therefore checked for self-intersections, and a smaller
+    // move limit tried, before falling back to the surface as extracted.
+    for (const float move : {0.75f, 0.3f}) {
+      TriMesh candidate = mesh;
+      RefineOptions refine;
+      refine.chord_tolerance = options.chord_tolerance_voxels * voxel;
+      refine.gradient_step = 0.1f * voxel;
+      refine.max_move = move * voxel;
+      refine.progress = progress;
+      const RefineReport r = refine_to_surface(candidate, distance, refine);
+      // Projection can bring two close vertices together: clean again.
+      RepairResult repaired = repair_mesh(to_mesh(candidate), {});
+      MeshCheckOptions check;
+      check.max_intersections_counted = 1;
+      check.progress = progress;
+      const MeshCheckReport verdict = check_mesh(to_mesh(repaired.mesh), check);
+      if (!verdict.passed()) {
+        ++summary.refine_rejected;
+        continue;
+      }
+      summary.refined_splits = r.split_edges;
+      summary.refine_max_move = r.max_move;
+      summary.repair.degenerate_removed += repaired.report.degenerate_removed + repaired.report.collapsed_triangles;
+      summary.repair.degenerate_left = repaired.report.degenerate_left;
+      mesh = std::move(repaired.mesh);
+      break;
+    }
     report_progress(progress, "refine", 1.0);
   });
   BrickIndex().keys.swap(index.keys);
@@ -206,6 +220,7 @@ std::string summary_line(const HeroMeshSummary& s) {
                 count(double(s.active_voxels)).c_str(), double(s.voxel), s.shapes, s.junctions,
                 count(double(s.faces_before)).c_str(), count(double(s.faces_after)).c_str(), s.decimation_error);
   std::string line = head;
+  if (s.refine_rejected) line += " · " + std::to_string(s.refine_rejected) + " refinements refused (self-intersections)";
   if (s.crossing_branches) line += " · " + std::to_string(s.crossing_branches) + " crossing branches as tubes";
   if (s.repair.dropped_components)
     line += " · dropped " + std::to_string(s.repair.dropped_components) + " specks (" +

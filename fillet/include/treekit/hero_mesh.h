@@ -67,6 +67,9 @@ struct HeroMeshSummary {
   RepairReport repair;
   std::size_t refined_splits = 0;     // edges split to fit the surface
   double refine_max_move = 0.0;       // largest vertex projection, metres
+  // Refinements that were checked (CGAL) and refused for self-intersecting; after two the
+  // surface stays as extracted.
+  std::size_t refine_rejected = 0;
   std::vector<HeroStage> stages;
   double total_seconds() const;
 };
