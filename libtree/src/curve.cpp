@@ -25,19 +25,31 @@ glm::vec3 reflect_across(glm::vec3 v, glm::vec3 axis, float axis_len2) {
   return v - (2.0f / axis_len2) * glm::dot(axis, v) * axis;
 }
 
+// The frame normal `r` (perpendicular to t0) carried by the smallest rotation that takes
+// t0 onto t1: the limit of the rotation-minimising frame over a vanishing step.
+glm::vec3 minimal_rotation(glm::vec3 r, glm::vec3 t0, glm::vec3 t1) {
+  const float c = glm::dot(t0, t1);
+  if (c <= -0.9999f) return r;  // reversal: no unique rotation, keep the normal
+  return r - (glm::dot(r, t1) / (1.0f + c)) * (t0 + t1);
+}
+
 // One double-reflection step (Wang, Jüttler, Zheng, Liu 2008) from frame normal `r` at
-// (x0, t0) to the point x1 with tangent t1.
-glm::vec3 double_reflect(glm::vec3 r, glm::vec3 x0, glm::vec3 t0, glm::vec3 x1, glm::vec3 t1) {
+// (x0, t0) to the point x1 with tangent t1. Steps shorter than `min_step` are float noise
+// in direction: reflecting across them would twist the frame arbitrarily, so they use the
+// minimal rotation instead.
+glm::vec3 double_reflect(glm::vec3 r, glm::vec3 x0, glm::vec3 t0, glm::vec3 x1, glm::vec3 t1, float min_step) {
   const glm::vec3 v1 = x1 - x0;
   const float c1 = glm::dot(v1, v1);
-  glm::vec3 rl = r, tl = t0;
-  if (c1 > 1e-20f) {
-    rl = reflect_across(r, v1, c1);
-    tl = reflect_across(t0, v1, c1);
+  glm::vec3 r1;
+  if (c1 <= min_step * min_step) {
+    r1 = minimal_rotation(r, t0, t1);
+  } else {
+    const glm::vec3 rl = reflect_across(r, v1, c1);
+    const glm::vec3 tl = reflect_across(t0, v1, c1);
+    const glm::vec3 v2 = t1 - tl;
+    const float c2 = glm::dot(v2, v2);
+    r1 = c2 > 1e-12f ? reflect_across(rl, v2, c2) : rl;
   }
-  const glm::vec3 v2 = t1 - tl;
-  const float c2 = glm::dot(v2, v2);
-  glm::vec3 r1 = c2 > 1e-20f ? reflect_across(rl, v2, c2) : rl;
   // Re-orthonormalise against drift.
   r1 -= glm::dot(r1, t1) * t1;
   const float len = glm::length(r1);
@@ -190,10 +202,14 @@ std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve,
     grid_x[g] = e.position;
     grid_t[g] = safe_normalize(e.derivative, segment_direction(curve, seg));
   }
+  // Far below any real step of the grid, far above float noise for this curve's size.
+  float extent = 0.0f;
+  for (const glm::vec3& p : curve.points) extent = std::max(extent, glm::length(p));
+  const float min_step = 1e-5f * std::max(curve.polyline_length, 1e-3f) / float(steps) + 1e-6f * extent;
   glm::vec3 r0 = initial_normal - glm::dot(initial_normal, grid_t[0]) * grid_t[0];
   grid_r[0] = safe_normalize(r0, default_normal(grid_t[0]));
   for (std::size_t g = 1; g < grid; ++g)
-    grid_r[g] = double_reflect(grid_r[g - 1], grid_x[g - 1], grid_t[g - 1], grid_x[g], grid_t[g]);
+    grid_r[g] = double_reflect(grid_r[g - 1], grid_x[g - 1], grid_t[g - 1], grid_x[g], grid_t[g], min_step);
 
   std::vector<CurveFrame> frames(us.size());
   for (std::size_t q = 0; q < us.size(); ++q) {
@@ -207,7 +223,8 @@ std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve,
                             : 0.0f;
     std::size_t g = seg * steps + std::min<std::size_t>(steps - 1, static_cast<std::size_t>(std::max(0.0f, local) * steps));
     if (g + 1 < grid && grid_u[g + 1] <= u) ++g;
-    const glm::vec3 r = grid_u[g] == u ? grid_r[g] : double_reflect(grid_r[g], grid_x[g], grid_t[g], e.position, t);
+    const glm::vec3 r =
+        grid_u[g] == u ? grid_r[g] : double_reflect(grid_r[g], grid_x[g], grid_t[g], e.position, t, min_step);
     CurveFrame& f = frames[q];
     f.position = e.position;
     f.tangent = t;

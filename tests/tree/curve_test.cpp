@@ -110,6 +110,29 @@ TEST(Frames, DependOnTheParameterAloneNotOnWhatElseWasAsked) {
   EXPECT_EQ(a.position, b.position);
 }
 
+// Regression: a parameter one float step away from the frame grid made a step of pure
+// rounding noise, and reflecting across it turned the normal by 60-90 degrees.
+TEST(Frames, ParameterNextToAGridPointGivesTheGridFrame) {
+  // Far from the origin, float spacing (6e-5 m) dwarfs the true step of a few ulps of u.
+  auto cvs = helix_cvs(10);
+  for (auto& cv : cvs) cv.position += glm::vec3(1000.0f, -1000.0f, 0.0f);
+  const BranchCurve c = make_curve(cvs);
+  const glm::vec3 n0 = default_normal(evaluate(c, 0).tangent);
+  const FrameOptions options;
+  int checked = 0;
+  for (std::size_t seg = 0; seg + 1 < c.knots.size(); ++seg)
+    for (int j = 1; j < options.steps_per_segment; ++j) {
+      const float on_grid = c.knots[seg] + (c.knots[seg + 1] - c.knots[seg]) * (float(j) / float(options.steps_per_segment));
+      std::vector<float> us = {on_grid};
+      float u = on_grid;
+      for (int k = 0; k < 64; ++k) us.push_back(u = std::nextafter(u, 1.0f));
+      const auto f = rotation_minimising_frames(c, us, n0, options);
+      for (std::size_t k = 1; k < f.size(); ++k, ++checked)
+        ASSERT_GT(glm::dot(f[0].normal, f[k].normal), 0.9999f) << "segment " << seg << " step " << j << " +" << k << " ulp";
+    }
+  EXPECT_GT(checked, 100);
+}
+
 TEST(Frames, RotateWithTheCurve) {
   const auto cvs = helix_cvs(10);
   const glm::quat q = glm::angleAxis(1.1f, glm::normalize(glm::vec3(1, 2, 3)));
