@@ -20,14 +20,10 @@ add_executable(tubes_bench tubes_bench.cpp)
 target_link_libraries(tubes_bench PRIVATE treekit::meshing treekit::tree benchmark::benchmark)
 treekit_set_warnings(tubes_bench)
 
-add_executable(tubes_bench tubes_bench.cpp)
-target_link_libraries(tubes_bench PRIVATE treekit::meshing treekit::tree benchmark::benchmark)
-treekit_set_warnings(tubes_bench)
+add_executable(skin_bench skin_bench.cpp)
+target_link_libraries(skin_bench PRIVATE treekit::meshing treekit::tree benchmark::benchmark TBB::tbb)
+treekit_set_warnings(skin_bench)
 
 add_executable(render_bench render_bench.cpp)
 target_link_libraries(render_bench PRIVATE treekit::render treekit::tree benchmark::benchmark)
 treekit_set_warnings(render_bench)
-
-add_executable(skin_bench skin_bench.cpp)
-target_link_libraries(skin_bench PRIVATE treekit::meshing treekit::tree benchmark::benchmark TBB::tbb)
-treekit_set_warnings(skin_bench)
