@@ -45,7 +45,7 @@ hero="out/$species-hero.ply"
 [ -f "$hero" ] || $tk fillet "out/$species.tree" -o "$hero" --target-faces 200000 --no-twigs --leaves none
 $tk bind "$hero" "out/$species.tree" -o "out/$species.skin"
 mkdir -p out/skinned
-$tk deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" --frames 0-3 \
+$tk deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" --frames 0-3 --no-leaves \
   -o "out/skinned/$species-%04d.ply"
 $tk check "out/skinned/$species-0002.ply"
 $tk deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" -o "out/$species-sway.glb"

@@ -55,6 +55,7 @@ treekit_add_test_suite(meshing_tests
     meshing/skin_bind_test.cpp
     meshing/skin_deform_test.cpp
     meshing/skin_gltf_test.cpp
+    meshing/skin_hero_test.cpp
     meshing/skin_io_test.cpp
   LIBS treekit::meshing TinyGLTF::TinyGLTF TBB::tbb nlohmann_json::nlohmann_json)
 find_program(TREEKIT_NODE_EXECUTABLE node)
@@ -63,6 +64,8 @@ target_compile_definitions(meshing_tests PRIVATE
   TREEKIT_GLTF_VALIDATOR_DIR="${CMAKE_CURRENT_SOURCE_DIR}/gltf_validator"
   TREEKIT_NODE="${TREEKIT_NODE_EXECUTABLE}"
   TREEKIT_NPM="${TREEKIT_NPM_EXECUTABLE}")
+# The skinning tests pose hero meshes, which the fillet library makes.
+target_link_libraries(meshing_tests PRIVATE treekit::fillet)
 add_dependencies(meshing_tests treekit)
 
 # The renderer: determinism, silhouettes against analytic areas, posed against rest, and
