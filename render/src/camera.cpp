@@ -196,8 +196,11 @@ Camera frame_junction(const Tree& tree, std::uint32_t branch_id, float aspect,
   Camera cam;
   cam.projection = Projection::Perspective;
   cam.vertical_fov_degrees = options.vertical_fov_degrees;
-  // Centre between the junction and a point a little way up the child, where a fillet is.
-  cam.target = child_base.position + child_base.tangent * (0.5f * radius);
+  // The child starts on its parent's axis; centre on where its axis leaves the parent's
+  // surface, the crotch a fillet fills (not beyond half the child's length).
+  const float sin_angle = glm::length(glm::cross(on_parent.tangent, child_base.tangent));
+  const float exit = std::min(on_parent.radius / std::max(sin_angle, 0.25f), 0.5f * child_curve.polyline_length);
+  cam.target = child_base.position + child_base.tangent * exit;
   cam.position = cam.target + across * distance;
   cam.up = on_parent.tangent;
   cam.near_clip = std::max(0.0f, distance - half_height * std::max(1.0f, aspect));

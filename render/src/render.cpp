@@ -25,6 +25,7 @@ namespace {
 constexpr float kPi = std::numbers::pi_v<float>;
 constexpr float kInfinity = std::numeric_limits<float>::infinity();
 constexpr int kTileSize = 32;
+constexpr float kWireMinTrianglePixels = 4.0f;
 
 // Counter-based random numbers: a hash of (seed, pixel, sample, dimension), so every value
 // is fixed by where it is used, never by which thread drew what before.
@@ -177,6 +178,7 @@ struct Hit {
   glm::vec3 albedo{0.5f};
   float translucency = 0;
   float edge_distance = kInfinity;  // world distance to the nearest triangle edge (wireframe)
+  float triangle_height = 0;        // the triangle's smallest altitude (wireframe)
   bool ground = false;
 };
 
@@ -281,6 +283,7 @@ class Tracer {
       // Distance to the edge opposite vertex i = barycentric_i × the triangle's height there.
       const float twice_area = glm::length(glm::cross(p1 - p0, p2 - p0));
       const float e0 = glm::length(p2 - p1), e1 = glm::length(p0 - p2), e2 = glm::length(p1 - p0);
+      hit.triangle_height = twice_area / std::max({e0, e1, e2, 1e-30f});
       if (twice_area > 0.0f)
         hit.edge_distance = std::min({bw * twice_area / std::max(e0, 1e-30f), bu * twice_area / std::max(e1, 1e-30f),
                                       bv * twice_area / std::max(e2, 1e-30f)});
@@ -422,7 +425,10 @@ Image render(const RayScene& ray_scene, const Camera& camera, const RenderOption
                   radiance = options.unlit ? options.sky_horizon : tracer.sky(d);
                 } else {
                   radiance = tracer.shade(hit, o, d, sun_u, ao_u);
-                  if (hit.edge_distance < 0.5f * options.wire_width_pixels * rays.footprint(hit.t))
+                  // Edges only on triangles a few pixels across: a far, dense mesh stays shaded.
+                  const float pixel = rays.footprint(hit.t);
+                  if (hit.edge_distance < 0.5f * options.wire_width_pixels * pixel &&
+                      hit.triangle_height > kWireMinTrianglePixels * options.wire_width_pixels * pixel)
                     radiance = options.wire_color;
                   ++hits;
                   hit_sum += radiance;

@@ -54,7 +54,8 @@ struct RenderOptions {
   // Unlit: every surface shows its albedo, with no shadows or occlusion (masks, diffs).
   bool unlit = false;
 
-  // Triangle edges, about `wire_width_pixels` wide, over surfaces whose material allows it.
+  // Triangle edges, about `wire_width_pixels` wide, over surfaces whose material allows it,
+  // on triangles at least four line widths across (smaller ones would be all edge).
   bool wireframe = false;
   float wire_width_pixels = 1.0f;
   glm::vec3 wire_color{0.02f, 0.05f, 0.12f};

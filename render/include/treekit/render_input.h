@@ -29,7 +29,7 @@ RenderInput read_render_input(const std::filesystem::path& path, const Progress*
 
 struct InputSceneOptions {
   TreeSceneOptions tree;
-  Material mesh_material{glm::vec3(0.62f, 0.60f, 0.56f)};  // mesh inputs: a light clay
+  Material mesh_material{glm::vec3(0.40f, 0.37f, 0.33f)};  // mesh inputs: a clay grey
   const Progress* progress = nullptr;
 };
 
