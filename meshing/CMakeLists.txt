@@ -21,6 +21,7 @@ target_link_libraries(treekit_meshing
   PRIVATE CGAL::CGAL OpenMeshCore OpenMeshTools TBB::tbb)
 target_link_libraries(treekit_meshing PRIVATE nlohmann_json::nlohmann_json TinyGLTF::TinyGLTF)
 treekit_set_warnings(treekit_meshing)
-# The skinning loop takes square roots of sums of squares (never negative): without errno
-# bookkeeping the compiler can pack it; results are unchanged.
-set_source_files_properties(src/skin_deform.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+# The skinning loop takes square roots of sums of squares (never negative) and uses no CGAL:
+# without errno bookkeeping and CGAL's -frounding-math the compiler can pack it; results are
+# unchanged (the default rounding mode is never changed there).
+set_source_files_properties(src/skin_deform.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-rounding-math")
