@@ -60,10 +60,6 @@ struct HeroMeshSummary {
   std::size_t faces_after = 0;       // after decimation
   double decimation_error = 0.0;     // measured, metres
   std::size_t twig_faces = 0;
-  // Smallest and median depth of the crease points below the filleted surface, as a
-  // fraction of the fillet size (sampled from the level set).
-  double min_standoff = 0.0;
-  double median_standoff = 0.0;
   RepairReport repair;
   std::size_t refined_splits = 0;     // edges split to fit the surface
   double refine_max_move = 0.0;       // largest vertex projection, metres
