@@ -14,9 +14,13 @@ packages=(
   libcli11-dev libpugixml-dev
   libembree-dev                     # treekit render (Embree 3 ray tracing)
   libgtest-dev libgmock-dev libbenchmark-dev
-  nodejs                            # glTF validator (npm package) in the tests
-  npm                               # installs that validator (tests/gltf_validator)
 )
+
+# Node and npm run the Khronos glTF validator in the tests. They may come from another
+# source than Debian (NodeSource's nodejs bundles npm and conflicts with Debian's npm), so
+# they are asked for by command, not by package.
+command -v node >/dev/null 2>&1 || packages+=(nodejs)
+command -v npm >/dev/null 2>&1 || packages+=(npm)
 
 missing=()
 for p in "${packages[@]}"; do
