@@ -18,7 +18,7 @@ namespace treekit::cli {
 
 void add_fillet_command(CLI::App& app) {
   struct Args {
-    std::string input, output, vdb, leaves = "instances";
+    std::string input, output, vdb, leaves = "instanced";
     float voxel = 0.0f;
     float voxels_per_trunk_radius = 24.0f;
     float fillet = 1.0f;
@@ -48,8 +48,8 @@ void add_fillet_command(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->excludes(faces);
   cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
-  cmd->add_option("--leaves", args->leaves, "Leaves: instances (GLB instancing), merged, or none")
-      ->check(CLI::IsMember({"instances", "merged", "none"}));
+  cmd->add_option("--leaves", args->leaves, "Leaves as GLB instances, merged geometry, or none (OBJ and PLY always merge)")
+      ->check(CLI::IsMember({"instanced", "merged", "none"}));
   cmd->add_flag("--no-twigs", args->no_twigs, "Leave out the branches too thin for the voxels");
   cmd->add_option("--max-voxels", args->max_voxels,
                   "Refuse voxel sizes needing more narrow-band voxels than this (default: half the memory)");
