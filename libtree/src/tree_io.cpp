@@ -71,6 +71,10 @@ class ByteWriter {
     out_.resize(at + b.size());
     if (!b.empty()) std::memcpy(out_.data() + at, b.data(), b.size());
   }
+  template <class T>
+  void patch(std::size_t at, T v) {
+    std::memcpy(out_.data() + at, &v, sizeof(T));
+  }
   std::size_t size() const { return out_.size(); }
   std::vector<std::byte>& bytes() { return out_; }
 
@@ -269,20 +273,37 @@ TreeFileKind tree_file_kind(const std::filesystem::path& path) {
 // ---- binary -----------------------------------------------------------------------------
 
 std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& options) {
-  struct Section {
-    std::uint32_t tag;
-    std::uint32_t flags;
-    std::vector<std::byte> data;
+  // Everything is written straight into the file buffer; sizes and the checksum are
+  // patched in at the end.
+  ByteWriter w;
+  w.reserve(kHeaderBytes + 5 * kSectionHeaderBytes + 256 + tree.branches.size() * kBranchRecordBytes +
+            total_cvs(tree) * (options.quantize ? kCv16Bytes : kCv32Bytes) + kCv16HeaderBytes +
+            tree.leaves.size() * kLeafRecordBytes + kLeaf16HeaderBytes);
+  w.put_bytes(std::as_bytes(std::span(kMagic)));
+  w.put<std::uint32_t>(kTreeFileVersion);
+  w.put<std::uint32_t>(0);  // section count
+  w.put<std::uint64_t>(0);  // payload bytes
+  w.put<std::uint32_t>(0);  // CRC-32
+  w.put<std::uint32_t>(0);
+  std::uint32_t section_count = 0;
+  std::size_t section_start = 0;
+  auto begin_section = [&](std::uint32_t tag, std::uint32_t flags) {
+    w.put<std::uint32_t>(tag);
+    w.put<std::uint32_t>(flags);
+    w.put<std::uint64_t>(0);
+    section_start = w.size();
+    ++section_count;
   };
-  std::vector<Section> sections;
+  auto end_section = [&] { w.patch<std::uint64_t>(section_start - 8, w.size() - section_start); };
 
   {
     const std::string meta = style_to_json(tree.style);
-    const auto* p = reinterpret_cast<const std::byte*>(meta.data());
-    sections.push_back({kMeta, 0, std::vector<std::byte>(p, p + meta.size())});
+    begin_section(kMeta, 0);
+    w.put_bytes(std::as_bytes(std::span(meta.data(), meta.size())));
+    end_section();
   }
   {
-    ByteWriter w;
+    begin_section(kBranches, kSectionCritical);
     for (const Branch& b : tree.branches) {
       w.put<std::uint32_t>(b.id);
       w.put<std::int32_t>(b.parent);
@@ -293,13 +314,13 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
       w.put<std::uint16_t>(b.continues_parent ? kBranchContinuesParent : 0);
       w.put<float>(b.lobe_depth);
     }
-    sections.push_back({kBranches, kSectionCritical, std::move(w.bytes())});
+    end_section();
   }
   if (!options.quantize) {
-    ByteWriter w;
+    begin_section(kCv32, kSectionCritical);
     for (const Branch& b : tree.branches)
       w.put_bytes(std::as_bytes(std::span<const ControlVertex>(b.cvs)));
-    sections.push_back({kCv32, kSectionCritical, std::move(w.bytes())});
+    end_section();
   } else {
     const TreeBounds box = [&] {
       TreeBounds bx{glm::vec3(std::numeric_limits<float>::max()), glm::vec3(-std::numeric_limits<float>::max())};
@@ -314,7 +335,7 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
     for (const Branch& b : tree.branches)
       for (const ControlVertex& cv : b.cvs) max_radius = std::max(max_radius, cv.radius);
     const glm::vec3 extent = glm::max(box.max - box.min, glm::vec3(1e-30f));
-    ByteWriter w;
+    begin_section(kCv16, kSectionCritical);
     w.put(box.min.x); w.put(box.min.y); w.put(box.min.z);
     w.put(extent.x); w.put(extent.y); w.put(extent.z);
     w.put(max_radius);
@@ -338,11 +359,10 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
         w.put(max_radius > 0.0f ? q(cv.radius, 0.0f, max_radius) : std::uint16_t{0});
       }
     }
-    sections.push_back({kCv16, kSectionCritical, std::move(w.bytes())});
+    end_section();
   }
   if (!tree.leaves.empty() && !options.quantize) {
-    ByteWriter w;
-    w.reserve(tree.leaves.size() * kLeafRecordBytes);
+    begin_section(kLeaves, 0);
     for (const Leaf& l : tree.leaves) {
       w.put<std::uint32_t>(l.branch);
       w.put<float>(l.u);
@@ -352,14 +372,13 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
       w.put<float>(l.orientation.z);
       w.put<float>(l.scale);
     }
-    sections.push_back({kLeaves, 0, std::move(w.bytes())});
+    end_section();
   } else if (!tree.leaves.empty()) {
     // 16 bytes a leaf: u and scale as 16-bit fractions, the orientation as four signed
     // 16-bit components (renormalised on reading; error below 1e-4 rad).
     float max_scale = 0.0f;
     for (const Leaf& l : tree.leaves) max_scale = std::max(max_scale, l.scale);
-    ByteWriter w;
-    w.reserve(kLeaf16HeaderBytes + tree.leaves.size() * kLeaf16RecordBytes);
+    begin_section(kLeaves16, 0);
     w.put<float>(max_scale);
     w.put<std::uint32_t>(0);
     auto snorm = [](float v) { return static_cast<std::int16_t>(std::lround(std::clamp(v, -1.0f, 1.0f) * 32767.0f)); };
@@ -373,25 +392,14 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
       w.put(snorm(l.orientation.y));
       w.put(snorm(l.orientation.z));
     }
-    sections.push_back({kLeaves16, 0, std::move(w.bytes())});
+    end_section();
   }
 
-  ByteWriter payload;
-  for (const Section& s : sections) {
-    payload.put<std::uint32_t>(s.tag);
-    payload.put<std::uint32_t>(s.flags);
-    payload.put<std::uint64_t>(s.data.size());
-    payload.put_bytes(s.data);
-  }
-  ByteWriter file;
-  file.put_bytes(std::as_bytes(std::span(kMagic)));
-  file.put<std::uint32_t>(kTreeFileVersion);
-  file.put<std::uint32_t>(static_cast<std::uint32_t>(sections.size()));
-  file.put<std::uint64_t>(payload.size());
-  file.put<std::uint32_t>(crc32(payload.bytes()));
-  file.put<std::uint32_t>(0);
-  file.put_bytes(payload.bytes());
-  return std::move(file.bytes());
+  const std::size_t payload = w.size() - kHeaderBytes;
+  w.patch<std::uint32_t>(12, section_count);
+  w.patch<std::uint64_t>(16, payload);
+  w.patch<std::uint32_t>(24, crc32(std::span(w.bytes()).subspan(kHeaderBytes)));
+  return std::move(w.bytes());
 }
 
 Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
