@@ -7,10 +7,11 @@ add_executable(treekit
   cmd_fillet.cpp
   cmd_grow.cpp
   cmd_info.cpp
+  cmd_species.cpp
   cmd_mesh.cpp
   cmd_pose.cpp
   cmd_render.cpp
-  cmd_species.cpp
+  frame_range.cpp
   main.cpp
   terminal.cpp
 )

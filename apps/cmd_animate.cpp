@@ -1,13 +1,13 @@
 // treekit animate: bake a frame range of a tree (or a forest) in a force field into a
 // compact animation cache of bend vectors.
 
-#include <charconv>
 #include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "commands.h"
+#include "frame_range.h"
 #include "terminal.h"
 #include "treekit/animation.h"
 #include "treekit/errors.h"
@@ -15,32 +15,6 @@
 #include "treekit/forest.h"
 
 namespace treekit::cli {
-namespace {
-
-struct FrameRange {
-  std::int32_t first = 0, last = 0;
-};
-
-// "A-B" (inclusive) or "A"; frames are non-negative.
-FrameRange parse_frames(const std::string& text) {
-  auto parse = [&](std::string_view s, std::int32_t& out) {
-    const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
-    return ec == std::errc{} && end == s.data() + s.size() && !s.empty() && out >= 0;
-  };
-  FrameRange r;
-  const std::size_t dash = text.find('-');
-  const bool ok = dash == std::string::npos
-                      ? parse(text, r.first) && (r.last = r.first, true)
-                      : parse(std::string_view(text).substr(0, dash), r.first) &&
-                            parse(std::string_view(text).substr(dash + 1), r.last);
-  if (!ok) throw InvalidParameter("animate: --frames: expected A-B with whole frame numbers A <= B (got \"" + text + "\")");
-  if (r.last < r.first)
-    throw InvalidParameter("animate: --frames: last frame " + std::to_string(r.last) + " is before the first " +
-                           std::to_string(r.first));
-  return r;
-}
-
-}  // namespace
 
 void add_animate_command(CLI::App& app) {
   struct Args {
@@ -65,7 +39,7 @@ void add_animate_command(CLI::App& app) {
       "  treekit animate grove.forest.json --forces breeze.json --frames 0-95 --fps 30 --half -o grove.treeanim\n"
       "  treekit pose tupelo.tree --anim tupelo.treeanim --frame 120 -o frame120.tree");
   cmd->callback([args] {
-    const FrameRange range = parse_frames(args->frames);
+    const FrameRange range = parse_frames(args->frames, "animate");
     const ForceField field = read_forces(args->forces);
     ProgressBar bar;
     const LoadedForest forest = load_tree_or_forest(args->input, bar.progress());

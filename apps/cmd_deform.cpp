@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "frame_range.h"
 #include "terminal.h"
 #include "treekit/animation.h"
 #include "treekit/errors.h"
@@ -31,27 +32,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct FrameRange {
-  std::int32_t first = 0, last = 0;
-};
-
-FrameRange parse_frames(const std::string& text) {
-  auto parse = [&](std::string_view s, std::int32_t& out) {
-    const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
-    return ec == std::errc{} && end == s.data() + s.size() && !s.empty() && out >= 0;
-  };
-  FrameRange r;
-  const std::size_t dash = text.find('-');
-  const bool ok = dash == std::string::npos
-                      ? parse(text, r.first) && (r.last = r.first, true)
-                      : parse(std::string_view(text).substr(0, dash), r.first) &&
-                            parse(std::string_view(text).substr(dash + 1), r.last);
-  if (!ok) throw InvalidParameter("deform: --frames: expected A-B with whole frame numbers A <= B (got \"" + text + "\")");
-  if (r.last < r.first)
-    throw InvalidParameter("deform: --frames: last frame " + std::to_string(r.last) + " is before the first " +
-                           std::to_string(r.first));
-  return r;
-}
 
 // A file-name pattern with one frame field, "%d" or "%0Nd" (N < 10); "%%" is a percent sign.
 struct FramePattern {
@@ -173,7 +153,7 @@ void add_deform_command(CLI::App& app) {
     std::vector<std::int32_t> frames;
     if (!args->forces.empty()) {
       field = read_forces(args->forces);
-      const FrameRange range = parse_frames(args->frames);
+      const FrameRange range = parse_frames(args->frames, "deform");
       for (std::int32_t f = range.first; f <= range.last; ++f) frames.push_back(f);
     } else {
       animation = read_animation(args->anim);
@@ -181,7 +161,7 @@ void add_deform_command(CLI::App& app) {
       fps = animation.fps;
       pose_rig = make_pose_rig(tree);
       FrameRange range{animation.first_frame, animation.first_frame + std::int32_t(animation.frame_count) - 1};
-      if (!args->frames.empty()) range = parse_frames(args->frames);
+      if (!args->frames.empty()) range = parse_frames(args->frames, "deform");
       for (std::int32_t f = range.first; f <= range.last; ++f) frames.push_back(f);
     }
     auto posed_at = [&](std::int32_t frame) {
