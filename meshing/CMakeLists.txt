@@ -1,13 +1,13 @@
 add_library(treekit_meshing
   src/mesh.cpp
-  src/mesh_repair.cpp
-  src/decimate.cpp
   src/tubes.cpp
   src/leaves.cpp
   src/mesh_io.cpp
   src/gltf_writer.cpp
   src/mesh_check.cpp
   src/triangle_predicates.cpp
+  src/mesh_repair.cpp
+  src/decimate.cpp
   src/curve_frames.cpp
   src/skin_bind.cpp
   src/skin_deform.cpp
