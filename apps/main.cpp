@@ -18,7 +18,14 @@ int main(int argc, char** argv) {
       "  treekit species\n"
       "  treekit grow --species black_tupelo --seed 7 -o tupelo.tree\n"
       "  treekit info tupelo.tree --json\n"
-      "  treekit convert tupelo.tree tupelo.tree.json");
+      "  treekit convert tupelo.tree tupelo.tree.json\n"
+      "  treekit mesh tupelo.tree -o tupelo.glb\n"
+      "  treekit fillet tupelo.tree -o tupelo_hero.ply --no-twigs --leaves none\n"
+      "  treekit check tupelo_hero.ply --json\n"
+      "  treekit pose tupelo.tree --forces data/forces/breeze.json --time 2.5 -o posed.tree\n"
+      "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
+      "  treekit deform tupelo.skin tupelo.tree --forces data/forces/breeze.json --frames 0-47 -o sway.glb\n"
+      "  treekit render tupelo.tree -o tupelo.png");
 
   treekit::cli::add_grow_command(app);
   treekit::cli::add_info_command(app);
