@@ -236,7 +236,7 @@ ForceField forces_from_json(std::string_view text, std::string_view source) {
   Json root;
   try {
     root = Json::parse(mark_non_finite_tokens(text));
-  } catch (const Json::parse_error& e) {
+  } catch (const Json::exception& e) {  // parse errors, and numbers no double holds (1e999)
     throw FileError(std::string(source) + ": not valid JSON: " + e.what());
   }
   r.check_keys(root, "",

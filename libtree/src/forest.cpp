@@ -40,7 +40,7 @@ Forest forest_from_json(std::string_view text, std::string_view source) {
   Json root;
   try {
     root = Json::parse(text);
-  } catch (const Json::parse_error& e) {
+  } catch (const Json::exception& e) {  // parse errors, and numbers no double holds (1e999)
     throw FileError(std::string(source) + ": not valid JSON: " + e.what());
   }
   if (!root.is_object()) fail(source, "(top level)", "expected an object");

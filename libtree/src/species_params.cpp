@@ -222,6 +222,8 @@ WeberPennParams species_params_from_json(std::string_view text, std::string_view
     j = nlohmann::json::parse(text.begin(), text.end());
   } catch (const nlohmann::json::parse_error& e) {
     throw FileError(std::string(source) + ": malformed JSON at byte " + std::to_string(e.byte));
+  } catch (const nlohmann::json::exception& e) {  // e.g. a number no double holds (1e999)
+    throw FileError(std::string(source) + ": malformed JSON: " + e.what());
   }
   if (!j.is_object()) throw FileError(std::string(source) + ": expected a JSON object");
   WeberPennParams p;

@@ -60,6 +60,12 @@ TEST(ForcesJson, ReadsEveryPart) {
   EXPECT_EQ(f.collision.max_iterations, 10);
 }
 
+// Regression (found by fuzzing): a number too large for a double escaped as a JSON-library
+// exception instead of a FileError.
+TEST(ForcesJson, NumberTooLargeForADoubleIsAFileError) {
+  EXPECT_THAT(error_of(R"({"wind": {"speed": 8e8888}})"), HasSubstr("forces.json: not valid JSON"));
+}
+
 TEST(ForcesJson, RefusesBadInputNamingTheField) {
   EXPECT_EQ(error_of(R"({"wind": {"direction": [1, 0, 0], "speed": -3}})"), "forces.json: wind.speed: negative (-3)");
   EXPECT_THAT(error_of(R"({"wind": {"speed": NaN}})"), HasSubstr("forces.json: wind.speed: not a finite number (NaN)"));

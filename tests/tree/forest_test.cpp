@@ -61,6 +61,12 @@ TEST_F(ForestFiles, ReadsInstancesSharingTrees) {
   }
 }
 
+TEST(ForestJson, NumberTooLargeForADoubleIsAFileError) {
+  EXPECT_THROW(forest_from_json(R"({"format":"treekit-forest","version":1,"instances":[{"tree":"a.tree","scale":1e999}]})",
+                                "big.forest.json"),
+               FileError);
+}
+
 TEST_F(ForestFiles, RefusesBadInstances) {
   auto error_of = [&](const std::string& text) {
     try {

@@ -51,6 +51,10 @@ class SpeciesFile : public ::testing::Test {
   std::filesystem::path dir_;
 };
 
+TEST(SpeciesParams, NumberTooLargeForADoubleIsAFileError) {
+  EXPECT_THROW(species_params_from_json(R"({"Scale": 1e999})", "big.json"), FileError);
+}
+
 TEST(SpeciesParams, BundledPresetsAreTheFourSpecies) {
   const auto names = bundled_species();
   for (const char* name : {"black_tupelo", "ca_black_oak", "quaking_aspen", "weeping_willow"})
