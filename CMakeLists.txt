@@ -58,6 +58,6 @@ if(TREEKIT_BUILD_TESTS AND TREEKIT_CLANGXX)
   foreach(reader IN ITEMS tree_binary tree_json species_json species_xml forces_json treeanim forest_json)
     set(_work ${TREEKIT_FUZZ_DIR}/work/${reader})
     add_test(NAME fuzz_smoke.${reader}
-      COMMAND sh -c "mkdir -p '${_work}' && exec '${TREEKIT_FUZZ_DIR}/fuzz_${reader}' -runs=20000 -max_total_time=15 -timeout=10 -rss_limit_mb=2048 -artifact_prefix='${_work}/' '${_work}' '${CMAKE_SOURCE_DIR}/fuzz/corpus/${reader}' ${_seeds_${reader}}")
+      COMMAND sh -c "mkdir -p '${_work}' && exec '${TREEKIT_FUZZ_DIR}/fuzz_${reader}' -seed=1 -runs=20000 -max_total_time=15 -timeout=10 -rss_limit_mb=2048 -artifact_prefix='${_work}/' '${_work}' '${CMAKE_SOURCE_DIR}/fuzz/corpus/${reader}' ${_seeds_${reader}}")
   endforeach()
 endif()
