@@ -13,6 +13,7 @@ add_library(treekit_meshing
   src/tubes.cpp
   src/leaves.cpp
   src/mesh_io.cpp
+  src/gltf_builder.cpp
   src/gltf_writer.cpp
   src/mesh_check.cpp
   src/mesh_repair.cpp

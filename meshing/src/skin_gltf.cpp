@@ -21,17 +21,15 @@
 #include "treekit/file_util.h"
 #include "treekit/mesh_io.h"
 
+#include "gltf_builder.h"
+
 namespace treekit {
 namespace {
 
 // Z-up to glTF's Y-up: -90° about x, (x, y, z) -> (x, z, -y).
 const glm::dmat4 kToYUp = glm::rotate(glm::dmat4(1.0), -0.5 * 3.14159265358979323846, glm::dvec3(1, 0, 0));
-glm::vec3 to_y_up(glm::vec3 v) { return {v.x, v.z, -v.y}; }
-
-double srgb_to_linear(float c) {
-  const double x = std::clamp(static_cast<double>(c), 0.0, 1.0);
-  return x <= 0.04045 ? x / 12.92 : std::pow((x + 0.055) / 1.055, 2.4);
-}
+using gltf::to_y_up;
+using Builder = gltf::Builder;
 
 glm::dmat4 frame_transform(const CurveFrame& f) {
   glm::dmat4 m(1.0);
@@ -49,82 +47,6 @@ glm::dmat4 rigid_inverse(const glm::dmat4& m) {
   out[3] = glm::dvec4(-(rt * glm::dvec3(m[3])), 1.0);
   return out;
 }
-
-class Builder {
- public:
-  Builder() {
-    model_.asset.version = "2.0";
-    model_.asset.generator = "treekit";
-    model_.buffers.emplace_back();
-    model_.scenes.emplace_back();
-    model_.defaultScene = 0;
-  }
-  int view(const void* data, std::size_t bytes, int target) {
-    std::vector<unsigned char>& buffer = model_.buffers[0].data;
-    while (buffer.size() % 4 != 0) buffer.push_back(0);
-    const std::size_t offset = buffer.size();
-    buffer.resize(offset + bytes);
-    if (bytes) std::memcpy(buffer.data() + offset, data, bytes);
-    tinygltf::BufferView v;
-    v.buffer = 0;
-    v.byteOffset = offset;
-    v.byteLength = bytes;
-    if (target) v.target = target;
-    model_.bufferViews.push_back(v);
-    return static_cast<int>(model_.bufferViews.size() - 1);
-  }
-  int accessor(int view, std::size_t byte_offset, std::size_t count, int component, int type,
-               std::vector<double> min = {}, std::vector<double> max = {}) {
-    tinygltf::Accessor a;
-    a.bufferView = view;
-    a.byteOffset = byte_offset;
-    a.componentType = component;
-    a.count = count;
-    a.type = type;
-    a.minValues = std::move(min);
-    a.maxValues = std::move(max);
-    model_.accessors.push_back(a);
-    return static_cast<int>(model_.accessors.size() - 1);
-  }
-  template <class T>
-  int data(const std::vector<T>& v, int component, int type, int target, std::vector<double> min = {},
-           std::vector<double> max = {}) {
-    return accessor(view(v.data(), v.size() * sizeof(T), target), 0, v.size(), component, type, std::move(min),
-                    std::move(max));
-  }
-  int vec3(const std::vector<glm::vec3>& v, int target, bool bounds) {
-    std::vector<double> lo, hi;
-    if (bounds) {
-      lo.assign(3, std::numeric_limits<double>::max());
-      hi.assign(3, std::numeric_limits<double>::lowest());
-      for (const glm::vec3& p : v)
-        for (int k = 0; k < 3; ++k) {
-          lo[k] = std::min(lo[k], double(p[k]));
-          hi[k] = std::max(hi[k], double(p[k]));
-        }
-    }
-    return data(v, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, target, std::move(lo), std::move(hi));
-  }
-  int material(const std::string& name, glm::vec3 srgb, double roughness, bool double_sided) {
-    tinygltf::Material m;
-    m.name = name;
-    m.pbrMetallicRoughness.baseColorFactor = {srgb_to_linear(srgb.x), srgb_to_linear(srgb.y), srgb_to_linear(srgb.z),
-                                              1.0};
-    m.pbrMetallicRoughness.metallicFactor = 0.0;
-    m.pbrMetallicRoughness.roughnessFactor = roughness;
-    m.doubleSided = double_sided;
-    model_.materials.push_back(m);
-    return static_cast<int>(model_.materials.size() - 1);
-  }
-  int node(tinygltf::Node n) {
-    model_.nodes.push_back(std::move(n));
-    return static_cast<int>(model_.nodes.size() - 1);
-  }
-  tinygltf::Model& model() { return model_; }
-
- private:
-  tinygltf::Model model_;
-};
 
 void set_trs(tinygltf::Node& node, const glm::dmat4& local) {
   const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local)));
@@ -367,19 +289,12 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
     unit_normals(n, normals);
     prim.attributes["NORMAL"] = b.vec3(normals, TINYGLTF_TARGET_ARRAY_BUFFER, false);
   }
-  if (!split.uvs.empty()) {
-    std::vector<glm::vec2> uv(split.uvs.size());
-    for (std::size_t v = 0; v < uv.size(); ++v) uv[v] = {split.uvs[v].x, 1.0f - split.uvs[v].y};
-    prim.attributes["TEXCOORD_0"] =
-        b.data(uv, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, TINYGLTF_TARGET_ARRAY_BUFFER);
-  }
+  if (!split.uvs.empty()) prim.attributes["TEXCOORD_0"] = b.uvs(split.uvs);
   prim.attributes["JOINTS_0"] =
       b.data(joints_attr, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER);
   prim.attributes["WEIGHTS_0"] =
       b.data(weights_attr, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER);
-  prim.indices = b.data(split.triangles, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR,
-                        TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
-  b.model().accessors[static_cast<std::size_t>(prim.indices)].count = 3 * split.triangles.size();
+  prim.indices = b.indices(split.triangles);
   tinygltf::Mesh bark;
   bark.name = "bark";
   bark.primitives.push_back(prim);
@@ -467,15 +382,8 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
       unit_normals(leaf_prototype.normals, n);
       lp.attributes["NORMAL"] = b.vec3(n, TINYGLTF_TARGET_ARRAY_BUFFER, false);
     }
-    if (!leaf_prototype.uvs.empty()) {
-      std::vector<glm::vec2> uv(leaf_prototype.uvs.size());
-      for (std::size_t v = 0; v < uv.size(); ++v) uv[v] = {leaf_prototype.uvs[v].x, 1.0f - leaf_prototype.uvs[v].y};
-      lp.attributes["TEXCOORD_0"] =
-          b.data(uv, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, TINYGLTF_TARGET_ARRAY_BUFFER);
-    }
-    lp.indices = b.data(leaf_prototype.triangles, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR,
-                        TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
-    b.model().accessors[static_cast<std::size_t>(lp.indices)].count = 3 * leaf_prototype.triangles.size();
+    if (!leaf_prototype.uvs.empty()) lp.attributes["TEXCOORD_0"] = b.uvs(leaf_prototype.uvs);
+    lp.indices = b.indices(leaf_prototype.triangles);
     tinygltf::Mesh leaf_mesh;
     leaf_mesh.name = "leaf";
     leaf_mesh.primitives.push_back(lp);
@@ -514,15 +422,7 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   }
   report_progress(options.progress, "glb", 1.0);
 
-  b.model().buffers[0].data.resize((b.model().buffers[0].data.size() + 3) / 4 * 4, 0);
-  tinygltf::TinyGLTF writer;
-  std::ostringstream stream;
-  if (!writer.WriteGltfSceneToStream(&b.model(), stream, false, true))
-    throw FileError("glb: tinygltf could not encode the skinned scene");
-  const std::string bytes = stream.str();
-  std::vector<std::byte> out(bytes.size());
-  std::memcpy(out.data(), bytes.data(), bytes.size());
-  return out;
+  return b.encode_glb("skinned scene");
 }
 
 void write_skinned_glb(const std::filesystem::path& path, const SkinBinding& skin, const SkinRig& rig,
