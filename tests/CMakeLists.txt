@@ -34,6 +34,7 @@ treekit_add_test_suite(fillet_tests
     fillet/fillet_test.cpp
     fillet/hero_mesh_test.cpp
     fillet/mesh_repair_test.cpp
+    fillet/surface_refine_test.cpp
   LIBS treekit::fillet treekit::meshing OpenMeshCore TBB::tbb)
 
 # The command line end to end: needs the treekit executable built first.

@@ -251,6 +251,9 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
 
   const TreeTopology topology = build_topology(tree);
   result.shape_of_branch.assign(tree.branches.size(), -1);
+  if (!(options.min_emergence_radii >= 0.0f))
+    throw InvalidParameter("fillet: min_emergence_radii must be at least 0, got " +
+                           std::to_string(options.min_emergence_radii));
   for (std::uint32_t bi : topology.order) {
     const Branch& branch = tree.branches[bi];
     if (branch.cvs.size() < 2 || branch.cvs.front().radius < r_min) continue;
@@ -303,6 +306,13 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
       result.pieces.push_back(piece);
     }
     shape.piece_count = static_cast<std::uint32_t>(result.pieces.size()) - shape.first_piece;
+    if (parent_shape >= 0 && !branch.continues_parent && options.min_emergence_radii > 0.0f &&
+        shape_distance(result, static_cast<std::uint32_t>(parent_shape), frames.back().position) <
+            options.min_emergence_radii * branch.cvs.front().radius) {
+      result.pieces.resize(pieces_before);
+      ++result.stub_branches;
+      continue;
+    }
     if (options.avoid_crossings && crosses_other_shapes(result, shape, parent_shape, voxel)) {
       // Its union with what is already there would close a loop (a handle): a tube instead.
       result.pieces.resize(pieces_before);

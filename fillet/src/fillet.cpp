@@ -98,12 +98,25 @@ float smoothstep01(float t) {
   return t * t * (3.0f - 2.0f * t);
 }
 
-// Builds one junction's fillet; size 0 when the child never leaves its parent.
-JunctionFillet make_fillet(const BranchUnion& shapes, std::uint32_t child, const FilletOptions& options) {
+// Whether two shapes are clones of one split: same parent, bases at the same point.
+bool same_point_siblings(const BranchUnion& shapes, std::uint32_t a, std::uint32_t b) {
+  const BranchShape& sa = shapes.shapes[a];
+  const BranchShape& sb = shapes.shapes[b];
+  if (a == b || sa.parent_shape < 0 || sa.parent_shape != sb.parent_shape) return false;
+  if (sa.piece_count == 0 || sb.piece_count == 0) return false;
+  return glm::length(shapes.pieces[sa.first_piece].a - shapes.pieces[sb.first_piece].a) <= shapes.voxel;
+}
+
+// Builds one junction's fillet between `child` and the surface it leaves, `partner`: its
+// parent, or for the clones of a split an earlier clone (the crotch of the fork). Size 0
+// when the child never leaves the partner.
+JunctionFillet make_fillet(const BranchUnion& shapes, std::uint32_t child, std::uint32_t partner,
+                           const FilletOptions& options) {
   JunctionFillet f;
   const BranchShape& cs = shapes.shapes[child];
   f.child_shape = child;
-  f.parent_shape = static_cast<std::uint32_t>(cs.parent_shape);
+  f.parent_shape = partner;
+  f.between_siblings = std::int32_t(partner) != cs.parent_shape;
   const float voxel = shapes.voxel;
   const Sweep sweep(shapes, child);
   // Only the parent's pieces near the child's base can hold the crease.
@@ -161,6 +174,8 @@ JunctionFillet make_fillet(const BranchUnion& shapes, std::uint32_t child, const
   float clearance = std::numeric_limits<float>::max();
   for (std::uint32_t o = 0; o < shapes.shapes.size(); ++o) {
     if (o == child || o == f.parent_shape) continue;
+    // The clones of a split and the branch they split from all meet at the fork.
+    if (std::int32_t(o) == cs.parent_shape || same_point_siblings(shapes, child, o)) continue;
     const BranchShape& os = shapes.shapes[o];
     if (os.parent_shape == static_cast<std::int32_t>(child) ||
         os.parent_shape == static_cast<std::int32_t>(f.parent_shape)) {
@@ -194,10 +209,19 @@ std::vector<JunctionFillet> make_junction_fillets(const BranchUnion& shapes, con
     if (shapes.shapes[s].parent_shape < 0) continue;
     children.push_back(s);
   }
-  std::vector<JunctionFillet> fillets(children.size());
+  // Each child against its parent, and each clone of a split against every earlier clone.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
+  for (std::uint32_t c : children) {
+    pairs.emplace_back(c, static_cast<std::uint32_t>(shapes.shapes[c].parent_shape));
+    for (std::uint32_t o : children) {
+      if (o >= c) break;
+      if (same_point_siblings(shapes, c, o)) pairs.emplace_back(c, o);
+    }
+  }
+  std::vector<JunctionFillet> fillets(pairs.size());
   if (options.fillet <= 0.0f) return {};
-  tbb::parallel_for(std::size_t{0}, children.size(), [&](std::size_t i) {
-    fillets[i] = make_fillet(shapes, children[i], options);
+  tbb::parallel_for(std::size_t{0}, pairs.size(), [&](std::size_t i) {
+    fillets[i] = make_fillet(shapes, pairs[i].first, pairs[i].second, options);
   });
   // A junction without a crease (a continuation, a child buried in its parent) has nothing to fillet.
   std::erase_if(fillets, [](const JunctionFillet& f) { return f.crease.empty(); });

@@ -109,6 +109,7 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   summary.voxel = result.shapes.voxel;
   summary.shapes = result.shapes.shapes.size();
   summary.crossing_branches = result.shapes.crossing_branches;
+  summary.stub_branches = result.shapes.stub_branches;
   summary.estimated_voxels = estimate_band_voxels(result.shapes, options.band_voxels);
   throw_if_cancelled(progress);
 
@@ -161,8 +162,9 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
     const float voxel = result.shapes.voxel;
     const auto distance = [&](glm::vec3 p) { return indexed_distance(result.shapes, result.fillets, index, p); };
     // Projection can jump across a gap narrower than a voxel onto a neighbouring sheet;
-    // every refined surface is therefore checked for self-intersections, and a smaller
-    // move limit tried, before falling back to the surface as extracted.
+    // where it crosses the surface the fit is relaxed locally, every refined surface is
+    // checked, and a smaller move limit tried, before falling back to the surface as
+    // extracted.
     for (const float move : {0.75f, 0.3f}) {
       TriMesh candidate = mesh;
       RefineOptions refine;
@@ -171,6 +173,14 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
       refine.max_move = move * voxel;
       refine.progress = progress;
       const RefineReport r = refine_to_surface(candidate, distance, refine);
+      UntangleOptions untangle;
+      untangle.progress = progress;
+      bool clean = false;
+      const std::size_t smoothed = smooth_where_intersecting(candidate, &clean, untangle);
+      if (!clean) {
+        ++summary.refine_rejected;
+        continue;
+      }
       // Projection can bring two close vertices together: clean again.
       RepairResult repaired = repair_mesh(to_mesh(candidate), {});
       MeshCheckOptions check;
@@ -182,6 +192,7 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
         continue;
       }
       summary.refined_splits = r.split_edges;
+      summary.refine_smoothed = smoothed;
       summary.refine_max_move = r.max_move;
       summary.repair.degenerate_removed += repaired.report.degenerate_removed + repaired.report.collapsed_triangles;
       summary.repair.degenerate_left = repaired.report.degenerate_left;
@@ -220,8 +231,10 @@ std::string summary_line(const HeroMeshSummary& s) {
                 count(double(s.active_voxels)).c_str(), double(s.voxel), s.shapes, s.junctions,
                 count(double(s.faces_before)).c_str(), count(double(s.faces_after)).c_str(), s.decimation_error);
   std::string line = head;
+  if (s.refine_smoothed) line += " · " + std::to_string(s.refine_smoothed) + " vertices relaxed to untangle the fit";
   if (s.refine_rejected) line += " · " + std::to_string(s.refine_rejected) + " refinements refused (self-intersections)";
   if (s.crossing_branches) line += " · " + std::to_string(s.crossing_branches) + " crossing branches as tubes";
+  if (s.stub_branches) line += " · " + std::to_string(s.stub_branches) + " stubs as tubes";
   if (s.repair.dropped_components)
     line += " · dropped " + std::to_string(s.repair.dropped_components) + " specks (" +
             std::to_string(s.repair.dropped_triangles) + " faces)";

@@ -1,5 +1,7 @@
 #include "treekit/surface_refine.h"
 
+#include "treekit/mesh_check.h"
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -158,6 +160,65 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
   }
   report.flipped_edges = improve_by_flips(mesh, options);
   return report;
+}
+
+std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const UntangleOptions& options) {
+  std::size_t smoothed = 0;
+  *clean = false;
+  std::vector<char> touched(mesh.n_vertices(), 0);
+  for (int round = 0; round < options.max_rounds; ++round) {
+    const Mesh flat = to_mesh(mesh);
+    const auto pairs = self_intersecting_pairs(flat);
+    throw_if_cancelled(options.progress);
+    if (pairs.empty()) {
+      *clean = true;
+      return smoothed;
+    }
+    std::vector<TriMesh::VertexHandle> front;
+    std::vector<char> in(mesh.n_vertices(), 0);
+    for (const auto& pair : pairs)
+      for (std::uint32_t t : pair)
+        for (int c = 0; c < 3; ++c) {
+          const std::uint32_t v = flat.triangles[t][c];
+          if (!in[v]) {
+            in[v] = 1;
+            front.push_back(TriMesh::VertexHandle{static_cast<int>(v)});
+          }
+        }
+    std::vector<TriMesh::VertexHandle> region = front;
+    for (int ring = 0; ring < options.rings + round; ++ring) {
+      std::vector<TriMesh::VertexHandle> next;
+      for (auto v : front)
+        for (auto w : mesh.vv_range(v))
+          if (!in[static_cast<std::size_t>(w.idx())]) {
+            in[static_cast<std::size_t>(w.idx())] = 1;
+            next.push_back(w);
+          }
+      region.insert(region.end(), next.begin(), next.end());
+      front = std::move(next);
+    }
+    // Jacobi steps (every new position from the old ones), so the order is irrelevant.
+    std::vector<TriMesh::Point> next(region.size());
+    for (int it = 0; it < options.smoothing_steps; ++it) {
+      for (std::size_t r = 0; r < region.size(); ++r) {
+        TriMesh::Point sum(0, 0, 0);
+        int n = 0;
+        for (auto w : mesh.vv_range(region[r])) {
+          sum += mesh.point(w);
+          ++n;
+        }
+        next[r] = n ? sum / float(n) : mesh.point(region[r]);
+      }
+      for (std::size_t r = 0; r < region.size(); ++r) mesh.set_point(region[r], next[r]);
+    }
+    for (auto v : region)
+      if (!touched[static_cast<std::size_t>(v.idx())]) {
+        touched[static_cast<std::size_t>(v.idx())] = 1;
+        ++smoothed;
+      }
+  }
+  *clean = self_intersecting_pairs(to_mesh(mesh), 1).empty();
+  return smoothed;
 }
 
 }  // namespace treekit

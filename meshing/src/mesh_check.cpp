@@ -255,6 +255,12 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   return report;
 }
 
+std::vector<std::array<std::uint32_t, 2>> self_intersecting_pairs(const Mesh& mesh, std::size_t limit) {
+  std::vector<std::uint32_t> all(mesh.triangles.size());
+  for (std::size_t i = 0; i < all.size(); ++i) all[i] = static_cast<std::uint32_t>(i);
+  return detail::intersecting_pairs(mesh, all, limit);
+}
+
 std::string to_json(const MeshCheckReport& report) {
   using nlohmann::json;
   json components = json::array();

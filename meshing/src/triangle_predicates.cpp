@@ -1,5 +1,6 @@
 #include "triangle_predicates.h"
 
+#include <algorithm>
 #include <vector>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
@@ -79,6 +80,29 @@ std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint
   } catch (const LimitReached&) {
   }
   return count;
+}
+
+std::vector<std::array<std::uint32_t, 2>> intersecting_pairs(const Mesh& mesh,
+                                                             std::span<const std::uint32_t> triangles,
+                                                             std::size_t limit) {
+  std::vector<Box> boxes;
+  boxes.reserve(triangles.size());
+  for (std::uint32_t t : triangles) {
+    const glm::uvec3 tri = mesh.triangles[t];
+    const CGAL::Bbox_3 box = point(mesh, tri[0]).bbox() + point(mesh, tri[1]).bbox() + point(mesh, tri[2]).bbox();
+    boxes.emplace_back(box, t);
+  }
+  std::vector<std::array<std::uint32_t, 2>> pairs;
+  try {
+    CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box& x, const Box& y) {
+      if (!intersect(mesh, x.info(), y.info())) return;
+      pairs.push_back({std::min(x.info(), y.info()), std::max(x.info(), y.info())});
+      if (pairs.size() >= limit) throw LimitReached{};
+    });
+  } catch (const LimitReached&) {
+  }
+  std::sort(pairs.begin(), pairs.end());
+  return pairs;
 }
 
 bool is_degenerate_triangle(const Mesh& mesh, std::uint32_t triangle) {

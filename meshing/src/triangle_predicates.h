@@ -5,6 +5,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <array>
+#include <vector>
 
 #include "treekit/mesh.h"
 
@@ -14,6 +16,11 @@ namespace treekit::detail {
 // vertices or the edge they share, counted up to `limit`.
 std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint32_t> triangles,
                                      std::size_t limit);
+
+// The pairs themselves (first < second), up to `limit`, in a deterministic order.
+std::vector<std::array<std::uint32_t, 2>> intersecting_pairs(const Mesh& mesh,
+                                                             std::span<const std::uint32_t> triangles,
+                                                             std::size_t limit);
 
 // A repeated vertex index or three exactly collinear corners.
 bool is_degenerate_triangle(const Mesh& mesh, std::uint32_t triangle);

@@ -113,6 +113,41 @@ TEST(BranchSdf, ABranchCrossingAnotherStaysATube) {
   EXPECT_EQ(make_branch_union(tree, options).shape_of_branch[2], 2);
 }
 
+// Regression: a child only just thicker than the voxel limit, tapering fast, was voxelized
+// as a stub whose round cap barely left the trunk; no crease was found for it, and the cap
+// met the trunk in an unfilleted ring of 86° dihedral angles.
+TEST(BranchSdf, AStubThatBarelyLeavesItsParentStaysATube) {
+  Tree tree;
+  Branch trunk;
+  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 3.0f, 4, 0.2f, 0.15f);
+  tree.branches.push_back(trunk);
+  // Radius 2.1 voxels at the base, under 2 voxels 0.22 m out: the voxelized part ends
+  // 0.04 m outside a trunk of radius about 0.18 m, less than 1.5 base radii.
+  Branch stub = testing::make_child(tree, 0, 0.5f, {1, 0, 0}, 2.0f, 4, 0.3f);
+  for (std::size_t i = 0; i < stub.cvs.size(); ++i) stub.cvs[i].radius = i == 0 ? 0.042f : 0.01f;
+  stub.cvs[1].position = stub.cvs[0].position + glm::vec3(0.66f, 0, 0);
+  tree.branches.push_back(stub);
+  // A long child of the same thickness, for contrast.
+  tree.branches.push_back(testing::make_child(tree, 0, 0.3f, {-1, 0, 0}, 1.5f, 4, 0.4f));
+  tree.branches.back().cvs.back().radius = 0.05f;
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  const BranchUnion u = make_branch_union(tree, options);
+  EXPECT_EQ(u.stub_branches, 1u);
+  EXPECT_EQ(u.shape_of_branch[1], -1);
+  EXPECT_GE(u.shape_of_branch[2], 0);
+  options.min_emergence_radii = 0.0f;
+  const BranchUnion all = make_branch_union(tree, options);
+  EXPECT_EQ(all.stub_branches, 0u);
+  ASSERT_GE(all.shape_of_branch[1], 0);
+  // It really is a stub: its voxelized axis ends within 1.5 base radii of the trunk.
+  const BranchShape& s = all.shapes[static_cast<std::size_t>(all.shape_of_branch[1])];
+  const glm::vec3 end = all.pieces[s.first_piece + s.piece_count - 1].b;
+  EXPECT_LT(shape_distance(all, 0, end), 1.5f * 0.042f);
+  options.min_emergence_radii = -1.0f;
+  EXPECT_THROW((void)make_branch_union(tree, options), InvalidParameter);
+}
+
 TEST(BranchSdf, NothingThickEnoughIsAClearError) {
   const Tree tree = straight_trunk(0.01f, 0.005f);
   BranchUnionOptions options;

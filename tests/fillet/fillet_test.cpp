@@ -1,5 +1,6 @@
 #include "treekit/fillet.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -108,6 +109,49 @@ TEST(Fillet, ShrinksToKeepClearOfANeighbour) {
         EXPECT_FLOAT_EQ(fillet_weight(near, p), 0.0f);
       }
     }
+}
+
+// A split: the trunk ends and two clones continue from its tip, 25° either side.
+Tree fork() {
+  Tree tree;
+  Branch trunk;
+  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 2.0f, 4, 0.15f, 0.12f);
+  tree.branches.push_back(trunk);
+  for (int side : {1, -1}) {
+    Branch clone;
+    clone.id = static_cast<std::uint32_t>(tree.branches.size());
+    clone.parent = 0;
+    clone.parent_u = 1.0f;
+    clone.level = 0;
+    clone.continues_parent = true;
+    const float a = 0.436f * float(side);
+    clone.cvs = testing::make_curve_cvs(trunk.cvs.back().position, {std::sin(a), 0, std::cos(a)}, 1.5f, 4, 0.12f, 0.06f);
+    tree.branches.push_back(clone);
+  }
+  return tree;
+}
+
+// Regression: the crotch between the two clones of a split was a bare crease (dihedral
+// angles over 100° on the CA black oak); each later clone now gets a fillet against each
+// earlier one, as well as against the branch they split from.
+TEST(Fillet, TheCrotchOfASplitIsFilleted) {
+  BranchUnionOptions options;
+  options.voxel = 0.01f;
+  const BranchUnion u = make_branch_union(fork(), options);
+  ASSERT_EQ(u.shapes.size(), 3u);
+  const std::vector<JunctionFillet> fillets = make_junction_fillets(u);
+  const auto crotch = std::find_if(fillets.begin(), fillets.end(), [](const JunctionFillet& f) { return f.between_siblings; });
+  ASSERT_NE(crotch, fillets.end());
+  EXPECT_EQ(crotch->child_shape, 2u);
+  EXPECT_EQ(crotch->parent_shape, 1u);
+  EXPECT_GT(crotch->size, 0.5f * crotch->requested_size);  // the trunk they share is no obstacle
+  // Material is added in the crotch: above the fork, midway between the clones, the
+  // filleted surface is closer than the plain union's.
+  const glm::vec3 between = fork().branches[0].cvs.back().position + glm::vec3(0, 0, 0.35f);
+  EXPECT_LT(filleted_union_distance(u, fillets, between), union_distance(u, between) - 0.1f * crotch->size);
+  // And nowhere on the outside of the clones, far from the crotch.
+  const glm::vec3 outside = u.pieces[u.shapes[1].first_piece + u.shapes[1].piece_count - 1].b + glm::vec3(0.2f, 0, 0);
+  EXPECT_EQ(filleted_union_distance(u, fillets, outside), union_distance(u, outside));
 }
 
 TEST(Fillet, ZeroFilletMeansNone) {

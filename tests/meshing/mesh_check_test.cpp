@@ -1,5 +1,7 @@
 #include "treekit/mesh_check.h"
 
+#include <algorithm>
+
 #include <nlohmann/json.hpp>
 #include <gtest/gtest.h>
 
@@ -111,6 +113,21 @@ TEST(MeshCheck, FacesPushedThroughTheOppositeSideIntersect) {
   const MeshCheckReport skipped = check_mesh(m, {.check_self_intersections = false});
   EXPECT_FALSE(skipped.self_intersections_checked);
   EXPECT_EQ(skipped.components[0].self_intersections, 0u);
+
+  // The pairs themselves: as many as counted, ordered, each touching the moved vertex's
+  // faces or the bottom face it went through, and none in the untouched cube.
+  const auto pairs = self_intersecting_pairs(m);
+  EXPECT_EQ(pairs.size(), c.self_intersections);
+  EXPECT_TRUE(std::is_sorted(pairs.begin(), pairs.end()));
+  for (const auto& pair : pairs) {
+    EXPECT_LT(pair[0], pair[1]);
+    bool spike = false;
+    for (std::uint32_t t : pair)
+      for (int k = 0; k < 3; ++k) spike |= m.positions[m.triangles[t][k]] == glm::vec3(0.5f, 0.5f, -0.5f);
+    EXPECT_TRUE(spike);
+  }
+  EXPECT_EQ(self_intersecting_pairs(m, 1).size(), 1u);
+  EXPECT_TRUE(self_intersecting_pairs(make_grid_cube(2)).empty());
 }
 
 TEST(MeshCheck, DegenerateTrianglesAreCounted) {

@@ -47,6 +47,11 @@ struct BranchUnionOptions {
   // (crossing another branch, or falling back onto its parent) would close a loop in the
   // union, a handle: it stays a tube instead, with everything hanging from it.
   bool avoid_crossings = true;
+  // A child is voxelized only if the end of its voxelized axis stands this many of its base
+  // radii outside its parent: a stub that barely pokes out has no room for a collar and
+  // would leave an unfilleted bump (a crease ring); it stays a tube with a buried base.
+  // 0: every child thick enough is voxelized.
+  float min_emergence_radii = 1.5f;
 };
 
 // One round cone of a branch sweep, with the frame the lobes are measured in.
@@ -76,6 +81,7 @@ struct BranchUnion {
   std::vector<std::int32_t> shape_of_branch;  // per branch index: shape index or -1
   double lateral_area = 0.0;          // surface area of the voxelized sweeps, m²
   std::size_t crossing_branches = 0;  // thick enough, but left as tubes (avoid_crossings)
+  std::size_t stub_branches = 0;      // thick enough, but too short outside their parent
 };
 
 // Throws InvalidParameter for a non-positive voxel size and InvalidTree when no branch

@@ -11,7 +11,9 @@
 // one — the collar size — so k = fillet × child radius. The smooth minimum's k is further
 // multiplied by a weight that is 1 near the crease curve and falls smoothly (C¹) to 0 at
 // `falloff_outer` × k from it, so nothing changes more than two child radii away, and it is
-// reduced where another branch comes close to the crease (`clearance_fraction`).
+// reduced where another branch comes close to the crease (`clearance_fraction`). The
+// clones of a split get the same blend against each other, which rounds the crotch of
+// the fork.
 //
 // OpenVDB 10 has no LevelSetFilter::fillet (v12) and no tube-complex level sets (v12.1);
 // its offset() moves half a voxel per pass (slow for large closings) and a closing is not
@@ -42,7 +44,10 @@ struct FilletOptions {
 };
 
 struct JunctionFillet {
-  std::uint32_t child_shape = 0, parent_shape = 0;  // indices into BranchUnion::shapes
+  // Indices into BranchUnion::shapes: the child and the surface it leaves, its parent or,
+  // in the crotch of a split, an earlier clone of the same split (between_siblings).
+  std::uint32_t child_shape = 0, parent_shape = 0;
+  bool between_siblings = false;
   float child_radius = 0.0f;  // child radius where its axis leaves the parent, metres
   float size = 0.0f;          // k: collar size in metres (after clearance limiting)
   float requested_size = 0.0f;

@@ -50,6 +50,7 @@ struct HeroMeshSummary {
   float voxel = 0.0f;
   std::size_t shapes = 0;          // branches voxelized
   std::size_t crossing_branches = 0;  // thick enough but crossing another: tubes
+  std::size_t stub_branches = 0;      // thick enough but too short outside the parent: tubes
   std::size_t junctions = 0;       // junctions filleted
   std::size_t limited_fillets = 0; // fillets reduced to keep clear of a neighbour
   std::uint64_t estimated_voxels = 0;
@@ -66,6 +67,9 @@ struct HeroMeshSummary {
   // Refinements that were checked (CGAL) and refused for self-intersecting; after two the
   // surface stays as extracted.
   std::size_t refine_rejected = 0;
+  // Vertices relaxed towards their neighbours because the fit crossed the surface there
+  // (smooth_where_intersecting).
+  std::size_t refine_smoothed = 0;
   std::vector<HeroStage> stages;
   double total_seconds() const;
 };

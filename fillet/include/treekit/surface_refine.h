@@ -45,4 +45,20 @@ struct RefineReport {
 RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec3)>& distance,
                                const RefineOptions& options);
 
+// Projection can jump across a gap narrower than a voxel onto the neighbouring sheet, and
+// fold or cross the surface there (a few tiny triangles, where needles from splitting meet
+// a crevice). This finds the intersecting triangles (exact predicates) and relaxes the
+// vertices within `rings` edges of them towards their neighbours' centroid, one ring wider
+// each round, up to `max_rounds` rounds. Returns how many vertices moved; `*clean` tells
+// whether the mesh is now free of self-intersections. Putting the vertices back where the
+// extraction left them does not work: the step to the fitted surface around the region
+// crosses it in turn.
+struct UntangleOptions {
+  int rings = 2;
+  int max_rounds = 4;
+  int smoothing_steps = 3;
+  const Progress* progress = nullptr;
+};
+std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const UntangleOptions& options = {});
+
 }  // namespace treekit

@@ -42,6 +42,7 @@
 //   }, ...]                              // at most max_components_listed entries, failed first
 // }
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -95,6 +96,11 @@ struct MeshCheckReport {
 
 // Throws InvalidParameter when a triangle indexes past the vertices.
 MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options = {});
+
+// Pairs of triangles (first < second) that intersect other than in the vertices or the
+// edge they share, in index order; at most `limit` (exact predicates).
+std::vector<std::array<std::uint32_t, 2>> self_intersecting_pairs(const Mesh& mesh,
+                                                                  std::size_t limit = SIZE_MAX);
 
 std::string to_json(const MeshCheckReport& report);
 // A few lines for people: counts, then each failed component's problems.

@@ -1,0 +1,93 @@
+#include "treekit/surface_refine.h"
+
+#include <cmath>
+#include <map>
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+#include "treekit/mesh_check.h"
+#include "treekit/mesh_repair.h"
+
+namespace treekit {
+namespace {
+
+// A unit sphere: an octahedron split `levels` times, every vertex pushed onto the sphere.
+Mesh sphere(int levels) {
+  Mesh m;
+  m.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  m.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  for (int l = 0; l < levels; ++l) {
+    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mid;
+    const auto midpoint = [&](std::uint32_t a, std::uint32_t b) {
+      const auto key = std::minmax(a, b);
+      const auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      m.positions.push_back(glm::normalize(m.positions[a] + m.positions[b]));
+      return mid[key] = static_cast<std::uint32_t>(m.positions.size() - 1);
+    };
+    std::vector<glm::uvec3> next;
+    for (const glm::uvec3& t : m.triangles) {
+      const std::uint32_t ab = midpoint(t.x, t.y), bc = midpoint(t.y, t.z), ca = midpoint(t.z, t.x);
+      next.insert(next.end(), {{t.x, ab, ca}, {ab, t.y, bc}, {ca, bc, t.z}, {ab, bc, ca}});
+    }
+    m.triangles = std::move(next);
+  }
+  return m;
+}
+
+TriMesh to_trimesh(const Mesh& m) { return repair_mesh(m, {}).mesh; }
+
+TEST(SurfaceRefine, ProjectsOntoTheSurfaceAndSplitsUntilChordsAreClose) {
+  TriMesh mesh = to_trimesh(sphere(1));  // 32 coarse faces
+  const float radius = 1.0f;
+  RefineOptions options;
+  options.chord_tolerance = 0.002f;
+  options.gradient_step = 1e-3f;
+  options.max_move = 0.5f;
+  // A sphere of radius 1.02: every vertex must move out onto it.
+  const auto distance = [&](glm::vec3 p) { return glm::length(p) - 1.02f * radius; };
+  const RefineReport report = refine_to_surface(mesh, distance, options);
+  EXPECT_GT(report.split_edges, 0u);
+  EXPECT_NEAR(report.max_move, 0.02, 1e-3);
+  for (auto v : mesh.vertices()) {
+    const auto& p = mesh.point(v);
+    EXPECT_NEAR(std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]), 1.02f, 1e-4f);
+  }
+  for (auto e : mesh.edges()) {
+    const auto h = mesh.halfedge_handle(e, 0);
+    const auto a = mesh.point(mesh.from_vertex_handle(h)), b = mesh.point(mesh.to_vertex_handle(h));
+    const glm::vec3 mid(0.5f * (a[0] + b[0]), 0.5f * (a[1] + b[1]), 0.5f * (a[2] + b[2]));
+    EXPECT_LE(std::abs(distance(mid)), options.chord_tolerance * 1.01f);
+  }
+  EXPECT_TRUE(check_mesh(to_mesh(mesh)).passed());
+}
+
+TEST(SurfaceRefine, UntanglingRelaxesOnlyWhereTheSurfaceCrossesItself) {
+  const Mesh round = sphere(3);
+  TriMesh mesh = to_trimesh(round);
+  bool clean = false;
+  EXPECT_EQ(smooth_where_intersecting(mesh, &clean), 0u);
+  EXPECT_TRUE(clean);
+
+  // Push one vertex through the sphere and out of the far side: a spike crossing the surface.
+  const TriMesh::VertexHandle poked(0);
+  const auto p = mesh.point(poked);
+  mesh.set_point(poked, -1.3f * p);
+  ASSERT_FALSE(self_intersecting_pairs(to_mesh(mesh)).empty());
+  const std::size_t moved = smooth_where_intersecting(mesh, &clean);
+  EXPECT_TRUE(clean);
+  EXPECT_TRUE(self_intersecting_pairs(to_mesh(mesh)).empty());
+  EXPECT_GT(moved, 0u);
+  EXPECT_LT(moved, mesh.n_vertices() / 2);  // local: most of the sphere is untouched
+  std::size_t unchanged = 0;
+  for (auto v : mesh.vertices()) {
+    const auto q = mesh.point(v);
+    const auto o = to_trimesh(round).point(v);
+    if (q == o) ++unchanged;
+  }
+  EXPECT_EQ(unchanged, mesh.n_vertices() - moved);
+}
+
+}  // namespace
+}  // namespace treekit
