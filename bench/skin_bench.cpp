@@ -1,8 +1,9 @@
 // Skinning cost on a mesh of about a million vertices (the tube mesh of a test tree at a fine
 // tolerance): deformed vertices per second on one and two threads, against a memory-bandwidth
-// baseline that reads and writes exactly the bytes deformation does (vertex records and
-// terms in, positions and normals out) with no arithmetic, measured in the same run; plus
-// the per-frame pose cost and the bind time. Run with --benchmark_format=json.
+// baseline that reads and writes exactly the bytes deformation does (vertex groups and
+// further influences in, positions and normals out) with no arithmetic, measured in the same
+// run, and the four-lane kernel a CPU without AVX runs; plus the per-frame pose cost and the
+// bind time. Run with --benchmark_format=json.
 
 #include <algorithm>
 #include <chrono>
@@ -101,46 +102,78 @@ const Fixture& fixture() {
 }
 
 std::size_t bytes_read(const Fixture& f) {
-  return f.rig.vertices.size() * sizeof(SkinRig::Vertex) + f.rig.terms.size() * sizeof(SkinRig::Term);
+  return f.rig.groups.size() * sizeof(SkinRig::VertexGroup) + f.rig.extra_influences.size() * sizeof(SkinRig::Influence);
 }
-std::size_t bytes_written(const Fixture& f) { return f.rig.vertices.size() * 2 * sizeof(glm::vec3); }
+std::size_t bytes_written(const Fixture& f) { return f.rig.vertex_count * 2 * sizeof(glm::vec3); }
 
-void BM_Deform(benchmark::State& state) {
+void deform_benchmark(benchmark::State& state, const SkinDeformOptions& options) {
   const Fixture& f = fixture();
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
-  std::vector<glm::vec3> positions(f.rig.vertices.size()), normals(f.rig.vertices.size());
+  std::vector<glm::vec3> positions(f.rig.vertex_count), normals(f.rig.vertex_count);
   for (auto _ : state) {
-    deform_skin(f.rig, f.pose, positions, normals);
+    deform_skin(f.rig, f.pose, positions, normals, options);
     benchmark::DoNotOptimize(positions.data());
     benchmark::ClobberMemory();
   }
-  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * f.rig.vertices.size()));
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * f.rig.vertex_count));
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * (bytes_read(f) + bytes_written(f))));
-  state.counters["vertices"] = double(f.rig.vertices.size());
-  state.counters["terms_per_vertex"] = double(f.rig.terms.size()) / double(f.rig.vertices.size());
-  state.counters["bytes_per_vertex"] = double(bytes_read(f) + bytes_written(f)) / double(f.rig.vertices.size());
+  state.counters["vertices"] = double(f.rig.vertex_count);
+  state.counters["influences_per_vertex"] =
+      1.0 + double(f.rig.extra_influences.size()) / double(f.rig.vertex_count);
+  state.counters["bytes_per_vertex"] = double(bytes_read(f) + bytes_written(f)) / double(f.rig.vertex_count);
 }
+
+void BM_Deform(benchmark::State& state) { deform_benchmark(state, {}); }
 BENCHMARK(BM_Deform)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-// The bandwidth baseline: the same bytes read (vertex records, terms) and written
+// The four-lane kernel, what a CPU without AVX runs.
+void BM_DeformFourLanes(benchmark::State& state) {
+  SkinDeformOptions options;
+  options.wide_simd = false;
+  deform_benchmark(state, options);
+}
+BENCHMARK(BM_DeformFourLanes)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The bandwidth baseline: the same bytes read (vertex groups, further influences) and written
 // (positions, normals), no arithmetic beyond what keeps the reads alive.
 void BM_BandwidthBaseline(benchmark::State& state) {
   const Fixture& f = fixture();
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
-  const std::size_t n = f.rig.vertices.size();
+  const std::size_t n = f.rig.vertex_count;
   std::vector<glm::vec3> positions(n), normals(n);
-  const SkinRig::Vertex* vertices = f.rig.vertices.data();
-  const SkinRig::Term* terms = f.rig.terms.data();
+  const SkinRig::VertexGroup* groups = f.rig.groups.data();
+  const SkinRig::Influence* extra = f.rig.extra_influences.data();
   for (auto _ : state) {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t i = r.begin(); i != r.end(); ++i) {
-        const SkinRig::Vertex& v = vertices[i];
-        float w = 0.0f;
-        for (std::uint32_t k = 0; k < v.term_count; ++k) w += terms[v.first_term + k].weight;
-        positions[i] = v.position * w;
-        normals[i] = v.normal;
-      }
-    });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, f.rig.groups.size(), 4096 / SkinRig::kGroupSize),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t g = r.begin(); g != r.end(); ++g) {
+                          const SkinRig::VertexGroup& group = groups[g];
+                          constexpr std::size_t kLanes = SkinRig::kGroupSize;
+                          float w[kLanes];
+                          std::uint32_t bits = 0;
+                          for (std::size_t k = 0; k < kLanes; ++k) {
+                            w[k] = group.weight0[k] + group.weight1[k];
+                            bits |= group.sample[k] | group.more[k];
+                          }
+                          // The group's further influences are contiguous.
+                          const std::uint32_t end = (group.more[kLanes - 1] >> 2) + (group.more[kLanes - 1] & 3u);
+                          for (std::uint32_t e = group.more[0] >> 2; e < end; ++e) {
+                            w[0] += extra[e].weight0 + extra[e].weight1;
+                            bits |= extra[e].sample;
+                          }
+                          if (bits == ~0u) w[0] += 1.0f;  // not for real data: keeps the integer reads alive
+                          const std::size_t first = kLanes * g;
+                          auto write = [&](std::size_t k) {
+                            positions[first + k] =
+                                w[k] * glm::vec3(group.position[0][k], group.position[1][k], group.position[2][k]);
+                            normals[first + k] = {group.normal[0][k], group.normal[1][k], group.normal[2][k]};
+                          };
+                          if (first + kLanes <= n)
+                            for (std::size_t k = 0; k < kLanes; ++k) write(k);
+                          else
+                            for (std::size_t k = 0; first + k < n; ++k) write(k);
+                        }
+                      });
     benchmark::DoNotOptimize(positions.data());
     benchmark::ClobberMemory();
   }

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstddef>
 #include <cstdio>
+#include <cstring>
 #include <string>
 #include <unordered_map>
 
@@ -20,37 +22,256 @@ glm::dmat3 frame_matrix(const CurveFrame& f) {
   return glm::dmat3(glm::dvec3(f.normal), glm::dvec3(f.binormal), glm::dvec3(f.tangent));
 }
 
-// Blended, normalised dual quaternion of a vertex's terms (signs aligned with the first
-// term so that q and -q, the same rotation, do not cancel).
-inline DualQuaternion blend_terms(const SkinRig::Term* terms, std::uint32_t count, const DualQuaternion* motion) {
-  const DualQuaternion& first = motion[terms[0].sample];
-  float r0 = 0, r1 = 0, r2 = 0, r3 = 0, d0 = 0, d1 = 0, d2 = 0, d3 = 0;
-  for (std::uint32_t k = 0; k < count; ++k) {
-    const DualQuaternion& q = motion[terms[k].sample];
-    const float dot = q.real[0] * first.real[0] + q.real[1] * first.real[1] + q.real[2] * first.real[2] +
-                      q.real[3] * first.real[3];
-    const float w = dot < 0.0f ? -terms[k].weight : terms[k].weight;
-    r0 += w * q.real[0];
-    r1 += w * q.real[1];
-    r2 += w * q.real[2];
-    r3 += w * q.real[3];
-    d0 += w * q.dual[0];
-    d1 += w * q.dual[1];
-    d2 += w * q.dual[2];
-    d3 += w * q.dual[3];
-  }
-  const float inv = 1.0f / std::sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3);
-  DualQuaternion out;
-  out.real[0] = r0 * inv;
-  out.real[1] = r1 * inv;
-  out.real[2] = r2 * inv;
-  out.real[3] = r3 * inv;
-  out.dual[0] = d0 * inv;
-  out.dual[1] = d1 * inv;
-  out.dual[2] = d2 * inv;
-  out.dual[3] = d3 * inv;
-  return out;
+// Four and eight floats as one value (GCC/Clang vector extensions: SSE2 on any x86-64,
+// NEON on ARM, plain code elsewhere; no target flags). Eight lanes run as AVX only in the
+// functions marked TREEKIT_SKIN_AVX, chosen at run time where the CPU has it.
+using f4 = float __attribute__((vector_size(16)));
+using i4 = std::int32_t __attribute__((vector_size(16)));
+using f8 = float __attribute__((vector_size(32)));
+using i8 = std::int32_t __attribute__((vector_size(32)));
+
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#define TREEKIT_SKIN_HAS_AVX 1
+#define TREEKIT_SKIN_AVX __attribute__((target("avx")))
+#else
+#define TREEKIT_SKIN_HAS_AVX 0
+#endif
+
+#define TREEKIT_INLINE inline __attribute__((always_inline))
+
+static_assert(sizeof(SkinRig::VertexGroup) == 320 && alignof(SkinRig::VertexGroup) == 32);
+static_assert(sizeof(DualQuaternion) == 32 && alignof(DualQuaternion) == 32 && offsetof(DualQuaternion, dual) == 16);
+
+// From aligned memory (transform tables and vertex groups are), so that loads can fold
+// into the arithmetic.
+TREEKIT_INLINE f4 load4(const void* p) {
+  f4 v;
+  std::memcpy(&v, __builtin_assume_aligned(p, 16), sizeof v);
+  return v;
 }
+TREEKIT_INLINE void store4(void* p, f4 v) { std::memcpy(p, &v, sizeof v); }
+
+// Rows to columns: (a, b, c, d) = four vectors of four lanes.
+TREEKIT_INLINE void transpose(f4& a, f4& b, f4& c, f4& d) {
+  const f4 t0 = __builtin_shufflevector(a, b, 0, 4, 1, 5);
+  const f4 t1 = __builtin_shufflevector(a, b, 2, 6, 3, 7);
+  const f4 t2 = __builtin_shufflevector(c, d, 0, 4, 1, 5);
+  const f4 t3 = __builtin_shufflevector(c, d, 2, 6, 3, 7);
+  a = __builtin_shufflevector(t0, t2, 0, 1, 4, 5);
+  b = __builtin_shufflevector(t0, t2, 2, 3, 6, 7);
+  c = __builtin_shufflevector(t1, t3, 0, 1, 4, 5);
+  d = __builtin_shufflevector(t1, t3, 2, 3, 6, 7);
+}
+
+// Four lanes of x, y, z to four packed vec3 (48 bytes).
+TREEKIT_INLINE void store_packed(glm::vec3* out, f4 x, f4 y, f4 z) {
+  const f4 xy01 = __builtin_shufflevector(x, y, 0, 4, 1, 5);
+  const f4 yz12 = __builtin_shufflevector(y, z, 1, 5, 2, 6);
+  const f4 xy33 = __builtin_shufflevector(x, y, 3, 7, 3, 7);
+  float* p = &out->x;
+  store4(p, __builtin_shufflevector(xy01, z, 0, 1, 4, 2));
+  store4(p + 4, __builtin_shufflevector(yz12, x, 0, 1, 6, 2));
+  store4(p + 8, __builtin_shufflevector(z, xy33, 2, 4, 5, 3));
+}
+
+template <class V>
+struct Deformed {
+  V px{}, py{}, pz{}, nx{}, ny{}, nz{};
+};
+
+// The blended motion of each lane (real x y z w, dual x y z w) applied to its rest position
+// and normal. Both widths run exactly these operations per lane, in this order, so the
+// result is the same bytes for either width and any lane, group or thread. (Arguments by
+// reference and no loads of its own: it is inlined into the AVX kernel too, and
+// eight-float values pass in registers only between AVX functions.)
+template <class V>
+TREEKIT_INLINE void apply_motion(const V& x, const V& y, const V& z, const V& w, const V& dx, const V& dy,
+                                 const V& dz, const V& dw, const V (&position)[3], const V (&normal)[3],
+                                 bool with_normals, Deformed<V>& out) {
+  // The rotation matrix and translation of the normalised blend q / |q|, with the
+  // normalisation folded into one factor 2 / |q|^2 (every term is a product of two
+  // components), so no square root.
+  const V s = 2.0f / (x * x + y * y + z * z + w * w);
+  const V xs = s * x, ys = s * y, zs = s * z, ws = s * w;
+  const V xx = x * xs, yy = y * ys, zz = z * zs, xy = x * ys, xz = x * zs, yz = y * zs, wx = w * xs, wy = w * ys,
+          wz = w * zs;
+  const V m0 = 1.0f - (yy + zz), m1 = xy - wz, m2 = xz + wy;
+  const V m3 = xy + wz, m4 = 1.0f - (xx + zz), m5 = yz - wx;
+  const V m6 = xz - wy, m7 = yz + wx, m8 = 1.0f - (xx + yy);
+  const V tx = ws * dx - dw * xs + (ys * dz - zs * dy);
+  const V ty = ws * dy - dw * ys + (zs * dx - xs * dz);
+  const V tz = ws * dz - dw * zs + (xs * dy - ys * dx);
+  const V &px = position[0], &py = position[1], &pz = position[2];
+  out.px = m0 * px + m1 * py + m2 * pz + tx;
+  out.py = m3 * px + m4 * py + m5 * pz + ty;
+  out.pz = m6 * px + m7 * py + m8 * pz + tz;
+  if (with_normals) {
+    const V &nx = normal[0], &ny = normal[1], &nz = normal[2];
+    out.nx = m0 * nx + m1 * ny + m2 * nz;
+    out.ny = m3 * nx + m4 * ny + m5 * nz;
+    out.nz = m6 * nx + m7 * ny + m8 * nz;
+  }
+}
+
+// The unnormalised blend of the vertex in lane `k` of a group over its influences, in
+// their fixed order: w0 q[s] + w1 q[s + 1] for each. The two samples of an influence share
+// a hemisphere (make_skin_pose), and every further influence is turned into the hemisphere
+// of the first (by the sign of the dot of the real parts), so that q and -q, the same
+// motion, do not cancel. The only branch is the loop over further influences (most
+// vertices have none).
+TREEKIT_INLINE void blend_lane(const SkinRig::VertexGroup& group, std::size_t k, const SkinRig::Influence* extra,
+                               const DualQuaternion* motion, f4& real, f4& dual) {
+  const DualQuaternion* q = motion + group.sample[k];
+  const float w0 = group.weight0[k], w1 = group.weight1[k];
+  real = w0 * load4(q[0].real) + w1 * load4(q[1].real);
+  dual = w0 * load4(q[0].dual) + w1 * load4(q[1].dual);
+  const std::uint32_t more = group.more[k];
+  const SkinRig::Influence* in = extra + (more >> 2);
+  const f4 first = real;
+  for (std::uint32_t j = 0; j < (more & 3u); ++j) {
+    const DualQuaternion* p = motion + in[j].sample;
+    const float v0 = in[j].weight0, v1 = in[j].weight1;
+    const f4 r = v0 * load4(p[0].real) + v1 * load4(p[1].real);
+    const f4 d = v0 * load4(p[0].dual) + v1 * load4(p[1].dual);
+    // The dot with the first in every lane (the same sum in each: addition commutes).
+    f4 t = r * first;
+    t += __builtin_shufflevector(t, t, 1, 0, 3, 2);
+    t += __builtin_shufflevector(t, t, 2, 3, 0, 1);
+    const i4 flip = (t < f4{}) & INT32_MIN;
+    real += reinterpret_cast<f4>(reinterpret_cast<i4>(r) ^ flip);
+    dual += reinterpret_cast<f4>(reinterpret_cast<i4>(d) ^ flip);
+  }
+}
+
+struct DeformTarget {
+  const SkinRig::VertexGroup* groups;
+  const SkinRig::Influence* extra;
+  const DualQuaternion* motion;
+  glm::vec3* positions;
+  glm::vec3* normals;  // null: no normals
+  std::size_t vertex_count;
+};
+
+template <class V>
+TREEKIT_INLINE void store_lanes(const DeformTarget& t, std::size_t first, const Deformed<V>& out, std::size_t lanes) {
+  for (std::size_t k = 0; k < lanes && first + k < t.vertex_count; ++k) {
+    t.positions[first + k] = {out.px[k], out.py[k], out.pz[k]};
+    if (t.normals) t.normals[first + k] = {out.nx[k], out.ny[k], out.nz[k]};
+  }
+}
+
+// Groups [begin, end), four lanes at a time.
+void deform_groups_4(const DeformTarget& t, std::size_t begin, std::size_t end) {
+  for (std::size_t g = begin; g < end; ++g) {
+    const SkinRig::VertexGroup& group = t.groups[g];
+    for (std::size_t half = 0; half < 2; ++half) {
+      const std::size_t lane = 4 * half, first = SkinRig::kGroupSize * g + lane;
+      f4 x, y, z, w, dx, dy, dz, dw;
+      blend_lane(group, lane, t.extra, t.motion, x, dx);
+      blend_lane(group, lane + 1, t.extra, t.motion, y, dy);
+      blend_lane(group, lane + 2, t.extra, t.motion, z, dz);
+      blend_lane(group, lane + 3, t.extra, t.motion, w, dw);
+      transpose(x, y, z, w);
+      transpose(dx, dy, dz, dw);
+      const f4 position[3] = {load4(group.position[0] + lane), load4(group.position[1] + lane),
+                              load4(group.position[2] + lane)};
+      const f4 normal[3] = {load4(group.normal[0] + lane), load4(group.normal[1] + lane),
+                            load4(group.normal[2] + lane)};
+      Deformed<f4> out;
+      apply_motion<f4>(x, y, z, w, dx, dy, dz, dw, position, normal, t.normals != nullptr, out);
+      if (first + 4 <= t.vertex_count) {
+        store_packed(t.positions + first, out.px, out.py, out.pz);
+        if (t.normals) store_packed(t.normals + first, out.nx, out.ny, out.nz);
+      } else {
+        store_lanes(t, first, out, 4);
+      }
+    }
+  }
+}
+
+#if TREEKIT_SKIN_HAS_AVX
+// The same on eight lanes: a vertex's whole blended motion (real, dual) is one eight-float
+// value, and an 8 x 8 transpose turns eight of them into components.
+TREEKIT_SKIN_AVX TREEKIT_INLINE f8 load8(const void* p) {
+  f8 v;
+  std::memcpy(&v, __builtin_assume_aligned(p, 32), sizeof v);
+  return v;
+}
+TREEKIT_SKIN_AVX TREEKIT_INLINE f4 low_half(f8 v) { return __builtin_shufflevector(v, v, 0, 1, 2, 3); }
+TREEKIT_SKIN_AVX TREEKIT_INLINE f4 high_half(f8 v) { return __builtin_shufflevector(v, v, 4, 5, 6, 7); }
+
+// blend_lane for one vertex as one eight-float value (real, dual): the same operations on
+// each component.
+TREEKIT_SKIN_AVX TREEKIT_INLINE f8 blend_lane_8(const SkinRig::VertexGroup& group, std::size_t k,
+                                                const SkinRig::Influence* extra, const DualQuaternion* motion) {
+  const DualQuaternion* q = motion + group.sample[k];
+  f8 blend = group.weight0[k] * load8(q) + group.weight1[k] * load8(q + 1);
+  const std::uint32_t more = group.more[k];
+  const SkinRig::Influence* in = extra + (more >> 2);
+  const f8 first = blend;
+  for (std::uint32_t j = 0; j < (more & 3u); ++j) {
+    const DualQuaternion* p = motion + in[j].sample;
+    const f8 b = in[j].weight0 * load8(p) + in[j].weight1 * load8(p + 1);
+    f8 t = b * first;
+    t += __builtin_shufflevector(t, t, 1, 0, 3, 2, 5, 4, 7, 6);
+    t += __builtin_shufflevector(t, t, 2, 3, 0, 1, 6, 7, 4, 5);
+    const f8 dot = __builtin_shufflevector(t, t, 0, 1, 2, 3, 0, 1, 2, 3);  // the real part's
+    const i8 flip = (dot < f8{}) & INT32_MIN;
+    blend += reinterpret_cast<f8>(reinterpret_cast<i8>(b) ^ flip);
+  }
+  return blend;
+}
+
+TREEKIT_SKIN_AVX void deform_groups_8(const DeformTarget& t, std::size_t begin, std::size_t end) {
+  for (std::size_t g = begin; g < end; ++g) {
+    const SkinRig::VertexGroup& group = t.groups[g];
+    const f8 v0 = blend_lane_8(group, 0, t.extra, t.motion), v1 = blend_lane_8(group, 1, t.extra, t.motion),
+             v2 = blend_lane_8(group, 2, t.extra, t.motion), v3 = blend_lane_8(group, 3, t.extra, t.motion),
+             v4 = blend_lane_8(group, 4, t.extra, t.motion), v5 = blend_lane_8(group, 5, t.extra, t.motion),
+             v6 = blend_lane_8(group, 6, t.extra, t.motion), v7 = blend_lane_8(group, 7, t.extra, t.motion);
+    // Transpose: lane k of component c = component c of vertex k.
+    const f8 t0 = __builtin_shufflevector(v0, v1, 0, 8, 1, 9, 4, 12, 5, 13);
+    const f8 t1 = __builtin_shufflevector(v0, v1, 2, 10, 3, 11, 6, 14, 7, 15);
+    const f8 t2 = __builtin_shufflevector(v2, v3, 0, 8, 1, 9, 4, 12, 5, 13);
+    const f8 t3 = __builtin_shufflevector(v2, v3, 2, 10, 3, 11, 6, 14, 7, 15);
+    const f8 t4 = __builtin_shufflevector(v4, v5, 0, 8, 1, 9, 4, 12, 5, 13);
+    const f8 t5 = __builtin_shufflevector(v4, v5, 2, 10, 3, 11, 6, 14, 7, 15);
+    const f8 t6 = __builtin_shufflevector(v6, v7, 0, 8, 1, 9, 4, 12, 5, 13);
+    const f8 t7 = __builtin_shufflevector(v6, v7, 2, 10, 3, 11, 6, 14, 7, 15);
+    const f8 u0 = __builtin_shufflevector(t0, t2, 0, 1, 8, 9, 4, 5, 12, 13);
+    const f8 u1 = __builtin_shufflevector(t0, t2, 2, 3, 10, 11, 6, 7, 14, 15);
+    const f8 u2 = __builtin_shufflevector(t1, t3, 0, 1, 8, 9, 4, 5, 12, 13);
+    const f8 u3 = __builtin_shufflevector(t1, t3, 2, 3, 10, 11, 6, 7, 14, 15);
+    const f8 u4 = __builtin_shufflevector(t4, t6, 0, 1, 8, 9, 4, 5, 12, 13);
+    const f8 u5 = __builtin_shufflevector(t4, t6, 2, 3, 10, 11, 6, 7, 14, 15);
+    const f8 u6 = __builtin_shufflevector(t5, t7, 0, 1, 8, 9, 4, 5, 12, 13);
+    const f8 u7 = __builtin_shufflevector(t5, t7, 2, 3, 10, 11, 6, 7, 14, 15);
+    const f8 x = __builtin_shufflevector(u0, u4, 0, 1, 2, 3, 8, 9, 10, 11);
+    const f8 dx = __builtin_shufflevector(u0, u4, 4, 5, 6, 7, 12, 13, 14, 15);
+    const f8 y = __builtin_shufflevector(u1, u5, 0, 1, 2, 3, 8, 9, 10, 11);
+    const f8 dy = __builtin_shufflevector(u1, u5, 4, 5, 6, 7, 12, 13, 14, 15);
+    const f8 z = __builtin_shufflevector(u2, u6, 0, 1, 2, 3, 8, 9, 10, 11);
+    const f8 dz = __builtin_shufflevector(u2, u6, 4, 5, 6, 7, 12, 13, 14, 15);
+    const f8 w = __builtin_shufflevector(u3, u7, 0, 1, 2, 3, 8, 9, 10, 11);
+    const f8 dw = __builtin_shufflevector(u3, u7, 4, 5, 6, 7, 12, 13, 14, 15);
+    const f8 position[3] = {load8(group.position[0]), load8(group.position[1]), load8(group.position[2])};
+    const f8 normal[3] = {load8(group.normal[0]), load8(group.normal[1]), load8(group.normal[2])};
+    Deformed<f8> out;
+    apply_motion<f8>(x, y, z, w, dx, dy, dz, dw, position, normal, t.normals != nullptr, out);
+    const std::size_t first = SkinRig::kGroupSize * g;
+    if (first + SkinRig::kGroupSize <= t.vertex_count) {
+      store_packed(t.positions + first, low_half(out.px), low_half(out.py), low_half(out.pz));
+      store_packed(t.positions + first + 4, high_half(out.px), high_half(out.py), high_half(out.pz));
+      if (t.normals) {
+        store_packed(t.normals + first, low_half(out.nx), low_half(out.ny), low_half(out.nz));
+        store_packed(t.normals + first + 4, high_half(out.nx), high_half(out.ny), high_half(out.nz));
+      }
+    } else {
+      store_lanes(t, first, out, SkinRig::kGroupSize);
+    }
+  }
+}
+#endif
 
 }  // namespace
 
@@ -105,33 +326,47 @@ SkinRig make_skin_rig(const SkinBinding& skin, const Tree& rest, const SkinDefor
   rig.rest_skeleton = rest_skeleton(rest, options.frames);
   rig.rest_frames = skeleton_frames(rig.rest_skeleton, rig.sampling, options.frames);
 
-  // Two terms per influence (the samples around u), one where u falls on a sample.
-  rig.vertices.resize(vertex_count);
-  std::vector<std::uint32_t> term_counts(vertex_count);
-  std::vector<SkinRig::Term> scratch(skin.influences.size() * 2);
-  tbb::parallel_for(std::size_t{0}, vertex_count, [&](std::size_t v) {
-    std::uint32_t n = 0;
-    SkinRig::Term* out = scratch.data() + 2 * skin.influence_offsets[v];
-    for (std::uint32_t k = skin.influence_offsets[v]; k < skin.influence_offsets[v + 1]; ++k) {
-      const SkinInfluence& in = skin.influences[k];
-      const SampleInterval at = locate_sample(rig.sampling, rig.rest_skeleton.curves[in.branch], in.branch, in.u);
-      out[n++] = {at.sample, in.weight * (1.0f - at.fraction)};
-      if (at.fraction > 0.0f) out[n++] = {at.sample + 1, in.weight * at.fraction};
-    }
-    term_counts[v] = n;
-  });
-  std::uint32_t total = 0;
+  // One record per influence, over the pair of samples around u. Where u falls on the
+  // last sample of its branch, the pair below it with all the weight on its upper end, so
+  // that `sample + 1` always lies on the same branch.
+  auto influence = [&](const SkinInfluence& in) -> SkinRig::Influence {
+    const SampleInterval at = locate_sample(rig.sampling, rig.rest_skeleton.curves[in.branch], in.branch, in.u);
+    if (at.sample + 1 < rig.sampling.first_sample[in.branch + 1])
+      return {at.sample, in.weight * (1.0f - at.fraction), in.weight * at.fraction};
+    return {at.sample - 1, 0.0f, in.weight};
+  };
+  // Further influences go to extra_influences in vertex order: the index of a vertex's
+  // first one is the count of those before it.
+  std::vector<std::uint32_t> extra_first(vertex_count + 1, 0);
   for (std::size_t v = 0; v < vertex_count; ++v) {
-    rig.vertices[v].first_term = total;
-    rig.vertices[v].term_count = term_counts[v];
-    rig.vertices[v].position = skin.mesh.positions[v];
-    rig.vertices[v].normal = skin.mesh.normals.empty() ? glm::vec3(0.0f) : skin.mesh.normals[v];
-    total += term_counts[v];
+    const std::uint32_t first = skin.influence_offsets[v], last = skin.influence_offsets[v + 1];
+    if (last <= first || last - first > static_cast<std::uint32_t>(kMaxSkinInfluences))
+      throw InvalidParameter("skin: vertex " + std::to_string(v) + " has " + std::to_string(last - first) +
+                             " influences (1 .. " + std::to_string(kMaxSkinInfluences) + " expected)");
+    extra_first[v + 1] = extra_first[v] + (last - first - 1);
   }
-  rig.terms.resize(total);
-  tbb::parallel_for(std::size_t{0}, vertex_count, [&](std::size_t v) {
-    std::copy_n(scratch.data() + 2 * skin.influence_offsets[v], term_counts[v],
-                rig.terms.data() + rig.vertices[v].first_term);
+  if (extra_first[vertex_count] >= (1u << 30)) throw InvalidParameter("skin: too many influences");
+  rig.vertex_count = vertex_count;
+  rig.groups.resize((vertex_count + SkinRig::kGroupSize - 1) / SkinRig::kGroupSize);
+  rig.extra_influences.resize(extra_first[vertex_count]);
+  tbb::parallel_for(std::size_t{0}, rig.groups.size(), [&](std::size_t g) {
+    SkinRig::VertexGroup& group = rig.groups[g];
+    for (std::size_t k = 0; k < SkinRig::kGroupSize; ++k) {
+      const std::size_t v = std::min(SkinRig::kGroupSize * g + k, vertex_count - 1);
+      const std::uint32_t first = skin.influence_offsets[v], last = skin.influence_offsets[v + 1];
+      const SkinRig::Influence in = influence(skin.influences[first]);
+      group.sample[k] = in.sample;
+      group.weight0[k] = in.weight0;
+      group.weight1[k] = in.weight1;
+      group.more[k] = (extra_first[v] << 2) | (last - first - 1);
+      for (std::uint32_t j = first + 1; j < last; ++j)
+        rig.extra_influences[extra_first[v] + (j - first - 1)] = influence(skin.influences[j]);
+      const glm::vec3 normal = skin.mesh.normals.empty() ? glm::vec3(0.0f) : skin.mesh.normals[v];
+      for (int c = 0; c < 3; ++c) {
+        group.position[c][k] = skin.mesh.positions[v][c];
+        group.normal[c][k] = normal[c];
+      }
+    }
   });
   return rig;
 }
@@ -147,88 +382,69 @@ SkinPose make_skin_pose(const SkinRig& rig, const Tree& posed, const SkinDeformO
     const glm::dvec3 translation = glm::dvec3(p.position) - rotation * glm::dvec3(r.position);
     pose.sample_motion[s] = make_dual_quaternion(glm::quat_cast(rotation), translation);
   });
+  // Neighbours along a branch into one hemisphere (quat_cast picks either sign), so that
+  // the pair an influence blends never cancels and needs no test per vertex.
+  const std::size_t branch_count = rig.sampling.first_sample.size() - 1;
+  tbb::parallel_for(std::size_t{0}, branch_count, [&](std::size_t b) {
+    for (std::uint32_t s = rig.sampling.first_sample[b] + 1; s < rig.sampling.first_sample[b + 1]; ++s) {
+      DualQuaternion& q = pose.sample_motion[s];
+      const DualQuaternion& prev = pose.sample_motion[s - 1];
+      const float dot = q.real[0] * prev.real[0] + q.real[1] * prev.real[1] + q.real[2] * prev.real[2] +
+                        q.real[3] * prev.real[3];
+      if (dot < 0.0f)
+        for (int c = 0; c < 4; ++c) {
+          q.real[c] = -q.real[c];
+          q.dual[c] = -q.dual[c];
+        }
+    }
+  });
   return pose;
 }
 
+std::vector<SkinRig::Influence> SkinRig::influences(std::size_t vertex) const {
+  const VertexGroup& group = groups.at(vertex / kGroupSize);
+  const std::size_t k = vertex % kGroupSize;
+  std::vector<Influence> out{{group.sample[k], group.weight0[k], group.weight1[k]}};
+  const Influence* more = extra_influences.data() + (group.more[k] >> 2);
+  out.insert(out.end(), more, more + (group.more[k] & 3u));
+  return out;
+}
+
 DualQuaternion vertex_motion(const SkinRig& rig, const SkinPose& pose, std::size_t vertex) {
-  const SkinRig::Vertex& v = rig.vertices[vertex];
-  return blend_terms(rig.terms.data() + v.first_term, v.term_count, pose.sample_motion.data());
+  if (vertex >= rig.vertex_count) throw InvalidParameter("vertex_motion: no such vertex");
+  f4 r, d;
+  blend_lane(rig.groups[vertex / SkinRig::kGroupSize], vertex % SkinRig::kGroupSize, rig.extra_influences.data(),
+             pose.sample_motion.data(), r, d);
+  const float inv = 1.0f / std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3]);
+  DualQuaternion out;
+  for (int c = 0; c < 4; ++c) {
+    out.real[c] = r[c] * inv;
+    out.dual[c] = d[c] * inv;
+  }
+  return out;
 }
 
 void deform_skin(const SkinRig& rig, const SkinPose& pose, std::span<glm::vec3> positions,
                  std::span<glm::vec3> normals, const SkinDeformOptions& options) {
-  const std::size_t n = rig.vertices.size();
+  const std::size_t n = rig.vertex_count;
   if (positions.size() != n || (!normals.empty() && normals.size() != n))
     throw InvalidParameter("deform: output spans must have one entry per vertex");
   if (pose.sample_motion.size() != rig.sampling.sample_count())
     throw InvalidParameter("deform: the pose was made for another rig");
-  const SkinRig::Vertex* vertices = rig.vertices.data();
-  const SkinRig::Term* terms = rig.terms.data();
-  const DualQuaternion* motion = pose.sample_motion.data();
-  const bool with_normals = !normals.empty();
-  // Blocks of vertices: the gather and blend per vertex, then everything else over
-  // structure-of-arrays that the compiler turns into packed arithmetic (the same IEEE
-  // operations per vertex either way, so results do not depend on blocking or threads).
-  auto run = [&](std::size_t begin, std::size_t end) {
-    constexpr std::size_t kBlock = 64;
-    alignas(32) float r[4][kBlock], d[4][kBlock], p[3][kBlock], nrm[3][kBlock];
-    for (std::size_t block = begin; block < end; block += kBlock) {
-      const std::size_t count = std::min(kBlock, end - block);
-      for (std::size_t k = 0; k < count; ++k) {
-        const SkinRig::Vertex& v = vertices[block + k];
-        const SkinRig::Term* t = terms + v.first_term;
-        const DualQuaternion& first = motion[t[0].sample];
-        float b[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-        for (std::uint32_t j = 0; j < v.term_count; ++j) {
-          const DualQuaternion& q = motion[t[j].sample];
-          const float dot = q.real[0] * first.real[0] + q.real[1] * first.real[1] + q.real[2] * first.real[2] +
-                            q.real[3] * first.real[3];
-          const float w = dot < 0.0f ? -t[j].weight : t[j].weight;
-          for (int c = 0; c < 4; ++c) {
-            b[c] += w * q.real[c];
-            b[4 + c] += w * q.dual[c];
-          }
-        }
-        for (int c = 0; c < 4; ++c) {
-          r[c][k] = b[c];
-          d[c][k] = b[4 + c];
-        }
-        for (int c = 0; c < 3; ++c) {
-          p[c][k] = v.position[c];
-          nrm[c][k] = v.normal[c];
-        }
-      }
-      for (std::size_t k = 0; k < count; ++k) {
-        const float inv = 1.0f / std::sqrt(r[0][k] * r[0][k] + r[1][k] * r[1][k] + r[2][k] * r[2][k] + r[3][k] * r[3][k]);
-        const float x = r[0][k] * inv, y = r[1][k] * inv, z = r[2][k] * inv, w = r[3][k] * inv;
-        const float dx = d[0][k] * inv, dy = d[1][k] * inv, dz = d[2][k] * inv, dw = d[3][k] * inv;
-        const float xx = x * x, yy = y * y, zz = z * z, xy = x * y, xz = x * z, yz = y * z, wx = w * x, wy = w * y,
-                    wz = w * z;
-        const float m0 = 1.0f - 2.0f * (yy + zz), m1 = 2.0f * (xy - wz), m2 = 2.0f * (xz + wy);
-        const float m3 = 2.0f * (xy + wz), m4 = 1.0f - 2.0f * (xx + zz), m5 = 2.0f * (yz - wx);
-        const float m6 = 2.0f * (xz - wy), m7 = 2.0f * (yz + wx), m8 = 1.0f - 2.0f * (xx + yy);
-        const float tx = 2.0f * (w * dx - dw * x + (y * dz - z * dy));
-        const float ty = 2.0f * (w * dy - dw * y + (z * dx - x * dz));
-        const float tz = 2.0f * (w * dz - dw * z + (x * dy - y * dx));
-        const float px = p[0][k], py = p[1][k], pz = p[2][k];
-        const float nx = nrm[0][k], ny = nrm[1][k], nz = nrm[2][k];
-        p[0][k] = m0 * px + m1 * py + m2 * pz + tx;
-        p[1][k] = m3 * px + m4 * py + m5 * pz + ty;
-        p[2][k] = m6 * px + m7 * py + m8 * pz + tz;
-        nrm[0][k] = m0 * nx + m1 * ny + m2 * nz;
-        nrm[1][k] = m3 * nx + m4 * ny + m5 * nz;
-        nrm[2][k] = m6 * nx + m7 * ny + m8 * nz;
-      }
-      for (std::size_t k = 0; k < count; ++k) positions[block + k] = {p[0][k], p[1][k], p[2][k]};
-      if (with_normals)
-        for (std::size_t k = 0; k < count; ++k) normals[block + k] = {nrm[0][k], nrm[1][k], nrm[2][k]};
-    }
-  };
+  const DeformTarget target{rig.groups.data(),    rig.extra_influences.data(), pose.sample_motion.data(),
+                            positions.data(),     normals.empty() ? nullptr : normals.data(), n};
+  void (*run)(const DeformTarget&, std::size_t, std::size_t) = deform_groups_4;
+#if TREEKIT_SKIN_HAS_AVX
+  if (options.wide_simd && __builtin_cpu_supports("avx")) run = deform_groups_8;
+#endif
+  const std::size_t group_count = rig.groups.size();
   if (options.parallel) {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
-                      [&](const tbb::blocked_range<std::size_t>& range) { run(range.begin(), range.end()); });
+    // 4096 vertices a task: long enough that a task's start costs nothing, short enough
+    // to balance two threads over a million vertices.
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, group_count, 4096 / SkinRig::kGroupSize),
+                      [&](const tbb::blocked_range<std::size_t>& range) { run(target, range.begin(), range.end()); });
   } else {
-    run(0, n);
+    run(target, 0, group_count);
   }
 }
 

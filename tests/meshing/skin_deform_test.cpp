@@ -144,6 +144,42 @@ TEST(SkinDeform, SameOutputForAnyThreadCountAndSerial) {
   EXPECT_EQ(one, serial);
 }
 
+// The eight-lane kernel (where the CPU has AVX) and the four-lane one must agree to the
+// byte, serial or not, or output would depend on the machine.
+TEST(SkinDeform, SameOutputForFourAndEightLanes) {
+  const Bound b = bind_test_tree(TubeOptions::Junctions::Overlap, 0.005f);
+  const SkinPose pose = make_skin_pose(b.rig, breeze(b.tree, 0.7f, 1.0f));
+  SkinDeformOptions four, eight, eight_serial;
+  four.wide_simd = false;
+  eight_serial.parallel = false;
+  const Mesh a = deformed_mesh(b.skin, b.rig, pose, four), c = deformed_mesh(b.skin, b.rig, pose, eight),
+             d = deformed_mesh(b.skin, b.rig, pose, eight_serial);
+  EXPECT_EQ(a, c);
+  EXPECT_EQ(c, d);
+}
+
+// Every vertex, the last partial group and vertices with several influences included, lands
+// where its blended motion (the scalar path) takes it.
+TEST(SkinDeform, EveryVertexFollowsItsBlendedMotion) {
+  const Bound b = bind_test_tree(TubeOptions::Junctions::Overlap, 0.005f);
+  const SkinPose pose = make_skin_pose(b.rig, breeze(b.tree, 0.7f, 1.0f));
+  const float tol = 2e-6f * bbox_diagonal(b.skin.mesh);
+  std::size_t blended = 0;
+  for (bool wide : {false, true}) {
+    SkinDeformOptions o;
+    o.wide_simd = wide;
+    const Mesh posed = deformed_mesh(b.skin, b.rig, pose, o);
+    for (std::size_t v = 0; v < posed.positions.size(); ++v) {
+      const DualQuaternion q = vertex_motion(b.rig, pose, v);
+      ASSERT_LT(glm::length(posed.positions[v] - transform_point(q, b.skin.mesh.positions[v])), tol) << "vertex " << v;
+      ASSERT_LT(glm::length(posed.normals[v] - transform_direction(q, b.skin.mesh.normals[v])), 1e-5f) << "vertex " << v;
+      if (!wide) blended += b.rig.influences(v).size() > 1;
+    }
+  }
+  EXPECT_GT(blended, 20u);
+  EXPECT_NE(b.rig.vertex_count % SkinRig::kGroupSize, 0u) << "pick a mesh whose last group is partial";
+}
+
 TEST(SkinDeform, LeavesAtRestMatchTheLeafInstancesAndFollowARigidMotion) {
   const Bound b = bind_test_tree();
   const std::vector<LeafInstance> expected = leaf_instances(b.tree);

@@ -11,9 +11,11 @@
 // Speed. M is evaluated exactly at fixed samples along every curve (curve_frames.h: the same
 // material points in every pose, `samples_per_segment` per CV segment) and blended between
 // the two samples around u, so a pose costs one frame evaluation per sample, and a vertex a
-// few dual-quaternion multiply-adds over a table that stays in cache, streamed over an
-// interleaved vertex record. At rest every M is the identity and the rest mesh comes back;
-// under a rigid motion of the tree every M is that motion.
+// few dual-quaternion multiply-adds over a table that stays in cache. Vertices go in groups
+// of eight side by side, one per SIMD lane (four lanes with SSE2, eight with AVX where the
+// CPU has it, the same bytes out either way), streamed in order. At rest every M is the
+// identity and the rest mesh comes back; under a rigid motion of the tree every M is that
+// motion.
 //
 // Determinism: each vertex is computed on its own from the same inputs, in a fixed order of
 // its terms, so the output is identical for any number of threads.
@@ -51,6 +53,9 @@ struct SkinDeformOptions {
   FrameOptions frames;
   // Spread vertices over TBB workers (the result is the same either way).
   bool parallel = true;
+  // Eight lanes (AVX) where the CPU has them, else four (SSE2 on any x86-64); the result
+  // is the same either way.
+  bool wide_simd = true;
 };
 
 // Everything deformation needs from a binding and its rest tree, computed once.
@@ -60,30 +65,47 @@ struct SkinRig {
   SkeletonCurves rest_skeleton;
   std::vector<CurveFrame> rest_frames;  // at every sample
 
-  // One term: a sample's transform with a weight. A vertex's terms are consecutive.
-  struct Term {
+  // One influence: the blend of two neighbouring samples of its branch, `sample` and
+  // `sample + 1` (both always exist; a weight is zero where u falls on a sample), so a
+  // vertex reads one contiguous pair of transforms per influence.
+  struct Influence {
     std::uint32_t sample = 0;
-    float weight = 0.0f;
+    float weight0 = 0.0f;  // of `sample`
+    float weight1 = 0.0f;  // of `sample + 1`
   };
-  // Interleaved, 32 bytes: everything one vertex reads besides its terms.
-  struct Vertex {
-    glm::vec3 position{0.0f};
-    std::uint32_t first_term = 0;
-    glm::vec3 normal{0.0f};
-    std::uint32_t term_count = 0;
+  // Eight consecutive vertices side by side (lane k: vertex 8 g + k), everything they read
+  // but the transforms, so that deformation runs on four or eight lanes without
+  // reshuffling its inputs. The first influence of each vertex is inline; `more` holds the
+  // index of its further ones in `extra_influences` shifted left by 2, plus their count
+  // (0 .. 3). The lanes of the last group past the vertex count repeat its last vertex.
+  static constexpr std::size_t kGroupSize = 8;
+  struct alignas(32) VertexGroup {
+    float position[3][kGroupSize] = {};  // x, y, z rows
+    float normal[3][kGroupSize] = {};
+    std::uint32_t sample[kGroupSize] = {};
+    float weight0[kGroupSize] = {};
+    float weight1[kGroupSize] = {};
+    std::uint32_t more[kGroupSize] = {};
   };
-  std::vector<Vertex> vertices;
-  std::vector<Term> terms;
+  std::size_t vertex_count = 0;
+  std::vector<VertexGroup> groups;  // (vertex_count + kGroupSize - 1) / kGroupSize
+  std::vector<Influence> extra_influences;
+
+  // The influences of one vertex, first one first (for exporters and tests).
+  std::vector<Influence> influences(std::size_t vertex) const;
 };
 
 // Throws InvalidParameter when `skin` was bound to another tree (checksum or branch count
-// differ), naming both checksums.
+// differ), naming both checksums, or a vertex has no influence or more than
+// kMaxSkinInfluences.
 SkinRig make_skin_rig(const SkinBinding& skin, const Tree& rest, const SkinDeformOptions& options = {});
 
 // The transforms of one pose.
 struct SkinPose {
   SkeletonCurves skeleton;                     // posed curves and initial normals
-  std::vector<DualQuaternion> sample_motion;   // per sample: F' F^-1
+  // Per sample: F' F^-1, its sign chosen so that neighbouring samples of a branch lie in
+  // one hemisphere (q and -q are the same motion; a blend of the two would cancel).
+  std::vector<DualQuaternion> sample_motion;
 };
 
 // `posed` must have the branches of the rig's rest tree (throws InvalidTree otherwise).
