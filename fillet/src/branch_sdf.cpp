@@ -139,8 +139,10 @@ float segment_segment_distance(glm::vec3 p0, glm::vec3 p1, glm::vec3 q0, glm::ve
 // Whether the new shape touches an accepted one anywhere but around its own base. Near
 // its base it meets its parent by design, and siblings attached next to it there too;
 // those contacts are joined through the parent and close no loop. Anywhere else a contact
-// (within a voxel, the resolution at which the band would merge them) is a handle.
-bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::int32_t parent_shape, float voxel) {
+// (within min_gap_voxels: closer than the band resolves, or than wind keeps apart) is a
+// handle.
+bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::int32_t parent_shape, float voxel,
+                          float min_gap) {
   if (shape.piece_count == 0) return false;
   const ShapePiece& first = u.pieces[shape.first_piece];
   const glm::vec3 base = first.a;
@@ -152,7 +154,7 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
   glm::vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
   for (std::uint32_t i = 0; i < shape.piece_count; ++i) {
     const ShapePiece& p = u.pieces[shape.first_piece + i];
-    const float r = std::max(p.ra, p.rb) * (1.0f + shape.lobe_depth) + voxel;
+    const float r = std::max(p.ra, p.rb) * (1.0f + shape.lobe_depth) + min_gap;
     lo = glm::min(lo, glm::min(p.a, p.b) - r);
     hi = glm::max(hi, glm::max(p.a, p.b) + r);
   }
@@ -175,7 +177,7 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
         float s = 0.0f, t = 0.0f;
         const float d = segment_segment_distance(p.a, p.b, q.a, q.b, s, t);
         const float rp = std::max(p.ra, p.rb) * (1.0f + shape.lobe_depth);
-        if (d < rp + rq + voxel) {
+        if (d < rp + rq + min_gap) {
           const bool near_base = along + s * length <= junction;
           if (!(related && near_base)) return true;
         }
@@ -313,7 +315,7 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
       ++result.stub_branches;
       continue;
     }
-    if (options.avoid_crossings && crosses_other_shapes(result, shape, parent_shape, voxel)) {
+    if (options.avoid_crossings && crosses_other_shapes(result, shape, parent_shape, voxel, options.min_gap_voxels * voxel)) {
       // Its union with what is already there would close a loop (a handle): a tube instead.
       result.pieces.resize(pieces_before);
       ++result.crossing_branches;

@@ -113,6 +113,34 @@ TEST(BranchSdf, ABranchCrossingAnotherStaysATube) {
   EXPECT_EQ(make_branch_union(tree, options).shape_of_branch[2], 2);
 }
 
+// Regression: on the weeping willow a branch ran alongside the limb it hangs from at 1.7
+// voxels; the crevice between them folded the extracted surface (171° dihedral) and
+// closed under wind. A gap under two voxels now counts as touching.
+TEST(BranchSdf, ABranchRunningWithinTwoVoxelsOfAnotherStaysATube) {
+  Tree tree;
+  Branch trunk;
+  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 3.0f, 4, 0.2f, 0.15f);
+  tree.branches.push_back(trunk);
+  const auto horizontal = [&](float u, float z) {
+    Branch b = testing::make_child(tree, 0, u, {1, 0, 0}, 1.2f, 3, 0.4f);
+    const glm::vec3 start = b.cvs.front().position;
+    b.cvs = {{start, 0.06f}, {glm::vec3(0.6f, 0, z), 0.06f}, {glm::vec3(1.2f, 0, z), 0.06f}};
+    return b;
+  };
+  // Axes 0.15 m apart, radii 0.06: a gap of 0.03 m, 1.5 voxels of 0.02 m.
+  tree.branches.push_back(horizontal(0.5f, 1.5f));
+  tree.branches.push_back(horizontal(0.45f, 1.35f));
+  tree.branches[2].id = 2;
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  const BranchUnion u = make_branch_union(tree, options);
+  EXPECT_GE(u.shape_of_branch[1], 0);
+  EXPECT_EQ(u.shape_of_branch[2], -1);
+  EXPECT_EQ(u.crossing_branches, 1u);
+  options.min_gap_voxels = 1.0f;
+  EXPECT_GE(make_branch_union(tree, options).shape_of_branch[2], 0);
+}
+
 // Regression: a child only just thicker than the voxel limit, tapering fast, was voxelized
 // as a stub whose round cap barely left the trunk; no crease was found for it, and the cap
 // met the trunk in an unfilleted ring of 86° dihedral angles.

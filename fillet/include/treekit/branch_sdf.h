@@ -47,6 +47,10 @@ struct BranchUnionOptions {
   // (crossing another branch, or falling back onto its parent) would close a loop in the
   // union, a handle: it stays a tube instead, with everything hanging from it.
   bool avoid_crossings = true;
+  // Closer than this many voxels counts as touching: a gap narrower than about two voxels
+  // is below what the band resolves (a crevice that folds the extracted surface), and
+  // under wind the two sides move apart differently and meet.
+  float min_gap_voxels = 2.0f;
   // A child is voxelized only if the end of its voxelized axis stands this many of its base
   // radii outside its parent: a stub that barely pokes out has no room for a collar and
   // would leave an unfilleted bump (a crease ring); it stays a tube with a buried base.

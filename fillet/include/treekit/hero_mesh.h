@@ -32,7 +32,7 @@ struct HeroMeshOptions {
   double max_error = 0.0;
   // Fit the extracted surface to the exact filleted union: vertices projected onto it and
   // edges split until every chord is within this many voxels of it (0: raw extraction).
-  float chord_tolerance_voxels = 0.02f;
+  float chord_tolerance_voxels = 0.01f;
   // Tubes for the branch parts thinner than the voxel limit (false: dropped).
   bool twigs = true;
   float tube_tolerance = 0.002f;  // metres, as TubeOptions::tolerance
