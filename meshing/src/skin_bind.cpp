@@ -222,6 +222,7 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
   const int per_segment = std::max(1, options.pieces_per_segment);
   std::vector<CurvePiece> pieces;
   for (std::uint32_t b = 0; b < branch_count; ++b) {
+    if (options.may_hold && !options.may_hold(b)) continue;
     const BranchCurve& curve = curves[b];
     for (std::size_t seg = 0; seg + 1 < curve.knots.size(); ++seg) {
       const float r_hold = std::max({curve.radii[seg], curve.radii[seg + 1], 0.5f * info[b].max_radius});

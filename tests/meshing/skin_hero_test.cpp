@@ -37,9 +37,13 @@ TEST_P(SkinHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
   HeroMeshOptions hero_options;
   hero_options.shape.voxels_per_trunk_radius = 8.0f;  // coarse: a test, not a render
   hero_options.twigs = false;
-  const Mesh hero = make_hero_mesh(tree, hero_options).hero;
+  const HeroMesh made = make_hero_mesh(tree, hero_options);
+  const Mesh& hero = made.hero;
   ASSERT_TRUE(check_mesh(hero).passed());
-  const SkinBinding skin = bind_skin(hero, tree).skin;
+  // Only the branches the hero voxelized carry it (BindOptions::may_hold).
+  BindOptions bind;
+  bind.may_hold = [&](std::uint32_t b) { return made.shapes.shape_of_branch[b] >= 0; };
+  const SkinBinding skin = bind_skin(hero, tree, bind).skin;
   const SkinRig rig = make_skin_rig(skin, tree);
 
   // Junction neighbourhoods: triangles near the base of each child the hero surface holds.
@@ -79,11 +83,12 @@ TEST_P(SkinHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
   }
 }
 
-// Two of the four reference species hold these bounds at this coarse voxel size. The other
-// two do not yet: ca_black_oak loses 4–5 % of the collar volume at three neighbouring
-// junctions and shows 14 intersecting triangle pairs; weeping_willow gains 2.5 % volume
-// overall where its coarse hero surface fuses drooping branches that then move apart.
-INSTANTIATE_TEST_SUITE_P(ReferenceSpecies, SkinHero, ::testing::Values("black_tupelo", "quaking_aspen"));
+// Three of the four reference species hold these bounds at this coarse voxel size; the CA
+// black oak failed (14 intersecting pairs, 4–5 % collar volume lost) until thin branches
+// left as tubes stopped carrying the hero surface. The weeping willow does not yet: at
+// this voxel size several junction neighbourhoods change volume by more than 3 %.
+INSTANTIATE_TEST_SUITE_P(ReferenceSpecies, SkinHero,
+                         ::testing::Values("black_tupelo", "ca_black_oak", "quaking_aspen"));
 
 }  // namespace
 }  // namespace treekit

@@ -29,6 +29,7 @@
 // inputs (not on the number of threads).
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include <glm/vec3.hpp>
@@ -69,6 +70,10 @@ struct BindOptions {
   // Curve pieces per CV segment in the search structure.
   int pieces_per_segment = 4;
   FrameOptions frames;
+  // Which branches (by index) may hold vertices; empty: all. A hero mesh holds only the
+  // branches it voxelized: a thinner branch left as a tube passes through the hero surface
+  // without a collar, and letting it carry the surface around its base folds it.
+  std::function<bool(std::uint32_t)> may_hold;
   const Progress* progress = nullptr;
 };
 
