@@ -1,37 +1,16 @@
 #include "treekit/mesh_repair.h"
 
-#include <map>
 #include <utility>
 
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
+#include "mesh_shapes.h"
+
 namespace treekit {
 namespace {
 
-// An octahedron subdivided `levels` times and pushed onto the unit sphere, wound outward.
-Mesh sphere(int levels) {
-  Mesh m;
-  m.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
-  m.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
-  for (int l = 0; l < levels; ++l) {
-    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mid;
-    auto midpoint = [&](std::uint32_t a, std::uint32_t b) {
-      const auto key = std::minmax(a, b);
-      const auto it = mid.find(key);
-      if (it != mid.end()) return it->second;
-      m.positions.push_back(glm::normalize(m.positions[a] + m.positions[b]));
-      return mid[key] = static_cast<std::uint32_t>(m.positions.size() - 1);
-    };
-    std::vector<glm::uvec3> next;
-    for (const glm::uvec3& t : m.triangles) {
-      const std::uint32_t ab = midpoint(t.x, t.y), bc = midpoint(t.y, t.z), ca = midpoint(t.z, t.x);
-      next.insert(next.end(), {{t.x, ab, ca}, {ab, t.y, bc}, {ca, bc, t.z}, {ab, bc, ca}});
-    }
-    m.triangles = std::move(next);
-  }
-  return m;
-}
+using testing::make_sphere;
 
 // Every triangle with its own three vertices, wound inward: what a raw extractor emits.
 Mesh unwelded_inward(const Mesh& in) {
@@ -49,7 +28,7 @@ long euler_characteristic(const TriMesh& m) {
 }
 
 TEST(MeshRepair, WeldsOrientsAndBuildsAClosedManifold) {
-  const Mesh ball = sphere(3);
+  const Mesh ball = make_sphere(3);
   const RepairResult r = repair_mesh(unwelded_inward(ball));
   EXPECT_EQ(r.mesh.n_vertices(), ball.positions.size());
   EXPECT_EQ(r.mesh.n_faces(), ball.triangles.size());
@@ -63,7 +42,7 @@ TEST(MeshRepair, WeldsOrientsAndBuildsAClosedManifold) {
 }
 
 TEST(MeshRepair, RemovesZeroAreaTrianglesWithoutOpeningTheSurface) {
-  const Mesh ball = sphere(2);
+  const Mesh ball = make_sphere(2);
   Mesh m = ball;
   // Split triangle (x, y, z) at the midpoint of its edge (x, y) and close the crack with a
   // flat triangle (x, y, mid): closed and manifold, but one triangle has zero area.
@@ -84,8 +63,8 @@ TEST(MeshRepair, RemovesZeroAreaTrianglesWithoutOpeningTheSurface) {
 }
 
 TEST(MeshRepair, CountsComponents) {
-  Mesh two = sphere(1);
-  Mesh shifted = sphere(1);
+  Mesh two = make_sphere(1);
+  Mesh shifted = make_sphere(1);
   for (glm::vec3& p : shifted.positions) p += glm::vec3(5, 0, 0);
   append(two, shifted);
   const RepairResult r = repair_mesh(two);
@@ -94,8 +73,8 @@ TEST(MeshRepair, CountsComponents) {
 }
 
 TEST(MeshRepair, KeepsTheLargestComponentWhenAsked) {
-  Mesh two = sphere(3);
-  Mesh speck = sphere(0);
+  Mesh two = make_sphere(3);
+  Mesh speck = make_sphere(0);
   for (glm::vec3& p : speck.positions) p = 0.01f * p + glm::vec3(5, 0, 0);
   append(two, speck);
   RepairOptions options;
@@ -104,11 +83,11 @@ TEST(MeshRepair, KeepsTheLargestComponentWhenAsked) {
   EXPECT_EQ(r.report.components, 1u);
   EXPECT_EQ(r.report.dropped_components, 1u);
   EXPECT_EQ(r.report.dropped_triangles, speck.triangles.size());
-  EXPECT_EQ(r.mesh.n_faces(), sphere(3).triangles.size());
+  EXPECT_EQ(r.mesh.n_faces(), make_sphere(3).triangles.size());
 }
 
 TEST(MeshRepair, RoundTripsThroughToMesh) {
-  const Mesh ball = sphere(2);
+  const Mesh ball = make_sphere(2);
   const RepairResult r = repair_mesh(ball);
   const Mesh back = to_mesh(r.mesh);
   EXPECT_EQ(back.positions, ball.positions);

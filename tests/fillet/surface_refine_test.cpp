@@ -1,10 +1,11 @@
 #include "treekit/surface_refine.h"
 
 #include <cmath>
-#include <map>
 
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+
+#include "mesh_shapes.h"
 
 #include "treekit/mesh_check.h"
 #include "treekit/mesh_repair.h"
@@ -12,34 +13,12 @@
 namespace treekit {
 namespace {
 
-// A unit sphere: an octahedron split `levels` times, every vertex pushed onto the sphere.
-Mesh sphere(int levels) {
-  Mesh m;
-  m.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
-  m.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
-  for (int l = 0; l < levels; ++l) {
-    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mid;
-    const auto midpoint = [&](std::uint32_t a, std::uint32_t b) {
-      const auto key = std::minmax(a, b);
-      const auto it = mid.find(key);
-      if (it != mid.end()) return it->second;
-      m.positions.push_back(glm::normalize(m.positions[a] + m.positions[b]));
-      return mid[key] = static_cast<std::uint32_t>(m.positions.size() - 1);
-    };
-    std::vector<glm::uvec3> next;
-    for (const glm::uvec3& t : m.triangles) {
-      const std::uint32_t ab = midpoint(t.x, t.y), bc = midpoint(t.y, t.z), ca = midpoint(t.z, t.x);
-      next.insert(next.end(), {{t.x, ab, ca}, {ab, t.y, bc}, {ca, bc, t.z}, {ab, bc, ca}});
-    }
-    m.triangles = std::move(next);
-  }
-  return m;
-}
+using testing::make_sphere;
 
 TriMesh to_trimesh(const Mesh& m) { return repair_mesh(m, {}).mesh; }
 
 TEST(SurfaceRefine, ProjectsOntoTheSurfaceAndSplitsUntilChordsAreClose) {
-  TriMesh mesh = to_trimesh(sphere(1));  // 32 coarse faces
+  TriMesh mesh = to_trimesh(make_sphere(1));  // 32 coarse faces
   const float radius = 1.0f;
   RefineOptions options;
   options.chord_tolerance = 0.002f;
@@ -64,7 +43,7 @@ TEST(SurfaceRefine, ProjectsOntoTheSurfaceAndSplitsUntilChordsAreClose) {
 }
 
 TEST(SurfaceRefine, UntanglingRelaxesOnlyWhereTheSurfaceCrossesItself) {
-  const Mesh round = sphere(3);
+  const Mesh round = make_sphere(3);
   TriMesh mesh = to_trimesh(round);
   bool clean = false;
   EXPECT_EQ(smooth_where_intersecting(mesh, &clean), 0u);

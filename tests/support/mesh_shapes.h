@@ -1,8 +1,10 @@
 #pragma once
 // Closed and broken meshes, and trees with chains, built in code for the meshing tests.
 
+#include <algorithm>
 #include <map>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 #include <glm/geometric.hpp>
@@ -12,6 +14,30 @@
 #include "treekit/tree.h"
 
 namespace treekit::testing {
+
+// An octahedron subdivided `levels` times and pushed onto the unit sphere, wound outward.
+inline Mesh make_sphere(int levels) {
+  Mesh m;
+  m.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  m.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  for (int l = 0; l < levels; ++l) {
+    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mid;
+    auto midpoint = [&](std::uint32_t a, std::uint32_t b) {
+      const auto key = std::minmax(a, b);
+      const auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      m.positions.push_back(glm::normalize(m.positions[a] + m.positions[b]));
+      return mid[key] = static_cast<std::uint32_t>(m.positions.size() - 1);
+    };
+    std::vector<glm::uvec3> next;
+    for (const glm::uvec3& t : m.triangles) {
+      const std::uint32_t ab = midpoint(t.x, t.y), bc = midpoint(t.y, t.z), ca = midpoint(t.z, t.x);
+      next.insert(next.end(), {{t.x, ab, ca}, {ab, t.y, bc}, {ca, bc, t.z}, {ab, bc, ca}});
+    }
+    m.triangles = std::move(next);
+  }
+  return m;
+}
 
 // The surface of the box [origin, origin + size]^3, each face an n x n grid of quads split
 // into two triangles, vertices shared, counter-clockwise seen from outside.
