@@ -181,22 +181,30 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
         ++summary.refine_rejected;
         continue;
       }
-      // Projection can bring two close vertices together: clean again.
-      RepairResult repaired = repair_mesh(to_mesh(candidate), {});
+      // The untangling has just proven the surface free of self-intersections, so the
+      // combinatorial checks decide; only where projection brought vertices together
+      // (degenerate faces) is it repaired, and a repaired surface needs the full proof.
       MeshCheckOptions check;
       check.max_intersections_counted = 1;
       check.progress = progress;
-      const MeshCheckReport verdict = check_mesh(to_mesh(repaired.mesh), check);
-      if (!verdict.passed()) {
-        ++summary.refine_rejected;
-        continue;
+      check.check_self_intersections = false;
+      const Mesh fitted = to_mesh(candidate);
+      if (check_mesh(fitted, check).passed()) {
+        mesh = std::move(candidate);
+      } else {
+        RepairResult repaired = repair_mesh(fitted, {});
+        check.check_self_intersections = true;
+        if (!check_mesh(to_mesh(repaired.mesh), check).passed()) {
+          ++summary.refine_rejected;
+          continue;
+        }
+        summary.repair.degenerate_removed += repaired.report.degenerate_removed + repaired.report.collapsed_triangles;
+        summary.repair.degenerate_left = repaired.report.degenerate_left;
+        mesh = std::move(repaired.mesh);
       }
       summary.refined_splits = r.split_edges;
       summary.refine_smoothed = smoothed;
       summary.refine_max_move = r.max_move;
-      summary.repair.degenerate_removed += repaired.report.degenerate_removed + repaired.report.collapsed_triangles;
-      summary.repair.degenerate_left = repaired.report.degenerate_left;
-      mesh = std::move(repaired.mesh);
       break;
     }
     report_progress(progress, "refine", 1.0);

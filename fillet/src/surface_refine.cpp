@@ -77,10 +77,15 @@ double dihedral(const glm::vec3& a, const glm::vec3& b, const glm::vec3& c, cons
 std::size_t improve_by_flips(TriMesh& mesh, const RefineOptions& options) {
   std::size_t flips = 0;
   const double max_fold = 20.0 * 3.14159265358979 / 180.0;
+  // An edge's verdict depends on its two faces only: after the first pass, only edges
+  // around a flip need another look.
+  std::vector<char> dirty(mesh.n_edges(), 1);
   for (int pass = 0; pass < options.flip_passes; ++pass) {
     std::size_t count = 0;
     for (auto e : mesh.edges()) {
-      if (mesh.is_boundary(e) || !mesh.is_flip_ok(e)) continue;
+      if (!dirty[static_cast<std::size_t>(e.idx())]) continue;
+      dirty[static_cast<std::size_t>(e.idx())] = 0;
+      if (mesh.is_boundary(e)) continue;
       const auto h0 = mesh.halfedge_handle(e, 0), h1 = mesh.halfedge_handle(e, 1);
       const glm::vec3 a = to_glm(mesh.point(mesh.from_vertex_handle(h0)));
       const glm::vec3 b = to_glm(mesh.point(mesh.to_vertex_handle(h0)));
@@ -91,7 +96,11 @@ std::size_t improve_by_flips(TriMesh& mesh, const RefineOptions& options) {
       const double before = dihedral(a, b, c, d);
       const double after = dihedral(d, c, a, b);
       if (after > std::max(before, max_fold)) continue;
+      if (!mesh.is_flip_ok(e)) continue;  // last: it walks the vertex rings
       mesh.flip(e);
+      for (auto h : {h0, h1})
+        for (auto around = mesh.next_halfedge_handle(h); around != h; around = mesh.next_halfedge_handle(around))
+          dirty[static_cast<std::size_t>(mesh.edge_handle(around).idx())] = 1;
       ++count;
     }
     flips += count;
@@ -126,6 +135,8 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
   }
   throw_if_cancelled(options.progress);
 
+  // After the first pass only edges at a vertex the last pass added can have changed.
+  int first_new_vertex = 0;
   for (int pass = 0; pass < options.max_passes; ++pass) {
     const std::size_t edges = mesh.n_edges();
     std::vector<char> split(edges, 0);
@@ -134,6 +145,8 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
       for (std::size_t i = r.begin(); i != r.end(); ++i) {
         const TriMesh::EdgeHandle e{static_cast<int>(i)};
         const auto h = mesh.halfedge_handle(e, 0);
+        if (mesh.from_vertex_handle(h).idx() < first_new_vertex && mesh.to_vertex_handle(h).idx() < first_new_vertex)
+          continue;
         const glm::vec3 mid = 0.5f * (to_glm(mesh.point(mesh.from_vertex_handle(h))) + to_glm(mesh.point(mesh.to_vertex_handle(h))));
         if (std::abs(distance(mid)) <= options.chord_tolerance) continue;
         split[i] = 1;
@@ -141,6 +154,7 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
       }
     });
     std::size_t count = 0;
+    first_new_vertex = static_cast<int>(mesh.n_vertices());
     for (std::size_t i = 0; i < edges; ++i) {
       if (!split[i]) continue;
       const TriMesh::EdgeHandle e{static_cast<int>(i)};

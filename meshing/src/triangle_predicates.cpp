@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <vector>
 
+#include <tbb/parallel_for.h>
+
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/box_intersection_d.h>
 #include <CGAL/intersections.h>
@@ -65,43 +67,60 @@ bool intersect(const Mesh& mesh, std::uint32_t ta, std::uint32_t tb) {
 
 std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint32_t> triangles,
                                      std::size_t limit) {
-  std::vector<Box> boxes;
-  boxes.reserve(triangles.size());
-  for (std::uint32_t t : triangles) {
-    const glm::uvec3 tri = mesh.triangles[t];
-    const CGAL::Bbox_3 box = point(mesh, tri[0]).bbox() + point(mesh, tri[1]).bbox() + point(mesh, tri[2]).bbox();
-    boxes.emplace_back(box, t);
-  }
-  std::size_t count = 0;
-  try {
-    CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box& x, const Box& y) {
-      if (intersect(mesh, x.info(), y.info()) && ++count >= limit) throw LimitReached{};
-    });
-  } catch (const LimitReached&) {
-  }
-  return count;
+  return intersecting_pairs(mesh, triangles, limit).size();
 }
 
+// The boxes are cut into slabs along their longest axis and each slab searched on its own
+// (in parallel): a box goes to every slab it overlaps, and a pair is reported only by the
+// slab holding the start of the two boxes' overlap along that axis, which both boxes reach,
+// so every pair is found exactly once. The number of slabs depends on the input alone,
+// and so do the pairs.
 std::vector<std::array<std::uint32_t, 2>> intersecting_pairs(const Mesh& mesh,
                                                              std::span<const std::uint32_t> triangles,
                                                              std::size_t limit) {
   std::vector<Box> boxes;
   boxes.reserve(triangles.size());
+  CGAL::Bbox_3 all;
   for (std::uint32_t t : triangles) {
     const glm::uvec3 tri = mesh.triangles[t];
     const CGAL::Bbox_3 box = point(mesh, tri[0]).bbox() + point(mesh, tri[1]).bbox() + point(mesh, tri[2]).bbox();
+    all += box;
     boxes.emplace_back(box, t);
   }
+  constexpr std::size_t kTrianglesPerSlab = 16384;
+  const std::size_t slab_count = std::clamp<std::size_t>(boxes.size() / kTrianglesPerSlab, 1, 64);
+  int axis = 0;
+  for (int d = 1; d < 3; ++d)
+    if (all.max(d) - all.min(d) > all.max(axis) - all.min(axis)) axis = d;
+  const double lo = all.min(axis), width = (all.max(axis) - lo) / double(slab_count);
+  const auto slab_of = [&](double x) {
+    if (!(width > 0.0)) return std::size_t{0};
+    return std::min(slab_count - 1, static_cast<std::size_t>(std::max(0.0, (x - lo) / width)));
+  };
+  std::vector<std::vector<Box>> slabs(slab_count);
+  for (const Box& box : boxes)
+    for (std::size_t i = slab_of(box.min_coord(axis)), last = slab_of(box.max_coord(axis)); i <= last; ++i)
+      slabs[i].push_back(box);
+  std::vector<Box>().swap(boxes);
+
+  std::vector<std::vector<std::array<std::uint32_t, 2>>> found(slab_count);
+  tbb::parallel_for(std::size_t{0}, slab_count, [&](std::size_t i) {
+    auto& pairs = found[i];
+    try {
+      CGAL::box_self_intersection_d(slabs[i].begin(), slabs[i].end(), [&](const Box& x, const Box& y) {
+        if (slab_of(std::max(x.min_coord(axis), y.min_coord(axis))) != i) return;
+        if (!intersect(mesh, x.info(), y.info())) return;
+        pairs.push_back({std::min(x.info(), y.info()), std::max(x.info(), y.info())});
+        if (pairs.size() >= limit) throw LimitReached{};
+      });
+    } catch (const LimitReached&) {
+    }
+    std::vector<Box>().swap(slabs[i]);
+  });
   std::vector<std::array<std::uint32_t, 2>> pairs;
-  try {
-    CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box& x, const Box& y) {
-      if (!intersect(mesh, x.info(), y.info())) return;
-      pairs.push_back({std::min(x.info(), y.info()), std::max(x.info(), y.info())});
-      if (pairs.size() >= limit) throw LimitReached{};
-    });
-  } catch (const LimitReached&) {
-  }
+  for (const auto& f : found) pairs.insert(pairs.end(), f.begin(), f.end());
   std::sort(pairs.begin(), pairs.end());
+  if (pairs.size() > limit) pairs.resize(limit);
   return pairs;
 }
 

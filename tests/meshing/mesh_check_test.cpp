@@ -130,6 +130,35 @@ TEST(MeshCheck, FacesPushedThroughTheOppositeSideIntersect) {
   EXPECT_TRUE(self_intersecting_pairs(make_grid_cube(2)).empty());
 }
 
+// The search is split into slabs along the longest axis for large meshes: every crossing
+// pair must be found exactly once, also the ones straddling a slab boundary.
+TEST(MeshCheck, IntersectingPairsAreFoundOnceAcrossSlabs) {
+  Mesh m;
+  const std::uint32_t crossings = 40000;  // 80,000 triangles: several slabs
+  for (std::uint32_t i = 0; i < crossings; ++i) {
+    const float x = 1.0f * float(i);
+    const auto base = static_cast<std::uint32_t>(m.positions.size());
+    // A horizontal triangle and a vertical one piercing it.
+    m.positions.insert(m.positions.end(), {{x, -1, 0}, {x + 0.9f, -1, 0}, {x + 0.45f, 1, 0},
+                                           {x + 0.45f, 0, -1}, {x + 0.45f, 0, 1}, {x + 0.5f, 0.5f, 0.5f}});
+    m.triangles.push_back({base, base + 1, base + 2});
+    m.triangles.push_back({base + 3, base + 4, base + 5});
+  }
+  // Two long triangles above them, crossing each other, both in every slab.
+  const auto base = static_cast<std::uint32_t>(m.positions.size());
+  m.positions.insert(m.positions.end(), {{-1, -1, 5}, {40001, -1, 5}, {20000, 1, 5},
+                                         {-1, 0, 4}, {40001, 0, 4}, {20000, 0, 6}});
+  m.triangles.push_back({base, base + 1, base + 2});
+  m.triangles.push_back({base + 3, base + 4, base + 5});
+  const auto pairs = self_intersecting_pairs(m);
+  ASSERT_EQ(pairs.size(), crossings + 1);
+  for (std::uint32_t i = 0; i <= crossings; ++i) {
+    EXPECT_EQ(pairs[i][0], 2 * i);
+    EXPECT_EQ(pairs[i][1], 2 * i + 1);
+  }
+  EXPECT_EQ(self_intersecting_pairs(m, 10).size(), 10u);
+}
+
 TEST(MeshCheck, DegenerateTrianglesAreCounted) {
   Mesh m = make_grid_cube(1);
   m.positions.push_back({2, 0, 0});
