@@ -205,7 +205,17 @@ float piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec
   const glm::vec3 bn = glm::cross(tangent, n);
   const glm::vec3 q = p - (piece.a + t * axis);
   const float x = glm::dot(q, n), y = glm::dot(q, bn);
-  const float angle = std::atan2(y, x);
+  // sin and cos of lobes × angle as the imaginary and real parts of ((x + iy)/|x + iy|)^L:
+  // no atan2 or sincos in the rasterizer's and the fit's innermost loop.
+  float sin_l = 0.0f, cos_l = 1.0f;
+  if (const float rho = std::sqrt(x * x + y * y); rho > 0.0f) {
+    const float cx = x / rho, cy = y / rho;
+    for (int i = 0; i < shape.lobes; ++i) {
+      const float re = cos_l * cx - sin_l * cy;
+      sin_l = cos_l * cy + sin_l * cx;
+      cos_l = re;
+    }
+  }
   const float radius = piece.ra + t * (piece.rb - piece.ra);
   const float lobes = float(shape.lobes);
   // Over the round end caps the lobes fade with the sine of the polar angle to the power
@@ -215,8 +225,8 @@ float piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec
   const float sine = q_length > 0.0f ? std::sqrt(x * x + y * y) / q_length : 0.0f;
   float fade = sine * sine;
   for (int i = 2; i < shape.lobes; ++i) fade *= sine;
-  const float offset = fade * radius * shape.lobe_depth * std::sin(lobes * angle);
-  const float slope = shape.lobe_depth * lobes * std::cos(lobes * angle);
+  const float offset = fade * radius * shape.lobe_depth * sin_l;
+  const float slope = shape.lobe_depth * lobes * cos_l;
   return (d - offset) / std::sqrt(1.0f + slope * slope);
 }
 

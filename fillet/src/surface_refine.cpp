@@ -14,16 +14,17 @@ namespace {
 
 glm::vec3 to_glm(const TriMesh::Point& p) { return {p[0], p[1], p[2]}; }
 
-// Newton steps towards the zero set along the (central-difference) gradient, never
+// Newton steps towards the zero set along the (forward-difference) gradient, never
 // leaving a ball of radius max_move around the start.
 glm::vec3 project(const std::function<float(glm::vec3)>& distance, glm::vec3 p, const RefineOptions& o) {
   const glm::vec3 start = p;
   const float h = o.gradient_step;
   for (int i = 0; i < o.newton_steps; ++i) {
     const float d = distance(p);
-    const glm::vec3 g((distance(p + glm::vec3(h, 0, 0)) - distance(p - glm::vec3(h, 0, 0))) / (2 * h),
-                      (distance(p + glm::vec3(0, h, 0)) - distance(p - glm::vec3(0, h, 0))) / (2 * h),
-                      (distance(p + glm::vec3(0, 0, h)) - distance(p - glm::vec3(0, 0, h))) / (2 * h));
+    // Forward differences: the field is a distance, nearly linear over a tenth of a voxel,
+    // and this halves the evaluations of the refine stage's hot loop.
+    const glm::vec3 g((distance(p + glm::vec3(h, 0, 0)) - d) / h, (distance(p + glm::vec3(0, h, 0)) - d) / h,
+                      (distance(p + glm::vec3(0, 0, h)) - d) / h);
     const float g2 = glm::dot(g, g);
     if (g2 < 1e-12f) break;
     p -= (d / g2) * g;

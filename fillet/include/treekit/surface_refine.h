@@ -23,7 +23,7 @@ struct RefineOptions {
   int max_passes = 4;
   // Passes of Delaunay edge flips afterwards (never folding the surface).
   int flip_passes = 4;
-  // Newton iterations per projection; step for the central-difference gradient (metres).
+  // Newton iterations per projection; step for the forward-difference gradient (metres).
   int newton_steps = 3;
   float gradient_step = 0.0f;
   // Vertices never move farther than this from where they started (metres).
