@@ -4,9 +4,11 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "commands.h"
 #include "terminal.h"
+#include "treekit/branch_sdf.h"
 #include "treekit/errors.h"
 #include "treekit/leaves.h"
 #include "treekit/mesh_io.h"
@@ -20,6 +22,10 @@ void add_bind_command(CLI::App& app) {
   struct Args {
     std::string mesh, tree, output;
     BindOptions bind;
+    bool hero = false;
+    float voxel = 0.0f;
+    float voxels_per_trunk_radius = 24.0f;
+    float min_radius_voxels = 2.0f;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("bind", "Bind a mesh to the branch curves of its rest tree (.skin)");
@@ -31,9 +37,21 @@ void add_bind_command(CLI::App& app) {
   cmd->add_option("--blend", args->bind.blend, "Width of the parent-child blend at junctions, in child radii")
       ->capture_default_str();
   cmd->add_option("--max-influences", args->bind.max_influences, "Branches per vertex, 1 to 4")->capture_default_str();
+  cmd->add_flag("--hero", args->hero,
+                "The mesh is a hero surface from 'treekit fillet --no-twigs': only the branches it voxelized "
+                "carry it (give the same voxel options as to fillet)");
+  auto* voxel = cmd->add_option("--voxel", args->voxel, "With --hero: the fillet's voxel size in metres")
+                    ->check(CLI::PositiveNumber);
+  cmd->add_option("--voxels-per-trunk-radius", args->voxels_per_trunk_radius,
+                  "With --hero: the fillet's voxels per trunk base radius (default 24)")
+      ->check(CLI::PositiveNumber)
+      ->excludes(voxel);
+  cmd->add_option("--min-radius-voxels", args->min_radius_voxels,
+                  "With --hero: the fillet's thinnest voxelized radius in voxels (default 2)")
+      ->check(CLI::Range(1.0f, 1000.0f));
   cmd->footer(
       "Examples:\n"
-      "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
+      "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin --hero\n"
       "  treekit deform tupelo.skin tupelo.tree --forces breeze.json --frames 0-47 -o tupelo.glb");
   cmd->callback([args] {
     const Tree tree = read_tree(args->tree);
@@ -41,6 +59,17 @@ void add_bind_command(CLI::App& app) {
     if (mesh.positions.empty() || mesh.triangles.empty())
       throw FileError(args->mesh + ": holds no triangles, nothing to bind");
     if (mesh.normals.empty()) mesh.normals = vertex_normals(mesh);
+    std::vector<std::int32_t> shape_of_branch;
+    if (args->hero) {
+      // The same branches the fillet voxelized: a thinner branch, left as a tube, passes
+      // through the hero surface without a collar and must not carry it.
+      BranchUnionOptions shape;
+      shape.voxel = args->voxel;
+      shape.voxels_per_trunk_radius = args->voxels_per_trunk_radius;
+      shape.min_radius_voxels = args->min_radius_voxels;
+      shape_of_branch = make_branch_union(tree, shape).shape_of_branch;
+      args->bind.may_hold = [&shape_of_branch](std::uint32_t b) { return shape_of_branch[b] >= 0; };
+    }
     ProgressBar bar;
     args->bind.progress = bar.progress();
     const BindResult result = bind_skin(std::move(mesh), tree, args->bind);

@@ -10,7 +10,9 @@
 
 #include "../support/test_trees.h"
 #include "mesh_shapes.h"
+#include "treekit/branch_sdf.h"
 #include "treekit/mesh_io.h"
+#include "treekit/skin_io.h"
 #include "treekit/tree_io.h"
 
 namespace treekit {
@@ -82,6 +84,51 @@ TEST_F(MeshCli, CheckFailsOnABrokenMeshAndSaysWhy) {
   const CommandResult json = treekit("check " + path("hole.ply") + " --json");
   EXPECT_EQ(json.status, 1);
   EXPECT_FALSE(nlohmann::json::parse(json.out)["passed"].get<bool>());
+}
+
+// A hero surface bound with --hero is carried only by the branches the fillet voxelized;
+// without it, thin branches left as tubes also take vertices around their bases.
+TEST_F(MeshCli, BindHeroUsesOnlyTheVoxelizedBranches) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  write_tree(tree, path("t.tree"));
+  ASSERT_EQ(treekit("fillet " + path("t.tree") + " -o " + path("hero.ply") + " --voxel 0.02 --no-twigs --leaves none")
+                .status, 0);
+  const CommandResult hero = treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("hero.skin") +
+                                     " --hero --voxel 0.02");
+  ASSERT_EQ(hero.status, 0) << hero.out;
+  const CommandResult all = treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("all.skin"));
+  ASSERT_EQ(all.status, 0) << all.out;
+  BranchUnionOptions shape;
+  shape.voxel = 0.02f;
+  const BranchUnion shapes = make_branch_union(tree, shape);
+  const auto tubes_holding = [&](const SkinBinding& skin) {
+    std::size_t n = 0;
+    for (const SkinInfluence& i : skin.influences) n += shapes.shape_of_branch[i.branch] < 0;
+    return n;
+  };
+  EXPECT_EQ(tubes_holding(read_skin(path("hero.skin"))), 0u);
+  EXPECT_GT(tubes_holding(read_skin(path("all.skin"))), 0u);
+}
+
+TEST_F(MeshCli, BindAndDeformRefuseBadInputWithNoOutput) {
+  const Tree tree = testing::make_test_tree(2, 1);
+  write_tree(tree, path("t.tree"));
+  write_tree(testing::make_test_tree(3, 1), path("other.tree"));
+  ASSERT_EQ(treekit("mesh " + path("t.tree") + " -o " + path("t.ply") + " --leaves none").status, 0);
+  ASSERT_EQ(treekit("bind " + path("t.ply") + " " + path("t.tree") + " -o " + path("t.skin")).status, 0);
+  // A file that is not a mesh.
+  std::ofstream(path("junk.ply")) << "not a mesh\n";
+  const CommandResult junk = treekit("bind " + path("junk.ply") + " " + path("t.tree") + " -o " + path("j.skin"));
+  EXPECT_EQ(junk.status, 1);
+  EXPECT_NE(junk.out.find("junk.ply"), std::string::npos) << junk.out;
+  EXPECT_FALSE(fs::exists(path("j.skin")));
+  // A skin bound to another tree.
+  std::ofstream(path("breeze.json")) << R"({"wind": {"direction": [1, 0, 0], "speed": 4}})";
+  const CommandResult other = treekit("deform " + path("t.skin") + " " + path("other.tree") + " --forces " +
+                                      path("breeze.json") + " --frames 0-1 -o " + path("o_%04d.ply"));
+  EXPECT_EQ(other.status, 1);
+  EXPECT_NE(other.out.find("checksum"), std::string::npos) << other.out;
+  EXPECT_FALSE(fs::exists(path("o_0000.ply")));
 }
 
 TEST_F(MeshCli, BadInputIsRefusedWithOneLineAndNoOutput) {

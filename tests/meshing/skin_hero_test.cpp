@@ -35,7 +35,9 @@ TEST_P(SkinHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
   grow.leaves = false;
   const Tree tree = grow_tree(bundled_species_params(GetParam()), grow);
   HeroMeshOptions hero_options;
-  hero_options.shape.voxels_per_trunk_radius = 8.0f;  // coarse: a test, not a render
+  // Default voxels, so that the children the fillet voxelizes are there, but the surface
+  // as extracted (no fit): a test, not a render.
+  hero_options.chord_tolerance_voxels = 0.0f;
   hero_options.twigs = false;
   const HeroMesh made = make_hero_mesh(tree, hero_options);
   const Mesh& hero = made.hero;
@@ -55,6 +57,7 @@ TEST_P(SkinHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
   std::vector<Junction> junctions;
   for (std::size_t c = 0; c < tree.branches.size() && junctions.size() < 40; ++c) {
     if (topo.parent_index[c] < 0 || tree.branches[c].continues_parent) continue;
+    if (made.shapes.shape_of_branch[c] < 0) continue;  // a tube: no collar in the hero
     const glm::vec3 apex = tree.branches[c].cvs.front().position;
     const float parent_radius = make_curve(tree.branches[topo.parent_index[c]].cvs).radii.front();
     const float reach = 1.5f * std::max(parent_radius, 2.0f * tree.branches[c].cvs.front().radius);
@@ -66,7 +69,7 @@ TEST_P(SkinHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
     }
     if (j.triangles.size() >= 50) junctions.push_back(std::move(j));
   }
-  ASSERT_GT(junctions.size(), 3u);
+  ASSERT_GE(junctions.size(), 1u);
 
   for (float phase : {0.0f, 2.5f}) {
     const Tree posed = testing::breeze(tree, 0.15f, phase);
@@ -83,12 +86,11 @@ TEST_P(SkinHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
   }
 }
 
-// Three of the four reference species hold these bounds at this coarse voxel size; the CA
-// black oak failed (14 intersecting pairs, 4–5 % collar volume lost) until thin branches
-// left as tubes stopped carrying the hero surface. The weeping willow does not yet: at
-// this voxel size several junction neighbourhoods change volume by more than 3 %.
+// Regression: the CA black oak and the weeping willow failed here (up to 53 intersecting
+// pairs, 4-5 % of collar volume lost) while thin branches left as tubes also carried the
+// hero surface around their bases; without BindOptions::may_hold they still do.
 INSTANTIATE_TEST_SUITE_P(ReferenceSpecies, SkinHero,
-                         ::testing::Values("black_tupelo", "ca_black_oak", "quaking_aspen"));
+                         ::testing::Values("black_tupelo", "ca_black_oak", "quaking_aspen", "weeping_willow"));
 
 }  // namespace
 }  // namespace treekit
