@@ -43,7 +43,7 @@ $tk render "out/$species.tree" -o "out/$species-breeze.png" --forces data/forces
 echo "== skin $species: bind the hero mesh to the curves, then deform it in the breeze"
 hero="out/$species-hero.ply"
 [ -f "$hero" ] || $tk fillet "out/$species.tree" -o "$hero" --target-faces 200000 --no-twigs --leaves none
-$tk bind "$hero" "out/$species.tree" -o "out/$species.skin"
+$tk bind "$hero" "out/$species.tree" -o "out/$species.skin" --hero
 mkdir -p out/skinned
 $tk deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" --frames 0-3 --no-leaves \
   -o "out/skinned/$species-%04d.ply"
