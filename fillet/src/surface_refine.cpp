@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include <glm/geometric.hpp>
@@ -16,11 +17,18 @@ glm::vec3 to_glm(const TriMesh::Point& p) { return {p[0], p[1], p[2]}; }
 
 // Newton steps towards the zero set along the (forward-difference) gradient, never
 // leaving a ball of radius max_move around the start.
-glm::vec3 project(const std::function<float(glm::vec3)>& distance, glm::vec3 p, const RefineOptions& o) {
+// `d_start`: the distance at p when the caller has it already (NaN: not known).
+glm::vec3 project(const std::function<float(glm::vec3)>& distance, glm::vec3 p, const RefineOptions& o,
+                  float d_start = std::numeric_limits<float>::quiet_NaN()) {
   const glm::vec3 start = p;
   const float h = o.gradient_step;
+  // Close enough: a hundredth of the gradient step (a thousandth of a voxel in the hero
+  // pipeline), ten times inside the chord tolerance; float distances at tree scale are not
+  // much finer than that anyway.
+  const float tolerance = 0.01f * h;
   for (int i = 0; i < o.newton_steps; ++i) {
-    const float d = distance(p);
+    const float d = i == 0 && !std::isnan(d_start) ? d_start : distance(p);
+    if (std::abs(d) < tolerance) break;
     // Forward differences: the field is a distance, nearly linear over a tenth of a voxel,
     // and this halves the evaluations of the refine stage's hot loop.
     const glm::vec3 g((distance(p + glm::vec3(h, 0, 0)) - d) / h, (distance(p + glm::vec3(0, h, 0)) - d) / h,
@@ -34,7 +42,6 @@ glm::vec3 project(const std::function<float(glm::vec3)>& distance, glm::vec3 p, 
       p = start + moved * (o.max_move / m);
       break;
     }
-    if (std::abs(d) < 1e-4f * h) break;
   }
   return p;
 }
@@ -149,9 +156,10 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
         if (mesh.from_vertex_handle(h).idx() < first_new_vertex && mesh.to_vertex_handle(h).idx() < first_new_vertex)
           continue;
         const glm::vec3 mid = 0.5f * (to_glm(mesh.point(mesh.from_vertex_handle(h))) + to_glm(mesh.point(mesh.to_vertex_handle(h))));
-        if (std::abs(distance(mid)) <= options.chord_tolerance) continue;
+        const float d = distance(mid);
+        if (std::abs(d) <= options.chord_tolerance) continue;
         split[i] = 1;
-        target[i] = project(distance, mid, options);
+        target[i] = project(distance, mid, options, d);
       }
     });
     std::size_t count = 0;
