@@ -168,6 +168,25 @@ JunctionFillet make_fillet(const BranchUnion& shapes, std::uint32_t child, std::
   for (const glm::vec3& p : f.crease) ring = std::max(ring, glm::length(p - f.centre));
 
   f.requested_size = options.fillet * f.child_radius;
+  // A child that starts where its partner's axis does (a clone at its parent's tip, two
+  // clones of one split) shares the partner's surface on the outside of the turn, and
+  // there a blend of two coinciding distances only swells the joint (by up to k/4) into
+  // a knuckle. The crease it has to round on the inside is as sharp as the turn, so the
+  // collar is scaled by the sine of the angle between the two axes there.
+  {
+    const ShapePiece& first = shapes.pieces[cs.first_piece];
+    const BranchShape& ps = shapes.shapes[partner];
+    const ShapePiece* shared = nullptr;
+    if (f.between_siblings) shared = &shapes.pieces[ps.first_piece];
+    else if (glm::length(first.a - shapes.pieces[ps.first_piece + ps.piece_count - 1].b) <= voxel)
+      shared = &shapes.pieces[ps.first_piece + ps.piece_count - 1];
+    if (shared) {
+      const glm::vec3 child_axis = glm::normalize(first.b - first.a);
+      const glm::vec3 partner_axis = glm::normalize(shared->b - shared->a);
+      const float sine = glm::length(glm::cross(child_axis, partner_axis));
+      f.requested_size *= std::sqrt(std::clamp(sine, 0.0f, 1.0f));
+    }
+  }
   float k = f.requested_size;
   // Keep the collar off every branch that is not locally connected to the crease anyway.
   const float region = ring + options.falloff_outer * k + 2.0f * voxel;

@@ -154,6 +154,48 @@ TEST(Fillet, TheCrotchOfASplitIsFilleted) {
   EXPECT_EQ(filleted_union_distance(u, fillets, outside), union_distance(u, outside));
 }
 
+// A branch continued end to end by one clone, bent by `degrees` at the joint (in x-z).
+Tree bent_chain(float degrees) {
+  Tree tree;
+  Branch trunk;
+  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 2.0f, 4, 0.15f, 0.12f);
+  tree.branches.push_back(trunk);
+  Branch clone;
+  clone.id = 1;
+  clone.parent = 0;
+  clone.parent_u = 1.0f;
+  clone.continues_parent = true;
+  const float a = degrees * 3.14159265f / 180.0f;
+  clone.cvs = testing::make_curve_cvs(trunk.cvs.back().position, {std::sin(a), 0, std::cos(a)}, 1.5f, 4, 0.12f, 0.08f);
+  tree.branches.push_back(clone);
+  return tree;
+}
+
+// Regression: a clone continuing its parent shares its surface on the outside of the bend,
+// where a blend of two coinciding distances swells the joint by up to k/4; with k the
+// full child radius every joint of a chain became a knuckle. The collar now follows the
+// bend: none for a straight continuation, growing with the angle.
+TEST(Fillet, AContinuationsCollarFollowsItsBend) {
+  BranchUnionOptions options;
+  options.voxel = 0.01f;
+  const auto collar = [&](float degrees) {
+    const BranchUnion u = make_branch_union(bent_chain(degrees), options);
+    float size = 0.0f;
+    for (const JunctionFillet& f : make_junction_fillets(u)) size = std::max(size, f.size);
+    return size;
+  };
+  EXPECT_LT(collar(0.0f), 1e-3f);
+  const float gentle = collar(10.0f), sharp = collar(40.0f);
+  EXPECT_GT(gentle, 0.0f);
+  EXPECT_LT(gentle, sharp);
+  EXPECT_LT(sharp, 0.12f);  // less than the child's radius, a lateral child's collar
+  // The swelling on the outside of a gentle bend: under 0.15 radii (it was a quarter).
+  const BranchUnion u = make_branch_union(bent_chain(10.0f), options);
+  const std::vector<JunctionFillet> fillets = make_junction_fillets(u);
+  const glm::vec3 outside = bent_chain(10.0f).branches[0].cvs.back().position + glm::vec3(-0.12f, 0, 0);
+  EXPECT_GT(filleted_union_distance(u, fillets, outside), union_distance(u, outside) - 0.15f * 0.12f);
+}
+
 TEST(Fillet, ZeroFilletMeansNone) {
   FilletOptions options;
   options.fillet = 0.0f;
