@@ -1,6 +1,8 @@
 // treekit bind: tie a mesh (hero, tubes, a sculpted trunk) to the branch curves of its rest
 // tree, for deformation by `treekit deform`.
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -11,6 +13,7 @@
 #include "treekit/branch_sdf.h"
 #include "treekit/errors.h"
 #include "treekit/leaves.h"
+#include "treekit/mesh_check.h"
 #include "treekit/mesh_io.h"
 #include "treekit/skin_bind.h"
 #include "treekit/skin_io.h"
@@ -38,8 +41,8 @@ void add_bind_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--max-influences", args->bind.max_influences, "Branches per vertex, 1 to 4")->capture_default_str();
   cmd->add_flag("--hero", args->hero,
-                "The mesh is a hero surface from 'treekit fillet --no-twigs': only the branches it voxelized "
-                "carry it (give the same voxel options as to fillet)");
+                "The mesh is from 'treekit fillet': only the branches it voxelized carry its hero surface "
+                "(the largest component; twigs bind as usual). Give the same voxel options as to fillet");
   auto* voxel = cmd->add_option("--voxel", args->voxel, "With --hero: the fillet's voxel size in metres")
                     ->check(CLI::PositiveNumber);
   cmd->add_option("--voxels-per-trunk-radius", args->voxels_per_trunk_radius,
@@ -60,15 +63,30 @@ void add_bind_command(CLI::App& app) {
       throw FileError(args->mesh + ": holds no triangles, nothing to bind");
     if (mesh.normals.empty()) mesh.normals = vertex_normals(mesh);
     std::vector<std::int32_t> shape_of_branch;
+    std::vector<char> on_hero;
     if (args->hero) {
       // The same branches the fillet voxelized: a thinner branch, left as a tube, passes
-      // through the hero surface without a collar and must not carry it.
+      // through the hero surface without a collar and must not carry it. The hero surface
+      // is the largest component; the rest (the twigs' tubes) binds to any branch.
       BranchUnionOptions shape;
       shape.voxel = args->voxel;
       shape.voxels_per_trunk_radius = args->voxels_per_trunk_radius;
       shape.min_radius_voxels = args->min_radius_voxels;
       shape_of_branch = make_branch_union(tree, shape).shape_of_branch;
-      args->bind.may_hold = [&shape_of_branch](std::uint32_t b) { return shape_of_branch[b] >= 0; };
+      MeshCheckOptions all_parts;
+      all_parts.check_self_intersections = false;
+      all_parts.max_components_listed = SIZE_MAX;
+      const MeshCheckReport parts = check_mesh(mesh, all_parts);
+      const auto largest = std::max_element(parts.components.begin(), parts.components.end(), [](const auto& a, const auto& b) {
+        return a.triangles < b.triangles;
+      });
+      on_hero.assign(mesh.positions.size(), 0);
+      if (largest != parts.components.end())
+        for (std::uint32_t t : largest->triangle_indices)
+          for (int c = 0; c < 3; ++c) on_hero[mesh.triangles[t][c]] = 1;
+      args->bind.may_hold = [&shape_of_branch, &on_hero](std::uint32_t v, std::uint32_t b) {
+        return !on_hero[v] || shape_of_branch[b] >= 0;
+      };
     }
     ProgressBar bar;
     args->bind.progress = bar.progress();

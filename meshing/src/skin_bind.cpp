@@ -222,7 +222,6 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
   const int per_segment = std::max(1, options.pieces_per_segment);
   std::vector<CurvePiece> pieces;
   for (std::uint32_t b = 0; b < branch_count; ++b) {
-    if (options.may_hold && !options.may_hold(b)) continue;
     const BranchCurve& curve = curves[b];
     for (std::size_t seg = 0; seg + 1 < curve.knots.size(); ++seg) {
       const float r_hold = std::max({curve.radii[seg], curve.radii[seg + 1], 0.5f * info[b].max_radius});
@@ -262,7 +261,12 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
     thread_local std::vector<std::pair<std::uint32_t, float>> best;  // (piece, chord distance²)
     thread_local std::vector<std::uint32_t> hits;
     hits.clear();
-    for_each_piece_containing(piece_tree, x, [&](std::uint32_t p) { hits.push_back(p); });
+    const auto allowed = [&](std::uint32_t p) {
+      return !options.may_hold || options.may_hold(static_cast<std::uint32_t>(v), pieces[p].branch);
+    };
+    for_each_piece_containing(piece_tree, x, [&](std::uint32_t p) {
+      if (allowed(p)) hits.push_back(p);
+    });
     std::sort(hits.begin(), hits.end());  // pieces are ordered by branch, then u
     best.clear();
     for (std::uint32_t p : hits) {
@@ -304,6 +308,7 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
         if (branch_best.surface < nearest.surface) nearest = branch_best;
       };
       for (std::uint32_t p = 0; p < pieces.size(); ++p) {
+        if (!allowed(p)) continue;
         const CurvePiece& piece = pieces[p];
         if (piece.branch != last_branch) {
           flush();
@@ -320,6 +325,8 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
         }
       }
       flush();
+      if (!(nearest.surface < std::numeric_limits<float>::max()))
+        throw InvalidParameter("bind: no branch may hold vertex " + std::to_string(v) + " (BindOptions::may_hold)");
       nearest.weight = 1.0f;
       out.items[0] = nearest;
       out.count = 1;

@@ -1,5 +1,7 @@
 // `treekit mesh` and `treekit check` end to end.
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -11,6 +13,7 @@
 #include "../support/test_trees.h"
 #include "mesh_shapes.h"
 #include "treekit/branch_sdf.h"
+#include "treekit/mesh_check.h"
 #include "treekit/mesh_io.h"
 #include "treekit/skin_io.h"
 #include "treekit/tree_io.h"
@@ -108,6 +111,26 @@ TEST_F(MeshCli, BindHeroUsesOnlyTheVoxelizedBranches) {
   };
   EXPECT_EQ(tubes_holding(read_skin(path("hero.skin"))), 0u);
   EXPECT_GT(tubes_holding(read_skin(path("all.skin"))), 0u);
+
+  // With its twigs in the same file: the hero surface (the largest component) still holds
+  // to the voxelized branches only, and the twigs' tubes to their own thin branches.
+  ASSERT_EQ(treekit("fillet " + path("t.tree") + " -o " + path("full.ply") + " --voxel 0.02 --leaves none").status, 0);
+  ASSERT_EQ(treekit("bind " + path("full.ply") + " " + path("t.tree") + " -o " + path("full.skin") + " --hero --voxel 0.02")
+                .status, 0);
+  const SkinBinding full = read_skin(path("full.skin"));
+  const MeshCheckReport parts = check_mesh(full.mesh, {.check_self_intersections = false, .max_components_listed = SIZE_MAX});
+  const auto hero_part = std::max_element(parts.components.begin(), parts.components.end(),
+                                          [](const auto& a, const auto& b) { return a.triangles < b.triangles; });
+  ASSERT_NE(hero_part, parts.components.end());
+  std::vector<char> on_hero(full.vertex_count(), 0);
+  for (std::uint32_t t : hero_part->triangle_indices)
+    for (int c = 0; c < 3; ++c) on_hero[full.mesh.triangles[t][c]] = 1;
+  std::size_t hero_on_tubes = 0, twigs_on_tubes = 0;
+  for (std::size_t v = 0; v < full.vertex_count(); ++v)
+    for (std::uint32_t i = full.influence_offsets[v]; i < full.influence_offsets[v + 1]; ++i)
+      if (shapes.shape_of_branch[full.influences[i].branch] < 0) ++(on_hero[v] ? hero_on_tubes : twigs_on_tubes);
+  EXPECT_EQ(hero_on_tubes, 0u);
+  EXPECT_GT(twigs_on_tubes, 0u);
 }
 
 TEST_F(MeshCli, BindAndDeformRefuseBadInputWithNoOutput) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "skin_fixtures.h"
@@ -177,6 +178,21 @@ TEST(SkinBind, BadInputIsRefused) {
   BindOptions o;
   o.max_influences = 5;
   EXPECT_THROW(bind_skin(skin_test_tubes(tree), tree, o), InvalidParameter);
+  BindOptions none;
+  none.may_hold = [](std::uint32_t, std::uint32_t) { return false; };
+  EXPECT_THROW(bind_skin(skin_test_tubes(tree), tree, none), InvalidParameter);
+}
+
+TEST(SkinBind, OnlyTheBranchesAllowedHoldAVertex) {
+  const Tree tree = skin_test_tree();
+  const Mesh tubes = skin_test_tubes(tree);
+  BindOptions trunk_only;
+  trunk_only.may_hold = [](std::uint32_t, std::uint32_t branch) { return branch == 0; };
+  const SkinBinding skin = bind_skin(tubes, tree, trunk_only).skin;
+  for (const SkinInfluence& i : skin.influences) EXPECT_EQ(i.branch, 0u);
+  const SkinBinding free = bind_skin(tubes, tree).skin;
+  EXPECT_TRUE(std::any_of(free.influences.begin(), free.influences.end(),
+                          [](const SkinInfluence& i) { return i.branch != 0; }));
 }
 
 }  // namespace

@@ -44,7 +44,7 @@ TEST_P(SkinHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
   ASSERT_TRUE(check_mesh(hero).passed());
   // Only the branches the hero voxelized carry it (BindOptions::may_hold).
   BindOptions bind;
-  bind.may_hold = [&](std::uint32_t b) { return made.shapes.shape_of_branch[b] >= 0; };
+  bind.may_hold = [&](std::uint32_t, std::uint32_t b) { return made.shapes.shape_of_branch[b] >= 0; };
   const SkinBinding skin = bind_skin(hero, tree, bind).skin;
   const SkinRig rig = make_skin_rig(skin, tree);
 

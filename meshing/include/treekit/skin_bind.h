@@ -70,10 +70,11 @@ struct BindOptions {
   // Curve pieces per CV segment in the search structure.
   int pieces_per_segment = 4;
   FrameOptions frames;
-  // Which branches (by index) may hold vertices; empty: all. A hero mesh holds only the
-  // branches it voxelized: a thinner branch left as a tube passes through the hero surface
-  // without a collar, and letting it carry the surface around its base folds it.
-  std::function<bool(std::uint32_t)> may_hold;
+  // Whether a branch (by index) may hold a vertex; empty: any. A hero surface is held only
+  // by the branches it voxelized: a thinner branch left as a tube passes through it without
+  // a collar, and letting it carry the surface around its base folds it. Must be safe to
+  // call from several threads; bind throws InvalidParameter if it leaves a vertex no branch.
+  std::function<bool(std::uint32_t vertex, std::uint32_t branch)> may_hold;
   const Progress* progress = nullptr;
 };
 
