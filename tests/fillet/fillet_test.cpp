@@ -111,23 +111,32 @@ TEST(Fillet, ShrinksToKeepClearOfANeighbour) {
     }
 }
 
-// A split: the trunk ends and two clones continue from its tip, 25° either side.
-Tree fork() {
+// A trunk 2 m tall, tapering from 0.15 to 0.12 m.
+Tree trunk_for_clones() {
   Tree tree;
   Branch trunk;
   trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 2.0f, 4, 0.15f, 0.12f);
   tree.branches.push_back(trunk);
-  for (int side : {1, -1}) {
-    Branch clone;
-    clone.id = static_cast<std::uint32_t>(tree.branches.size());
-    clone.parent = 0;
-    clone.parent_u = 1.0f;
-    clone.level = 0;
-    clone.continues_parent = true;
-    const float a = 0.436f * float(side);
-    clone.cvs = testing::make_curve_cvs(trunk.cvs.back().position, {std::sin(a), 0, std::cos(a)}, 1.5f, 4, 0.12f, 0.06f);
-    tree.branches.push_back(clone);
-  }
+  return tree;
+}
+
+// A clone continuing the trunk from its tip, turned by `degrees` towards +x (in x-z).
+Branch clone_of_trunk(const Tree& tree, float degrees, float tip_radius) {
+  Branch clone;
+  clone.id = static_cast<std::uint32_t>(tree.branches.size());
+  clone.parent = 0;
+  clone.parent_u = 1.0f;
+  clone.continues_parent = true;
+  const float a = degrees * 3.14159265f / 180.0f;
+  clone.cvs = testing::make_curve_cvs(tree.branches[0].cvs.back().position, {std::sin(a), 0, std::cos(a)}, 1.5f, 4,
+                                      0.12f, tip_radius);
+  return clone;
+}
+
+// A split: the trunk ends and two clones continue from its tip, 25° either side.
+Tree fork() {
+  Tree tree = trunk_for_clones();
+  for (float degrees : {25.0f, -25.0f}) tree.branches.push_back(clone_of_trunk(tree, degrees, 0.06f));
   return tree;
 }
 
@@ -154,20 +163,10 @@ TEST(Fillet, TheCrotchOfASplitIsFilleted) {
   EXPECT_EQ(filleted_union_distance(u, fillets, outside), union_distance(u, outside));
 }
 
-// A branch continued end to end by one clone, bent by `degrees` at the joint (in x-z).
+// A branch continued end to end by one clone, bent by `degrees` at the joint.
 Tree bent_chain(float degrees) {
-  Tree tree;
-  Branch trunk;
-  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 2.0f, 4, 0.15f, 0.12f);
-  tree.branches.push_back(trunk);
-  Branch clone;
-  clone.id = 1;
-  clone.parent = 0;
-  clone.parent_u = 1.0f;
-  clone.continues_parent = true;
-  const float a = degrees * 3.14159265f / 180.0f;
-  clone.cvs = testing::make_curve_cvs(trunk.cvs.back().position, {std::sin(a), 0, std::cos(a)}, 1.5f, 4, 0.12f, 0.08f);
-  tree.branches.push_back(clone);
+  Tree tree = trunk_for_clones();
+  tree.branches.push_back(clone_of_trunk(tree, degrees, 0.08f));
   return tree;
 }
 
