@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "obj_axes.h"
 #include "terminal.h"
 #include "treekit/branch_sdf.h"
 #include "treekit/errors.h"
@@ -29,12 +30,15 @@ void add_bind_command(CLI::App& app) {
     float voxel = 0.0f;
     float voxels_per_trunk_radius = 24.0f;
     float min_radius_voxels = 2.0f;
+    ObjUp up = ObjUp::Auto;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("bind", "Bind a mesh to the branch curves of its rest tree (.skin)");
-  cmd->add_option("mesh", args->mesh, "Mesh to bind (.obj, .ply)")->required();
+  cmd->add_option("mesh", args->mesh, "Mesh to bind (.obj, .ply); an OBJ's leaves (object \"leaves\") are left out")
+      ->required();
   cmd->add_option("tree", args->tree, "Rest tree the mesh was made for (.tree, .tree.json)")->required();
   cmd->add_option("-o,--output", args->output, "Skin file to write (.skin)")->required();
+  add_obj_up_read_option(*cmd, args->up);
   cmd->add_option("--reach", args->bind.reach, "A branch holds vertices within this many of its radii")
       ->capture_default_str();
   cmd->add_option("--blend", args->bind.blend, "Width of the parent-child blend at junctions, in child radii")
@@ -58,9 +62,13 @@ void add_bind_command(CLI::App& app) {
       "  treekit deform tupelo.skin tupelo.tree --forces breeze.json --frames 0-47 -o tupelo.glb");
   cmd->callback([args] {
     const Tree tree = read_tree(args->tree);
-    Mesh mesh = read_mesh(args->mesh);
+    // Leaf cards are not bark: `deform` places the tree's leaves on the bound branches.
+    MeshParts parts = read_mesh_parts(args->mesh, {.obj_up = args->up});
+    const std::size_t leaf_triangles = parts.leaves.triangles.size();
+    Mesh mesh = std::move(parts.bark);
     if (mesh.positions.empty() || mesh.triangles.empty())
-      throw FileError(args->mesh + ": holds no triangles, nothing to bind");
+      throw FileError(args->mesh + (leaf_triangles ? ": holds only leaves (object \"leaves\"), no bark to bind"
+                                                   : ": holds no triangles, nothing to bind"));
     if (mesh.normals.empty()) mesh.normals = vertex_normals(mesh);
     std::vector<std::int32_t> shape_of_branch;
     std::vector<char> on_hero;
@@ -99,6 +107,8 @@ void add_bind_command(CLI::App& app) {
                 r.vertices, result.skin.branch_count, r.blended_vertices);
     if (r.far_vertices > 0)
       std::printf("; %zu lie beyond every branch's reach and follow the nearest tube", r.far_vertices);
+    if (leaf_triangles > 0)
+      std::printf("; %zu leaf triangles left out (deform places the tree's leaves)", leaf_triangles);
     std::printf("\n");
   });
 }

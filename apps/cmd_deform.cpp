@@ -2,6 +2,7 @@
 // force field or from an animation cache; written as one mesh file per frame or as one
 // skinned, animated GLB.
 
+#include <algorithm>
 #include <charconv>
 #include <cstdio>
 #include <filesystem>
@@ -13,6 +14,7 @@
 
 #include "commands.h"
 #include "frame_range.h"
+#include "obj_axes.h"
 #include "terminal.h"
 #include "treekit/animation.h"
 #include "treekit/errors.h"
@@ -105,6 +107,7 @@ void add_deform_command(CLI::App& app) {
     double fps = 24.0;
     bool no_leaves = false;
     int cvs_per_joint = 1;
+    ObjUp up = ObjUp::Y;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -115,7 +118,9 @@ void add_deform_command(CLI::App& app) {
   auto* anim = cmd->add_option("--anim", args->anim, "Animation cache (.treeanim) made by 'treekit animate'");
   cmd->add_option("--frames", args->frames, "Frame range A-B, inclusive (with --anim: default all cached frames)");
   auto* fps_option = cmd->add_option("--fps", args->fps, "Frames per second (with --forces)")->capture_default_str();
-  cmd->add_flag("--no-leaves", args->no_leaves, "Leave the leaves out");
+  cmd->add_flag("--no-leaves", args->no_leaves,
+                "Leave the leaves out (otherwise the tree's leaves on the bark the skin carries; PLY frames have none)");
+  add_obj_up_write_option(*cmd, args->up);
   cmd->add_option("--cvs-per-joint", args->cvs_per_joint, "GLB: a joint every this many CVs along a branch")
       ->capture_default_str();
   cmd->add_option("-o,--output", args->output,
@@ -173,7 +178,20 @@ void add_deform_command(CLI::App& app) {
       return posed_tree(tree, pose_rig, posed);
     };
 
-    const bool leaves = !args->no_leaves && !tree.leaves.empty();
+    // The tree's leaves, but only on bark the skin carries (a hero without its twigs would
+    // otherwise get leaves in the air); PLY cannot mark leaves, so its frames have none.
+    const bool ply = format == MeshFormat::Ply;
+    std::vector<char> kept_leaves;
+    std::size_t leaf_count = 0;
+    if (!args->no_leaves && !ply && !tree.leaves.empty()) {
+      kept_leaves = carried_leaves(skin, tree);
+      leaf_count = static_cast<std::size_t>(std::count(kept_leaves.begin(), kept_leaves.end(), 1));
+    }
+    const bool leaves = leaf_count > 0;
+    std::string leaf_note = std::to_string(leaf_count) + " leaves";
+    if (leaves && leaf_count < tree.leaves.size())
+      leaf_note += " (of " + std::to_string(tree.leaves.size()) + "; the rest sit on branches the skin does not carry)";
+    if (ply && !args->no_leaves && !tree.leaves.empty()) leaf_note += " (PLY cannot mark leaves: write .obj or .glb for them)";
     LeafPrototypeOptions leaf_options;
     leaf_options.aspect = tree.style.leaf_aspect;
     const Mesh leaf = leaves ? make_leaf_prototype(tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade
@@ -195,13 +213,14 @@ void add_deform_command(CLI::App& app) {
       options.cvs_per_joint = args->cvs_per_joint;
       options.bark_color = tree.style.bark_color;
       options.leaf_color = tree.style.leaf_color;
+      options.leaves_kept = kept_leaves;
       options.progress = bar.progress();
       const auto bytes = encode_skinned_glb(skin, rig, {poses, times}, leaf, options);
       bar.finish();
       throw_if_cancelled(bar.progress());
       write_file_atomically(args->output, bytes);
-      std::printf("%s: %zu frames at %g fps, %zu vertices\n", args->output.c_str(), frames.size(), fps,
-                  skin.vertex_count());
+      std::printf("%s: %zu frames at %g fps; %zu bark triangles, %s\n", args->output.c_str(), frames.size(), fps,
+                  skin.mesh.triangles.size(), leaf_note.c_str());
       return;
     }
 
@@ -214,19 +233,28 @@ void add_deform_command(CLI::App& app) {
     scene.bark_color = tree.style.bark_color;
     scene.leaf_color = tree.style.leaf_color;
     scene.leaf_prototype = leaf;
+    MeshWriteOptions write;
+    write.description = "deformed mesh";
+    write.obj_up = args->up;
     for (std::size_t i = 0; i < frames.size(); ++i) {
       throw_if_cancelled(bar.progress());
       report_progress(bar.progress(), "deform", double(i) / double(frames.size()));
       const SkinPose pose = make_skin_pose(rig, posed_at(frames[i]));
       scene.bark = deformed_mesh(skin, rig, pose);
-      if (leaves) scene.leaf_instances = posed_leaves(rig, pose);
-      write_scene(staging.path() / pattern.name(frames[i]), scene);
+      if (leaves) {
+        std::vector<LeafInstance> placed = posed_leaves(rig, pose);
+        scene.leaf_instances.clear();
+        for (LeafInstance& leaf : placed)
+          if (kept_leaves[leaf.leaf]) scene.leaf_instances.push_back(leaf);
+      }
+      write_scene(staging.path() / pattern.name(frames[i]), scene, write);
     }
     bar.finish();
     throw_if_cancelled(bar.progress());
     staging.commit();
-    std::printf("%s: %zu frames, %zu vertices each\n", (folder / pattern.name(frames.front())).string().c_str(),
-                frames.size(), skin.vertex_count());
+    std::printf("%s: %zu frames, each %zu bark vertices and %zu triangles, %s\n",
+                (folder / pattern.name(frames.front())).string().c_str(), frames.size(), skin.vertex_count(),
+                skin.mesh.triangles.size(), leaf_note.c_str());
   });
 }
 

@@ -7,7 +7,9 @@
 #include <string>
 
 #include "commands.h"
+#include "obj_axes.h"
 #include "terminal.h"
+#include "treekit/errors.h"
 #include "treekit/file_util.h"
 #include "treekit/hero_mesh.h"
 #include "treekit/leaves.h"
@@ -27,6 +29,8 @@ void add_fillet_command(CLI::App& app) {
     double max_error = 0.0;
     std::uint64_t max_voxels = 0;
     bool no_twigs = false;
+    bool leaves_given = false;
+    ObjUp up = ObjUp::Y;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -48,8 +52,12 @@ void add_fillet_command(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->excludes(faces);
   cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
-  cmd->add_option("--leaves", args->leaves, "Leaves as GLB instances, merged geometry, or none (OBJ and PLY always merge)")
-      ->check(CLI::IsMember({"instanced", "merged", "none"}));
+  cmd->add_option("--leaves", args->leaves,
+                  "Leaves as GLB instances, merged geometry, or none (OBJ merges them into its object \"leaves\"; "
+                  "PLY cannot mark them and leaves them out)")
+      ->check(CLI::IsMember({"instanced", "merged", "none"}))
+      ->each([args](const std::string&) { args->leaves_given = true; });
+  add_obj_up_write_option(*cmd, args->up);
   cmd->add_flag("--no-twigs", args->no_twigs, "Leave out the branches too thin for the voxels");
   cmd->add_option("--max-voxels", args->max_voxels,
                   "Refuse voxel sizes needing more narrow-band voxels than this (default: half the memory)");
@@ -59,8 +67,13 @@ void add_fillet_command(CLI::App& app) {
       "  treekit fillet tupelo.tree -o hero.ply --target-faces 200000 --no-twigs --leaves none\n"
       "  treekit fillet tupelo.tree -o hero.obj --voxel 0.01 --fillet 1.5 --vdb hero.vdb");
   cmd->callback([args] {
+    // Refuse an unknown extension, or leaves PLY cannot hold, before any work.
+    const bool ply = mesh_format(args->output) == MeshFormat::Ply;
+    const bool ply_drops_leaves = ply && args->leaves != "none";
+    if (ply_drops_leaves && args->leaves_given)
+      throw InvalidParameter("fillet: " + args->output +
+                             ": PLY cannot mark leaves apart from bark (write .obj or .glb, or --leaves none)");
     const Tree tree = read_tree(args->input);
-    (void)mesh_format(args->output);  // refuse an unknown extension before any work
     ProgressBar bar;
     HeroMeshOptions options;
     options.shape.voxel = args->voxel;
@@ -84,7 +97,7 @@ void add_fillet_command(CLI::App& app) {
     }
     scene.bark_color = tree.style.bark_color;
     scene.leaf_color = tree.style.leaf_color;
-    if (args->leaves != "none" && !tree.leaves.empty()) {
+    if (args->leaves != "none" && !ply_drops_leaves && !tree.leaves.empty()) {
       LeafPrototypeOptions prototype;
       prototype.aspect = tree.style.leaf_aspect;
       const LeafShape shape = tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade : tree.style.leaf_shape;
@@ -96,7 +109,10 @@ void add_fillet_command(CLI::App& app) {
       }
     }
     throw_if_cancelled(bar.progress());
-    write_scene(args->output, scene);
+    MeshWriteOptions write;
+    write.description = hero.twigs.empty() ? "hero mesh" : "hero mesh with twig tubes";
+    write.obj_up = args->up;
+    write_scene(args->output, scene, write);
     if (!args->vdb.empty()) {
       try {
         write_level_set(hero.field, args->vdb);
@@ -106,7 +122,14 @@ void add_fillet_command(CLI::App& app) {
       }
     }
     bar.finish();
-    std::printf("%s: %s\n", args->output.c_str(), summary_line(hero.summary).c_str());
+    const std::size_t leaves_written = scene.leaf_instances.empty() && scene.merged_leaves.empty()
+                                           ? 0
+                                           : (scene.leaf_instances.empty() ? tree.leaves.size() : scene.leaf_instances.size());
+    std::string leaves = " · " + std::to_string(leaves_written) + " leaves";
+    if (ply_drops_leaves && !tree.leaves.empty()) leaves += " (PLY cannot mark leaves: write .obj or .glb for them)";
+    else if (leaves_written)
+      leaves += scene.leaf_instances.empty() || mesh_format(args->output) != MeshFormat::Glb ? " (merged)" : " (instanced)";
+    std::printf("%s: %s%s\n", args->output.c_str(), summary_line(hero.summary).c_str(), leaves.c_str());
   });
 }
 

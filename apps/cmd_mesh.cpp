@@ -6,6 +6,7 @@
 #include <string>
 
 #include "commands.h"
+#include "obj_axes.h"
 #include "terminal.h"
 #include "treekit/errors.h"
 #include "treekit/leaves.h"
@@ -27,6 +28,8 @@ struct MeshArgs {
   std::string junctions = "stitch";
   std::string tip = "rounded";
   bool verify = false;
+  bool leaves_given = false;  // --leaves on the command line (PLY refuses leaves then)
+  ObjUp up = ObjUp::Y;
 };
 
 // The branches of the tube piece that holds `triangle`, as ids.
@@ -48,6 +51,9 @@ std::string piece_branches(const Tree& tree, const TubeMesh& tubes, std::uint32_
 
 void run_mesh(const MeshArgs& args) {
   const MeshFormat format = mesh_format(args.output);
+  const bool ply_drops_leaves = format == MeshFormat::Ply && args.leaves != "none";
+  if (ply_drops_leaves && args.leaves_given)
+    throw InvalidParameter("mesh: " + args.output + ": PLY cannot mark leaves apart from bark (write .obj or .glb, or --leaves none)");
   const Tree tree = read_tree(args.input);
   ProgressBar bar;
 
@@ -95,7 +101,7 @@ void run_mesh(const MeshArgs& args) {
   scene.bark_color = tree.style.bark_color;
   scene.leaf_color = tree.style.leaf_color;
   std::size_t leaf_count = 0;
-  if (args.leaves != "none" && !tree.leaves.empty()) {
+  if (args.leaves != "none" && !ply_drops_leaves && !tree.leaves.empty()) {
     Mesh prototype;
     if (args.leaf_shape.empty()) {
       const LeafShape shape = tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade : tree.style.leaf_shape;
@@ -117,11 +123,15 @@ void run_mesh(const MeshArgs& args) {
     }
   }
   throw_if_cancelled(bar.progress());
-  write_scene(args.output, scene);
+  MeshWriteOptions write;
+  write.description = "tube mesh";
+  write.obj_up = args.up;
+  write_scene(args.output, scene, write);
   bar.finish();
-  std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s\n", args.output.c_str(),
+  std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s%s\n", args.output.c_str(),
               tubes.mesh.triangles.size(), tubes.pieces.size(), leaf_count,
-              leaf_count == 0 ? "" : (scene.leaf_instances.empty() ? " (merged)" : " (instanced)"));
+              leaf_count == 0 ? "" : (scene.leaf_instances.empty() ? " (merged)" : " (instanced)"),
+              ply_drops_leaves && !tree.leaves.empty() ? " (PLY cannot mark leaves: write .obj or .glb for them)" : "");
 }
 
 }  // namespace
@@ -131,9 +141,12 @@ void add_mesh_command(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("mesh", "Tube meshes of a tree's branches, with leaves, to OBJ, PLY or GLB");
   cmd->add_option("input", args->input, "Tree file (.tree or .tree.json)")->required();
   cmd->add_option("-o,--output", args->output, "Mesh file: .obj, .ply or .glb")->required();
-  cmd->add_option("--leaves", args->leaves, "Leaves as GLB instances, merged geometry, or none (OBJ and PLY always merge)")
+  cmd->add_option("--leaves", args->leaves,
+                  "Leaves as GLB instances, merged geometry, or none (OBJ merges them into its object \"leaves\"; "
+                  "PLY cannot mark them and leaves them out)")
       ->check(CLI::IsMember({"instanced", "merged", "none"}))
-      ->default_str("instanced");
+      ->default_str("instanced")
+      ->each([args](const std::string&) { args->leaves_given = true; });
   cmd->add_option("--leaf-shape", args->leaf_shape, "Leaf prototype: quad, blade, or an OBJ/PLY file (default: the tree's style)");
   cmd->add_option("--max-level", args->max_level, "Leave out branches above this level (-1: all)")->default_str("-1");
   cmd->add_option("--tolerance", args->tolerance, "Largest distance from the mesh to the ideal tube, metres")
@@ -143,6 +156,7 @@ void add_mesh_command(CLI::App& app) {
       ->check(CLI::IsMember({"overlap", "stitch"}))
       ->default_str("stitch");
   cmd->add_option("--tip", args->tip, "Tip caps: rounded or flat")->check(CLI::IsMember({"rounded", "flat"}))->default_str("rounded");
+  add_obj_up_write_option(*cmd, args->up);
   cmd->add_flag("--verify", args->verify,
                 "Test every tube for self-intersections before writing, not only those whose axis turns by more than 90 degrees");
   cmd->footer(

@@ -7,6 +7,8 @@
 #include <numeric>
 #include <unordered_map>
 
+#include <glm/geometric.hpp>
+
 #include "treekit/decimate.h"
 #include "treekit/leaves.h"
 #include "treekit/mesh_check.h"
@@ -39,9 +41,59 @@ class StageClock {
   std::vector<HeroStage>& stages_;
 };
 
+// Closes every boundary loop of `mesh` with a fan around the loop's centroid, wound so the
+// piece stays consistently oriented. The rims are the tube rings cut at a shape's end: planar,
+// convex and buried in the hero surface, so the caps are never seen and the piece becomes a
+// closed solid that `treekit check` can prove.
+void cap_buried_rims(Mesh& mesh) {
+  auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
+  std::unordered_map<std::uint64_t, char> directed;
+  directed.reserve(3 * mesh.triangles.size());
+  for (const glm::uvec3& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) directed.emplace(key(t[k], t[(k + 1) % 3]), 0);
+  // Boundary edge a -> b (its reverse is missing): the cap runs b -> a. next[a] = b.
+  std::unordered_map<std::uint32_t, std::uint32_t> next;
+  std::vector<std::uint32_t> starts;
+  for (const glm::uvec3& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = t[k], b = t[(k + 1) % 3];
+      if (directed.count(key(b, a))) continue;
+      if (next.emplace(a, b).second) starts.push_back(a);
+    }
+  std::unordered_map<std::uint32_t, char> done;
+  const bool normals = !mesh.normals.empty(), uvs = !mesh.uvs.empty();
+  for (std::uint32_t start : starts) {
+    if (done.count(start)) continue;
+    std::vector<std::uint32_t> loop;
+    for (std::uint32_t v = start; !done.count(v);) {
+      done.emplace(v, 1);
+      loop.push_back(v);
+      const auto it = next.find(v);
+      if (it == next.end()) break;
+      v = it->second;
+    }
+    if (loop.size() < 3) continue;
+    glm::vec3 centre(0.0f);
+    glm::vec2 uv(0.0f);
+    for (std::uint32_t v : loop) {
+      centre += mesh.positions[v];
+      if (uvs) uv += mesh.uvs[v];
+    }
+    centre /= float(loop.size());
+    glm::vec3 area(0.0f);  // the loop's vector area: the cap faces along -area
+    for (std::size_t i = 0; i < loop.size(); ++i)
+      area += glm::cross(mesh.positions[loop[i]] - centre, mesh.positions[loop[(i + 1) % loop.size()]] - centre);
+    const auto c = static_cast<std::uint32_t>(mesh.positions.size());
+    mesh.positions.push_back(centre);
+    if (normals) mesh.normals.push_back(glm::length(area) > 0.0f ? -glm::normalize(area) : glm::vec3(0, 0, -1));
+    if (uvs) mesh.uvs.push_back(uv / float(loop.size()));
+    for (std::size_t i = 0; i < loop.size(); ++i) mesh.triangles.emplace_back(loop[(i + 1) % loop.size()], loop[i], c);
+  }
+}
+
 // The tube triangles outside the voxelized parts: everything of a branch that is not a
-// shape, and of a shape only what lies beyond its cut (the open rim sits at the cut,
-// where the shape's round tip cap covers it).
+// shape, and of a shape only what lies beyond its cut (the rim at the cut, where the shape's
+// round tip cap covers it, is capped).
 Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptions& options) {
   TubeOptions tube_options;
   tube_options.tolerance = options.tube_tolerance;
@@ -75,6 +127,7 @@ Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptio
     }
     out.triangles.push_back(n);
   }
+  cap_buried_rims(out);
   return out;
 }
 

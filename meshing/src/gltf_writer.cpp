@@ -69,14 +69,16 @@ std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions
   gltf::Builder b;
   const int bark_material = b.material("bark", scene.bark_color, 0.9, false);
   const bool leaves = !scene.merged_leaves.empty() || (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty());
-  const int leaf_material = leaves ? b.material("leaf", scene.leaf_color, 0.7, true) : -1;
-  if (!scene.bark.empty()) add_scene_node(b, "bark", add_mesh(b, "bark", to_y_up(split_uv_seams(scene.bark, scene.bark_uv_poles)), bark_material, options));
+  const int leaf_material = leaves ? b.material("leaves", scene.leaf_color, 0.7, true) : -1;
+  if (!scene.bark.empty())
+    add_scene_node(b, "bark",
+                   add_mesh(b, "bark", to_y_up(split_for_render(scene.bark, scene.bark_uv_poles).mesh), bark_material, options));
   if (!scene.merged_leaves.empty())
     add_scene_node(b, "leaves", add_mesh(b, "leaves", to_y_up(scene.merged_leaves), leaf_material, options));
   if (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty()) {
     // The prototype stays in its own space; each instance maps it into Y-up world space:
     // world' = C p + (C R) s v, C the Z-up to Y-up rotation.
-    const int prototype = add_mesh(b, "leaf", scene.leaf_prototype, leaf_material, options);
+    const int prototype = add_mesh(b, "leaves", scene.leaf_prototype, leaf_material, options);
     const std::size_t n = scene.leaf_instances.size();
     std::vector<glm::vec3> translation(n), scale(n);
     std::vector<glm::vec4> rotation(n);
@@ -87,7 +89,7 @@ std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions
       rotation[i] = {q.x, q.y, q.z, q.w};
       scale[i] = glm::vec3(inst.scale);
     }
-    tinygltf::Node& instances = add_scene_node(b, "leaf_instances", prototype);
+    tinygltf::Node& instances = add_scene_node(b, "leaves", prototype);
     tinygltf::Value::Object attributes;
     attributes["TRANSLATION"] = tinygltf::Value(b.vec3(translation, 0, false));
     attributes["ROTATION"] = tinygltf::Value(b.data(rotation, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, 0));

@@ -261,6 +261,18 @@ std::vector<std::array<std::uint32_t, 2>> self_intersecting_pairs(const Mesh& me
   return detail::intersecting_pairs(mesh, all, limit);
 }
 
+MeshCheckReport check_mesh_parts(const MeshParts& parts, const MeshCheckOptions& options) {
+  MeshCheckReport report = check_mesh(parts.bark, options);
+  if (!parts.leaves.empty()) {
+    MeshCheckOptions cards;
+    cards.check_self_intersections = false;
+    cards.max_components_listed = 0;
+    report.leaf_triangles = parts.leaves.triangles.size();
+    report.leaf_cards = check_mesh(parts.leaves, cards).components.size();
+  }
+  return report;
+}
+
 std::string to_json(const MeshCheckReport& report) {
   using nlohmann::json;
   json components = json::array();
@@ -308,6 +320,7 @@ std::string to_json(const MeshCheckReport& report) {
         {"histogram", report.min_angle_histogram}}},
       {"dihedral",
        {{"mean", report.dihedral_mean}, {"p99", report.dihedral_p99}, {"max", report.dihedral_max}, {"edges", report.dihedral_edges}}},
+      {"leaves", {{"triangles", report.leaf_triangles}, {"cards", report.leaf_cards}}},
       {"components", components}};
   return out.dump(2) + "\n";
 }
@@ -319,6 +332,9 @@ std::string to_text(const MeshCheckReport& report) {
   s << "smallest angle " << report.min_angle_min << " deg (mean " << report.min_angle_mean << "), dihedral p99 "
     << report.dihedral_p99 << " deg, max " << report.dihedral_max << " deg\n";
   if (!report.self_intersections_checked) s << "self-intersections not checked\n";
+  if (report.leaf_cards > 0)
+    s << "leaves: " << report.leaf_cards << " leaf cards (" << report.leaf_triangles
+      << " triangles), open by design, not checked\n";
   std::size_t shown = 0;
   for (const ComponentReport& c : report.components) {
     if (c.passed()) continue;
@@ -330,9 +346,11 @@ std::string to_text(const MeshCheckReport& report) {
     for (std::size_t i = 0; i < c.problems.size(); ++i) s << (i ? "; " : " ") << c.problems[i];
     s << "\n";
   }
-  s << (report.passed() ? "passed: every component is closed, manifold, outward oriented and free of self-intersections\n"
-                        : "FAILED: " + std::to_string(report.failed_components()) + " of " +
-                              std::to_string(report.components.size()) + " components\n");
+  if (report.triangles == 0) s << "FAILED: no triangles to check\n";
+  else
+    s << (report.passed() ? "passed: every component is closed, manifold, outward oriented and free of self-intersections\n"
+                          : "FAILED: " + std::to_string(report.failed_components()) + " of " +
+                                std::to_string(report.components.size()) + " components\n");
   return s.str();
 }
 

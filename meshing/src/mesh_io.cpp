@@ -8,7 +8,10 @@
 #include <string>
 #include <string_view>
 #include <map>
+#include <numeric>
 #include <tuple>
+
+#include <glm/geometric.hpp>
 
 #include "treekit/errors.h"
 #include "treekit/file_util.h"
@@ -229,6 +232,76 @@ CornerUvs corner_uvs(const Mesh& m, const std::vector<std::uint32_t>& poles) {
   return c;
 }
 
+// Normals per triangle corner: the vertex normal where it serves the face, else (a tip
+// cone's apex, a missing or zero normal) the mean of the triangle's other two vertex
+// normals, else the face normal. `changed` marks corners whose normal differs from their
+// vertex's.
+struct CornerNormals {
+  std::vector<glm::vec3> normal;  // 3 per triangle
+  std::vector<char> changed;
+};
+
+constexpr float kCornerNormalCos = 0.5f;  // 60 degrees
+constexpr float kMeanNormalCos = 0.9f;    // 26 degrees
+
+glm::vec3 unit_or_zero(glm::vec3 v) {
+  const float len = glm::length(v);
+  return len > 0.0f && std::isfinite(len) ? v / len : glm::vec3(0.0f);
+}
+
+CornerNormals corner_normals(const Mesh& m) {
+  CornerNormals c;
+  c.normal.resize(3 * m.triangles.size());
+  c.changed.assign(3 * m.triangles.size(), 0);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+    const glm::uvec3 tri = m.triangles[t];
+    const glm::vec3 face = unit_or_zero(
+        glm::cross(m.positions[tri[1]] - m.positions[tri[0]], m.positions[tri[2]] - m.positions[tri[0]]));
+    glm::vec3 vn[3];
+    for (int k = 0; k < 3; ++k) vn[k] = unit_or_zero(m.normals[tri[k]]);
+    for (int k = 0; k < 3; ++k) {
+      c.normal[3 * t + k] = m.normals[tri[k]];
+      if (face == glm::vec3(0.0f) || glm::dot(vn[k], face) >= kCornerNormalCos) continue;
+      // The other corners' mean keeps a cone's tip smooth; where it is far from the face
+      // (the rim of a flat cap with smooth side normals), the face itself.
+      glm::vec3 n = unit_or_zero(vn[(k + 1) % 3] + vn[(k + 2) % 3]);
+      if (glm::dot(n, face) < kMeanNormalCos) n = face;
+      c.normal[3 * t + k] = n;
+      c.changed[3 * t + k] = 1;
+    }
+  }
+  return c;
+}
+
+// Z up (treekit) to Y up (OBJ's convention) and back: -90 and +90 degrees about x.
+glm::vec3 z_up_to_y_up(glm::vec3 v) { return {v.x, v.z, -v.y}; }
+glm::vec3 y_up_to_z_up(glm::vec3 v) { return {v.x, -v.z, v.y}; }
+
+bool is_leaf_name(std::string_view name) {
+  const std::string n = lower(std::string(trim(name)));
+  return n == "leaves" || n == "leaf";
+}
+
+// The triangles of `m` that `keep` selects, with only the vertices they use (in their order).
+Mesh select_triangles(const Mesh& m, const std::vector<char>& keep, bool value) {
+  std::vector<std::uint32_t> index(m.positions.size(), UINT32_MAX);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    if (bool(keep[t]) == value)
+      for (int k = 0; k < 3; ++k) index[m.triangles[t][k]] = 0;
+  Mesh out;
+  for (std::size_t v = 0; v < m.positions.size(); ++v) {
+    if (index[v] == UINT32_MAX) continue;
+    index[v] = static_cast<std::uint32_t>(out.positions.size());
+    out.positions.push_back(m.positions[v]);
+    if (!m.normals.empty()) out.normals.push_back(m.normals[v]);
+    if (!m.uvs.empty()) out.uvs.push_back(m.uvs[v]);
+  }
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    if (bool(keep[t]) == value)
+      out.triangles.emplace_back(index[m.triangles[t][0]], index[m.triangles[t][1]], index[m.triangles[t][2]]);
+  return out;
+}
+
 template <typename T>
 void put(std::string& out, T v) {
   static_assert(std::endian::native == std::endian::little, "PLY writer assumes a little-endian host");
@@ -247,16 +320,10 @@ MeshFormat mesh_format(const std::filesystem::path& path) {
   throw FileError(path.string() + ": unknown mesh format '" + ext + "' (expected .obj, .ply or .glb)");
 }
 
-Mesh read_mesh(const std::filesystem::path& path) {
-  switch (mesh_format(path)) {
-    case MeshFormat::Obj: return read_obj(path);
-    case MeshFormat::Ply: return read_ply(path);
-    case MeshFormat::Glb: break;
-  }
-  throw FileError(path.string() + ": reading GLB is not supported (read OBJ or PLY)");
-}
+namespace {
 
-Mesh read_obj(const std::filesystem::path& path) {
+// An OBJ file in treekit's axes; `leaf`, when given, gets a flag per triangle.
+Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions& options, std::vector<char>* leaf) {
   const std::string text = read_file_text(path);
   if (text.find('\0') != std::string::npos) fail(path, 0, "not a text file (OBJ expected)");
   Mesh mesh;
@@ -268,6 +335,12 @@ Mesh read_obj(const std::filesystem::path& path) {
   std::size_t pos = 0;
   std::vector<std::uint32_t> corner_v;
   std::vector<std::int64_t> corner_t, corner_n;
+  bool leaf_object = false, leaf_group = false, leaf_material = false;
+  std::vector<std::pair<std::uint32_t, std::int64_t>> uv_corners, normal_corners;  // (vertex, index) per corner
+  const std::string_view first_line = std::string_view(text).substr(0, text.find('\n'));
+  const bool z_up = options.obj_up == ObjUp::Z ||
+                    (options.obj_up == ObjUp::Auto && first_line.starts_with("# treekit") &&
+                     first_line.find("Z up") != std::string_view::npos);
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
     if (end == std::string::npos) end = text.size();
@@ -315,11 +388,22 @@ Mesh read_obj(const std::filesystem::path& path) {
       }
       for (std::size_t k = 0; k < corner_v.size(); ++k) {
         const std::uint32_t v = corner_v[k];
-        if (corner_t[k] >= 0 && uv_of[v] < 0) uv_of[v] = corner_t[k], any_uv = true;
-        if (corner_n[k] >= 0 && normal_of[v] < 0) normal_of[v] = corner_n[k], any_normal = true;
+        if (corner_t[k] >= 0) uv_corners.emplace_back(v, corner_t[k]);
+        if (corner_n[k] >= 0) normal_corners.emplace_back(v, corner_n[k]);
       }
-      for (std::size_t k = 1; k + 1 < corner_v.size(); ++k) mesh.triangles.emplace_back(corner_v[0], corner_v[k], corner_v[k + 1]);
-    } else if (key == "vp" || key == "o" || key == "g" || key == "s" || key == "usemtl" || key == "mtllib" ||
+      for (std::size_t k = 1; k + 1 < corner_v.size(); ++k) {
+        mesh.triangles.emplace_back(corner_v[0], corner_v[k], corner_v[k + 1]);
+        if (leaf) leaf->push_back(leaf_object || leaf_group || leaf_material);
+      }
+    } else if (key == "o") {
+      leaf_object = t.size() > 1 && is_leaf_name(line.substr(1));
+      leaf_group = false;
+    } else if (key == "g") {
+      leaf_group = false;
+      for (std::size_t k = 1; k < t.size(); ++k) leaf_group = leaf_group || is_leaf_name(t[k]);
+    } else if (key == "usemtl") {
+      leaf_material = t.size() > 1 && is_leaf_name(line.substr(6));
+    } else if (key == "vp" || key == "s" || key == "mtllib" ||
                key == "l" || key == "p" || key == "cstype" || key == "deg" || key == "curv" || key == "parm" ||
                key == "end") {
       continue;
@@ -328,10 +412,30 @@ Mesh read_obj(const std::filesystem::path& path) {
     }
   }
   if (mesh.positions.empty()) fail(path, 0, "no vertices (not an OBJ mesh)");
+  // A vertex takes the UV and normal most of its corners use (ties: the lowest index), so a
+  // corner given its own (across a seam, at a cone's apex) does not speak for the vertex.
+  auto most_used = [](std::vector<std::pair<std::uint32_t, std::int64_t>>& corners, std::vector<std::int64_t>& of) {
+    std::sort(corners.begin(), corners.end());
+    std::vector<std::size_t> best_count(of.size(), 0);
+    for (std::size_t i = 0; i < corners.size();) {
+      std::size_t j = i;
+      while (j < corners.size() && corners[j] == corners[i]) ++j;
+      const std::uint32_t v = corners[i].first;
+      if (j - i > best_count[v]) best_count[v] = j - i, of[v] = corners[i].second;
+      i = j;
+    }
+    return !corners.empty();
+  };
+  any_uv = most_used(uv_corners, uv_of);
+  any_normal = most_used(normal_corners, normal_of);
   if (any_uv) {
     mesh.uvs.resize(mesh.positions.size(), glm::vec2(0.0f));
     for (std::size_t v = 0; v < mesh.positions.size(); ++v)
       if (uv_of[v] >= 0) mesh.uvs[v] = uvs[static_cast<std::size_t>(uv_of[v])];
+  }
+  if (!z_up) {
+    for (glm::vec3& p : mesh.positions) p = y_up_to_z_up(p);
+    for (glm::vec3& n : normals) n = y_up_to_z_up(n);
   }
   if (any_normal) {
     mesh.normals.resize(mesh.positions.size(), glm::vec3(0, 0, 1));
@@ -339,6 +443,38 @@ Mesh read_obj(const std::filesystem::path& path) {
       if (normal_of[v] >= 0) mesh.normals[v] = normals[static_cast<std::size_t>(normal_of[v])];
   }
   return mesh;
+}
+
+}  // namespace
+
+Mesh read_mesh(const std::filesystem::path& path, const MeshReadOptions& options) {
+  switch (mesh_format(path)) {
+    case MeshFormat::Obj: return read_obj(path, options);
+    case MeshFormat::Ply: return read_ply(path);
+    case MeshFormat::Glb: break;
+  }
+  throw FileError(path.string() + ": reading GLB is not supported (read OBJ or PLY)");
+}
+
+Mesh read_obj(const std::filesystem::path& path, const MeshReadOptions& options) {
+  return read_obj_triangles(path, options, nullptr);
+}
+
+MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptions& options) {
+  MeshParts parts;
+  if (mesh_format(path) != MeshFormat::Obj) {
+    parts.bark = read_mesh(path, options);
+    return parts;
+  }
+  std::vector<char> leaf;
+  const Mesh all = read_obj_triangles(path, options, &leaf);
+  if (std::find(leaf.begin(), leaf.end(), 1) == leaf.end()) {
+    parts.bark = all;
+    return parts;
+  }
+  parts.bark = select_triangles(all, leaf, false);
+  parts.leaves = select_triangles(all, leaf, true);
+  return parts;
 }
 
 Mesh read_ply(const std::filesystem::path& path) {
@@ -493,26 +629,49 @@ Mesh read_ply(const std::filesystem::path& path) {
   return mesh;
 }
 
-Mesh split_uv_seams(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
-  if (mesh.uvs.empty()) return mesh;
-  const CornerUvs corners = corner_uvs(mesh, poles);
-  Mesh out = mesh;
-  std::map<std::tuple<std::uint32_t, float, float>, std::uint32_t> copies;
-  for (std::size_t t = 0; t < out.triangles.size(); ++t)
+RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
+  const bool uvs = !mesh.uvs.empty(), normals = !mesh.normals.empty();
+  const CornerUvs corner_uv = uvs ? corner_uvs(mesh, poles) : CornerUvs{};
+  const CornerNormals corner_n = normals ? corner_normals(mesh) : CornerNormals{};
+  RenderMesh out;
+  out.mesh = mesh;
+  out.source.resize(mesh.positions.size());
+  std::iota(out.source.begin(), out.source.end(), 0u);
+  // Each vertex keeps its index, with the UV and normal of its first corner; a later corner
+  // that needs others gets a copy appended (one per distinct pair). So no vertex is left
+  // unused where a triangle used it, and vertex i of the input is vertex i of the output.
+  std::vector<char> claimed(mesh.positions.size(), 0);
+  std::map<std::tuple<std::uint32_t, float, float, float, float, float>, std::uint32_t> copies;
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k) {
-      if (!corners.changed[3 * t + k]) continue;
+      const std::size_t c = 3 * t + k;
       const std::uint32_t v = mesh.triangles[t][k];
-      const glm::vec2 uv = corners.uv[3 * t + k];
-      auto [it, inserted] = copies.try_emplace({v, uv.x, uv.y}, static_cast<std::uint32_t>(out.positions.size()));
-      if (inserted) {
-        out.positions.push_back(mesh.positions[v]);
-        if (!out.normals.empty()) out.normals.push_back(mesh.normals[v]);
-        out.uvs.push_back(uv);
+      const glm::vec2 uv = uvs ? corner_uv.uv[c] : glm::vec2(0.0f);
+      const glm::vec3 n = normals ? corner_n.normal[c] : glm::vec3(0.0f);
+      if (!claimed[v]) {
+        claimed[v] = 1;
+        if (uvs) out.mesh.uvs[v] = uv;
+        if (normals) out.mesh.normals[v] = n;
+        continue;
       }
-      out.triangles[t][k] = it->second;
+      if ((!uvs || out.mesh.uvs[v] == uv) && (!normals || out.mesh.normals[v] == n)) continue;
+      auto [it, inserted] = copies.try_emplace({v, uv.x, uv.y, n.x, n.y, n.z}, 0u);
+      if (inserted) {
+        it->second = static_cast<std::uint32_t>(out.mesh.positions.size());
+        out.mesh.positions.push_back(mesh.positions[v]);
+        if (normals) out.mesh.normals.push_back(n);
+        if (uvs) out.mesh.uvs.push_back(uv);
+        out.source.push_back(v);
+      }
+      out.mesh.triangles[t][k] = it->second;
     }
   return out;
 }
+
+namespace {
+void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, const std::vector<std::uint32_t>& poles,
+                          const MeshWriteOptions& options);
+}  // namespace
 
 void write_mesh(const std::filesystem::path& path, const Mesh& bark, const MeshWriteOptions& options) {
   MeshScene scene;
@@ -524,14 +683,12 @@ void write_scene(const std::filesystem::path& path, const MeshScene& scene, cons
   switch (mesh_format(path)) {
     case MeshFormat::Obj: write_obj(path, scene, options); return;
     case MeshFormat::Glb: write_glb(path, scene, options); return;
-    case MeshFormat::Ply: {
-      // append() keeps an attribute only when both sides have it: skip empty parts.
-      Mesh all = scene.bark;
-      if (!scene.merged_leaves.empty()) append(all, scene.merged_leaves);
-      if (!scene.leaf_instances.empty()) append(all, merge_leaves(scene.leaf_prototype, scene.leaf_instances));
-      write_ply(path, all, options);
+    case MeshFormat::Ply:
+      if (!scene.merged_leaves.empty() || !scene.leaf_instances.empty())
+        throw InvalidParameter(path.string() +
+                               ": PLY cannot mark leaves apart from bark (write .obj or .glb, or leave the leaves out)");
+      write_ply_with_poles(path, scene.bark, scene.bark_uv_poles, options);
       return;
-    }
   }
 }
 
@@ -540,14 +697,18 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
   const bool leaves = !scene.merged_leaves.empty() || !instanced.empty();
   std::filesystem::path mtl = path;
   mtl.replace_extension(".mtl");
-  std::string out = "# treekit tube mesh, Z up, metres\nmtllib " + mtl.filename().string() + "\n";
+  const bool z_up = options.obj_up == ObjUp::Z;
+  std::string out = "# treekit " + options.description + ", " + (z_up ? "Z" : "Y") + " up, metres\nmtllib " +
+                    mtl.filename().string() + "\n";
   std::uint32_t v_base = 1, vt_base = 1, vn_base = 1;
   auto emit = [&](const char* name, const Mesh& m, const std::vector<std::uint32_t>& poles) {
     if (m.empty()) return;
     const bool normals = options.normals && !m.normals.empty();
     const bool uvs = options.uvs && !m.uvs.empty();
     out += std::string("o ") + name + "\nusemtl " + name + "\n";
-    for (const glm::vec3& p : m.positions) {
+    auto axes = [z_up](glm::vec3 v) { return z_up ? v : z_up_to_y_up(v); };
+    for (const glm::vec3& position : m.positions) {
+      const glm::vec3 p = axes(position);
       out += "v ";
       append_text(out, p.x);
       out += ' ';
@@ -556,8 +717,30 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
       append_text(out, p.z);
       out += '\n';
     }
+    // Normals: one per vertex, plus one for each corner whose vertex normal cannot serve its
+    // face (a tip cone's apex), so positions stay shared and shading is right.
+    std::vector<glm::vec3> vns;
+    std::vector<glm::uvec3> tri_vn;
+    if (normals) {
+      vns = m.normals;
+      const CornerNormals corners = corner_normals(m);
+      std::map<std::tuple<float, float, float>, std::uint32_t> extra;
+      tri_vn.reserve(m.triangles.size());
+      for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+        glm::uvec3 tn = m.triangles[t];
+        for (int k = 0; k < 3; ++k) {
+          if (!corners.changed[3 * t + k]) continue;
+          const glm::vec3 n = corners.normal[3 * t + k];
+          auto [it, inserted] = extra.try_emplace({n.x, n.y, n.z}, static_cast<std::uint32_t>(vns.size()));
+          if (inserted) vns.push_back(n);
+          tn[k] = it->second;
+        }
+        tri_vn.push_back(tn);
+      }
+    }
     if (normals)
-      for (const glm::vec3& n : m.normals) {
+      for (const glm::vec3& normal : vns) {
+        const glm::vec3 n = axes(normal);
         out += "vn ";
         append_text(out, n.x);
         out += ' ';
@@ -604,14 +787,14 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
           if (uvs) append_text(out, tri_vt[i][k] + vt_base);
           if (normals) {
             out += '/';
-            append_text(out, m.triangles[i][k] + vn_base);
+            append_text(out, tri_vn[i][k] + vn_base);
           }
         }
       }
       out += '\n';
     }
     v_base += static_cast<std::uint32_t>(m.positions.size());
-    if (normals) vn_base += static_cast<std::uint32_t>(m.normals.size());
+    if (normals) vn_base += static_cast<std::uint32_t>(vns.size());
     if (uvs) vt_base += static_cast<std::uint32_t>(vts.size());
   };
   emit("bark", scene.bark, scene.bark_uv_poles);
@@ -634,15 +817,23 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
   write_file_atomically(path, out);
 }
 
-void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& options) {
+namespace {
+
+void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, const std::vector<std::uint32_t>& poles,
+                          const MeshWriteOptions& options) {
   const bool normals = options.normals && !mesh.normals.empty();
   const bool uvs = options.uvs && !mesh.uvs.empty();
-  std::string out = "ply\nformat binary_little_endian 1.0\ncomment treekit tube mesh, Z up, metres\nelement vertex " +
-                    std::to_string(mesh.positions.size()) + "\nproperty float x\nproperty float y\nproperty float z\n";
+  std::string out = "ply\nformat binary_little_endian 1.0\ncomment treekit " + options.description +
+                    ", Z up, metres\nelement vertex " + std::to_string(mesh.positions.size()) +
+                    "\nproperty float x\nproperty float y\nproperty float z\n";
   if (normals) out += "property float nx\nproperty float ny\nproperty float nz\n";
   if (uvs) out += "property float s\nproperty float t\n";
-  out += "element face " + std::to_string(mesh.triangles.size()) + "\nproperty list uchar int vertex_indices\nend_header\n";
-  out.reserve(out.size() + mesh.positions.size() * 32 + mesh.triangles.size() * 13);
+  out += "element face " + std::to_string(mesh.triangles.size()) + "\nproperty list uchar int vertex_indices\n";
+  // Per-vertex UVs jump at the tube seam; each face's corner UVs are continuous.
+  if (uvs) out += "property list uchar float texcoord\n";
+  out += "end_header\n";
+  const CornerUvs corners = uvs ? corner_uvs(mesh, poles) : CornerUvs{};
+  out.reserve(out.size() + mesh.positions.size() * 32 + mesh.triangles.size() * (uvs ? 38 : 13));
   for (std::size_t v = 0; v < mesh.positions.size(); ++v) {
     for (int k = 0; k < 3; ++k) put(out, mesh.positions[v][k]);
     if (normals)
@@ -650,11 +841,23 @@ void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
     if (uvs)
       for (int k = 0; k < 2; ++k) put(out, mesh.uvs[v][k]);
   }
-  for (const glm::uvec3& t : mesh.triangles) {
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
     put(out, std::uint8_t{3});
-    for (int k = 0; k < 3; ++k) put(out, static_cast<std::int32_t>(t[k]));
+    for (int k = 0; k < 3; ++k) put(out, static_cast<std::int32_t>(mesh.triangles[f][k]));
+    if (!uvs) continue;
+    put(out, std::uint8_t{6});
+    for (int k = 0; k < 3; ++k) {
+      put(out, corners.uv[3 * f + k].x);
+      put(out, corners.uv[3 * f + k].y);
+    }
   }
   write_file_atomically(path, out);
+}
+
+}  // namespace
+
+void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& options) {
+  write_ply_with_poles(path, mesh, {}, options);
 }
 
 }  // namespace treekit

@@ -488,4 +488,25 @@ std::vector<LeafInstance> posed_leaves(const SkinRig& rig, const SkinPose& pose,
   return out;
 }
 
+std::vector<char> carried_leaves(const SkinBinding& skin, const Tree& rest, const CarriedLeavesOptions& options) {
+  // How far along each branch its influences reach. Only the far end tells: a child's base
+  // is carried by its parent's blend, and a coarse tube has vertices at few parameters.
+  std::vector<float> hi(rest.branches.size(), -1.0f);
+  for (const SkinInfluence& in : skin.influences) {
+    if (in.branch >= rest.branches.size() || !(in.weight > 0.0f)) continue;
+    hi[in.branch] = std::max(hi[in.branch], in.u);
+  }
+  std::unordered_map<std::uint32_t, std::size_t> index_of;
+  for (std::size_t b = 0; b < rest.branches.size(); ++b) index_of.emplace(rest.branches[b].id, b);
+  std::vector<char> kept(rest.leaves.size(), 0);
+  for (std::size_t i = 0; i < rest.leaves.size(); ++i) {
+    const auto found = index_of.find(rest.leaves[i].branch);
+    if (found == index_of.end()) continue;
+    const std::size_t b = found->second;
+    const float u = rest.leaves[i].u;
+    kept[i] = hi[b] >= 0.0f && u <= hi[b] + options.margin;
+  }
+  return kept;
+}
+
 }  // namespace treekit

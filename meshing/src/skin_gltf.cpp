@@ -82,6 +82,9 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
       throw InvalidParameter("glb: animation times must be finite and increasing (frame " + std::to_string(f) + ")");
   }
   if (options.cvs_per_joint < 1) throw InvalidParameter("glb: cvs_per_joint must be at least 1");
+  if (!options.leaves_kept.empty() && options.leaves_kept.size() != rest.leaves.size())
+    throw InvalidParameter("glb: leaves_kept has " + std::to_string(options.leaves_kept.size()) + " entries for " +
+                           std::to_string(rest.leaves.size()) + " leaves");
   const bool with_leaves = !leaf_prototype.empty() && !rest.leaves.empty();
 
   // Branches that need joints: those holding vertices or leaves, and their ancestors.
@@ -93,6 +96,7 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
     std::unordered_map<std::uint32_t, std::int32_t> index_of;
     for (std::size_t b = 0; b < branch_count; ++b) index_of.emplace(rest.branches[b].id, static_cast<std::int32_t>(b));
     for (std::size_t i = 0; i < rest.leaves.size(); ++i) {
+      if (!options.leaves_kept.empty() && !options.leaves_kept[i]) continue;
       const auto found = index_of.find(rest.leaves[i].branch);
       leaf_branch[i] = found == index_of.end() ? -1 : found->second;
       if (leaf_branch[i] >= 0) jointed[static_cast<std::size_t>(leaf_branch[i])] = 1;
@@ -263,13 +267,11 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   });
 
   Builder b;
-  // Mesh with its UV seam split (new vertices copy their original's skinning).
-  const Mesh split = split_uv_seams(skin.mesh);
-  std::vector<std::uint32_t> original(split.positions.size());
-  for (std::size_t v = 0; v < vertex_count; ++v) original[v] = static_cast<std::uint32_t>(v);
-  for (std::size_t t = 0; t < split.triangles.size(); ++t)
-    for (int k = 0; k < 3; ++k)
-      if (split.triangles[t][k] >= vertex_count) original[split.triangles[t][k]] = skin.mesh.triangles[t][k];
+  // Vertices split where UVs or normals differ per corner (copies keep their original's
+  // skinning), unused ones dropped.
+  const RenderMesh render = split_for_render(skin.mesh);
+  const Mesh& split = render.mesh;
+  const std::vector<std::uint32_t>& original = render.source;
   std::vector<glm::vec3> positions(split.positions.size()), normals;
   for (std::size_t v = 0; v < positions.size(); ++v) positions[v] = to_y_up(split.positions[v]);
   std::vector<std::array<std::uint16_t, 4>> joints_attr(positions.size());
@@ -375,7 +377,7 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
     }
     tinygltf::Primitive lp;
     lp.mode = TINYGLTF_MODE_TRIANGLES;
-    lp.material = b.material("leaf", options.leaf_color, 0.7, true);
+    lp.material = b.material("leaves", options.leaf_color, 0.7, true);
     lp.attributes["POSITION"] = b.vec3(leaf_prototype.positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
     if (!leaf_prototype.normals.empty()) {
       std::vector<glm::vec3> n;
@@ -385,7 +387,7 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
     if (!leaf_prototype.uvs.empty()) lp.attributes["TEXCOORD_0"] = b.uvs(leaf_prototype.uvs);
     lp.indices = b.indices(leaf_prototype.triangles);
     tinygltf::Mesh leaf_mesh;
-    leaf_mesh.name = "leaf";
+    leaf_mesh.name = "leaves";
     leaf_mesh.primitives.push_back(lp);
     b.model().meshes.push_back(leaf_mesh);
     const int leaf_mesh_index = static_cast<int>(b.model().meshes.size() - 1);

@@ -208,5 +208,14 @@ TEST(MeshCheck, OutOfRangeIndexIsBadInput) {
   EXPECT_THROW(check_mesh(m), InvalidParameter);
 }
 
+// Regression: a mesh with no triangles passed (there was nothing to fail).
+TEST(MeshCheck, AMeshWithNoTrianglesFails) {
+  Mesh points;
+  points.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  const MeshCheckReport report = check_mesh(points);
+  EXPECT_FALSE(report.passed());
+  EXPECT_NE(to_text(report).find("no triangles"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace treekit

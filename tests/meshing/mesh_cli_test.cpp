@@ -7,6 +7,7 @@
 #include <fstream>
 #include <string>
 
+#include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
 #include <gtest/gtest.h>
 
@@ -131,6 +132,87 @@ TEST_F(MeshCli, BindHeroUsesOnlyTheVoxelizedBranches) {
       if (shapes.shape_of_branch[full.influences[i].branch] < 0) ++(on_hero[v] ? hero_on_tubes : twigs_on_tubes);
   EXPECT_EQ(hero_on_tubes, 0u);
   EXPECT_GT(twigs_on_tubes, 0u);
+}
+
+// Regression: `fillet` with default options wrote the hero, the twigs and the merged leaf
+// cards into one mesh, and `check` then failed it (the leaf cards are open; the twig tubes
+// continuing a voxelized branch were open at their buried rim).
+TEST_F(MeshCli, FilletWithDefaultOptionsWritesWhatCheckPasses) {
+  const Tree tree = testing::make_test_tree(3, 2);
+  write_tree(tree, path("t.tree"));
+  for (const char* name : {"hero.obj", "hero.ply"}) {
+    const CommandResult fillet = treekit("fillet " + path("t.tree") + " -o " + path(name));
+    ASSERT_EQ(fillet.status, 0) << fillet.out;
+    const CommandResult check = treekit("check " + path(name) + " --json");
+    EXPECT_EQ(check.status, 0) << name << ": " << check.out.substr(0, 2000);
+    const nlohmann::json j = nlohmann::json::parse(check.out);
+    EXPECT_TRUE(j["passed"].get<bool>());
+    // OBJ keeps the leaves as its object "leaves", counted apart; PLY cannot mark them.
+    EXPECT_EQ(j["leaves"]["cards"].get<std::size_t>(), std::string(name) == "hero.obj" ? tree.leaves.size() : 0u) << name;
+  }
+  // Asking PLY for leaves it cannot mark is refused before any work.
+  const CommandResult merged = treekit("fillet " + path("t.tree") + " -o " + path("m.ply") + " --leaves merged");
+  EXPECT_EQ(merged.status, 1);
+  EXPECT_NE(merged.out.find("PLY cannot mark leaves"), std::string::npos) << merged.out;
+  EXPECT_FALSE(fs::exists(path("m.ply")));
+  // `mesh` to PLY likewise: bark only by default, and check passes it.
+  ASSERT_EQ(treekit("mesh " + path("t.tree") + " -o " + path("tubes.ply")).status, 0);
+  EXPECT_EQ(treekit("check " + path("tubes.ply")).status, 0);
+}
+
+// Regression: `bind` bound leaf cards as bark ("vertices lie beyond every branch's reach"),
+// and `deform` then added the tree's leaves again: every leaf twice.
+TEST_F(MeshCli, BindLeavesOutLeafCardsAndDeformNeverDoublesLeaves) {
+  Tree tree = testing::make_test_tree(3, 2);
+  tree.style.leaf_shape = LeafShape::Quad;  // two triangles a card
+  write_tree(tree, path("t.tree"));
+  ASSERT_EQ(treekit("mesh " + path("t.tree") + " -o " + path("t.obj") + " --tolerance 0.01").status, 0);
+  const MeshParts parts = read_mesh_parts(path("t.obj"));
+  ASSERT_EQ(parts.leaves.triangles.size(), 2 * tree.leaves.size());
+  const CommandResult bind = treekit("bind " + path("t.obj") + " " + path("t.tree") + " -o " + path("t.skin"));
+  ASSERT_EQ(bind.status, 0) << bind.out;
+  EXPECT_NE(bind.out.find("leaf triangles left out"), std::string::npos) << bind.out;
+  EXPECT_EQ(bind.out.find("beyond every branch"), std::string::npos) << bind.out;
+  EXPECT_EQ(read_skin(path("t.skin")).vertex_count(), parts.bark.positions.size());
+  std::ofstream(path("breeze.json")) << R"({"wind": {"direction": [1, 0, 0], "speed": 4}})";
+  const CommandResult deform = treekit("deform " + path("t.skin") + " " + path("t.tree") + " --forces " +
+                                       path("breeze.json") + " --frames 3-3 -o " + path("d_%04d.obj"));
+  ASSERT_EQ(deform.status, 0) << deform.out;
+  const MeshParts frame = read_mesh_parts(path("d_0003.obj"));
+  EXPECT_EQ(frame.bark.triangles.size(), parts.bark.triangles.size());
+  EXPECT_EQ(frame.leaves.triangles.size(), parts.leaves.triangles.size());
+  EXPECT_NE(deform.out.find(std::to_string(tree.leaves.size()) + " leaves"), std::string::npos) << deform.out;
+}
+
+// Regression: after `fillet --no-twigs`, `deform` still wrote every leaf of the tree, most of
+// them floating far from any bark.
+TEST_F(MeshCli, DeformWritesOnlyLeavesOnBarkTheSkinCarries) {
+  Tree tree = testing::make_test_tree(6, 3);
+  tree.style.leaf_shape = LeafShape::Quad;  // two triangles a card
+  const std::size_t twig_leaves = tree.leaves.size();
+  for (const Branch& b : tree.branches)  // leaves on the voxelized limbs too
+    if (b.level == 1) tree.leaves.push_back({.branch = b.id, .u = 0.5f, .scale = 0.1f});
+  write_tree(tree, path("t.tree"));
+  ASSERT_EQ(treekit("fillet " + path("t.tree") + " -o " + path("hero.ply") + " --voxel 0.02 --no-twigs").status, 0);
+  ASSERT_EQ(treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("hero.skin") + " --hero --voxel 0.02")
+                .status, 0);
+  std::ofstream(path("breeze.json")) << R"({"wind": {"direction": [1, 0, 0], "speed": 4}})";
+  const CommandResult deform = treekit("deform " + path("hero.skin") + " " + path("t.tree") + " --forces " +
+                                       path("breeze.json") + " --frames 0-0 -o " + path("d_%04d.obj"));
+  ASSERT_EQ(deform.status, 0) << deform.out;
+  const MeshParts frame = read_mesh_parts(path("d_0000.obj"));
+  const std::size_t cards = frame.leaves.triangles.size() / 2;
+  EXPECT_GT(cards, 0u);
+  EXPECT_LE(cards, tree.leaves.size() - twig_leaves);
+  // Every leaf written touches bark: its nearest bark vertex is within a leaf's length.
+  for (std::size_t c = 0; c < cards; ++c) {
+    const glm::vec3 stalk = frame.leaves.positions[frame.leaves.triangles[2 * c][0]];
+    float nearest = 1e9f;
+    for (const glm::vec3& p : frame.bark.positions) nearest = std::min(nearest, glm::distance(p, stalk));
+    EXPECT_LT(nearest, 0.1f) << "leaf " << c;
+  }
+  EXPECT_NE(deform.out.find(std::to_string(cards) + " leaves (of " + std::to_string(tree.leaves.size())), std::string::npos)
+      << deform.out;
 }
 
 TEST_F(MeshCli, BindAndDeformRefuseBadInputWithNoOutput) {

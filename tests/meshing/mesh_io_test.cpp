@@ -3,6 +3,10 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
+#include <cstring>
+
+#include <glm/geometric.hpp>
 
 #include <gtest/gtest.h>
 #include <tiny_gltf.h>
@@ -55,7 +59,23 @@ TEST_F(MeshIo, ObjRoundTripKeepsTheWatertightMeshExactly) {
   const Mesh back = read_mesh(path("t.obj"));
   EXPECT_EQ(back.positions, tubes.mesh.positions);
   EXPECT_EQ(back.triangles, tubes.mesh.triangles);
-  EXPECT_EQ(back.normals, tubes.mesh.normals);
+  // Normals come back exactly wherever the vertex normal serves every face around it; the
+  // other corners are written with normals of their own (ObjGivesApexCornersTheirOwnNormals).
+  ASSERT_EQ(back.normals.size(), tubes.mesh.normals.size());
+  std::vector<char> serves(tubes.mesh.positions.size(), 1);
+  for (const glm::uvec3& t : tubes.mesh.triangles) {
+    const glm::vec3 f = glm::normalize(glm::cross(tubes.mesh.positions[t[1]] - tubes.mesh.positions[t[0]],
+                                                  tubes.mesh.positions[t[2]] - tubes.mesh.positions[t[0]]));
+    for (int k = 0; k < 3; ++k)
+      if (glm::dot(glm::normalize(tubes.mesh.normals[t[k]]), f) < 0.5f) serves[t[k]] = 0;
+  }
+  std::size_t exact = 0;
+  for (std::size_t v = 0; v < back.normals.size(); ++v)
+    if (serves[v]) {
+      EXPECT_EQ(back.normals[v], tubes.mesh.normals[v]) << "vertex " << v;
+      ++exact;
+    }
+  EXPECT_GT(exact, back.normals.size() / 3);
   ASSERT_EQ(back.uvs.size(), tubes.mesh.uvs.size());
   EXPECT_TRUE(check_mesh(back).passed());
   EXPECT_TRUE(fs::exists(path("t.mtl")));
@@ -121,15 +141,210 @@ TEST_F(MeshIo, GarbageIsRejectedNamingTheFileAndTheProblem) {
   EXPECT_THROW(read_mesh(path("missing.obj")), FileError);
 }
 
-TEST_F(MeshIo, SeamSplitGivesContinuousUvs) {
+// Unit face normal of triangle t.
+glm::vec3 face_normal(const Mesh& m, std::size_t t) {
+  const glm::uvec3 f = m.triangles[t];
+  return glm::normalize(glm::cross(m.positions[f[1]] - m.positions[f[0]], m.positions[f[2]] - m.positions[f[0]]));
+}
+
+// Tubes with cone tips: radius 0 at the end of every twig, so each tip is a single apex.
+TubeMesh tubes_with_apices() {
+  Tree tree = testing::make_test_tree(3, 2);
+  for (Branch& b : tree.branches)
+    if (b.parent >= 0) b.cvs.back().radius = 0.0f;
+  TubeOptions o;
+  o.tolerance = 0.01f;
+  return make_tubes(tree, o);
+}
+
+TEST_F(MeshIo, RenderSplitGivesContinuousUvsAndDropsNoVertexInUse) {
   const TubeMesh tubes = test_tubes();
-  const Mesh split = split_uv_seams(tubes.mesh, tubes.poles);
-  EXPECT_GT(split.positions.size(), tubes.mesh.positions.size());
-  EXPECT_EQ(split.triangles.size(), tubes.mesh.triangles.size());
-  for (const glm::uvec3& t : split.triangles) {
-    const float a = split.uvs[t[0]].x, b = split.uvs[t[1]].x, c = split.uvs[t[2]].x;
+  const RenderMesh split = split_for_render(tubes.mesh, tubes.poles);
+  EXPECT_GT(split.mesh.positions.size(), tubes.mesh.positions.size());
+  EXPECT_EQ(split.mesh.triangles.size(), tubes.mesh.triangles.size());
+  ASSERT_EQ(split.source.size(), split.mesh.positions.size());
+  for (std::size_t v = 0; v < split.source.size(); ++v) EXPECT_EQ(split.mesh.positions[v], tubes.mesh.positions[split.source[v]]);
+  for (const glm::uvec3& t : split.mesh.triangles) {
+    const float a = split.mesh.uvs[t[0]].x, b = split.mesh.uvs[t[1]].x, c = split.mesh.uvs[t[2]].x;
     EXPECT_LE(std::max({a, b, c}) - std::min({a, b, c}), 0.5f);
   }
+}
+
+// Regression: every pole (cap centre, apex) was copied per triangle and the original kept,
+// two unreferenced vertices per branch in tubes.glb.
+TEST_F(MeshIo, RenderSplitLeavesNoUnreferencedVertex) {
+  const TubeMesh tubes = test_tubes();
+  ASSERT_FALSE(tubes.poles.empty());
+  const RenderMesh split = split_for_render(tubes.mesh, tubes.poles);
+  std::vector<char> used(split.mesh.positions.size(), 0);
+  for (const glm::uvec3& t : split.mesh.triangles)
+    for (int k = 0; k < 3; ++k) used[t[k]] = 1;
+  EXPECT_EQ(std::count(used.begin(), used.end(), 0), 0);
+}
+
+// Regression: a tip cone's apex kept its normal along the branch axis, perpendicular to
+// every face around it (black slivers in renderers).
+TEST_F(MeshIo, RenderSplitGivesEveryCornerANormalThatServesItsFace) {
+  const TubeMesh tubes = tubes_with_apices();
+  std::size_t bad_before = 0;
+  for (std::size_t t = 0; t < tubes.mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      bad_before += glm::dot(glm::normalize(tubes.mesh.normals[tubes.mesh.triangles[t][k]]), face_normal(tubes.mesh, t)) < 0.5f;
+  ASSERT_GT(bad_before, 0u) << "the fixture must have apices whose vertex normal cannot serve their faces";
+  const RenderMesh split = split_for_render(tubes.mesh, tubes.poles);
+  for (std::size_t t = 0; t < split.mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const glm::vec3 n = split.mesh.normals[split.mesh.triangles[t][k]];
+      ASSERT_NEAR(glm::length(n), 1.0f, 1e-3f) << "triangle " << t;
+      EXPECT_GE(glm::dot(n, face_normal(split.mesh, t)), 0.5f) << "triangle " << t;
+    }
+}
+
+// OBJ keeps positions shared (watertight) and gives apex corners their own normals.
+TEST_F(MeshIo, ObjGivesApexCornersTheirOwnNormals) {
+  const TubeMesh tubes = tubes_with_apices();
+  MeshWriteOptions z_up;
+  z_up.obj_up = ObjUp::Z;
+  write_mesh(path("t.obj"), tubes.mesh, z_up);
+  std::ifstream in(path("t.obj"));
+  std::vector<glm::vec3> v, vn;
+  std::string line;
+  std::size_t faces = 0, bad = 0;
+  while (std::getline(in, line)) {
+    std::istringstream ls(line);
+    std::string key;
+    ls >> key;
+    glm::vec3 x;
+    if (key == "v" && ls >> x.x >> x.y >> x.z) v.push_back(x);
+    if (key == "vn" && ls >> x.x >> x.y >> x.z) vn.push_back(x);
+    if (key != "f") continue;
+    std::string c[3];
+    ls >> c[0] >> c[1] >> c[2];
+    std::uint32_t pi[3], ni[3];
+    for (int k = 0; k < 3; ++k) {
+      pi[k] = std::stoul(c[k].substr(0, c[k].find('/'))) - 1;
+      ni[k] = std::stoul(c[k].substr(c[k].rfind('/') + 1)) - 1;
+    }
+    const glm::vec3 f = glm::normalize(glm::cross(v[pi[1]] - v[pi[0]], v[pi[2]] - v[pi[0]]));
+    for (int k = 0; k < 3; ++k) bad += glm::dot(glm::normalize(vn[ni[k]]), f) < 0.5f;
+    ++faces;
+  }
+  EXPECT_EQ(faces, tubes.mesh.triangles.size());
+  EXPECT_EQ(v.size(), tubes.mesh.positions.size());
+  EXPECT_EQ(bad, 0u);
+  EXPECT_TRUE(check_mesh(read_mesh(path("t.obj"))).passed());
+}
+
+// Regression: OBJ was written Z up, so importers that follow the format's Y-up convention
+// laid the tree on its side.
+TEST_F(MeshIo, ObjIsWrittenYUpByDefaultAndReadBackInTreekitAxes) {
+  const TubeMesh tubes = test_tubes();
+  write_mesh(path("t.obj"), tubes.mesh);
+  std::ifstream in(path("t.obj"));
+  std::string first;
+  std::getline(in, first);
+  EXPECT_NE(first.find("Y up"), std::string::npos) << first;
+  float max_y = -1e9f, max_z = -1e9f;
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream ls(line);
+    std::string key;
+    float x, y, z;
+    if (ls >> key && key == "v" && ls >> x >> y >> z) max_y = std::max(max_y, y), max_z = std::max(max_z, z);
+  }
+  EXPECT_GT(max_y, 5.5f);  // the 6 m trunk rises along +y
+  EXPECT_LT(max_z, 3.0f);
+  EXPECT_EQ(read_mesh(path("t.obj")).positions, tubes.mesh.positions);
+  // --up z keeps treekit's axes and says so; read back as it is.
+  MeshWriteOptions z_up;
+  z_up.obj_up = ObjUp::Z;
+  write_mesh(path("z.obj"), tubes.mesh, z_up);
+  EXPECT_EQ(read_mesh(path("z.obj")).positions, tubes.mesh.positions);
+}
+
+TEST_F(MeshIo, ForeignObjIsReadAsYUp) {
+  write_text("y.obj", "v 0 0 0\nv 1 0 0\nv 0 2 0\nf 1 2 3\n");
+  const Mesh m = read_mesh(path("y.obj"));
+  EXPECT_EQ(m.positions[2], glm::vec3(0, 0, 2));  // up in the file is +z in treekit
+  EXPECT_EQ(read_mesh(path("y.obj"), {.obj_up = ObjUp::Z}).positions[2], glm::vec3(0, 2, 0));
+}
+
+TEST_F(MeshIo, ObjLeavesAreReadApartAndCountedAsCards) {
+  const Tree tree = testing::make_test_tree(3, 2);
+  MeshScene scene;
+  scene.bark = test_tubes().mesh;
+  scene.leaf_prototype = make_quad_leaf();
+  scene.leaf_instances = leaf_instances(tree);
+  ASSERT_FALSE(scene.leaf_instances.empty());
+  write_scene(path("t.obj"), scene);
+  // Everything together fails: leaf cards are open.
+  EXPECT_FALSE(check_mesh(read_mesh(path("t.obj")), {.check_self_intersections = false}).passed());
+  const MeshParts parts = read_mesh_parts(path("t.obj"));
+  EXPECT_EQ(parts.bark.positions, scene.bark.positions);
+  EXPECT_EQ(parts.bark.triangles, scene.bark.triangles);
+  EXPECT_EQ(parts.leaves.triangles.size(), 2 * scene.leaf_instances.size());
+  const MeshCheckReport report = check_mesh_parts(parts);
+  EXPECT_TRUE(report.passed());
+  EXPECT_EQ(report.leaf_cards, scene.leaf_instances.size());
+  EXPECT_NE(to_json(report).find("\"cards\": " + std::to_string(scene.leaf_instances.size())), std::string::npos);
+}
+
+TEST_F(MeshIo, ObjGroupsAndMaterialsNamedLeavesMarkLeaves) {
+  write_text("g.obj",
+             "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 5 5 5\nv 6 5 5\nv 5 6 5\n"
+             "g trunk\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\ng Leaf\nf 5 6 7\n"
+             "g trunk\nusemtl leaves\nf 5 7 6\n");
+  const MeshParts parts = read_mesh_parts(path("g.obj"), {.obj_up = ObjUp::Z});
+  EXPECT_EQ(parts.bark.triangles.size(), 4u);
+  EXPECT_EQ(parts.bark.positions.size(), 4u);
+  EXPECT_EQ(parts.leaves.triangles.size(), 2u);
+  EXPECT_EQ(parts.leaves.positions.size(), 3u);
+}
+
+// Regression: PLY merged leaf cards into the bark, and `treekit check` then failed the file.
+TEST_F(MeshIo, PlyRefusesLeavesItCannotMark) {
+  MeshScene scene;
+  scene.bark = test_tubes().mesh;
+  scene.merged_leaves = merge_leaves(make_quad_leaf(), leaf_instances(testing::make_test_tree(3, 2)));
+  EXPECT_THROW(write_scene(path("t.ply"), scene), InvalidParameter);
+  EXPECT_FALSE(fs::exists(path("t.ply")));
+}
+
+// Regression: PLY stored one UV per vertex, so the tube seam showed; each face now carries
+// its corner UVs, continuous across the seam, and the vertices stay shared.
+TEST_F(MeshIo, PlyCarriesContinuousCornerUvs) {
+  const TubeMesh tubes = test_tubes();
+  MeshScene scene;
+  scene.bark = tubes.mesh;
+  scene.bark_uv_poles = tubes.poles;
+  write_scene(path("t.ply"), scene);
+  EXPECT_EQ(read_mesh(path("t.ply")), tubes.mesh);
+  const std::string bytes = read_file_text(path("t.ply"));
+  ASSERT_NE(bytes.find("property list uchar float texcoord\n"), std::string::npos);
+  std::size_t at = bytes.find("end_header\n") + 11 + tubes.mesh.positions.size() * 32;
+  std::size_t seam_faces = 0;
+  for (const glm::uvec3& t : tubes.mesh.triangles) {
+    ASSERT_EQ(bytes[at], 3);
+    at += 13;
+    ASSERT_EQ(bytes[at], 6);
+    float uv[6];
+    std::memcpy(uv, bytes.data() + at + 1, sizeof uv);
+    at += 25;
+    EXPECT_LE(std::max({uv[0], uv[2], uv[4]}) - std::min({uv[0], uv[2], uv[4]}), 0.5f);
+    const float a = tubes.mesh.uvs[t[0]].x, b = tubes.mesh.uvs[t[1]].x, c = tubes.mesh.uvs[t[2]].x;
+    seam_faces += std::max({a, b, c}) - std::min({a, b, c}) > 0.5f;
+  }
+  EXPECT_EQ(at, bytes.size());
+  EXPECT_GT(seam_faces, 0u) << "the vertex UVs must jump at the seam for this test to mean anything";
+}
+
+// Regression: the hero and deformed PLY headers said "tube mesh".
+TEST_F(MeshIo, HeaderSaysWhatTheFileHolds) {
+  MeshWriteOptions o;
+  o.description = "hero mesh";
+  write_mesh(path("h.ply"), test_tubes().mesh, o);
+  write_mesh(path("h.obj"), test_tubes().mesh, o);
+  EXPECT_NE(read_file_text(path("h.ply")).find("comment treekit hero mesh, Z up, metres\n"), std::string::npos);
+  EXPECT_EQ(read_file_text(path("h.obj")).rfind("# treekit hero mesh, Y up, metres\n", 0), 0u);
 }
 
 TEST_F(MeshIo, GlbHoldsBarkAndInstancedLeavesInYUp) {
@@ -150,6 +365,21 @@ TEST_F(MeshIo, GlbHoldsBarkAndInstancedLeavesInYUp) {
   ASSERT_EQ(model.nodes.size(), 2u);
   ASSERT_EQ(model.materials.size(), 2u);
   EXPECT_TRUE(model.materials[1].doubleSided);
+  // One naming across formats: OBJ's materials are "bark" and "leaves" too.
+  EXPECT_EQ(model.materials[0].name, "bark");
+  EXPECT_EQ(model.materials[1].name, "leaves");
+  // Every bark vertex is used by a triangle.
+  {
+    const tinygltf::Primitive& bark = model.meshes[0].primitives[0];
+    const tinygltf::Accessor& idx = model.accessors[static_cast<std::size_t>(bark.indices)];
+    const tinygltf::BufferView& view = model.bufferViews[static_cast<std::size_t>(idx.bufferView)];
+    const std::size_t vertex_count = model.accessors[static_cast<std::size_t>(bark.attributes.at("POSITION"))].count;
+    std::vector<char> used(vertex_count, 0);
+    ASSERT_EQ(idx.componentType, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT);
+    const auto* data = reinterpret_cast<const std::uint32_t*>(model.buffers[0].data.data() + view.byteOffset + idx.byteOffset);
+    for (std::size_t i = 0; i < idx.count; ++i) used[data[i]] = 1;
+    EXPECT_EQ(std::count(used.begin(), used.end(), 0), 0) << "unreferenced vertices in the GLB";
+  }
   const tinygltf::Node& leaves = model.nodes[1];
   ASSERT_TRUE(leaves.extensions.count("EXT_mesh_gpu_instancing"));
   const int translation = leaves.extensions.at("EXT_mesh_gpu_instancing").Get("attributes").Get("TRANSLATION").GetNumberAsInt();

@@ -76,7 +76,7 @@ struct HeroMeshSummary {
 
 struct HeroMesh {
   Mesh hero;      // one closed component (positions, triangles; normals from the surface)
-  Mesh twigs;     // tube pieces, open where buried in the hero surface
+  Mesh twigs;     // closed tube pieces; where one continues a voxelized branch, its rim is capped inside the hero surface
   HeroMeshSummary summary;
   BranchUnion shapes;
   std::vector<JunctionFillet> fillets;

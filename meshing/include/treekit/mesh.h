@@ -19,6 +19,13 @@ struct Mesh {
   friend bool operator==(const Mesh&, const Mesh&) = default;
 };
 
+// A mesh with its leaf cards kept apart from the bark: leaf cards are open surfaces by
+// design, the bark a set of closed solids (mesh_io.h reads files into this).
+struct MeshParts {
+  Mesh bark;
+  Mesh leaves;
+};
+
 // Appends `other` to `mesh`, offsetting its indices. Attributes are kept only when both
 // meshes have them (or `mesh` was empty).
 void append(Mesh& mesh, const Mesh& other);

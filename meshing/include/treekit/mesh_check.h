@@ -16,9 +16,12 @@
 // A component passes when all of these hold. Intersections between different components
 // are not counted: lateral branch tubes pierce their parents by design.
 //
+// A mesh with no triangle fails. Leaf cards (MeshParts::leaves, check_mesh_parts) are open
+// by design: they are counted, not checked.
+//
 // JSON (to_json), the contract other tools read; every key is always present:
 // {
-//   "passed": bool,                      // every component passed
+//   "passed": bool,                      // at least one triangle, and every component passed
 //   "vertices": int, "triangles": int, "isolated_vertices": int,
 //   "component_count": int, "failed_components": int,
 //   "volume": number,                    // sum of the components' signed volumes, m^3
@@ -28,6 +31,7 @@
 //   "dihedral": {"mean": deg, "p99": deg, "max": deg, "edges": int},
 //                                        // angle between the normals of the two triangles at
 //                                        // each two-triangle edge; 0 = flat
+//   "leaves": {"triangles": int, "cards": int}, // leaf cards set apart, not checked
 //   "components": [{
 //     "index": int, "vertices": int, "edges": int, "triangles": int,
 //     "boundary_edges": int, "non_manifold_edges": int, "non_manifold_vertices": int,
@@ -89,13 +93,16 @@ struct MeshCheckReport {
   double dihedral_mean = 0.0, dihedral_p99 = 0.0, dihedral_max = 0.0;
   std::size_t dihedral_edges = 0;
   std::size_t max_components_listed = 1000;
+  std::size_t leaf_triangles = 0, leaf_cards = 0;  // check_mesh_parts: leaf cards set apart
 
   std::size_t failed_components() const;
-  bool passed() const { return failed_components() == 0; }
+  bool passed() const { return triangles > 0 && failed_components() == 0; }
 };
 
 // Throws InvalidParameter when a triangle indexes past the vertices.
 MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options = {});
+// The bark checked as check_mesh does, the leaves counted as cards (connected pieces).
+MeshCheckReport check_mesh_parts(const MeshParts& parts, const MeshCheckOptions& options = {});
 
 // Pairs of triangles (first < second) that intersect other than in the vertices or the
 // edge they share, in index order; at most `limit` (exact predicates).

@@ -128,4 +128,13 @@ DualQuaternion vertex_motion(const SkinRig& rig, const SkinPose& pose, std::size
 // prototype convention of leaves.h. With the rest pose, the rest instances.
 std::vector<LeafInstance> posed_leaves(const SkinRig& rig, const SkinPose& pose, const SkinDeformOptions& options = {});
 
+// Which leaves of the rest tree (Tree::leaves order) sit on bark the binding carries: a leaf
+// at u on branch b is kept when some vertex is bound to b at u or beyond (less `margin`).
+// A mesh that leaves a branch out, or ends it early (a hero surface without its twigs, a
+// trunk alone), would otherwise get leaves floating in the air.
+struct CarriedLeavesOptions {
+  float margin = 0.05f;
+};
+std::vector<char> carried_leaves(const SkinBinding& skin, const Tree& rest, const CarriedLeavesOptions& options = {});
+
 }  // namespace treekit

@@ -44,6 +44,8 @@ struct SkinnedGltfOptions {
   std::size_t max_joints = 16384;
   glm::vec3 bark_color{0.36f, 0.27f, 0.20f};  // sRGB
   glm::vec3 leaf_color{0.26f, 0.45f, 0.16f};  // sRGB
+  // Per leaf of the rest tree, whether to write it (e.g. carried_leaves()); empty: all.
+  std::vector<char> leaves_kept;
   SkinDeformOptions deform;
   const Progress* progress = nullptr;
 };
