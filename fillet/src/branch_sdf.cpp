@@ -262,6 +262,7 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
   const float max_length = options.max_piece_voxels * voxel;
 
   const TreeTopology topology = build_topology(tree);
+  const std::vector<glm::vec3> initial_normals = branch_initial_normals(tree);
   result.shape_of_branch.assign(tree.branches.size(), -1);
   if (!(options.min_emergence_radii >= 0.0f))
     throw InvalidParameter("fillet: min_emergence_radii must be at least 0, got " +
@@ -290,13 +291,8 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
     for (std::size_t s = 0; s + 1 < curve.knots.size() && curve.knots[s] < shape.cut_u; ++s)
       split_span(curve, curve.knots[s], std::min(curve.knots[s + 1], shape.cut_u), tolerance, max_length, us);
 
-    // The frame the tubes use: a continuation inherits its parent's normal at u = 1.
-    glm::vec3 initial = default_normal(evaluate(curve, 0.0f).tangent);
-    if (branch.continues_parent && parent_shape >= 0) {
-      const BranchShape& ps = result.shapes[static_cast<std::size_t>(parent_shape)];
-      if (ps.piece_count > 0) initial = result.pieces[ps.first_piece + ps.piece_count - 1].normal_b;
-    }
-    const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial);
+    // The frame the tubes use (a continuation carries its parent's normal at u = 1 on).
+    const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial_normals[bi]);
     for (std::size_t i = 0; i + 1 < frames.size(); ++i) {
       ShapePiece piece;
       piece.a = frames[i].position;

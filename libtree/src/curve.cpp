@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include <glm/geometric.hpp>
+#include <tbb/parallel_for.h>
 
 namespace treekit {
 namespace {
@@ -234,6 +235,106 @@ std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve,
     f.u = u;
   }
   return frames;
+}
+
+namespace {
+
+// The trunk's normal at u = 0: towards the first branch that leaves it (children before
+// grandchildren, lower parent_u first, then storage order), that is the start tangent of
+// the first one turned at least kLeaves away from the trunk's base tangent, projected onto
+// the plane normal to it; else towards the side the trunk bends to; else default_normal.
+constexpr float kLeaves = 0.1f;  // sine of the least angle that counts as leaving
+
+glm::vec3 trunk_initial_normal(const Tree& tree, const TreeTopology& topo, std::span<const BranchCurve> curves,
+                               std::uint32_t trunk) {
+  const glm::vec3 t0 = evaluate(curves[trunk], 0.0f).tangent;
+  std::vector<std::uint32_t> generation{trunk}, next, children;
+  while (!generation.empty()) {
+    next.clear();
+    for (std::uint32_t b : generation) {
+      children.assign(topo.children.begin() + topo.child_offsets[b], topo.children.begin() + topo.child_offsets[b + 1]);
+      std::sort(children.begin(), children.end(), [&](std::uint32_t x, std::uint32_t y) {
+        const float ux = tree.branches[x].parent_u, uy = tree.branches[y].parent_u;
+        return ux != uy ? ux < uy : x < y;
+      });
+      for (std::uint32_t c : children) {
+        const glm::vec3 d = evaluate(curves[c], 0.0f).tangent;
+        const glm::vec3 across = d - glm::dot(d, t0) * t0;
+        const float len = glm::length(across);
+        if (len >= kLeaves) return across / len;
+      }
+      next.insert(next.end(), children.begin(), children.end());
+    }
+    generation.swap(next);
+  }
+  const BranchCurve& curve = curves[trunk];
+  glm::vec3 side(0.0f);
+  for (const glm::vec3& p : curve.points) {
+    const glm::vec3 off = p - curve.points.front();
+    side += off - glm::dot(off, t0) * t0;
+  }
+  const float len = glm::length(side);
+  if (len > 1e-4f * curve.polyline_length * float(curve.points.size())) return side / len;
+  return default_normal(t0);
+}
+
+// A child's normal at u = 0 from its parent's frame where it starts.
+glm::vec3 carried_initial_normal(const CurveFrame& parent, glm::vec3 tangent) {
+  const glm::vec3 projected = parent.normal - glm::dot(parent.normal, tangent) * tangent;
+  const float len = glm::length(projected);
+  if (len >= 1e-3f) return projected / len;
+  // The child leaves along the parent's normal: carry the frame by the smallest rotation
+  // from the parent's tangent onto the child's instead.
+  glm::vec3 turned = minimal_rotation(parent.normal, parent.tangent, tangent);
+  turned -= glm::dot(turned, tangent) * tangent;
+  const float turned_len = glm::length(turned);
+  return turned_len > 1e-6f ? turned / turned_len : default_normal(tangent);
+}
+
+}  // namespace
+
+std::vector<glm::vec3> branch_initial_normals(const Tree& tree, std::span<const BranchCurve> curves) {
+  const std::size_t n = tree.branches.size();
+  assert(curves.size() == n);
+  const TreeTopology topo = build_topology(tree);
+  std::vector<glm::vec3> normals(n, glm::vec3(0.0f));
+  // Generations: trunks first, then every branch one level below the last.
+  std::vector<std::uint32_t> depth(n, 0);
+  std::uint32_t deepest = 0;
+  for (std::uint32_t b : topo.order) {
+    if (topo.parent_index[b] < 0) continue;
+    depth[b] = depth[static_cast<std::size_t>(topo.parent_index[b])] + 1;
+    deepest = std::max(deepest, depth[b]);
+  }
+  std::vector<std::vector<std::uint32_t>> generations(deepest + 1);
+  for (std::uint32_t b : topo.order) generations[depth[b]].push_back(b);
+
+  const std::vector<std::uint32_t>& trunks = generations.front();
+  tbb::parallel_for(std::size_t{0}, trunks.size(), [&](std::size_t i) {
+    normals[trunks[i]] = trunk_initial_normal(tree, topo, curves, trunks[i]);
+  });
+  // Each parent writes only its own children's normals, from its frames at their parent_u.
+  for (const std::vector<std::uint32_t>& parents : generations)
+    tbb::parallel_for(std::size_t{0}, parents.size(), [&](std::size_t i) {
+      const std::uint32_t p = parents[i];
+      const std::uint32_t c0 = topo.child_offsets[p], c1 = topo.child_offsets[p + 1];
+      if (c0 == c1) return;
+      std::vector<float> us;
+      us.reserve(c1 - c0);
+      for (std::uint32_t k = c0; k < c1; ++k) us.push_back(tree.branches[topo.children[k]].parent_u);
+      const std::vector<CurveFrame> frames = rotation_minimising_frames(curves[p], us, normals[p]);
+      for (std::uint32_t k = c0; k < c1; ++k) {
+        const std::uint32_t c = topo.children[k];
+        normals[c] = carried_initial_normal(frames[k - c0], evaluate(curves[c], 0.0f).tangent);
+      }
+    });
+  return normals;
+}
+
+std::vector<glm::vec3> branch_initial_normals(const Tree& tree) {
+  std::vector<BranchCurve> curves(tree.branches.size());
+  tbb::parallel_for(std::size_t{0}, curves.size(), [&](std::size_t b) { curves[b] = make_curve(tree.branches[b].cvs); });
+  return branch_initial_normals(tree, curves);
 }
 
 }  // namespace treekit

@@ -228,12 +228,13 @@ std::vector<LeafTransform> posed_leaf_transforms(const Tree& rest, const Tree& p
     const std::int32_t b = find_branch(posed, posed.leaves[l].branch);
     if (b >= 0) by_branch[static_cast<std::size_t>(b)].push_back(l);
   }
+  if (posed.leaves.empty()) return out;
+  const std::vector<glm::vec3> rest_normals = branch_initial_normals(rest);
   tbb::parallel_for(std::size_t{0}, by_branch.size(), [&](std::size_t b) {
     const auto& leaves = by_branch[b];
     if (leaves.empty() || posed.branches[b].cvs.size() < 2) return;
-    const glm::vec3 rest_tangent = evaluate(make_curve(rest.branches[b].cvs), 0.0f).tangent;
     const glm::quat J = b < orientation.size() ? orientation[b] : glm::quat(1.0f, 0.0f, 0.0f, 0.0f);
-    const glm::vec3 normal = J * default_normal(rest_tangent);
+    const glm::vec3 normal = J * rest_normals[b];
     std::vector<float> us(leaves.size());
     for (std::size_t k = 0; k < leaves.size(); ++k) us[k] = posed.leaves[leaves[k]].u;
     const auto frames = rotation_minimising_frames(make_curve(posed.branches[b].cvs), us, normal, options.frames);

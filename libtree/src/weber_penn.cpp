@@ -426,8 +426,12 @@ Attachment attach_at(const GrownStem& stem, float offset, Random& rng) {
   return {offset, piece, std::clamp(u, 0.0f, 1.0f)};
 }
 
-// Rotation-minimising frames at each attachment, computed once per piece. The frame starts
-// from default_normal(tangent at u = 0), as consumers reproduce it.
+// Rotation-minimising frames at each attachment, computed once per piece, to aim the
+// children while the tree grows. They start from default_normal(tangent at u = 0): a
+// trunk's frame in the finished tree (branch_initial_normals, curve.h) depends on the
+// children these frames place, so growth cannot use it; nothing of these frames is stored.
+// Leaf orientations are stored relative to the finished tree's frames, which every
+// consumer reproduces from the tree alone.
 std::vector<CurveFrame> frames_at(const GrownStem& stem, const std::vector<Attachment>& attachments) {
   std::vector<CurveFrame> frames(attachments.size());
   std::vector<float> us;
@@ -578,8 +582,8 @@ void place_leaves(const GrowContext& ctx, const StemSpec& spec, const GrownStem&
       attachments[std::size_t(i)] = attach_at(stem, offset, rng);
     }
   }
-  // Orientations are relative to the branch's rotation-minimising frame at u, so the
-  // frames themselves are not needed here.
+  // Orientations are relative to the branch's rotation-minimising frame at u in the
+  // finished tree (branch_initial_normals), so the frames themselves are not needed here.
   RotationSequence rotation(li.rotate.value_or(below.rotate), li.rotate_v.value_or(below.rotate_v), rng);
   const float down = li.down_angle.value_or(below.down_angle);
   const float down_v = li.down_angle_v.value_or(below.down_angle_v);

@@ -152,11 +152,9 @@ SampleInterval locate_sample(const SkeletonSampling& sampling, const BranchCurve
 SkeletonCurves rest_skeleton(const Tree& rest, const FrameOptions&) {
   SkeletonCurves s;
   s.curves.resize(rest.branches.size());
-  s.initial_normals.resize(rest.branches.size());
-  tbb::parallel_for(std::size_t{0}, rest.branches.size(), [&](std::size_t b) {
-    s.curves[b] = make_curve(rest.branches[b].cvs);
-    s.initial_normals[b] = default_normal(evaluate(s.curves[b], 0.0f).tangent);
-  });
+  tbb::parallel_for(std::size_t{0}, rest.branches.size(),
+                    [&](std::size_t b) { s.curves[b] = make_curve(rest.branches[b].cvs); });
+  s.initial_normals = branch_initial_normals(rest, s.curves);
   return s;
 }
 

@@ -112,13 +112,17 @@ std::vector<LeafInstance> leaf_instances(const Tree& tree, const LeafInstanceOpt
   }
   std::vector<LeafInstance> placed(tree.leaves.size());
   std::vector<char> present(tree.leaves.size(), 0);
+  if (tree.leaves.empty()) return {};
+  std::vector<BranchCurve> curves(tree.branches.size());
+  for (std::size_t b = 0; b < curves.size(); ++b) curves[b] = make_curve(tree.branches[b].cvs);
+  const std::vector<glm::vec3> initial_normals = branch_initial_normals(tree, curves);
   for (std::size_t b = 0; b < by_branch.size(); ++b) {
     if (by_branch[b].empty()) continue;
-    const BranchCurve curve = make_curve(tree.branches[b].cvs);
+    const BranchCurve& curve = curves[b];
     std::vector<float> us;
     us.reserve(by_branch[b].size());
     for (std::uint32_t i : by_branch[b]) us.push_back(tree.leaves[i].u);
-    const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, default_normal(evaluate(curve, 0.0f).tangent));
+    const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial_normals[b]);
     for (std::size_t k = 0; k < frames.size(); ++k) {
       const Leaf& leaf = tree.leaves[by_branch[b][k]];
       const CurveFrame& f = frames[k];

@@ -208,15 +208,15 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
   const std::size_t branch_count = rest.branches.size();
   std::vector<BranchCurve> curves(branch_count);
   std::vector<BranchInfo> info(branch_count);
-  std::vector<glm::vec3> initial_normals(branch_count);
   tbb::parallel_for(std::size_t{0}, branch_count, [&](std::size_t b) {
     curves[b] = make_curve(rest.branches[b].cvs);
     float rmax = 0.0f;
     for (const ControlVertex& cv : rest.branches[b].cvs) rmax = std::max(rmax, cv.radius);
     const CurvePoint base = evaluate(curves[b], 0.0f);
     info[b] = {rmax, rest.branches[b].parent != kNoParent, base.position, base.tangent};
-    initial_normals[b] = default_normal(base.tangent);
   });
+  // The rest frames rest_skeleton gives (curve_frames.h), so deform reads the offsets back.
+  const std::vector<glm::vec3> initial_normals = branch_initial_normals(rest, curves);
 
   // Pieces of every curve, each with the box a vertex it may hold can lie in.
   const int per_segment = std::max(1, options.pieces_per_segment);

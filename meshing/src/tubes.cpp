@@ -5,6 +5,7 @@
 #include <cassert>
 #include <cmath>
 #include <numbers>
+#include <span>
 #include <string>
 
 #include <glm/geometric.hpp>
@@ -84,16 +85,17 @@ std::vector<float> ring_parameters(const BranchCurve& curve, float radius_scale,
 glm::vec3 end_tangent(const Branch& b) { return evaluate(make_curve(b.cvs), 1.0f).tangent; }
 glm::vec3 start_tangent(const Branch& b) { return evaluate(make_curve(b.cvs), 0.0f).tangent; }
 
-// Rings along a chain, one shared ring at each joint.
-std::vector<Ring> chain_rings(const Tree& tree, const std::vector<std::uint32_t>& chain, const TubeOptions& options) {
+// Rings along a chain, one shared ring at each joint. Every branch's frame starts from its
+// initial normal (branch_initial_normals), which for a continuation is its parent's normal
+// at u = 1 carried onto its tangent: no twist across a joint.
+std::vector<Ring> chain_rings(const Tree& tree, const std::vector<std::uint32_t>& chain,
+                              std::span<const glm::vec3> initial_normals, const TubeOptions& options) {
   std::vector<Ring> rings;
-  glm::vec3 carried_normal{0.0f};
   for (std::size_t k = 0; k < chain.size(); ++k) {
     const Branch& branch = tree.branches[chain[k]];
     const BranchCurve curve = make_curve(branch.cvs);
     const std::vector<float> us = ring_parameters(curve, lobe_scale(branch.lobes, branch.lobe_depth), options.tolerance);
-    const glm::vec3 initial = k == 0 ? default_normal(evaluate(curve, 0.0f).tangent) : carried_normal;
-    const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial);
+    const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial_normals[chain[k]]);
     const float base_arc = rings.empty() ? 0.0f : rings.back().arc;
     for (std::size_t q = 0; q < frames.size(); ++q) {
       const CurveFrame& f = frames[q];
@@ -121,7 +123,6 @@ std::vector<Ring> chain_rings(const Tree& tree, const std::vector<std::uint32_t>
       r.lobe_depth = branch.lobe_depth;
       rings.push_back(r);
     }
-    carried_normal = frames.back().normal;
   }
   rings.front().forced = true;
   rings.back().forced = true;
@@ -280,8 +281,9 @@ struct ChainBuilder {
   }
 };
 
-TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain, const TubeOptions& options) {
-  std::vector<Ring> rings = chain_rings(tree, chain, options);
+TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain,
+                     std::span<const glm::vec3> initial_normals, const TubeOptions& options) {
+  std::vector<Ring> rings = chain_rings(tree, chain, initial_normals, options);
   space_rings(rings, tree, options);
 
   ChainBuilder out;
@@ -464,12 +466,13 @@ TubeMesh make_chain_tube(const Tree& tree, const std::vector<std::uint32_t>& cha
   if (chain.empty()) return {};
   for (std::uint32_t b : chain)
     if (b >= tree.branches.size()) throw InvalidParameter("tubes: chain names branch index " + std::to_string(b) + " out of range");
-  return build_chain(tree, chain, options);
+  return build_chain(tree, chain, branch_initial_normals(tree), options);
 }
 
 TubeMesh make_tubes(const Tree& tree, const TubeOptions& options) {
   check_options(options);
   const std::vector<std::vector<std::uint32_t>> chains = tube_chains(tree, options);
+  const std::vector<glm::vec3> initial_normals = branch_initial_normals(tree);
   std::vector<TubeMesh> parts(chains.size());
   std::atomic<bool> cancelled{false};
   // Each chain is meshed into its own slot and the slots are concatenated in order, so
@@ -480,7 +483,7 @@ TubeMesh make_tubes(const Tree& tree, const TubeOptions& options) {
       cancelled = true;
       return;
     }
-    parts[c] = build_chain(tree, chains[c], options);
+    parts[c] = build_chain(tree, chains[c], initial_normals, options);
   });
   if (cancelled) throw Cancelled();
   report_progress(options.progress, "tubes", 1.0);

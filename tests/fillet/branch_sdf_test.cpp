@@ -5,10 +5,12 @@
 #include <string>
 
 #include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
 #include "test_trees.h"
+#include "treekit/curve.h"
 #include "treekit/errors.h"
 #include "treekit/fillet.h"
 
@@ -62,6 +64,49 @@ TEST(BranchSdf, LobesModulateTheRadius) {
   }
   EXPECT_NEAR(lo, 0.18f, 5e-4f);
   EXPECT_NEAR(hi, 0.22f, 5e-4f);
+}
+
+TEST(BranchSdf, LobedUnionMovesWithTheTree) {
+  // The lobes' phase is measured in each branch's frame, which follows the tree: the
+  // distance at a turned and moved point of the turned and moved tree is the distance at
+  // the point (the analytic union does not depend on any lattice).
+  Tree tree = testing::make_test_tree(6, 3);
+  tree.branches[0].lobe_depth = 0.1f;
+  tree.branches[1].lobes = 3;
+  tree.branches[1].lobe_depth = 0.15f;
+  BranchUnionOptions options;
+  options.voxel = 0.01f;
+  const BranchUnion base = make_branch_union(tree, options);
+  ASSERT_GE(base.shape_of_branch[1], 0);
+  const glm::quat q = glm::angleAxis(0.8f, glm::normalize(glm::vec3(1.0f, 0.4f, -0.7f)));
+  const glm::vec3 move(-2.0f, 0.75f, 3.5f);
+  Tree moved = tree;
+  for (Branch& b : moved.branches)
+    for (ControlVertex& cv : b.cvs) cv.position = q * cv.position + move;
+  const BranchUnion m = make_branch_union(moved, options);
+  ASSERT_EQ(m.shapes.size(), base.shapes.size());
+  ASSERT_EQ(m.pieces.size(), base.pieces.size());
+  // Points around the surface of the two lobed branches, at every angle.
+  float worst = 0.0f;
+  int checked = 0;
+  for (std::uint32_t branch : {0u, 1u}) {
+    const BranchCurve curve = make_curve(tree.branches[branch].cvs);
+    for (float u : {0.05f, 0.3f, 0.55f}) {
+      const CurvePoint at = evaluate(curve, u);
+      const glm::vec3 side = glm::normalize(glm::cross(at.tangent, glm::vec3(0.3f, 0.5f, 0.8f)));
+      const glm::vec3 other = glm::cross(at.tangent, side);
+      for (int k = 0; k < 48; ++k) {
+        const float a = 6.2831853f * float(k) / 48.0f;
+        const glm::vec3 p = at.position + at.radius * (std::cos(a) * side + std::sin(a) * other);
+        const float d = union_distance(base, p);
+        if (std::abs(d) > 0.5f * at.radius) continue;
+        worst = std::max(worst, std::abs(union_distance(m, q * p + move) - d));
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 200);
+  EXPECT_LT(worst, 1e-4f);
 }
 
 TEST(BranchSdf, ThinPartsAndThinBranchesStayOut) {

@@ -132,11 +132,14 @@ TEST(HeroMesh, TenTimesDecimationKeepsQualityAndTheBound) {
 }
 
 TEST(HeroMesh, MovesWithTheTree) {
-  // The lobes' reference direction comes from default_normal, which is tied to the world
-  // axes, so the rigid motion is tested on the tree without lobes; the lattice does not
-  // move with the tree, so allow a voxel.
+  // Lobes deep enough to stand out of a voxel (their phase is measured in frames that
+  // follow the tree), on the trunk and on a branch; the lattice does not move with the
+  // tree, so allow a voxel.
   Tree tree = test_tree();
-  tree.branches.front().lobes = 0;
+  tree.branches.front().lobes = 3;
+  tree.branches.front().lobe_depth = 0.15f;
+  tree.branches[1].lobes = 3;
+  tree.branches[1].lobe_depth = 0.2f;
   const glm::quat rotation = glm::angleAxis(0.65f, glm::normalize(glm::vec3(0.3f, -0.5f, 1.0f)));
   const glm::vec3 offset(1.234f, -0.567f, 0.089f);
   Tree moved = tree;

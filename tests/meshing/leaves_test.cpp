@@ -57,6 +57,29 @@ TEST(Leaves, InstancesSitOnTheirBranchInItsFrame) {
   }
 }
 
+TEST(Leaves, InstancesMoveWithTheTree) {
+  // A leaf's frame is its branch's frame: turning and moving the tree any way turns and
+  // moves every leaf with it (the twigs here start in every direction around the trunk).
+  Tree tree = testing::make_test_tree(4, 3);
+  tree.leaves.push_back({0, 0.5f, glm::angleAxis(0.3f, glm::vec3(0, 1, 0)), 0.2f});  // on the trunk
+  tree.leaves.push_back({1, 0.7f, glm::angleAxis(-0.8f, glm::vec3(0, 0, 1)), 0.2f});
+  const std::vector<LeafInstance> a = leaf_instances(tree);
+  for (const glm::quat& q : {glm::angleAxis(1.3f, glm::normalize(glm::vec3(0.2f, 1.0f, -0.4f))),
+                             glm::angleAxis(3.0f, glm::vec3(1, 0, 0))}) {
+    const glm::vec3 move(0.5f, -3.0f, 7.0f);
+    Tree moved = tree;
+    for (Branch& b : moved.branches)
+      for (ControlVertex& cv : b.cvs) cv.position = q * cv.position + move;
+    const std::vector<LeafInstance> b = leaf_instances(moved);
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      EXPECT_LT(glm::distance(q * a[i].position + move, b[i].position), 1e-4f) << "leaf " << i;
+      for (const glm::vec3 axis : {glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), glm::vec3(0, 0, 1)})
+        EXPECT_LT(glm::distance(q * (a[i].rotation * axis), b[i].rotation * axis), 1e-4f) << "leaf " << i;
+    }
+  }
+}
+
 TEST(Leaves, MergedLeavesAreTheTransformedPrototypes) {
   const Tree tree = testing::make_test_tree(2, 2);
   const Mesh prototype = make_quad_leaf();

@@ -14,6 +14,7 @@ namespace treekit {
 namespace {
 
 using testing::bbox_diagonal;
+using testing::rigidly_moved;
 using testing::skin_test_tree;
 using testing::skin_test_tubes;
 
@@ -52,6 +53,33 @@ TEST(SkinBind, OffsetsInTheRestFramesGiveTheVertexBack) {
       const glm::vec3 x = f.position + in.offset.x * f.normal + in.offset.y * f.binormal + in.offset.z * f.tangent;
       ASSERT_LT(glm::length(x - r.skin.mesh.positions[v]), tol) << "vertex " << v;
     }
+}
+
+TEST(SkinBind, AMovedTreeAndMeshBindToTheSameOffsets) {
+  // The rest frames follow the tree: binding the turned and moved mesh to the turned and
+  // moved tree gives every vertex the same influences, offsets in the frames included.
+  const Tree tree = skin_test_tree();
+  const Mesh mesh = skin_test_tubes(tree);
+  const glm::quat q = glm::angleAxis(1.2f, glm::normalize(glm::vec3(0.7f, 0.3f, -0.5f)));
+  const glm::vec3 move(2.0f, -1.0f, 0.5f);
+  Mesh moved_mesh = mesh;
+  for (glm::vec3& p : moved_mesh.positions) p = q * p + move;
+  for (glm::vec3& n : moved_mesh.normals) n = q * n;
+  const BindResult a = bind_skin(mesh, tree);
+  const BindResult b = bind_skin(moved_mesh, rigidly_moved(tree, q, move));
+  ASSERT_EQ(a.skin.influence_offsets, b.skin.influence_offsets);
+  // u comes from a closest-point search, good to float noise along the curve; the offset
+  // along the tangent absorbs it.
+  const float tol = 1e-4f * bbox_diagonal(mesh);
+  float worst = 0.0f;
+  for (std::size_t k = 0; k < a.skin.influences.size(); ++k) {
+    const SkinInfluence &x = a.skin.influences[k], &y = b.skin.influences[k];
+    ASSERT_EQ(x.branch, y.branch) << k;
+    EXPECT_NEAR(x.u, y.u, 1e-4f);
+    EXPECT_NEAR(x.weight, y.weight, 2e-3f);  // blends of distances, float noise across a junction
+    worst = std::max(worst, glm::length(x.offset - y.offset));
+  }
+  EXPECT_LT(worst, tol);
 }
 
 TEST(SkinBind, AwayFromJunctionsEachTubeVertexBindsToItsOwnBranchAlone) {

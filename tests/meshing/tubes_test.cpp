@@ -198,6 +198,41 @@ TEST(Tubes, RotatedTreeGivesTheRotatedMesh) {
   EXPECT_EQ(a.pieces.size(), c.pieces.size());
 }
 
+// A lobed trunk with lobed children: the lobes' phase is the frame's, so a mesh that moves
+// with the tree needs frames that follow the tree.
+Tree lobed_tree() {
+  Tree tree = make_test_tree(4, 2);
+  tree.branches[0].lobes = 5;
+  tree.branches[0].lobe_depth = 0.1f;
+  tree.branches[1].lobes = 3;
+  tree.branches[1].lobe_depth = 0.15f;
+  tree.branches[2].lobes = 4;
+  tree.branches[2].lobe_depth = 0.1f;
+  validate(tree);
+  return tree;
+}
+
+TEST(Tubes, LobedTreeMovedAnyWayGivesTheMovedMesh) {
+  const Tree tree = lobed_tree();
+  const TubeMesh a = make_tubes(tree, coarse());
+  for (const glm::quat& q : {glm::angleAxis(1.1f, glm::normalize(glm::vec3(1, 2, 0.5f))),
+                             glm::angleAxis(2.5f, glm::normalize(glm::vec3(-0.3f, 0.2f, -1))),
+                             glm::angleAxis(0.4f, glm::vec3(0, 0, 1))}) {
+    const glm::vec3 move(-1.5f, 4.0f, 2.25f);
+    const TubeMesh b = make_tubes(transformed(tree, q, move), coarse());
+    ASSERT_EQ(a.mesh.triangles, b.mesh.triangles);
+    ASSERT_EQ(a.triangle_branch, b.triangle_branch);
+    ASSERT_EQ(a.mesh.positions.size(), b.mesh.positions.size());
+    float worst = 0.0f, worst_normal = 0.0f;
+    for (std::size_t v = 0; v < a.mesh.positions.size(); ++v) {
+      worst = std::max(worst, glm::distance(q * a.mesh.positions[v] + move, b.mesh.positions[v]));
+      worst_normal = std::max(worst_normal, glm::distance(q * a.mesh.normals[v], b.mesh.normals[v]));
+    }
+    EXPECT_LT(worst, 1e-4f);
+    EXPECT_LT(worst_normal, 1e-3f);
+  }
+}
+
 TEST(Tubes, OutputDoesNotDependOnThreadCount) {
   const Tree tree = make_test_tree(6, 3);
   TubeMesh serial;

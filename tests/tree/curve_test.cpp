@@ -157,6 +157,90 @@ TEST(Frames, DefaultNormalIsPerpendicular) {
   }
 }
 
+// ---- branch_initial_normals ------------------------------------------------------------
+
+Tree moved_tree(Tree tree, const glm::quat& q, glm::vec3 offset) {
+  for (Branch& b : tree.branches)
+    for (ControlVertex& cv : b.cvs) cv.position = q * cv.position + offset;
+  return tree;
+}
+
+Branch straight_branch(std::uint32_t id, std::int32_t parent, float parent_u, glm::vec3 from, glm::vec3 to) {
+  Branch b;
+  b.id = id;
+  b.parent = parent;
+  b.parent_u = parent_u;
+  b.cvs = {{from, 0.1f}, {glm::mix(from, to, 0.5f), 0.08f}, {to, 0.05f}};
+  return b;
+}
+
+TEST(InitialNormals, TurnAndMoveWithTheTree) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  const std::vector<glm::vec3> n = branch_initial_normals(tree);
+  ASSERT_EQ(n.size(), tree.branches.size());
+  for (const glm::quat& q : {glm::angleAxis(1.1f, glm::normalize(glm::vec3(1, 2, 0.5f))),
+                             glm::angleAxis(3.1f, glm::vec3(0, 1, 0)), glm::angleAxis(0.3f, glm::vec3(0, 0, 1))}) {
+    const std::vector<glm::vec3> m = branch_initial_normals(moved_tree(tree, q, {5.0f, -2.0f, 1.0f}));
+    for (std::size_t b = 0; b < n.size(); ++b) EXPECT_LT(glm::distance(q * n[b], m[b]), 1e-4f) << "branch " << b;
+  }
+}
+
+TEST(InitialNormals, AChildCarriesItsParentsNormalAtParentU) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  const std::vector<glm::vec3> n = branch_initial_normals(tree);
+  for (std::size_t c = 1; c < tree.branches.size(); ++c) {
+    const Branch& child = tree.branches[c];
+    const std::size_t p = static_cast<std::size_t>(find_branch(tree, static_cast<std::uint32_t>(child.parent)));
+    const float u[] = {child.parent_u};
+    const CurveFrame f = rotation_minimising_frames(make_curve(tree.branches[p].cvs), u, n[p])[0];
+    const glm::vec3 t = evaluate(make_curve(child.cvs), 0.0f).tangent;
+    const glm::vec3 expected = glm::normalize(f.normal - glm::dot(f.normal, t) * t);
+    EXPECT_LT(glm::distance(n[c], expected), 1e-5f) << "branch " << c;
+    EXPECT_NEAR(glm::dot(n[c], t), 0.0f, 1e-5f);
+  }
+}
+
+TEST(InitialNormals, ATrunkFacesTheFirstBranchThatLeavesIt) {
+  Tree tree;
+  tree.branches.push_back(straight_branch(0, kNoParent, 0.0f, {0, 0, 0}, {0, 0, 4}));
+  // Lowest: nearly along the trunk (under asin 0.1 off it), so it does not count.
+  tree.branches.push_back(straight_branch(1, 0, 0.2f, {0, 0, 0.8f}, {0.05f, 0.05f, 2.8f}));
+  // Higher, stored first among the rest: leaves towards -y (and up).
+  tree.branches.push_back(straight_branch(2, 0, 0.7f, {0, 0, 2.8f}, {0, -1, 3.5f}));
+  tree.branches.push_back(straight_branch(3, 0, 0.5f, {0, 0, 2.0f}, {1, 1, 2.5f}));
+  const std::vector<glm::vec3> n = branch_initial_normals(tree);
+  EXPECT_LT(glm::distance(n[0], glm::normalize(glm::vec3(1, 1, 0))), 1e-5f);  // branch 3: lower than 2
+  tree.branches[3].parent_u = 0.9f;
+  tree.branches[3].cvs = straight_branch(3, 0, 0.9f, {0, 0, 3.6f}, {1, 1, 4.1f}).cvs;
+  EXPECT_LT(glm::distance(branch_initial_normals(tree)[0], glm::vec3(0, -1, 0)), 1e-5f);
+}
+
+TEST(InitialNormals, ALoneTrunkFacesItsBendOrTakesTheDefaultWhenStraight) {
+  Tree tree;
+  tree.branches.push_back(straight_branch(0, kNoParent, 0.0f, {1, 2, 0}, {1, 2, 3}));
+  EXPECT_LT(glm::distance(branch_initial_normals(tree)[0], default_normal(glm::vec3(0, 0, 1))), 1e-6f);
+  // Bending towards -x: the normal points there (perpendicular to the base tangent).
+  tree.branches[0].cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 3.0f, 6, 0.2f, 0.1f, {-0.6f, 0.0f, 0.0f});
+  const glm::vec3 n = branch_initial_normals(tree)[0];
+  const glm::vec3 t = evaluate(make_curve(tree.branches[0].cvs), 0.0f).tangent;
+  const glm::vec3 towards = glm::vec3(-1, 0, 0) - glm::dot(glm::vec3(-1, 0, 0), t) * t;
+  EXPECT_LT(glm::distance(n, glm::normalize(towards)), 1e-5f);
+  // The default would have been another direction: the bend decides.
+  EXPECT_GT(glm::distance(n, default_normal(t)), 0.5f);
+}
+
+TEST(InitialNormals, AChildAlongItsParentsNormalStillGetsAPerpendicularNormal) {
+  Tree tree;
+  tree.branches.push_back(straight_branch(0, kNoParent, 0.0f, {0, 0, 0}, {0, 0, 4}));
+  tree.branches.push_back(straight_branch(1, 0, 0.5f, {0, 0, 2}, {1, 1, 2}));  // the trunk's normal
+  const std::vector<glm::vec3> n = branch_initial_normals(tree);
+  const glm::vec3 t = glm::normalize(glm::vec3(1, 1, 0));
+  ASSERT_LT(glm::distance(n[0], t), 1e-5f);  // the trunk faces it
+  // The parent's normal projects to nothing: the smallest rotation from the trunk's tangent
+  // onto the child's carries the normal to minus the trunk's tangent.
+  EXPECT_LT(glm::distance(n[1], glm::vec3(0, 0, -1)), 1e-5f);
+}
+
 TEST(Topology, OrdersParentsBeforeChildren) {
   Tree tree = testing::make_test_tree(3, 2);
   std::swap(tree.branches[0], tree.branches.back());  // storage order no longer parent-first

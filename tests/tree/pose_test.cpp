@@ -246,5 +246,22 @@ TEST(Pose, LeavesFollowTheirBranches) {
   }
 }
 
+TEST(Pose, RestLeavesOfAMovedTreeAreTheMovedLeaves) {
+  // The rest frames a leaf's orientation is read in follow the tree, not the world axes.
+  const Tree tree = testing::make_test_tree();
+  const auto rest = posed_leaf_transforms(tree, tree, {});
+  const glm::quat q = glm::angleAxis(2.0f, glm::normalize(glm::vec3(0.5f, -0.25f, 1.0f)));
+  const glm::vec3 move(4.0f, 1.0f, -2.0f);
+  Tree moved = tree;
+  for (Branch& b : moved.branches)
+    for (ControlVertex& cv : b.cvs) cv.position = q * cv.position + move;
+  const auto turned = posed_leaf_transforms(moved, moved, {});
+  ASSERT_EQ(turned.size(), rest.size());
+  for (std::size_t l = 0; l < rest.size(); ++l) {
+    EXPECT_LT(glm::length(turned[l].position - (q * rest[l].position + move)), 1e-4f) << l;
+    EXPECT_GT(std::abs(glm::dot(turned[l].orientation, q * rest[l].orientation)), 1.0f - 1e-6f) << l;
+  }
+}
+
 }  // namespace
 }  // namespace treekit

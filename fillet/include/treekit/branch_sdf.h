@@ -6,7 +6,8 @@
 // deviates from the curve by less than `chord_tolerance_voxels`, and each piece's distance
 // is exact (Quílez's round-cone distance) up to the lobes, which modulate the radius by
 // 1 + lobe_depth · sin(lobes · angle) in the branch's rotation-minimising frame (the frame
-// the tubes use) and are divided by their Lipschitz factor so the band stays a distance.
+// the tubes use, from branch_initial_normals, so the lobes turn with the tree) and are
+// divided by their Lipschitz factor so the band stays a distance.
 //
 // A branch is voxelized where its radius is at least `min_radius_voxels` voxels: from its
 // base to the first parameter where the radius falls below that, ending there with a

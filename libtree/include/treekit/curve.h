@@ -59,8 +59,8 @@ struct FrameOptions {
   int steps_per_segment = 16;
 };
 
-// A deterministic unit vector perpendicular to `tangent` (used when nothing else fixes the
-// frame at a trunk's base).
+// A deterministic unit vector perpendicular to `tangent`, tied to the world axes (used
+// only when nothing in the tree fixes the frame at a trunk's base, see below).
 glm::vec3 default_normal(glm::vec3 tangent);
 
 // Frames at each of `us` (any order). The frame at u = 0 has `initial_normal`, projected
@@ -69,5 +69,26 @@ std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve,
                                                    std::span<const float> us,
                                                    glm::vec3 initial_normal,
                                                    const FrameOptions& options = {});
+
+// The initial normal of every branch's rotation-minimising frame (tree storage order):
+// the one convention every consumer of branch frames shares (Weber–Penn leaf orientations,
+// tubes and their lobes, leaves, skin binding and deformation, posed frames, the fillet's
+// lobes). It is a function of the tree's geometry alone, so turning and moving the tree
+// turns every frame with it:
+//  - A child: its parent's frame normal at parent_u (the parent's frame from its own
+//    initial normal, default FrameOptions), projected onto the plane normal to the child's
+//    tangent at u = 0. A continuation therefore carries its parent's frame on without a
+//    twist. Where the child leaves along that normal (the projection shorter than 1e-3),
+//    the normal is carried by the smallest rotation from the parent's tangent onto the
+//    child's instead.
+//  - A trunk: towards the first branch that leaves it, i.e. the start tangent of the first
+//    branch turned at least asin(0.1) from the trunk's tangent at u = 0 (children before
+//    grandchildren, lower parent_u first, then storage order), projected onto the plane
+//    normal to that tangent; without one, towards the side the trunk's CVs bend to; only a
+//    lone straight trunk, where nothing in the tree can tell, takes default_normal.
+// Cost: one frame sweep per branch with children. Precondition: build_topology(tree)
+// succeeds and every branch has at least two CVs; `curves` are make_curve of each branch.
+std::vector<glm::vec3> branch_initial_normals(const Tree& tree, std::span<const BranchCurve> curves);
+std::vector<glm::vec3> branch_initial_normals(const Tree& tree);
 
 }  // namespace treekit

@@ -95,7 +95,7 @@ struct LeafTransformOptions {
 
 // Leaf transforms of `posed` (same branches and leaves as `rest`): each leaf at (branch, u)
 // on the posed curve, its stored orientation taken in the branch's rotation-minimising
-// frame, whose initial normal is the rest one (default_normal of the rest tangent at u = 0)
+// frame, whose initial normal is the rest one (branch_initial_normals(rest), curve.h)
 // turned by the branch's orientation. With the rest tree as `posed` and identity
 // orientations (or an empty span) it gives the rest transforms.
 std::vector<LeafTransform> posed_leaf_transforms(const Tree& rest, const Tree& posed,

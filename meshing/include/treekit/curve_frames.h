@@ -3,8 +3,10 @@
 // sampled at fixed curve parameters: what curve-parameter skinning and the skinned glTF
 // export carry vertices and joints with.
 //
-// Rest frames. Every branch starts its rotation-minimising frame (curve.h) from
-// default_normal(rest tangent at u = 0), the convention tubes, leaves and posing share.
+// Rest frames. Every branch starts its rotation-minimising frame (curve.h) from its
+// initial normal in branch_initial_normals(rest) (curve.h), the convention tubes, leaves,
+// posing and the fillet share: a child's carried from its parent's frame at parent_u, a
+// trunk's towards the first branch that leaves it, so the rest frames follow the tree.
 //
 // Posed frames are a pure function of (rest tree, posed tree): no orientation has to be
 // shipped with a pose, so a posed tree read from any source (a .treeanim frame, a pose

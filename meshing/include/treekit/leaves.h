@@ -7,9 +7,10 @@
 //   world = position + rotation * (scale * p),
 // with position the branch curve point at the leaf's u, and rotation the branch's
 // rotation-minimising frame at u (columns normal, binormal, tangent; the frame starts from
-// default_normal(tangent at u = 0), as tubes do for a chain's head) composed with the
-// leaf's own orientation: rotation = frame * leaf.orientation. So a leaf with identity
-// orientation lies along its branch, in the plane of the branch's normal and tangent.
+// the branch's initial normal in branch_initial_normals, curve.h, as tubes, skinning and
+// posing do) composed with the leaf's own orientation: rotation = frame * leaf.orientation.
+// So a leaf with identity orientation lies along its branch, in the plane of the branch's
+// normal and tangent, and the leaves of a turned and moved tree are turned and moved.
 
 #include <filesystem>
 #include <vector>

@@ -22,10 +22,11 @@
 // Neighbouring rings with different side counts are joined by a zipper band, so the
 // side count can fall along a tapering chain without T-junctions.
 //
-// Frames. The head branch of a chain uses rotation_minimising_frames with
-// default_normal(tangent at u = 0) as its initial normal; a stitched continuation starts
-// from its parent's frame normal at u = 1, so a chain has no twist across its joints.
-// The joint ring lies in the plane of the bisector of the two tangents.
+// Frames. Every branch uses rotation_minimising_frames from its initial normal in
+// branch_initial_normals (curve.h), the convention leaves, skinning and the fillet share;
+// for a stitched continuation that is its parent's frame normal at u = 1 carried onto its
+// tangent, so a chain has no twist across its joints, and since the convention follows
+// the tree, a turned and moved tree gives the turned and moved mesh, lobes included. The joint ring lies in the plane of the bisector of the two tangents.
 //
 // Attributes. Vertex normals are those of the analytic surface; UVs are
 // (angle around / 2π, arc length along the chain in metres), u in [0, 1) with the seam at
@@ -93,7 +94,8 @@ std::vector<std::vector<std::uint32_t>> tube_chains(const Tree& tree, const Tube
 // Precondition: the tree passes validate().
 TubeMesh make_tubes(const Tree& tree, const TubeOptions& options = {});
 
-// The tube of one chain of branch indices (as tube_chains returns them), on its own.
+// The tube of one chain of branch indices (as tube_chains returns them), on its own (the
+// frames' initial normals are computed for the whole tree on each call).
 TubeMesh make_chain_tube(const Tree& tree, const std::vector<std::uint32_t>& chain,
                          const TubeOptions& options = {});
 
