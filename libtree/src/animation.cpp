@@ -59,6 +59,17 @@ TreeSignature tree_signature(const Tree& tree) {
     feed(static_cast<std::uint32_t>(b.cvs.size()));
     crc = crc32(std::as_bytes(std::span(b.cvs)), crc);
   }
+  // Posed leaves are placed from these, in the frames of the rest branches.
+  feed(static_cast<std::uint32_t>(tree.leaves.size()));
+  for (const Leaf& leaf : tree.leaves) {
+    feed(leaf.branch);
+    feed(leaf.u);
+    feed(leaf.orientation.w);
+    feed(leaf.orientation.x);
+    feed(leaf.orientation.y);
+    feed(leaf.orientation.z);
+    feed(leaf.scale);
+  }
   return {static_cast<std::uint32_t>(tree.branches.size()), crc};
 }
 
@@ -174,8 +185,13 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
   if (bytes.size() < kHeaderBytes) fail("truncated (" + std::to_string(bytes.size()) + " bytes, header needs 56)");
   if (std::memcmp(bytes.data(), kMagic.data(), kMagic.size()) != 0) fail("not a .treeanim file (bad magic)");
   const auto version = get<std::uint32_t>(bytes, 8);
+  if (version == 1)
+    fail("version 1: written by an older build, whose tree checksum leaves out the leaves, so it cannot be "
+         "checked against a tree; bake the cache again (this build reads version " +
+         std::to_string(kAnimationFileVersion) + ")");
   if (version != kAnimationFileVersion)
-    fail("version: " + std::to_string(version) + " not supported (this build reads 1)");
+    fail("version: " + std::to_string(version) + " not supported (this build reads " +
+         std::to_string(kAnimationFileVersion) + ")");
   const auto flags = get<std::uint32_t>(bytes, 12);
   if (flags & ~(kFlagHalf | kFlagNoAccumulate)) fail("flags: unknown bits set");
   TreeAnimation a;

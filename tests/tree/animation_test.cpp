@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -94,6 +95,56 @@ TEST(Animation, RefusesAnotherTree) {
     FAIL() << "accepted a tree with another branch count";
   } catch (const FileError& e) {
     EXPECT_THAT(e.what(), HasSubstr("branch count 25 does not match the tree's 24"));
+  }
+}
+
+TEST(Animation, RefusesATreeWhoseLeavesDiffer) {
+  // Posed leaves are placed from the rest tree's leaf records (branch, u, orientation,
+  // scale): a cache baked for a tree is refused for the same branches with other leaves.
+  const Tree tree = testing::make_test_tree();
+  ASSERT_FALSE(tree.leaves.empty());
+  const PoseRig rig = make_pose_rig(tree);
+  const TreeAnimation anim = bake(tree, rig, breeze_with_collider(), 0, 2);
+  auto expect_refused = [&](const Tree& other, const char* what) {
+    try {
+      check_animation_matches(anim, 0, other, "a.treeanim");
+      ADD_FAILURE() << "accepted a tree whose leaves differ in " << what;
+    } catch (const FileError& e) {
+      EXPECT_THAT(e.what(), HasSubstr("a.treeanim: tree 0: tree checksum does not match")) << what;
+    }
+  };
+  Tree turned = tree;
+  turned.leaves[3].orientation = glm::normalize(turned.leaves[3].orientation * glm::angleAxis(0.2f, glm::vec3(0, 0, 1)));
+  expect_refused(turned, "orientation");
+  Tree slid = tree;
+  slid.leaves[3].u += 0.05f;
+  expect_refused(slid, "u");
+  Tree grown = tree;
+  grown.leaves[3].scale *= 1.5f;
+  expect_refused(grown, "scale");
+  Tree elsewhere = tree;
+  elsewhere.leaves[3].branch = elsewhere.leaves[4].branch;
+  expect_refused(elsewhere, "branch");
+  Tree fewer = tree;
+  fewer.leaves.pop_back();
+  expect_refused(fewer, "count");
+  EXPECT_NO_THROW(check_animation_matches(anim, 0, tree, "a.treeanim"));
+}
+
+TEST(Animation, RefusesAVersionOneCacheWithAClearMessage) {
+  // Version 1 tied a cache to its tree without the leaves: such a cache must be baked again.
+  const Tree tree = testing::make_test_tree();
+  const PoseRig rig = make_pose_rig(tree);
+  auto bytes = encode_animation(bake(tree, rig, breeze_with_collider(), 0, 1));
+  const std::uint32_t one = 1;
+  std::memcpy(bytes.data() + 8, &one, sizeof one);
+  try {
+    decode_animation(bytes, "old.treeanim");
+    FAIL() << "accepted a version 1 cache";
+  } catch (const FileError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("old.treeanim: version 1"));
+    EXPECT_THAT(e.what(), HasSubstr("leaves"));
+    EXPECT_THAT(e.what(), HasSubstr("bake"));
   }
 }
 

@@ -4,7 +4,8 @@
 // posing from the cache reproduces the posed CVs of pose() bit for bit (float32 storage;
 // the 16-bit option stores half floats, 1e-3 relative). One cache can animate several
 // trees (a forest's instances); each is tied to its tree by branch count and a checksum of
-// the tree's hierarchy and rest CVs, and a cache is refused for any other tree.
+// the tree's hierarchy, rest CVs and leaves (posed leaves are placed from the rest tree's
+// leaf records), and a cache is refused for any other tree.
 //
 // Layout, little-endian:
 //   header  magic "\x89TKA\r\n\x1a\n" (8) · version u32 · flags u32 (1: half floats,
@@ -13,6 +14,12 @@
 //           reserved u32                                                         (56 bytes)
 //   payload per tree: branch count u32 · tree checksum u32; then per frame, per tree, per
 //           branch (storage order): bend x y z (3 × f32, or 3 × f16)
+//   tree checksum: CRC-32 over, per branch in storage order, id u32 · parent i32 ·
+//           parent_u f32 · level u8 · CV count u32 · CVs (x y z radius, 4 × f32); then
+//           leaf count u32 and, per leaf in storage order, branch id u32 · u f32 ·
+//           orientation w x y z (4 × f32) · scale f32
+//   Version 2 added the leaves to the tree checksum; version 1 files are refused (bake
+//   them again), since their checksums cannot be checked against a tree.
 
 #include <cstdint>
 #include <filesystem>
@@ -30,11 +37,11 @@
 
 namespace treekit {
 
-inline constexpr std::uint32_t kAnimationFileVersion = 1;
+inline constexpr std::uint32_t kAnimationFileVersion = 2;
 
 struct TreeSignature {
   std::uint32_t branch_count = 0;
-  std::uint32_t checksum = 0;  // CRC-32 of ids, parents, parent_u, levels and rest CVs
+  std::uint32_t checksum = 0;  // CRC-32 of ids, parents, parent_u, levels, rest CVs and leaves
   friend bool operator==(const TreeSignature&, const TreeSignature&) = default;
 };
 

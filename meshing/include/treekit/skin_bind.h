@@ -91,7 +91,9 @@ struct BindResult {
 };
 
 // A checksum of what a binding depends on in the rest tree: branch count, ids, parents,
-// parent_u and every CV (position and radius), in storage order.
+// parent_u and every CV (position and radius), in storage order. These also fix the rest
+// frames the offsets are written in (branch_initial_normals, curve.h, reads nothing else);
+// leaves are not part of a binding (deform places them from the tree it is given).
 std::uint32_t skin_tree_checksum(const Tree& rest);
 
 // Preconditions: `rest` passes validate(). Throws InvalidParameter for a mesh with no
