@@ -19,8 +19,12 @@ if(CCACHE_PROGRAM)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
 endif()
 
-# Golden inputs shared by tests and benchmarks (the species of Weber & Penn).
-set(TREEKIT_REFERENCE_DIR "${CMAKE_SOURCE_DIR}/../shared/reference" CACHE PATH "Reference data folder")
+# Golden inputs of the tests and fuzz seeds (the species of Weber & Penn), in the tree.
+set(TREEKIT_REFERENCE_DIR "${PROJECT_SOURCE_DIR}/data/reference" CACHE PATH "Reference data folder")
+# Build folders configured when the default pointed outside the checkout move to the new one.
+if(TREEKIT_REFERENCE_DIR MATCHES "/\\.\\./shared/reference$")
+  set(TREEKIT_REFERENCE_DIR "${PROJECT_SOURCE_DIR}/data/reference" CACHE PATH "Reference data folder" FORCE)
+endif()
 
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)

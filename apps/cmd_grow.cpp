@@ -54,7 +54,7 @@ void add_grow_command(CLI::App& app) {
   cmd->footer(
       "Examples:\n"
       "  treekit grow --species black_tupelo --seed 7 -o tupelo.tree\n"
-      "  treekit grow --params ../shared/reference/weber-penn/weeping_willow.xml -o willow.tree.json\n"
+      "  treekit grow --params data/reference/weber-penn/weeping_willow.xml -o willow.tree.json\n"
       "  treekit grow --species quaking_aspen --trunk my_trunk.tree.json --levels 2 --no-leaves -o aspen.tree\n");
   cmd->callback([args] {
     if (args->species.empty() == args->params.empty())
