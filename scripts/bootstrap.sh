@@ -14,6 +14,7 @@ packages=(
   libcli11-dev libpugixml-dev
   libembree-dev                     # treekit render (Embree 3 ray tracing)
   libgtest-dev libgmock-dev libbenchmark-dev
+  strace                            # the reads_inside tests: no test reads outside the tree
 )
 
 # Node and npm run the Khronos glTF validator in the tests. They may come from another

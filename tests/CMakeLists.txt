@@ -81,3 +81,12 @@ treekit_add_test_suite(render_tests
     render/tree_scene_test.cpp
   LIBS treekit::render treekit::meshing treekit_stb TBB::tbb)
 add_dependencies(render_tests treekit)
+
+# Nothing a test reads or writes lies outside the source, build, system and temporary
+# folders (every path system call of the suites that read data files, traced by strace).
+foreach(suite IN ITEMS tree_tests cli_tests render_tests)
+  add_test(NAME reads_inside.${suite}
+    COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/reads_inside.sh"
+            --allow "${PROJECT_SOURCE_DIR}" --allow "${PROJECT_BINARY_DIR}" -- "$<TARGET_FILE:${suite}>")
+  set_tests_properties(reads_inside.${suite} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endforeach()
