@@ -49,7 +49,7 @@ if(TREEKIT_BUILD_TESTS AND TREEKIT_CLANGXX)
   include(ExternalProject)
   set(TREEKIT_FUZZ_DIR ${CMAKE_BINARY_DIR}/fuzz)
   ExternalProject_Add(treekit_fuzzers
-    SOURCE_DIR ${CMAKE_SOURCE_DIR}/fuzz
+    SOURCE_DIR ${PROJECT_SOURCE_DIR}/fuzz
     BINARY_DIR ${TREEKIT_FUZZ_DIR}
     CMAKE_ARGS -DCMAKE_CXX_COMPILER=${TREEKIT_CLANGXX} -DCMAKE_BUILD_TYPE=RelWithDebInfo
                -DCMAKE_CXX_COMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}
@@ -58,10 +58,13 @@ if(TREEKIT_BUILD_TESTS AND TREEKIT_CLANGXX)
     USES_TERMINAL_BUILD ON)
   # New inputs go to a scratch folder in the build tree (libFuzzer writes to its first
   # corpus folder); the checked-in seeds and the reference data are only read.
-  set(_seeds_species_xml ${TREEKIT_REFERENCE_DIR}/weber-penn)
+  # The paths are arguments of the shell, not part of its script, so any folder name works.
+  set(_seeds_species_xml "${TREEKIT_REFERENCE_DIR}/weber-penn")
   foreach(reader IN ITEMS tree_binary tree_json species_json species_xml forces_json treeanim forest_json)
     set(_work ${TREEKIT_FUZZ_DIR}/work/${reader})
     add_test(NAME fuzz_smoke.${reader}
-      COMMAND sh -c "mkdir -p '${_work}' && exec '${TREEKIT_FUZZ_DIR}/fuzz_${reader}' -seed=1 -runs=20000 -max_total_time=15 -timeout=10 -rss_limit_mb=2048 -artifact_prefix='${_work}/' '${_work}' '${CMAKE_SOURCE_DIR}/fuzz/corpus/${reader}' ${_seeds_${reader}}")
+      COMMAND sh -c [=[work=$1 fuzzer=$2; shift 2; mkdir -p "$work" && exec "$fuzzer" -seed=1 -runs=20000 -max_total_time=15 -timeout=10 -rss_limit_mb=2048 "-artifact_prefix=$work/" "$work" "$@"]=]
+              fuzz_smoke "${_work}" "${TREEKIT_FUZZ_DIR}/fuzz_${reader}" "${PROJECT_SOURCE_DIR}/fuzz/corpus/${reader}"
+              ${_seeds_${reader}})
   endforeach()
 endif()

@@ -11,41 +11,41 @@ tk=./build/bin/treekit
 mkdir -p out
 
 echo "== grow $species (seed $seed)"
-$tk grow --species "$species" --seed "$seed" -o "out/$species.tree"
-$tk convert "out/$species.tree" "out/$species.tree.json"
-$tk info "out/$species.tree"
+"$tk" grow --species "$species" --seed "$seed" -o "out/$species.tree"
+"$tk" convert "out/$species.tree" "out/$species.tree.json"
+"$tk" info "out/$species.tree"
 
 echo "== fillet $species: the hero mesh (voxelized union, large fillets), twigs as tubes"
-$tk fillet "out/$species.tree" -o "out/$species-hero.glb"
-$tk fillet "out/$species.tree" -o "out/$species-hero.ply" --no-twigs --leaves none
-$tk check "out/$species-hero.ply" --json > "out/$species-hero-check.json"
+"$tk" fillet "out/$species.tree" -o "out/$species-hero.glb"
+"$tk" fillet "out/$species.tree" -o "out/$species-hero.ply" --no-twigs --leaves none
+"$tk" check "out/$species-hero.ply" --json > "out/$species-hero-check.json"
 
 echo "== mesh $species: tubes stitched along chains, leaves instanced"
-$tk mesh "out/$species.tree" -o "out/$species.glb"
-$tk mesh "out/$species.tree" -o "out/$species-bark.obj" --leaves none
-$tk check "out/$species-bark.obj"
+"$tk" mesh "out/$species.tree" -o "out/$species.glb"
+"$tk" mesh "out/$species.tree" -o "out/$species-bark.obj" --leaves none
+"$tk" check "out/$species-bark.obj"
 
 echo "== pose $species in a breeze: a few frames, and a 2 s animation cache"
 mkdir -p out/posed
 for t in 0.0 0.5 1.0 1.5; do
-  $tk pose "out/$species.tree" --forces data/forces/breeze.json --time "$t" -o "out/posed/$species-t$t.tree"
+  "$tk" pose "out/$species.tree" --forces data/forces/breeze.json --time "$t" -o "out/posed/$species-t$t.tree"
 done
-$tk pose "out/$species.tree" --forces data/forces/breeze.json --time 1.0 --no-accumulate \
+"$tk" pose "out/$species.tree" --forces data/forces/breeze.json --time 1.0 --no-accumulate \
   -o "out/posed/$species-t1.0-no-accumulate.tree"
-$tk animate "out/$species.tree" --forces data/forces/breeze.json --frames 0-47 -o "out/$species.treeanim"
-$tk pose "out/$species.tree" --anim "out/$species.treeanim" --frame 24 -o "out/posed/$species-frame24.tree"
+"$tk" animate "out/$species.tree" --forces data/forces/breeze.json --frames 0-47 -o "out/$species.treeanim"
+"$tk" pose "out/$species.tree" --anim "out/$species.treeanim" --frame 24 -o "out/posed/$species-frame24.tree"
 
 echo "== render $species: a preview picture and a wind filmstrip"
-$tk render "out/$species.tree" -o "out/$species.png" --size 1024x1024
-$tk render "out/$species.tree" -o "out/$species-breeze.png" --forces data/forces/breeze.json \
+"$tk" render "out/$species.tree" -o "out/$species.png" --size 1024x1024
+"$tk" render "out/$species.tree" -o "out/$species-breeze.png" --forces data/forces/breeze.json \
   --filmstrip 0:3:8 --size 320x420
 
 echo "== skin $species: bind the hero mesh to the curves, then deform it in the breeze"
 hero="out/$species-hero.ply"
-[ -f "$hero" ] || $tk fillet "out/$species.tree" -o "$hero" --target-faces 200000 --no-twigs --leaves none
-$tk bind "$hero" "out/$species.tree" -o "out/$species.skin" --hero
+[ -f "$hero" ] || "$tk" fillet "out/$species.tree" -o "$hero" --target-faces 200000 --no-twigs --leaves none
+"$tk" bind "$hero" "out/$species.tree" -o "out/$species.skin" --hero
 mkdir -p out/skinned
-$tk deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" --frames 0-3 --no-leaves \
+"$tk" deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" --frames 0-3 --no-leaves \
   -o "out/skinned/$species-%04d.ply"
-$tk check "out/skinned/$species-0002.ply"
-$tk deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" -o "out/$species-sway.glb"
+"$tk" check "out/skinned/$species-0002.ply"
+"$tk" deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" -o "out/$species-sway.glb"

@@ -14,8 +14,11 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using ::testing::Not;
 using testing::line_count;
+using testing::run_program;
 using testing::run_treekit;
+using testing::shell_quote;
 using testing::slurp;
 
 class Cli : public ::testing::Test {
@@ -28,6 +31,8 @@ class Cli : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  // The path as one shell word, for the command line.
+  std::string arg(const std::string& name) const { return shell_quote(path(name)); }
   void write(const std::string& name, const std::string& text) const { std::ofstream(dir_ / name, std::ios::binary) << text; }
   // A bad-input run: non-zero exit, one line on stderr naming `expect`, nothing on disk.
   void expect_refused(const std::string& args, const std::string& expect, const std::string& output) {
@@ -43,17 +48,17 @@ class Cli : public ::testing::Test {
 };
 
 TEST_F(Cli, GrowTwiceGivesIdenticalBytes) {
-  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + path("a.tree")).exit_code, 0);
-  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + path("b.tree")).exit_code, 0);
+  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + arg("a.tree")).exit_code, 0);
+  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + arg("b.tree")).exit_code, 0);
   EXPECT_EQ(slurp(path("a.tree")), slurp(path("b.tree")));
-  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 2 -o " + path("c.tree")).exit_code, 0);
+  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 2 -o " + arg("c.tree")).exit_code, 0);
   EXPECT_NE(slurp(path("a.tree")), slurp(path("c.tree")));
 }
 
 TEST_F(Cli, ConvertToJsonAndBackGivesTheSameBytes) {
-  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + path("a.tree")).exit_code, 0);
-  ASSERT_EQ(run_treekit("convert " + path("a.tree") + " " + path("a.tree.json")).exit_code, 0);
-  ASSERT_EQ(run_treekit("convert " + path("a.tree.json") + " " + path("b.tree")).exit_code, 0);
+  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + arg("a.tree")).exit_code, 0);
+  ASSERT_EQ(run_treekit("convert " + arg("a.tree") + " " + arg("a.tree.json")).exit_code, 0);
+  ASSERT_EQ(run_treekit("convert " + arg("a.tree.json") + " " + arg("b.tree")).exit_code, 0);
   EXPECT_EQ(slurp(path("a.tree")), slurp(path("b.tree")));
   EXPECT_THAT(slurp(path("a.tree.json")), HasSubstr("\"format\":\"treekit-tree\""));
 }
@@ -62,9 +67,9 @@ TEST_F(Cli, EveryReferenceSpeciesGrowsAndReportsLevels) {
   for (const char* species : {"black_tupelo", "ca_black_oak", "quaking_aspen", "weeping_willow"}) {
     const std::string xml = std::string(TREEKIT_REFERENCE_DIR) + "/weber-penn/" + species + ".xml";
     const std::string out = path(std::string(species) + ".tree");
-    const auto grow = run_treekit("grow --params " + xml + " --seed 3 -o " + out);
+    const auto grow = run_treekit("grow --params " + shell_quote(xml) + " --seed 3 -o " + shell_quote(out));
     ASSERT_EQ(grow.exit_code, 0) << species << ": " << grow.err;
-    const auto info = run_treekit("info --json " + out);
+    const auto info = run_treekit("info --json " + shell_quote(out));
     ASSERT_EQ(info.exit_code, 0) << info.err;
     EXPECT_THAT(info.out, HasSubstr("\"levels\"")) << species;
     EXPECT_THAT(info.out, HasSubstr("\"level\": 2")) << species;
@@ -72,37 +77,37 @@ TEST_F(Cli, EveryReferenceSpeciesGrowsAndReportsLevels) {
 }
 
 TEST_F(Cli, TruncatedTreeIsRefused) {
-  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + path("a.tree")).exit_code, 0);
+  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + arg("a.tree")).exit_code, 0);
   const std::string bytes = slurp(path("a.tree"));
   write("cut.tree", bytes.substr(0, bytes.size() / 2));
-  expect_refused("convert " + path("cut.tree") + " " + path("out.tree.json"), "cut.tree: header.payload_size", "out.tree.json");
+  expect_refused("convert " + arg("cut.tree") + " " + arg("out.tree.json"), "cut.tree: header.payload_size", "out.tree.json");
 }
 
 TEST_F(Cli, ForeignFileIsRefused) {
   write("photo.tree", "\x89PNG\r\n\x1a\n0000000000000000000000000000000000000");
-  expect_refused("info " + path("photo.tree"), "photo.tree: header: not a treekit .tree file", "none");
+  expect_refused("info " + arg("photo.tree"), "photo.tree: header: not a treekit .tree file", "none");
 }
 
 TEST_F(Cli, JsonWithNaNIsRefused) {
   write("nan.tree.json", R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"cvs":[[0,0,0,NaN],[0,0,1,0]]}]})");
-  expect_refused("convert " + path("nan.tree.json") + " " + path("out.tree"), "nan.tree.json: JSON: parse error", "out.tree");
+  expect_refused("convert " + arg("nan.tree.json") + " " + arg("out.tree"), "nan.tree.json: JSON: parse error", "out.tree");
 }
 
 TEST_F(Cli, NegativeRadiusIsRefused) {
   write("neg.tree.json", R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"cvs":[[0,0,0,0.1],[0,0,1,-0.2]]}]})");
-  expect_refused("convert " + path("neg.tree.json") + " " + path("out.tree"), "neg.tree.json: branches[0].cvs[1].radius: negative",
+  expect_refused("convert " + arg("neg.tree.json") + " " + arg("out.tree"), "neg.tree.json: branches[0].cvs[1].radius: negative",
                  "out.tree");
 }
 
 TEST_F(Cli, MissingParentIsRefused) {
   write("orphan.tree.json",
         R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"cvs":[[0,0,0,0.1],[0,0,1,0]]},{"id":1,"parent":5,"parent_u":0.5,"level":1,"cvs":[[0,0,0.5,0.05],[1,0,1,0]]}]})");
-  expect_refused("convert " + path("orphan.tree.json") + " " + path("out.tree"), "orphan.tree.json: branch 1: parent: no branch has id 5",
+  expect_refused("convert " + arg("orphan.tree.json") + " " + arg("out.tree"), "orphan.tree.json: branch 1: parent: no branch has id 5",
                  "out.tree");
 }
 
 TEST_F(Cli, UnknownSpeciesIsRefused) {
-  expect_refused("grow --species baobab -o " + path("x.tree"), "unknown species 'baobab'", "x.tree");
+  expect_refused("grow --species baobab -o " + arg("x.tree"), "unknown species 'baobab'", "x.tree");
 }
 
 TEST_F(Cli, OutOfRangeXmlParameterIsRefused) {
@@ -111,14 +116,56 @@ TEST_F(Cli, OutOfRangeXmlParameterIsRefused) {
   ASSERT_NE(xml.find(from), std::string::npos);
   xml.replace(xml.find(from), from.size(), "<param name=\"Levels\" value=\"42\"/>");
   write("bad.xml", xml);
-  expect_refused("grow --params " + path("bad.xml") + " -o " + path("x.tree"), "bad.xml: param Levels", "x.tree");
+  expect_refused("grow --params " + arg("bad.xml") + " -o " + arg("x.tree"), "bad.xml: param Levels", "x.tree");
 }
 
 TEST_F(Cli, UnwritableOutputIsAClearError) {
-  const auto r = run_treekit("grow --species quaking_aspen -o " + path("no/such/folder/x.tree"));
+  const auto r = run_treekit("grow --species quaking_aspen -o " + arg("no/such/folder/x.tree"));
   EXPECT_NE(r.exit_code, 0);
   EXPECT_EQ(line_count(r.err), 1) << r.err;
   EXPECT_THAT(r.err, HasSubstr("x.tree"));
+}
+
+// A checkout, inputs and outputs in folders whose names hold spaces: the command line is
+// run through a link to it in such a folder, and every file of the pipeline has a space.
+TEST_F(Cli, PathsWithSpacesWorkThroughThePipeline) {
+  fs::create_directories(dir_ / "my tools" / "bin dir");
+  fs::create_directories(dir_ / "in put");
+  fs::create_directories(dir_ / "out put" / "frames dir");
+  const std::string tk = path("my tools/bin dir/treekit");
+  fs::create_symlink(TREEKIT_CLI, tk);
+  fs::copy_file(std::string(TREEKIT_REFERENCE_DIR) + "/weber-penn/quaking_aspen.xml", path("in put/aspen params.xml"));
+  write("in put/light wind.json", R"({"wind": {"direction": [1, 0, 0], "speed": 6}})");
+  const std::string voxels = " --voxels-per-trunk-radius 6";
+  const struct {
+    std::string args, made;
+  } steps[] = {
+      {"grow --params " + arg("in put/aspen params.xml") + " --levels 2 --seed 4 -o " + arg("out put/my aspen.tree"),
+       "out put/my aspen.tree"},
+      {"convert " + arg("out put/my aspen.tree") + " " + arg("out put/my aspen.tree.json"), "out put/my aspen.tree.json"},
+      {"mesh " + arg("out put/my aspen.tree.json") + " -o " + arg("out put/aspen tubes.glb") + " --tolerance 0.02",
+       "out put/aspen tubes.glb"},
+      {"fillet " + arg("out put/my aspen.tree") + " -o " + arg("out put/aspen hero.ply") + voxels + " --no-twigs --leaves none",
+       "out put/aspen hero.ply"},
+      {"bind " + arg("out put/aspen hero.ply") + " " + arg("out put/my aspen.tree") + " -o " + arg("out put/aspen hero.skin") +
+           " --hero" + voxels,
+       "out put/aspen hero.skin"},
+      {"deform " + arg("out put/aspen hero.skin") + " " + arg("out put/my aspen.tree") + " --forces " +
+           arg("in put/light wind.json") + " --frames 0-1 -o " + arg("out put/frames dir/aspen frame %04d.ply"),
+       "out put/frames dir/aspen frame 0001.ply"},
+  };
+  for (const auto& step : steps) {
+    const auto r = run_program(tk, step.args);
+    ASSERT_EQ(r.exit_code, 0) << step.args << "\n" << r.err;
+    ASSERT_TRUE(fs::exists(path(step.made))) << step.made << " not written by " << step.args;
+    EXPECT_GT(fs::file_size(path(step.made)), 0u) << step.made;
+  }
+  EXPECT_TRUE(fs::exists(path("out put/frames dir/aspen frame 0000.ply")));
+  // The tree read from the spaced parameter file is the reference species, grown as asked.
+  const auto info = run_program(tk, "info --json " + arg("out put/my aspen.tree"));
+  ASSERT_EQ(info.exit_code, 0) << info.err;
+  EXPECT_THAT(info.out, HasSubstr("\"level\": 1"));
+  EXPECT_THAT(info.out, Not(HasSubstr("\"level\": 2")));
 }
 
 TEST_F(Cli, HelpListsTheCommandsWithExamples) {

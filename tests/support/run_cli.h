@@ -25,13 +25,22 @@ inline std::string slurp(const std::filesystem::path& p) {
   return ss.str();
 }
 
-// `args` is appended to the treekit path as shell words (quote paths with spaces yourself).
-inline CliResult run_treekit(const std::string& args) {
+// `s` as one shell word, whatever it holds (spaces, quotes, $, globs).
+inline std::string shell_quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// Runs `program` (any path: it is quoted here) with `args` appended as shell words: pass
+// paths through shell_quote.
+inline CliResult run_program(const std::string& program, const std::string& args) {
   static int counter = 0;
   const auto base = std::filesystem::temp_directory_path() /
                     ("treekit_cli_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
   const std::string out = base.string() + ".out", err = base.string() + ".err";
-  const std::string cmd = std::string(TREEKIT_CLI) + " " + args + " >" + out + " 2>" + err + " </dev/null";
+  const std::string cmd = shell_quote(program) + " " + args + " >" + shell_quote(out) + " 2>" + shell_quote(err) +
+                          " </dev/null";
   const int status = std::system(cmd.c_str());
   CliResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
@@ -41,6 +50,8 @@ inline CliResult run_treekit(const std::string& args) {
   std::filesystem::remove(err);
   return r;
 }
+
+inline CliResult run_treekit(const std::string& args) { return run_program(TREEKIT_CLI, args); }
 
 // Number of lines in `s`, not counting a final newline.
 inline int line_count(const std::string& s) {
