@@ -90,3 +90,12 @@ foreach(suite IN ITEMS tree_tests cli_tests render_tests)
             --allow "${PROJECT_SOURCE_DIR}" --allow "${PROJECT_BINARY_DIR}" -- "$<TARGET_FILE:${suite}>")
   set_tests_properties(reads_inside.${suite} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endforeach()
+
+# Every sh block of README.md, in order and as written, in a fresh folder with a copy of
+# data/ and treekit on PATH; traced like the suites above when strace can trace.
+add_test(NAME readme
+  COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/reads_inside.sh" --untraced-ok
+          --allow "${PROJECT_SOURCE_DIR}" --allow "${PROJECT_BINARY_DIR}" --
+          bash "${PROJECT_SOURCE_DIR}/tests/readme/run_readme.sh"
+          "${PROJECT_SOURCE_DIR}/README.md" "$<TARGET_FILE:treekit>" "${PROJECT_SOURCE_DIR}/data")
+set_tests_properties(readme PROPERTIES TIMEOUT 600)
