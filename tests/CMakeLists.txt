@@ -83,8 +83,10 @@ treekit_add_test_suite(render_tests
 add_dependencies(render_tests treekit)
 
 # Nothing a test reads or writes lies outside the source, build, system and temporary
-# folders (every path system call of the suites that read data files, traced by strace).
-foreach(suite IN ITEMS tree_tests cli_tests render_tests)
+# folders: every path system call of these suites, traced by strace. meshing_tests is left
+# out: without scripts/bootstrap.sh its glTF validator test runs npm install, which reads the
+# npm cache in the home folder.
+foreach(suite IN ITEMS tree_tests cli_tests render_tests fillet_tests)
   add_test(NAME reads_inside.${suite}
     COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/reads_inside.sh"
             --allow "${PROJECT_SOURCE_DIR}" --allow "${PROJECT_BINARY_DIR}" -- "$<TARGET_FILE:${suite}>")
