@@ -45,7 +45,8 @@ Mesh make_quad_leaf(const LeafPrototypeOptions& options = {});
 Mesh make_blade_leaf(const LeafPrototypeOptions& options = {});
 // The prototype named by the tree style (Quad or Blade; Custom needs a file, see below).
 Mesh make_leaf_prototype(LeafShape shape, const LeafPrototypeOptions& options = {});
-// A user prototype from OBJ or PLY, used as modelled (in prototype space). Normals are
+// A user prototype from OBJ or PLY, in prototype space. An OBJ is read in its format's Y-up
+// convention (mesh_io.h), so a blade modelled along +Y in a Y-up tool lies along +z here. Normals are
 // computed when the file has none; UVs are zero when it has none.
 Mesh read_leaf_prototype(const std::filesystem::path& path);
 
