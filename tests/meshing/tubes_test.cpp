@@ -168,8 +168,7 @@ Tree transformed(Tree tree, const glm::quat& rotation, glm::vec3 translation) {
 }
 
 TEST(Tubes, RotatedTreeGivesTheRotatedMesh) {
-  // Frames start from default_normal, which turns with the tree for rotations about z as
-  // long as no tangent at a branch base is near vertical: tilt the trunk.
+  // A tilted trunk turned about z (lobed trees turned any way: LobedTreeMovedAnyWay...).
   Tree tree = make_test_tree(4, 2);
   for (ControlVertex& cv : tree.branches[0].cvs) cv.position += glm::vec3(0.8f, 0.0f, 0.0f) * cv.position.z;
   for (std::size_t i = 1; i < tree.branches.size(); ++i) {
@@ -189,7 +188,7 @@ TEST(Tubes, RotatedTreeGivesTheRotatedMesh) {
     EXPECT_LT(glm::distance(spin * a.mesh.normals[v], b.mesh.normals[v]), 1e-3f);
   }
 
-  // Any rotation: the same surface (volume, triangle count) even where the ring phase moves.
+  // Any rotation: the same surface (volume, triangle count).
   const glm::quat tilt = glm::angleAxis(1.1f, glm::normalize(glm::vec3(1, 2, 0.5f)));
   const TubeMesh c = make_tubes(transformed(tree, tilt, move), coarse());
   const double va = check_mesh(a.mesh, {.check_self_intersections = false}).volume;
