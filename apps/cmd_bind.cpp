@@ -103,8 +103,11 @@ void add_bind_command(CLI::App& app) {
     throw_if_cancelled(bar.progress());
     write_skin(result.skin, args->output);
     const BindReport& r = result.report;
-    std::printf("%s: %zu vertices bound to %u branches; %zu blend two or more branches", args->output.c_str(),
-                r.vertices, result.skin.branch_count, r.blended_vertices);
+    std::vector<char> holding(result.skin.branch_count, 0);
+    for (const SkinInfluence& in : result.skin.influences) holding[in.branch] = 1;
+    std::printf("%s: %zu vertices bound to %zu of %u branches; %zu blend two or more branches", args->output.c_str(),
+                r.vertices, static_cast<std::size_t>(std::count(holding.begin(), holding.end(), 1)),
+                result.skin.branch_count, r.blended_vertices);
     if (r.far_vertices > 0)
       std::printf("; %zu lie beyond every branch's reach and follow the nearest tube", r.far_vertices);
     if (leaf_triangles > 0)
