@@ -41,31 +41,21 @@ class StageClock {
   std::vector<HeroStage>& stages_;
 };
 
-// Closes every boundary loop of `mesh` with a fan around the loop's centroid, wound so the
-// piece stays consistently oriented. The rims are the tube rings cut at a shape's end: planar,
-// convex and buried in the hero surface, so the caps are never seen and the piece becomes a
-// closed solid that `treekit check` can prove.
-void cap_buried_rims(Mesh& mesh) {
-  auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
-  std::unordered_map<std::uint64_t, char> directed;
-  directed.reserve(3 * mesh.triangles.size());
-  for (const glm::uvec3& t : mesh.triangles)
-    for (int k = 0; k < 3; ++k) directed.emplace(key(t[k], t[(k + 1) % 3]), 0);
-  // Boundary edge a -> b (its reverse is missing): the cap runs b -> a. next[a] = b.
+// Closes the loops that `rim` (boundary edges a -> b, as their one triangle runs them)
+// chains, each with a fan around the loop's centroid wound b -> a, so the piece stays
+// consistently oriented. The rims are tube rings cut at a shape's end: planar, convex and
+// buried in the hero surface, so the caps are never seen and the piece becomes a closed
+// solid that `treekit check` can prove.
+void cap_rims(Mesh& mesh, const std::vector<std::pair<std::uint32_t, std::uint32_t>>& rim) {
   std::unordered_map<std::uint32_t, std::uint32_t> next;
-  std::vector<std::uint32_t> starts;
-  for (const glm::uvec3& t : mesh.triangles)
-    for (int k = 0; k < 3; ++k) {
-      const std::uint32_t a = t[k], b = t[(k + 1) % 3];
-      if (directed.count(key(b, a))) continue;
-      if (next.emplace(a, b).second) starts.push_back(a);
-    }
+  next.reserve(rim.size());
+  for (const auto& [a, b] : rim) next.emplace(a, b);
   std::unordered_map<std::uint32_t, char> done;
   const bool normals = !mesh.normals.empty(), uvs = !mesh.uvs.empty();
-  for (std::uint32_t start : starts) {
-    if (done.count(start)) continue;
+  for (const auto& edge : rim) {
+    if (done.count(edge.first)) continue;
     std::vector<std::uint32_t> loop;
-    for (std::uint32_t v = start; !done.count(v);) {
+    for (std::uint32_t v = edge.first; !done.count(v);) {
       done.emplace(v, 1);
       loop.push_back(v);
       const auto it = next.find(v);
@@ -112,8 +102,12 @@ Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptio
   Mesh out;
   std::vector<std::uint32_t> remap(tubes.mesh.positions.size(), UINT32_MAX);
   const bool normals = !tubes.mesh.normals.empty(), uvs = !tubes.mesh.uvs.empty();
+  // A kept triangle's edge between two buried vertices lies on the rim: the triangle across
+  // it, in the band below the cut, has all three corners buried and is dropped.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> rim;
   for (const glm::uvec3& t : tubes.mesh.triangles) {
-    if (buried(t.x) && buried(t.y) && buried(t.z)) continue;
+    const bool b[3] = {buried(t.x), buried(t.y), buried(t.z)};
+    if (b[0] && b[1] && b[2]) continue;
     glm::uvec3 n;
     for (int c = 0; c < 3; ++c) {
       std::uint32_t& r = remap[t[c]];
@@ -126,8 +120,10 @@ Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptio
       n[c] = r;
     }
     out.triangles.push_back(n);
+    for (int c = 0; c < 3; ++c)
+      if (b[c] && b[(c + 1) % 3]) rim.emplace_back(n[c], n[(c + 1) % 3]);
   }
-  cap_buried_rims(out);
+  cap_rims(out, rim);
   return out;
 }
 

@@ -168,6 +168,18 @@ TEST(HeroMesh, ThinBranchesStayTubesBuriedInTheHero) {
   EXPECT_LT(inside, h.twigs.positions.size() / 5);
 }
 
+// Regression: the tube continuing a voxelized branch beyond its cut was open at the cut, so
+// a fillet output with its twigs failed `treekit check`.
+TEST(HeroMesh, TwigTubesAreClosedWhereTheyContinueAVoxelizedBranch) {
+  const HeroMesh& h = hero();
+  std::size_t continued = 0;
+  for (const BranchShape& shape : h.shapes.shapes) continued += shape.cut_u < 1.0f;
+  ASSERT_GT(continued, 0u) << "the fixture must have a branch voxelized only part of its length";
+  const MeshCheckReport twigs = check_mesh(h.twigs, {.check_self_intersections = false});
+  EXPECT_TRUE(twigs.passed()) << to_text(twigs);
+  for (const ComponentReport& c : twigs.components) EXPECT_TRUE(c.outward_oriented) << c.index;
+}
+
 TEST(HeroMesh, CancelsCleanly) {
   std::atomic<bool> cancel{true};
   Progress progress;
