@@ -45,8 +45,9 @@ void add_bind_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--max-influences", args->bind.max_influences, "Branches per vertex, 1 to 4")->capture_default_str();
   cmd->add_flag("--hero", args->hero,
-                "The mesh is from 'treekit fillet': only the branches it voxelized carry its hero surface "
-                "(the largest component; twigs bind as usual). Give the same voxel options as to fillet");
+                "For a fillet mesh that does not say who carries its vertices (OBJ; treekit's PLY does, and "
+                "needs no flag): only the branches it voxelized carry its hero surface (the largest component; "
+                "twigs bind as usual). Give the same voxel options as to fillet");
   auto* voxel = cmd->add_option("--voxel", args->voxel, "With --hero: the fillet's voxel size in metres")
                     ->check(CLI::PositiveNumber);
   cmd->add_option("--voxels-per-trunk-radius", args->voxels_per_trunk_radius,
@@ -58,7 +59,8 @@ void add_bind_command(CLI::App& app) {
       ->check(CLI::Range(1.0f, 1000.0f));
   cmd->footer(
       "Examples:\n"
-      "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin --hero\n"
+      "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
+      "  treekit bind tupelo_hero.obj tupelo.tree -o tupelo.skin --hero\n"
       "  treekit deform tupelo.skin tupelo.tree --forces breeze.json --frames 0-47 -o tupelo.glb");
   cmd->callback([args] {
     const Tree tree = read_tree(args->tree);
@@ -72,7 +74,14 @@ void add_bind_command(CLI::App& app) {
     if (mesh.normals.empty()) mesh.normals = vertex_normals(mesh);
     std::vector<std::int32_t> shape_of_branch;
     std::vector<char> on_hero;
-    if (args->hero) {
+    if (!parts.bark_holders.empty()) {
+      // The file says who carries each vertex (treekit's own PLY): nothing to guess.
+      try {
+        args->bind.may_hold = holders_may_hold(tree, parts.bark_holders, mesh.positions.size());
+      } catch (const InvalidParameter& e) {
+        throw FileError(args->mesh + ": " + e.what() + " (" + args->tree + ")");
+      }
+    } else if (args->hero) {
       // The same branches the fillet voxelized: a thinner branch, left as a tube, passes
       // through the hero surface without a collar and must not carry it. The hero surface
       // is the largest component; the rest (the twigs' tubes) binds to any branch.

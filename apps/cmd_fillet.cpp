@@ -89,6 +89,7 @@ void add_fillet_command(CLI::App& app) {
     HeroMesh hero = make_hero_mesh(tree, options);
 
     MeshScene scene;
+    scene.bark_holders = hero_vertex_holders(tree, hero);
     scene.bark = std::move(hero.hero);
     if (!hero.twigs.empty()) {
       // Tubes carry UVs the hero surface has none of: both go out with normals only.

@@ -98,6 +98,9 @@ void run_mesh(const MeshArgs& args) {
   MeshScene scene;
   scene.bark = tubes.mesh;
   scene.bark_uv_poles = tubes.poles;
+  // Each tube vertex is carried by its own branch when the mesh is bound (PLY keeps this).
+  scene.bark_holders.branch.reserve(tubes.vertex_branch.size());
+  for (std::uint32_t b : tubes.vertex_branch) scene.bark_holders.branch.push_back(static_cast<std::int32_t>(tree.branches[b].id));
   scene.bark_color = tree.style.bark_color;
   scene.leaf_color = tree.style.leaf_color;
   std::size_t leaf_count = 0;

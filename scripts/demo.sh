@@ -43,7 +43,7 @@ echo "== render $species: a preview picture and a wind filmstrip"
 echo "== skin $species: bind the hero mesh to the curves, then deform it in the breeze"
 hero="out/$species-hero.ply"
 [ -f "$hero" ] || "$tk" fillet "out/$species.tree" -o "$hero" --target-faces 200000 --no-twigs --leaves none
-"$tk" bind "$hero" "out/$species.tree" -o "out/$species.skin" --hero
+"$tk" bind "$hero" "out/$species.tree" -o "out/$species.skin"
 mkdir -p out/skinned
 "$tk" deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" --frames 0-3 --no-leaves \
   -o "out/skinned/$species-%04d.ply"

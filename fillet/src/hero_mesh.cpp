@@ -46,7 +46,8 @@ class StageClock {
 // consistently oriented. The rims are tube rings cut at a shape's end: planar, convex and
 // buried in the hero surface, so the caps are never seen and the piece becomes a closed
 // solid that `treekit check` can prove.
-void cap_rims(Mesh& mesh, const std::vector<std::pair<std::uint32_t, std::uint32_t>>& rim) {
+void cap_rims(Mesh& mesh, std::vector<std::uint32_t>& vertex_branch,
+              const std::vector<std::pair<std::uint32_t, std::uint32_t>>& rim) {
   std::unordered_map<std::uint32_t, std::uint32_t> next;
   next.reserve(rim.size());
   for (const auto& [a, b] : rim) next.emplace(a, b);
@@ -77,6 +78,7 @@ void cap_rims(Mesh& mesh, const std::vector<std::pair<std::uint32_t, std::uint32
     mesh.positions.push_back(centre);
     if (normals) mesh.normals.push_back(glm::length(area) > 0.0f ? -glm::normalize(area) : glm::vec3(0, 0, -1));
     if (uvs) mesh.uvs.push_back(uv / float(loop.size()));
+    vertex_branch.push_back(vertex_branch[loop.front()]);
     for (std::size_t i = 0; i < loop.size(); ++i) mesh.triangles.emplace_back(loop[(i + 1) % loop.size()], loop[i], c);
   }
 }
@@ -84,7 +86,8 @@ void cap_rims(Mesh& mesh, const std::vector<std::pair<std::uint32_t, std::uint32
 // The tube triangles outside the voxelized parts: everything of a branch that is not a
 // shape, and of a shape only what lies beyond its cut (the rim at the cut, where the shape's
 // round tip cap covers it, is capped).
-Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptions& options) {
+Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptions& options,
+                std::vector<std::uint32_t>& vertex_branch) {
   TubeOptions tube_options;
   tube_options.tolerance = options.tube_tolerance;
   tube_options.progress = options.progress;
@@ -116,6 +119,7 @@ Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptio
         out.positions.push_back(tubes.mesh.positions[t[c]]);
         if (normals) out.normals.push_back(tubes.mesh.normals[t[c]]);
         if (uvs) out.uvs.push_back(tubes.mesh.uvs[t[c]]);
+        vertex_branch.push_back(tubes.vertex_branch[t[c]]);
       }
       n[c] = r;
     }
@@ -123,7 +127,7 @@ Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptio
     for (int c = 0; c < 3; ++c)
       if (b[c] && b[(c + 1) % 3]) rim.emplace_back(n[c], n[(c + 1) % 3]);
   }
-  cap_rims(out, rim);
+  cap_rims(out, vertex_branch, rim);
   return out;
 }
 
@@ -276,7 +280,7 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   throw_if_cancelled(progress);
 
   if (options.twigs) {
-    result.twigs = clock.run("twigs", [&] { return twig_tubes(tree, result.shapes, options); });
+    result.twigs = clock.run("twigs", [&] { return twig_tubes(tree, result.shapes, options, result.twig_branch); });
     summary.twig_faces = result.twigs.triangles.size();
   }
   return result;
@@ -305,6 +309,16 @@ std::string summary_line(const HeroMeshSummary& s) {
   char total[48];
   std::snprintf(total, sizeof total, " · total %.2f s", s.total_seconds());
   return line + total;
+}
+
+VertexHolders hero_vertex_holders(const Tree& tree, const HeroMesh& hero) {
+  VertexHolders holders;
+  holders.branch.assign(hero.hero.positions.size(), VertexHolders::kHeroSurface);
+  holders.branch.reserve(hero.hero.positions.size() + hero.twig_branch.size());
+  for (std::uint32_t b : hero.twig_branch) holders.branch.push_back(static_cast<std::int32_t>(tree.branches[b].id));
+  for (std::size_t b = 0; b < hero.shapes.shape_of_branch.size(); ++b)
+    if (hero.shapes.shape_of_branch[b] >= 0) holders.hero_branches.push_back(tree.branches[b].id);
+  return holders;
 }
 
 }  // namespace treekit

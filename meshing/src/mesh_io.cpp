@@ -460,8 +460,16 @@ Mesh read_obj(const std::filesystem::path& path, const MeshReadOptions& options)
   return read_obj_triangles(path, options, nullptr);
 }
 
+namespace {
+Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* holders);
+}  // namespace
+
 MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptions& options) {
   MeshParts parts;
+  if (mesh_format(path) == MeshFormat::Ply) {
+    parts.bark = read_ply_with_holders(path, &parts.bark_holders);
+    return parts;
+  }
   if (mesh_format(path) != MeshFormat::Obj) {
     parts.bark = read_mesh(path, options);
     return parts;
@@ -477,7 +485,9 @@ MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptio
   return parts;
 }
 
-Mesh read_ply(const std::filesystem::path& path) {
+namespace {
+
+Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* holders) {
   const std::string text = read_file_text(path);
   if (text.rfind("ply", 0) != 0 || (text.size() > 3 && text[3] != '\n' && text[3] != '\r'))
     fail(path, 1, "not a PLY file (no 'ply' magic line)");
@@ -547,7 +557,7 @@ Mesh read_ply(const std::filesystem::path& path) {
     if (per_item > 0 && e.count > body.remaining_bytes() / per_item + 1)
       fail(path, 0, "element '" + e.name + "' claims " + std::to_string(e.count) + " items, more than the file holds");
     if (e.name == "vertex") {
-      int x = -1, y = -1, z = -1, nx = -1, ny = -1, nz = -1, s = -1, tt = -1;
+      int x = -1, y = -1, z = -1, nx = -1, ny = -1, nz = -1, s = -1, tt = -1, holder = -1;
       for (std::size_t k = 0; k < e.properties.size(); ++k) {
         const std::string& n = e.properties[k].name;
         const int i = static_cast<int>(k);
@@ -560,12 +570,14 @@ Mesh read_ply(const std::filesystem::path& path) {
         else if (n == "nz") nz = i;
         else if (n == "s" || n == "u" || n == "texture_u") s = i;
         else if (n == "t" || n == "v" || n == "texture_v") tt = i;
+        else if (n == "branch") holder = i;
       }
       if (x < 0 || y < 0 || z < 0) fail(path, 0, "vertex element lacks x, y or z");
       const bool normals = nx >= 0 && ny >= 0 && nz >= 0, uvs = s >= 0 && tt >= 0;
       mesh.positions.resize(e.count);
       if (normals) mesh.normals.resize(e.count);
       if (uvs) mesh.uvs.resize(e.count);
+      if (holders && holder >= 0) holders->branch.resize(e.count);
       std::vector<double> values(e.properties.size());
       for (std::size_t v = 0; v < e.count; ++v) {
         for (std::size_t k = 0; k < e.properties.size(); ++k) {
@@ -582,6 +594,13 @@ Mesh read_ply(const std::filesystem::path& path) {
         mesh.positions[v] = glm::vec3(values[x], values[y], values[z]);
         if (normals) mesh.normals[v] = glm::vec3(values[nx], values[ny], values[nz]);
         if (uvs) mesh.uvs[v] = glm::vec2(values[s], values[tt]);
+        if (holders && holder >= 0) {
+          const double b = values[holder];
+          if (b != std::floor(b) || b < -1.0 || b > 2147483647.0)
+            fail(path, body.line(), "vertex " + std::to_string(v) + " has branch " + std::to_string(b) +
+                                        " (a branch id or -1 expected)");
+          holders->branch[v] = static_cast<std::int32_t>(b);
+        }
       }
       have_vertices = true;
     } else if (e.name == "face") {
@@ -617,6 +636,13 @@ Mesh read_ply(const std::filesystem::path& path) {
           for (std::size_t j = 1; j + 1 < corners.size(); ++j) mesh.triangles.emplace_back(corners[0], corners[j], corners[j + 1]);
         }
       }
+    } else if (e.name == "hero_branch" && holders && e.properties.size() == 1 && !e.properties[0].is_list) {
+      for (std::size_t i = 0; i < e.count; ++i) {
+        const double id = body.read(e.properties[0].type);
+        if (id != std::floor(id) || id < 0.0 || id > 4294967295.0)
+          fail(path, body.line(), "hero_branch " + std::to_string(i) + " is not a branch id");
+        holders->hero_branches.push_back(static_cast<std::uint32_t>(id));
+      }
     } else {
       for (std::size_t i = 0; i < e.count; ++i)
         for (const PlyProperty& p : e.properties) {
@@ -628,6 +654,10 @@ Mesh read_ply(const std::filesystem::path& path) {
   if (!have_vertices) fail(path, 0, "PLY file has no vertex element");
   return mesh;
 }
+
+}  // namespace
+
+Mesh read_ply(const std::filesystem::path& path) { return read_ply_with_holders(path, nullptr); }
 
 RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
   const bool uvs = !mesh.uvs.empty(), normals = !mesh.normals.empty();
@@ -670,7 +700,7 @@ RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& 
 
 namespace {
 void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, const std::vector<std::uint32_t>& poles,
-                          const MeshWriteOptions& options);
+                          const VertexHolders& holders, const MeshWriteOptions& options);
 }  // namespace
 
 void write_mesh(const std::filesystem::path& path, const Mesh& bark, const MeshWriteOptions& options) {
@@ -687,7 +717,7 @@ void write_scene(const std::filesystem::path& path, const MeshScene& scene, cons
       if (!scene.merged_leaves.empty() || !scene.leaf_instances.empty())
         throw InvalidParameter(path.string() +
                                ": PLY cannot mark leaves apart from bark (write .obj or .glb, or leave the leaves out)");
-      write_ply_with_poles(path, scene.bark, scene.bark_uv_poles, options);
+      write_ply_with_poles(path, scene.bark, scene.bark_uv_poles, scene.bark_holders, options);
       return;
   }
 }
@@ -820,7 +850,10 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
 namespace {
 
 void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, const std::vector<std::uint32_t>& poles,
-                          const MeshWriteOptions& options) {
+                          const VertexHolders& holders, const MeshWriteOptions& options) {
+  if (!holders.empty() && holders.branch.size() != mesh.positions.size())
+    throw InvalidParameter(path.string() + ": " + std::to_string(holders.branch.size()) + " vertex holders for " +
+                           std::to_string(mesh.positions.size()) + " vertices");
   const bool normals = options.normals && !mesh.normals.empty();
   const bool uvs = options.uvs && !mesh.uvs.empty();
   std::string out = "ply\nformat binary_little_endian 1.0\ncomment treekit " + options.description +
@@ -828,9 +861,12 @@ void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, c
                     "\nproperty float x\nproperty float y\nproperty float z\n";
   if (normals) out += "property float nx\nproperty float ny\nproperty float nz\n";
   if (uvs) out += "property float s\nproperty float t\n";
+  if (!holders.empty()) out += "property int branch\n";
   out += "element face " + std::to_string(mesh.triangles.size()) + "\nproperty list uchar int vertex_indices\n";
   // Per-vertex UVs jump at the tube seam; each face's corner UVs are continuous.
   if (uvs) out += "property list uchar float texcoord\n";
+  if (!holders.empty())
+    out += "element hero_branch " + std::to_string(holders.hero_branches.size()) + "\nproperty uint id\n";
   out += "end_header\n";
   const CornerUvs corners = uvs ? corner_uvs(mesh, poles) : CornerUvs{};
   out.reserve(out.size() + mesh.positions.size() * 32 + mesh.triangles.size() * (uvs ? 38 : 13));
@@ -840,6 +876,7 @@ void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, c
       for (int k = 0; k < 3; ++k) put(out, mesh.normals[v][k]);
     if (uvs)
       for (int k = 0; k < 2; ++k) put(out, mesh.uvs[v][k]);
+    if (!holders.empty()) put(out, holders.branch[v]);
   }
   for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
     put(out, std::uint8_t{3});
@@ -851,13 +888,15 @@ void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, c
       put(out, corners.uv[3 * f + k].y);
     }
   }
+  if (!holders.empty())
+    for (std::uint32_t id : holders.hero_branches) put(out, id);
   write_file_atomically(path, out);
 }
 
 }  // namespace
 
 void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& options) {
-  write_ply_with_poles(path, mesh, {}, options);
+  write_ply_with_poles(path, mesh, {}, {}, options);
 }
 
 }  // namespace treekit

@@ -1,6 +1,7 @@
 #include "treekit/skin_bind.h"
 
 #include <algorithm>
+#include <memory>
 #include <array>
 #include <cassert>
 #include <cmath>
@@ -8,6 +9,7 @@
 #include <limits>
 #include <numeric>
 #include <string>
+#include <unordered_map>
 
 #include <glm/common.hpp>
 #include <glm/geometric.hpp>
@@ -437,6 +439,44 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
   skin.tree_checksum = skin_tree_checksum(rest);
   skin.branch_count = static_cast<std::uint32_t>(branch_count);
   return result;
+}
+
+std::function<bool(std::uint32_t, std::uint32_t)> holders_may_hold(const Tree& rest, const VertexHolders& holders,
+                                                                  std::size_t vertex_count) {
+  if (holders.branch.size() != vertex_count)
+    throw InvalidParameter("bind: " + std::to_string(holders.branch.size()) + " vertex holders for " +
+                           std::to_string(vertex_count) + " vertices");
+  auto index_of = [&](std::int64_t id) {
+    const std::int32_t b = id < 0 || id > std::int64_t(UINT32_MAX) ? -1 : find_branch(rest, std::uint32_t(id));
+    if (b < 0) throw InvalidParameter("bind: the mesh names branch " + std::to_string(id) + ", which the tree lacks");
+    return static_cast<std::uint32_t>(b);
+  };
+  // Per vertex: its branch index, or -1 for the hero surface.
+  auto holder = std::make_shared<std::vector<std::int32_t>>(vertex_count);
+  std::unordered_map<std::int32_t, std::int32_t> cache;
+  for (std::size_t v = 0; v < vertex_count; ++v) {
+    const std::int32_t id = holders.branch[v];
+    if (id == VertexHolders::kHeroSurface) {
+      (*holder)[v] = -1;
+      continue;
+    }
+    auto [it, inserted] = cache.try_emplace(id, 0);
+    if (inserted) it->second = static_cast<std::int32_t>(index_of(id));
+    (*holder)[v] = it->second;
+  }
+  auto hero = std::make_shared<std::vector<char>>(rest.branches.size(), 0);
+  for (std::uint32_t id : holders.hero_branches) (*hero)[index_of(id)] = 1;
+  // The branch each one continues end to end (a stitched chain shares its joint rings).
+  auto continues = std::make_shared<std::vector<std::int32_t>>(rest.branches.size(), -1);
+  for (std::size_t b = 0; b < rest.branches.size(); ++b)
+    if (rest.branches[b].continues_parent && rest.branches[b].parent != kNoParent)
+      (*continues)[b] = find_branch(rest, static_cast<std::uint32_t>(rest.branches[b].parent));
+  return [holder, hero, continues](std::uint32_t v, std::uint32_t b) {
+    const std::int32_t h = (*holder)[v];
+    if (h < 0) return (*hero)[b] != 0;
+    return std::int32_t(b) == h || (*continues)[std::size_t(h)] == std::int32_t(b) ||
+           (*continues)[b] == h;
+  };
 }
 
 }  // namespace treekit

@@ -14,6 +14,7 @@
 #include "../support/test_trees.h"
 #include "mesh_shapes.h"
 #include "treekit/branch_sdf.h"
+#include "treekit/file_util.h"
 #include "treekit/mesh_check.h"
 #include "treekit/mesh_io.h"
 #include "treekit/skin_io.h"
@@ -100,7 +101,14 @@ TEST_F(MeshCli, BindHeroUsesOnlyTheVoxelizedBranches) {
   const CommandResult hero = treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("hero.skin") +
                                      " --hero --voxel 0.02");
   ASSERT_EQ(hero.status, 0) << hero.out;
-  const CommandResult all = treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("all.skin"));
+  // treekit's PLY says who carries each vertex, so no flag and no voxel options are needed;
+  // an OBJ of the same hero does not, and bound without --hero lets thin tubes hold it.
+  const CommandResult plain = treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("plain.skin"));
+  ASSERT_EQ(plain.status, 0) << plain.out;
+  EXPECT_EQ(read_file_text(path("plain.skin")), read_file_text(path("hero.skin")));
+  ASSERT_EQ(treekit("fillet " + path("t.tree") + " -o " + path("hero.obj") + " --voxel 0.02 --no-twigs --leaves none")
+                .status, 0);
+  const CommandResult all = treekit("bind " + path("hero.obj") + " " + path("t.tree") + " -o " + path("all.skin"));
   ASSERT_EQ(all.status, 0) << all.out;
   BranchUnionOptions shape;
   shape.voxel = 0.02f;
@@ -213,6 +221,36 @@ TEST_F(MeshCli, DeformWritesOnlyLeavesOnBarkTheSkinCarries) {
   }
   EXPECT_NE(deform.out.find(std::to_string(cards) + " leaves (of " + std::to_string(tree.leaves.size())), std::string::npos)
       << deform.out;
+}
+
+// Regression: binding a tube mesh by proximity let a twig hold its parent's tube where the
+// twig's buried base encloses it (and a crossing branch hold a tube it passes through), so
+// deformed tubes folded; treekit's PLY names each vertex's branch, and only that branch
+// (or the one it continues, across a stitched joint) carries it.
+TEST_F(MeshCli, TubePlyBindsEachVertexToItsOwnBranch) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  write_tree(tree, path("t.tree"));
+  ASSERT_EQ(treekit("mesh " + path("t.tree") + " -o " + path("t.ply")).status, 0);
+  ASSERT_EQ(treekit("mesh " + path("t.tree") + " -o " + path("t.obj") + " --leaves none").status, 0);
+  const MeshParts parts = read_mesh_parts(path("t.ply"));
+  ASSERT_EQ(parts.bark_holders.branch.size(), parts.bark.positions.size());
+  ASSERT_EQ(treekit("bind " + path("t.ply") + " " + path("t.tree") + " -o " + path("ply.skin")).status, 0);
+  ASSERT_EQ(treekit("bind " + path("t.obj") + " " + path("t.tree") + " -o " + path("obj.skin")).status, 0);
+  const auto foreign = [&](const SkinBinding& skin) {
+    std::size_t n = 0;
+    for (std::size_t v = 0; v < skin.vertex_count(); ++v)
+      for (std::uint32_t i = skin.influence_offsets[v]; i < skin.influence_offsets[v + 1]; ++i) {
+        const Branch& held_by = tree.branches[skin.influences[i].branch];
+        const auto own = static_cast<std::uint32_t>(parts.bark_holders.branch[v]);
+        const Branch& owner = tree.branches[static_cast<std::size_t>(find_branch(tree, own))];
+        const bool chain = held_by.id == own || (owner.continues_parent && owner.parent == std::int32_t(held_by.id)) ||
+                           (held_by.continues_parent && held_by.parent == std::int32_t(own));
+        n += !chain;
+      }
+    return n;
+  };
+  EXPECT_EQ(foreign(read_skin(path("ply.skin"))), 0u);
+  EXPECT_GT(foreign(read_skin(path("obj.skin"))), 0u) << "the fixture must have vertices proximity alone gives away";
 }
 
 TEST_F(MeshCli, BindAndDeformRefuseBadInputWithNoOutput) {

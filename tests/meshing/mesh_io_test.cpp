@@ -337,6 +337,22 @@ TEST_F(MeshIo, PlyCarriesContinuousCornerUvs) {
   EXPECT_GT(seam_faces, 0u) << "the vertex UVs must jump at the seam for this test to mean anything";
 }
 
+TEST_F(MeshIo, PlyKeepsTheVertexHolders) {
+  const TubeMesh tubes = test_tubes();
+  MeshScene scene;
+  scene.bark = tubes.mesh;
+  for (std::size_t v = 0; v < tubes.mesh.positions.size(); ++v)
+    scene.bark_holders.branch.push_back(v % 7 == 0 ? VertexHolders::kHeroSurface : std::int32_t(tubes.vertex_branch[v]));
+  scene.bark_holders.hero_branches = {0, 3, 4};
+  write_scene(path("h.ply"), scene);
+  const MeshParts parts = read_mesh_parts(path("h.ply"));
+  EXPECT_EQ(parts.bark, tubes.mesh);
+  EXPECT_EQ(parts.bark_holders, scene.bark_holders);
+  EXPECT_EQ(read_mesh(path("h.ply")), tubes.mesh);  // other readers skip them
+  scene.bark_holders.branch.pop_back();
+  EXPECT_THROW(write_scene(path("bad.ply"), scene), InvalidParameter);
+}
+
 // Regression: the hero and deformed PLY headers said "tube mesh".
 TEST_F(MeshIo, HeaderSaysWhatTheFileHolds) {
   MeshWriteOptions o;

@@ -77,6 +77,7 @@ struct HeroMeshSummary {
 struct HeroMesh {
   Mesh hero;      // one closed component (positions, triangles; normals from the surface)
   Mesh twigs;     // closed tube pieces; where one continues a voxelized branch, its rim is capped inside the hero surface
+  std::vector<std::uint32_t> twig_branch;  // per twig vertex: the branch index of its tube
   HeroMeshSummary summary;
   BranchUnion shapes;
   std::vector<JunctionFillet> fillets;
@@ -89,6 +90,11 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options = {});
 
 // "voxels 1.2M (voxel 0.0125 m) · faces 2.41M → 241k · error 0.004 m · shapes 0.1 s …"
 std::string summary_line(const HeroMeshSummary& summary);
+
+// Who may carry each vertex of `hero.hero` followed by `hero.twigs` (as the fillet command
+// writes them): the hero surface by the voxelized branches, each twig vertex by its tube's
+// branch. Written with the mesh (PLY), so `bind` needs no voxel options to bind it safely.
+VertexHolders hero_vertex_holders(const Tree& tree, const HeroMesh& hero);
 
 // Writes the narrow band as an OpenVDB level set grid named "hero" (atomically).
 void write_level_set(const SparseDistanceField& field, const std::filesystem::path& path);

@@ -19,11 +19,24 @@ struct Mesh {
   friend bool operator==(const Mesh&, const Mesh&) = default;
 };
 
+// Which branches may carry each vertex of a bark mesh when it is bound to the curves
+// (skin_bind.h). The mesh's maker knows: a tube vertex belongs to its own branch's tube, a
+// hero-surface vertex to the branches the fillet voxelized. Geometry alone cannot tell
+// where tubes cross or a child engulfs its parent's thin tip.
+struct VertexHolders {
+  static constexpr std::int32_t kHeroSurface = -1;
+  std::vector<std::int32_t> branch;          // per vertex: a branch id, or kHeroSurface
+  std::vector<std::uint32_t> hero_branches;  // ids of the branches that carry the hero surface
+  bool empty() const { return branch.empty(); }
+  friend bool operator==(const VertexHolders&, const VertexHolders&) = default;
+};
+
 // A mesh with its leaf cards kept apart from the bark: leaf cards are open surfaces by
 // design, the bark a set of closed solids (mesh_io.h reads files into this).
 struct MeshParts {
   Mesh bark;
   Mesh leaves;
+  VertexHolders bark_holders;  // when the file carries them (PLY written by treekit)
 };
 
 // Appends `other` to `mesh`, offsetting its indices. Attributes are kept only when both

@@ -26,7 +26,9 @@
 // their own normals where the vertex normal cannot serve the face (split_for_render), so
 // the file stays watertight; PLY is binary little-endian with float x y z nx ny nz s t per
 // vertex plus each face's corner UVs as a `texcoord` list (continuous across the seam, read
-// by MeshLab and Blender); GLB converts Z-up to glTF's Y-up, splits vertices where UVs or
+// by MeshLab and Blender), and, when the scene has them, the vertex holders (mesh.h) as a
+// vertex property `int branch` and an element `hero_branch` (`uint id`) that other readers
+// skip; GLB converts Z-up to glTF's Y-up, splits vertices where UVs or
 // normals must differ per corner, writes bark and leaf materials, and carries leaf
 // instances with EXT_mesh_gpu_instancing.
 
@@ -68,6 +70,7 @@ struct MeshReadOptions {
 struct MeshScene {
   Mesh bark;
   std::vector<std::uint32_t> bark_uv_poles;  // bark vertices with no angle around (TubeMesh::poles)
+  VertexHolders bark_holders;                // empty, or one per bark vertex (written to PLY)
   Mesh merged_leaves;
   Mesh leaf_prototype;
   std::vector<LeafInstance> leaf_instances;

@@ -96,6 +96,14 @@ struct BindResult {
 // leaves are not part of a binding (deform places them from the tree it is given).
 std::uint32_t skin_tree_checksum(const Tree& rest);
 
+// BindOptions::may_hold from the holders a mesh file carries (mesh.h): a vertex with a
+// branch id is held by that branch and, across a stitched joint, by the branch it continues
+// or that continues it; a hero-surface vertex by the hero branches. Throws InvalidParameter
+// when the holders do not fit the mesh's vertex count or name a branch `rest` lacks.
+std::function<bool(std::uint32_t vertex, std::uint32_t branch)> holders_may_hold(const Tree& rest,
+                                                                                const VertexHolders& holders,
+                                                                                std::size_t vertex_count);
+
 // Preconditions: `rest` passes validate(). Throws InvalidParameter for a mesh with no
 // vertices, a non-finite position, or options out of range. Takes ownership of `mesh`.
 BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options = {});
