@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "treekit/errors.h"
 #include "treekit/tree_io.h"
 #include "treekit/tree_stats.h"
 
@@ -51,7 +52,9 @@ void add_info_command(CLI::App& app) {
       std::printf("%s\n", j.dump(2).c_str());
       return;
     }
-    std::printf("%s: %s\n", args->input.c_str(), tree.style.species.empty() ? "(no species)" : tree.style.species.c_str());
+    // The name and the species come from outside: never raw to the terminal.
+    std::printf("%s: %s\n", printable(args->input, 4096).c_str(),
+                tree.style.species.empty() ? "(no species)" : printable(tree.style.species).c_str());
     std::printf("  height %.3f m, trunk base radius %.4f m\n", double(s.height), double(s.trunk_base_radius));
     std::printf("  bounds [%.3f %.3f %.3f] .. [%.3f %.3f %.3f] m\n", double(s.bounds.min.x), double(s.bounds.min.y),
                 double(s.bounds.min.z), double(s.bounds.max.x), double(s.bounds.max.y), double(s.bounds.max.z));

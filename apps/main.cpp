@@ -2,6 +2,8 @@
 
 #include <cstdio>
 #include <exception>
+#include <string>
+#include <string_view>
 
 #include <CLI/CLI.hpp>
 
@@ -40,6 +42,20 @@ int main(int argc, char** argv) {
   treekit::cli::add_bind_command(app);
   treekit::cli::add_deform_command(app);
 
+  // CLI11 answers --help before it notices an unknown subcommand, so "treekit grwo --help"
+  // would print the root help and succeed; the first word must name a command.
+  if (argc > 1 && argv[1][0] != '-') {
+    const std::string_view first = argv[1];
+    bool known = false;
+    for (const CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; }))
+      known = known || sub->check_name(std::string(first));
+    if (!known) {
+      std::fprintf(stderr, "treekit: error: unknown command '%s' (run 'treekit --help' for the list)\n",
+                   treekit::printable(first).c_str());
+      return 2;
+    }
+  }
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -48,13 +64,14 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "treekit: interrupted; no output was written\n");
     return 130;
   } catch (const treekit::Error& e) {
-    std::fprintf(stderr, "treekit: error: %s\n", e.what());
+    // Messages carry file names and text read from files: never raw to the terminal.
+    std::fprintf(stderr, "treekit: error: %s\n", treekit::printable(e.what(), 2000).c_str());
     return 1;
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "treekit: error: out of memory\n");
     return 1;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "treekit: error: %s\n", e.what());
+    std::fprintf(stderr, "treekit: error: %s\n", treekit::printable(e.what(), 2000).c_str());
     return 1;
   }
   return 0;

@@ -6,6 +6,8 @@
 #include <fstream>
 #include <system_error>
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "treekit/errors.h"
@@ -24,20 +26,52 @@ fs::path temporary_sibling(const fs::path& path) {
 }  // namespace
 
 std::vector<std::byte> read_file_bytes(const fs::path& path, const ReadFileOptions& options) {
-  std::error_code ec;
-  if (fs::is_directory(path, ec)) throw FileError(path.string() + ": is a folder, not a file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FileError(path.string() + ": cannot open (" + errno_text() + ")");
-  in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  if (size < 0) throw FileError(path.string() + ": cannot determine the file size");
-  if (static_cast<std::uint64_t>(size) > options.max_bytes)
-    throw FileError(path.string() + ": " + std::to_string(size) + " bytes is larger than the " +
+  // Only regular files: a FIFO or a device would block or never end, a folder has no bytes.
+  // Checked by name first, then on the opened descriptor (the name may have been swapped).
+  const std::string name = path.string();
+  const auto kind_problem = [](mode_t mode) -> const char* {
+    if (S_ISDIR(mode)) return "is a folder, not a file";
+    if (S_ISFIFO(mode)) return "is a pipe (FIFO), not a regular file";
+    if (S_ISSOCK(mode)) return "is a socket, not a regular file";
+    if (S_ISCHR(mode) || S_ISBLK(mode)) return "is a device, not a regular file";
+    if (!S_ISREG(mode)) return "is not a regular file";
+    return nullptr;
+  };
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) throw FileError(name + ": cannot open (" + errno_text() + ")");
+  if (const char* problem = kind_problem(st.st_mode)) throw FileError(name + ": " + problem);
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) throw FileError(name + ": cannot open (" + errno_text() + ")");
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  if (::fstat(fd, &st) != 0) throw FileError(name + ": cannot determine the file size (" + errno_text() + ")");
+  if (const char* problem = kind_problem(st.st_mode)) throw FileError(name + ": " + problem);
+  const auto size = static_cast<std::uint64_t>(st.st_size);
+  const auto read_exact = [&](std::byte* out, std::size_t n, std::uint64_t at) {
+    std::size_t done = 0;
+    while (done < n) {
+      const ssize_t got = ::pread(fd, out + done, n - done, static_cast<off_t>(at + done));
+      if (got < 0 && errno == EINTR) continue;
+      if (got < 0) throw FileError(name + ": read failed (" + errno_text() + ")");
+      if (got == 0) throw FileError(name + ": read failed (the file shrank while it was read)");
+      done += static_cast<std::size_t>(got);
+    }
+  };
+  // A foreign file is named as such before its size matters or a byte more is read.
+  if (!options.magic.empty()) {
+    std::vector<std::byte> head(options.magic.size());
+    if (size < head.size()) throw FileError(name + ": " + options.magic_error);
+    read_exact(head.data(), head.size(), 0);
+    if (std::memcmp(head.data(), options.magic.data(), head.size()) != 0)
+      throw FileError(name + ": " + options.magic_error);
+  }
+  if (size > options.max_bytes)
+    throw FileError(name + ": " + std::to_string(size) + " bytes is larger than the " +
                     std::to_string(options.max_bytes) + " bytes accepted");
-  in.seekg(0, std::ios::beg);
   std::vector<std::byte> bytes(static_cast<std::size_t>(size));
-  if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), size))
-    throw FileError(path.string() + ": read failed (" + errno_text() + ")");
+  if (size > 0) read_exact(bytes.data(), bytes.size(), 0);
   return bytes;
 }
 

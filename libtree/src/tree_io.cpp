@@ -235,12 +235,13 @@ Json parse_json(std::string_view text, std::string_view source, const char* what
     std::string msg = e.what();
     // "[json.exception.parse_error.101] parse error at line 3, column 5: ..." -> keep the tail.
     if (auto pos = msg.find("parse error"); pos != std::string::npos) msg = msg.substr(pos);
-    throw FileError(std::string(source) + ": " + what + ": " + msg);
+    // The message quotes what the parser last read: any bytes, up to a whole line.
+    throw FileError(std::string(source) + ": " + what + ": " + printable(msg, 160));
   } catch (const nlohmann::json::exception& e) {
     // e.g. "number overflow parsing '1e999'": a number no float can hold.
     std::string msg = e.what();
     if (auto pos = msg.find("] "); pos != std::string::npos) msg = msg.substr(pos + 2);
-    throw FileError(std::string(source) + ": " + what + ": " + msg);
+    throw FileError(std::string(source) + ": " + what + ": " + printable(msg, 160));
   }
 }
 
@@ -679,13 +680,18 @@ Tree read_tree(const std::filesystem::path& path) {
   if (tree_file_kind(path) == TreeFileKind::Json) {
     tree = tree_from_json(read_file_text(path), name);
   } else {
-    tree = decode_tree(read_file_bytes(path), name);
+    ReadFileOptions options;  // a foreign file is named before it is read whole
+    options.magic = std::string_view(reinterpret_cast<const char*>(kMagic.data()), kMagic.size());
+    options.magic_error = "header: not a treekit .tree file (wrong magic number)";
+    tree = decode_tree(read_file_bytes(path, options), name);
   }
   validate(tree, name);
   return tree;
 }
 
 void write_tree(const Tree& tree, const std::filesystem::path& path, const TreeWriteOptions& options) {
+  if (options.quantize && tree_file_kind(path) == TreeFileKind::Json)
+    throw InvalidParameter(path.string() + ": quantize: a .tree.json holds full floats; quantised CVs need a binary .tree");
   validate(tree, path.string());
   if (tree_file_kind(path) == TreeFileKind::Json) {
     write_file_atomically(path, tree_to_json(tree));

@@ -478,7 +478,10 @@ MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptio
 }
 
 Mesh read_ply(const std::filesystem::path& path) {
-  const std::string text = read_file_text(path);
+  ReadFileOptions options;  // a foreign file is named before it is read whole
+  options.magic = "ply";
+  options.magic_error = "not a PLY file (no 'ply' magic line)";
+  const std::string text = read_file_text(path, options);
   if (text.rfind("ply", 0) != 0 || (text.size() > 3 && text[3] != '\n' && text[3] != '\r'))
     fail(path, 1, "not a PLY file (no 'ply' magic line)");
   const std::size_t header_end = text.find("end_header");

@@ -230,7 +230,10 @@ SkinBinding decode_skin(std::span<const std::byte> bytes, std::string_view sourc
 }
 
 SkinBinding read_skin(const std::filesystem::path& path) {
-  const auto bytes = read_file_bytes(path);
+  ReadFileOptions options;  // a foreign file is named before it is read whole
+  options.magic = std::string_view(reinterpret_cast<const char*>(kMagic.data()), kMagic.size());
+  options.magic_error = "not a .skin file (bad magic)";
+  const auto bytes = read_file_bytes(path, options);
   return decode_skin(bytes, path.string());
 }
 

@@ -13,7 +13,17 @@ namespace treekit {
 struct ReadFileOptions {
   // Files larger than this are refused before anything is allocated.
   std::size_t max_bytes = std::size_t{4} << 30;
+  // When set, the file must start with these bytes; checked before the rest is read, and
+  // refused with "<path>: <magic_error>".
+  std::string_view magic;
+  std::string magic_error = "wrong magic number";
 };
+
+// Plausible ceilings for the text formats, refused before they are read.
+inline constexpr std::size_t kMaxSettingsFileBytes = std::size_t{64} << 20;  // forces, forests, species
+
+// Only regular files are read: folders, FIFOs, sockets and devices are refused by name
+// before they are opened, and again on the opened descriptor.
 
 // Throws FileError naming the path when it cannot be read.
 std::vector<std::byte> read_file_bytes(const std::filesystem::path& path,
