@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "option_checks.h"
 #include "frame_range.h"
 #include "terminal.h"
 #include "treekit/animation.h"
@@ -29,7 +30,7 @@ void add_animate_command(CLI::App& app) {
   cmd->add_option("input", args->input, "Tree (.tree, .tree.json) or forest (.forest.json)")->required();
   cmd->add_option("--forces", args->forces, "Force-field description (JSON, see docs/forces.md)")->required();
   cmd->add_option("--frames", args->frames, "Frame range A-B, inclusive; frame f is at t = f / fps")->required();
-  cmd->add_option("--fps", args->fps, "Frames per second")->capture_default_str();
+  cmd->add_option("--fps", args->fps, "Frames per second")->check(finite_in(0.0, 1e4, true))->capture_default_str();
   cmd->add_flag("--no-accumulate", args->no_accumulate, "Bake for posing without accumulated rotations");
   cmd->add_flag("--half", args->half, "Store bends as 16-bit half floats (6 bytes a branch instead of 12)");
   cmd->add_option("-o,--output", args->output, "Animation cache to write (.treeanim)")->required();

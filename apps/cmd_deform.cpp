@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "option_checks.h"
 #include "frame_range.h"
 #include "obj_axes.h"
 #include "terminal.h"
@@ -117,7 +118,9 @@ void add_deform_command(CLI::App& app) {
   auto* forces = cmd->add_option("--forces", args->forces, "Force-field description (JSON)");
   auto* anim = cmd->add_option("--anim", args->anim, "Animation cache (.treeanim) made by 'treekit animate'");
   cmd->add_option("--frames", args->frames, "Frame range A-B, inclusive (with --anim: default all cached frames)");
-  auto* fps_option = cmd->add_option("--fps", args->fps, "Frames per second (with --forces)")->capture_default_str();
+  auto* fps_option = cmd->add_option("--fps", args->fps, "Frames per second (with --forces)")
+                         ->check(finite_in(0.0, 1e4, true))
+                         ->capture_default_str();
   cmd->add_flag("--no-leaves", args->no_leaves,
                 "Leave the leaves out (otherwise the tree's leaves on the bark the skin carries; PLY frames have none)");
   add_obj_up_write_option(*cmd, args->up);

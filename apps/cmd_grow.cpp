@@ -5,6 +5,7 @@
 #include <string>
 
 #include "commands.h"
+#include "option_checks.h"
 #include "terminal.h"
 #include "treekit/errors.h"
 #include "treekit/species_params.h"
@@ -45,8 +46,11 @@ void add_grow_command(CLI::App& app) {
   cmd->add_option("--trunk", args->trunk,
                   "Hand-modelled trunk: a .tree/.tree.json with one branch; its curve and radii replace the "
                   "generated trunk");
-  cmd->add_option("--seed", args->seed, "Random seed (same seed, same tree)")->capture_default_str();
-  cmd->add_option("--levels", args->levels, "Recursion levels 1..9 (default: the species' Levels)");
+  cmd->add_option("--seed", args->seed, "Random seed (same seed, same tree)")
+      ->check(unsigned_in(UINT64_MAX))
+      ->capture_default_str();
+  cmd->add_option("--levels", args->levels, "Recursion levels 1..9 (default: the species' Levels)")
+      ->check(integer_in(1, 9));
   cmd->add_flag("--no-leaves", args->no_leaves, "Grow no leaves");
   cmd->add_flag("--no-prune", args->no_prune, "Ignore PruneRatio (no pruning to the envelope)");
   cmd->add_flag("--quantize", args->quantize, "Store CVs as 16-bit integers in a .tree file");

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "commands.h"
+#include "option_checks.h"
 #include "obj_axes.h"
 #include "terminal.h"
 #include "treekit/errors.h"
@@ -150,7 +151,7 @@ void add_mesh_command(CLI::App& app) {
   cmd->add_option("--leaf-shape", args->leaf_shape, "Leaf prototype: quad, blade, or an OBJ/PLY file (default: the tree's style)");
   cmd->add_option("--max-level", args->max_level, "Leave out branches above this level (-1: all)")->default_str("-1");
   cmd->add_option("--tolerance", args->tolerance, "Largest distance from the mesh to the ideal tube, metres")
-      ->check(CLI::PositiveNumber)
+      ->check(finite_in(1e-4, 1e3))
       ->default_str(std::to_string(args->tolerance));
   cmd->add_option("--junctions", args->junctions, "Stitch branches that continue one another, or overlap separate tubes")
       ->check(CLI::IsMember({"overlap", "stitch"}))

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "option_checks.h"
 #include "terminal.h"
 #include "treekit/animation.h"
 #include "treekit/errors.h"
@@ -41,7 +42,7 @@ void add_pose_command(CLI::App& app) {
       "pose", "Pose a tree (or a forest) in a force field at a time, or at a frame of an animation cache");
   cmd->add_option("input", args->input, "Tree (.tree, .tree.json) or forest (.forest.json) to pose")->required();
   auto* forces = cmd->add_option("--forces", args->forces, "Force-field description (JSON, see docs/forces.md)");
-  auto* time = cmd->add_option("--time", args->time, "Time in seconds")->capture_default_str();
+  auto* time = cmd->add_option("--time", args->time, "Time in seconds")->check(finite_in(-1e9, 1e9))->capture_default_str();
   auto* anim = cmd->add_option("--anim", args->anim, "Animation cache (.treeanim) made by 'treekit animate'");
   auto* frame = cmd->add_option("--frame", args->frame, "Frame of the animation cache");
   auto* no_acc = cmd->add_flag("--no-accumulate", args->no_accumulate,

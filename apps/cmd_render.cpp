@@ -15,7 +15,9 @@
 #include <unistd.h>
 
 #include "commands.h"
+#include "option_checks.h"
 #include "terminal.h"
+#include "treekit/budget.h"
 #include "treekit/camera.h"
 #include "treekit/errors.h"
 #include "treekit/forces.h"
@@ -63,6 +65,12 @@ ImageSize parse_size(const std::string& text) {
   const ImageSize s{std::stoi(m[1]), std::stoi(m[2])};
   if (s.width < 1 || s.height < 1 || s.width > 16384 || s.height > 16384)
     throw InvalidParameter("--size '" + text + "': each side must be 1 .. 16384 pixels");
+  // Every pixel is traced with --samples rays: past this a picture takes hours.
+  constexpr std::int64_t kMaxPixels = std::int64_t{64} << 20;
+  const std::int64_t pixels = std::int64_t(s.width) * s.height;
+  if (pixels > kMaxPixels)
+    throw InvalidParameter("--size '" + text + "': " + std::to_string(pixels) + " pixels is more than the " +
+                           std::to_string(kMaxPixels) + " (64 megapixels) a render accepts");
   return s;
 }
 
@@ -137,6 +145,9 @@ void run(const Args& a) {
   if (filmstrip && a.turntable > 0) throw InvalidParameter("--filmstrip and --turntable cannot be combined");
   if (filmstrip && a.forces.empty()) throw InvalidParameter("--filmstrip needs --forces F.json (the wind to film)");
   const TimeRange times = filmstrip ? parse_filmstrip(a.filmstrip) : TimeRange{a.time, a.time, 1};
+  // A filmstrip holds every frame and then the sheet; RGBA at most, PNG rows on top.
+  check_memory_budget(double(size.width) * double(size.height) * 4.0 * (filmstrip ? 2.0 * times.count : 2.0),
+                      "render --size " + a.size);
   const View view = parse_view(a.view);
   const std::filesystem::path output = a.output;
   check_writable(output);
@@ -233,25 +244,42 @@ void add_render_command(CLI::App& app) {
   cmd->add_option("input", args->input, "A .tree/.tree.json, an .obj/.ply mesh or a .forest.json")->required();
   cmd->add_option("-o,--output", args->output, "Output PNG (turntables: a name with %04d, or _NNNN is added)")->required();
   cmd->add_option("--size", args->size, "Image size WIDTHxHEIGHT (per frame for filmstrips)")->capture_default_str();
-  cmd->add_option("--samples", args->samples, "Camera rays per pixel (anti-aliasing and noise)")->capture_default_str();
+  cmd->add_option("--samples", args->samples, "Camera rays per pixel (anti-aliasing and noise)")
+      ->check(integer_in(1, 4096))
+      ->capture_default_str();
   cmd->add_option("--view", args->view, "front, side, top or three-quarter")->capture_default_str();
-  cmd->add_option("--turntable", args->turntable, "Write N frames going once round the tree");
+  cmd->add_option("--turntable", args->turntable, "Write N frames going once round the tree")
+      ->check(integer_in(1, 3600));
   cmd->add_option("--filmstrip", args->filmstrip, "T0:T1:N: N poses of the --forces shot in one contact sheet");
-  cmd->add_option("--columns", args->columns, "Filmstrip columns (default: a sheet close to 4:3)");
+  cmd->add_option("--columns", args->columns, "Filmstrip columns (default: a sheet close to 4:3)")
+      ->check(integer_in(1, 256));
   cmd->add_option("--forces", args->forces, "Force-field JSON to pose the tree in");
-  cmd->add_option("--time", args->time, "Time of the pose in seconds (with --forces)")->capture_default_str();
+  cmd->add_option("--time", args->time, "Time of the pose in seconds (with --forces)")
+      ->check(finite_in(-1e9, 1e9))
+      ->capture_default_str();
   cmd->add_flag("--wireframe", args->wireframe, "Draw triangle edges over the bark or mesh");
   cmd->add_option("--focus-branch", args->focus_branch, "Close-up of the junction where branch ID leaves its parent");
   cmd->add_flag("--no-leaves", args->no_leaves, "Leave the leaves out");
   cmd->add_flag("--no-ground", args->no_ground, "No ground plane (and no shadow on it)");
   cmd->add_flag("--transparent", args->transparent, "RGBA with a transparent background, no ground");
   cmd->add_flag("--ortho", args->ortho, "Orthographic instead of perspective projection");
-  cmd->add_option("--fov", args->fov, "Vertical field of view, degrees")->capture_default_str();
-  cmd->add_option("--sun-azimuth", args->sun_azimuth, "Sun compass angle, degrees counter-clockwise from +X")->capture_default_str();
-  cmd->add_option("--sun-elevation", args->sun_elevation, "Sun height above the horizon, degrees")->capture_default_str();
-  cmd->add_option("--exposure", args->exposure, "Brightness multiplier before tone mapping")->capture_default_str();
-  cmd->add_option("--tolerance", args->tolerance, "Tube meshing tolerance in metres (default: a third of a pixel)");
-  cmd->add_option("--seed", args->seed, "Sampling seed (same seed, same bytes)")->capture_default_str();
+  cmd->add_option("--fov", args->fov, "Vertical field of view, degrees")
+      ->check(finite_in(0.0, 179.0, true))
+      ->capture_default_str();
+  cmd->add_option("--sun-azimuth", args->sun_azimuth, "Sun compass angle, degrees counter-clockwise from +X")
+      ->check(finite_in(-3600.0, 3600.0))
+      ->capture_default_str();
+  cmd->add_option("--sun-elevation", args->sun_elevation, "Sun height above the horizon, degrees")
+      ->check(finite_in(-90.0, 90.0))
+      ->capture_default_str();
+  cmd->add_option("--exposure", args->exposure, "Brightness multiplier before tone mapping")
+      ->check(finite_in(0.0, 1e6))
+      ->capture_default_str();
+  cmd->add_option("--tolerance", args->tolerance, "Tube meshing tolerance in metres (default: a third of a pixel)")
+      ->check(finite_in(1e-4, 1e3));
+  cmd->add_option("--seed", args->seed, "Sampling seed (same seed, same bytes)")
+      ->check(unsigned_in(UINT32_MAX))
+      ->capture_default_str();
   cmd->footer(
       "Examples:\n"
       "  treekit render tupelo.tree -o tupelo.png\n"

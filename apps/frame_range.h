@@ -7,6 +7,9 @@
 
 namespace treekit::cli {
 
+// Most frames one command bakes or deforms.
+inline constexpr std::int64_t kMaxFrameCount = 1000000;
+
 struct FrameRange {
   std::int32_t first = 0, last = 0;
 };

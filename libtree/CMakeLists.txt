@@ -1,5 +1,6 @@
 add_library(treekit_tree
   src/animation.cpp
+  src/budget.cpp
   src/bend.cpp
   src/collider.cpp
   src/curve.cpp

@@ -12,6 +12,7 @@
 #include <glm/gtc/packing.hpp>
 #include <tbb/parallel_for.h>
 
+#include "treekit/budget.h"
 #include "treekit/errors.h"
 #include "treekit/file_util.h"
 
@@ -102,6 +103,9 @@ TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceFie
                              const BakeOptions& options) {
   if (!(options.fps > 0.0) || !std::isfinite(options.fps))
     throw InvalidParameter("fps: must be positive (" + std::to_string(options.fps) + ")");
+  if (options.last_frame >= kMaxAnimationFrameNumber)
+    throw InvalidParameter("frames: last frame " + std::to_string(options.last_frame) + ": frame numbers must be below " +
+                           std::to_string(kMaxAnimationFrameNumber));
   if (options.last_frame < options.first_frame)
     throw InvalidParameter("frames: last frame " + std::to_string(options.last_frame) + " before first " +
                            std::to_string(options.first_frame));
@@ -113,6 +117,10 @@ TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceFie
   anim.accumulate = options.pose.accumulate;
   for (const AnimatedTree& t : trees) anim.trees.push_back(t.signature);
   const std::size_t per_frame = anim.total_branches();
+  // The bends, then the encoded file (payload and output buffer) beside them.
+  check_memory_budget(double(per_frame) * double(anim.frame_count) * 12.0 * 3.0,
+                      "animate: " + std::to_string(anim.frame_count) + " frames x " + std::to_string(per_frame) +
+                          " branches");
   anim.bends.resize(per_frame * anim.frame_count);
 
   std::atomic<std::uint32_t> done{0};
@@ -204,6 +212,11 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
   const auto payload_bytes = get<std::uint64_t>(bytes, 40);
   const auto crc = get<std::uint32_t>(bytes, 48);
   if (!(a.fps > 0.0) || !std::isfinite(a.fps)) fail("fps: not a positive number");
+  if (a.frame_count == 0) fail("frame_count: 0 (an animation has at least one frame)");
+  // Frame numbers are int32 everywhere downstream; the last one must leave room to count past it.
+  if (std::int64_t(a.first_frame) + std::int64_t(a.frame_count) > std::int64_t(kMaxAnimationFrameNumber))
+    fail("frames: " + std::to_string(a.first_frame) + " + " + std::to_string(a.frame_count) +
+         " frames runs past the largest frame number " + std::to_string(kMaxAnimationFrameNumber));
   if (payload_bytes != bytes.size() - kHeaderBytes)
     fail("truncated or padded (payload " + std::to_string(bytes.size() - kHeaderBytes) + " bytes, header says " +
          std::to_string(payload_bytes) + ")");
@@ -212,12 +225,20 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
   if (std::uint64_t(tree_count) * 8 > payload.size()) fail("tree table: truncated");
   std::uint64_t total = 0;
   for (std::uint32_t k = 0; k < tree_count; ++k) {
-    TreeSignature s{get<std::uint32_t>(payload, k * 8), get<std::uint32_t>(payload, k * 8 + 4)};
+    TreeSignature s{get<std::uint32_t>(payload, std::size_t(k) * 8), get<std::uint32_t>(payload, std::size_t(k) * 8 + 4)};
     total += s.branch_count;
     a.trees.push_back(s);
   }
+  // total < 2^64 / 2^32 and frame_count < 2^32, but their product with the record size can
+  // wrap: compute it with overflow checks so a forged header cannot pass the size test.
   const std::uint64_t component = a.half_floats ? 2 : 4;
-  const std::uint64_t expected = std::uint64_t(tree_count) * 8 + total * 3 * component * a.frame_count;
+  std::uint64_t bend_bytes = 0;
+  if (__builtin_mul_overflow(total, 3 * component, &bend_bytes) ||
+      __builtin_mul_overflow(bend_bytes, std::uint64_t(a.frame_count), &bend_bytes) ||
+      bend_bytes > payload.size())
+    fail("size: " + std::to_string(total) + " branches x " + std::to_string(a.frame_count) +
+         " frames is more than the " + std::to_string(payload.size()) + " payload bytes hold");
+  const std::uint64_t expected = std::uint64_t(tree_count) * 8 + bend_bytes;
   if (expected != payload.size())
     fail("size: " + std::to_string(payload.size()) + " payload bytes, " + std::to_string(expected) +
          " expected for " + std::to_string(a.frame_count) + " frames");
@@ -238,7 +259,10 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
 }
 
 TreeAnimation read_animation(const std::filesystem::path& path) {
-  return decode_animation(read_file_bytes(path), path.string());
+  ReadFileOptions options;  // a foreign file is named before it is read whole
+  options.magic = std::string_view(reinterpret_cast<const char*>(kMagic.data()), kMagic.size());
+  options.magic_error = "not a .treeanim file (bad magic)";
+  return decode_animation(read_file_bytes(path, options), path.string());
 }
 
 void write_animation(const TreeAnimation& animation, const std::filesystem::path& path) {

@@ -95,22 +95,34 @@ class Reader {
     return d;
   }
 
+  // Fields stored as floats: a double beyond float range would become infinity and then
+  // silently act as nothing (NaN bends are dropped), so it is refused here.
+  static constexpr double kMaxFloatField = 1.0e30;
+  float to_float(double d, const std::string& field) const {
+    if (std::abs(d) > kMaxFloatField)
+      fail(field, format(d) + " is beyond the accepted magnitude (" + format(kMaxFloatField) + ")");
+    return static_cast<float>(d);
+  }
+
   float non_negative(const Json& v, const std::string& field) const {
     const double d = number(v, field);
     if (d < 0.0) fail(field, "negative (" + format(d) + ")");
-    return static_cast<float>(d);
+    return to_float(d, field);
   }
 
   float positive(const Json& v, const std::string& field) const {
     const double d = number(v, field);
     if (!(d > 0.0)) fail(field, "must be positive (" + format(d) + ")");
-    return static_cast<float>(d);
+    return to_float(d, field);
   }
 
   glm::vec3 vec3(const Json& v, const std::string& field) const {
     if (!v.is_array() || v.size() != 3) fail(field, "expected an array of 3 numbers");
     glm::vec3 out;
-    for (int k = 0; k < 3; ++k) out[k] = static_cast<float>(number(v[k], field + "[" + std::to_string(k) + "]"));
+    for (int k = 0; k < 3; ++k) {
+      const std::string fk = field + "[" + std::to_string(k) + "]";
+      out[k] = to_float(number(v[k], fk), fk);
+    }
     return out;
   }
 
@@ -143,7 +155,17 @@ void read_wind(const Reader& r, const Json& j, WindField& w) {
     if (glm::dot(d, d) <= 1e-20f) r.fail("wind.direction", "zero vector");
     w.direction = glm::normalize(d);
   }
-  if (j.contains("speed")) w.speed = r.non_negative(j["speed"], "wind.speed");
+  // Bending goes with the square of the speed in float: far beyond any real wind it would
+  // overflow to infinity, and a non-finite bend is dropped as if there were no wind.
+  constexpr float kMaxWindSpeed = 1000.0f;  // m/s; the strongest gusts measured are near 110
+  const auto speed = [&](const char* key) {
+    const float v = r.non_negative(j[key], std::string("wind.") + key);
+    if (v > kMaxWindSpeed)
+      r.fail(std::string("wind.") + key,
+             Reader::format(v) + " m/s is beyond the accepted " + Reader::format(kMaxWindSpeed) + " m/s");
+    return v;
+  };
+  if (j.contains("speed")) w.speed = speed("speed");
   if (j.contains("gust_strength")) w.gust_strength = r.non_negative(j["gust_strength"], "wind.gust_strength");
   if (j.contains("gust_length")) w.gust_length = r.positive(j["gust_length"], "wind.gust_length");
   if (j.contains("gust_width")) w.gust_width = r.positive(j["gust_width"], "wind.gust_width");
@@ -237,7 +259,7 @@ ForceField forces_from_json(std::string_view text, std::string_view source) {
   try {
     root = Json::parse(mark_non_finite_tokens(text));
   } catch (const Json::exception& e) {  // parse errors, and numbers no double holds (1e999)
-    throw FileError(std::string(source) + ": not valid JSON: " + e.what());
+    throw FileError(std::string(source) + ": not valid JSON: " + printable(e.what(), 160));
   }
   r.check_keys(root, "",
                {"format", "version", "seed", "loop_period", "wind", "response", "bend", "keyed", "colliders",
@@ -341,7 +363,9 @@ ForceField forces_from_json(std::string_view text, std::string_view source) {
 }
 
 ForceField read_forces(const std::filesystem::path& path) {
-  return forces_from_json(read_file_text(path), path.string());
+  ReadFileOptions options;
+  options.max_bytes = kMaxSettingsFileBytes;
+  return forces_from_json(read_file_text(path, options), path.string());
 }
 
 }  // namespace treekit

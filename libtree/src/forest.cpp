@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
 
 #include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
 #include <nlohmann/json.hpp>
 #include <tbb/parallel_for.h>
 
@@ -28,6 +30,24 @@ double number(const Json& v, std::string_view source, const std::string& field) 
   return d;
 }
 
+std::string format(double d) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", d);
+  return buf;
+}
+
+// A placement stays where a float, the renderer's ray tracer and the tree's own coordinates
+// (validate.h: 1e5 m) stay exact enough to be useful.
+constexpr double kMaxTranslation = 1.0e5;
+constexpr double kMinScale = 1.0e-3, kMaxScale = 1.0e3;
+constexpr double kMaxHeadingDegrees = 1.0e6;
+
+double bounded(const Json& v, std::string_view source, const std::string& field, double limit, const char* unit) {
+  const double d = number(v, source, field);
+  if (std::abs(d) > limit) fail(source, field, format(d) + unit + " is beyond the accepted +-" + format(limit) + unit);
+  return d;
+}
+
 }  // namespace
 
 bool is_forest_path(const std::filesystem::path& path) {
@@ -41,7 +61,8 @@ Forest forest_from_json(std::string_view text, std::string_view source) {
   try {
     root = Json::parse(text);
   } catch (const Json::exception& e) {  // parse errors, and numbers no double holds (1e999)
-    throw FileError(std::string(source) + ": not valid JSON: " + e.what());
+    // The parser's message quotes what it last read, which may be any bytes of any length.
+    throw FileError(std::string(source) + ": not valid JSON: " + printable(e.what(), 160));
   }
   if (!root.is_object()) fail(source, "(top level)", "expected an object");
   for (auto it = root.begin(); it != root.end(); ++it)
@@ -69,28 +90,33 @@ Forest forest_from_json(std::string_view text, std::string_view source) {
       const Json& t = j["translation"];
       if (!t.is_array() || t.size() != 3) fail(source, f + ".translation", "expected [x, y, z]");
       for (int k = 0; k < 3; ++k)
-        inst.placement.translation[k] = static_cast<float>(number(t[k], source, f + ".translation[" + std::to_string(k) + "]"));
+        inst.placement.translation[k] = static_cast<float>(
+            bounded(t[k], source, f + ".translation[" + std::to_string(k) + "]", kMaxTranslation, " m"));
     }
     if (j.contains("rotation") && j.contains("heading_degrees"))
       fail(source, f + ".heading_degrees", "give either rotation or heading_degrees");
     if (j.contains("rotation")) {
       const Json& q = j["rotation"];
       if (!q.is_array() || q.size() != 4) fail(source, f + ".rotation", "expected a quaternion [w, x, y, z]");
-      glm::quat r(static_cast<float>(number(q[0], source, f + ".rotation[0]")),
-                  static_cast<float>(number(q[1], source, f + ".rotation[1]")),
-                  static_cast<float>(number(q[2], source, f + ".rotation[2]")),
-                  static_cast<float>(number(q[3], source, f + ".rotation[3]")));
-      const float len = glm::length(r);
-      if (!(len > 1e-6f)) fail(source, f + ".rotation", "zero quaternion");
-      inst.placement.rotation = r / len;
+      // Normalised in double: components too large for a float (1e300) still give a rotation.
+      glm::dquat r(number(q[0], source, f + ".rotation[0]"), number(q[1], source, f + ".rotation[1]"),
+                   number(q[2], source, f + ".rotation[2]"), number(q[3], source, f + ".rotation[3]"));
+      const double big = std::max({std::abs(r.w), std::abs(r.x), std::abs(r.y), std::abs(r.z)});
+      if (!(big > 0.0)) fail(source, f + ".rotation", "zero quaternion");
+      r = r / big;
+      const double len = glm::length(r);
+      if (!(len > 1e-6)) fail(source, f + ".rotation", "zero quaternion");
+      inst.placement.rotation = glm::quat(r / len);
     }
     if (j.contains("heading_degrees")) {
-      const double deg = number(j["heading_degrees"], source, f + ".heading_degrees");
+      const double deg = bounded(j["heading_degrees"], source, f + ".heading_degrees", kMaxHeadingDegrees, " degrees");
       inst.placement.rotation = glm::angleAxis(static_cast<float>(deg * 0.017453292519943295), glm::vec3(0, 0, 1));
     }
     if (j.contains("scale")) {
       const double s = number(j["scale"], source, f + ".scale");
       if (!(s > 0.0)) fail(source, f + ".scale", "must be positive");
+      if (s < kMinScale || s > kMaxScale)
+        fail(source, f + ".scale", format(s) + " is outside the accepted [" + format(kMinScale) + ", " + format(kMaxScale) + "]");
       inst.placement.scale = static_cast<float>(s);
     }
     inst.seed = static_cast<std::uint32_t>(i);
@@ -124,7 +150,9 @@ std::string forest_to_json(const Forest& forest) {
 }
 
 Forest read_forest(const std::filesystem::path& path) {
-  return forest_from_json(read_file_text(path), path.string());
+  ReadFileOptions options;
+  options.max_bytes = kMaxSettingsFileBytes;
+  return forest_from_json(read_file_text(path, options), path.string());
 }
 
 void write_forest(const Forest& forest, const std::filesystem::path& path) {

@@ -174,6 +174,14 @@ std::string format_float(float v) {
   return buf;
 }
 
+// Inclusive bounds, as a float field holds them: 0.99 read back from a float is 0.99000001,
+// which is the documented bound and not beyond it.
+bool within(double v, const ParamSpec& s) {
+  if (!std::isfinite(v)) return false;
+  if (v >= s.min && v <= s.max) return true;
+  return static_cast<float>(v) == static_cast<float>(s.min) || static_cast<float>(v) == static_cast<float>(s.max);
+}
+
 [[noreturn]] void range_error(std::string_view source, const ParamSpec& s, double value) {
   throw InvalidParameter(std::string(source) + ": param " + s.name + ": value " + format_number(value) +
                          " is outside [" + format_number(s.min) + ", " + format_number(s.max) + "]");
@@ -182,7 +190,7 @@ std::string format_float(float v) {
 // Checks `value` against the spec and stores it; reading and checking share this path so a
 // file can never smuggle in what check_species_params would refuse.
 void assign_checked(WeberPennParams& p, const ParamSpec& s, double value, std::string_view source) {
-  if (!std::isfinite(value) || value < s.min || value > s.max) range_error(source, s, value);
+  if (!within(value, s)) range_error(source, s, value);
   if (is_integer_field(s.field) && value != std::floor(value))
     throw InvalidParameter(std::string(source) + ": param " + s.name + ": value " + format_number(value) +
                            " is not an integer");
@@ -212,7 +220,7 @@ void check_species_params(const WeberPennParams& params, std::string_view source
   for (const ParamSpec& s : param_table()) {
     const std::optional<double> v = get_value(params, s);
     if (!v) continue;
-    if (!std::isfinite(*v) || *v < s.min || *v > s.max) range_error(source, s, *v);
+    if (!within(*v, s)) range_error(source, s, *v);
   }
 }
 
@@ -307,7 +315,9 @@ WeberPennParams load_species_params(const std::filesystem::path& file) {
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
   if (ext != ".json" && ext != ".xml")
     throw FileError(source + ": unknown species file type '" + ext + "' (expected .json or Arbaro .xml)");
-  const std::string text = read_file_text(file);
+  ReadFileOptions options;
+  options.max_bytes = kMaxSettingsFileBytes;
+  const std::string text = read_file_text(file, options);
   return ext == ".json" ? species_params_from_json(text, source) : species_params_from_arbaro_xml(text, source);
 }
 

@@ -126,6 +126,9 @@ std::vector<std::string> find_problems(const Tree& tree, const ValidateOptions& 
       problems.push_back(field + ": u: " + num(leaf.u) + " is outside [0, 1]");
     if (!std::isfinite(leaf.scale) || leaf.scale <= 0.0f)
       problems.push_back(field + ": scale: " + num(leaf.scale) + " is not a positive size");
+    else if (leaf.scale > options.max_coordinate)
+      problems.push_back(field + ": scale: " + num(leaf.scale) + " m is beyond the largest accepted size (" +
+                         num(options.max_coordinate) + " m)");
     const float qlen = glm::length(glm::vec4(leaf.orientation.w, leaf.orientation.x, leaf.orientation.y,
                                              leaf.orientation.z));
     if (!std::isfinite(qlen) || std::abs(qlen - 1.0f) > 1e-3f)

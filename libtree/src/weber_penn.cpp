@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cassert>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numbers>
 #include <string>
@@ -762,6 +763,23 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
   if (levels < 1 || levels > 9)
     throw InvalidParameter("grow: levels: value " + std::to_string(levels) + " is outside [1, 9]");
   if (options.trunk) check_trunk(*options.trunk);
+  {
+    // Up front, before any growing: each stem of level n carries up to nBranches children and
+    // at least about half as many (Weber-Penn's count falls with the offset along the parent
+    // to a half of it), so a tree whose lower estimate already exceeds the limit is refused.
+    double stems = 1.0, total = 1.0 + double(std::max(0, params.base_splits));
+    for (int n = 1; n < levels; ++n) {
+      stems *= 0.5 * double(params.at_level(n).branches);
+      total += stems;
+    }
+    if (total > double(options.max_branches)) {
+      char figure[32];
+      std::snprintf(figure, sizeof figure, "%.3g", total);
+      throw InvalidParameter("grow: " + std::to_string(levels) + " levels of these nBranches make about " + figure +
+                             " branches, more than the " + std::to_string(options.max_branches) +
+                             " accepted; lower Levels or nBranches");
+    }
+  }
 
   Random tree_rng(mix_seed(options.seed, 0));
   // "X ± XV" for sizes may reach zero (the paper's oak has Scale 10 ± 10): a tree keeps at

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <cstdio>
 #include <string>
 #include <system_error>
 
@@ -48,6 +50,20 @@ RenderInput read_render_input(const std::filesystem::path& path, const Progress*
   } else {
     input.kind = RenderInputKind::Tree;
     input.trees = single_tree_forest(read_tree(path), path);
+  }
+  // The ray tracer loses its footing far from the origin (Embree asserts on rays whose
+  // origin or reach overflow): every point of the scene, placement and leaves included,
+  // must lie within kMaxRenderCoordinate.
+  const Box3 box = input_bounds(input, nullptr, 0.0);
+  if (!box.empty()) {
+    float reach = 0.0f;
+    for (int k = 0; k < 3; ++k) reach = std::max({reach, std::abs(box.min[k]), std::abs(box.max[k])});
+    if (!(reach <= kMaxRenderCoordinate)) {
+      char figure[64];
+      std::snprintf(figure, sizeof figure, "%g m from the origin, beyond the renderer's %g m", double(reach),
+                    double(kMaxRenderCoordinate));
+      throw FileError(path.string() + ": extent: the scene reaches " + figure);
+    }
   }
   return input;
 }

@@ -38,6 +38,9 @@
 namespace treekit {
 
 inline constexpr std::uint32_t kAnimationFileVersion = 2;
+// Frame numbers are int32; the last frame of an animation is below this, so a loop can
+// always count one past it.
+inline constexpr std::int32_t kMaxAnimationFrameNumber = 2147483647;
 
 struct TreeSignature {
   std::uint32_t branch_count = 0;

@@ -23,8 +23,13 @@ struct RenderInput {
   Mesh mesh;           // a mesh input
 };
 
+// Largest distance from the origin, in metres, of anything the renderer is given: far enough
+// for any forest, and far inside the range where Embree's ray arithmetic stays finite.
+inline constexpr float kMaxRenderCoordinate = 1.0e6f;
+
 // By extension: ".forest.json" a forest, ".obj"/".ply" a mesh, anything else a tree file.
-// Throws FileError naming the path when it does not exist or cannot be read.
+// Throws FileError naming the path when it does not exist or cannot be read, or when the
+// scene reaches beyond kMaxRenderCoordinate.
 RenderInput read_render_input(const std::filesystem::path& path, const Progress* progress = nullptr);
 
 struct InputSceneOptions {
