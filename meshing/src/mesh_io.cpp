@@ -488,7 +488,10 @@ MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptio
 namespace {
 
 Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* holders) {
-  const std::string text = read_file_text(path);
+  ReadFileOptions options;  // a foreign file is named before it is read whole
+  options.magic = "ply";
+  options.magic_error = "not a PLY file (no 'ply' magic line)";
+  const std::string text = read_file_text(path, options);
   if (text.rfind("ply", 0) != 0 || (text.size() > 3 && text[3] != '\n' && text[3] != '\r'))
     fail(path, 1, "not a PLY file (no 'ply' magic line)");
   const std::size_t header_end = text.find("end_header");
