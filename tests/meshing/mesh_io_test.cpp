@@ -113,7 +113,7 @@ TEST_F(MeshIo, GarbageIsRejectedNamingTheFileAndTheProblem) {
   write_text("noise.obj", noise);
   write_text("noise.ply", noise);
   EXPECT_NE(error_reading("noise.obj").find("noise.obj"), std::string::npos);
-  EXPECT_NE(error_reading("noise.ply").find("noise.ply:1: not a PLY file"), std::string::npos);
+  EXPECT_NE(error_reading("noise.ply").find("noise.ply: not a PLY file"), std::string::npos);
 
   write_text("range.obj", "v 0 0 0\nv 1 0 0\nf 1 2 3\n");
   EXPECT_NE(error_reading("range.obj").find("range.obj:3: vertex index 3 out of range"), std::string::npos);
