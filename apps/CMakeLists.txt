@@ -12,6 +12,7 @@ add_executable(treekit
   cmd_pose.cpp
   cmd_render.cpp
   frame_range.cpp
+  output_guard.cpp
   main.cpp
   terminal.cpp
 )

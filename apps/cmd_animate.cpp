@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "output_guard.h"
 #include "frame_range.h"
 #include "terminal.h"
 #include "treekit/animation.h"
@@ -39,6 +40,9 @@ void add_animate_command(CLI::App& app) {
       "  treekit animate grove.forest.json --forces breeze.json --frames 0-95 --fps 30 --half -o grove.treeanim\n"
       "  treekit pose tupelo.tree --anim tupelo.treeanim --frame 120 -o frame120.tree");
   cmd->callback([args] {
+    std::vector<NamedPath> inputs{{"input", args->input}, {"--forces", args->forces}};
+    for (NamedPath& member : forest_members(args->input)) inputs.push_back(std::move(member));
+    refuse_output_over_input("animate", inputs, {{"-o", args->output}});
     const FrameRange range = parse_frames(args->frames, "animate");
     const ForceField field = read_forces(args->forces);
     ProgressBar bar;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "output_guard.h"
 #include "obj_axes.h"
 #include "terminal.h"
 #include "treekit/branch_sdf.h"
@@ -61,6 +62,7 @@ void add_bind_command(CLI::App& app) {
       "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin --hero\n"
       "  treekit deform tupelo.skin tupelo.tree --forces breeze.json --frames 0-47 -o tupelo.glb");
   cmd->callback([args] {
+    refuse_output_over_input("bind", {{"mesh", args->mesh}, {"tree", args->tree}}, {{"-o", args->output}});
     const Tree tree = read_tree(args->tree);
     // Leaf cards are not bark: `deform` places the tree's leaves on the bound branches.
     MeshParts parts = read_mesh_parts(args->mesh, {.obj_up = args->up});

@@ -3,6 +3,7 @@
 #include <string>
 
 #include "commands.h"
+#include "output_guard.h"
 #include "treekit/tree_io.h"
 
 namespace treekit::cli {
@@ -19,6 +20,7 @@ void add_convert_command(CLI::App& app) {
   cmd->add_flag("--quantize", args->quantize, "Store positions and radii as 16-bit integers (binary only)");
   cmd->footer("Examples:\n  treekit convert tupelo.tree tupelo.tree.json\n  treekit convert tupelo.tree.json small.tree --quantize");
   cmd->callback([args] {
+    refuse_output_over_input("convert", {{"input", args->input}}, {{"output", args->output}});
     const Tree tree = read_tree(args->input);
     write_tree(tree, args->output, TreeWriteOptions{.quantize = args->quantize});
   });

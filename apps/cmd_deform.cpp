@@ -3,16 +3,17 @@
 // skinned, animated GLB.
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <string>
 #include <system_error>
-#include <unistd.h>
 #include <vector>
 
 #include "commands.h"
+#include "output_guard.h"
 #include "frame_range.h"
 #include "obj_axes.h"
 #include "terminal.h"
@@ -76,28 +77,37 @@ FramePattern parse_pattern(const std::string& text) {
   return p;
 }
 
-// A folder that disappears unless committed: frames are written into it under their final
-// names, then moved next to it together, so an interruption leaves no frame behind.
-class StagingFolder {
- public:
-  explicit StagingFolder(fs::path destination) : destination_(std::move(destination)) {
-    staging_ = destination_ / (".treekit-deform-" + std::to_string(::getpid()));
-    fs::create_directories(staging_);
-  }
-  ~StagingFolder() {
-    std::error_code ec;
-    fs::remove_all(staging_, ec);
-  }
-  StagingFolder(const StagingFolder&) = delete;
-  StagingFolder& operator=(const StagingFolder&) = delete;
-  const fs::path& path() const { return staging_; }
-  void commit() {
-    for (const auto& entry : fs::directory_iterator(staging_)) fs::rename(entry.path(), destination_ / entry.path().filename());
-  }
+// True when `name` is the pattern's name of some frame (digits, at least `width` of them).
+bool matches(const FramePattern& p, const std::string& name) {
+  if (!p.has_field) return name == p.before;
+  if (name.size() < p.before.size() + p.after.size() || name.compare(0, p.before.size(), p.before) != 0 ||
+      name.compare(name.size() - p.after.size(), p.after.size(), p.after) != 0)
+    return false;
+  const std::string digits = name.substr(p.before.size(), name.size() - p.before.size() - p.after.size());
+  return !digits.empty() && static_cast<int>(digits.size()) >= p.width &&
+         digits.find_first_not_of("0123456789") == std::string::npos;
+}
 
- private:
-  fs::path destination_, staging_;
-};
+// Refuses an output (the GLB, or any frame file the -o pattern can name, with its .mtl)
+// that would replace one of the inputs, before anything is read.
+void refuse_overwriting_inputs(const std::vector<NamedPath>& inputs, const std::string& output) {
+  std::string ext = fs::path(output).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".glb") return refuse_output_over_input("deform", inputs, {{"-o", output}});
+  const fs::path folder = fs::path(output).parent_path();
+  const std::string name = fs::path(output).filename().string();
+  std::vector<FramePattern> patterns{parse_pattern(name)};
+  if (ext == ".obj") patterns.push_back(parse_pattern(obj_materials(name).string()));
+  std::vector<NamedPath> outputs;
+  for (const NamedPath& in : inputs) {
+    if (in.path.empty()) continue;
+    std::error_code ec;
+    for (const fs::path& seen : {in.path, fs::weakly_canonical(in.path, ec)})
+      for (const FramePattern& p : patterns)
+        if (matches(p, seen.filename().string())) outputs.push_back({"-o " + output + " names", folder / seen.filename()});
+  }
+  refuse_output_over_input("deform", inputs, outputs);
+}
 
 }  // namespace
 
@@ -139,6 +149,8 @@ void add_deform_command(CLI::App& app) {
     if (!args->forces.empty() && args->frames.empty())
       throw InvalidParameter("deform: --forces needs --frames A-B");
     if (!(args->fps > 0.0)) throw InvalidParameter("deform: --fps must be positive");
+    refuse_overwriting_inputs({{"skin", args->skin}, {"tree", args->tree}, {"--forces", args->forces}, {"--anim", args->anim}},
+                              args->output);
     const MeshFormat format = mesh_format(args->output);
 
     const Tree tree = read_tree(args->tree);
@@ -228,7 +240,11 @@ void add_deform_command(CLI::App& app) {
     if (!pattern.has_field && frames.size() > 1)
       throw InvalidParameter("deform: -o " + args->output + ": several frames need a frame field in the name (e.g. %04d)");
     const fs::path folder = fs::path(args->output).parent_path().empty() ? fs::path(".") : fs::path(args->output).parent_path();
-    StagingFolder staging(folder);
+    if (format == MeshFormat::Obj)
+      for (std::int32_t f : frames) refuse_foreign_materials("deform", folder / pattern.name(f));
+    // Every frame is staged in a hidden folder (mkdtemp) beside them and all are renamed
+    // together, so an interruption leaves no frame behind.
+    OutputGroup staging;
     MeshScene scene;
     scene.bark_color = tree.style.bark_color;
     scene.leaf_color = tree.style.leaf_color;
@@ -247,7 +263,7 @@ void add_deform_command(CLI::App& app) {
         for (LeafInstance& leaf : placed)
           if (kept_leaves[leaf.leaf]) scene.leaf_instances.push_back(leaf);
       }
-      write_scene(staging.path() / pattern.name(frames[i]), scene, write);
+      write_scene(folder / pattern.name(frames[i]), scene, write);
     }
     bar.finish();
     throw_if_cancelled(bar.progress());

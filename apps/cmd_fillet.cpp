@@ -5,8 +5,10 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "commands.h"
+#include "output_guard.h"
 #include "obj_axes.h"
 #include "terminal.h"
 #include "treekit/errors.h"
@@ -36,7 +38,7 @@ void add_fillet_command(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "fillet", "Hero mesh: the branch union voxelized with large fillets at junctions, cleaned and decimated");
   cmd->add_option("input", args->input, "Tree file (.tree or .tree.json)")->required();
-  cmd->add_option("-o,--output", args->output, "Mesh file (.ply, .obj or .glb)")->required();
+  cmd->add_option("-o,--output", args->output, "Mesh file (.ply, .obj with NAME.mtl beside it, or .glb)")->required();
   auto* voxel = cmd->add_option("--voxel", args->voxel, "Voxel size in metres")->check(CLI::PositiveNumber);
   cmd->add_option("--voxels-per-trunk-radius", args->voxels_per_trunk_radius,
                   "Voxel size as a fraction of the trunk base radius (default 24)")
@@ -67,6 +69,10 @@ void add_fillet_command(CLI::App& app) {
       "  treekit fillet tupelo.tree -o hero.ply --target-faces 200000 --no-twigs --leaves none\n"
       "  treekit fillet tupelo.tree -o hero.obj --voxel 0.01 --fillet 1.5 --vdb hero.vdb");
   cmd->callback([args] {
+    std::vector<NamedPath> outputs = mesh_outputs("-o", args->output);
+    outputs.push_back({"--vdb", args->vdb});
+    refuse_output_over_input("fillet", {{"input", args->input}}, outputs);
+    refuse_foreign_materials("fillet", args->output);
     // Refuse an unknown extension, or leaves PLY cannot hold, before any work.
     const bool ply = mesh_format(args->output) == MeshFormat::Ply;
     const bool ply_drops_leaves = ply && args->leaves != "none";
@@ -112,15 +118,12 @@ void add_fillet_command(CLI::App& app) {
     MeshWriteOptions write;
     write.description = hero.twigs.empty() ? "hero mesh" : "hero mesh with twig tubes";
     write.obj_up = args->up;
+    // Every file (mesh, .mtl, .vdb) is staged first and all are renamed together: a failure
+    // of one leaves the earlier files of every name as they were.
+    OutputGroup files;
     write_scene(args->output, scene, write);
-    if (!args->vdb.empty()) {
-      try {
-        write_level_set(hero.field, args->vdb);
-      } catch (...) {
-        std::filesystem::remove(args->output);  // both files or neither
-        throw;
-      }
-    }
+    if (!args->vdb.empty()) write_level_set(hero.field, args->vdb);
+    files.commit();
     bar.finish();
     const std::size_t leaves_written = scene.leaf_instances.empty() && scene.merged_leaves.empty()
                                            ? 0

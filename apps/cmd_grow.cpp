@@ -5,6 +5,7 @@
 #include <string>
 
 #include "commands.h"
+#include "output_guard.h"
 #include "terminal.h"
 #include "treekit/errors.h"
 #include "treekit/species_params.h"
@@ -59,6 +60,7 @@ void add_grow_command(CLI::App& app) {
   cmd->callback([args] {
     if (args->species.empty() == args->params.empty())
       throw InvalidParameter("grow: give exactly one of --species NAME or --params FILE");
+    refuse_output_over_input("grow", {{"--params", args->params}, {"--trunk", args->trunk}}, {{"-o", args->output}});
     const WeberPennParams p =
         args->species.empty() ? load_species_params(args->params) : bundled_species_params(args->species);
     std::unique_ptr<Branch> trunk;

@@ -6,9 +6,11 @@
 #include <string>
 
 #include "commands.h"
+#include "output_guard.h"
 #include "obj_axes.h"
 #include "terminal.h"
 #include "treekit/errors.h"
+#include "treekit/file_util.h"
 #include "treekit/leaves.h"
 #include "treekit/mesh_check.h"
 #include "treekit/mesh_io.h"
@@ -50,6 +52,10 @@ std::string piece_branches(const Tree& tree, const TubeMesh& tubes, std::uint32_
 }
 
 void run_mesh(const MeshArgs& args) {
+  const bool leaf_file = !args.leaf_shape.empty() && args.leaf_shape != "quad" && args.leaf_shape != "blade";
+  refuse_output_over_input("mesh", {{"input", args.input}, {"--leaf-shape", leaf_file ? args.leaf_shape : ""}},
+                           mesh_outputs("-o", args.output));
+  refuse_foreign_materials("mesh", args.output);
   const MeshFormat format = mesh_format(args.output);
   const bool ply_drops_leaves = format == MeshFormat::Ply && args.leaves != "none";
   if (ply_drops_leaves && args.leaves_given)
@@ -126,7 +132,9 @@ void run_mesh(const MeshArgs& args) {
   MeshWriteOptions write;
   write.description = "tube mesh";
   write.obj_up = args.up;
+  OutputGroup files;  // an OBJ and its .mtl together
   write_scene(args.output, scene, write);
+  files.commit();
   bar.finish();
   std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s%s\n", args.output.c_str(),
               tubes.mesh.triangles.size(), tubes.pieces.size(), leaf_count,
@@ -140,7 +148,8 @@ void add_mesh_command(CLI::App& app) {
   auto args = std::make_shared<MeshArgs>();
   CLI::App* cmd = app.add_subcommand("mesh", "Tube meshes of a tree's branches, with leaves, to OBJ, PLY or GLB");
   cmd->add_option("input", args->input, "Tree file (.tree or .tree.json)")->required();
-  cmd->add_option("-o,--output", args->output, "Mesh file: .obj, .ply or .glb")->required();
+  cmd->add_option("-o,--output", args->output, "Mesh file: .obj (materials in NAME.mtl beside it), .ply or .glb")
+      ->required();
   cmd->add_option("--leaves", args->leaves,
                   "Leaves as GLB instances, merged geometry, or none (OBJ merges them into its object \"leaves\"; "
                   "PLY cannot mark them and leaves them out)")

@@ -4,10 +4,12 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <utility>
 #include <string>
 #include <vector>
 
 #include "commands.h"
+#include "output_guard.h"
 #include "terminal.h"
 #include "treekit/animation.h"
 #include "treekit/errors.h"
@@ -69,6 +71,15 @@ void add_pose_command(CLI::App& app) {
       throw InvalidParameter(forest_in ? "pose: a forest is posed into a forest: the output must end in .forest.json"
                                        : "pose: a tree is posed into a tree: the output must not be a .forest.json");
     if (!std::isfinite(args->time)) throw InvalidParameter("pose: --time: not a finite number");
+    {
+      std::vector<NamedPath> inputs{{"input", args->input}, {"--forces", args->forces}, {"--anim", args->anim}};
+      std::vector<NamedPath> members = forest_members(args->input);
+      std::vector<NamedPath> outputs{{"-o", args->output}};
+      for (std::size_t i = 0; i < members.size(); ++i)
+        outputs.push_back({"posed tree of -o", instance_tree_path(args->output, i)});
+      for (NamedPath& member : members) inputs.push_back(std::move(member));
+      refuse_output_over_input("pose", inputs, outputs);
+    }
 
     ProgressBar bar;
     const LoadedForest forest = load_tree_or_forest(args->input, bar.progress());
@@ -99,21 +110,20 @@ void add_pose_command(CLI::App& app) {
       write_tree(posed_tree(forest.trees[0], forest.rigs[0], frames[0]), args->output);
       return;
     }
-    // Every posed tree goes to a temporary first; all appear together with the forest file.
+    // Every posed tree is staged in one hidden folder beside the forest file; all appear
+    // together with it. An interruption leaves none of them behind (a SIGKILL leaves only
+    // the hidden folder, not thousands of temporaries among the user's files).
     Forest out = forest.forest;
-    std::vector<std::unique_ptr<AtomicOutput>> files;
+    OutputGroup files;
     for (std::size_t i = 0; i < frames.size(); ++i) {
       throw_if_cancelled(bar.progress());
       const std::filesystem::path path = instance_tree_path(args->output, i);
-      files.push_back(std::make_unique<AtomicOutput>(path));
       const std::uint32_t t = forest.instance_tree[i];
-      write_tree(posed_tree(forest.trees[t], forest.rigs[t], frames[i]), files.back()->temp_path());
+      write_tree(posed_tree(forest.trees[t], forest.rigs[t], frames[i]), path);
       out.instances[i].tree = path.filename();
     }
-    AtomicOutput forest_file(args->output);
-    write_forest(out, forest_file.temp_path());
-    for (auto& f : files) f->commit();
-    forest_file.commit();
+    write_forest(out, args->output);
+    files.commit();
     std::printf("%s: %zu posed trees\n", args->output.c_str(), frames.size());
   });
 }

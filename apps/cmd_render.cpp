@@ -10,14 +10,17 @@
 #include <optional>
 #include <regex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <unistd.h>
 
 #include "commands.h"
+#include "output_guard.h"
 #include "terminal.h"
 #include "treekit/camera.h"
 #include "treekit/errors.h"
+#include "treekit/file_util.h"
 #include "treekit/forces.h"
 #include "treekit/image.h"
 #include "treekit/render.h"
@@ -139,6 +142,16 @@ void run(const Args& a) {
   const TimeRange times = filmstrip ? parse_filmstrip(a.filmstrip) : TimeRange{a.time, a.time, 1};
   const View view = parse_view(a.view);
   const std::filesystem::path output = a.output;
+  {
+    std::vector<NamedPath> inputs{{"input", a.input}, {"--forces", a.forces}};
+    for (NamedPath& member : forest_members(a.input)) inputs.push_back(std::move(member));
+    std::vector<NamedPath> outputs;
+    if (a.turntable > 0)
+      for (int i = 0; i < a.turntable; ++i) outputs.push_back({"-o (frame " + std::to_string(i) + ")", frame_path(output, i)});
+    else
+      outputs.push_back({"-o", output});
+    refuse_output_over_input("render", inputs, outputs);
+  }
   check_writable(output);
 
   ProgressBar bar;
@@ -206,12 +219,14 @@ void run(const Args& a) {
   const RayScene scene(input_scene(input, field, a.time, scene_options));
   if (a.turntable > 0) {
     const glm::vec3 pivot = scene.bounds().center();
+    OutputGroup frames;  // every frame or none
     for (int i = 0; i < a.turntable; ++i) {
       const Progress p = frame_progress(bar.progress(), i, a.turntable, "frame");
       render_options.progress = &p;
       const Image image = render(scene, orbit(camera, pivot, 360.0f * float(i) / float(a.turntable)), render_options);
       write_png(image, frame_path(output, i));
     }
+    frames.commit();
     bar.finish();
     std::printf("%s .. %s: %d frames, %dx%d\n", frame_path(output, 0).string().c_str(),
                 frame_path(output, a.turntable - 1).string().c_str(), a.turntable, size.width, size.height);

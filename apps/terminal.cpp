@@ -5,24 +5,43 @@
 
 #include <unistd.h>
 
+#include "treekit/file_util.h"
+
 namespace treekit::cli {
 namespace {
 std::atomic<bool> g_interrupted{false};
-extern "C" void on_sigint(int) { g_interrupted.store(true); }
+
+// Async-signal-safe: an atomic exchange, unlink/rmdir of the registered temporaries, write
+// and _exit.
+extern "C" void on_signal(int sig) {
+  if (!g_interrupted.exchange(true)) return;
+  remove_live_temporaries();
+  static const char message[] = "treekit: interrupted again; stopped at once, no output was written\n";
+  const ssize_t ignored = ::write(STDERR_FILENO, message, sizeof message - 1);
+  (void)ignored;
+  ::_exit(128 + sig);
+}
 }  // namespace
 
 const std::atomic<bool>& interrupt_flag() {
   static const bool installed = [] {
     struct sigaction sa {};
-    sa.sa_handler = on_sigint;
+    sa.sa_handler = on_signal;
     sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, nullptr);
-    sigaction(SIGTERM, &sa, nullptr);
+    for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+      struct sigaction old {};
+      sigaction(sig, nullptr, &old);
+      if (old.sa_handler != SIG_IGN) sigaction(sig, &sa, nullptr);  // nohup and `&` stay as they are
+    }
+    std::signal(SIGXFSZ, SIG_IGN);
+    set_output_cancel_flag(&g_interrupted);
     return true;
   }();
   (void)installed;
   return g_interrupted;
 }
+
+void install_signal_handlers() { (void)interrupt_flag(); }
 
 ProgressBar::ProgressBar() : tty_(::isatty(STDERR_FILENO) != 0) {
   progress_.cancel = &interrupt_flag();

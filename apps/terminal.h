@@ -10,8 +10,16 @@
 
 namespace treekit::cli {
 
-// Installs the SIGINT handler on first use; the flag is set when Ctrl-C is pressed.
+// Installs the signal handlers on first use; the flag is set by the first SIGINT (Ctrl-C),
+// SIGTERM or SIGHUP. The work then stops at its next check by throwing Cancelled, which
+// unwinds the output guards and removes their temporaries, and no output is committed
+// after it (see set_output_cancel_flag). A second signal removes every temporary still
+// live and ends the process at once with status 128 + the signal number.
 const std::atomic<bool>& interrupt_flag();
+
+// Installs the handlers above, and ignores SIGXFSZ so that a file size limit (ulimit -f)
+// makes a write fail with an error instead of killing the process with its temporary left.
+void install_signal_handlers();
 
 // A Progress that draws "stage [#####     ] 50%" on stderr when stderr is a terminal.
 class ProgressBar {

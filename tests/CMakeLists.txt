@@ -19,6 +19,7 @@ treekit_add_test_suite(tree_tests
     tree/bend_test.cpp
     tree/curve_test.cpp
     tree/forces_test.cpp
+    tree/file_util_test.cpp
     tree/forest_test.cpp
     tree/pose_test.cpp
     tree/species_params_test.cpp

@@ -42,7 +42,7 @@ class Cli : public ::testing::Test {
     EXPECT_THAT(r.err, HasSubstr(expect)) << args;
     EXPECT_FALSE(fs::exists(path(output))) << output << " must not be created";
     for (const auto& e : fs::directory_iterator(dir_))
-      EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << "temporary left: " << e.path();
+      EXPECT_NE(e.path().filename().string().front(), '.') << "temporary left: " << e.path();
   }
   fs::path dir_;
 };

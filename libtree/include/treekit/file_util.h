@@ -1,8 +1,19 @@
 #pragma once
 // Whole-file reads and atomic writes shared by every reader and writer.
+//
+// Every output is first written to a temporary file in the folder of the final file, then
+// renamed over it, so a failure never leaves a partial file and never changes an earlier
+// good one. Temporaries are created exclusively (O_CREAT | O_EXCL | O_NOFOLLOW) under
+// unpredictable names (".tk-" and 12 random hex digits, whatever the final name), so a file
+// or symlink planted in the folder is never written through or truncated, and a final name
+// of up to NAME_MAX bytes can be written. The rename replaces a symlink at the final path
+// rather than writing to its target.
 
+#include <atomic>
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <span>
 #include <string>
 #include <string_view>
@@ -20,13 +31,16 @@ std::vector<std::byte> read_file_bytes(const std::filesystem::path& path,
                                        const ReadFileOptions& options = {});
 std::string read_file_text(const std::filesystem::path& path, const ReadFileOptions& options = {});
 
-// Writes to "<path>.tmp-<pid>" in the same folder, then renames over `path`, so a failure
-// never leaves a partial file. Throws FileError naming the path.
+// Writes to a fresh temporary in the same folder, then renames over `path` (inside an
+// OutputGroup, the rename waits for the group's commit). Throws FileError naming the path.
 void write_file_atomically(const std::filesystem::path& path, std::span<const std::byte> bytes);
 void write_file_atomically(const std::filesystem::path& path, std::string_view text);
 
-// An output file that appears only when committed: write to `temp_path()`, then
-// `commit()`; if destroyed without commit (an exception, Ctrl-C) the temporary is removed.
+class OutputGroup;
+
+// An output file that appears only when committed: write to `temp_path()` (created empty,
+// mode 0666 & ~umask, when the AtomicOutput is made), then `commit()`; if destroyed without
+// commit (an exception, Ctrl-C) the temporary is removed.
 class AtomicOutput {
  public:
   explicit AtomicOutput(std::filesystem::path final_path);
@@ -36,13 +50,65 @@ class AtomicOutput {
 
   const std::filesystem::path& temp_path() const { return temp_; }
   const std::filesystem::path& final_path() const { return final_; }
+  // Renames the temporary over the final path, or hands it to the OutputGroup that was
+  // current when this output was made. Throws Cancelled, renaming nothing, once the flag
+  // given to set_output_cancel_flag is set.
   void commit();
 
  private:
+  friend void write_file_atomically(const std::filesystem::path&, std::span<const std::byte>);
+  AtomicOutput(std::filesystem::path final_path, bool keep_open);
   std::filesystem::path final_;
   std::filesystem::path temp_;
+  OutputGroup* group_ = nullptr;
+  int fd_ = -1;         // the temporary, kept open for write_file_atomically
+  int live_slot_ = -1;  // in the registry remove_live_temporaries() empties
   bool committed_ = false;
 };
+
+// Several outputs that appear together or not at all. While a group is alive on a thread,
+// every AtomicOutput made on that thread (and so every write_file_atomically) writes its
+// temporary into a hidden staging folder (mkdtemp, ".tk-XXXXXX") beside its final file, and
+// its commit only records it; the group's commit() then renames them all into place, in the
+// order they were committed. A group destroyed without commit removes its staging folders
+// and every file in them, and no final file is touched. A group made while another is
+// alive on the thread joins the outer one (its commit does nothing).
+class OutputGroup {
+ public:
+  OutputGroup();
+  ~OutputGroup();
+  OutputGroup(const OutputGroup&) = delete;
+  OutputGroup& operator=(const OutputGroup&) = delete;
+
+  // Throws Cancelled (renaming nothing) once the cancel flag is set; FileError when a final
+  // path is a folder (checked for every file before the first rename) or a rename fails.
+  void commit();
+
+  // The group new outputs on this thread join, or nullptr.
+  static OutputGroup* current();
+
+ private:
+  friend class AtomicOutput;
+  // The staging folder for `final_path`'s folder, made on first use.
+  std::filesystem::path staging_folder_for(const std::filesystem::path& final_path);
+  void stage(std::filesystem::path temp, std::filesystem::path final_path);
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  OutputGroup* outer_ = nullptr;
+};
+
+// Once `*flag` is set, commits throw Cancelled instead of renaming (nullptr: never).
+void set_output_cancel_flag(const std::atomic<bool>* flag);
+
+// Removes every temporary and staging folder not yet committed, using only
+// async-signal-safe calls: for a signal handler that is about to end the process.
+void remove_live_temporaries() noexcept;
+
+namespace testing {
+// Replaces the random source of temporary file names (nullptr: the system's), so a test
+// can make a writer meet a name that is already taken.
+void set_temp_name_source(std::uint64_t (*source)());
+}  // namespace testing
 
 // CRC-32 (IEEE 802.3 polynomial), as zlib computes it.
 std::uint32_t crc32(std::span<const std::byte> bytes, std::uint32_t seed = 0);
