@@ -40,7 +40,7 @@ treekit_add_test_suite(fillet_tests
 
 # The command line end to end: needs the treekit executable built first.
 treekit_add_test_suite(cli_tests
-  SOURCES cli/cli_test.cpp
+  SOURCES cli/cli_test.cpp cli/safe_output_test.cpp
   LIBS)
 add_dependencies(cli_tests treekit)
 
