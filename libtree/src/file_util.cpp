@@ -85,30 +85,29 @@ struct LinuxDirent64 {
   char d_name[1];
 };
 
-// Empties and removes a staging folder (files only: nothing else is put in one).
+// Empties and removes a staging folder (files only: nothing else is put in one). Another
+// thread may still be adding files while the handler runs, so it empties the folder again
+// until rmdir succeeds.
 void remove_folder_signal_safe(const char* path) noexcept {
   const int fd = ::open(path, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
-  if (fd >= 0) {
-    alignas(8) char buffer[8192];
-    for (int pass = 0; pass < 1000; ++pass) {
-      bool removed = false;
-      ::lseek(fd, 0, SEEK_SET);
-      for (;;) {
-        const long n = ::syscall(SYS_getdents64, fd, buffer, sizeof buffer);
-        if (n <= 0) break;
-        for (long at = 0; at < n;) {
-          const auto* d = reinterpret_cast<const LinuxDirent64*>(buffer + at);
-          at += d->d_reclen;
-          const char* name = d->d_name;
-          if (name[0] == '.' && (name[1] == '\0' || (name[1] == '.' && name[2] == '\0'))) continue;
-          if (::unlinkat(fd, name, 0) == 0) removed = true;
-        }
+  if (fd < 0) return;
+  alignas(8) char buffer[8192];
+  for (int attempt = 0; attempt < 1000; ++attempt) {
+    ::lseek(fd, 0, SEEK_SET);
+    for (;;) {
+      const long n = ::syscall(SYS_getdents64, fd, buffer, sizeof buffer);
+      if (n <= 0) break;
+      for (long at = 0; at < n;) {
+        const auto* d = reinterpret_cast<const LinuxDirent64*>(buffer + at);
+        at += d->d_reclen;
+        const char* name = d->d_name;
+        if (name[0] == '.' && (name[1] == '\0' || (name[1] == '.' && name[2] == '\0'))) continue;
+        ::unlinkat(fd, name, 0);
       }
-      if (!removed) break;
     }
-    ::close(fd);
+    if (::rmdir(path) == 0 || errno != ENOTEMPTY) break;
   }
-  ::rmdir(path);
+  ::close(fd);
 }
 
 // --- Cancellation and the current group -----------------------------------------------

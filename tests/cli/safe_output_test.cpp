@@ -384,6 +384,24 @@ TEST_F(SafeOutput, SigtermOfAForestPoseLeavesNothing) {
   fs::remove(path("../" + dir_.filename().string() + ".err"));
 }
 
+// A second signal stops at once, the handler itself removing what is staged, and still
+// leaves nothing behind. (Two SIGINTs sent together arrive as one; a SIGINT and a SIGTERM
+// are both delivered.)
+TEST_F(SafeOutput, ASecondSignalStopsAtOnceAndLeavesNothing) {
+  write_forest("big.forest.json", 3000);
+  const auto before = snapshot(dir_);
+  Child child({"pose", path("big.forest.json"), "--forces", path("f.json"), "--time", "1", "-o", path("p.forest.json")},
+              path("../" + dir_.filename().string() + ".err"));
+  ASSERT_TRUE(when(child, [&] { return regular_files_under(dir_) >= before.size() + 20; }));
+  child.signal(SIGINT);
+  child.signal(SIGTERM);
+  const int status = child.wait();  // 128 + whichever signal was handled second
+  EXPECT_TRUE(status == 128 + SIGINT || status == 128 + SIGTERM) << status;
+  EXPECT_THAT(child.err(), HasSubstr("interrupted again; stopped at once"));
+  EXPECT_EQ(changes(before, snapshot(dir_)), "");
+  fs::remove(path("../" + dir_.filename().string() + ".err"));
+}
+
 // SIGKILL cannot be caught: what is left is one hidden staging folder, not thousands of
 // temporaries among the user's files.
 TEST_F(SafeOutput, SigkillOfAForestPoseLeavesAtMostOneHiddenFolder) {
