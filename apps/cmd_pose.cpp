@@ -29,6 +29,16 @@ std::filesystem::path instance_tree_path(const std::filesystem::path& forest_out
   return forest_out.parent_path() / (stem + "-" + std::to_string(index) + ".tree");
 }
 
+// Refuse an output (the tree or forest file, or a posed tree beside it) that is an input.
+void refuse_overwriting_inputs(const std::string& input, std::vector<NamedPath> inputs, const std::string& output) {
+  std::vector<NamedPath> members = forest_members(input);
+  std::vector<NamedPath> outputs{{"-o", output}};
+  for (std::size_t i = 0; i < members.size(); ++i) outputs.push_back({"posed tree of -o", instance_tree_path(output, i)});
+  inputs.push_back({"input", input});
+  for (NamedPath& member : members) inputs.push_back(std::move(member));
+  refuse_output_over_input("pose", inputs, outputs);
+}
+
 }  // namespace
 
 void add_pose_command(CLI::App& app) {
@@ -71,15 +81,7 @@ void add_pose_command(CLI::App& app) {
       throw InvalidParameter(forest_in ? "pose: a forest is posed into a forest: the output must end in .forest.json"
                                        : "pose: a tree is posed into a tree: the output must not be a .forest.json");
     if (!std::isfinite(args->time)) throw InvalidParameter("pose: --time: not a finite number");
-    {
-      std::vector<NamedPath> inputs{{"input", args->input}, {"--forces", args->forces}, {"--anim", args->anim}};
-      std::vector<NamedPath> members = forest_members(args->input);
-      std::vector<NamedPath> outputs{{"-o", args->output}};
-      for (std::size_t i = 0; i < members.size(); ++i)
-        outputs.push_back({"posed tree of -o", instance_tree_path(args->output, i)});
-      for (NamedPath& member : members) inputs.push_back(std::move(member));
-      refuse_output_over_input("pose", inputs, outputs);
-    }
+    refuse_overwriting_inputs(args->input, {{"--forces", args->forces}, {"--anim", args->anim}}, args->output);
 
     ProgressBar bar;
     const LoadedForest forest = load_tree_or_forest(args->input, bar.progress());

@@ -120,6 +120,18 @@ void check_writable(const std::filesystem::path& output) {
   if (std::filesystem::is_directory(output, ec)) throw FileError(output.string() + ": is a folder");
 }
 
+// Refuse an output (the picture, or any turntable frame) that is one of the inputs.
+void refuse_overwriting_inputs(const Args& a) {
+  std::vector<NamedPath> inputs{{"input", a.input}, {"--forces", a.forces}};
+  for (NamedPath& member : forest_members(a.input)) inputs.push_back(std::move(member));
+  std::vector<NamedPath> outputs;
+  if (a.turntable > 0)
+    for (int i = 0; i < a.turntable; ++i) outputs.push_back({"-o (frame " + std::to_string(i) + ")", frame_path(a.output, i)});
+  else
+    outputs.push_back({"-o", a.output});
+  refuse_output_over_input("render", inputs, outputs);
+}
+
 // A Progress that forwards to the bar with the frame number in the stage name.
 Progress frame_progress(const Progress* bar, int frame, int frames, const std::string& what) {
   Progress p;
@@ -142,16 +154,7 @@ void run(const Args& a) {
   const TimeRange times = filmstrip ? parse_filmstrip(a.filmstrip) : TimeRange{a.time, a.time, 1};
   const View view = parse_view(a.view);
   const std::filesystem::path output = a.output;
-  {
-    std::vector<NamedPath> inputs{{"input", a.input}, {"--forces", a.forces}};
-    for (NamedPath& member : forest_members(a.input)) inputs.push_back(std::move(member));
-    std::vector<NamedPath> outputs;
-    if (a.turntable > 0)
-      for (int i = 0; i < a.turntable; ++i) outputs.push_back({"-o (frame " + std::to_string(i) + ")", frame_path(output, i)});
-    else
-      outputs.push_back({"-o", output});
-    refuse_output_over_input("render", inputs, outputs);
-  }
+  refuse_overwriting_inputs(a);
   check_writable(output);
 
   ProgressBar bar;
