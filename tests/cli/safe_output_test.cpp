@@ -176,7 +176,12 @@ class SafeOutput : public ::testing::Test {
     for (const char* name : {"t.tree", "sp.json", "f.json", "a.treeanim", "h.ply", "h.skin"})
       fs::copy_file(inputs_ / name, dir_ / name);
   }
-  void TearDown() override { fs::remove_all(dir_); }
+  void TearDown() override {
+    fs::remove_all(dir_);
+    fs::remove(err_file());
+  }
+  // A background run's stderr, beside the test's folder.
+  fs::path err_file() const { return dir_.string() + ".err"; }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
   std::string arg(const std::string& name) const { return shell_quote(path(name)); }
   void write(const std::string& name, const std::string& text) const { std::ofstream(dir_ / name, std::ios::binary) << text; }
@@ -360,7 +365,7 @@ TEST_F(SafeOutput, AnInterruptedTurntableLeavesNoFrame) {
   const auto before = snapshot(dir_);
   Child child({"render", path("t.tree"), "--turntable", "120", "--size", "160x160", "--samples", "2", "-o",
                path("spin_%04d.png")},
-              path("../" + dir_.filename().string() + ".err"));
+              err_file());
   // Three frames done, wherever they are kept.
   ASSERT_TRUE(when(child, [&] { return regular_files_under(dir_) >= before.size() + 3; }))
       << "the turntable ended before it could be interrupted";
@@ -368,7 +373,6 @@ TEST_F(SafeOutput, AnInterruptedTurntableLeavesNoFrame) {
   EXPECT_EQ(child.wait(), 130);
   EXPECT_THAT(child.err(), HasSubstr("interrupted"));
   EXPECT_EQ(changes(before, snapshot(dir_)), "") << "frames or temporaries left";
-  fs::remove(path("../" + dir_.filename().string() + ".err"));
 }
 
 // SIGTERM is Ctrl-C: a forest pose stops, and neither posed trees nor temporaries remain.
@@ -376,12 +380,11 @@ TEST_F(SafeOutput, SigtermOfAForestPoseLeavesNothing) {
   write_forest("big.forest.json", 3000);
   const auto before = snapshot(dir_);
   Child child({"pose", path("big.forest.json"), "--forces", path("f.json"), "--time", "1", "-o", path("p.forest.json")},
-              path("../" + dir_.filename().string() + ".err"));
+              err_file());
   ASSERT_TRUE(when(child, [&] { return regular_files_under(dir_) >= before.size() + 20; }));
   child.signal(SIGTERM);
   EXPECT_EQ(child.wait(), 130);
   EXPECT_EQ(changes(before, snapshot(dir_)), "");
-  fs::remove(path("../" + dir_.filename().string() + ".err"));
 }
 
 // A second signal stops at once, the handler itself removing what is staged, and still
@@ -391,7 +394,7 @@ TEST_F(SafeOutput, ASecondSignalStopsAtOnceAndLeavesNothing) {
   write_forest("big.forest.json", 3000);
   const auto before = snapshot(dir_);
   Child child({"pose", path("big.forest.json"), "--forces", path("f.json"), "--time", "1", "-o", path("p.forest.json")},
-              path("../" + dir_.filename().string() + ".err"));
+              err_file());
   ASSERT_TRUE(when(child, [&] { return regular_files_under(dir_) >= before.size() + 20; }));
   child.signal(SIGINT);
   child.signal(SIGTERM);
@@ -399,7 +402,6 @@ TEST_F(SafeOutput, ASecondSignalStopsAtOnceAndLeavesNothing) {
   EXPECT_TRUE(status == 128 + SIGINT || status == 128 + SIGTERM) << status;
   EXPECT_THAT(child.err(), HasSubstr("interrupted again; stopped at once"));
   EXPECT_EQ(changes(before, snapshot(dir_)), "");
-  fs::remove(path("../" + dir_.filename().string() + ".err"));
 }
 
 // SIGKILL cannot be caught: what is left is one hidden staging folder, not thousands of
@@ -408,7 +410,7 @@ TEST_F(SafeOutput, SigkillOfAForestPoseLeavesAtMostOneHiddenFolder) {
   write_forest("big.forest.json", 3000);
   const auto before = snapshot(dir_);
   Child child({"pose", path("big.forest.json"), "--forces", path("f.json"), "--time", "1", "-o", path("p.forest.json")},
-              path("../" + dir_.filename().string() + ".err"));
+              err_file());
   ASSERT_TRUE(when(child, [&] { return regular_files_under(dir_) >= before.size() + 50; }));
   child.signal(SIGKILL);
   EXPECT_EQ(child.wait(), 128 + SIGKILL);
@@ -420,7 +422,6 @@ TEST_F(SafeOutput, SigkillOfAForestPoseLeavesAtMostOneHiddenFolder) {
     EXPECT_EQ(added.front().front(), '.') << added.front();
     EXPECT_TRUE(fs::is_directory(dir_ / added.front())) << added.front();
   }
-  fs::remove(path("../" + dir_.filename().string() + ".err"));
 }
 
 }  // namespace
