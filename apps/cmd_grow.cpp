@@ -6,6 +6,7 @@
 
 #include "commands.h"
 #include "option_checks.h"
+#include "output_guard.h"
 #include "terminal.h"
 #include "treekit/errors.h"
 #include "treekit/species_params.h"
@@ -63,6 +64,7 @@ void add_grow_command(CLI::App& app) {
   cmd->callback([args] {
     if (args->species.empty() == args->params.empty())
       throw InvalidParameter("grow: give exactly one of --species NAME or --params FILE");
+    refuse_output_over_input("grow", {{"--params", args->params}, {"--trunk", args->trunk}}, {{"-o", args->output}});
     const WeberPennParams p =
         args->species.empty() ? load_species_params(args->params) : bundled_species_params(args->species);
     std::unique_ptr<Branch> trunk;

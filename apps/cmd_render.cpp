@@ -10,16 +10,19 @@
 #include <optional>
 #include <regex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <unistd.h>
 
 #include "commands.h"
 #include "option_checks.h"
+#include "output_guard.h"
 #include "terminal.h"
 #include "treekit/budget.h"
 #include "treekit/camera.h"
 #include "treekit/errors.h"
+#include "treekit/file_util.h"
 #include "treekit/forces.h"
 #include "treekit/image.h"
 #include "treekit/render.h"
@@ -125,6 +128,18 @@ void check_writable(const std::filesystem::path& output) {
   if (std::filesystem::is_directory(output, ec)) throw FileError(output.string() + ": is a folder");
 }
 
+// Refuse an output (the picture, or any turntable frame) that is one of the inputs.
+void refuse_overwriting_inputs(const Args& a) {
+  std::vector<NamedPath> inputs{{"input", a.input}, {"--forces", a.forces}};
+  for (NamedPath& member : forest_members(a.input)) inputs.push_back(std::move(member));
+  std::vector<NamedPath> outputs;
+  if (a.turntable > 0)
+    for (int i = 0; i < a.turntable; ++i) outputs.push_back({"-o (frame " + std::to_string(i) + ")", frame_path(a.output, i)});
+  else
+    outputs.push_back({"-o", a.output});
+  refuse_output_over_input("render", inputs, outputs);
+}
+
 // A Progress that forwards to the bar with the frame number in the stage name.
 Progress frame_progress(const Progress* bar, int frame, int frames, const std::string& what) {
   Progress p;
@@ -150,6 +165,7 @@ void run(const Args& a) {
                       "render --size " + a.size);
   const View view = parse_view(a.view);
   const std::filesystem::path output = a.output;
+  refuse_overwriting_inputs(a);
   check_writable(output);
 
   ProgressBar bar;
@@ -217,12 +233,14 @@ void run(const Args& a) {
   const RayScene scene(input_scene(input, field, a.time, scene_options));
   if (a.turntable > 0) {
     const glm::vec3 pivot = scene.bounds().center();
+    OutputGroup frames;  // every frame or none
     for (int i = 0; i < a.turntable; ++i) {
       const Progress p = frame_progress(bar.progress(), i, a.turntable, "frame");
       render_options.progress = &p;
       const Image image = render(scene, orbit(camera, pivot, 360.0f * float(i) / float(a.turntable)), render_options);
       write_png(image, frame_path(output, i));
     }
+    frames.commit();
     bar.finish();
     std::printf("%s .. %s: %d frames, %dx%d\n", frame_path(output, 0).string().c_str(),
                 frame_path(output, a.turntable - 1).string().c_str(), a.turntable, size.width, size.height);

@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 
 #include "commands.h"
+#include "terminal.h"
 #include "treekit/errors.h"
 
 int main(int argc, char** argv) {
@@ -42,6 +43,7 @@ int main(int argc, char** argv) {
   treekit::cli::add_bind_command(app);
   treekit::cli::add_deform_command(app);
 
+  treekit::cli::install_signal_handlers();
   // CLI11 answers --help before it notices an unknown subcommand, so "treekit grwo --help"
   // would print the root help and succeed; the first word must name a command.
   if (argc > 1 && argv[1][0] != '-') {

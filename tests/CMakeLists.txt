@@ -19,6 +19,7 @@ treekit_add_test_suite(tree_tests
     tree/bend_test.cpp
     tree/curve_test.cpp
     tree/forces_test.cpp
+    tree/file_util_test.cpp
     tree/forest_test.cpp
     tree/pose_test.cpp
     tree/species_params_test.cpp
@@ -39,7 +40,7 @@ treekit_add_test_suite(fillet_tests
 
 # The command line end to end: needs the treekit executable built first.
 treekit_add_test_suite(cli_tests
-  SOURCES cli/cli_test.cpp cli/hardening_test.cpp
+  SOURCES cli/cli_test.cpp cli/hardening_test.cpp cli/safe_output_test.cpp
   LIBS)
 add_dependencies(cli_tests treekit)
 
