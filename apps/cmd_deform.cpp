@@ -204,7 +204,7 @@ void add_deform_command(CLI::App& app) {
     }
     const bool leaves = leaf_count > 0;
     std::string leaf_note = std::to_string(leaf_count) + " leaves";
-    if (leaves && leaf_count < tree.leaves.size())
+    if (!args->no_leaves && !ply && leaf_count < tree.leaves.size())
       leaf_note += " (of " + std::to_string(tree.leaves.size()) + "; the rest sit on branches the skin does not carry)";
     if (ply && !args->no_leaves && !tree.leaves.empty()) leaf_note += " (PLY cannot mark leaves: write .obj or .glb for them)";
     LeafPrototypeOptions leaf_options;
@@ -263,8 +263,8 @@ void add_deform_command(CLI::App& app) {
       if (leaves) {
         std::vector<LeafInstance> placed = posed_leaves(rig, pose);
         scene.leaf_instances.clear();
-        for (LeafInstance& leaf : placed)
-          if (kept_leaves[leaf.leaf]) scene.leaf_instances.push_back(leaf);
+        for (const LeafInstance& placed_leaf : placed)
+          if (kept_leaves[placed_leaf.leaf]) scene.leaf_instances.push_back(placed_leaf);
       }
       write_scene(folder / pattern.name(frames[i]), scene, write);
     }
