@@ -40,31 +40,14 @@ inline CLI::Validator finite_in(double lo, double hi, bool open_low = false) {
       "in " + range);
 }
 
-// A whole number in [lo, hi] (no wrap-around, no silent truncation).
-inline CLI::Validator integer_in(std::int64_t lo, std::int64_t hi) {
+// A whole number of type T in [lo, hi]: no wrap-around ("-1" for an unsigned option is
+// refused, not wrapped), no silent truncation.
+template <class T>
+CLI::Validator whole_number_in(T lo, T hi) {
   const std::string range = "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
   return CLI::Validator(
       [lo, hi, range](std::string& input) -> std::string {
-        std::int64_t v = 0;
-        const char* begin = input.data();
-        const char* end = input.data() + input.size();
-        if (begin != end && *begin == '+') ++begin;
-        const auto [stop, ec] = std::from_chars(begin, end, v);
-        if (ec == std::errc::result_out_of_range) return "'" + printable(input, 40) + "' is outside " + range;
-        if (ec != std::errc() || stop != end || begin == end)
-          return "'" + printable(input, 40) + "' is not a whole number";
-        if (v < lo || v > hi) return "'" + printable(input, 40) + "' is outside " + range;
-        return {};
-      },
-      "integer in " + range);
-}
-
-// A whole number in [0, hi], for unsigned options: "-1" is refused, not wrapped.
-inline CLI::Validator unsigned_in(std::uint64_t hi) {
-  const std::string range = "[0, " + std::to_string(hi) + "]";
-  return CLI::Validator(
-      [hi, range](std::string& input) -> std::string {
-        std::uint64_t v = 0;
+        T v = 0;
         const char* begin = input.data();
         const char* end = input.data() + input.size();
         if (begin != end && *begin == '+') ++begin;
@@ -72,10 +55,13 @@ inline CLI::Validator unsigned_in(std::uint64_t hi) {
         if (ec == std::errc::result_out_of_range) return "'" + printable(input, 40) + "' is outside " + range;
         if (ec != std::errc() || stop != end || begin == end)
           return "'" + printable(input, 40) + "' is not a whole number " + range;
-        if (v > hi) return "'" + printable(input, 40) + "' is outside " + range;
+        if (v < lo || v > hi) return "'" + printable(input, 40) + "' is outside " + range;
         return {};
       },
       "integer in " + range);
 }
+
+inline CLI::Validator integer_in(std::int64_t lo, std::int64_t hi) { return whole_number_in<std::int64_t>(lo, hi); }
+inline CLI::Validator unsigned_in(std::uint64_t hi) { return whole_number_in<std::uint64_t>(0, hi); }
 
 }  // namespace treekit::cli
