@@ -189,7 +189,12 @@ TEST_F(MeshCli, BindLeavesOutLeafCardsAndDeformNeverDoublesLeaves) {
   const MeshParts frame = read_mesh_parts(path("d_0003.obj"));
   EXPECT_EQ(frame.bark.triangles.size(), parts.bark.triangles.size());
   EXPECT_EQ(frame.leaves.triangles.size(), parts.leaves.triangles.size());
-  EXPECT_NE(deform.out.find(std::to_string(tree.leaves.size()) + " leaves"), std::string::npos) << deform.out;
+  // What is printed is what the file holds.
+  EXPECT_NE(deform.out.find("each " + std::to_string(frame.bark.positions.size()) + " bark vertices and " +
+                            std::to_string(frame.bark.triangles.size()) + " triangles, " +
+                            std::to_string(frame.leaves.triangles.size() / 2) + " leaves"),
+            std::string::npos)
+      << deform.out;
 }
 
 // Regression: after `fillet --no-twigs`, `deform` still wrote every leaf of the tree, most of
