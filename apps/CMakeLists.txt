@@ -1,22 +1,37 @@
-add_executable(treekit
+# `treekit` runs the commands that need only the tree library and hands the others to
+# `treekit-full` (apps/app.h), so light commands do not load OpenVDB, Embree or CGAL.
+add_library(treekit_cli_light OBJECT
+  app.cpp
   cmd_animate.cpp
-  cmd_bind.cpp
-  cmd_deform.cpp
-  cmd_check.cpp
   cmd_convert.cpp
-  cmd_fillet.cpp
   cmd_grow.cpp
   cmd_info.cpp
-  cmd_species.cpp
-  cmd_mesh.cpp
   cmd_pose.cpp
-  cmd_render.cpp
+  cmd_species.cpp
   frame_range.cpp
   output_guard.cpp
-  main.cpp
   terminal.cpp
 )
-target_link_libraries(treekit PRIVATE treekit::tree treekit::meshing CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_link_libraries(treekit PRIVATE treekit::fillet)
-target_link_libraries(treekit PRIVATE treekit::render)
+target_link_libraries(treekit_cli_light PUBLIC treekit::tree CLI11::CLI11 nlohmann_json::nlohmann_json)
+treekit_set_warnings(treekit_cli_light)
+
+add_library(treekit_cli_heavy OBJECT
+  cmd_bind.cpp
+  cmd_check.cpp
+  cmd_deform.cpp
+  cmd_fillet.cpp
+  cmd_mesh.cpp
+  cmd_render.cpp
+)
+target_link_libraries(treekit_cli_heavy PUBLIC treekit_cli_light treekit::meshing treekit::fillet treekit::render)
+treekit_set_warnings(treekit_cli_heavy)
+
+add_executable(treekit-full main_full.cpp)
+target_link_libraries(treekit-full PRIVATE treekit_cli_heavy treekit_cli_light)
+treekit_set_warnings(treekit-full)
+
+add_executable(treekit main.cpp)
+target_link_libraries(treekit PRIVATE treekit_cli_light)
 treekit_set_warnings(treekit)
+# Whoever builds or runs treekit gets the commands it hands on.
+add_dependencies(treekit treekit-full)

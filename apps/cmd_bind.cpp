@@ -95,12 +95,12 @@ void add_bind_command(CLI::App& app) {
       MeshCheckOptions all_parts;
       all_parts.check_self_intersections = false;
       all_parts.max_components_listed = SIZE_MAX;
-      const MeshCheckReport parts = check_mesh(mesh, all_parts);
-      const auto largest = std::max_element(parts.components.begin(), parts.components.end(), [](const auto& a, const auto& b) {
+      const MeshCheckReport pieces = check_mesh(mesh, all_parts);
+      const auto largest = std::max_element(pieces.components.begin(), pieces.components.end(), [](const auto& a, const auto& b) {
         return a.triangles < b.triangles;
       });
       on_hero.assign(mesh.positions.size(), 0);
-      if (largest != parts.components.end())
+      if (largest != pieces.components.end())
         for (std::uint32_t t : largest->triangle_indices)
           for (int c = 0; c < 3; ++c) on_hero[mesh.triangles[t][c]] = 1;
       args->bind.may_hold = [&shape_of_branch, &on_hero](std::uint32_t v, std::uint32_t b) {

@@ -1,80 +1,41 @@
 // treekit: the command line. Each subcommand is a thin layer over a library call.
+//
+// This executable runs the commands that need only the tree library and hands the rest to
+// treekit-full beside it, so that `treekit species` or `treekit info` does not pay for
+// loading OpenVDB, Embree and CGAL (app.h).
 
+#include <cerrno>
+#include <climits>
 #include <cstdio>
-#include <exception>
+#include <cstring>
 #include <string>
-#include <string_view>
 
-#include <CLI/CLI.hpp>
+#include <unistd.h>
 
-#include "commands.h"
-#include "terminal.h"
-#include "treekit/errors.h"
+#include "app.h"
+
+namespace {
+
+// The folder of this executable (symlinks resolved), with a trailing slash.
+std::string own_folder() {
+  char buf[PATH_MAX];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return {};
+  std::string path(buf, static_cast<std::size_t>(n));
+  return path.substr(0, path.rfind('/') + 1);
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"treekit: model, mesh and animate trees as hierarchies of curves.\n"
-               "Run 'treekit <command> --help' for each command's options and examples."};
-  app.require_subcommand(1);
-  app.set_version_flag("--version", "treekit 0.1.0");
-  app.footer(
-      "Examples:\n"
-      "  treekit species\n"
-      "  treekit grow --species black_tupelo --seed 7 -o tupelo.tree\n"
-      "  treekit info tupelo.tree --json\n"
-      "  treekit convert tupelo.tree tupelo.tree.json\n"
-      "  treekit mesh tupelo.tree -o tupelo.glb\n"
-      "  treekit fillet tupelo.tree -o tupelo_hero.ply --no-twigs --leaves none\n"
-      "  treekit check tupelo_hero.ply --json\n"
-      "  treekit pose tupelo.tree --forces data/forces/breeze.json --time 2.5 -o posed.tree\n"
-      "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
-      "  treekit deform tupelo.skin tupelo.tree --forces data/forces/breeze.json --frames 0-47 -o sway.glb\n"
-      "  treekit render tupelo.tree -o tupelo.png");
-
-  treekit::cli::add_grow_command(app);
-  treekit::cli::add_info_command(app);
-  treekit::cli::add_convert_command(app);
-  treekit::cli::add_species_command(app);
-  treekit::cli::add_mesh_command(app);
-  treekit::cli::add_check_command(app);
-  treekit::cli::add_fillet_command(app);
-  treekit::cli::add_pose_command(app);
-  treekit::cli::add_animate_command(app);
-  treekit::cli::add_render_command(app);
-  treekit::cli::add_bind_command(app);
-  treekit::cli::add_deform_command(app);
-
-  treekit::cli::install_signal_handlers();
-  // CLI11 answers --help before it notices an unknown subcommand, so "treekit grwo --help"
-  // would print the root help and succeed; the first word must name a command.
-  if (argc > 1 && argv[1][0] != '-') {
-    const std::string_view first = argv[1];
-    bool known = false;
-    for (const CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; }))
-      known = known || sub->check_name(std::string(first));
-    if (!known) {
-      std::fprintf(stderr, "treekit: error: unknown command '%s' (run 'treekit --help' for the list)\n",
-                   treekit::printable(first).c_str());
-      return 2;
-    }
+  if (argc < 2 || !treekit::cli::is_light_command(argv[1])) {
+    const std::string full = own_folder() + "treekit-full";
+    ::execv(full.c_str(), argv);
+    std::fprintf(stderr, "treekit: error: cannot run %s: %s\n", full.c_str(), std::strerror(errno));
+    return 127;
   }
-
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  } catch (const treekit::Cancelled&) {
-    std::fprintf(stderr, "treekit: interrupted; no output was written\n");
-    return 130;
-  } catch (const treekit::Error& e) {
-    // Messages carry file names and text read from files: never raw to the terminal.
-    std::fprintf(stderr, "treekit: error: %s\n", treekit::printable(e.what(), 2000).c_str());
-    return 1;
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "treekit: error: out of memory\n");
-    return 1;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "treekit: error: %s\n", treekit::printable(e.what(), 2000).c_str());
-    return 1;
-  }
-  return 0;
+  CLI::App app;
+  treekit::cli::configure_root(app);
+  treekit::cli::add_light_commands(app);
+  return treekit::cli::run(app, argc, argv);
 }

@@ -102,3 +102,9 @@ add_test(NAME readme
           bash "${PROJECT_SOURCE_DIR}/tests/readme/run_readme.sh"
           "${PROJECT_SOURCE_DIR}/README.md" "$<TARGET_FILE:treekit>" "${PROJECT_SOURCE_DIR}/data")
 set_tests_properties(readme PROPERTIES TIMEOUT 600)
+
+# The commands that need only the tree library start without loading the heavy ones
+# (apps/app.h): start-up is paid per library.
+add_test(NAME light_commands_load_no_heavy_library
+  COMMAND sh -c "out=$(LD_DEBUG=files \"$1\" species 2>&1 >/dev/null) || exit 1; if printf '%s' \"$out\" | grep -E 'libopenvdb|libembree|libgmp|libOpenMesh|libtinygltf'; then exit 1; fi; printf '%s' \"$out\" | grep -q 'libtbb'"
+          sh "$<TARGET_FILE:treekit>")

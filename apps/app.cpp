@@ -1,0 +1,93 @@
+#include "app.h"
+
+#include <array>
+#include <cstdio>
+#include <exception>
+#include <string>
+#include <string_view>
+
+#include "commands.h"
+#include "terminal.h"
+#include "treekit/errors.h"
+
+namespace treekit::cli {
+namespace {
+
+constexpr std::array<std::string_view, 6> kLightCommands{"grow", "info", "convert", "species", "pose", "animate"};
+
+}  // namespace
+
+void configure_root(CLI::App& app) {
+  app.description("treekit: model, mesh and animate trees as hierarchies of curves.\n"
+                  "Run 'treekit <command> --help' for each command's options and examples.");
+  app.name("treekit");
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "treekit 0.1.0");
+  app.footer(
+      "Examples:\n"
+      "  treekit species\n"
+      "  treekit grow --species black_tupelo --seed 7 -o tupelo.tree\n"
+      "  treekit info tupelo.tree --json\n"
+      "  treekit convert tupelo.tree tupelo.tree.json\n"
+      "  treekit mesh tupelo.tree -o tupelo.glb\n"
+      "  treekit fillet tupelo.tree -o tupelo_hero.ply --no-twigs --leaves none\n"
+      "  treekit check tupelo_hero.ply --json\n"
+      "  treekit pose tupelo.tree --forces data/forces/breeze.json --time 2.5 -o posed.tree\n"
+      "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
+      "  treekit deform tupelo.skin tupelo.tree --forces data/forces/breeze.json --frames 0-47 -o sway.glb\n"
+      "  treekit render tupelo.tree -o tupelo.png");
+}
+
+void add_light_commands(CLI::App& app) {
+  add_grow_command(app);
+  add_info_command(app);
+  add_convert_command(app);
+  add_species_command(app);
+  add_pose_command(app);
+  add_animate_command(app);
+}
+
+bool is_light_command(std::string_view name) {
+  for (std::string_view c : kLightCommands)
+    if (c == name) return true;
+  return false;
+}
+
+int run(CLI::App& app, int argc, char** argv) {
+  install_signal_handlers();
+  // CLI11 answers --help before it notices an unknown subcommand, so "treekit grwo --help"
+  // would print the root help and succeed; the first word must name a command.
+  if (argc > 1 && argv[1][0] != '-') {
+    const std::string_view first = argv[1];
+    bool known = false;
+    for (const CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; }))
+      known = known || sub->check_name(std::string(first));
+    if (!known) {
+      std::fprintf(stderr, "treekit: error: unknown command '%s' (run 'treekit --help' for the list)\n",
+                   printable(first).c_str());
+      return 2;
+    }
+  }
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const Cancelled&) {
+    std::fprintf(stderr, "treekit: interrupted; no output was written\n");
+    return 130;
+  } catch (const Error& e) {
+    // Messages carry file names and text read from files: never raw to the terminal.
+    std::fprintf(stderr, "treekit: error: %s\n", printable(e.what(), 2000).c_str());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "treekit: error: out of memory\n");
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "treekit: error: %s\n", printable(e.what(), 2000).c_str());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace treekit::cli
