@@ -1,8 +1,13 @@
 // Reading and writing the compact tree file, binary (full and quantised) and JSON, on the
 // grown black tupelo. Run with --benchmark_format=json.
 
+#include <array>
+#include <cstdint>
+#include <span>
+
 #include <benchmark/benchmark.h>
 
+#include "treekit/file_util.h"
 #include "treekit/species_params.h"
 #include "treekit/tree_io.h"
 #include "treekit/validate.h"
@@ -80,5 +85,30 @@ void BM_ReadJson(benchmark::State& state) {
 BENCHMARK(BM_ReadJson)->Unit(benchmark::kMillisecond);
 
 }  // namespace
+
+// CRC-32 over the tupelo's file: the sliced one every reader and writer uses, against the
+// byte-at-a-time table it replaced, in the same run.
+std::uint32_t bytewise_crc32(std::span<const std::byte> bytes) {
+  static const std::array<std::uint32_t, 256> table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  std::uint32_t crc = ~0u;
+  for (std::byte b : bytes) crc = table[(crc ^ static_cast<std::uint32_t>(b)) & 0xFFu] ^ (crc >> 8);
+  return ~crc;
+}
+
+void BM_Crc32(benchmark::State& state) {
+  const std::vector<std::byte> bytes = treekit::encode_tree(tupelo());
+  const bool sliced = state.range(0) == 1;
+  for (auto _ : state) benchmark::DoNotOptimize(sliced ? treekit::crc32(bytes) : bytewise_crc32(bytes));
+  state.SetBytesProcessed(std::int64_t(state.iterations()) * std::int64_t(bytes.size()));
+}
+BENCHMARK(BM_Crc32)->Arg(0)->Arg(1)->ArgName("sliced")->Unit(benchmark::kMicrosecond);
 
 BENCHMARK_MAIN();

@@ -11,6 +11,9 @@
 #include <string>
 
 #include <gmock/gmock.h>
+#include <random>
+#include <span>
+
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -259,4 +262,30 @@ TEST_F(FileUtil, RemoveLiveTemporariesEmptiesTemporariesAndStagingFolders) {
 }
 
 }  // namespace
+// The byte-at-a-time CRC-32 (IEEE), the reference the sliced one must match bit for bit.
+std::uint32_t reference_crc32(const std::vector<std::byte>& bytes, std::uint32_t seed = 0) {
+  std::uint32_t crc = ~seed;
+  for (std::byte b : bytes) {
+    crc ^= static_cast<std::uint32_t>(b);
+    for (int k = 0; k < 8; ++k) crc = (crc & 1u) ? 0xEDB88320u ^ (crc >> 1) : crc >> 1;
+  }
+  return ~crc;
+}
+
+TEST(Crc32, MatchesTheCheckValueAndTheBytewiseReferenceAtEveryLengthAndOffset) {
+  const std::string check = "123456789";
+  EXPECT_EQ(crc32(std::as_bytes(std::span(check.data(), check.size()))), 0xCBF43926u);
+  std::mt19937 rng(7);
+  std::vector<std::byte> data(300);
+  for (std::byte& b : data) b = static_cast<std::byte>(rng());
+  for (std::size_t offset = 0; offset < 9; ++offset)
+    for (std::size_t length = 0; offset + length <= data.size(); length += 1 + length / 4) {
+      const std::vector<std::byte> part(data.begin() + std::ptrdiff_t(offset), data.begin() + std::ptrdiff_t(offset + length));
+      ASSERT_EQ(crc32(std::span(part)), reference_crc32(part)) << offset << " " << length;
+    }
+  // Chained: the CRC of a whole equals the CRC of its tail seeded with that of its head.
+  const std::span<const std::byte> all(data);
+  EXPECT_EQ(crc32(all.subspan(123), crc32(all.first(123))), crc32(all));
+}
+
 }  // namespace treekit
