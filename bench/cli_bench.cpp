@@ -1,0 +1,84 @@
+// What a user waits for: each `treekit` command timed as a whole process (spawned, waited
+// for), start-up included, on black tupelo (seed 13). Run with --benchmark_format=json; the
+// in-process figures of the same work are in the other benchmarks.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <benchmark/benchmark.h>
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path& work_dir() {
+  static const fs::path dir = [] {
+    fs::path d = fs::temp_directory_path() / ("treekit_cli_bench_" + std::to_string(::getpid()));
+    fs::create_directories(d);
+    return d;
+  }();
+  return dir;
+}
+
+std::string in_work(const std::string& name) { return (work_dir() / name).string(); }
+
+// Runs treekit with `args`, output to /dev/null; false when it fails.
+bool run(const std::vector<std::string>& args) {
+  std::vector<std::string> words{TREEKIT_CLI};
+  words.insert(words.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& w : words) argv.push_back(w.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) return false;
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
+}
+
+const std::string& tupelo() {
+  static const std::string path = [] {
+    const std::string p = in_work("tupelo.tree");
+    run({"grow", "--species", "black_tupelo", "--seed", "13", "-o", p});
+    return p;
+  }();
+  return path;
+}
+
+void command(benchmark::State& state, std::vector<std::string> args) {
+  for (std::string& a : args)
+    if (a == "TREE") a = tupelo();
+    else if (a.rfind("OUT", 0) == 0) a = in_work(a.substr(3));
+  for (auto _ : state)
+    if (!run(args)) {
+      state.SkipWithError("the command failed");
+      break;
+    }
+}
+
+BENCHMARK_CAPTURE(command, species, {"species"});
+BENCHMARK_CAPTURE(command, info, {"info", "TREE"});
+BENCHMARK_CAPTURE(command, grow, {"grow", "--species", "black_tupelo", "--seed", "13", "-o", "OUTgrown.tree"});
+BENCHMARK_CAPTURE(command, convert_to_json, {"convert", "TREE", "OUTtupelo.tree.json"});
+BENCHMARK_CAPTURE(command, mesh_ply_no_leaves, {"mesh", "TREE", "--leaves", "none", "-o", "OUTtupelo.ply"});
+BENCHMARK_CAPTURE(command, mesh_glb_instanced_leaves, {"mesh", "TREE", "-o", "OUTtupelo.glb"});
+BENCHMARK_CAPTURE(command, check_tubes_ply, {"check", "OUTtupelo.ply"});
+BENCHMARK_CAPTURE(command, pose_breeze, {"pose", "TREE", "--forces", TREEKIT_DATA "/forces/breeze.json", "--time", "1", "-o", "OUTposed.tree"});
+
+}  // namespace
+
+BENCHMARK_MAIN();
