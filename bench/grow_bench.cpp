@@ -37,4 +37,18 @@ BENCHMARK_CAPTURE(BM_Grow, weeping_willow, std::string("weeping_willow"))->Unit(
 
 }  // namespace
 
+// A trunk with 100,000 children (black tupelo, 1Branches 1e5, two levels): appending the
+// grown stems batch by batch must stay linear (it was quadratic: 22 s, now about 2 s).
+void BM_GrowManyTrunkChildren(benchmark::State& state) {
+  treekit::WeberPennParams params = treekit::bundled_species_params("black_tupelo");
+  params.level[1].branches = 100000;
+  treekit::Tree tree;
+  for (auto _ : state) {
+    tree = treekit::grow_tree(params, {.seed = 1, .levels = 2});
+    benchmark::DoNotOptimize(tree.branches.data());
+  }
+  state.counters["branches"] = static_cast<double>(tree.branches.size());
+}
+BENCHMARK(BM_GrowManyTrunkChildren)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+
 BENCHMARK_MAIN();

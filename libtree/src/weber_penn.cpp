@@ -698,8 +698,10 @@ void grow_trunk_children(const GrowContext& ctx, const StemSpec& trunk, const Gr
       branches += subtree.branches.size();
       leaves += subtree.leaves.size();
     }
-    tree.branches.reserve(branches);
-    tree.leaves.reserve(leaves);
+    // Grow geometrically: reserving the exact size batch after batch reallocated (and moved
+    // every branch grown so far) once per batch, quadratic in the number of trunk children.
+    if (branches > tree.branches.capacity()) tree.branches.reserve(std::max(branches, 2 * tree.branches.capacity()));
+    if (leaves > tree.leaves.capacity()) tree.leaves.reserve(std::max(leaves, 2 * tree.leaves.capacity()));
     for (Tree& subtree : subtrees) append_subtree(subtree, tree);
   }
   report_progress(progress, "grow", 1.0);
