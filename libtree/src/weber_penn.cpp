@@ -685,6 +685,23 @@ void append_subtree(Tree& subtree, Tree& tree) {
 void grow_trunk_children(const GrowContext& ctx, const StemSpec& trunk, const GrownStem& stem, Tree& tree,
                          const Progress* progress) {
   std::vector<StemSpec> children = place_children(ctx, trunk, stem);
+  {
+    // The trunk's children are now known exactly; below them the same lower estimate as
+    // before growing (half of nBranches a stem), so a tree that cannot fit is refused here,
+    // in milliseconds, instead of after growing millions of branches.
+    double stems = double(children.size()), total = 1.0 + stems;
+    for (int n = 2; n < ctx.levels; ++n) {
+      stems *= 0.5 * double(ctx.params.at_level(n).branches);
+      total += stems;
+    }
+    if (total > double(ctx.max_branches)) {
+      char figure[32];
+      std::snprintf(figure, sizeof figure, "%.3g", total);
+      throw InvalidParameter("grow: the trunk's " + std::to_string(children.size()) + " branches and " +
+                             std::to_string(ctx.levels) + " levels make about " + figure + " branches, more than the " +
+                             std::to_string(ctx.max_branches) + " accepted; lower Levels or nBranches");
+    }
+  }
   constexpr std::size_t kBatch = 8;  // progress and cancellation are checked between batches
   std::vector<Tree> subtrees;
   for (std::size_t begin = 0; begin < children.size(); begin += kBatch) {

@@ -491,4 +491,18 @@ TEST(WeberPenn, CancellationStopsGrowing) {
 }
 
 }  // namespace
+// Regression: Arbaro's tupelo with 1Branches 1e5 grew for minutes (quadratic appending)
+// and was refused only once five million branches had been grown; the trunk's children are
+// counted before anything is grown below them.
+TEST(WeberPenn, ATreeThatCannotFitIsRefusedOnceItsTrunkChildrenAreCounted) {
+  WeberPennParams params = bundled_species_params("black_tupelo");
+  params.level[1].branches = 100000;
+  try {
+    (void)grow_tree(params, {.seed = 1});
+    FAIL() << "grown";
+  } catch (const InvalidParameter& e) {
+    EXPECT_NE(std::string(e.what()).find("the trunk's 100000 branches"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace treekit
