@@ -273,6 +273,48 @@ TreeFileKind tree_file_kind(const std::filesystem::path& path) {
 
 // ---- binary -----------------------------------------------------------------------------
 
+// 16-bit CVs: positions as fractions of the tree's bounding box, radii of the largest
+// radius. Refuses a tree where two consecutive CVs of a branch fall on one 16-bit step
+// (their segment would vanish on reading).
+struct CvQuantiser {
+  glm::vec3 box_min{std::numeric_limits<float>::max()};
+  glm::vec3 extent{0.0f};
+  float max_radius = 0.0f;
+
+  explicit CvQuantiser(const Tree& tree) {
+    glm::vec3 box_max(-std::numeric_limits<float>::max());
+    for (const Branch& b : tree.branches)
+      for (const ControlVertex& cv : b.cvs) {
+        box_min = glm::min(box_min, cv.position);
+        box_max = glm::max(box_max, cv.position);
+        max_radius = std::max(max_radius, cv.radius);
+      }
+    extent = glm::max(box_max - box_min, glm::vec3(1e-30f));
+  }
+  static std::uint16_t q(float v, float lo, float ext) {
+    return static_cast<std::uint16_t>(std::lround(std::clamp((v - lo) / ext, 0.0f, 1.0f) * 65535.0f));
+  }
+  // Calls `emit` with (x, y, z, radius) of every CV in storage order; throws InvalidParameter.
+  template <class Emit>
+  void for_each(const Tree& tree, Emit&& emit) const {
+    for (const Branch& b : tree.branches) {
+      std::array<std::uint16_t, 3> prev{};
+      for (std::size_t i = 0; i < b.cvs.size(); ++i) {
+        const ControlVertex& cv = b.cvs[i];
+        const std::array<std::uint16_t, 3> p = {q(cv.position.x, box_min.x, extent.x), q(cv.position.y, box_min.y, extent.y),
+                                                q(cv.position.z, box_min.z, extent.z)};
+        if (i > 0 && p == prev)
+          throw InvalidParameter("quantise: branch " + std::to_string(b.id) + ": cvs[" + std::to_string(i) +
+                                 "] is closer to cvs[" + std::to_string(i - 1) +
+                                 "] than the 16-bit step; write without quantisation");
+        prev = p;
+        emit(std::array<std::uint16_t, 4>{p[0], p[1], p[2],
+                                          max_radius > 0.0f ? q(cv.radius, 0.0f, max_radius) : std::uint16_t{0}});
+      }
+    }
+  }
+};
+
 std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& options) {
   // Everything is written straight into the file buffer; sizes and the checksum are
   // patched in at the end.
@@ -323,43 +365,15 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
       w.put_bytes(std::as_bytes(std::span<const ControlVertex>(b.cvs)));
     end_section();
   } else {
-    const TreeBounds box = [&] {
-      TreeBounds bx{glm::vec3(std::numeric_limits<float>::max()), glm::vec3(-std::numeric_limits<float>::max())};
-      for (const Branch& b : tree.branches)
-        for (const ControlVertex& cv : b.cvs) {
-          bx.min = glm::min(bx.min, cv.position);
-          bx.max = glm::max(bx.max, cv.position);
-        }
-      return bx;
-    }();
-    float max_radius = 0.0f;
-    for (const Branch& b : tree.branches)
-      for (const ControlVertex& cv : b.cvs) max_radius = std::max(max_radius, cv.radius);
-    const glm::vec3 extent = glm::max(box.max - box.min, glm::vec3(1e-30f));
+    const CvQuantiser quantiser(tree);
     begin_section(kCv16, kSectionCritical);
-    w.put(box.min.x); w.put(box.min.y); w.put(box.min.z);
-    w.put(extent.x); w.put(extent.y); w.put(extent.z);
-    w.put(max_radius);
+    w.put(quantiser.box_min.x); w.put(quantiser.box_min.y); w.put(quantiser.box_min.z);
+    w.put(quantiser.extent.x); w.put(quantiser.extent.y); w.put(quantiser.extent.z);
+    w.put(quantiser.max_radius);
     w.put<std::uint32_t>(0);
-    auto q = [](float v, float lo, float ext) {
-      return static_cast<std::uint16_t>(std::lround(std::clamp((v - lo) / ext, 0.0f, 1.0f) * 65535.0f));
-    };
-    for (const Branch& b : tree.branches) {
-      std::array<std::uint16_t, 3> prev{};
-      for (std::size_t i = 0; i < b.cvs.size(); ++i) {
-        const ControlVertex& cv = b.cvs[i];
-        const std::array<std::uint16_t, 3> p = {q(cv.position.x, box.min.x, extent.x),
-                                                q(cv.position.y, box.min.y, extent.y),
-                                                q(cv.position.z, box.min.z, extent.z)};
-        if (i > 0 && p == prev)
-          throw InvalidParameter("quantise: branch " + std::to_string(b.id) + ": cvs[" + std::to_string(i) +
-                                 "] is closer to cvs[" + std::to_string(i - 1) +
-                                 "] than the 16-bit step; write without quantisation");
-        prev = p;
-        for (std::uint16_t c : p) w.put(c);
-        w.put(max_radius > 0.0f ? q(cv.radius, 0.0f, max_radius) : std::uint16_t{0});
-      }
-    }
+    quantiser.for_each(tree, [&](const std::array<std::uint16_t, 4>& cv) {
+      for (std::uint16_t c : cv) w.put(c);
+    });
     end_section();
   }
   if (!tree.leaves.empty() && !options.quantize) {
@@ -401,6 +415,22 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
   w.patch<std::uint64_t>(16, payload);
   w.patch<std::uint32_t>(24, crc32(std::span(w.bytes()).subspan(kHeaderBytes)));
   return std::move(w.bytes());
+}
+
+std::size_t encoded_tree_size(const Tree& tree, const TreeWriteOptions& options) {
+  std::size_t bytes = kHeaderBytes;
+  bytes += kSectionHeaderBytes + style_to_json(tree.style).size();
+  bytes += kSectionHeaderBytes + tree.branches.size() * kBranchRecordBytes;
+  if (options.quantize) {
+    CvQuantiser(tree).for_each(tree, [](const std::array<std::uint16_t, 4>&) {});  // refuses what encode_tree refuses
+    bytes += kSectionHeaderBytes + kCv16HeaderBytes + total_cvs(tree) * kCv16Bytes;
+  } else {
+    bytes += kSectionHeaderBytes + total_cvs(tree) * kCv32Bytes;
+  }
+  if (!tree.leaves.empty())
+    bytes += kSectionHeaderBytes + (options.quantize ? kLeaf16HeaderBytes + tree.leaves.size() * kLeaf16RecordBytes
+                                                     : tree.leaves.size() * kLeafRecordBytes);
+  return bytes;
 }
 
 Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {

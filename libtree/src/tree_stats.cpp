@@ -35,9 +35,9 @@ TreeStats compute_stats(const Tree& tree) {
     const std::int32_t i = find_branch(tree, leaf.branch);
     if (i >= 0) ++s.levels[tree.branches[i].level].leaves;
   }
-  s.binary_bytes = encode_tree(tree).size();
+  s.binary_bytes = encoded_tree_size(tree);
   try {
-    s.quantized_bytes = encode_tree(tree, TreeWriteOptions{.quantize = true}).size();
+    s.quantized_bytes = encoded_tree_size(tree, TreeWriteOptions{.quantize = true});
   } catch (const InvalidParameter&) {
     s.quantized_bytes = 0;  // some segment is shorter than the 16-bit step
   }

@@ -1,4 +1,6 @@
 #include "treekit/tree_io.h"
+#include "treekit/species_params.h"
+#include "treekit/weber_penn.h"
 
 #include <cmath>
 #include <cstring>
@@ -241,4 +243,16 @@ TEST_F(TempDir, MissingFileIsAClearError) {
 }
 
 }  // namespace
+TEST(TreeIo, EncodedSizeIsTheSizeOfTheEncodingForEverySpeciesAndLayout) {
+  for (const char* species : {"black_tupelo", "ca_black_oak", "quaking_aspen", "weeping_willow"}) {
+    const Tree tree = grow_tree(bundled_species_params(species), {.seed = 3});
+    for (const bool quantize : {false, true})
+      EXPECT_EQ(encoded_tree_size(tree, {.quantize = quantize}), encode_tree(tree, {.quantize = quantize}).size())
+          << species << (quantize ? " quantised" : "");
+    Tree bare = tree;
+    bare.leaves.clear();
+    EXPECT_EQ(encoded_tree_size(bare), encode_tree(bare).size()) << species << " without leaves";
+  }
+}
+
 }  // namespace treekit

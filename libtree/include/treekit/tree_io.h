@@ -35,6 +35,8 @@ enum class TreeFileKind { Binary, Json };
 TreeFileKind tree_file_kind(const std::filesystem::path& path);
 
 std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& options = {});
+// encode_tree(tree, options).size() without encoding; throws what encode_tree throws.
+std::size_t encoded_tree_size(const Tree& tree, const TreeWriteOptions& options = {});
 // `source` names the data in error messages (usually the file name).
 Tree decode_tree(std::span<const std::byte> bytes, std::string_view source = "<memory>");
 
