@@ -10,9 +10,12 @@ set(TREEKIT_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/..)
 set(TREEKIT_BUILD_TESTS OFF)
 set(TREEKIT_BUILD_BENCH OFF)
 
-# Instrument everything linked into the fuzzers, not only their entry points.
-add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
-add_link_options(-fsanitize=address,undefined)
+# Instrument everything linked into the fuzzers, not only their entry points. Undefined
+# behaviour stops the run like any other finding (UBSan would otherwise print and go on, and
+# libFuzzer would keep no input).
+add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                    -fno-omit-frame-pointer)
+add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined)
 
 include(${TREEKIT_ROOT}/cmake/Dependencies.cmake)
 include(${TREEKIT_ROOT}/cmake/Warnings.cmake)
