@@ -507,6 +507,7 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
   std::size_t pos = 0;
   while (pos < header_end) {
     std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();  // end_header on the last, unterminated line
     const std::string_view line = trim(std::string_view(text).substr(pos, end - pos));
     pos = end + 1;
     ++line_number;

@@ -353,6 +353,16 @@ TEST_F(MeshIo, PlyKeepsTheVertexHolders) {
   EXPECT_THROW(write_scene(path("bad.ply"), scene), InvalidParameter);
 }
 
+// Regression (fuzz_ply): "end_header" found on the last header line with no newline after
+// it sent the header loop back to the start of the file, forever.
+TEST_F(MeshIo, PlyHeaderEndingWithoutANewlineIsRefused) {
+  write_text("open.ply", "ply\nformat ascii 1.0\ncomment tred_end_header 0 -0.577;35");
+  EXPECT_NE(error_reading("open.ply").find("open.ply: PLY file has no vertex element"), std::string::npos)
+      << error_reading("open.ply");
+  write_text("bare.ply", "ply\nformat ascii 1.0\nend_header");
+  EXPECT_THROW(read_mesh(path("bare.ply")), FileError);
+}
+
 // Regression: the hero and deformed PLY headers said "tube mesh".
 TEST_F(MeshIo, HeaderSaysWhatTheFileHolds) {
   MeshWriteOptions o;
