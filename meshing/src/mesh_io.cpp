@@ -561,6 +561,8 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
     if (per_item > 0 && e.count > body.remaining_bytes() / per_item + 1)
       fail(path, 0, "element '" + e.name + "' claims " + std::to_string(e.count) + " items, more than the file holds");
     if (e.name == "vertex") {
+      // One vertex list: a second would replace the positions the faces and holders index.
+      if (have_vertices) fail(path, 0, "PLY file has more than one vertex element");
       int x = -1, y = -1, z = -1, nx = -1, ny = -1, nz = -1, s = -1, tt = -1, holder = -1;
       for (std::size_t k = 0; k < e.properties.size(); ++k) {
         const std::string& n = e.properties[k].name;

@@ -4,7 +4,10 @@
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <initializer_list>
 
 #include <glm/geometric.hpp>
 
@@ -351,6 +354,33 @@ TEST_F(MeshIo, PlyKeepsTheVertexHolders) {
   EXPECT_EQ(read_mesh(path("h.ply")), tubes.mesh);  // other readers skip them
   scene.bark_holders.branch.pop_back();
   EXPECT_THROW(write_scene(path("bad.ply"), scene), InvalidParameter);
+}
+
+// A little-endian PLY header for x y z float vertices, then `more` header lines, then `body`.
+std::string binary_ply(int vertices, const std::string& more, const std::string& body) {
+  return "ply\nformat binary_little_endian 1.0\nelement vertex " + std::to_string(vertices) +
+         "\nproperty float x\nproperty float y\nproperty float z\n" + more + "end_header\n" + body;
+}
+
+template <typename T>
+std::string raw(std::initializer_list<T> values) {
+  std::string out;
+  for (T v : values) out.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  return out;
+}
+
+// Regression (fuzz_ply): a second vertex element replaced the positions but not the holders
+// of the first, so read_mesh_parts returned a `branch` per vertex of the wrong mesh.
+TEST_F(MeshIo, PlySecondVertexElementIsRefused) {
+  const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                             "property float y\nproperty float z\nproperty int branch\nelement vertex 2\n"
+                             "property float x\nproperty float y\nproperty float z\nend_header\n";
+  std::string body;
+  for (int v = 0; v < 3; ++v) body += raw<float>({float(v), 0, 0}) + raw<std::int32_t>({0});
+  body += raw<float>({0, 0, 0, 1, 1, 1});
+  write_text("two.ply", header + body);
+  EXPECT_NE(error_reading("two.ply").find("more than one vertex element"), std::string::npos);
+  EXPECT_THROW(read_mesh_parts(path("two.ply")), FileError);
 }
 
 // Regression (fuzz_ply): "end_header" found on the last header line with no newline after
