@@ -649,7 +649,7 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
           fail(path, body.line(), "hero_branch " + std::to_string(i) + " is not a branch id");
         holders->hero_branches.push_back(static_cast<std::uint32_t>(id));
       }
-    } else {
+    } else if (!e.properties.empty()) {  // items without properties take no bytes: nothing to skip
       for (std::size_t i = 0; i < e.count; ++i)
         for (const PlyProperty& p : e.properties) {
           const double n = p.is_list ? body.read(p.count_type) : 1.0;

@@ -369,6 +369,16 @@ std::string raw(std::initializer_list<T> values) {
   return out;
 }
 
+// Regression (fuzz_ply): an element without properties takes no bytes, so its count escaped
+// the size check, and skipping 2^64 - 1 empty items never ended.
+TEST_F(MeshIo, PlyElementWithoutPropertiesIsSkippedWhateverItsCount) {
+  const std::string verts = raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0});
+  write_text("empty.ply", binary_ply(3, "element nothing 18446744073709551615\n", verts));
+  EXPECT_EQ(read_mesh(path("empty.ply")).positions.size(), 3u);
+  write_text("hero.ply", binary_ply(3, "element hero_branch 18446744073709551615\n", verts));
+  EXPECT_EQ(read_mesh_parts(path("hero.ply")).bark.positions.size(), 3u);
+}
+
 // Regression (fuzz_ply): a second vertex element replaced the positions but not the holders
 // of the first, so read_mesh_parts returned a `branch` per vertex of the wrong mesh.
 TEST_F(MeshIo, PlySecondVertexElementIsRefused) {
