@@ -63,6 +63,14 @@ float parse_float(std::string_view s, const std::filesystem::path& path, std::si
   return static_cast<float>(v);
 }
 
+// A value read as an index, for a message: NaN, infinite or fractional values as they are.
+std::string index_text(double v) {
+  if (v == std::floor(v) && std::abs(v) < 9.0e15) return std::to_string(static_cast<long long>(v));
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
 // ---------------------------------------------------------------- OBJ
 
 // Resolves a 1-based (or negative, relative) OBJ index against `count` entries.
@@ -630,13 +638,15 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
             for (double j = 0; j < n; ++j) body.read(p.type);
             continue;
           }
-          if (n < 3 || n > 1e6) fail(path, body.line(), "face " + std::to_string(f) + " has " + std::to_string(n) + " vertices");
+          if (!(n >= 3 && n <= 1e6))  // NaN too (a float count type)
+            fail(path, body.line(), "face " + std::to_string(f) + " has " + index_text(n) + " vertices");
           corners.clear();
           for (double j = 0; j < n; ++j) {
             const double idx = body.read(p.type);
-            if (idx < 0 || idx >= double(mesh.positions.size()))
-              fail(path, body.line(), "face " + std::to_string(f) + " uses vertex " + std::to_string(static_cast<long long>(idx)) +
-                                          " of " + std::to_string(mesh.positions.size()));
+            // Written so that NaN (a float index type) fails too; fractions are no index either.
+            if (!(idx >= 0 && idx < double(mesh.positions.size()) && idx == std::floor(idx)))
+              fail(path, body.line(), "face " + std::to_string(f) + " uses vertex " + index_text(idx) + " of " +
+                                          std::to_string(mesh.positions.size()));
             corners.push_back(static_cast<std::uint32_t>(idx));
           }
           for (std::size_t j = 1; j + 1 < corners.size(); ++j) mesh.triangles.emplace_back(corners[0], corners[j], corners[j + 1]);

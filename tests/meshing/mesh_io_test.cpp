@@ -369,6 +369,23 @@ std::string raw(std::initializer_list<T> values) {
   return out;
 }
 
+// Regression (fuzz_ply): a float face index of NaN passed the range check and was cast to
+// an unsigned index (undefined behaviour; the triangle pointed anywhere); a fractional one
+// was truncated.
+TEST_F(MeshIo, PlyFaceIndexThatIsNoIntegerIsRefused) {
+  const std::string verts = raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0});
+  const std::string face = "element face 1\nproperty list uchar float vertex_indices\n";
+  write_text("nan.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, NAN})));
+  EXPECT_NE(error_reading("nan.ply").find("face 0 uses vertex nan of 3"), std::string::npos) << error_reading("nan.ply");
+  write_text("half.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, 1.5f})));
+  EXPECT_NE(error_reading("half.ply").find("face 0 uses vertex 1.5 of 3"), std::string::npos);
+  const std::string float_count = "element face 1\nproperty list float int vertex_indices\n";
+  write_text("count.ply", binary_ply(3, float_count, verts + raw<float>({NAN}) + raw<std::int32_t>({0, 1, 2})));
+  EXPECT_NE(error_reading("count.ply").find("face 0 has nan vertices"), std::string::npos);
+  write_text("good.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, 2})));
+  EXPECT_EQ(read_mesh(path("good.ply")).triangles, std::vector<glm::uvec3>{glm::uvec3(0, 1, 2)});
+}
+
 // Regression (fuzz_ply): an element without properties takes no bytes, so its count escaped
 // the size check, and skipping 2^64 - 1 empty items never ended.
 TEST_F(MeshIo, PlyElementWithoutPropertiesIsSkippedWhateverItsCount) {
