@@ -63,6 +63,14 @@ float parse_float(std::string_view s, const std::filesystem::path& path, std::si
   return static_cast<float>(v);
 }
 
+// A value read as an index, for a message: NaN, infinite or fractional values as they are.
+std::string index_text(double v) {
+  if (v == std::floor(v) && std::abs(v) < 9.0e15) return std::to_string(static_cast<long long>(v));
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
 // ---------------------------------------------------------------- OBJ
 
 // Resolves a 1-based (or negative, relative) OBJ index against `count` entries.
@@ -507,6 +515,7 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
   std::size_t pos = 0;
   while (pos < header_end) {
     std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();  // end_header on the last, unterminated line
     const std::string_view line = trim(std::string_view(text).substr(pos, end - pos));
     pos = end + 1;
     ++line_number;
@@ -560,6 +569,8 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
     if (per_item > 0 && e.count > body.remaining_bytes() / per_item + 1)
       fail(path, 0, "element '" + e.name + "' claims " + std::to_string(e.count) + " items, more than the file holds");
     if (e.name == "vertex") {
+      // One vertex list: a second would replace the positions the faces and holders index.
+      if (have_vertices) fail(path, 0, "PLY file has more than one vertex element");
       int x = -1, y = -1, z = -1, nx = -1, ny = -1, nz = -1, s = -1, tt = -1, holder = -1;
       for (std::size_t k = 0; k < e.properties.size(); ++k) {
         const std::string& n = e.properties[k].name;
@@ -627,13 +638,15 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
             for (double j = 0; j < n; ++j) body.read(p.type);
             continue;
           }
-          if (n < 3 || n > 1e6) fail(path, body.line(), "face " + std::to_string(f) + " has " + std::to_string(n) + " vertices");
+          if (!(n >= 3 && n <= 1e6))  // NaN too (a float count type)
+            fail(path, body.line(), "face " + std::to_string(f) + " has " + index_text(n) + " vertices");
           corners.clear();
           for (double j = 0; j < n; ++j) {
             const double idx = body.read(p.type);
-            if (idx < 0 || idx >= double(mesh.positions.size()))
-              fail(path, body.line(), "face " + std::to_string(f) + " uses vertex " + std::to_string(static_cast<long long>(idx)) +
-                                          " of " + std::to_string(mesh.positions.size()));
+            // Written so that NaN (a float index type) fails too; fractions are no index either.
+            if (!(idx >= 0 && idx < double(mesh.positions.size()) && idx == std::floor(idx)))
+              fail(path, body.line(), "face " + std::to_string(f) + " uses vertex " + index_text(idx) + " of " +
+                                          std::to_string(mesh.positions.size()));
             corners.push_back(static_cast<std::uint32_t>(idx));
           }
           for (std::size_t j = 1; j + 1 < corners.size(); ++j) mesh.triangles.emplace_back(corners[0], corners[j], corners[j + 1]);
@@ -646,7 +659,7 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
           fail(path, body.line(), "hero_branch " + std::to_string(i) + " is not a branch id");
         holders->hero_branches.push_back(static_cast<std::uint32_t>(id));
       }
-    } else {
+    } else if (!e.properties.empty()) {  // items without properties take no bytes: nothing to skip
       for (std::size_t i = 0; i < e.count; ++i)
         for (const PlyProperty& p : e.properties) {
           const double n = p.is_list ? body.read(p.count_type) : 1.0;

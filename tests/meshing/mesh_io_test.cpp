@@ -4,7 +4,10 @@
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <initializer_list>
 
 #include <glm/geometric.hpp>
 
@@ -351,6 +354,70 @@ TEST_F(MeshIo, PlyKeepsTheVertexHolders) {
   EXPECT_EQ(read_mesh(path("h.ply")), tubes.mesh);  // other readers skip them
   scene.bark_holders.branch.pop_back();
   EXPECT_THROW(write_scene(path("bad.ply"), scene), InvalidParameter);
+}
+
+// A little-endian PLY header for x y z float vertices, then `more` header lines, then `body`.
+std::string binary_ply(int vertices, const std::string& more, const std::string& body) {
+  return "ply\nformat binary_little_endian 1.0\nelement vertex " + std::to_string(vertices) +
+         "\nproperty float x\nproperty float y\nproperty float z\n" + more + "end_header\n" + body;
+}
+
+template <typename T>
+std::string raw(std::initializer_list<T> values) {
+  std::string out;
+  for (T v : values) out.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  return out;
+}
+
+// Regression (fuzz_ply): a float face index of NaN passed the range check and was cast to
+// an unsigned index (undefined behaviour; the triangle pointed anywhere); a fractional one
+// was truncated.
+TEST_F(MeshIo, PlyFaceIndexThatIsNoIntegerIsRefused) {
+  const std::string verts = raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0});
+  const std::string face = "element face 1\nproperty list uchar float vertex_indices\n";
+  write_text("nan.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, NAN})));
+  EXPECT_NE(error_reading("nan.ply").find("face 0 uses vertex nan of 3"), std::string::npos) << error_reading("nan.ply");
+  write_text("half.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, 1.5f})));
+  EXPECT_NE(error_reading("half.ply").find("face 0 uses vertex 1.5 of 3"), std::string::npos);
+  const std::string float_count = "element face 1\nproperty list float int vertex_indices\n";
+  write_text("count.ply", binary_ply(3, float_count, verts + raw<float>({NAN}) + raw<std::int32_t>({0, 1, 2})));
+  EXPECT_NE(error_reading("count.ply").find("face 0 has nan vertices"), std::string::npos);
+  write_text("good.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, 2})));
+  EXPECT_EQ(read_mesh(path("good.ply")).triangles, std::vector<glm::uvec3>{glm::uvec3(0, 1, 2)});
+}
+
+// Regression (fuzz_ply): an element without properties takes no bytes, so its count escaped
+// the size check, and skipping 2^64 - 1 empty items never ended.
+TEST_F(MeshIo, PlyElementWithoutPropertiesIsSkippedWhateverItsCount) {
+  const std::string verts = raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0});
+  write_text("empty.ply", binary_ply(3, "element nothing 18446744073709551615\n", verts));
+  EXPECT_EQ(read_mesh(path("empty.ply")).positions.size(), 3u);
+  write_text("hero.ply", binary_ply(3, "element hero_branch 18446744073709551615\n", verts));
+  EXPECT_EQ(read_mesh_parts(path("hero.ply")).bark.positions.size(), 3u);
+}
+
+// Regression (fuzz_ply): a second vertex element replaced the positions but not the holders
+// of the first, so read_mesh_parts returned a `branch` per vertex of the wrong mesh.
+TEST_F(MeshIo, PlySecondVertexElementIsRefused) {
+  const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                             "property float y\nproperty float z\nproperty int branch\nelement vertex 2\n"
+                             "property float x\nproperty float y\nproperty float z\nend_header\n";
+  std::string body;
+  for (int v = 0; v < 3; ++v) body += raw<float>({float(v), 0, 0}) + raw<std::int32_t>({0});
+  body += raw<float>({0, 0, 0, 1, 1, 1});
+  write_text("two.ply", header + body);
+  EXPECT_NE(error_reading("two.ply").find("more than one vertex element"), std::string::npos);
+  EXPECT_THROW(read_mesh_parts(path("two.ply")), FileError);
+}
+
+// Regression (fuzz_ply): "end_header" found on the last header line with no newline after
+// it sent the header loop back to the start of the file, forever.
+TEST_F(MeshIo, PlyHeaderEndingWithoutANewlineIsRefused) {
+  write_text("open.ply", "ply\nformat ascii 1.0\ncomment tred_end_header 0 -0.577;35");
+  EXPECT_NE(error_reading("open.ply").find("open.ply: PLY file has no vertex element"), std::string::npos)
+      << error_reading("open.ply");
+  write_text("bare.ply", "ply\nformat ascii 1.0\nend_header");
+  EXPECT_THROW(read_mesh(path("bare.ply")), FileError);
 }
 
 // Regression: the hero and deformed PLY headers said "tube mesh".
