@@ -12,6 +12,7 @@
 #include <tbb/parallel_sort.h>
 #include <unistd.h>
 
+#include "treekit/budget.h"
 #include "treekit/curve.h"
 #include "treekit/errors.h"
 #include "treekit/fillet.h"
@@ -142,7 +143,7 @@ float segment_segment_distance(glm::vec3 p0, glm::vec3 p1, glm::vec3 q0, glm::ve
 // (within min_gap_voxels: closer than the band resolves, or than wind keeps apart) is a
 // handle.
 bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::int32_t parent_shape, float voxel,
-                          float min_gap) {
+                          float min_gap, const Progress* progress) {
   if (shape.piece_count == 0) return false;
   const ShapePiece& first = u.pieces[shape.first_piece];
   const glm::vec3 base = first.a;
@@ -166,6 +167,7 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
                                        glm::length(u.pieces[other.first_piece].a - base) <= voxel;
     const bool related = std::int32_t(o) == parent_shape || std::int32_t(o) == grandparent || sibling_at_same_point;
     for (std::uint32_t j = 0; j < other.piece_count; ++j) {
+      throw_if_cancelled(progress);  // every piece pair of the two shapes: long at fine voxels
       const ShapePiece& q = u.pieces[other.first_piece + j];
       const float rq = std::max(q.ra, q.rb) * (1.0f + other.lobe_depth);
       if (glm::any(glm::lessThan(glm::max(q.a, q.b) + rq, lo)) || glm::any(glm::greaterThan(glm::min(q.a, q.b) - rq, hi)))
@@ -189,6 +191,19 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
 }
 
 }  // namespace
+
+float resolve_voxel(const Tree& tree, const BranchUnionOptions& options) {
+  float voxel = options.voxel;
+  if (voxel == 0.0f) {
+    if (!(options.voxels_per_trunk_radius > 0.0f))
+      throw InvalidParameter("fillet: voxels_per_trunk_radius must be positive, got " +
+                             std::to_string(options.voxels_per_trunk_radius));
+    voxel = trunk_radius(tree) / options.voxels_per_trunk_radius;
+  }
+  if (!(voxel > 0.0f) || !std::isfinite(voxel))
+    throw InvalidParameter("fillet: voxel size must be positive, got " + std::to_string(voxel));
+  return voxel;
+}
 
 float piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec3 p) {
   const float d = round_cone_distance(p, piece.a, piece.b, piece.ra, piece.rb);
@@ -247,15 +262,7 @@ float union_distance(const BranchUnion& shapes, glm::vec3 p) {
 BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& options) {
   BranchUnion result;
   const float trunk_r = trunk_radius(tree);
-  float voxel = options.voxel;
-  if (voxel == 0.0f) {
-    if (!(options.voxels_per_trunk_radius > 0.0f))
-      throw InvalidParameter("fillet: voxels_per_trunk_radius must be positive, got " +
-                             std::to_string(options.voxels_per_trunk_radius));
-    voxel = trunk_r / options.voxels_per_trunk_radius;
-  }
-  if (!(voxel > 0.0f) || !std::isfinite(voxel))
-    throw InvalidParameter("fillet: voxel size must be positive, got " + std::to_string(voxel));
+  const float voxel = resolve_voxel(tree, options);
   result.voxel = voxel;
   const float r_min = options.min_radius_voxels * voxel;
   const float tolerance = options.chord_tolerance_voxels * voxel;
@@ -268,6 +275,7 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
     throw InvalidParameter("fillet: min_emergence_radii must be at least 0, got " +
                            std::to_string(options.min_emergence_radii));
   for (std::uint32_t bi : topology.order) {
+    throw_if_cancelled(options.progress);
     const Branch& branch = tree.branches[bi];
     if (branch.cvs.size() < 2 || branch.cvs.front().radius < r_min) continue;
     const std::int32_t parent = topology.parent_index[bi];
@@ -321,7 +329,8 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
       ++result.stub_branches;
       continue;
     }
-    if (options.avoid_crossings && crosses_other_shapes(result, shape, parent_shape, voxel, options.min_gap_voxels * voxel)) {
+    if (options.avoid_crossings && crosses_other_shapes(result, shape, parent_shape, voxel, options.min_gap_voxels * voxel,
+                                                     options.progress)) {
       // Its union with what is already there would close a loop (a handle): a tube instead.
       result.pieces.resize(pieces_before);
       ++result.crossing_branches;
@@ -352,12 +361,63 @@ std::uint64_t estimate_band_voxels(const BranchUnion& shapes, float band_voxels)
   return static_cast<std::uint64_t>(std::ceil(surface_voxels * 2.0 * double(band_voxels)));
 }
 
+std::uint64_t estimate_band_voxels(const Tree& tree, const BranchUnionOptions& options, float band_voxels) {
+  const float voxel = resolve_voxel(tree, options);
+  const float r_min = options.min_radius_voxels * voxel;
+  const TreeTopology topology = build_topology(tree);
+  // Per branch: the parameter where it turns thinner than the voxels, -1 when it is no shape.
+  std::vector<float> cut(tree.branches.size(), -1.0f);
+  double area = 0.0;
+  for (std::uint32_t bi : topology.order) {
+    throw_if_cancelled(options.progress);
+    const Branch& branch = tree.branches[bi];
+    if (branch.cvs.size() < 2 || branch.cvs.front().radius < r_min) continue;
+    if (const std::int32_t parent = topology.parent_index[bi];
+        parent >= 0 && !(cut[static_cast<std::size_t>(parent)] >= 0.0f && branch.parent_u <= cut[static_cast<std::size_t>(parent)]))
+      continue;
+    const BranchCurve curve = make_curve(branch.cvs);
+    const float cut_u = cut[bi] = cut_parameter(curve, r_min);
+    // Frustums between eight samples of every knot span up to the cut, radii linear per span.
+    constexpr int kSamples = 8;
+    float tip_r = curve.radii.front();
+    for (std::size_t s = 0; s + 1 < curve.knots.size() && curve.knots[s] < cut_u; ++s) {
+      const float u0 = curve.knots[s], u1 = std::min(curve.knots[s + 1], cut_u);
+      const auto radius = [&](float u) {
+        return curve.radii[s] + (u - curve.knots[s]) / (curve.knots[s + 1] - curve.knots[s]) * (curve.radii[s + 1] - curve.radii[s]);
+      };
+      glm::vec3 pa = evaluate_position(curve, u0);
+      float ra = radius(u0);
+      for (int i = 1; i <= kSamples; ++i) {
+        const float u = u0 + (u1 - u0) * float(i) / float(kSamples);
+        const glm::vec3 pb = evaluate_position(curve, u);
+        const float rb = radius(u);
+        const float slant = std::sqrt(glm::dot(pb - pa, pb - pa) + (ra - rb) * (ra - rb));
+        area += double(kPi) * double(ra + rb) * double(slant);
+        pa = pb;
+        ra = rb;
+      }
+      tip_r = ra;
+    }
+    area += 2.0 * double(kPi) * double(tip_r) * double(tip_r);
+  }
+  const double surface_voxels = area / (double(voxel) * double(voxel));
+  return static_cast<std::uint64_t>(std::min(std::ceil(surface_voxels * 2.0 * double(band_voxels)), 1.8e19));
+}
+
 std::uint64_t default_max_voxels() {
-  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
-  const double memory = pages > 0 && page > 0 ? double(pages) * double(page) : 8.0 * double(1ull << 30);
-  // About 64 bytes per band voxel over the whole pipeline: the bricks themselves, the
-  // surface extracted from them, its halfedge mesh and the decimation copies.
-  return static_cast<std::uint64_t>(0.5 * memory / 64.0);
+  return static_cast<std::uint64_t>(double(memory_budget().bytes) / kBytesPerBandVoxel);
+}
+
+void check_voxel_budget(std::uint64_t needed, float voxel, std::uint64_t max_voxels) {
+  const std::uint64_t limit = max_voxels ? max_voxels : default_max_voxels();
+  if (needed <= limit) return;
+  const std::string bytes = format_bytes(double(needed) * kBytesPerBandVoxel);
+  const std::string budget =
+      max_voxels ? "max_voxels " + std::to_string(limit) + " (" + format_bytes(double(limit) * kBytesPerBandVoxel) + ")"
+                 : "max_voxels " + std::to_string(limit) + " (the " + format_bytes(double(memory_budget().bytes)) +
+                       " memory budget: " + memory_budget().source + ")";
+  throw InvalidParameter("fillet: voxel size " + std::to_string(voxel) + " m needs about " + std::to_string(needed) +
+                         " narrow-band voxels (about " + bytes + "), more than " + budget + "; use a larger voxel");
 }
 
 namespace {
@@ -378,15 +438,11 @@ struct BrickRef {
 }  // namespace
 
 void check_voxel_budget(const BranchUnion& shapes, const RasterizeOptions& options) {
-  const std::uint64_t limit = options.max_voxels ? options.max_voxels : default_max_voxels();
-  const std::uint64_t needed = estimate_band_voxels(shapes, options.band_voxels);
-  if (needed > limit)
-    throw InvalidParameter("fillet: voxel size " + std::to_string(shapes.voxel) + " m needs about " +
-                           std::to_string(needed) + " narrow-band voxels, more than max_voxels " +
-                           std::to_string(limit) + "; use a larger voxel");
+  check_voxel_budget(estimate_band_voxels(shapes, options.band_voxels), shapes.voxel, options.max_voxels);
 }
 
-BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, float band_voxels) {
+BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, float band_voxels,
+                             const Progress* progress) {
   const float voxel = shapes.voxel;
   BrickIndex index;
   index.voxel = voxel;
@@ -397,6 +453,7 @@ BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<Juncti
   // Bricks each piece can reach, into per-piece slots.
   std::vector<std::vector<BrickRef>> per_piece(shapes.pieces.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, shapes.pieces.size(), 16), [&](const auto& range) {
+    if (cancel_requested(progress)) return;  // the caller throws after the loop
     for (std::size_t pi = range.begin(); pi != range.end(); ++pi) {
       const ShapePiece& piece = shapes.pieces[pi];
       const BranchShape& shape = shapes.shapes[static_cast<std::size_t>(shapes.shape_of_branch[piece.branch])];
@@ -418,6 +475,7 @@ BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<Juncti
     }
   });
 
+  throw_if_cancelled(progress);
   std::vector<BrickRef> refs;
   {
     std::size_t total = 0;
@@ -429,6 +487,7 @@ BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<Juncti
     }
   }
   for (std::uint32_t fi = 0; fi < fillets.size(); ++fi) {
+    throw_if_cancelled(progress);
     const JunctionFillet& f = fillets[fi];
     if (f.size <= 0.0f) continue;
     const float reach = f.reach + band;
@@ -441,7 +500,9 @@ BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<Juncti
           refs.push_back({brick_key(brick), fi, RefKind::Fillet});
         }
   }
+  throw_if_cancelled(progress);
   tbb::parallel_sort(refs.begin(), refs.end());
+  throw_if_cancelled(progress);
 
   for (std::size_t i = 0; i < refs.size(); ++i) {
     if (i == 0 || refs[i].key != refs[i - 1].key) {
@@ -489,7 +550,7 @@ float indexed_distance(const BranchUnion& shapes, const std::vector<JunctionFill
 SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
                               const RasterizeOptions& options) {
   check_voxel_budget(shapes, options);
-  return rasterize(shapes, fillets, build_brick_index(shapes, fillets, options.band_voxels), options);
+  return rasterize(shapes, fillets, build_brick_index(shapes, fillets, options.band_voxels, options.progress), options);
 }
 
 SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
@@ -511,6 +572,7 @@ SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<Junct
     const std::size_t c1 = std::min(brick_count, c0 + chunk);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(c0, c1, 4), [&](const auto& range) {
       for (std::size_t bi = range.begin(); bi != range.end(); ++bi) {
+        if (cancel_requested(progress)) return;  // thrown after the loop
         if (index.interior[bi]) continue;  // every voxel is deeper than the band inside some piece
         const glm::ivec3 origin = brick_of_key(index.keys[bi]) * kBrickSize;
         auto& brick = values[bi];

@@ -131,11 +131,16 @@ JunctionFillet make_fillet(const BranchUnion& shapes, std::uint32_t child, std::
   // Where the child's axis leaves the parent.
   const float step = 0.25f * voxel;
   float exit_s = -1.0f;
-  for (float s = 0.0f; s <= search_end; s += step)
+  // The searches below step a quarter voxel at a time: long at fine voxels, so each step
+  // checks for cancellation (the unfinished fillet is dropped, make_junction_fillets throws).
+  const Progress* progress = options.progress;
+  for (float s = 0.0f; s <= search_end; s += step) {
+    if (cancel_requested(progress)) return f;
     if (d_parent(sweep.at(s).position) >= 0.0f) {
       exit_s = s;
       break;
     }
+  }
   if (exit_s < 0.0f) return f;
   f.child_radius = sweep.at(exit_s).radius;
 
@@ -145,6 +150,7 @@ JunctionFillet make_fillet(const BranchUnion& shapes, std::uint32_t child, std::
     const float phi = 2.0f * kPi * float(i) / float(n);
     float prev = 0.0f;
     for (float s = 0.0f; s <= search_end; s += step) {
+      if (cancel_requested(progress)) return f;
       if (d_parent(sweep.surface(s, phi)) >= 0.0f) {
         float lo = prev, hi = s;
         for (int it = 0; it < 20 && s > 0.0f; ++it) {
@@ -192,6 +198,7 @@ JunctionFillet make_fillet(const BranchUnion& shapes, std::uint32_t child, std::
   const float region = ring + options.falloff_outer * k + 2.0f * voxel;
   float clearance = std::numeric_limits<float>::max();
   for (std::uint32_t o = 0; o < shapes.shapes.size(); ++o) {
+    if (cancel_requested(progress)) return f;
     if (o == child || o == f.parent_shape) continue;
     // The clones of a split and the branch they split from all meet at the fork.
     if (std::int32_t(o) == cs.parent_shape || same_point_siblings(shapes, child, o)) continue;
@@ -240,8 +247,10 @@ std::vector<JunctionFillet> make_junction_fillets(const BranchUnion& shapes, con
   std::vector<JunctionFillet> fillets(pairs.size());
   if (options.fillet <= 0.0f) return {};
   tbb::parallel_for(std::size_t{0}, pairs.size(), [&](std::size_t i) {
+    if (cancel_requested(options.progress)) return;
     fillets[i] = make_fillet(shapes, pairs[i].first, pairs[i].second, options);
   });
+  throw_if_cancelled(options.progress);
   // A junction without a crease (a continuation, a child buried in its parent) has nothing to fillet.
   std::erase_if(fillets, [](const JunctionFillet& f) { return f.crease.empty(); });
   return fillets;

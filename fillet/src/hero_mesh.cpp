@@ -9,6 +9,7 @@
 
 #include <glm/geometric.hpp>
 
+#include "treekit/budget.h"
 #include "treekit/decimate.h"
 #include "treekit/leaves.h"
 #include "treekit/mesh_check.h"
@@ -153,9 +154,17 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   StageClock clock(summary.stages);
   const Progress* progress = options.progress;
 
+  // Refused before any piece is built: at a fine voxel the shapes and fillets alone take
+  // minutes, and the estimate needs only the branches' curves.
+  BranchUnionOptions shape_options = options.shape;
+  shape_options.progress = progress;
+  check_voxel_budget(estimate_band_voxels(tree, shape_options, options.band_voxels), resolve_voxel(tree, shape_options),
+                     options.max_voxels);
+  throw_if_cancelled(progress);
+
   result.shapes = clock.run("shapes", [&] {
     report_progress(progress, "shapes", 0.0);
-    BranchUnion u = make_branch_union(tree, options.shape);
+    BranchUnion u = make_branch_union(tree, shape_options);
     report_progress(progress, "shapes", 1.0);
     return u;
   });
@@ -168,7 +177,9 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
 
   result.fillets = clock.run("fillets", [&] {
     report_progress(progress, "fillets", 0.0);
-    auto f = make_junction_fillets(result.shapes, options.fillet);
+    FilletOptions fillet_options = options.fillet;
+    fillet_options.progress = progress;
+    auto f = make_junction_fillets(result.shapes, fillet_options);
     report_progress(progress, "fillets", 1.0);
     return f;
   });
@@ -185,7 +196,7 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   BrickIndex index;
   SparseDistanceField field = clock.run("voxelize", [&] {
     check_voxel_budget(result.shapes, raster);
-    index = build_brick_index(result.shapes, result.fillets, raster.band_voxels);
+    index = build_brick_index(result.shapes, result.fillets, raster.band_voxels, progress);
     throw_if_cancelled(progress);
     return rasterize(result.shapes, result.fillets, index, raster);
   });

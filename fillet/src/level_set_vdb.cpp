@@ -23,7 +23,7 @@ void initialize_vdb() {
   (void)done;
 }
 
-openvdb::FloatGrid::Ptr to_grid(const SparseDistanceField& field) {
+openvdb::FloatGrid::Ptr to_grid(const SparseDistanceField& field, const Progress* progress = nullptr) {
   initialize_vdb();
   auto grid = openvdb::FloatGrid::create(field.band);
   grid->setTransform(openvdb::math::Transform::createLinearTransform(double(field.voxel)));
@@ -31,6 +31,7 @@ openvdb::FloatGrid::Ptr to_grid(const SparseDistanceField& field) {
   grid->setName("hero");
   auto& tree = grid->tree();
   for (std::size_t b = 0; b < field.bricks.size(); ++b) {
+    if (b % 4096 == 0) throw_if_cancelled(progress);
     const glm::ivec3 o = field.brick_origins[b];
     auto* leaf = tree.touchLeaf(openvdb::Coord(o.x, o.y, o.z));
     const auto& values = field.bricks[b];
@@ -41,6 +42,7 @@ openvdb::FloatGrid::Ptr to_grid(const SparseDistanceField& field) {
       else leaf->setValueOff(i, v < 0.0f ? -field.band : field.band);
     }
   }
+  throw_if_cancelled(progress);
   openvdb::tools::signedFloodFill(tree);
   return grid;
 }
@@ -49,7 +51,7 @@ openvdb::FloatGrid::Ptr to_grid(const SparseDistanceField& field) {
 
 Mesh extract_surface(const SparseDistanceField& field, const Progress* progress) {
   report_progress(progress, "extract", 0.0);
-  const auto grid = to_grid(field);
+  const auto grid = to_grid(field, progress);
   throw_if_cancelled(progress);
   std::vector<openvdb::Vec3s> points;
   std::vector<openvdb::Vec3I> triangles;

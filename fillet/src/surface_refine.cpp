@@ -91,6 +91,7 @@ std::size_t improve_by_flips(TriMesh& mesh, const RefineOptions& options) {
   for (int pass = 0; pass < options.flip_passes; ++pass) {
     std::size_t count = 0;
     for (auto e : mesh.edges()) {
+      if ((e.idx() & 0x3FFF) == 0) throw_if_cancelled(options.progress);
       if (!dirty[static_cast<std::size_t>(e.idx())]) continue;
       dirty[static_cast<std::size_t>(e.idx())] = 0;
       if (mesh.is_boundary(e)) continue;
@@ -130,9 +131,11 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
     const std::size_t n = mesh.n_vertices();
     std::vector<glm::vec3> moved(n);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const auto& r) {
+      if (cancel_requested(options.progress)) return;  // thrown after the loop
       for (std::size_t i = r.begin(); i != r.end(); ++i)
         moved[i] = project(distance, to_glm(mesh.point(TriMesh::VertexHandle{static_cast<int>(i)})), options);
     });
+    throw_if_cancelled(options.progress);
     for (std::size_t i = 0; i < n; ++i) {
       const TriMesh::VertexHandle v{static_cast<int>(i)};
       if (options.guard_folds && !keeps_faces(mesh, v, moved[i])) continue;
@@ -150,6 +153,7 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
     std::vector<char> split(edges, 0);
     std::vector<glm::vec3> target(edges);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, edges, 1024), [&](const auto& r) {
+      if (cancel_requested(options.progress)) return;  // thrown after the loop
       for (std::size_t i = r.begin(); i != r.end(); ++i) {
         const TriMesh::EdgeHandle e{static_cast<int>(i)};
         const auto h = mesh.halfedge_handle(e, 0);
@@ -162,6 +166,7 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
         target[i] = project(distance, mid, options, d);
       }
     });
+    throw_if_cancelled(options.progress);
     std::size_t count = 0;
     first_new_vertex = static_cast<int>(mesh.n_vertices());
     for (std::size_t i = 0; i < edges; ++i) {

@@ -57,6 +57,8 @@ struct BranchUnionOptions {
   // would leave an unfilleted bump (a crease ring); it stays a tube with a buried base.
   // 0: every child thick enough is voxelized.
   float min_emergence_radii = 1.5f;
+  // Checked for cancellation between and inside the branches (nothing is reported).
+  const Progress* progress = nullptr;
 };
 
 // One round cone of a branch sweep, with the frame the lobes are measured in.
@@ -117,15 +119,29 @@ struct SparseDistanceField {
 struct RasterizeOptions {
   float band_voxels = 3.0f;
   // Estimated narrow-band voxels above which rasterization is refused up front.
-  std::uint64_t max_voxels = 0;  // 0: bounded by physical memory
+  std::uint64_t max_voxels = 0;  // 0: default_max_voxels()
   const Progress* progress = nullptr;
 };
+
+// Bytes per narrow-band voxel over the whole pipeline: the bricks themselves, the surface
+// extracted from them, its halfedge mesh and the decimation copies.
+inline constexpr double kBytesPerBandVoxel = 64.0;
 
 // Narrow-band voxel count the union would need (from the lateral area), for refusing up
 // front; also what max_voxels is compared with.
 std::uint64_t estimate_band_voxels(const BranchUnion& shapes, float band_voxels);
-// The default max_voxels: what fits in half the physical memory.
+// The voxel size `options` give for `tree` (voxel, or the trunk radius over
+// voxels_per_trunk_radius); throws InvalidParameter when not positive.
+float resolve_voxel(const Tree& tree, const BranchUnionOptions& options);
+// The same estimate straight from the tree, before any piece is built: the lateral area of
+// every branch thick enough for the voxels (as far as it stays so), whose parent is too,
+// crossings and stubs not yet taken out. What make_hero_mesh refuses up front.
+std::uint64_t estimate_band_voxels(const Tree& tree, const BranchUnionOptions& options, float band_voxels);
+// The default max_voxels: what fits in the memory budget (treekit/budget.h).
 std::uint64_t default_max_voxels();
+// Throws InvalidParameter naming the estimate (voxels and bytes) and the budget when
+// `needed` voxels of `voxel` metres exceed max_voxels (0: the default).
+void check_voxel_budget(std::uint64_t needed, float voxel, std::uint64_t max_voxels);
 
 // Which pieces and fillets can decide the distance within the band of each brick: what
 // rasterize evaluates, kept for exact queries near the surface afterwards.
@@ -139,8 +155,9 @@ struct BrickIndex {
   static constexpr std::uint32_t kFilletEntry = 0x80000000u;
 };
 
+// Throws Cancelled when `progress` asks.
 BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
-                             float band_voxels = 3.0f);
+                             float band_voxels = 3.0f, const Progress* progress = nullptr);
 
 // The filleted union's distance at p, exact within the band (clamped to ±band outside it;
 // +band where no brick is indexed).

@@ -27,6 +27,8 @@
 
 #include "treekit/branch_sdf.h"
 
+#include "treekit/progress.h"
+
 namespace treekit {
 
 struct FilletOptions {
@@ -41,6 +43,8 @@ struct FilletOptions {
   float clearance_fraction = 0.8f;
   // Points around the crease curve.
   int crease_samples = 32;
+  // Checked for cancellation inside every junction (nothing is reported).
+  const Progress* progress = nullptr;
 };
 
 struct JunctionFillet {
