@@ -140,6 +140,19 @@ void refuse_overwriting_inputs(const Args& a) {
   refuse_output_over_input("render", inputs, outputs);
 }
 
+// Embree's share of a scene, refused before the BVH is built: every triangle (each instance
+// counted with all of its triangles, bark and leaves) costs about 128 bytes between the
+// vertex and index buffers and the BVH nodes and primitive references.
+constexpr double kEmbreeBytesPerTriangle = 128.0;
+
+RenderScene within_budget(RenderScene scene, const std::string& input) {
+  const double triangles = double(triangle_count(scene));
+  check_memory_budget(triangles * kEmbreeBytesPerTriangle,
+                      "render " + input + ": " + std::to_string(instance_count(scene)) + " instances, " +
+                          std::to_string(std::size_t(triangles)) + " triangles for the ray tracer");
+  return scene;
+}
+
 // A Progress that forwards to the bar with the frame number in the stage name.
 Progress frame_progress(const Progress* bar, int frame, int frames, const std::string& what) {
   Progress p;
@@ -216,7 +229,7 @@ void run(const Args& a) {
       const Progress p = frame_progress(bar.progress(), i, times.count, "frame");
       scene_options.progress = &p;
       render_options.progress = &p;
-      const RayScene scene(input_scene(input, field, times.at(i), scene_options));
+      const RayScene scene(within_budget(input_scene(input, field, times.at(i), scene_options), a.input));
       frames.push_back(render(scene, camera, render_options));
     }
     ContactSheetOptions sheet;
@@ -230,7 +243,7 @@ void run(const Args& a) {
   }
 
   scene_options.progress = bar.progress();
-  const RayScene scene(input_scene(input, field, a.time, scene_options));
+  const RayScene scene(within_budget(input_scene(input, field, a.time, scene_options), a.input));
   if (a.turntable > 0) {
     const glm::vec3 pivot = scene.bounds().center();
     OutputGroup frames;  // every frame or none
