@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
+#include <string_view>
 
 #include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
@@ -187,6 +189,47 @@ TEST(HeroMesh, CancelsCleanly) {
   HeroMeshOptions options = coarse();
   options.progress = &progress;
   EXPECT_THROW((void)make_hero_mesh(test_tree(), options), Cancelled);
+}
+
+// A voxel far too fine is refused before the shapes are built, naming voxels and bytes: the
+// old check came after minutes of shapes and fillets.
+TEST(HeroMesh, AVoxelBudgetIsRefusedBeforeTheShapes) {
+  GrowOptions grow;
+  grow.leaves = false;
+  const Tree tree = grow_tree(bundled_species_params("black_tupelo"), grow);
+  HeroMeshOptions options;
+  options.shape.voxel = 1e-4f;
+  std::vector<std::string> stages;
+  Progress progress;
+  progress.report = [&](std::string_view stage, double) { stages.emplace_back(stage); };
+  options.progress = &progress;
+  const auto start = std::chrono::steady_clock::now();
+  try {
+    (void)make_hero_mesh(tree, options);
+    FAIL() << "not refused";
+  } catch (const InvalidParameter& e) {
+    EXPECT_NE(std::string(e.what()).find("narrow-band voxels (about"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("TiB"), std::string::npos) << e.what();
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 2.0);
+  EXPECT_TRUE(stages.empty()) << "refused after the " << stages.front() << " stage started";
+}
+
+// Cancelled while the branch union is being built: it stops inside the stage, not after it.
+TEST(HeroMesh, CancelsInsideTheShapesStage) {
+  std::atomic<bool> cancel{false};
+  std::vector<std::string> reports;
+  Progress progress;
+  progress.cancel = &cancel;
+  progress.report = [&](std::string_view stage, double fraction) {
+    reports.push_back(std::string(stage) + " " + std::to_string(fraction));
+    if (stage == "shapes" && fraction == 0.0) cancel = true;
+  };
+  HeroMeshOptions options = coarse();
+  options.progress = &progress;
+  EXPECT_THROW((void)make_hero_mesh(test_tree(), options), Cancelled);
+  ASSERT_FALSE(reports.empty());
+  EXPECT_EQ(reports.back(), "shapes 0.000000");
 }
 
 TEST(HeroMesh, ReportsEveryStage) {
