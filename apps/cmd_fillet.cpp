@@ -62,7 +62,8 @@ void add_fillet_command(CLI::App& app) {
   add_obj_up_write_option(*cmd, args->up);
   cmd->add_flag("--no-twigs", args->no_twigs, "Leave out the branches too thin for the voxels");
   cmd->add_option("--max-voxels", args->max_voxels,
-                  "Refuse voxel sizes needing more narrow-band voxels than this (default: half the memory)");
+                  "Refuse voxel sizes needing more narrow-band voxels than this (default: from the memory budget, "
+                  "see TREEKIT_MEMORY_BUDGET)");
   cmd->footer(
       "Examples:\n"
       "  treekit fillet tupelo.tree -o tupelo_hero.glb\n"
