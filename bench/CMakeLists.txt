@@ -31,6 +31,7 @@ treekit_set_warnings(render_bench)
 # Whole-process times of the command line (start-up included), spawning the built treekit.
 add_executable(cli_bench cli_bench.cpp)
 target_link_libraries(cli_bench PRIVATE benchmark::benchmark)
-target_compile_definitions(cli_bench PRIVATE TREEKIT_CLI="$<TARGET_FILE:treekit>" TREEKIT_DATA="${PROJECT_SOURCE_DIR}/data")
+target_compile_definitions(cli_bench PRIVATE TREEKIT_CLI="$<TARGET_FILE:treekit>" TREEKIT_CLI_FULL="$<TARGET_FILE:treekit-full>"
+                                             TREEKIT_DATA="${PROJECT_SOURCE_DIR}/data")
 add_dependencies(cli_bench treekit)
 treekit_set_warnings(cli_bench)

@@ -30,9 +30,9 @@ const fs::path& work_dir() {
 
 std::string in_work(const std::string& name) { return (work_dir() / name).string(); }
 
-// Runs treekit with `args`, output to /dev/null; false when it fails.
-bool run(const std::vector<std::string>& args) {
-  std::vector<std::string> words{TREEKIT_CLI};
+// Runs `program` (treekit by default) with `args`, output to /dev/null; false when it fails.
+bool run(const std::vector<std::string>& args, const char* program = TREEKIT_CLI) {
+  std::vector<std::string> words{program};
   words.insert(words.end(), args.begin(), args.end());
   std::vector<char*> argv;
   for (std::string& w : words) argv.push_back(w.data());
@@ -71,6 +71,16 @@ void command(benchmark::State& state, std::vector<std::string> args) {
 }
 
 BENCHMARK_CAPTURE(command, species, {"species"});
+
+// The same command from the executable that loads every library, for the start-up cost.
+void species_with_every_library(benchmark::State& state) {
+  for (auto _ : state)
+    if (!run({"species"}, TREEKIT_CLI_FULL)) {
+      state.SkipWithError("the command failed");
+      break;
+    }
+}
+BENCHMARK(species_with_every_library);
 BENCHMARK_CAPTURE(command, info, {"info", "TREE"});
 BENCHMARK_CAPTURE(command, grow, {"grow", "--species", "black_tupelo", "--seed", "13", "-o", "OUTgrown.tree"});
 BENCHMARK_CAPTURE(command, convert_to_json, {"convert", "TREE", "OUTtupelo.tree.json"});
