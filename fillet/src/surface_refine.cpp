@@ -196,7 +196,7 @@ std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const Untangle
   std::vector<char> touched(mesh.n_vertices(), 0);
   for (int round = 0; round < options.max_rounds; ++round) {
     const Mesh flat = to_mesh(mesh);
-    const auto pairs = self_intersecting_pairs(flat);
+    const auto pairs = self_intersecting_pairs(flat, SIZE_MAX, options.progress);
     throw_if_cancelled(options.progress);
     if (pairs.empty()) {
       *clean = true;
@@ -245,7 +245,7 @@ std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const Untangle
         ++smoothed;
       }
   }
-  *clean = self_intersecting_pairs(to_mesh(mesh), 1).empty();
+  *clean = self_intersecting_pairs(to_mesh(mesh), 1, options.progress).empty();
   return smoothed;
 }
 

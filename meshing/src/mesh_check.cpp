@@ -220,8 +220,8 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
     throw_if_cancelled(options.progress);
     tbb::parallel_for(std::size_t{0}, report.components.size(), [&](std::size_t i) {
       ComponentReport& c = report.components[i];
-      c.self_intersections = detail::count_intersecting_pairs(mesh, c.triangle_indices,
-                                                              std::max<std::size_t>(1, options.max_intersections_counted));
+      c.self_intersections = detail::count_intersecting_pairs(
+          mesh, c.triangle_indices, std::max<std::size_t>(1, options.max_intersections_counted), options.progress);
     });
   }
   report_progress(options.progress, "check", 0.95);
@@ -255,10 +255,11 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   return report;
 }
 
-std::vector<std::array<std::uint32_t, 2>> self_intersecting_pairs(const Mesh& mesh, std::size_t limit) {
+std::vector<std::array<std::uint32_t, 2>> self_intersecting_pairs(const Mesh& mesh, std::size_t limit,
+                                                                  const Progress* progress) {
   std::vector<std::uint32_t> all(mesh.triangles.size());
   for (std::size_t i = 0; i < all.size(); ++i) all[i] = static_cast<std::uint32_t>(i);
-  return detail::intersecting_pairs(mesh, all, limit);
+  return detail::intersecting_pairs(mesh, all, limit, progress);
 }
 
 MeshCheckReport check_mesh_parts(const MeshParts& parts, const MeshCheckOptions& options) {

@@ -66,8 +66,8 @@ bool intersect(const Mesh& mesh, std::uint32_t ta, std::uint32_t tb) {
 }  // namespace
 
 std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint32_t> triangles,
-                                     std::size_t limit) {
-  return intersecting_pairs(mesh, triangles, limit).size();
+                                     std::size_t limit, const Progress* progress) {
+  return intersecting_pairs(mesh, triangles, limit, progress).size();
 }
 
 // The boxes are cut into slabs along their longest axis and each slab searched on its own
@@ -77,7 +77,7 @@ std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint
 // and so do the pairs.
 std::vector<std::array<std::uint32_t, 2>> intersecting_pairs(const Mesh& mesh,
                                                              std::span<const std::uint32_t> triangles,
-                                                             std::size_t limit) {
+                                                             std::size_t limit, const Progress* progress) {
   std::vector<Box> boxes;
   boxes.reserve(triangles.size());
   CGAL::Bbox_3 all;
@@ -106,8 +106,11 @@ std::vector<std::array<std::uint32_t, 2>> intersecting_pairs(const Mesh& mesh,
   std::vector<std::vector<std::array<std::uint32_t, 2>>> found(slab_count);
   tbb::parallel_for(std::size_t{0}, slab_count, [&](std::size_t i) {
     auto& pairs = found[i];
+    if (cancel_requested(progress)) return;  // thrown after the loop
+    std::size_t visited = 0;
     try {
       CGAL::box_self_intersection_d(slabs[i].begin(), slabs[i].end(), [&](const Box& x, const Box& y) {
+        if ((++visited & 0xFFF) == 0 && cancel_requested(progress)) throw LimitReached{};
         if (slab_of(std::max(x.min_coord(axis), y.min_coord(axis))) != i) return;
         if (!intersect(mesh, x.info(), y.info())) return;
         pairs.push_back({std::min(x.info(), y.info()), std::max(x.info(), y.info())});
@@ -117,6 +120,7 @@ std::vector<std::array<std::uint32_t, 2>> intersecting_pairs(const Mesh& mesh,
     }
     std::vector<Box>().swap(slabs[i]);
   });
+  throw_if_cancelled(progress);
   std::vector<std::array<std::uint32_t, 2>> pairs;
   for (const auto& f : found) pairs.insert(pairs.end(), f.begin(), f.end());
   std::sort(pairs.begin(), pairs.end());

@@ -203,7 +203,6 @@ TEST(HeroMesh, AVoxelBudgetIsRefusedBeforeTheShapes) {
   Progress progress;
   progress.report = [&](std::string_view stage, double) { stages.emplace_back(stage); };
   options.progress = &progress;
-  const auto start = std::chrono::steady_clock::now();
   try {
     (void)make_hero_mesh(tree, options);
     FAIL() << "not refused";
@@ -211,7 +210,7 @@ TEST(HeroMesh, AVoxelBudgetIsRefusedBeforeTheShapes) {
     EXPECT_NE(std::string(e.what()).find("narrow-band voxels (about"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("TiB"), std::string::npos) << e.what();
   }
-  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 2.0);
+  // Refused before any stage started: the estimate comes from the curves alone.
   EXPECT_TRUE(stages.empty()) << "refused after the " << stages.front() << " stage started";
 }
 

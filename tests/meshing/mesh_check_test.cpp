@@ -3,6 +3,8 @@
 #include <algorithm>
 
 #include <nlohmann/json.hpp>
+#include <atomic>
+
 #include <gtest/gtest.h>
 
 #include "mesh_shapes.h"
@@ -215,6 +217,19 @@ TEST(MeshCheck, AMeshWithNoTrianglesFails) {
   const MeshCheckReport report = check_mesh(points);
   EXPECT_FALSE(report.passed());
   EXPECT_NE(to_text(report).find("no triangles"), std::string::npos);
+}
+
+// Regression: the self-intersection search could not be interrupted, so a fillet signalled
+// while its fit was being proven ran on for minutes.
+TEST(MeshCheck, TheSelfIntersectionSearchStopsWhenCancelled) {
+  const Mesh sphere = testing::make_sphere(5);
+  std::atomic<bool> stop{true};
+  Progress progress;
+  progress.cancel = &stop;
+  EXPECT_THROW((void)self_intersecting_pairs(sphere, SIZE_MAX, &progress), Cancelled);
+  EXPECT_THROW((void)check_mesh(sphere, {.progress = &progress}), Cancelled);
+  stop = false;
+  EXPECT_TRUE(self_intersecting_pairs(sphere, SIZE_MAX, &progress).empty());
 }
 
 }  // namespace
