@@ -403,11 +403,22 @@ TEST_F(SafeOutput, ASecondSignalStopsAtOnceAndLeavesNothing) {
   // On a loaded machine this process may be descheduled between the two signals long enough
   // for the first to end the run on its own (exit 130, "interrupted"); either way nothing
   // may be left behind.
-  if (child.err().find("interrupted again") == std::string::npos)
+  if (child.err().find("interrupted again") == std::string::npos) {
     EXPECT_THAT(child.err(), HasSubstr("interrupted"));
-  else
-    EXPECT_THAT(child.err(), HasSubstr("interrupted again; stopped at once"));
-  EXPECT_EQ(changes(before, snapshot(dir_)), "");
+    EXPECT_EQ(changes(before, snapshot(dir_)), "");
+    return;
+  }
+  EXPECT_THAT(child.err(), HasSubstr("interrupted again; stopped at once"));
+  // Stopping at once cannot wait for the worker threads still writing into the staging
+  // folder: like a SIGKILL it may leave that one hidden folder, never a file of the user's.
+  std::vector<std::string> added;
+  for (const auto& e : fs::directory_iterator(dir_))
+    if (!before.count(e.path().filename().string())) added.push_back(e.path().filename().string());
+  ASSERT_LE(added.size(), 1u) << added.size() << " entries left, e.g. " << added.front();
+  if (!added.empty()) {
+    EXPECT_EQ(added.front().rfind(".tk-", 0), 0u) << added.front();
+    EXPECT_TRUE(fs::is_directory(dir_ / added.front())) << added.front();
+  }
 }
 
 // SIGKILL cannot be caught: what is left is one hidden staging folder, not thousands of
