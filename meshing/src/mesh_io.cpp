@@ -281,6 +281,29 @@ CornerNormals corner_normals(const Mesh& m) {
   return c;
 }
 
+// OBJ attribute indices per triangle corner: a corner keeps its vertex's entry unless
+// `changed` says it needs its own value, which is appended to `values` once per distinct
+// key(vertex, value).
+template <class Value, class Key>
+std::vector<glm::uvec3> corner_indices(const Mesh& m, const std::vector<char>& changed,
+                                       const std::vector<Value>& corner_values, std::vector<Value>& values, Key key) {
+  std::map<std::tuple<std::uint32_t, float, float, float>, std::uint32_t> extra;
+  std::vector<glm::uvec3> out;
+  out.reserve(m.triangles.size());
+  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+    glm::uvec3 corner = m.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      if (!changed[3 * t + k]) continue;
+      const Value& value = corner_values[3 * t + k];
+      auto [it, inserted] = extra.try_emplace(key(corner[k], value), static_cast<std::uint32_t>(values.size()));
+      if (inserted) values.push_back(value);
+      corner[k] = it->second;
+    }
+    out.push_back(corner);
+  }
+  return out;
+}
+
 // Z up (treekit) to Y up (OBJ's convention) and back: -90 and +90 degrees about x.
 glm::vec3 z_up_to_y_up(glm::vec3 v) { return {v.x, v.z, -v.y}; }
 glm::vec3 y_up_to_z_up(glm::vec3 v) { return {v.x, -v.z, v.y}; }
@@ -770,19 +793,8 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
     if (normals) {
       vns = m.normals;
       const CornerNormals corners = corner_normals(m);
-      std::map<std::tuple<float, float, float>, std::uint32_t> extra;
-      tri_vn.reserve(m.triangles.size());
-      for (std::size_t t = 0; t < m.triangles.size(); ++t) {
-        glm::uvec3 tn = m.triangles[t];
-        for (int k = 0; k < 3; ++k) {
-          if (!corners.changed[3 * t + k]) continue;
-          const glm::vec3 n = corners.normal[3 * t + k];
-          auto [it, inserted] = extra.try_emplace({n.x, n.y, n.z}, static_cast<std::uint32_t>(vns.size()));
-          if (inserted) vns.push_back(n);
-          tn[k] = it->second;
-        }
-        tri_vn.push_back(tn);
-      }
+      tri_vn = corner_indices(m, corners.changed, corners.normal, vns,
+                              [](std::uint32_t, glm::vec3 n) { return std::tuple(0u, n.x, n.y, n.z); });
     }
     if (normals)
       for (const glm::vec3& normal : vns) {
@@ -802,19 +814,8 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
     if (uvs) {
       vts = m.uvs;
       const CornerUvs corners = corner_uvs(m, poles);
-      std::map<std::tuple<std::uint32_t, float, float>, std::uint32_t> extra;
-      tri_vt.reserve(m.triangles.size());
-      for (std::size_t t = 0; t < m.triangles.size(); ++t) {
-        glm::uvec3 tv = m.triangles[t];
-        for (int k = 0; k < 3; ++k) {
-          if (!corners.changed[3 * t + k]) continue;
-          const glm::vec2 uv = corners.uv[3 * t + k];
-          auto [it, inserted] = extra.try_emplace({tv[k], uv.x, uv.y}, static_cast<std::uint32_t>(vts.size()));
-          if (inserted) vts.push_back(uv);
-          tv[k] = it->second;
-        }
-        tri_vt.push_back(tv);
-      }
+      tri_vt = corner_indices(m, corners.changed, corners.uv, vts,
+                              [](std::uint32_t v, glm::vec2 uv) { return std::tuple(v, uv.x, uv.y, 0.0f); });
       for (const glm::vec2& uv : vts) {
         out += "vt ";
         append_text(out, uv.x);
