@@ -4,20 +4,23 @@ project(treekit VERSION 0.1.0 LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
-set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
-  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+# Settings of a whole build are left to the project that includes treekit as a subproject.
+if(PROJECT_IS_TOP_LEVEL)
+  set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+  if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+  endif()
+  find_program(CCACHE_PROGRAM ccache)
+  if(CCACHE_PROGRAM)
+    set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  endif()
 endif()
-set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
-option(TREEKIT_BUILD_TESTS "Build the GoogleTest suites" ON)
-option(TREEKIT_BUILD_BENCH "Build the Google Benchmark programs" ON)
-option(TREEKIT_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
-
-find_program(CCACHE_PROGRAM ccache)
-if(CCACHE_PROGRAM)
-  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
-endif()
+# Tests, benchmarks and the fuzz smoke runs are built only when treekit is the top project.
+option(TREEKIT_BUILD_TESTS "Build the GoogleTest suites" ${PROJECT_IS_TOP_LEVEL})
+option(TREEKIT_BUILD_BENCH "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
+option(TREEKIT_BUILD_APPS "Build the treekit command line" ON)
 
 # Golden inputs of the tests and fuzz seeds (the species of Weber & Penn), in the tree.
 set(TREEKIT_REFERENCE_DIR "${PROJECT_SOURCE_DIR}/data/reference" CACHE PATH "Reference data folder")
@@ -28,14 +31,29 @@ endif()
 
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
+include(cmake/TreekitLibrary.cmake)
 
-add_subdirectory(libtree)
-add_subdirectory(meshing)
+# Layers by dependency: each library links only the ones before it.
+add_subdirectory(tree)
+add_subdirectory(mesh)
+add_subdirectory(meshops)
+add_subdirectory(skin)
 add_subdirectory(fillet)
 add_subdirectory(render)
-add_subdirectory(apps)
+if(TREEKIT_BUILD_APPS)
+  add_subdirectory(apps)
+endif()
 
-if(TREEKIT_BUILD_TESTS)
+# The CMake package: find_package(treekit [COMPONENTS ...]) gives treekit::tree, ...
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/treekitConfig.cmake.in ${PROJECT_BINARY_DIR}/treekitConfig.cmake
+  INSTALL_DESTINATION ${TREEKIT_INSTALL_CMAKEDIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/treekitConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/treekitConfig.cmake ${PROJECT_BINARY_DIR}/treekitConfigVersion.cmake
+  DESTINATION ${TREEKIT_INSTALL_CMAKEDIR})
+
+if(TREEKIT_BUILD_TESTS AND TREEKIT_BUILD_APPS)
   enable_testing()
   add_subdirectory(tests)
 endif()
@@ -47,7 +65,7 @@ endif()
 find_program(TREEKIT_CLANGXX NAMES clang++ clang++-14)
 if(TREEKIT_BUILD_TESTS AND TREEKIT_CLANGXX)
   include(ExternalProject)
-  set(TREEKIT_FUZZ_DIR ${CMAKE_BINARY_DIR}/fuzz)
+  set(TREEKIT_FUZZ_DIR ${PROJECT_BINARY_DIR}/fuzz)
   ExternalProject_Add(treekit_fuzzers
     SOURCE_DIR ${PROJECT_SOURCE_DIR}/fuzz
     BINARY_DIR ${TREEKIT_FUZZ_DIR}

@@ -23,7 +23,8 @@ add_library(treekit_cli_heavy OBJECT
   cmd_mesh.cpp
   cmd_render.cpp
 )
-target_link_libraries(treekit_cli_heavy PUBLIC treekit_cli_light treekit::meshing treekit::fillet treekit::render)
+target_link_libraries(treekit_cli_heavy PUBLIC treekit_cli_light treekit::mesh treekit::meshops treekit::skin
+                                               treekit::fillet treekit::render)
 treekit_set_warnings(treekit_cli_heavy)
 
 add_executable(treekit-full main_full.cpp)
@@ -35,3 +36,5 @@ target_link_libraries(treekit PRIVATE treekit_cli_light)
 treekit_set_warnings(treekit)
 # Whoever builds or runs treekit gets the commands it hands on.
 add_dependencies(treekit treekit-full)
+
+install(TARGETS treekit treekit-full RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -8,7 +8,7 @@
 
 #include "commands.h"
 #include "terminal.h"
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit::cli {
 namespace {

@@ -11,10 +11,10 @@
 #include "output_guard.h"
 #include "frame_range.h"
 #include "terminal.h"
-#include "treekit/animation.h"
-#include "treekit/errors.h"
-#include "treekit/forces.h"
-#include "treekit/forest.h"
+#include "treekit/tree/animation.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/forces.h"
+#include "treekit/tree/forest.h"
 
 namespace treekit::cli {
 

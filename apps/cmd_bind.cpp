@@ -12,14 +12,14 @@
 #include "output_guard.h"
 #include "obj_axes.h"
 #include "terminal.h"
-#include "treekit/branch_sdf.h"
-#include "treekit/errors.h"
-#include "treekit/leaves.h"
-#include "treekit/mesh_check.h"
-#include "treekit/mesh_io.h"
-#include "treekit/skin_bind.h"
-#include "treekit/skin_io.h"
-#include "treekit/tree_io.h"
+#include "treekit/fillet/branch_sdf.h"
+#include "treekit/tree/errors.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/skin/skin_bind.h"
+#include "treekit/skin/skin_io.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit::cli {
 

@@ -4,7 +4,7 @@
 
 #include "commands.h"
 #include "output_guard.h"
-#include "treekit/tree_io.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit::cli {
 

@@ -11,12 +11,12 @@
 #include "output_guard.h"
 #include "obj_axes.h"
 #include "terminal.h"
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
-#include "treekit/hero_mesh.h"
-#include "treekit/leaves.h"
-#include "treekit/mesh_io.h"
-#include "treekit/tree_io.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/fillet/hero_mesh.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit::cli {
 

@@ -8,10 +8,10 @@
 #include "option_checks.h"
 #include "output_guard.h"
 #include "terminal.h"
-#include "treekit/errors.h"
-#include "treekit/species_params.h"
-#include "treekit/tree_io.h"
-#include "treekit/weber_penn.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/tree/tree_io.h"
+#include "treekit/tree/weber_penn.h"
 
 namespace treekit::cli {
 namespace {

@@ -7,9 +7,9 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
-#include "treekit/errors.h"
-#include "treekit/tree_io.h"
-#include "treekit/tree_stats.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/tree_io.h"
+#include "treekit/tree/tree_stats.h"
 
 namespace treekit::cli {
 

@@ -10,13 +10,13 @@
 #include "output_guard.h"
 #include "obj_axes.h"
 #include "terminal.h"
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
-#include "treekit/leaves.h"
-#include "treekit/mesh_check.h"
-#include "treekit/mesh_io.h"
-#include "treekit/tree_io.h"
-#include "treekit/tubes.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/tree/tree_io.h"
+#include "treekit/mesh/tubes.h"
 
 namespace treekit::cli {
 namespace {

@@ -12,13 +12,13 @@
 #include "option_checks.h"
 #include "output_guard.h"
 #include "terminal.h"
-#include "treekit/animation.h"
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
-#include "treekit/forces.h"
-#include "treekit/forest.h"
-#include "treekit/pose.h"
-#include "treekit/tree_io.h"
+#include "treekit/tree/animation.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/tree/forces.h"
+#include "treekit/tree/forest.h"
+#include "treekit/tree/pose.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit::cli {
 namespace {

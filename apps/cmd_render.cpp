@@ -19,14 +19,14 @@
 #include "option_checks.h"
 #include "output_guard.h"
 #include "terminal.h"
-#include "treekit/budget.h"
-#include "treekit/camera.h"
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
-#include "treekit/forces.h"
-#include "treekit/image.h"
-#include "treekit/render.h"
-#include "treekit/render_input.h"
+#include "treekit/tree/budget.h"
+#include "treekit/render/camera.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/tree/forces.h"
+#include "treekit/render/image.h"
+#include "treekit/render/render.h"
+#include "treekit/render/render_input.h"
 
 namespace treekit::cli {
 namespace {

@@ -7,7 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
-#include "treekit/species_params.h"
+#include "treekit/tree/species_params.h"
 
 namespace treekit::cli {
 

@@ -2,7 +2,7 @@
 
 #include <charconv>
 
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit::cli {
 

@@ -6,7 +6,7 @@
 
 #include <CLI/CLI.hpp>
 
-#include "treekit/mesh_io.h"
+#include "treekit/mesh/mesh_io.h"
 
 namespace treekit::cli {
 

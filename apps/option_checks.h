@@ -11,7 +11,7 @@
 
 #include <CLI/CLI.hpp>
 
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit::cli {
 

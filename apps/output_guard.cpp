@@ -12,8 +12,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "treekit/errors.h"
-#include "treekit/forest.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/forest.h"
 
 namespace treekit::cli {
 namespace fs = std::filesystem;

@@ -5,7 +5,7 @@
 
 #include <unistd.h>
 
-#include "treekit/file_util.h"
+#include "treekit/tree/file_util.h"
 
 namespace treekit::cli {
 namespace {

@@ -6,7 +6,7 @@
 #include <chrono>
 #include <string>
 
-#include "treekit/progress.h"
+#include "treekit/tree/progress.h"
 
 namespace treekit::cli {
 

@@ -9,19 +9,20 @@ target_link_libraries(tree_io_bench PRIVATE treekit::tree benchmark::benchmark)
 treekit_set_warnings(tree_io_bench)
 
 add_executable(fillet_bench fillet_bench.cpp)
-target_link_libraries(fillet_bench PRIVATE treekit::fillet treekit::meshing OpenMeshCore OpenVDB::openvdb benchmark::benchmark)
+target_link_libraries(fillet_bench PRIVATE treekit::fillet treekit::meshops OpenMeshCore OpenVDB::openvdb benchmark::benchmark)
 treekit_set_warnings(fillet_bench)
 
 add_executable(pose_bench pose_bench.cpp)
 target_link_libraries(pose_bench PRIVATE treekit::tree benchmark::benchmark TBB::tbb)
+treekit_use_glm(pose_bench)
 treekit_set_warnings(pose_bench)
 
 add_executable(tubes_bench tubes_bench.cpp)
-target_link_libraries(tubes_bench PRIVATE treekit::meshing treekit::tree benchmark::benchmark)
+target_link_libraries(tubes_bench PRIVATE treekit::mesh treekit::meshops treekit::tree benchmark::benchmark)
 treekit_set_warnings(tubes_bench)
 
 add_executable(skin_bench skin_bench.cpp)
-target_link_libraries(skin_bench PRIVATE treekit::meshing treekit::tree benchmark::benchmark TBB::tbb)
+target_link_libraries(skin_bench PRIVATE treekit::skin treekit::tree benchmark::benchmark TBB::tbb)
 treekit_set_warnings(skin_bench)
 
 add_executable(render_bench render_bench.cpp)

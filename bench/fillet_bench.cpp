@@ -22,12 +22,12 @@
 #include <openvdb/tools/MeshToVolume.h>
 #include <openvdb/tools/VolumeToMesh.h>
 
-#include "treekit/hero_mesh.h"
-#include "treekit/mesh_check.h"
-#include "treekit/mesh_repair.h"
-#include "treekit/species_params.h"
-#include "treekit/tubes.h"
-#include "treekit/weber_penn.h"
+#include "treekit/fillet/hero_mesh.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/meshops/mesh_repair.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/mesh/tubes.h"
+#include "treekit/tree/weber_penn.h"
 
 namespace {
 

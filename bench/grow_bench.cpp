@@ -6,9 +6,9 @@
 
 #include <benchmark/benchmark.h>
 
-#include "treekit/species_params.h"
-#include "treekit/tree.h"
-#include "treekit/weber_penn.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/tree/tree.h"
+#include "treekit/tree/weber_penn.h"
 
 namespace {
 

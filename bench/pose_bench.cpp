@@ -15,14 +15,14 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
-#include "treekit/bend.h"
-#include "treekit/curve.h"
-#include "treekit/forces.h"
-#include "treekit/forest.h"
-#include "treekit/pose.h"
-#include "treekit/pose_rig.h"
-#include "treekit/species_params.h"
-#include "treekit/weber_penn.h"
+#include "treekit/tree/bend.h"
+#include "treekit/tree/curve.h"
+#include "treekit/tree/forces.h"
+#include "treekit/tree/forest.h"
+#include "treekit/tree/pose.h"
+#include "treekit/tree/pose_rig.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/tree/weber_penn.h"
 
 namespace {
 

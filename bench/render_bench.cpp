@@ -3,12 +3,12 @@
 
 #include <benchmark/benchmark.h>
 
-#include "treekit/camera.h"
-#include "treekit/render.h"
-#include "treekit/render_input.h"
-#include "treekit/species_params.h"
-#include "treekit/tree_scene.h"
-#include "treekit/weber_penn.h"
+#include "treekit/render/camera.h"
+#include "treekit/render/render.h"
+#include "treekit/render/render_input.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/render/tree_scene.h"
+#include "treekit/tree/weber_penn.h"
 
 namespace {
 

@@ -15,11 +15,11 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
-#include "treekit/pose.h"
-#include "treekit/pose_rig.h"
-#include "treekit/skin_bind.h"
-#include "treekit/skin_deform.h"
-#include "treekit/tubes.h"
+#include "treekit/tree/pose.h"
+#include "treekit/tree/pose_rig.h"
+#include "treekit/skin/skin_bind.h"
+#include "treekit/skin/skin_deform.h"
+#include "treekit/mesh/tubes.h"
 
 namespace {
 

@@ -7,11 +7,11 @@
 
 #include <benchmark/benchmark.h>
 
-#include "treekit/file_util.h"
-#include "treekit/species_params.h"
-#include "treekit/tree_io.h"
-#include "treekit/validate.h"
-#include "treekit/weber_penn.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/tree/tree_io.h"
+#include "treekit/tree/validate.h"
+#include "treekit/tree/weber_penn.h"
 
 namespace {
 

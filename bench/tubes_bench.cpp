@@ -8,13 +8,13 @@
 
 #include <benchmark/benchmark.h>
 
-#include "treekit/leaves.h"
-#include "treekit/mesh_check.h"
-#include "treekit/mesh_io.h"
-#include "treekit/species_params.h"
-#include "treekit/tree_io.h"
-#include "treekit/tubes.h"
-#include "treekit/weber_penn.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/tree/tree_io.h"
+#include "treekit/mesh/tubes.h"
+#include "treekit/tree/weber_penn.h"
 
 namespace {
 

@@ -19,23 +19,11 @@ add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined)
 
 include(${TREEKIT_ROOT}/cmake/Dependencies.cmake)
 include(${TREEKIT_ROOT}/cmake/Warnings.cmake)
-add_subdirectory(${TREEKIT_ROOT}/libtree libtree)
-
-# The meshing sources the mesh and skin readers need, and no more: CGAL and OpenMesh stay
-# out (they serve the checks and decimation, not the readers). mesh_io.cpp's writers pull in
-# the GLB writer (tinygltf) and leaves.cpp (instance expansion).
-set(_meshing ${TREEKIT_ROOT}/meshing)
-add_library(treekit_fuzz_meshing STATIC
-  ${_meshing}/src/mesh.cpp
-  ${_meshing}/src/leaves.cpp
-  ${_meshing}/src/mesh_io.cpp
-  ${_meshing}/src/gltf_builder.cpp
-  ${_meshing}/src/gltf_writer.cpp
-  ${_meshing}/src/skin_io.cpp
-)
-target_include_directories(treekit_fuzz_meshing PUBLIC ${_meshing}/include)
-target_link_libraries(treekit_fuzz_meshing PUBLIC treekit::tree
-  PRIVATE nlohmann_json::nlohmann_json TinyGLTF::TinyGLTF)
+include(${TREEKIT_ROOT}/cmake/TreekitLibrary.cmake)
+# The libraries whose readers are fuzzed; none of them links CGAL, OpenMesh or OpenVDB.
+add_subdirectory(${TREEKIT_ROOT}/tree tree)
+add_subdirectory(${TREEKIT_ROOT}/mesh mesh)
+add_subdirectory(${TREEKIT_ROOT}/skin skin)
 
 function(treekit_add_fuzzer name source)
   add_executable(${name} ${source})
@@ -48,5 +36,5 @@ foreach(reader IN ITEMS tree_binary tree_json species_json species_xml forces_js
 endforeach()
 # The mesh and skin readers; GLB has no reader (treekit only writes it), so no fuzzer.
 foreach(reader IN ITEMS obj ply skin)
-  treekit_add_fuzzer(fuzz_${reader} ${reader}_fuzz.cpp treekit_fuzz_meshing)
+  treekit_add_fuzzer(fuzz_${reader} ${reader}_fuzz.cpp treekit::mesh treekit::skin)
 endforeach()

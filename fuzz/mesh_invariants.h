@@ -3,7 +3,7 @@
 #include <cmath>
 #include <cstddef>
 
-#include "treekit/mesh.h"
+#include "treekit/mesh/mesh.h"
 
 inline void check_mesh_invariants(const treekit::Mesh& m) {
   const std::size_t v = m.positions.size();

@@ -8,9 +8,9 @@
 
 #include "mesh_invariants.h"
 #include "temp_input.h"
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
-#include "treekit/skin_io.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/skin/skin_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static TempInput file(".skin");

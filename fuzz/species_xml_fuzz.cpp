@@ -3,8 +3,8 @@
 #include <cstdint>
 #include <string_view>
 
-#include "treekit/errors.h"
-#include "treekit/species_params.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/species_params.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {

@@ -5,10 +5,10 @@
 #include <span>
 #include <vector>
 
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
-#include "treekit/tree_io.h"
-#include "treekit/validate.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/tree/tree_io.h"
+#include "treekit/tree/validate.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   std::vector<std::byte> bytes(size);

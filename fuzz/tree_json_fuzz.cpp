@@ -3,9 +3,9 @@
 #include <cstdint>
 #include <string_view>
 
-#include "treekit/errors.h"
-#include "treekit/tree_io.h"
-#include "treekit/validate.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/tree_io.h"
+#include "treekit/tree/validate.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {

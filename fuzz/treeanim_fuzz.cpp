@@ -5,9 +5,9 @@
 #include <span>
 #include <vector>
 
-#include "treekit/animation.h"
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
+#include "treekit/tree/animation.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   std::vector<std::byte> bytes(size);

@@ -28,47 +28,58 @@ treekit_add_test_suite(tree_tests
     tree/weber_penn_test.cpp
   LIBS treekit::tree TBB::tbb)
 
-treekit_add_test_suite(fillet_tests
+# The mesh type, tubes, leaves and mesh files; the glTF validator runs when node is present.
+# The checks of meshops prove what the tubes make.
+treekit_add_test_suite(mesh_tests
   SOURCES
-    fillet/branch_sdf_test.cpp
-    fillet/decimate_test.cpp
-    fillet/fillet_test.cpp
-    fillet/hero_mesh_test.cpp
-    fillet/mesh_repair_test.cpp
-    fillet/surface_refine_test.cpp
-  LIBS treekit::fillet treekit::meshing OpenMeshCore TBB::tbb)
-
-# The command line end to end: needs the treekit executable built first.
-treekit_add_test_suite(cli_tests
-  SOURCES cli/cli_test.cpp cli/hardening_test.cpp cli/safe_output_test.cpp
-  LIBS)
-add_dependencies(cli_tests treekit)
-
-# Tubes, leaves, mesh files and checks; the glTF validator runs when node is present.
-treekit_add_test_suite(meshing_tests
-  SOURCES
-    meshing/gltf_validator_test.cpp
-    meshing/leaves_test.cpp
-    meshing/mesh_check_test.cpp
-    meshing/mesh_cli_test.cpp
-    meshing/mesh_io_test.cpp
-    meshing/species_tubes_test.cpp
-    meshing/tubes_test.cpp
-    meshing/skin_bind_test.cpp
-    meshing/skin_deform_test.cpp
-    meshing/skin_gltf_test.cpp
-    meshing/skin_hero_test.cpp
-    meshing/skin_io_test.cpp
-  LIBS treekit::meshing TinyGLTF::TinyGLTF TBB::tbb nlohmann_json::nlohmann_json)
+    mesh/gltf_validator_test.cpp
+    mesh/leaves_test.cpp
+    mesh/mesh_io_test.cpp
+    mesh/species_tubes_test.cpp
+    mesh/tubes_test.cpp
+  LIBS treekit::mesh treekit::meshops TBB::tbb)
 find_program(TREEKIT_NODE_EXECUTABLE node)
 find_program(TREEKIT_NPM_EXECUTABLE npm)
-target_compile_definitions(meshing_tests PRIVATE
+set(_gltf_validator_definitions
   TREEKIT_GLTF_VALIDATOR_DIR="${CMAKE_CURRENT_SOURCE_DIR}/gltf_validator"
   TREEKIT_NODE="${TREEKIT_NODE_EXECUTABLE}"
   TREEKIT_NPM="${TREEKIT_NPM_EXECUTABLE}")
-# The skinning tests pose hero meshes, which the fillet library makes.
-target_link_libraries(meshing_tests PRIVATE treekit::fillet)
-add_dependencies(meshing_tests treekit)
+target_compile_definitions(mesh_tests PRIVATE ${_gltf_validator_definitions})
+
+# Repair, decimation and the closed-manifold-intersection-free checks.
+treekit_add_test_suite(meshops_tests
+  SOURCES
+    meshops/decimate_test.cpp
+    meshops/mesh_check_test.cpp
+    meshops/mesh_repair_test.cpp
+  LIBS treekit::meshops)
+
+# Bind, deform, the .skin file and the skinned glTF (checked by the validator too). The
+# skinning tests pose hero meshes, which the fillet library makes.
+treekit_add_test_suite(skin_tests
+  SOURCES
+    skin/skin_bind_test.cpp
+    skin/skin_deform_test.cpp
+    skin/skin_gltf_test.cpp
+    skin/skin_hero_test.cpp
+    skin/skin_io_test.cpp
+  LIBS treekit::skin treekit::meshops treekit::fillet TinyGLTF::TinyGLTF TBB::tbb)
+target_compile_definitions(skin_tests PRIVATE ${_gltf_validator_definitions})
+
+treekit_add_test_suite(fillet_tests
+  SOURCES
+    fillet/branch_sdf_test.cpp
+    fillet/fillet_test.cpp
+    fillet/hero_mesh_test.cpp
+    fillet/surface_refine_test.cpp
+  LIBS treekit::fillet TBB::tbb)
+
+# The command line end to end: needs the treekit executable built first. The libraries
+# are linked only to read back and prove what the commands write.
+treekit_add_test_suite(cli_tests
+  SOURCES cli/cli_test.cpp cli/hardening_test.cpp cli/mesh_cli_test.cpp cli/safe_output_test.cpp
+  LIBS treekit::fillet treekit::meshops treekit::skin nlohmann_json::nlohmann_json)
+add_dependencies(cli_tests treekit)
 
 # The renderer: determinism, silhouettes against analytic areas, posed against rest, and
 # the render command end to end.
@@ -80,14 +91,14 @@ treekit_add_test_suite(render_tests
     render/render_input_test.cpp
     render/render_test.cpp
     render/tree_scene_test.cpp
-  LIBS treekit::render treekit::meshing treekit_stb TBB::tbb)
+  LIBS treekit::render treekit_stb TBB::tbb)
 add_dependencies(render_tests treekit)
 
 # Nothing a test reads or writes lies outside the source, build, system and temporary
-# folders: every path system call of these suites, traced by strace. meshing_tests is left
-# out: without scripts/bootstrap.sh its glTF validator test runs npm install, which reads the
-# npm cache in the home folder.
-foreach(suite IN ITEMS tree_tests cli_tests render_tests fillet_tests)
+# folders: every path system call of these suites, traced by strace. mesh_tests and
+# skin_tests are left out: without scripts/bootstrap.sh their glTF validator tests run npm
+# install, which reads the npm cache in the home folder.
+foreach(suite IN ITEMS tree_tests meshops_tests cli_tests render_tests fillet_tests)
   add_test(NAME reads_inside.${suite}
     COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/reads_inside.sh"
             --allow "${PROJECT_SOURCE_DIR}" --allow "${PROJECT_BINARY_DIR}" -- "$<TARGET_FILE:${suite}>")

@@ -1,4 +1,4 @@
-#include "treekit/branch_sdf.h"
+#include "treekit/fillet/branch_sdf.h"
 
 #include <algorithm>
 #include <atomic>
@@ -12,10 +12,10 @@
 #include <tbb/parallel_sort.h>
 #include <unistd.h>
 
-#include "treekit/budget.h"
-#include "treekit/curve.h"
-#include "treekit/errors.h"
-#include "treekit/fillet.h"
+#include "treekit/tree/budget.h"
+#include "treekit/tree/curve.h"
+#include "treekit/tree/errors.h"
+#include "treekit/fillet/fillet.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/hero_mesh.h"
+#include "treekit/fillet/hero_mesh.h"
 
 #include <algorithm>
 #include <chrono>
@@ -9,12 +9,12 @@
 
 #include <glm/geometric.hpp>
 
-#include "treekit/budget.h"
-#include "treekit/decimate.h"
-#include "treekit/leaves.h"
-#include "treekit/mesh_check.h"
-#include "treekit/surface_refine.h"
-#include "treekit/tubes.h"
+#include "treekit/tree/budget.h"
+#include "treekit/meshops/decimate.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/fillet/surface_refine.h"
+#include "treekit/mesh/tubes.h"
 
 namespace treekit {
 namespace {

@@ -8,9 +8,9 @@
 #include <openvdb/tools/SignedFloodFill.h>
 #include <openvdb/tools/VolumeToMesh.h>
 
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
-#include "treekit/hero_mesh.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/fillet/hero_mesh.h"
 
 namespace treekit {
 namespace {

@@ -1,6 +1,6 @@
-#include "treekit/surface_refine.h"
+#include "treekit/fillet/surface_refine.h"
 
-#include "treekit/mesh_check.h"
+#include "treekit/meshops/mesh_check.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "treekit/camera.h"
+#include "treekit/render/camera.h"
 
 #include <algorithm>
 #include <array>
@@ -8,8 +8,8 @@
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
 
-#include "treekit/curve.h"
-#include "treekit/errors.h"
+#include "treekit/tree/curve.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {

@@ -1,11 +1,11 @@
-#include "treekit/image.h"
+#include "treekit/render/image.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
 
 #define STB_IMAGE_WRITE_STATIC
 #define STB_IMAGE_WRITE_IMPLEMENTATION

@@ -8,7 +8,7 @@
 #include <cstring>
 #include <string>
 
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {

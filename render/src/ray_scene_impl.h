@@ -8,7 +8,7 @@
 
 #include <embree3/rtcore.h>
 
-#include "treekit/render.h"
+#include "treekit/render/render.h"
 
 namespace treekit {
 

@@ -17,7 +17,7 @@
 #include <tbb/parallel_for.h>
 
 #include "ray_scene_impl.h"
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {

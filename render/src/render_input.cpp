@@ -1,4 +1,4 @@
-#include "treekit/render_input.h"
+#include "treekit/render/render_input.h"
 
 #include <algorithm>
 #include <cctype>
@@ -10,10 +10,10 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 
-#include "treekit/errors.h"
-#include "treekit/mesh_io.h"
-#include "treekit/pose.h"
-#include "treekit/tree_io.h"
+#include "treekit/tree/errors.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/tree/pose.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/render_scene.h"
+#include "treekit/render/render_scene.h"
 
 #include <glm/common.hpp>
 

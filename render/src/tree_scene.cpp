@@ -1,4 +1,4 @@
-#include "treekit/tree_scene.h"
+#include "treekit/render/tree_scene.h"
 
 #include <algorithm>
 #include <cmath>

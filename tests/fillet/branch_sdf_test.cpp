@@ -1,4 +1,4 @@
-#include "treekit/branch_sdf.h"
+#include "treekit/fillet/branch_sdf.h"
 
 #include <cmath>
 #include <random>
@@ -10,9 +10,9 @@
 #include <tbb/global_control.h>
 
 #include "test_trees.h"
-#include "treekit/curve.h"
-#include "treekit/errors.h"
-#include "treekit/fillet.h"
+#include "treekit/tree/curve.h"
+#include "treekit/tree/errors.h"
+#include "treekit/fillet/fillet.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/fillet.h"
+#include "treekit/fillet/fillet.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "treekit/hero_mesh.h"
+#include "treekit/fillet/hero_mesh.h"
 
 #include <algorithm>
 #include <atomic>
@@ -11,11 +11,11 @@
 #include <gtest/gtest.h>
 
 #include "test_trees.h"
-#include "treekit/decimate.h"
-#include "treekit/errors.h"
-#include "treekit/mesh_check.h"
-#include "treekit/species_params.h"
-#include "treekit/weber_penn.h"
+#include "treekit/meshops/decimate.h"
+#include "treekit/tree/errors.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/tree/weber_penn.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/surface_refine.h"
+#include "treekit/fillet/surface_refine.h"
 
 #include <cmath>
 
@@ -7,8 +7,8 @@
 
 #include "mesh_shapes.h"
 
-#include "treekit/mesh_check.h"
-#include "treekit/mesh_repair.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/meshops/mesh_repair.h"
 
 namespace treekit {
 namespace {

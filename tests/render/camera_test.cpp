@@ -1,4 +1,4 @@
-#include "treekit/camera.h"
+#include "treekit/render/camera.h"
 
 #include <algorithm>
 #include <array>
@@ -8,8 +8,8 @@
 #include <gtest/gtest.h>
 
 #include "test_trees.h"
-#include "treekit/curve.h"
-#include "treekit/errors.h"
+#include "treekit/tree/curve.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/image.h"
+#include "treekit/render/image.h"
 
 #include <filesystem>
 #include <string>
@@ -7,7 +7,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 #define STB_IMAGE_STATIC
 #define STB_IMAGE_IMPLEMENTATION

@@ -9,8 +9,8 @@
 
 #include "run_cli.h"
 #include "test_trees.h"
-#include "treekit/file_util.h"
-#include "treekit/tree_io.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/render_input.h"
+#include "treekit/render/render_input.h"
 
 #include <filesystem>
 #include <string>
@@ -7,11 +7,11 @@
 #include <unistd.h>
 
 #include "test_trees.h"
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
-#include "treekit/mesh_io.h"
-#include "treekit/render.h"
-#include "treekit/tree_io.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/render/render.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit {
 namespace {

@@ -6,12 +6,12 @@
 
 #include <glm/geometric.hpp>
 
-#include "treekit/camera.h"
-#include "treekit/image.h"
-#include "treekit/render.h"
-#include "treekit/tree.h"
-#include "treekit/tree_scene.h"
-#include "treekit/tubes.h"
+#include "treekit/render/camera.h"
+#include "treekit/render/image.h"
+#include "treekit/render/render.h"
+#include "treekit/tree/tree.h"
+#include "treekit/render/tree_scene.h"
+#include "treekit/mesh/tubes.h"
 
 namespace treekit::testing {
 

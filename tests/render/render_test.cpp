@@ -1,4 +1,4 @@
-#include "treekit/render.h"
+#include "treekit/render/render.h"
 
 #include <algorithm>
 #include <array>
@@ -12,9 +12,9 @@
 
 #include "render_shapes.h"
 #include "test_trees.h"
-#include "treekit/errors.h"
-#include "treekit/leaves.h"
-#include "treekit/tree_scene.h"
+#include "treekit/tree/errors.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/render/tree_scene.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/tree_scene.h"
+#include "treekit/render/tree_scene.h"
 
 #include <algorithm>
 #include <vector>
@@ -8,9 +8,9 @@
 
 #include "render_shapes.h"
 #include "test_trees.h"
-#include "treekit/pose.h"
-#include "treekit/pose_rig.h"
-#include "treekit/render.h"
+#include "treekit/tree/pose.h"
+#include "treekit/tree/pose_rig.h"
+#include "treekit/render/render.h"
 
 namespace treekit {
 namespace {

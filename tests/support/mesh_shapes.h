@@ -9,9 +9,9 @@
 
 #include <glm/geometric.hpp>
 
-#include "treekit/curve.h"
-#include "treekit/mesh.h"
-#include "treekit/tree.h"
+#include "treekit/tree/curve.h"
+#include "treekit/mesh/mesh.h"
+#include "treekit/tree/tree.h"
 
 namespace treekit::testing {
 

@@ -7,8 +7,8 @@
 
 #include <glm/geometric.hpp>
 
-#include "treekit/curve.h"
-#include "treekit/tree.h"
+#include "treekit/tree/curve.h"
+#include "treekit/tree/tree.h"
 
 namespace treekit::testing {
 

@@ -1,4 +1,4 @@
-#include "treekit/animation.h"
+#include "treekit/tree/animation.h"
 
 #include <atomic>
 #include <cstring>
@@ -11,7 +11,7 @@
 #include <tbb/global_control.h>
 
 #include "test_trees.h"
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/bend.h"
+#include "treekit/tree/bend.h"
 
 #include <cmath>
 #include <limits>

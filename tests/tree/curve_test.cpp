@@ -1,4 +1,4 @@
-#include "treekit/curve.h"
+#include "treekit/tree/curve.h"
 
 #include <cmath>
 #include <numbers>

@@ -1,7 +1,7 @@
 // Atomic outputs: exclusive, unpredictable temporaries beside the final file, symlinks never
 // written through, groups of files that appear together or not at all.
 
-#include "treekit/file_util.h"
+#include "treekit/tree/file_util.h"
 
 #include <atomic>
 #include <filesystem>
@@ -18,7 +18,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {

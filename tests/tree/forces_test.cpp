@@ -1,4 +1,4 @@
-#include "treekit/forces.h"
+#include "treekit/tree/forces.h"
 
 #include <cmath>
 #include <string>
@@ -8,9 +8,9 @@
 #include <gtest/gtest.h>
 
 #include "test_trees.h"
-#include "treekit/errors.h"
-#include "treekit/interpolation.h"
-#include "treekit/value_noise.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/interpolation.h"
+#include "treekit/tree/value_noise.h"
 
 namespace treekit {
 namespace {

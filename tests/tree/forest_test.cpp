@@ -1,4 +1,4 @@
-#include "treekit/forest.h"
+#include "treekit/tree/forest.h"
 
 #include <cstring>
 #include <filesystem>
@@ -11,8 +11,8 @@
 #include <tbb/global_control.h>
 
 #include "test_trees.h"
-#include "treekit/errors.h"
-#include "treekit/tree_io.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit {
 namespace {

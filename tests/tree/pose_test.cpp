@@ -1,4 +1,4 @@
-#include "treekit/pose.h"
+#include "treekit/tree/pose.h"
 
 #include <cmath>
 #include <cstring>
@@ -9,8 +9,8 @@
 #include <tbb/global_control.h>
 
 #include "test_trees.h"
-#include "treekit/curve.h"
-#include "treekit/validate.h"
+#include "treekit/tree/curve.h"
+#include "treekit/tree/validate.h"
 
 namespace treekit {
 namespace {

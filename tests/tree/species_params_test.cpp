@@ -1,4 +1,4 @@
-#include "treekit/species_params.h"
+#include "treekit/tree/species_params.h"
 
 #include <cmath>
 #include <filesystem>
@@ -9,7 +9,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {

@@ -1,6 +1,6 @@
-#include "treekit/tree_io.h"
-#include "treekit/species_params.h"
-#include "treekit/weber_penn.h"
+#include "treekit/tree/tree_io.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/tree/weber_penn.h"
 
 #include <cmath>
 #include <cstring>
@@ -11,9 +11,9 @@
 #include <gtest/gtest.h>
 
 #include "test_trees.h"
-#include "treekit/errors.h"
-#include "treekit/file_util.h"
-#include "treekit/validate.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/tree/validate.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/validate.h"
+#include "treekit/tree/validate.h"
 
 #include <cmath>
 #include <limits>
@@ -7,7 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "test_trees.h"
-#include "treekit/errors.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {

@@ -1,4 +1,4 @@
-#include "treekit/weber_penn.h"
+#include "treekit/tree/weber_penn.h"
 
 #include <algorithm>
 #include <atomic>
@@ -13,11 +13,11 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
-#include "treekit/curve.h"
-#include "treekit/errors.h"
-#include "treekit/progress.h"
-#include "treekit/species_params.h"
-#include "treekit/validate.h"
+#include "treekit/tree/curve.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/progress.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/tree/validate.h"
 
 namespace treekit {
 namespace {

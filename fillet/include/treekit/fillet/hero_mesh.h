@@ -1,0 +1,106 @@
+#pragma once
+// The hero mesh pipeline: the branch union voxelized with junction fillets (branch_sdf.h,
+// fillet.h), extracted with OpenVDB's volumeToMesh at adaptivity 0, cleaned into a valid
+// OpenMesh TriMesh (mesh_repair.h), decimated (decimate.h); the branches too thin for the
+// voxels stay tubes (tubes.h) whose bases are buried in the hero surface.
+//
+// Stages, each reported through `progress` and cancellable between and inside them:
+// shapes, fillets, voxelize, extract, clean, refine, decimate, twigs.
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "treekit/fillet/branch_sdf.h"
+#include "treekit/fillet/fillet.h"
+#include "treekit/mesh/mesh.h"
+#include "treekit/meshops/mesh_repair.h"
+#include "treekit/tree/progress.h"
+#include "treekit/tree/tree.h"
+
+namespace treekit {
+
+struct HeroMeshOptions {
+  BranchUnionOptions shape;   // voxel size, min_radius_voxels
+  FilletOptions fillet;       // fillet size (× child radius)
+  float band_voxels = 3.0f;
+  std::uint64_t max_voxels = 0;  // 0: bounded by physical memory
+  // Decimation: stop at target_faces and/or keep the error within max_error (metres);
+  // both 0: no decimation.
+  std::size_t target_faces = 0;
+  double max_error = 0.0;
+  // Fit the extracted surface to the exact filleted union: vertices projected onto it and
+  // edges split until every chord is within this many voxels of it (0: raw extraction).
+  float chord_tolerance_voxels = 0.01f;
+  // Tubes for the branch parts thinner than the voxel limit (false: dropped).
+  bool twigs = true;
+  float tube_tolerance = 0.002f;  // metres, as TubeOptions::tolerance
+  // Keep the narrow band in the result (for write_level_set).
+  bool keep_field = false;
+  const Progress* progress = nullptr;
+};
+
+struct HeroStage {
+  std::string name;
+  double seconds = 0.0;
+};
+
+struct HeroMeshSummary {
+  float voxel = 0.0f;
+  std::size_t shapes = 0;          // branches voxelized
+  std::size_t crossing_branches = 0;  // thick enough but crossing another: tubes
+  std::size_t stub_branches = 0;      // thick enough but too short outside the parent: tubes
+  std::size_t junctions = 0;       // junctions filleted
+  std::size_t limited_fillets = 0; // fillets reduced to keep clear of a neighbour
+  std::uint64_t estimated_voxels = 0;
+  std::size_t active_voxels = 0;
+  std::size_t bricks = 0;
+  std::size_t extracted_faces = 0;   // triangles from volumeToMesh (quads split)
+  std::size_t faces_before = 0;      // after cleaning
+  std::size_t faces_after = 0;       // after decimation
+  double decimation_error = 0.0;     // measured, metres
+  std::size_t twig_faces = 0;
+  RepairReport repair;
+  std::size_t refined_splits = 0;     // edges split to fit the surface
+  double refine_max_move = 0.0;       // largest vertex projection, metres
+  // Refinements that were checked (CGAL) and refused for self-intersecting; after two the
+  // surface stays as extracted.
+  std::size_t refine_rejected = 0;
+  // Vertices relaxed towards their neighbours because the fit crossed the surface there
+  // (smooth_where_intersecting).
+  std::size_t refine_smoothed = 0;
+  std::vector<HeroStage> stages;
+  double total_seconds() const;
+};
+
+struct HeroMesh {
+  Mesh hero;      // one closed component (positions, triangles; normals from the surface)
+  Mesh twigs;     // closed tube pieces; where one continues a voxelized branch, its rim is capped inside the hero surface
+  std::vector<std::uint32_t> twig_branch;  // per twig vertex: the branch index of its tube
+  HeroMeshSummary summary;
+  BranchUnion shapes;
+  std::vector<JunctionFillet> fillets;
+  SparseDistanceField field;  // when keep_field
+};
+
+// Throws InvalidParameter (voxel size, max_voxels), InvalidTree (nothing thick enough),
+// Cancelled.
+HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options = {});
+
+// "voxels 1.2M (voxel 0.0125 m) · faces 2.41M → 241k · error 0.004 m · shapes 0.1 s …"
+std::string summary_line(const HeroMeshSummary& summary);
+
+// Who may carry each vertex of `hero.hero` followed by `hero.twigs` (as the fillet command
+// writes them): the hero surface by the voxelized branches, each twig vertex by its tube's
+// branch. Written with the mesh (PLY), so `bind` needs no voxel options to bind it safely.
+VertexHolders hero_vertex_holders(const Tree& tree, const HeroMesh& hero);
+
+// Writes the narrow band as an OpenVDB level set grid named "hero" (atomically).
+void write_level_set(const SparseDistanceField& field, const std::filesystem::path& path);
+
+// volumeToMesh of the narrow band at adaptivity 0, quads split along their shorter
+// diagonal, wound outward (raw: not yet cleaned).
+Mesh extract_surface(const SparseDistanceField& field, const Progress* progress = nullptr);
+
+}  // namespace treekit

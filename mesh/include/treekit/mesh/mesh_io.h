@@ -1,0 +1,120 @@
+#pragma once
+// Mesh files: OBJ and PLY (read and write), GLB (write, through tinygltf).
+//
+// Readers keep the vertices shared (no welding, no splitting), fan-triangulate polygons,
+// and throw FileError("<file>:<line>: <problem>") for anything they cannot trust:
+// missing or out-of-range indices, non-numeric or non-finite values, truncated binary
+// data, unknown PLY formats. OBJ normals and UVs are indexed per corner; a vertex takes
+// those of its first corner. PLY: ascii, binary_little_endian and binary_big_endian;
+// vertex properties x y z [nx ny nz] [s t | u v | texture_u texture_v] of any scalar
+// type; faces as a list property vertex_indices or vertex_index; other elements skipped.
+//
+// Axes. treekit works in metres, Z up. OBJ's convention is Y up, so OBJ files are written
+// Y up by default ((x, y, z) -> (x, z, -y)) and say so in their first line; a reader
+// converts back: an OBJ whose first line is treekit's "... Z up ..." is read as it is, any
+// other OBJ as Y up (MeshReadOptions::obj_up overrides both). PLY has no convention and
+// stays in treekit's axes; GLB is always Y up (glTF's rule).
+//
+// Leaves. Leaf cards are open surfaces by design, so a file keeps them apart from the bark:
+// OBJ as the object "leaves" with the material "leaves", GLB as the mesh, node and material
+// "leaves"; PLY cannot mark them and refuses a scene with leaves (write OBJ or GLB, or leave
+// them out). read_mesh_parts() tells the two apart again: OBJ triangles under an object,
+// group or material named "leaves" or "leaf" (any case) are leaves.
+//
+// Writers are atomic (temporary file, then rename). OBJ keeps positions shared and gives
+// corners their own texture coordinates across a UV seam (the tube seam at u = 0) and
+// their own normals where the vertex normal cannot serve the face (split_for_render), so
+// the file stays watertight; PLY is binary little-endian with float x y z nx ny nz s t per
+// vertex plus each face's corner UVs as a `texcoord` list (continuous across the seam, read
+// by MeshLab and Blender), and, when the scene has them, the vertex holders (mesh.h) as a
+// vertex property `int branch` and an element `hero_branch` (`uint id`) that other readers
+// skip; GLB converts Z-up to glTF's Y-up, splits vertices where UVs or
+// normals must differ per corner, writes bark and leaf materials, and carries leaf
+// instances with EXT_mesh_gpu_instancing.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "treekit/mesh/leaves.h"
+#include "treekit/mesh/mesh.h"
+
+namespace treekit {
+
+enum class MeshFormat { Obj, Ply, Glb };
+// By extension (case-insensitive); throws FileError naming the path for anything else.
+MeshFormat mesh_format(const std::filesystem::path& path);
+
+// The axes an OBJ file is written in or read from.
+enum class ObjUp { Auto, Y, Z };
+
+struct MeshWriteOptions {
+  bool normals = true;  // write normals when the mesh has them
+  bool uvs = true;      // write UVs when the mesh has them
+  ObjUp obj_up = ObjUp::Y;  // OBJ only: Y (the format's convention; Auto means Y) or Z (treekit's axes)
+  // What the file holds, for the OBJ and PLY header comment (e.g. "tube mesh", "hero mesh").
+  std::string description = "mesh";
+};
+
+struct MeshReadOptions {
+  // OBJ only: Auto reads treekit's own Z-up files as they are and every other OBJ as Y up.
+  ObjUp obj_up = ObjUp::Auto;
+};
+
+
+
+// A tree's geometry for export: bark, leaves merged into one mesh, and/or leaves as
+// instances of one prototype (in prototype space, see leaves.h).
+struct MeshScene {
+  Mesh bark;
+  std::vector<std::uint32_t> bark_uv_poles;  // bark vertices with no angle around (TubeMesh::poles)
+  VertexHolders bark_holders;                // empty, or one per bark vertex (written to PLY)
+  Mesh merged_leaves;
+  Mesh leaf_prototype;
+  std::vector<LeafInstance> leaf_instances;
+  glm::vec3 bark_color{0.36f, 0.27f, 0.20f};  // sRGB
+  glm::vec3 leaf_color{0.26f, 0.45f, 0.16f};  // sRGB
+};
+
+// OBJ or PLY by extension, in treekit's axes: every triangle of the file, bark and leaves.
+Mesh read_mesh(const std::filesystem::path& path, const MeshReadOptions& options = {});
+Mesh read_obj(const std::filesystem::path& path, const MeshReadOptions& options = {});
+Mesh read_ply(const std::filesystem::path& path);
+// OBJ or PLY by extension, leaves apart from bark (see "Leaves" above); each part keeps only
+// the vertices its triangles use.
+MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptions& options = {});
+
+// OBJ, PLY or GLB by extension.
+void write_mesh(const std::filesystem::path& path, const Mesh& bark, const MeshWriteOptions& options = {});
+// OBJ gets the instances expanded into geometry after the merged leaves, as separate objects
+// "bark" and "leaves" with materials in a sibling .mtl file. PLY throws InvalidParameter for
+// a scene with leaves (it cannot mark them).
+void write_scene(const std::filesystem::path& path, const MeshScene& scene, const MeshWriteOptions& options = {});
+
+// The individual writers, for callers that already know the format.
+void write_obj(const std::filesystem::path& path, const MeshScene& scene, const MeshWriteOptions& options = {});
+void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& options = {});
+void write_glb(const std::filesystem::path& path, const MeshScene& scene, const MeshWriteOptions& options = {});
+
+// The GLB bytes write_glb writes.
+std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions& options = {});
+
+// A render mesh: vertices duplicated where a corner needs its own UV or normal.
+//  - UVs interpolate continuously: corners of triangles that span the u = 0 seam get u + 1,
+//    and each pole (a vertex with no angle around, e.g. a cap centre) gets, per triangle,
+//    the mean u of the triangle's other corners.
+//  - A corner whose vertex normal is missing, zero or more than 60 degrees off its face
+//    (the apex of a tip cone: its normal along the axis is nearly perpendicular to every
+//    face around it) gets the normalised mean of the triangle's other two vertex normals,
+//    or the face normal where those do not serve either.
+// Vertices no triangle uses are dropped. Positions become duplicated (no longer watertight
+// by index); `source[v]` is the input vertex that output vertex v copies.
+struct RenderMesh {
+  Mesh mesh;
+  std::vector<std::uint32_t> source;
+};
+RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles = {});
+
+}  // namespace treekit

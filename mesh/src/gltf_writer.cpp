@@ -1,0 +1,109 @@
+// GLB export through tinygltf (Debian's libtinygltf, linked as a shared library).
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <tiny_gltf.h>
+
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/mesh/mesh_io.h"
+
+#include "treekit/mesh/gltf_builder.h"
+
+namespace treekit {
+namespace {
+
+using gltf::to_y_up;
+
+const glm::quat kToYUp = glm::angleAxis(-0.5f * 3.14159265358979f, glm::vec3(1, 0, 0));
+
+// A mesh whose positions and normals are already in glTF space.
+int add_mesh(gltf::Builder& b, const std::string& name, const Mesh& m, int material, const MeshWriteOptions& options) {
+  tinygltf::Primitive prim;
+  prim.mode = TINYGLTF_MODE_TRIANGLES;
+  prim.material = material;
+  prim.attributes["POSITION"] = b.vec3(m.positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+  if (options.normals && !m.normals.empty()) {
+    std::vector<glm::vec3> unit(m.normals.size());
+    for (std::size_t i = 0; i < unit.size(); ++i) {
+      const float len = glm::length(m.normals[i]);
+      unit[i] = len > 0.0f && std::isfinite(len) ? m.normals[i] / len : glm::vec3(0, 1, 0);
+    }
+    prim.attributes["NORMAL"] = b.vec3(unit, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+  }
+  if (options.uvs && !m.uvs.empty()) prim.attributes["TEXCOORD_0"] = b.uvs(m.uvs);
+  prim.indices = b.indices(m.triangles);
+  tinygltf::Mesh mesh;
+  mesh.name = name;
+  mesh.primitives.push_back(prim);
+  b.model().meshes.push_back(mesh);
+  return static_cast<int>(b.model().meshes.size() - 1);
+}
+
+// A root node of the scene showing `mesh`.
+tinygltf::Node& add_scene_node(gltf::Builder& b, const std::string& name, int mesh) {
+  tinygltf::Node n;
+  n.name = name;
+  n.mesh = mesh;
+  const int index = b.node(std::move(n));
+  b.model().scenes[0].nodes.push_back(index);
+  return b.model().nodes.back();
+}
+
+Mesh to_y_up(const Mesh& m) {
+  Mesh out = m;
+  for (glm::vec3& p : out.positions) p = to_y_up(p);
+  for (glm::vec3& n : out.normals) n = to_y_up(n);
+  return out;
+}
+
+}  // namespace
+
+std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions& options) {
+  gltf::Builder b;
+  const int bark_material = b.material("bark", scene.bark_color, 0.9, false);
+  const bool leaves = !scene.merged_leaves.empty() || (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty());
+  const int leaf_material = leaves ? b.material("leaves", scene.leaf_color, 0.7, true) : -1;
+  if (!scene.bark.empty())
+    add_scene_node(b, "bark",
+                   add_mesh(b, "bark", to_y_up(split_for_render(scene.bark, scene.bark_uv_poles).mesh), bark_material, options));
+  if (!scene.merged_leaves.empty())
+    add_scene_node(b, "leaves", add_mesh(b, "leaves", to_y_up(scene.merged_leaves), leaf_material, options));
+  if (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty()) {
+    // The prototype stays in its own space; each instance maps it into Y-up world space:
+    // world' = C p + (C R) s v, C the Z-up to Y-up rotation.
+    const int prototype = add_mesh(b, "leaves", scene.leaf_prototype, leaf_material, options);
+    const std::size_t n = scene.leaf_instances.size();
+    std::vector<glm::vec3> translation(n), scale(n);
+    std::vector<glm::vec4> rotation(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const LeafInstance& inst = scene.leaf_instances[i];
+      translation[i] = to_y_up(inst.position);
+      const glm::quat q = glm::normalize(kToYUp * inst.rotation);
+      rotation[i] = {q.x, q.y, q.z, q.w};
+      scale[i] = glm::vec3(inst.scale);
+    }
+    tinygltf::Node& instances = add_scene_node(b, "leaves", prototype);
+    tinygltf::Value::Object attributes;
+    attributes["TRANSLATION"] = tinygltf::Value(b.vec3(translation, 0, false));
+    attributes["ROTATION"] = tinygltf::Value(b.data(rotation, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, 0));
+    attributes["SCALE"] = tinygltf::Value(b.vec3(scale, 0, false));
+    tinygltf::Value::Object extension;
+    extension["attributes"] = tinygltf::Value(attributes);
+    instances.extensions["EXT_mesh_gpu_instancing"] = tinygltf::Value(extension);
+    b.model().extensionsUsed.push_back("EXT_mesh_gpu_instancing");
+  }
+  return b.encode_glb("scene");
+}
+
+void write_glb(const std::filesystem::path& path, const MeshScene& scene, const MeshWriteOptions& options) {
+  write_file_atomically(path, encode_glb(scene, options));
+}
+
+}  // namespace treekit

@@ -1,0 +1,919 @@
+#include "treekit/mesh/mesh_io.h"
+
+#include <algorithm>
+#include <bit>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <string>
+#include <string_view>
+#include <map>
+#include <numeric>
+#include <tuple>
+
+#include <glm/geometric.hpp>
+
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+
+namespace treekit {
+namespace {
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+[[noreturn]] void fail(const std::filesystem::path& path, std::size_t line, const std::string& what) {
+  throw FileError(path.string() + (line ? ":" + std::to_string(line) : std::string()) + ": " + what);
+}
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+// Splits on blanks.
+std::vector<std::string_view> tokens(std::string_view s) {
+  std::vector<std::string_view> out;
+  std::size_t i = 0;
+  while (i < s.size()) {
+    while (i < s.size() && (s[i] == ' ' || s[i] == '\t' || s[i] == '\r')) ++i;
+    const std::size_t start = i;
+    while (i < s.size() && s[i] != ' ' && s[i] != '\t' && s[i] != '\r') ++i;
+    if (i > start) out.push_back(s.substr(start, i - start));
+  }
+  return out;
+}
+
+template <typename T>
+bool parse_number(std::string_view s, T& value) {
+  const char* end = s.data() + s.size();
+  const char* begin = s.data();
+  if (begin != end && *begin == '+') ++begin;
+  const auto r = std::from_chars(begin, end, value);
+  return r.ec == std::errc() && r.ptr == end;
+}
+
+float parse_float(std::string_view s, const std::filesystem::path& path, std::size_t line) {
+  double v = 0.0;
+  if (!parse_number(s, v)) fail(path, line, "'" + std::string(s) + "' is not a number");
+  if (!std::isfinite(v) || std::abs(v) > 3.0e38) fail(path, line, "value '" + std::string(s) + "' is not finite");
+  return static_cast<float>(v);
+}
+
+// A value read as an index, for a message: NaN, infinite or fractional values as they are.
+std::string index_text(double v) {
+  if (v == std::floor(v) && std::abs(v) < 9.0e15) return std::to_string(static_cast<long long>(v));
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+// ---------------------------------------------------------------- OBJ
+
+// Resolves a 1-based (or negative, relative) OBJ index against `count` entries.
+std::uint32_t obj_index(std::string_view s, std::size_t count, const char* what, const std::filesystem::path& path,
+                        std::size_t line) {
+  long long i = 0;
+  if (!parse_number(s, i)) fail(path, line, std::string("bad ") + what + " index '" + std::string(s) + "'");
+  const long long resolved = i < 0 ? static_cast<long long>(count) + i : i - 1;
+  if (i == 0 || resolved < 0 || resolved >= static_cast<long long>(count))
+    fail(path, line, std::string(what) + " index " + std::to_string(i) + " out of range (" + std::to_string(count) + " defined)");
+  return static_cast<std::uint32_t>(resolved);
+}
+
+void append_text(std::string& out, float v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  out.append(buf, r.ptr);
+}
+
+void append_text(std::string& out, std::uint32_t v) {
+  char buf[16];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  out.append(buf, r.ptr);
+}
+
+// ---------------------------------------------------------------- PLY
+
+enum class PlyType { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64 };
+
+std::size_t ply_size(PlyType t) {
+  switch (t) {
+    case PlyType::Int8: case PlyType::UInt8: return 1;
+    case PlyType::Int16: case PlyType::UInt16: return 2;
+    case PlyType::Int32: case PlyType::UInt32: case PlyType::Float32: return 4;
+    case PlyType::Float64: return 8;
+  }
+  return 0;
+}
+
+bool ply_type(std::string_view s, PlyType& t) {
+  static const std::pair<std::string_view, PlyType> names[] = {
+      {"char", PlyType::Int8},     {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
+      {"uint8", PlyType::UInt8},   {"short", PlyType::Int16},     {"int16", PlyType::Int16},
+      {"ushort", PlyType::UInt16}, {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
+      {"int32", PlyType::Int32},   {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
+      {"float", PlyType::Float32}, {"float32", PlyType::Float32}, {"double", PlyType::Float64},
+      {"float64", PlyType::Float64}};
+  for (const auto& [name, type] : names)
+    if (s == name) {
+      t = type;
+      return true;
+    }
+  return false;
+}
+
+struct PlyProperty {
+  std::string name;
+  PlyType type = PlyType::Float32;
+  bool is_list = false;
+  PlyType count_type = PlyType::UInt8;
+};
+
+struct PlyElement {
+  std::string name;
+  std::size_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+enum class PlyFormat { Ascii, BinaryLittle, BinaryBig };
+
+// Reads scalars from the body of a PLY file in any of its formats.
+class PlyBody {
+ public:
+  PlyBody(std::string_view data, PlyFormat format, const std::filesystem::path& path, std::size_t first_line)
+      : data_(data), format_(format), path_(path), line_(first_line) {}
+
+  double read(PlyType type) {
+    if (format_ == PlyFormat::Ascii) return read_ascii(type);
+    const std::size_t n = ply_size(type);
+    if (pos_ + n > data_.size()) fail(path_, 0, "binary data ends early (truncated file)");
+    unsigned char b[8];
+    std::memcpy(b, data_.data() + pos_, n);
+    pos_ += n;
+    const bool swap = (format_ == PlyFormat::BinaryBig) == (std::endian::native == std::endian::little);
+    if (swap) std::reverse(b, b + n);
+    switch (type) {
+      case PlyType::Int8: { std::int8_t v; std::memcpy(&v, b, 1); return v; }
+      case PlyType::UInt8: return b[0];
+      case PlyType::Int16: { std::int16_t v; std::memcpy(&v, b, 2); return v; }
+      case PlyType::UInt16: { std::uint16_t v; std::memcpy(&v, b, 2); return v; }
+      case PlyType::Int32: { std::int32_t v; std::memcpy(&v, b, 4); return v; }
+      case PlyType::UInt32: { std::uint32_t v; std::memcpy(&v, b, 4); return v; }
+      case PlyType::Float32: { float v; std::memcpy(&v, b, 4); return v; }
+      case PlyType::Float64: { double v; std::memcpy(&v, b, 8); return v; }
+    }
+    return 0.0;
+  }
+  std::size_t remaining_bytes() const { return data_.size() - pos_; }
+  std::size_t line() const { return format_ == PlyFormat::Ascii ? line_ : 0; }
+
+ private:
+  double read_ascii(PlyType type) {
+    while (pos_ < data_.size() && std::isspace(static_cast<unsigned char>(data_[pos_]))) {
+      if (data_[pos_] == '\n') ++line_;
+      ++pos_;
+    }
+    if (pos_ >= data_.size()) fail(path_, line_, "data ends early (truncated file)");
+    const std::size_t start = pos_;
+    while (pos_ < data_.size() && !std::isspace(static_cast<unsigned char>(data_[pos_]))) ++pos_;
+    const std::string_view token = data_.substr(start, pos_ - start);
+    double v = 0.0;
+    if (!parse_number(token, v)) fail(path_, line_, "'" + std::string(token) + "' is not a number");
+    if (type != PlyType::Float32 && type != PlyType::Float64 && v != std::floor(v))
+      fail(path_, line_, "'" + std::string(token) + "' is not an integer");
+    return v;
+  }
+  std::string_view data_;
+  PlyFormat format_;
+  const std::filesystem::path& path_;
+  std::size_t line_;
+  std::size_t pos_ = 0;
+};
+
+// UVs per triangle corner: across the seam the corners below u = 0.5 move to u + 1, and
+// poles (cap centres, apices: no angle around the axis) take the mean u of the other
+// corners, so interpolation inside every triangle is continuous. `changed` marks corners
+// whose UV differs from their vertex's.
+struct CornerUvs {
+  std::vector<glm::vec2> uv;  // 3 per triangle
+  std::vector<char> changed;
+};
+
+CornerUvs corner_uvs(const Mesh& m, const std::vector<std::uint32_t>& poles) {
+  std::vector<char> is_pole(m.positions.size(), 0);
+  for (std::uint32_t p : poles)
+    if (p < is_pole.size()) is_pole[p] = 1;
+  CornerUvs c;
+  c.uv.resize(3 * m.triangles.size());
+  c.changed.assign(3 * m.triangles.size(), 0);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+    float lo = 2.0f, hi = -2.0f;
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t v = m.triangles[t][k];
+      c.uv[3 * t + k] = m.uvs[v];
+      if (is_pole[v]) continue;
+      lo = std::min(lo, m.uvs[v].x);
+      hi = std::max(hi, m.uvs[v].x);
+    }
+    float sum = 0.0f;
+    int count = 0;
+    for (int k = 0; k < 3; ++k) {
+      glm::vec2& uv = c.uv[3 * t + k];
+      if (is_pole[m.triangles[t][k]]) continue;
+      if (hi - lo > 0.5f && uv.x < 0.5f) {
+        uv.x += 1.0f;
+        c.changed[3 * t + k] = 1;
+      }
+      sum += uv.x;
+      ++count;
+    }
+    for (int k = 0; k < 3; ++k)
+      if (is_pole[m.triangles[t][k]] && count > 0) {
+        c.uv[3 * t + k].x = sum / float(count);
+        c.changed[3 * t + k] = c.uv[3 * t + k] != m.uvs[m.triangles[t][k]];
+      }
+  }
+  return c;
+}
+
+// Normals per triangle corner: the vertex normal where it serves the face, else (a tip
+// cone's apex, a missing or zero normal) the mean of the triangle's other two vertex
+// normals, else the face normal. `changed` marks corners whose normal differs from their
+// vertex's.
+struct CornerNormals {
+  std::vector<glm::vec3> normal;  // 3 per triangle
+  std::vector<char> changed;
+};
+
+constexpr float kCornerNormalCos = 0.5f;  // 60 degrees
+constexpr float kMeanNormalCos = 0.9f;    // 26 degrees
+
+glm::vec3 unit_or_zero(glm::vec3 v) {
+  const float len = glm::length(v);
+  return len > 0.0f && std::isfinite(len) ? v / len : glm::vec3(0.0f);
+}
+
+CornerNormals corner_normals(const Mesh& m) {
+  CornerNormals c;
+  c.normal.resize(3 * m.triangles.size());
+  c.changed.assign(3 * m.triangles.size(), 0);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+    const glm::uvec3 tri = m.triangles[t];
+    const glm::vec3 face = unit_or_zero(
+        glm::cross(m.positions[tri[1]] - m.positions[tri[0]], m.positions[tri[2]] - m.positions[tri[0]]));
+    glm::vec3 vn[3];
+    for (int k = 0; k < 3; ++k) vn[k] = unit_or_zero(m.normals[tri[k]]);
+    for (int k = 0; k < 3; ++k) {
+      c.normal[3 * t + k] = m.normals[tri[k]];
+      if (face == glm::vec3(0.0f) || glm::dot(vn[k], face) >= kCornerNormalCos) continue;
+      // The other corners' mean keeps a cone's tip smooth; where it is far from the face
+      // (the rim of a flat cap with smooth side normals), the face itself.
+      glm::vec3 n = unit_or_zero(vn[(k + 1) % 3] + vn[(k + 2) % 3]);
+      if (glm::dot(n, face) < kMeanNormalCos) n = face;
+      c.normal[3 * t + k] = n;
+      c.changed[3 * t + k] = 1;
+    }
+  }
+  return c;
+}
+
+// OBJ attribute indices per triangle corner: a corner keeps its vertex's entry unless
+// `changed` says it needs its own value, which is appended to `values` once per distinct
+// key(vertex, value).
+template <class Value, class Key>
+std::vector<glm::uvec3> corner_indices(const Mesh& m, const std::vector<char>& changed,
+                                       const std::vector<Value>& corner_values, std::vector<Value>& values, Key key) {
+  std::map<std::tuple<std::uint32_t, float, float, float>, std::uint32_t> extra;
+  std::vector<glm::uvec3> out;
+  out.reserve(m.triangles.size());
+  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+    glm::uvec3 corner = m.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      if (!changed[3 * t + k]) continue;
+      const Value& value = corner_values[3 * t + k];
+      auto [it, inserted] = extra.try_emplace(key(corner[k], value), static_cast<std::uint32_t>(values.size()));
+      if (inserted) values.push_back(value);
+      corner[k] = it->second;
+    }
+    out.push_back(corner);
+  }
+  return out;
+}
+
+// Z up (treekit) to Y up (OBJ's convention) and back: -90 and +90 degrees about x.
+glm::vec3 z_up_to_y_up(glm::vec3 v) { return {v.x, v.z, -v.y}; }
+glm::vec3 y_up_to_z_up(glm::vec3 v) { return {v.x, -v.z, v.y}; }
+
+bool is_leaf_name(std::string_view name) {
+  const std::string n = lower(std::string(trim(name)));
+  return n == "leaves" || n == "leaf";
+}
+
+// The triangles of `m` that `keep` selects, with only the vertices they use (in their order).
+Mesh select_triangles(const Mesh& m, const std::vector<char>& keep, bool value) {
+  std::vector<std::uint32_t> index(m.positions.size(), UINT32_MAX);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    if (bool(keep[t]) == value)
+      for (int k = 0; k < 3; ++k) index[m.triangles[t][k]] = 0;
+  Mesh out;
+  for (std::size_t v = 0; v < m.positions.size(); ++v) {
+    if (index[v] == UINT32_MAX) continue;
+    index[v] = static_cast<std::uint32_t>(out.positions.size());
+    out.positions.push_back(m.positions[v]);
+    if (!m.normals.empty()) out.normals.push_back(m.normals[v]);
+    if (!m.uvs.empty()) out.uvs.push_back(m.uvs[v]);
+  }
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    if (bool(keep[t]) == value)
+      out.triangles.emplace_back(index[m.triangles[t][0]], index[m.triangles[t][1]], index[m.triangles[t][2]]);
+  return out;
+}
+
+template <typename T>
+void put(std::string& out, T v) {
+  static_assert(std::endian::native == std::endian::little, "PLY writer assumes a little-endian host");
+  char b[sizeof(T)];
+  std::memcpy(b, &v, sizeof(T));
+  out.append(b, sizeof(T));
+}
+
+}  // namespace
+
+MeshFormat mesh_format(const std::filesystem::path& path) {
+  const std::string ext = lower(path.extension().string());
+  if (ext == ".obj") return MeshFormat::Obj;
+  if (ext == ".ply") return MeshFormat::Ply;
+  if (ext == ".glb") return MeshFormat::Glb;
+  throw FileError(path.string() + ": unknown mesh format '" + ext + "' (expected .obj, .ply or .glb)");
+}
+
+namespace {
+
+// An OBJ file in treekit's axes; `leaf`, when given, gets a flag per triangle.
+Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions& options, std::vector<char>* leaf) {
+  const std::string text = read_file_text(path);
+  if (text.find('\0') != std::string::npos) fail(path, 0, "not a text file (OBJ expected)");
+  Mesh mesh;
+  std::vector<glm::vec2> uvs;
+  std::vector<glm::vec3> normals;
+  std::vector<std::int64_t> uv_of, normal_of;  // per position: index into uvs / normals, or -1
+  bool any_uv = false, any_normal = false;
+  std::size_t line_number = 0;
+  std::size_t pos = 0;
+  std::vector<std::uint32_t> corner_v;
+  std::vector<std::int64_t> corner_t, corner_n;
+  bool leaf_object = false, leaf_group = false, leaf_material = false;
+  std::vector<std::pair<std::uint32_t, std::int64_t>> uv_corners, normal_corners;  // (vertex, index) per corner
+  const std::string_view first_line = std::string_view(text).substr(0, text.find('\n'));
+  const bool z_up = options.obj_up == ObjUp::Z ||
+                    (options.obj_up == ObjUp::Auto && first_line.starts_with("# treekit") &&
+                     first_line.find("Z up") != std::string_view::npos);
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    std::string_view line = trim(std::string_view(text).substr(pos, end - pos));
+    pos = end + 1;
+    ++line_number;
+    if (const std::size_t hash = line.find('#'); hash != std::string_view::npos) line = trim(line.substr(0, hash));
+    if (line.empty()) continue;
+    const std::vector<std::string_view> t = tokens(line);
+    const std::string_view key = t[0];
+    if (key == "v") {
+      if (t.size() < 4) fail(path, line_number, "vertex needs three coordinates");
+      mesh.positions.emplace_back(parse_float(t[1], path, line_number), parse_float(t[2], path, line_number),
+                                  parse_float(t[3], path, line_number));
+      uv_of.push_back(-1);
+      normal_of.push_back(-1);
+    } else if (key == "vt") {
+      if (t.size() < 2) fail(path, line_number, "texture coordinate needs a value");
+      uvs.emplace_back(parse_float(t[1], path, line_number), t.size() > 2 ? parse_float(t[2], path, line_number) : 0.0f);
+    } else if (key == "vn") {
+      if (t.size() < 4) fail(path, line_number, "normal needs three coordinates");
+      normals.emplace_back(parse_float(t[1], path, line_number), parse_float(t[2], path, line_number),
+                           parse_float(t[3], path, line_number));
+    } else if (key == "f") {
+      if (t.size() < 4) fail(path, line_number, "face needs at least three vertices");
+      corner_v.clear();
+      corner_t.clear();
+      corner_n.clear();
+      for (std::size_t k = 1; k < t.size(); ++k) {
+        const std::string_view c = t[k];
+        const std::size_t s1 = c.find('/');
+        const std::string_view vs = c.substr(0, s1);
+        corner_v.push_back(obj_index(vs, mesh.positions.size(), "vertex", path, line_number));
+        std::int64_t ti = -1, ni = -1;
+        if (s1 != std::string_view::npos) {
+          const std::string_view rest = c.substr(s1 + 1);
+          const std::size_t s2 = rest.find('/');
+          const std::string_view ts = rest.substr(0, s2);
+          if (!ts.empty()) ti = obj_index(ts, uvs.size(), "texture coordinate", path, line_number);
+          if (s2 != std::string_view::npos && s2 + 1 < rest.size())
+            ni = obj_index(rest.substr(s2 + 1), normals.size(), "normal", path, line_number);
+        }
+        corner_t.push_back(ti);
+        corner_n.push_back(ni);
+      }
+      for (std::size_t k = 0; k < corner_v.size(); ++k) {
+        const std::uint32_t v = corner_v[k];
+        if (corner_t[k] >= 0) uv_corners.emplace_back(v, corner_t[k]);
+        if (corner_n[k] >= 0) normal_corners.emplace_back(v, corner_n[k]);
+      }
+      for (std::size_t k = 1; k + 1 < corner_v.size(); ++k) {
+        mesh.triangles.emplace_back(corner_v[0], corner_v[k], corner_v[k + 1]);
+        if (leaf) leaf->push_back(leaf_object || leaf_group || leaf_material);
+      }
+    } else if (key == "o") {
+      leaf_object = t.size() > 1 && is_leaf_name(line.substr(1));
+      leaf_group = false;
+    } else if (key == "g") {
+      leaf_group = false;
+      for (std::size_t k = 1; k < t.size(); ++k) leaf_group = leaf_group || is_leaf_name(t[k]);
+    } else if (key == "usemtl") {
+      leaf_material = t.size() > 1 && is_leaf_name(line.substr(6));
+    } else if (key == "vp" || key == "s" || key == "mtllib" ||
+               key == "l" || key == "p" || key == "cstype" || key == "deg" || key == "curv" || key == "parm" ||
+               key == "end") {
+      continue;
+    } else {
+      fail(path, line_number, "unknown OBJ statement '" + std::string(key) + "'");
+    }
+  }
+  if (mesh.positions.empty()) fail(path, 0, "no vertices (not an OBJ mesh)");
+  // A vertex takes the UV and normal most of its corners use (ties: the lowest index), so a
+  // corner given its own (across a seam, at a cone's apex) does not speak for the vertex.
+  auto most_used = [](std::vector<std::pair<std::uint32_t, std::int64_t>>& corners, std::vector<std::int64_t>& of) {
+    std::sort(corners.begin(), corners.end());
+    std::vector<std::size_t> best_count(of.size(), 0);
+    for (std::size_t i = 0; i < corners.size();) {
+      std::size_t j = i;
+      while (j < corners.size() && corners[j] == corners[i]) ++j;
+      const std::uint32_t v = corners[i].first;
+      if (j - i > best_count[v]) best_count[v] = j - i, of[v] = corners[i].second;
+      i = j;
+    }
+    return !corners.empty();
+  };
+  any_uv = most_used(uv_corners, uv_of);
+  any_normal = most_used(normal_corners, normal_of);
+  if (any_uv) {
+    mesh.uvs.resize(mesh.positions.size(), glm::vec2(0.0f));
+    for (std::size_t v = 0; v < mesh.positions.size(); ++v)
+      if (uv_of[v] >= 0) mesh.uvs[v] = uvs[static_cast<std::size_t>(uv_of[v])];
+  }
+  if (!z_up) {
+    for (glm::vec3& p : mesh.positions) p = y_up_to_z_up(p);
+    for (glm::vec3& n : normals) n = y_up_to_z_up(n);
+  }
+  if (any_normal) {
+    mesh.normals.resize(mesh.positions.size(), glm::vec3(0, 0, 1));
+    for (std::size_t v = 0; v < mesh.positions.size(); ++v)
+      if (normal_of[v] >= 0) mesh.normals[v] = normals[static_cast<std::size_t>(normal_of[v])];
+  }
+  return mesh;
+}
+
+}  // namespace
+
+Mesh read_mesh(const std::filesystem::path& path, const MeshReadOptions& options) {
+  switch (mesh_format(path)) {
+    case MeshFormat::Obj: return read_obj(path, options);
+    case MeshFormat::Ply: return read_ply(path);
+    case MeshFormat::Glb: break;
+  }
+  throw FileError(path.string() + ": reading GLB is not supported (read OBJ or PLY)");
+}
+
+Mesh read_obj(const std::filesystem::path& path, const MeshReadOptions& options) {
+  return read_obj_triangles(path, options, nullptr);
+}
+
+namespace {
+Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* holders);
+}  // namespace
+
+MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptions& options) {
+  MeshParts parts;
+  if (mesh_format(path) == MeshFormat::Ply) {
+    parts.bark = read_ply_with_holders(path, &parts.bark_holders);
+    return parts;
+  }
+  if (mesh_format(path) != MeshFormat::Obj) {
+    parts.bark = read_mesh(path, options);
+    return parts;
+  }
+  std::vector<char> leaf;
+  const Mesh all = read_obj_triangles(path, options, &leaf);
+  if (std::find(leaf.begin(), leaf.end(), 1) == leaf.end()) {
+    parts.bark = all;
+    return parts;
+  }
+  parts.bark = select_triangles(all, leaf, false);
+  parts.leaves = select_triangles(all, leaf, true);
+  return parts;
+}
+
+namespace {
+
+Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* holders) {
+  ReadFileOptions options;  // a foreign file is named before it is read whole
+  options.magic = "ply";
+  options.magic_error = "not a PLY file (no 'ply' magic line)";
+  const std::string text = read_file_text(path, options);
+  if (text.rfind("ply", 0) != 0 || (text.size() > 3 && text[3] != '\n' && text[3] != '\r'))
+    fail(path, 1, "not a PLY file (no 'ply' magic line)");
+  const std::size_t header_end = text.find("end_header");
+  if (header_end == std::string::npos) fail(path, 0, "PLY header has no end_header");
+  std::size_t body_start = text.find('\n', header_end);
+  if (body_start == std::string::npos) body_start = text.size();
+  else ++body_start;
+
+  PlyFormat format = PlyFormat::Ascii;
+  bool has_format = false;
+  std::vector<PlyElement> elements;
+  std::size_t line_number = 0;
+  std::size_t pos = 0;
+  while (pos < header_end) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();  // end_header on the last, unterminated line
+    const std::string_view line = trim(std::string_view(text).substr(pos, end - pos));
+    pos = end + 1;
+    ++line_number;
+    const std::vector<std::string_view> t = tokens(line);
+    if (t.empty() || t[0] == "ply" || t[0] == "comment" || t[0] == "obj_info") continue;
+    if (t[0] == "format") {
+      if (t.size() < 3) fail(path, line_number, "format line needs a format and a version");
+      if (t[1] == "ascii") format = PlyFormat::Ascii;
+      else if (t[1] == "binary_little_endian") format = PlyFormat::BinaryLittle;
+      else if (t[1] == "binary_big_endian") format = PlyFormat::BinaryBig;
+      else fail(path, line_number, "unknown PLY format '" + std::string(t[1]) + "'");
+      if (t[2] != "1.0") fail(path, line_number, "unsupported PLY version '" + std::string(t[2]) + "'");
+      has_format = true;
+    } else if (t[0] == "element") {
+      if (t.size() != 3) fail(path, line_number, "element line needs a name and a count");
+      PlyElement e;
+      e.name = t[1];
+      unsigned long long count = 0;
+      if (!parse_number(t[2], count)) fail(path, line_number, "bad element count '" + std::string(t[2]) + "'");
+      e.count = static_cast<std::size_t>(count);
+      elements.push_back(std::move(e));
+    } else if (t[0] == "property") {
+      if (elements.empty()) fail(path, line_number, "property before any element");
+      PlyProperty p;
+      if (t.size() == 5 && t[1] == "list") {
+        p.is_list = true;
+        if (!ply_type(t[2], p.count_type) || !ply_type(t[3], p.type))
+          fail(path, line_number, "unknown list property types");
+        p.name = t[4];
+      } else if (t.size() == 3) {
+        if (!ply_type(t[1], p.type)) fail(path, line_number, "unknown property type '" + std::string(t[1]) + "'");
+        p.name = t[2];
+      } else {
+        fail(path, line_number, "malformed property line");
+      }
+      elements.back().properties.push_back(std::move(p));
+    } else {
+      fail(path, line_number, "unknown header line '" + std::string(t[0]) + "'");
+    }
+  }
+  if (!has_format) fail(path, 0, "PLY header has no format line");
+
+  PlyBody body(std::string_view(text).substr(body_start), format, path, line_number + 2);
+  Mesh mesh;
+  bool have_vertices = false;
+  for (const PlyElement& e : elements) {
+    // Refuse counts the data cannot hold before allocating for them.
+    std::size_t min_bytes = 0;
+    for (const PlyProperty& p : e.properties) min_bytes += p.is_list ? ply_size(p.count_type) : ply_size(p.type);
+    const std::size_t per_item = format == PlyFormat::Ascii ? std::max<std::size_t>(1, 2 * e.properties.size()) : min_bytes;
+    if (per_item > 0 && e.count > body.remaining_bytes() / per_item + 1)
+      fail(path, 0, "element '" + e.name + "' claims " + std::to_string(e.count) + " items, more than the file holds");
+    if (e.name == "vertex") {
+      // One vertex list: a second would replace the positions the faces and holders index.
+      if (have_vertices) fail(path, 0, "PLY file has more than one vertex element");
+      int x = -1, y = -1, z = -1, nx = -1, ny = -1, nz = -1, s = -1, tt = -1, holder = -1;
+      for (std::size_t k = 0; k < e.properties.size(); ++k) {
+        const std::string& n = e.properties[k].name;
+        const int i = static_cast<int>(k);
+        if (e.properties[k].is_list) continue;
+        if (n == "x") x = i;
+        else if (n == "y") y = i;
+        else if (n == "z") z = i;
+        else if (n == "nx") nx = i;
+        else if (n == "ny") ny = i;
+        else if (n == "nz") nz = i;
+        else if (n == "s" || n == "u" || n == "texture_u") s = i;
+        else if (n == "t" || n == "v" || n == "texture_v") tt = i;
+        else if (n == "branch") holder = i;
+      }
+      if (x < 0 || y < 0 || z < 0) fail(path, 0, "vertex element lacks x, y or z");
+      const bool normals = nx >= 0 && ny >= 0 && nz >= 0, uvs = s >= 0 && tt >= 0;
+      mesh.positions.resize(e.count);
+      if (normals) mesh.normals.resize(e.count);
+      if (uvs) mesh.uvs.resize(e.count);
+      if (holders && holder >= 0) holders->branch.resize(e.count);
+      std::vector<double> values(e.properties.size());
+      for (std::size_t v = 0; v < e.count; ++v) {
+        for (std::size_t k = 0; k < e.properties.size(); ++k) {
+          const PlyProperty& p = e.properties[k];
+          if (p.is_list) {
+            const double n = body.read(p.count_type);
+            for (double j = 0; j < n; ++j) body.read(p.type);
+            continue;
+          }
+          values[k] = body.read(p.type);
+          if (!std::isfinite(values[k]) || std::abs(values[k]) > 3.0e38)
+            fail(path, body.line(), "vertex " + std::to_string(v) + " has a non-finite " + p.name);
+        }
+        mesh.positions[v] = glm::vec3(values[x], values[y], values[z]);
+        if (normals) mesh.normals[v] = glm::vec3(values[nx], values[ny], values[nz]);
+        if (uvs) mesh.uvs[v] = glm::vec2(values[s], values[tt]);
+        if (holders && holder >= 0) {
+          const double b = values[holder];
+          if (b != std::floor(b) || b < -1.0 || b > 2147483647.0)
+            fail(path, body.line(), "vertex " + std::to_string(v) + " has branch " + std::to_string(b) +
+                                        " (a branch id or -1 expected)");
+          holders->branch[v] = static_cast<std::int32_t>(b);
+        }
+      }
+      have_vertices = true;
+    } else if (e.name == "face") {
+      if (!have_vertices) fail(path, 0, "face element before the vertex element");
+      int list = -1;
+      for (std::size_t k = 0; k < e.properties.size(); ++k)
+        if (e.properties[k].is_list && (e.properties[k].name == "vertex_indices" || e.properties[k].name == "vertex_index"))
+          list = static_cast<int>(k);
+      if (list < 0) fail(path, 0, "face element has no vertex_indices list");
+      mesh.triangles.reserve(e.count);
+      std::vector<std::uint32_t> corners;
+      for (std::size_t f = 0; f < e.count; ++f) {
+        for (std::size_t k = 0; k < e.properties.size(); ++k) {
+          const PlyProperty& p = e.properties[k];
+          if (!p.is_list) {
+            body.read(p.type);
+            continue;
+          }
+          const double n = body.read(p.count_type);
+          if (static_cast<int>(k) != list) {
+            for (double j = 0; j < n; ++j) body.read(p.type);
+            continue;
+          }
+          if (!(n >= 3 && n <= 1e6))  // NaN too (a float count type)
+            fail(path, body.line(), "face " + std::to_string(f) + " has " + index_text(n) + " vertices");
+          corners.clear();
+          for (double j = 0; j < n; ++j) {
+            const double idx = body.read(p.type);
+            // Written so that NaN (a float index type) fails too; fractions are no index either.
+            if (!(idx >= 0 && idx < double(mesh.positions.size()) && idx == std::floor(idx)))
+              fail(path, body.line(), "face " + std::to_string(f) + " uses vertex " + index_text(idx) + " of " +
+                                          std::to_string(mesh.positions.size()));
+            corners.push_back(static_cast<std::uint32_t>(idx));
+          }
+          for (std::size_t j = 1; j + 1 < corners.size(); ++j) mesh.triangles.emplace_back(corners[0], corners[j], corners[j + 1]);
+        }
+      }
+    } else if (e.name == "hero_branch" && holders && e.properties.size() == 1 && !e.properties[0].is_list) {
+      for (std::size_t i = 0; i < e.count; ++i) {
+        const double id = body.read(e.properties[0].type);
+        if (id != std::floor(id) || id < 0.0 || id > 4294967295.0)
+          fail(path, body.line(), "hero_branch " + std::to_string(i) + " is not a branch id");
+        holders->hero_branches.push_back(static_cast<std::uint32_t>(id));
+      }
+    } else if (!e.properties.empty()) {  // items without properties take no bytes: nothing to skip
+      for (std::size_t i = 0; i < e.count; ++i)
+        for (const PlyProperty& p : e.properties) {
+          const double n = p.is_list ? body.read(p.count_type) : 1.0;
+          for (double j = 0; j < n; ++j) body.read(p.type);
+        }
+    }
+  }
+  if (!have_vertices) fail(path, 0, "PLY file has no vertex element");
+  return mesh;
+}
+
+}  // namespace
+
+Mesh read_ply(const std::filesystem::path& path) { return read_ply_with_holders(path, nullptr); }
+
+RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
+  const bool uvs = !mesh.uvs.empty(), normals = !mesh.normals.empty();
+  const CornerUvs corner_uv = uvs ? corner_uvs(mesh, poles) : CornerUvs{};
+  const CornerNormals corner_n = normals ? corner_normals(mesh) : CornerNormals{};
+  RenderMesh out;
+  out.mesh = mesh;
+  out.source.resize(mesh.positions.size());
+  std::iota(out.source.begin(), out.source.end(), 0u);
+  // Each vertex keeps its index, with the UV and normal of its first corner; a later corner
+  // that needs others gets a copy appended (one per distinct pair). So no vertex is left
+  // unused where a triangle used it, and vertex i of the input is vertex i of the output.
+  std::vector<char> claimed(mesh.positions.size(), 0);
+  std::map<std::tuple<std::uint32_t, float, float, float, float, float>, std::uint32_t> copies;
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const std::size_t c = 3 * t + k;
+      const std::uint32_t v = mesh.triangles[t][k];
+      const glm::vec2 uv = uvs ? corner_uv.uv[c] : glm::vec2(0.0f);
+      const glm::vec3 n = normals ? corner_n.normal[c] : glm::vec3(0.0f);
+      if (!claimed[v]) {
+        claimed[v] = 1;
+        if (uvs) out.mesh.uvs[v] = uv;
+        if (normals) out.mesh.normals[v] = n;
+        continue;
+      }
+      if ((!uvs || out.mesh.uvs[v] == uv) && (!normals || out.mesh.normals[v] == n)) continue;
+      auto [it, inserted] = copies.try_emplace({v, uv.x, uv.y, n.x, n.y, n.z}, 0u);
+      if (inserted) {
+        it->second = static_cast<std::uint32_t>(out.mesh.positions.size());
+        out.mesh.positions.push_back(mesh.positions[v]);
+        if (normals) out.mesh.normals.push_back(n);
+        if (uvs) out.mesh.uvs.push_back(uv);
+        out.source.push_back(v);
+      }
+      out.mesh.triangles[t][k] = it->second;
+    }
+  return out;
+}
+
+namespace {
+void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, const std::vector<std::uint32_t>& poles,
+                          const VertexHolders& holders, const MeshWriteOptions& options);
+}  // namespace
+
+void write_mesh(const std::filesystem::path& path, const Mesh& bark, const MeshWriteOptions& options) {
+  MeshScene scene;
+  scene.bark = bark;
+  write_scene(path, scene, options);
+}
+
+void write_scene(const std::filesystem::path& path, const MeshScene& scene, const MeshWriteOptions& options) {
+  switch (mesh_format(path)) {
+    case MeshFormat::Obj: write_obj(path, scene, options); return;
+    case MeshFormat::Glb: write_glb(path, scene, options); return;
+    case MeshFormat::Ply:
+      if (!scene.merged_leaves.empty() || !scene.leaf_instances.empty())
+        throw InvalidParameter(path.string() +
+                               ": PLY cannot mark leaves apart from bark (write .obj or .glb, or leave the leaves out)");
+      write_ply_with_poles(path, scene.bark, scene.bark_uv_poles, scene.bark_holders, options);
+      return;
+  }
+}
+
+void write_obj(const std::filesystem::path& path, const MeshScene& scene, const MeshWriteOptions& options) {
+  const Mesh instanced = merge_leaves(scene.leaf_prototype, scene.leaf_instances);
+  const bool leaves = !scene.merged_leaves.empty() || !instanced.empty();
+  std::filesystem::path mtl = path;
+  mtl.replace_extension(".mtl");
+  const bool z_up = options.obj_up == ObjUp::Z;
+  std::string out = "# treekit " + options.description + ", " + (z_up ? "Z" : "Y") + " up, metres\nmtllib " +
+                    mtl.filename().string() + "\n";
+  std::uint32_t v_base = 1, vt_base = 1, vn_base = 1;
+  auto emit = [&](const char* name, const Mesh& m, const std::vector<std::uint32_t>& poles) {
+    if (m.empty()) return;
+    const bool normals = options.normals && !m.normals.empty();
+    const bool uvs = options.uvs && !m.uvs.empty();
+    out += std::string("o ") + name + "\nusemtl " + name + "\n";
+    auto axes = [z_up](glm::vec3 v) { return z_up ? v : z_up_to_y_up(v); };
+    for (const glm::vec3& position : m.positions) {
+      const glm::vec3 p = axes(position);
+      out += "v ";
+      append_text(out, p.x);
+      out += ' ';
+      append_text(out, p.y);
+      out += ' ';
+      append_text(out, p.z);
+      out += '\n';
+    }
+    // Normals: one per vertex, plus one for each corner whose vertex normal cannot serve its
+    // face (a tip cone's apex), so positions stay shared and shading is right.
+    std::vector<glm::vec3> vns;
+    std::vector<glm::uvec3> tri_vn;
+    if (normals) {
+      vns = m.normals;
+      const CornerNormals corners = corner_normals(m);
+      tri_vn = corner_indices(m, corners.changed, corners.normal, vns,
+                              [](std::uint32_t, glm::vec3 n) { return std::tuple(0u, n.x, n.y, n.z); });
+    }
+    if (normals)
+      for (const glm::vec3& normal : vns) {
+        const glm::vec3 n = axes(normal);
+        out += "vn ";
+        append_text(out, n.x);
+        out += ' ';
+        append_text(out, n.y);
+        out += ' ';
+        append_text(out, n.z);
+        out += '\n';
+      }
+    // Texture coordinates: one per vertex, plus one at u + 1 for each vertex used by a
+    // triangle that spans the seam, so positions stay shared and UVs continuous.
+    std::vector<glm::vec2> vts;
+    std::vector<glm::uvec3> tri_vt;
+    if (uvs) {
+      vts = m.uvs;
+      const CornerUvs corners = corner_uvs(m, poles);
+      tri_vt = corner_indices(m, corners.changed, corners.uv, vts,
+                              [](std::uint32_t v, glm::vec2 uv) { return std::tuple(v, uv.x, uv.y, 0.0f); });
+      for (const glm::vec2& uv : vts) {
+        out += "vt ";
+        append_text(out, uv.x);
+        out += ' ';
+        append_text(out, uv.y);
+        out += '\n';
+      }
+    }
+    for (std::size_t i = 0; i < m.triangles.size(); ++i) {
+      out += 'f';
+      for (int k = 0; k < 3; ++k) {
+        out += ' ';
+        append_text(out, m.triangles[i][k] + v_base);
+        if (uvs || normals) {
+          out += '/';
+          if (uvs) append_text(out, tri_vt[i][k] + vt_base);
+          if (normals) {
+            out += '/';
+            append_text(out, tri_vn[i][k] + vn_base);
+          }
+        }
+      }
+      out += '\n';
+    }
+    v_base += static_cast<std::uint32_t>(m.positions.size());
+    if (normals) vn_base += static_cast<std::uint32_t>(vns.size());
+    if (uvs) vt_base += static_cast<std::uint32_t>(vts.size());
+  };
+  emit("bark", scene.bark, scene.bark_uv_poles);
+  if (leaves) {
+    Mesh all_leaves = scene.merged_leaves;
+    if (!instanced.empty()) append(all_leaves, instanced);
+    emit("leaves", all_leaves, {});
+  }
+  auto colour = [](const char* name, glm::vec3 c) {
+    std::string s = std::string("newmtl ") + name + "\nKd ";
+    append_text(s, c.x);
+    s += ' ';
+    append_text(s, c.y);
+    s += ' ';
+    append_text(s, c.z);
+    return s + "\nKa 0 0 0\nKs 0 0 0\nillum 1\n";
+  };
+  // The material file first: a reader that finds the OBJ finds its materials.
+  write_file_atomically(mtl, "# treekit materials\n" + colour("bark", scene.bark_color) + colour("leaves", scene.leaf_color));
+  write_file_atomically(path, out);
+}
+
+namespace {
+
+void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, const std::vector<std::uint32_t>& poles,
+                          const VertexHolders& holders, const MeshWriteOptions& options) {
+  if (!holders.empty() && holders.branch.size() != mesh.positions.size())
+    throw InvalidParameter(path.string() + ": " + std::to_string(holders.branch.size()) + " vertex holders for " +
+                           std::to_string(mesh.positions.size()) + " vertices");
+  const bool normals = options.normals && !mesh.normals.empty();
+  const bool uvs = options.uvs && !mesh.uvs.empty();
+  std::string out = "ply\nformat binary_little_endian 1.0\ncomment treekit " + options.description +
+                    ", Z up, metres\nelement vertex " + std::to_string(mesh.positions.size()) +
+                    "\nproperty float x\nproperty float y\nproperty float z\n";
+  if (normals) out += "property float nx\nproperty float ny\nproperty float nz\n";
+  if (uvs) out += "property float s\nproperty float t\n";
+  if (!holders.empty()) out += "property int branch\n";
+  out += "element face " + std::to_string(mesh.triangles.size()) + "\nproperty list uchar int vertex_indices\n";
+  // Per-vertex UVs jump at the tube seam; each face's corner UVs are continuous.
+  if (uvs) out += "property list uchar float texcoord\n";
+  if (!holders.empty())
+    out += "element hero_branch " + std::to_string(holders.hero_branches.size()) + "\nproperty uint id\n";
+  out += "end_header\n";
+  const CornerUvs corners = uvs ? corner_uvs(mesh, poles) : CornerUvs{};
+  out.reserve(out.size() + mesh.positions.size() * 32 + mesh.triangles.size() * (uvs ? 38 : 13));
+  for (std::size_t v = 0; v < mesh.positions.size(); ++v) {
+    for (int k = 0; k < 3; ++k) put(out, mesh.positions[v][k]);
+    if (normals)
+      for (int k = 0; k < 3; ++k) put(out, mesh.normals[v][k]);
+    if (uvs)
+      for (int k = 0; k < 2; ++k) put(out, mesh.uvs[v][k]);
+    if (!holders.empty()) put(out, holders.branch[v]);
+  }
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    put(out, std::uint8_t{3});
+    for (int k = 0; k < 3; ++k) put(out, static_cast<std::int32_t>(mesh.triangles[f][k]));
+    if (!uvs) continue;
+    put(out, std::uint8_t{6});
+    for (int k = 0; k < 3; ++k) {
+      put(out, corners.uv[3 * f + k].x);
+      put(out, corners.uv[3 * f + k].y);
+    }
+  }
+  if (!holders.empty())
+    for (std::uint32_t id : holders.hero_branches) put(out, id);
+  write_file_atomically(path, out);
+}
+
+}  // namespace
+
+void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& options) {
+  write_ply_with_poles(path, mesh, {}, {}, options);
+}
+
+}  // namespace treekit

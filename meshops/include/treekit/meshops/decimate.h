@@ -1,0 +1,57 @@
+#pragma once
+// Quadric-error decimation with OpenMesh's Decimater, guarded against normal flips and
+// slivers (and, for an error bound, by ModHausdorffT), with the surface error to the
+// undecimated mesh measured, not assumed.
+
+#include <cstddef>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "treekit/meshops/mesh_repair.h"
+#include "treekit/tree/progress.h"
+
+namespace treekit {
+
+struct DecimateOptions {
+  // Stop at this many faces (0: no face target).
+  std::size_t target_faces = 0;
+  // Keep the two-sided distance to the undecimated surface within this bound (metres,
+  // 0: unbounded). With both set, decimation stops at whichever comes first.
+  double max_error = 0.0;
+  // ModNormalFlippingT: largest rotation of a face normal by one collapse.
+  float max_normal_deviation_degrees = 30.0f;
+  // ModAspectRatioT: largest ratio of a triangle's longest edge to its height.
+  float max_aspect_ratio = 5.0f;
+  // With max_error, collapses are guarded by ModHausdorffT; when the measured error still
+  // exceeds max_error, redo with its tolerance scaled by this factor, at most
+  // `max_attempts` times (then the mesh is left undecimated).
+  double retry_shrink = 0.6;
+  int max_attempts = 6;
+  const Progress* progress = nullptr;
+};
+
+struct DecimateReport {
+  std::size_t faces_before = 0;
+  std::size_t faces_after = 0;
+  // Two-sided distance between the surfaces, sampled at vertices and face centroids of
+  // each (metres).
+  double max_error = 0.0;
+  double mean_error = 0.0;
+  int attempts = 0;
+};
+
+// Decimates `mesh` in place (garbage collected afterwards).
+DecimateReport decimate(TriMesh& mesh, const DecimateOptions& options = {});
+
+struct SurfaceDistance {
+  double max = 0.0;
+  double mean = 0.0;
+};
+// Two-sided distance between two triangle meshes, sampled at vertices and face centroids.
+SurfaceDistance surface_distance(const Mesh& a, const Mesh& b);
+
+// Unsigned distance from each point to the surface of `mesh` (one AABB tree for all).
+std::vector<double> distances_to_surface(const Mesh& mesh, const std::vector<glm::vec3>& points);
+
+}  // namespace treekit

@@ -1,0 +1,146 @@
+#include "treekit/meshops/decimate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Simple_cartesian.h>
+#include <OpenMesh/Tools/Decimater/DecimaterT.hh>
+#include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
+#include <OpenMesh/Tools/Decimater/ModHausdorffT.hh>
+#include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
+#include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
+#include <tbb/parallel_for.h>
+
+namespace treekit {
+namespace {
+
+using Kernel = CGAL::Simple_cartesian<double>;
+using Triangle = Kernel::Triangle_3;
+using Primitive = CGAL::AABB_triangle_primitive<Kernel, std::vector<Triangle>::const_iterator>;
+using AabbTree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+
+Kernel::Point_3 to_point(glm::vec3 p) { return {p.x, p.y, p.z}; }
+
+std::vector<glm::vec3> samples_of(const Mesh& mesh) {
+  std::vector<glm::vec3> s = mesh.positions;
+  s.reserve(mesh.positions.size() + mesh.triangles.size());
+  for (const glm::uvec3& t : mesh.triangles)
+    s.push_back((mesh.positions[t.x] + mesh.positions[t.y] + mesh.positions[t.z]) / 3.0f);
+  return s;
+}
+
+std::vector<double> distances(const Mesh& to, const std::vector<glm::vec3>& samples) {
+  std::vector<Triangle> triangles;
+  triangles.reserve(to.triangles.size());
+  for (const glm::uvec3& t : to.triangles)
+    triangles.emplace_back(to_point(to.positions[t.x]), to_point(to.positions[t.y]), to_point(to.positions[t.z]));
+  AabbTree tree(triangles.begin(), triangles.end());
+  tree.accelerate_distance_queries();
+  std::vector<double> d(samples.size(), 0.0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, samples.size(), 4096), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) d[i] = std::sqrt(tree.squared_distance(to_point(samples[i])));
+  });
+  return d;
+}
+
+// Distances from every sample of `from` to the surface of `to`, in pre-sized slots.
+std::vector<double> one_sided(const Mesh& from, const Mesh& to) { return distances(to, samples_of(from)); }
+
+// One decimation run. The quadric (area-weighted, so not a distance) orders the
+// collapses; normal flipping and aspect ratio veto; with hausdorff_bound > 0,
+// ModHausdorffT vetoes collapses that would move the surface farther than that from the
+// original points it keeps per face.
+void run_decimater(TriMesh& mesh, const DecimateOptions& options, double hausdorff_bound) {
+  using Decimater = OpenMesh::Decimater::DecimaterT<TriMesh>;
+  Decimater decimater(mesh);
+  OpenMesh::Decimater::ModQuadricT<TriMesh>::Handle quadric;
+  OpenMesh::Decimater::ModNormalFlippingT<TriMesh>::Handle flipping;
+  OpenMesh::Decimater::ModAspectRatioT<TriMesh>::Handle aspect;
+  OpenMesh::Decimater::ModHausdorffT<TriMesh>::Handle hausdorff;
+  decimater.add(quadric);
+  decimater.add(flipping);
+  decimater.add(aspect);
+  decimater.module(quadric).unset_max_err();
+  decimater.module(flipping).set_max_normal_deviation(options.max_normal_deviation_degrees);
+  decimater.module(aspect).set_aspect_ratio(options.max_aspect_ratio);
+  decimater.module(aspect).set_binary(true);
+  if (hausdorff_bound > 0.0) {
+    decimater.add(hausdorff);
+    decimater.module(hausdorff).set_tolerance(static_cast<float>(hausdorff_bound));
+  }
+  decimater.initialize();
+  decimater.decimate_to_faces(0, options.target_faces);
+  mesh.garbage_collection();
+}
+
+}  // namespace
+
+std::vector<double> distances_to_surface(const Mesh& mesh, const std::vector<glm::vec3>& points) {
+  if (mesh.triangles.empty()) return std::vector<double>(points.size(), std::numeric_limits<double>::infinity());
+  return distances(mesh, points);
+}
+
+SurfaceDistance surface_distance(const Mesh& a, const Mesh& b) {
+  SurfaceDistance result;
+  if (a.triangles.empty() || b.triangles.empty()) return result;
+  const std::vector<double> ab = one_sided(a, b);
+  const std::vector<double> ba = one_sided(b, a);
+  double sum = 0.0;
+  for (double d : ab) { result.max = std::max(result.max, d); sum += d; }
+  for (double d : ba) { result.max = std::max(result.max, d); sum += d; }
+  result.mean = sum / double(ab.size() + ba.size());
+  return result;
+}
+
+DecimateReport decimate(TriMesh& mesh, const DecimateOptions& options) {
+  DecimateReport report;
+  report.faces_before = mesh.n_faces();
+  report.faces_after = mesh.n_faces();
+  if (options.target_faces == 0 && options.max_error <= 0.0) return report;
+  if (!mesh.has_face_status()) mesh.request_face_status();
+  if (!mesh.has_edge_status()) mesh.request_edge_status();
+  if (!mesh.has_vertex_status()) mesh.request_vertex_status();
+  if (!mesh.has_face_normals()) mesh.request_face_normals();
+  mesh.update_face_normals();
+
+  const Mesh original = to_mesh(mesh);
+  const TriMesh pristine = mesh;
+  // With a face target, the quadric alone gives the best triangles: try it first and
+  // keep it when its measured error is within the bound. Otherwise (or with only a
+  // bound) guard every collapse with the Hausdorff module, tightening its tolerance
+  // until the measured two-sided error is within the bound.
+  const int attempts = std::max(1, options.max_attempts);
+  double guard = options.target_faces > 0 ? 0.0 : options.max_error;
+  bool accepted = false;
+  for (int attempt = 1; attempt <= attempts && !accepted; ++attempt) {
+    throw_if_cancelled(options.progress);
+    report_progress(options.progress, "decimate", double(attempt - 1) / attempts);
+    if (attempt > 1) mesh = pristine;
+    run_decimater(mesh, options, guard);
+    report.attempts = attempt;
+    report.faces_after = mesh.n_faces();
+    throw_if_cancelled(options.progress);
+    const SurfaceDistance d = surface_distance(original, to_mesh(mesh));
+    report.max_error = d.max;
+    report.mean_error = d.mean;
+    accepted = options.max_error <= 0.0 || d.max <= options.max_error;
+    guard = guard > 0.0 ? guard * options.retry_shrink : options.max_error;
+  }
+  if (!accepted) {
+    // Out of attempts: keep the undecimated surface rather than exceed the bound.
+    mesh = pristine;
+    mesh.garbage_collection();
+    report.faces_after = mesh.n_faces();
+    report.max_error = 0.0;
+    report.mean_error = 0.0;
+  }
+  report_progress(options.progress, "decimate", 1.0);
+  return report;
+}
+
+}  // namespace treekit

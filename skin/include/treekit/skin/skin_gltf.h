@@ -1,0 +1,70 @@
+#pragma once
+// A skinned, animated GLB: the bound mesh with a glTF skin whose joints follow the curves,
+// so the tree sways in any glTF player without treekit.
+//
+// Joints. One joint at every `cvs_per_joint`-th CV (and the last CV) of every branch that
+// holds vertices or leaves, and of their ancestors. Where that exceeds `max_joints` (glTF
+// readers take 16-bit joint indices, and baked animation grows with joints × frames), the
+// thinnest branches first get a single joint at their base (they move rigidly with it),
+// then none (they ride on their parent's joints at parent_u), until the count fits. A joint's global transform is the branch's
+// rotation-minimising frame at the CV's parameter (curve_frames.h: the same frames the
+// deformation uses) turned from treekit's Z-up to glTF's Y-up; joints are chained along
+// each branch and a branch's first joint hangs from the parent's joint at or below
+// parent_u, so the hierarchy is the tree's.
+//
+// Weights. Each influence (branch, u, weight) is split between the two joints around u
+// in proportion to u's position between them; the four largest joint weights are kept
+// and normalised (JOINTS_0 unsigned short, WEIGHTS_0 float).
+//
+// Animation. One sampler per joint for translation and one for rotation (linear), keyed at
+// the given times from the posed frames; glTF's linear blend of the joints reproduces the
+// deformation of skin_deform.h closely where joints are dense compared with the bending.
+//
+// Leaves. Instances of one prototype (leaves.h prototype space) with
+// EXT_mesh_gpu_instancing, on a node under the joint at or below each leaf's u, so they
+// ride with their branch.
+
+#include <cstddef>
+#include <filesystem>
+#include <span>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "treekit/mesh/mesh.h"
+#include "treekit/tree/progress.h"
+#include "treekit/skin/skin_bind.h"
+#include "treekit/skin/skin_deform.h"
+#include "treekit/tree/tree.h"
+
+namespace treekit {
+
+struct SkinnedGltfOptions {
+  int cvs_per_joint = 1;
+  std::size_t max_joints = 16384;
+  glm::vec3 bark_color{0.36f, 0.27f, 0.20f};  // sRGB
+  glm::vec3 leaf_color{0.26f, 0.45f, 0.16f};  // sRGB
+  // Per leaf of the rest tree, whether to write it (e.g. carried_leaves()); empty: all.
+  std::vector<char> leaves_kept;
+  SkinDeformOptions deform;
+  const Progress* progress = nullptr;
+};
+
+// The animation to bake: posed trees (the rest tree's branches) at increasing times (s).
+struct SkinnedAnimation {
+  std::span<const Tree> poses;
+  std::span<const double> times;
+};
+
+// `leaf_prototype` may be empty (no leaves). Throws InvalidParameter for mismatched poses
+// and times, non-increasing times, or a tree needing more joints than allowed even with
+// one joint a trunk.
+std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
+                                          const Mesh& leaf_prototype, const SkinnedGltfOptions& options = {});
+
+// Atomic: temporary file, then rename.
+void write_skinned_glb(const std::filesystem::path& path, const SkinBinding& skin, const SkinRig& rig,
+                       const SkinnedAnimation& animation, const Mesh& leaf_prototype,
+                       const SkinnedGltfOptions& options = {});
+
+}  // namespace treekit

@@ -1,0 +1,482 @@
+#include "treekit/skin/skin_bind.h"
+
+#include <algorithm>
+#include <memory>
+#include <array>
+#include <cassert>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <numeric>
+#include <string>
+#include <unordered_map>
+
+#include <glm/common.hpp>
+#include <glm/geometric.hpp>
+#include <tbb/parallel_for.h>
+
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+
+namespace treekit {
+namespace {
+
+struct Box {
+  glm::vec3 min{std::numeric_limits<float>::max()};
+  glm::vec3 max{-std::numeric_limits<float>::max()};
+  void grow(glm::vec3 p) {
+    min = glm::min(min, p);
+    max = glm::max(max, p);
+  }
+  void grow(const Box& b) {
+    min = glm::min(min, b.min);
+    max = glm::max(max, b.max);
+  }
+  bool contains(glm::vec3 p) const {
+    return p.x >= min.x && p.y >= min.y && p.z >= min.z && p.x <= max.x && p.y <= max.y && p.z <= max.z;
+  }
+};
+
+// A short piece of one branch curve: its chord, parameter range and reach box.
+struct CurvePiece {
+  glm::vec3 a{0.0f}, b{0.0f};
+  float u0 = 0.0f, u1 = 0.0f;
+  std::uint32_t branch = 0;
+  Box box;
+};
+
+// Bounding-volume hierarchy over the pieces' reach boxes, split at the median of the
+// longest axis (deterministic: nth_element on a fixed input with a total order).
+struct PieceTree {
+  struct Node {
+    Box box;
+    std::uint32_t first = 0, count = 0;  // leaf: pieces order[first .. first + count)
+    std::uint32_t left = 0, right = 0;   // inner: children
+  };
+  std::vector<Node> nodes;
+  std::vector<std::uint32_t> order;
+};
+
+constexpr std::uint32_t kLeafPieces = 4;
+
+std::uint32_t build_node(PieceTree& tree, const std::vector<CurvePiece>& pieces, std::uint32_t first,
+                         std::uint32_t count) {
+  const std::uint32_t index = static_cast<std::uint32_t>(tree.nodes.size());
+  tree.nodes.emplace_back();
+  Box box, centres;
+  for (std::uint32_t i = first; i < first + count; ++i) {
+    box.grow(pieces[tree.order[i]].box);
+    centres.grow(0.5f * (pieces[tree.order[i]].box.min + pieces[tree.order[i]].box.max));
+  }
+  tree.nodes[index].box = box;
+  if (count <= kLeafPieces) {
+    tree.nodes[index].first = first;
+    tree.nodes[index].count = count;
+    return index;
+  }
+  const glm::vec3 extent = centres.max - centres.min;
+  const int axis = extent.x >= extent.y && extent.x >= extent.z ? 0 : (extent.y >= extent.z ? 1 : 2);
+  const std::uint32_t half = count / 2;
+  auto centre = [&](std::uint32_t p) { return pieces[p].box.min[axis] + pieces[p].box.max[axis]; };
+  std::nth_element(tree.order.begin() + first, tree.order.begin() + first + half, tree.order.begin() + first + count,
+                   [&](std::uint32_t l, std::uint32_t r) {
+                     const float cl = centre(l), cr = centre(r);
+                     return cl < cr || (cl == cr && l < r);
+                   });
+  const std::uint32_t left = build_node(tree, pieces, first, half);
+  const std::uint32_t right = build_node(tree, pieces, first + half, count - half);
+  tree.nodes[index].left = left;
+  tree.nodes[index].right = right;
+  return index;
+}
+
+PieceTree build_piece_tree(const std::vector<CurvePiece>& pieces) {
+  PieceTree tree;
+  tree.order.resize(pieces.size());
+  std::iota(tree.order.begin(), tree.order.end(), 0u);
+  tree.nodes.reserve(2 * pieces.size() / kLeafPieces + 2);
+  if (!pieces.empty()) build_node(tree, pieces, 0, static_cast<std::uint32_t>(pieces.size()));
+  return tree;
+}
+
+template <class Visit>
+void for_each_piece_containing(const PieceTree& tree, glm::vec3 p, Visit&& visit) {
+  if (tree.nodes.empty()) return;
+  std::array<std::uint32_t, 128> stack;
+  std::size_t top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const PieceTree::Node& node = tree.nodes[stack[--top]];
+    if (!node.box.contains(p)) continue;
+    if (node.count > 0) {
+      for (std::uint32_t i = node.first; i < node.first + node.count; ++i) visit(tree.order[i]);
+    } else {
+      stack[top++] = node.left;
+      stack[top++] = node.right;
+    }
+  }
+}
+
+float smoothstep01(float x) {
+  x = std::clamp(x, 0.0f, 1.0f);
+  return x * x * (3.0f - 2.0f * x);
+}
+
+// Per-branch data the binding needs besides the curve.
+struct BranchInfo {
+  float max_radius = 0.0f;
+  bool is_child = false;
+  glm::vec3 base{0.0f}, base_tangent{0.0f, 0.0f, 1.0f};
+};
+
+struct Candidate {
+  std::uint32_t branch = 0;
+  float u = 0.0f;
+  float distance = 0.0f;  // to the curve
+  float radius = 0.0f;    // at u
+  float surface = 0.0f;   // distance - radius
+  float weight = 0.0f;
+};
+
+// Nearest point of `curve` to x, starting from the chord projection on one piece.
+void refine_on_curve(const BranchCurve& curve, const CurvePiece& piece, glm::vec3 x, Candidate& c) {
+  const glm::vec3 ab = piece.b - piece.a;
+  const float len2 = glm::dot(ab, ab);
+  const float t = len2 > 0.0f ? std::clamp(glm::dot(x - piece.a, ab) / len2, 0.0f, 1.0f) : 0.0f;
+  float u = piece.u0 + t * (piece.u1 - piece.u0);
+  // dp/du is close to the chord's length per unit u (chord-length knots).
+  const float du_per_metre = len2 > 0.0f ? (piece.u1 - piece.u0) / std::sqrt(len2) : 0.0f;
+  CurvePoint cp = evaluate(curve, u);
+  for (int it = 0; it < 4; ++it) {
+    const float step = glm::dot(x - cp.position, cp.tangent) * du_per_metre;
+    const float next = std::clamp(u + step, 0.0f, 1.0f);
+    if (next == u) break;
+    const CurvePoint np = evaluate(curve, next);
+    if (glm::length(x - np.position) > glm::length(x - cp.position)) break;  // keep descending only
+    u = next;
+    cp = np;
+  }
+  c.u = u;
+  c.distance = glm::length(x - cp.position);
+  c.radius = cp.radius;
+  c.surface = c.distance - cp.radius;
+}
+
+struct Influences {
+  std::array<Candidate, kMaxSkinInfluences> items;
+  int count = 0;
+  bool far = false;
+};
+
+}  // namespace
+
+std::uint32_t skin_tree_checksum(const Tree& rest) {
+  std::vector<std::byte> bytes;
+  auto put = [&](const void* p, std::size_t n) {
+    const auto* b = static_cast<const std::byte*>(p);
+    bytes.insert(bytes.end(), b, b + n);
+  };
+  const std::uint64_t count = rest.branches.size();
+  put(&count, sizeof count);
+  for (const Branch& b : rest.branches) {
+    put(&b.id, sizeof b.id);
+    put(&b.parent, sizeof b.parent);
+    put(&b.parent_u, sizeof b.parent_u);
+    const std::uint64_t cvs = b.cvs.size();
+    put(&cvs, sizeof cvs);
+    for (const ControlVertex& cv : b.cvs) {
+      put(&cv.position, sizeof cv.position);
+      put(&cv.radius, sizeof cv.radius);
+    }
+  }
+  return crc32(bytes);
+}
+
+BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
+  if (mesh.positions.empty()) throw InvalidParameter("bind: the mesh has no vertices");
+  if (rest.branches.empty()) throw InvalidParameter("bind: the tree has no branches");
+  if (!(options.reach > 1.0f) || !std::isfinite(options.reach))
+    throw InvalidParameter("bind: reach must be a finite number above 1 (radii)");
+  if (!(options.blend > 0.0f) || !std::isfinite(options.blend))
+    throw InvalidParameter("bind: blend must be a positive finite number (radii)");
+  if (options.max_influences < 1 || options.max_influences > kMaxSkinInfluences)
+    throw InvalidParameter("bind: max_influences must be 1 to 4");
+  for (std::size_t v = 0; v < mesh.positions.size(); ++v) {
+    const glm::vec3 p = mesh.positions[v];
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
+      throw InvalidParameter("bind: vertex " + std::to_string(v) + " has a non-finite position");
+  }
+
+  const std::size_t branch_count = rest.branches.size();
+  std::vector<BranchCurve> curves(branch_count);
+  std::vector<BranchInfo> info(branch_count);
+  tbb::parallel_for(std::size_t{0}, branch_count, [&](std::size_t b) {
+    curves[b] = make_curve(rest.branches[b].cvs);
+    float rmax = 0.0f;
+    for (const ControlVertex& cv : rest.branches[b].cvs) rmax = std::max(rmax, cv.radius);
+    const CurvePoint base = evaluate(curves[b], 0.0f);
+    info[b] = {rmax, rest.branches[b].parent != kNoParent, base.position, base.tangent};
+  });
+  // The rest frames rest_skeleton gives (curve_frames.h), so deform reads the offsets back.
+  const std::vector<glm::vec3> initial_normals = branch_initial_normals(rest, curves);
+
+  // Pieces of every curve, each with the box a vertex it may hold can lie in.
+  const int per_segment = std::max(1, options.pieces_per_segment);
+  std::vector<CurvePiece> pieces;
+  for (std::uint32_t b = 0; b < branch_count; ++b) {
+    const BranchCurve& curve = curves[b];
+    for (std::size_t seg = 0; seg + 1 < curve.knots.size(); ++seg) {
+      const float r_hold = std::max({curve.radii[seg], curve.radii[seg + 1], 0.5f * info[b].max_radius});
+      for (int j = 0; j < per_segment; ++j) {
+        CurvePiece piece;
+        piece.branch = b;
+        const float k0 = curve.knots[seg], h = curve.knots[seg + 1] - k0;
+        piece.u0 = k0 + h * float(j) / float(per_segment);
+        piece.u1 = j + 1 == per_segment ? curve.knots[seg + 1] : k0 + h * float(j + 1) / float(per_segment);
+        piece.a = evaluate_position(curve, piece.u0);
+        piece.b = evaluate_position(curve, piece.u1);
+        Box box;
+        float bulge = 0.0f;
+        for (int q = 0; q <= 4; ++q) {
+          const float t = float(q) / 4.0f;
+          const glm::vec3 p = evaluate_position(curve, piece.u0 + t * (piece.u1 - piece.u0));
+          box.grow(p);
+          bulge = std::max(bulge, glm::length(p - glm::mix(piece.a, piece.b, t)));
+        }
+        const glm::vec3 pad(options.reach * r_hold + 2.0f * bulge);
+        box.min -= pad;
+        box.max += pad;
+        piece.box = box;
+        pieces.push_back(piece);
+      }
+    }
+  }
+  const PieceTree piece_tree = build_piece_tree(pieces);
+
+  const std::size_t vertex_count = mesh.positions.size();
+  std::vector<Influences> chosen(vertex_count);
+  const int keep = options.max_influences;
+
+  auto bind_vertex = [&](std::size_t v) {
+    const glm::vec3 x = mesh.positions[v];
+    // Best piece per branch by chord distance; branches in increasing index order.
+    thread_local std::vector<std::pair<std::uint32_t, float>> best;  // (piece, chord distance²)
+    thread_local std::vector<std::uint32_t> hits;
+    hits.clear();
+    const auto allowed = [&](std::uint32_t p) {
+      return !options.may_hold || options.may_hold(static_cast<std::uint32_t>(v), pieces[p].branch);
+    };
+    for_each_piece_containing(piece_tree, x, [&](std::uint32_t p) {
+      if (allowed(p)) hits.push_back(p);
+    });
+    std::sort(hits.begin(), hits.end());  // pieces are ordered by branch, then u
+    best.clear();
+    for (std::uint32_t p : hits) {
+      const CurvePiece& piece = pieces[p];
+      const glm::vec3 ab = piece.b - piece.a;
+      const float len2 = glm::dot(ab, ab);
+      const float t = len2 > 0.0f ? std::clamp(glm::dot(x - piece.a, ab) / len2, 0.0f, 1.0f) : 0.0f;
+      const glm::vec3 d = x - (piece.a + t * ab);
+      const float dist2 = glm::dot(d, d);
+      if (!best.empty() && pieces[best.back().first].branch == piece.branch) {
+        if (dist2 < best.back().second) best.back() = {p, dist2};
+      } else {
+        best.emplace_back(p, dist2);
+      }
+    }
+    thread_local std::vector<Candidate> candidates;
+    candidates.clear();
+    for (const auto& [p, dist2] : best) {
+      Candidate c;
+      c.branch = pieces[p].branch;
+      refine_on_curve(curves[c.branch], pieces[p], x, c);
+      const float hold = std::max(c.radius, 0.5f * info[c.branch].max_radius);
+      if (c.distance <= options.reach * hold) candidates.push_back(c);
+    }
+    Influences& out = chosen[v];
+    if (candidates.empty()) {
+      // Nothing reaches: the nearest tube surface over every branch (rare; brute force).
+      out.far = true;
+      Candidate nearest;
+      nearest.surface = std::numeric_limits<float>::max();
+      std::uint32_t last_branch = std::numeric_limits<std::uint32_t>::max();
+      Candidate branch_best;
+      float branch_chord = std::numeric_limits<float>::max();
+      std::uint32_t branch_piece = 0;
+      auto flush = [&] {
+        if (last_branch == std::numeric_limits<std::uint32_t>::max()) return;
+        branch_best.branch = last_branch;
+        refine_on_curve(curves[last_branch], pieces[branch_piece], x, branch_best);
+        if (branch_best.surface < nearest.surface) nearest = branch_best;
+      };
+      for (std::uint32_t p = 0; p < pieces.size(); ++p) {
+        if (!allowed(p)) continue;
+        const CurvePiece& piece = pieces[p];
+        if (piece.branch != last_branch) {
+          flush();
+          last_branch = piece.branch;
+          branch_chord = std::numeric_limits<float>::max();
+        }
+        const glm::vec3 ab = piece.b - piece.a;
+        const float len2 = glm::dot(ab, ab);
+        const float t = len2 > 0.0f ? std::clamp(glm::dot(x - piece.a, ab) / len2, 0.0f, 1.0f) : 0.0f;
+        const glm::vec3 d = x - (piece.a + t * ab);
+        if (glm::dot(d, d) < branch_chord) {
+          branch_chord = glm::dot(d, d);
+          branch_piece = p;
+        }
+      }
+      flush();
+      if (!(nearest.surface < std::numeric_limits<float>::max()))
+        throw InvalidParameter("bind: no branch may hold vertex " + std::to_string(v) + " (BindOptions::may_hold)");
+      nearest.weight = 1.0f;
+      out.items[0] = nearest;
+      out.count = 1;
+      return;
+    }
+    // Primary: nearest tube surface, ties to the thinner branch.
+    std::size_t primary = 0;
+    for (std::size_t i = 1; i < candidates.size(); ++i) {
+      const Candidate &c = candidates[i], &p = candidates[primary];
+      const float tol = 1e-4f * std::min(c.radius, p.radius);
+      if (c.surface < p.surface - tol || (c.surface <= p.surface + tol && c.radius < p.radius)) primary = i;
+    }
+    const Candidate& prim = candidates[primary];
+    for (Candidate& c : candidates) {
+      const float width = options.blend * std::max(std::min(c.radius, prim.radius), 1e-6f);
+      float w = 1.0f - smoothstep01((c.surface - prim.surface) / width);
+      if (info[c.branch].is_child) {
+        const float axial = glm::dot(x - info[c.branch].base, info[c.branch].base_tangent);
+        w *= smoothstep01(1.0f + axial / width);
+      }
+      c.weight = w;
+    }
+    candidates[primary].weight = std::max(candidates[primary].weight, 1e-3f);
+    // Keep the largest weights (ties: lower branch index); candidates are in branch order.
+    std::stable_sort(candidates.begin(), candidates.end(),
+                     [](const Candidate& a, const Candidate& b) { return a.weight > b.weight; });
+    int n = 0;
+    float sum = 0.0f;
+    for (const Candidate& c : candidates) {
+      if (n == keep || !(c.weight > 0.0f)) break;
+      out.items[n++] = c;
+      sum += c.weight;
+    }
+    for (int i = 0; i < n; ++i) out.items[i].weight /= sum;
+    // Store in branch order so the result does not depend on sort stability details.
+    std::sort(out.items.begin(), out.items.begin() + n,
+              [](const Candidate& a, const Candidate& b) { return a.branch < b.branch; });
+    out.count = n;
+  };
+
+  constexpr std::size_t kChunk = 1 << 16;
+  for (std::size_t begin = 0; begin < vertex_count; begin += kChunk) {
+    throw_if_cancelled(options.progress);
+    report_progress(options.progress, "bind", double(begin) / double(vertex_count));
+    const std::size_t end = std::min(vertex_count, begin + kChunk);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(begin, end, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t v = r.begin(); v != r.end(); ++v) bind_vertex(v);
+    });
+  }
+
+  BindResult result;
+  SkinBinding& skin = result.skin;
+  skin.influence_offsets.resize(vertex_count + 1);
+  skin.influence_offsets[0] = 0;
+  for (std::size_t v = 0; v < vertex_count; ++v)
+    skin.influence_offsets[v + 1] = skin.influence_offsets[v] + static_cast<std::uint32_t>(chosen[v].count);
+  skin.influences.resize(skin.influence_offsets.back());
+  BindReport& report = result.report;
+  report.vertices = vertex_count;
+  for (std::size_t v = 0; v < vertex_count; ++v) {
+    const Influences& in = chosen[v];
+    report.far_vertices += in.far ? 1 : 0;
+    report.blended_vertices += in.count > 1 ? 1 : 0;
+    float primary_surface = std::numeric_limits<float>::max();
+    float best_weight = -1.0f;
+    for (int i = 0; i < in.count; ++i) {
+      const Candidate& c = in.items[i];
+      skin.influences[skin.influence_offsets[v] + i] = {c.branch, c.u, glm::vec3(0.0f), c.weight};
+      if (c.weight > best_weight) {
+        best_weight = c.weight;
+        primary_surface = std::abs(c.surface);
+      }
+    }
+    report.max_surface_distance = std::max(report.max_surface_distance, primary_surface);
+  }
+
+  // Offsets in the rest frames: one frame evaluation per branch for all its influences.
+  std::vector<std::uint32_t> by_branch_offsets(branch_count + 1, 0);
+  for (const SkinInfluence& in : skin.influences) ++by_branch_offsets[in.branch + 1];
+  std::partial_sum(by_branch_offsets.begin(), by_branch_offsets.end(), by_branch_offsets.begin());
+  std::vector<std::uint32_t> by_branch(skin.influences.size());
+  std::vector<std::uint32_t> vertex_of(skin.influences.size());
+  {
+    std::vector<std::uint32_t> cursor(by_branch_offsets.begin(), by_branch_offsets.end() - 1);
+    for (std::size_t v = 0; v < vertex_count; ++v)
+      for (std::uint32_t k = skin.influence_offsets[v]; k < skin.influence_offsets[v + 1]; ++k) {
+        by_branch[cursor[skin.influences[k].branch]++] = k;
+        vertex_of[k] = static_cast<std::uint32_t>(v);
+      }
+  }
+  throw_if_cancelled(options.progress);
+  tbb::parallel_for(std::size_t{0}, branch_count, [&](std::size_t b) {
+    const std::uint32_t first = by_branch_offsets[b], last = by_branch_offsets[b + 1];
+    if (first == last) return;
+    std::vector<float> us(last - first);
+    for (std::uint32_t i = first; i < last; ++i) us[i - first] = skin.influences[by_branch[i]].u;
+    const auto frames = rotation_minimising_frames(curves[b], us, initial_normals[b], options.frames);
+    for (std::uint32_t i = first; i < last; ++i) {
+      SkinInfluence& in = skin.influences[by_branch[i]];
+      const CurveFrame& f = frames[i - first];
+      const glm::vec3 d = mesh.positions[vertex_of[by_branch[i]]] - f.position;
+      in.offset = {glm::dot(d, f.normal), glm::dot(d, f.binormal), glm::dot(d, f.tangent)};
+    }
+  });
+  report_progress(options.progress, "bind", 1.0);
+
+  skin.mesh = std::move(mesh);
+  skin.tree_checksum = skin_tree_checksum(rest);
+  skin.branch_count = static_cast<std::uint32_t>(branch_count);
+  return result;
+}
+
+std::function<bool(std::uint32_t, std::uint32_t)> holders_may_hold(const Tree& rest, const VertexHolders& holders,
+                                                                  std::size_t vertex_count) {
+  if (holders.branch.size() != vertex_count)
+    throw InvalidParameter("bind: " + std::to_string(holders.branch.size()) + " vertex holders for " +
+                           std::to_string(vertex_count) + " vertices");
+  auto index_of = [&](std::int64_t id) {
+    const std::int32_t b = id < 0 || id > std::int64_t(UINT32_MAX) ? -1 : find_branch(rest, std::uint32_t(id));
+    if (b < 0) throw InvalidParameter("bind: the mesh names branch " + std::to_string(id) + ", which the tree lacks");
+    return static_cast<std::uint32_t>(b);
+  };
+  // Per vertex: its branch index, or -1 for the hero surface.
+  auto holder = std::make_shared<std::vector<std::int32_t>>(vertex_count);
+  std::unordered_map<std::int32_t, std::int32_t> cache;
+  for (std::size_t v = 0; v < vertex_count; ++v) {
+    const std::int32_t id = holders.branch[v];
+    if (id == VertexHolders::kHeroSurface) {
+      (*holder)[v] = -1;
+      continue;
+    }
+    auto [it, inserted] = cache.try_emplace(id, 0);
+    if (inserted) it->second = static_cast<std::int32_t>(index_of(id));
+    (*holder)[v] = it->second;
+  }
+  auto hero = std::make_shared<std::vector<char>>(rest.branches.size(), 0);
+  for (std::uint32_t id : holders.hero_branches) (*hero)[index_of(id)] = 1;
+  // The branch each one continues end to end (a stitched chain shares its joint rings).
+  auto continues = std::make_shared<std::vector<std::int32_t>>(rest.branches.size(), -1);
+  for (std::size_t b = 0; b < rest.branches.size(); ++b)
+    if (rest.branches[b].continues_parent && rest.branches[b].parent != kNoParent)
+      (*continues)[b] = find_branch(rest, static_cast<std::uint32_t>(rest.branches[b].parent));
+  return [holder, hero, continues](std::uint32_t v, std::uint32_t b) {
+    const std::int32_t h = (*holder)[v];
+    if (h < 0) return (*hero)[b] != 0;
+    return std::int32_t(b) == h || (*continues)[std::size_t(h)] == std::int32_t(b) ||
+           (*continues)[b] == h;
+  };
+}
+
+}  // namespace treekit

@@ -1,0 +1,436 @@
+#include "treekit/skin/skin_gltf.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <functional>
+#include <limits>
+#include <sstream>
+#include <string>
+#include <unordered_map>
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <glm/mat4x4.hpp>
+#include <tbb/parallel_for.h>
+#include <tiny_gltf.h>
+
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/mesh/mesh_io.h"
+
+#include "treekit/mesh/gltf_builder.h"
+
+namespace treekit {
+namespace {
+
+// Z-up to glTF's Y-up: -90° about x, (x, y, z) -> (x, z, -y).
+const glm::dmat4 kToYUp = glm::rotate(glm::dmat4(1.0), -0.5 * 3.14159265358979323846, glm::dvec3(1, 0, 0));
+using gltf::to_y_up;
+using Builder = gltf::Builder;
+
+glm::dmat4 frame_transform(const CurveFrame& f) {
+  glm::dmat4 m(1.0);
+  m[0] = glm::dvec4(glm::dvec3(f.normal), 0.0);
+  m[1] = glm::dvec4(glm::dvec3(f.binormal), 0.0);
+  m[2] = glm::dvec4(glm::dvec3(f.tangent), 0.0);
+  m[3] = glm::dvec4(glm::dvec3(f.position), 1.0);
+  return kToYUp * m;
+}
+
+// Inverse of a rigid transform.
+glm::dmat4 rigid_inverse(const glm::dmat4& m) {
+  const glm::dmat3 rt = glm::transpose(glm::dmat3(m));
+  glm::dmat4 out(rt);
+  out[3] = glm::dvec4(-(rt * glm::dvec3(m[3])), 1.0);
+  return out;
+}
+
+void set_trs(tinygltf::Node& node, const glm::dmat4& local) {
+  const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local)));
+  node.translation = {local[3].x, local[3].y, local[3].z};
+  node.rotation = {q.x, q.y, q.z, q.w};
+}
+
+struct Joint {
+  std::uint32_t branch = 0;
+  float u = 0.0f;
+  int parent = -1;  // joint index, -1: hangs from the skeleton root
+};
+
+void unit_normals(const std::vector<glm::vec3>& normals, std::vector<glm::vec3>& out) {
+  out.resize(normals.size());
+  for (std::size_t i = 0; i < normals.size(); ++i) {
+    const float len = glm::length(normals[i]);
+    out[i] = len > 0.0f && std::isfinite(len) ? normals[i] / len : glm::vec3(0, 1, 0);
+  }
+}
+
+}  // namespace
+
+std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
+                                          const Mesh& leaf_prototype, const SkinnedGltfOptions& options) {
+  const Tree& rest = rig.rest;
+  const std::size_t branch_count = rest.branches.size();
+  if (animation.poses.size() != animation.times.size())
+    throw InvalidParameter("glb: " + std::to_string(animation.poses.size()) + " poses but " +
+                           std::to_string(animation.times.size()) + " times");
+  for (std::size_t f = 0; f < animation.times.size(); ++f) {
+    if (!std::isfinite(animation.times[f]) || (f > 0 && !(animation.times[f] > animation.times[f - 1])))
+      throw InvalidParameter("glb: animation times must be finite and increasing (frame " + std::to_string(f) + ")");
+  }
+  if (options.cvs_per_joint < 1) throw InvalidParameter("glb: cvs_per_joint must be at least 1");
+  if (!options.leaves_kept.empty() && options.leaves_kept.size() != rest.leaves.size())
+    throw InvalidParameter("glb: leaves_kept has " + std::to_string(options.leaves_kept.size()) + " entries for " +
+                           std::to_string(rest.leaves.size()) + " leaves");
+  const bool with_leaves = !leaf_prototype.empty() && !rest.leaves.empty();
+
+  // Branches that need joints: those holding vertices or leaves, and their ancestors.
+  const TreeTopology topo = build_topology(rest);
+  std::vector<std::uint8_t> jointed(branch_count, 0);
+  for (const SkinInfluence& in : skin.influences) jointed[in.branch] = 1;
+  std::vector<std::int32_t> leaf_branch(rest.leaves.size(), -1);
+  if (with_leaves) {
+    std::unordered_map<std::uint32_t, std::int32_t> index_of;
+    for (std::size_t b = 0; b < branch_count; ++b) index_of.emplace(rest.branches[b].id, static_cast<std::int32_t>(b));
+    for (std::size_t i = 0; i < rest.leaves.size(); ++i) {
+      if (!options.leaves_kept.empty() && !options.leaves_kept[i]) continue;
+      const auto found = index_of.find(rest.leaves[i].branch);
+      leaf_branch[i] = found == index_of.end() ? -1 : found->second;
+      if (leaf_branch[i] >= 0) jointed[static_cast<std::size_t>(leaf_branch[i])] = 1;
+    }
+  }
+  for (auto it = topo.order.rbegin(); it != topo.order.rend(); ++it)
+    if (jointed[*it] && topo.parent_index[*it] >= 0) jointed[static_cast<std::size_t>(topo.parent_index[*it])] = 1;
+
+  // Joints per branch: every stride-th CV and the last; where that is too many, the
+  // thinnest branches first get one joint (at their base: they move rigidly), then none
+  // (they ride on their parent's joints at parent_u), until the count fits.
+  const std::size_t limit = std::min<std::size_t>(options.max_joints, 65535);
+  const int stride = options.cvs_per_joint;
+  enum class Joints : std::uint8_t { None, Base, Along };
+  std::vector<Joints> mode(branch_count, Joints::None);
+  auto along_count = [&](std::size_t b) {
+    const std::size_t n = rest.branches[b].cvs.size();
+    return (n - 2) / static_cast<std::size_t>(stride) + 2;
+  };
+  std::size_t total = 0;
+  std::vector<std::uint32_t> thinnest_first;
+  for (std::uint32_t b = 0; b < branch_count; ++b)
+    if (jointed[b]) {
+      mode[b] = Joints::Along;
+      total += along_count(b);
+      thinnest_first.push_back(b);
+    }
+  std::stable_sort(thinnest_first.begin(), thinnest_first.end(), [&](std::uint32_t x, std::uint32_t y) {
+    return rest.branches[x].cvs.front().radius < rest.branches[y].cvs.front().radius;
+  });
+  for (std::uint32_t b : thinnest_first) {
+    if (total <= limit) break;
+    total -= along_count(b) - 1;
+    mode[b] = Joints::Base;
+  }
+  for (std::uint32_t b : thinnest_first) {
+    if (total <= limit) break;
+    if (topo.parent_index[b] < 0) continue;
+    total -= 1;
+    mode[b] = Joints::None;
+  }
+  if (total > limit)
+    throw InvalidParameter("glb: the tree needs " + std::to_string(total) + " joints even with one a trunk (limit " +
+                           std::to_string(limit) + ")");
+
+  std::vector<Joint> joints;
+  std::vector<std::uint32_t> first_joint(branch_count + 1, 0);
+  std::vector<std::vector<float>> joint_us(branch_count);
+  // The joints around u on branch b (lo, hi, fraction); a branch without joints resolves to
+  // its parent's joints at parent_u.
+  struct JointSpan {
+    std::uint32_t lo = 0, hi = 0;
+    float fraction = 0.0f;
+  };
+  std::function<JointSpan(std::size_t, float)> joint_at = [&](std::size_t branch, float u) -> JointSpan {
+    if (mode[branch] == Joints::None)
+      return joint_at(static_cast<std::size_t>(topo.parent_index[branch]), rest.branches[branch].parent_u);
+    const auto& us = joint_us[branch];
+    const auto at = std::upper_bound(us.begin(), us.end(), u);
+    const std::size_t lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1));
+    const std::uint32_t base = first_joint[branch];
+    if (lo + 1 >= us.size()) return {base + std::uint32_t(lo), base + std::uint32_t(lo), 0.0f};
+    return {base + std::uint32_t(lo), base + std::uint32_t(lo + 1),
+            std::clamp((u - us[lo]) / (us[lo + 1] - us[lo]), 0.0f, 1.0f)};
+  };
+  for (std::uint32_t b : topo.order) {
+    if (mode[b] == Joints::None) continue;
+    const BranchCurve& curve = rig.rest_skeleton.curves[b];
+    std::vector<std::uint32_t> cvs = {0};
+    if (mode[b] == Joints::Along) {
+      for (std::size_t i = static_cast<std::size_t>(stride); i + 1 < curve.knots.size(); i += static_cast<std::size_t>(stride))
+        cvs.push_back(std::uint32_t(i));
+      cvs.push_back(static_cast<std::uint32_t>(curve.knots.size() - 1));
+    }
+    int parent = topo.parent_index[b] < 0
+                     ? -1
+                     : static_cast<int>(joint_at(static_cast<std::size_t>(topo.parent_index[b]), rest.branches[b].parent_u).lo);
+    first_joint[b] = static_cast<std::uint32_t>(joints.size());
+    for (std::uint32_t cv : cvs) {
+      joints.push_back({b, curve.knots[cv], parent});
+      joint_us[b].push_back(curve.knots[cv]);
+      parent = static_cast<int>(joints.size() - 1);
+    }
+  }
+  const std::size_t joint_count = joints.size();
+
+  // Joint frames: rest, then per pose.
+  auto joint_globals = [&](const SkeletonCurves& skeleton, std::vector<glm::dmat4>& out) {
+    out.resize(joint_count);
+    tbb::parallel_for(std::size_t{0}, branch_count, [&](std::size_t b) {
+      if (mode[b] == Joints::None) return;
+      const auto frames = branch_frames(skeleton, static_cast<std::uint32_t>(b), joint_us[b], options.deform.frames);
+      for (std::size_t k = 0; k < frames.size(); ++k) out[first_joint[b] + k] = frame_transform(frames[k]);
+    });
+  };
+  auto locals = [&](const std::vector<glm::dmat4>& globals, std::vector<glm::dmat4>& out) {
+    out.resize(joint_count);
+    for (std::size_t j = 0; j < joint_count; ++j)
+      out[j] = joints[j].parent < 0 ? globals[j] : rigid_inverse(globals[static_cast<std::size_t>(joints[j].parent)]) * globals[j];
+  };
+  std::vector<glm::dmat4> rest_global, rest_local;
+  joint_globals(rig.rest_skeleton, rest_global);
+  locals(rest_global, rest_local);
+
+  const std::size_t frame_count = animation.poses.size();
+  std::vector<glm::vec3> translations(joint_count * frame_count);
+  std::vector<glm::vec4> rotations(joint_count * frame_count);
+  {
+    std::vector<glm::dmat4> global, local;
+    for (std::size_t f = 0; f < frame_count; ++f) {
+      throw_if_cancelled(options.progress);
+      report_progress(options.progress, "glb", double(f) / double(std::max<std::size_t>(1, frame_count)));
+      const SkeletonCurves posed = posed_skeleton(rest, rig.rest_skeleton, animation.poses[f], options.deform.frames);
+      joint_globals(posed, global);
+      locals(global, local);
+      for (std::size_t j = 0; j < joint_count; ++j) {
+        glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local[j])));
+        if (f > 0) {
+          const glm::vec4& prev = rotations[j * frame_count + f - 1];
+          if (q.x * prev.x + q.y * prev.y + q.z * prev.z + q.w * prev.w < 0.0) q = -q;
+        }
+        translations[j * frame_count + f] = glm::vec3(local[j][3]);
+        rotations[j * frame_count + f] = glm::vec4(float(q.x), float(q.y), float(q.z), float(q.w));
+      }
+    }
+  }
+
+  // Joint weights per vertex from the curve influences.
+  const std::size_t vertex_count = skin.vertex_count();
+  std::vector<std::array<std::uint16_t, 4>> vertex_joints(vertex_count);
+  std::vector<glm::vec4> vertex_weights(vertex_count);
+  tbb::parallel_for(std::size_t{0}, vertex_count, [&](std::size_t v) {
+    std::array<std::pair<std::uint32_t, float>, 2 * kMaxSkinInfluences> w{};
+    int n = 0;
+    auto add = [&](std::uint32_t joint, float weight) {
+      if (!(weight > 0.0f)) return;
+      for (int i = 0; i < n; ++i)
+        if (w[i].first == joint) {
+          w[i].second += weight;
+          return;
+        }
+      w[n++] = {joint, weight};
+    };
+    for (std::uint32_t k = skin.influence_offsets[v]; k < skin.influence_offsets[v + 1]; ++k) {
+      const SkinInfluence& in = skin.influences[k];
+      const JointSpan span = joint_at(in.branch, in.u);
+      add(span.lo, in.weight * (1.0f - span.fraction));
+      if (span.hi != span.lo) add(span.hi, in.weight * span.fraction);
+    }
+    // Largest weights first (ties: lower joint); insertion sort over at most eight entries.
+    for (int i = 1; i < n; ++i)
+      for (int k = i; k > 0; --k) {
+        const auto &a = w[k], &prev = w[k - 1];
+        if (!(a.second > prev.second || (a.second == prev.second && a.first < prev.first))) break;
+        std::swap(w[k], w[k - 1]);
+      }
+    n = std::min(n, 4);
+    float sum = 0.0f;
+    for (int i = 0; i < n; ++i) sum += w[i].second;
+    std::array<std::uint16_t, 4> j{0, 0, 0, 0};
+    glm::vec4 weights(0.0f);
+    for (int i = 0; i < n; ++i) {
+      j[i] = static_cast<std::uint16_t>(w[i].first);
+      weights[i] = w[i].second / sum;
+    }
+    vertex_joints[v] = j;
+    vertex_weights[v] = weights;
+  });
+
+  Builder b;
+  // Vertices split where UVs or normals differ per corner (copies keep their original's
+  // skinning), unused ones dropped.
+  const RenderMesh render = split_for_render(skin.mesh);
+  const Mesh& split = render.mesh;
+  const std::vector<std::uint32_t>& original = render.source;
+  std::vector<glm::vec3> positions(split.positions.size()), normals;
+  for (std::size_t v = 0; v < positions.size(); ++v) positions[v] = to_y_up(split.positions[v]);
+  std::vector<std::array<std::uint16_t, 4>> joints_attr(positions.size());
+  std::vector<glm::vec4> weights_attr(positions.size());
+  for (std::size_t v = 0; v < positions.size(); ++v) {
+    joints_attr[v] = vertex_joints[original[v]];
+    weights_attr[v] = vertex_weights[original[v]];
+  }
+
+  tinygltf::Primitive prim;
+  prim.mode = TINYGLTF_MODE_TRIANGLES;
+  prim.material = b.material("bark", options.bark_color, 0.9, false);
+  prim.attributes["POSITION"] = b.vec3(positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+  if (!split.normals.empty()) {
+    std::vector<glm::vec3> n(split.normals.size());
+    for (std::size_t v = 0; v < n.size(); ++v) n[v] = to_y_up(split.normals[v]);
+    unit_normals(n, normals);
+    prim.attributes["NORMAL"] = b.vec3(normals, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+  }
+  if (!split.uvs.empty()) prim.attributes["TEXCOORD_0"] = b.uvs(split.uvs);
+  prim.attributes["JOINTS_0"] =
+      b.data(joints_attr, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["WEIGHTS_0"] =
+      b.data(weights_attr, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.indices = b.indices(split.triangles);
+  tinygltf::Mesh bark;
+  bark.name = "bark";
+  bark.primitives.push_back(prim);
+  b.model().meshes.push_back(bark);
+
+  tinygltf::Node mesh_node;
+  mesh_node.name = rest.style.species.empty() ? "tree" : rest.style.species;
+  mesh_node.mesh = 0;
+  mesh_node.skin = 0;
+  const int mesh_node_index = b.node(mesh_node);
+  tinygltf::Node root;
+  root.name = "skeleton";
+  const int root_index = b.node(root);
+  b.model().scenes[0].nodes = {mesh_node_index, root_index};
+
+  const int first_joint_node = static_cast<int>(b.model().nodes.size());
+  for (std::size_t j = 0; j < joint_count; ++j) {
+    tinygltf::Node n;
+    n.name = "branch" + std::to_string(rest.branches[joints[j].branch].id) + "_j" +
+             std::to_string(j - first_joint[joints[j].branch]);
+    set_trs(n, rest_local[j]);
+    b.node(n);
+  }
+  for (std::size_t j = 0; j < joint_count; ++j) {
+    const int parent = joints[j].parent < 0 ? root_index : first_joint_node + joints[j].parent;
+    b.model().nodes[static_cast<std::size_t>(parent)].children.push_back(first_joint_node + static_cast<int>(j));
+  }
+
+  tinygltf::Skin gskin;
+  gskin.name = "curves";
+  gskin.skeleton = root_index;
+  std::vector<glm::mat4> inverse_bind(joint_count);
+  for (std::size_t j = 0; j < joint_count; ++j) {
+    gskin.joints.push_back(first_joint_node + static_cast<int>(j));
+    inverse_bind[j] = glm::mat4(rigid_inverse(rest_global[j]));
+  }
+  gskin.inverseBindMatrices = b.data(inverse_bind, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_MAT4, 0);
+  b.model().skins.push_back(gskin);
+
+  if (frame_count > 0) {
+    std::vector<float> times(frame_count);
+    for (std::size_t f = 0; f < frame_count; ++f) times[f] = static_cast<float>(animation.times[f]);
+    const int input = b.data(times, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, 0, {double(times.front())},
+                             {double(times.back())});
+    const int tview = b.view(translations.data(), translations.size() * sizeof(glm::vec3), 0);
+    const int rview = b.view(rotations.data(), rotations.size() * sizeof(glm::vec4), 0);
+    tinygltf::Animation anim;
+    anim.name = "sway";
+    for (std::size_t j = 0; j < joint_count; ++j) {
+      const int t = b.accessor(tview, j * frame_count * sizeof(glm::vec3), frame_count, TINYGLTF_COMPONENT_TYPE_FLOAT,
+                               TINYGLTF_TYPE_VEC3);
+      const int r = b.accessor(rview, j * frame_count * sizeof(glm::vec4), frame_count, TINYGLTF_COMPONENT_TYPE_FLOAT,
+                               TINYGLTF_TYPE_VEC4);
+      for (const auto& [output, path] : {std::pair{t, "translation"}, std::pair{r, "rotation"}}) {
+        tinygltf::AnimationSampler sampler;
+        sampler.input = input;
+        sampler.output = output;
+        sampler.interpolation = "LINEAR";
+        anim.samplers.push_back(sampler);
+        tinygltf::AnimationChannel channel;
+        channel.sampler = static_cast<int>(anim.samplers.size() - 1);
+        channel.target_node = first_joint_node + static_cast<int>(j);
+        channel.target_path = path;
+        anim.channels.push_back(channel);
+      }
+    }
+    b.model().animations.push_back(anim);
+  }
+
+  if (with_leaves) {
+    // Leaves grouped under the joint at or below their u; instance transforms in its space.
+    const SkinPose rest_pose = make_skin_pose(rig, rest, options.deform);
+    const std::vector<LeafInstance> placed = posed_leaves(rig, rest_pose, options.deform);
+    std::vector<std::vector<std::uint32_t>> by_joint(joint_count);
+    for (std::uint32_t i = 0; i < rest.leaves.size(); ++i) {
+      if (leaf_branch[i] < 0) continue;
+      by_joint[joint_at(static_cast<std::size_t>(leaf_branch[i]), rest.leaves[i].u).lo].push_back(i);
+    }
+    tinygltf::Primitive lp;
+    lp.mode = TINYGLTF_MODE_TRIANGLES;
+    lp.material = b.material("leaves", options.leaf_color, 0.7, true);
+    lp.attributes["POSITION"] = b.vec3(leaf_prototype.positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+    if (!leaf_prototype.normals.empty()) {
+      std::vector<glm::vec3> n;
+      unit_normals(leaf_prototype.normals, n);
+      lp.attributes["NORMAL"] = b.vec3(n, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+    }
+    if (!leaf_prototype.uvs.empty()) lp.attributes["TEXCOORD_0"] = b.uvs(leaf_prototype.uvs);
+    lp.indices = b.indices(leaf_prototype.triangles);
+    tinygltf::Mesh leaf_mesh;
+    leaf_mesh.name = "leaves";
+    leaf_mesh.primitives.push_back(lp);
+    b.model().meshes.push_back(leaf_mesh);
+    const int leaf_mesh_index = static_cast<int>(b.model().meshes.size() - 1);
+
+    for (std::size_t j = 0; j < joint_count; ++j) {
+      if (by_joint[j].empty()) continue;
+      const glm::dmat4 to_joint = rigid_inverse(rest_global[j]);
+      std::vector<glm::vec3> translation, scale;
+      std::vector<glm::vec4> rotation;
+      for (std::uint32_t i : by_joint[j]) {
+        const LeafInstance& leaf = placed[i];
+        const glm::dmat4 world = kToYUp * glm::translate(glm::dmat4(1.0), glm::dvec3(leaf.position)) *
+                                 glm::dmat4(glm::mat4_cast(glm::dquat(leaf.rotation)));
+        const glm::dmat4 local = to_joint * world;
+        const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local)));
+        translation.emplace_back(local[3]);
+        rotation.emplace_back(float(q.x), float(q.y), float(q.z), float(q.w));
+        scale.emplace_back(leaf.scale);
+      }
+      tinygltf::Node n;
+      n.name = "leaves_j" + std::to_string(j);
+      n.mesh = leaf_mesh_index;
+      tinygltf::Value::Object attributes;
+      attributes["TRANSLATION"] = tinygltf::Value(b.vec3(translation, 0, false));
+      attributes["ROTATION"] = tinygltf::Value(b.data(rotation, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, 0));
+      attributes["SCALE"] = tinygltf::Value(b.vec3(scale, 0, false));
+      tinygltf::Value::Object extension;
+      extension["attributes"] = tinygltf::Value(attributes);
+      n.extensions["EXT_mesh_gpu_instancing"] = tinygltf::Value(extension);
+      const int index = b.node(n);
+      b.model().nodes[static_cast<std::size_t>(first_joint_node) + j].children.push_back(index);
+    }
+    b.model().extensionsUsed.push_back("EXT_mesh_gpu_instancing");
+  }
+  report_progress(options.progress, "glb", 1.0);
+
+  return b.encode_glb("skinned scene");
+}
+
+void write_skinned_glb(const std::filesystem::path& path, const SkinBinding& skin, const SkinRig& rig,
+                       const SkinnedAnimation& animation, const Mesh& leaf_prototype,
+                       const SkinnedGltfOptions& options) {
+  write_file_atomically(path, encode_skinned_glb(skin, rig, animation, leaf_prototype, options));
+}
+
+}  // namespace treekit

@@ -1,0 +1,70 @@
+// The GLB passes the Khronos glTF validator (npm package gltf-validator) with no errors.
+// Runs when node and npm are present; the package is installed into
+// tests/gltf_validator/node_modules on first use.
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "../support/test_trees.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/mesh/tubes.h"
+
+namespace treekit {
+namespace {
+
+namespace fs = std::filesystem;
+
+bool found(const std::string& program) { return !program.empty() && program.find("NOTFOUND") == std::string::npos; }
+
+std::string run(const std::string& command, int& status) {
+  std::string out;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (!pipe) {
+    status = -1;
+    return out;
+  }
+  char buf[4096];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, pipe)) out.append(buf, n);
+  const int rc = ::pclose(pipe);
+  status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  return out;
+}
+
+TEST(GltfValidator, GlbWithInstancedAndMergedLeavesHasNoErrors) {
+  const std::string node = TREEKIT_NODE, npm = TREEKIT_NPM;
+  const fs::path dir = TREEKIT_GLTF_VALIDATOR_DIR;
+  if (!found(node)) GTEST_SKIP() << "node not found";
+  if (!fs::exists(dir / "node_modules" / "gltf-validator")) {
+    if (!found(npm)) GTEST_SKIP() << "npm not found and gltf-validator not installed";
+    int status = 0;
+    const std::string log = run("cd '" + dir.string() + "' && '" + npm + "' install --no-audit --no-fund 2>&1", status);
+    if (status != 0) GTEST_SKIP() << "could not install gltf-validator: " << log;
+  }
+
+  const Tree tree = testing::make_test_tree(4, 3);
+  TubeOptions options;
+  options.tolerance = 0.01f;
+  MeshScene scene;
+  const TubeMesh tubes = make_tubes(tree, options);
+  scene.bark = tubes.mesh;
+  scene.bark_uv_poles = tubes.poles;
+  scene.leaf_prototype = make_blade_leaf();
+  scene.leaf_instances = leaf_instances(tree);
+  scene.merged_leaves = merge_leaves(make_quad_leaf(), scene.leaf_instances);
+  const fs::path file = fs::temp_directory_path() / ("treekit_validate_" + std::to_string(::getpid()) + ".glb");
+  write_scene(file, scene);
+
+  int status = 0;
+  const std::string report = run("'" + node + "' '" + (dir / "validate.js").string() + "' '" + file.string() + "' 2>&1", status);
+  fs::remove(file);
+  EXPECT_EQ(status, 0) << report;
+  EXPECT_NE(report.find("\"errors\": 0"), std::string::npos) << report;
+}
+
+}  // namespace
+}  // namespace treekit

@@ -1,0 +1,483 @@
+#include "treekit/mesh/mesh_io.h"
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <initializer_list>
+
+#include <glm/geometric.hpp>
+
+#include <gtest/gtest.h>
+#include <tiny_gltf.h>
+
+#include "../support/test_trees.h"
+#include "mesh_shapes.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/mesh/tubes.h"
+
+namespace treekit {
+namespace {
+
+namespace fs = std::filesystem;
+
+class MeshIo : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("treekit_mesh_io_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path path(const std::string& name) const { return dir_ / name; }
+  void write_text(const std::string& name, const std::string& text) const {
+    std::ofstream(path(name), std::ios::binary) << text;
+  }
+  std::string error_reading(const std::string& name) const {
+    try {
+      read_mesh(path(name));
+    } catch (const FileError& e) {
+      return e.what();
+    }
+    return "";
+  }
+  fs::path dir_;
+};
+
+TubeMesh test_tubes() {
+  TubeOptions o;
+  o.tolerance = 0.01f;
+  return make_tubes(testing::make_test_tree(3, 2), o);
+}
+
+TEST_F(MeshIo, ObjRoundTripKeepsTheWatertightMeshExactly) {
+  const TubeMesh tubes = test_tubes();
+  write_mesh(path("t.obj"), tubes.mesh);
+  const Mesh back = read_mesh(path("t.obj"));
+  EXPECT_EQ(back.positions, tubes.mesh.positions);
+  EXPECT_EQ(back.triangles, tubes.mesh.triangles);
+  // Normals come back exactly wherever the vertex normal serves every face around it; the
+  // other corners are written with normals of their own (ObjGivesApexCornersTheirOwnNormals).
+  ASSERT_EQ(back.normals.size(), tubes.mesh.normals.size());
+  std::vector<char> serves(tubes.mesh.positions.size(), 1);
+  for (const glm::uvec3& t : tubes.mesh.triangles) {
+    const glm::vec3 f = glm::normalize(glm::cross(tubes.mesh.positions[t[1]] - tubes.mesh.positions[t[0]],
+                                                  tubes.mesh.positions[t[2]] - tubes.mesh.positions[t[0]]));
+    for (int k = 0; k < 3; ++k)
+      if (glm::dot(glm::normalize(tubes.mesh.normals[t[k]]), f) < 0.5f) serves[t[k]] = 0;
+  }
+  std::size_t exact = 0;
+  for (std::size_t v = 0; v < back.normals.size(); ++v)
+    if (serves[v]) {
+      EXPECT_EQ(back.normals[v], tubes.mesh.normals[v]) << "vertex " << v;
+      ++exact;
+    }
+  EXPECT_GT(exact, back.normals.size() / 3);
+  ASSERT_EQ(back.uvs.size(), tubes.mesh.uvs.size());
+  EXPECT_TRUE(check_mesh(back).passed());
+  EXPECT_TRUE(fs::exists(path("t.mtl")));
+}
+
+TEST_F(MeshIo, PlyRoundTripIsExact) {
+  const TubeMesh tubes = test_tubes();
+  write_mesh(path("t.ply"), tubes.mesh);
+  const Mesh back = read_mesh(path("t.ply"));
+  EXPECT_EQ(back, tubes.mesh);
+}
+
+TEST_F(MeshIo, AsciiPlyAndPolygonsAreRead) {
+  write_text("q.ply",
+             "ply\nformat ascii 1.0\ncomment a unit square\nelement vertex 4\nproperty float x\nproperty float y\n"
+             "property double z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+             "0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n");
+  const Mesh m = read_mesh(path("q.ply"));
+  ASSERT_EQ(m.positions.size(), 4u);
+  ASSERT_EQ(m.triangles.size(), 2u);
+  EXPECT_EQ(m.triangles[1], glm::uvec3(0, 2, 3));
+}
+
+TEST_F(MeshIo, ObjWithNegativeIndicesAndQuadsIsRead) {
+  write_text("q.obj", "# square\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nf -4/-1 -3/-1 -2/-1 -1/-1\n");
+  const Mesh m = read_mesh(path("q.obj"));
+  ASSERT_EQ(m.triangles.size(), 2u);
+  EXPECT_EQ(m.uvs.size(), 4u);
+}
+
+TEST_F(MeshIo, GarbageIsRejectedNamingTheFileAndTheProblem) {
+  std::mt19937 rng(7);
+  std::string noise(4096, '\0');
+  for (char& c : noise) c = static_cast<char>(rng() & 0xff);
+  write_text("noise.obj", noise);
+  write_text("noise.ply", noise);
+  EXPECT_NE(error_reading("noise.obj").find("noise.obj"), std::string::npos);
+  EXPECT_NE(error_reading("noise.ply").find("noise.ply: not a PLY file"), std::string::npos);
+
+  write_text("range.obj", "v 0 0 0\nv 1 0 0\nf 1 2 3\n");
+  EXPECT_NE(error_reading("range.obj").find("range.obj:3: vertex index 3 out of range"), std::string::npos);
+  write_text("nan.obj", "v 0 nan 0\n");
+  EXPECT_NE(error_reading("nan.obj").find("nan.obj:1:"), std::string::npos);
+  write_text("word.obj", "v 0 zero 0\n");
+  EXPECT_NE(error_reading("word.obj").find("'zero' is not a number"), std::string::npos);
+
+  // A binary PLY cut short, and one claiming more faces than it holds.
+  write_mesh(path("good.ply"), test_tubes().mesh);
+  std::vector<std::byte> bytes = read_file_bytes(path("good.ply"));
+  bytes.resize(bytes.size() - 7);
+  write_file_atomically(path("short.ply"), bytes);
+  EXPECT_NE(error_reading("short.ply").find("truncated"), std::string::npos);
+  write_text("huge.ply",
+             "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+             "property float z\nelement face 4000000000\nproperty list uchar int vertex_indices\nend_header\n" +
+                 std::string(36, '\0'));
+  EXPECT_NE(error_reading("huge.ply").find("more than the file holds"), std::string::npos);
+  write_text("index.ply",
+             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+             "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n");
+  EXPECT_NE(error_reading("index.ply").find("uses vertex 7 of 3"), std::string::npos);
+  EXPECT_THROW(read_mesh(path("x.stl")), FileError);
+  EXPECT_THROW(read_mesh(path("missing.obj")), FileError);
+}
+
+// Unit face normal of triangle t.
+glm::vec3 face_normal(const Mesh& m, std::size_t t) {
+  const glm::uvec3 f = m.triangles[t];
+  return glm::normalize(glm::cross(m.positions[f[1]] - m.positions[f[0]], m.positions[f[2]] - m.positions[f[0]]));
+}
+
+// Tubes with cone tips: radius 0 at the end of every twig, so each tip is a single apex.
+TubeMesh tubes_with_apices() {
+  Tree tree = testing::make_test_tree(3, 2);
+  for (Branch& b : tree.branches)
+    if (b.parent >= 0) b.cvs.back().radius = 0.0f;
+  TubeOptions o;
+  o.tolerance = 0.01f;
+  return make_tubes(tree, o);
+}
+
+TEST_F(MeshIo, RenderSplitGivesContinuousUvsAndDropsNoVertexInUse) {
+  const TubeMesh tubes = test_tubes();
+  const RenderMesh split = split_for_render(tubes.mesh, tubes.poles);
+  EXPECT_GT(split.mesh.positions.size(), tubes.mesh.positions.size());
+  EXPECT_EQ(split.mesh.triangles.size(), tubes.mesh.triangles.size());
+  ASSERT_EQ(split.source.size(), split.mesh.positions.size());
+  for (std::size_t v = 0; v < split.source.size(); ++v) EXPECT_EQ(split.mesh.positions[v], tubes.mesh.positions[split.source[v]]);
+  for (const glm::uvec3& t : split.mesh.triangles) {
+    const float a = split.mesh.uvs[t[0]].x, b = split.mesh.uvs[t[1]].x, c = split.mesh.uvs[t[2]].x;
+    EXPECT_LE(std::max({a, b, c}) - std::min({a, b, c}), 0.5f);
+  }
+}
+
+// Regression: every pole (cap centre, apex) was copied per triangle and the original kept,
+// two unreferenced vertices per branch in tubes.glb.
+TEST_F(MeshIo, RenderSplitLeavesNoUnreferencedVertex) {
+  const TubeMesh tubes = test_tubes();
+  ASSERT_FALSE(tubes.poles.empty());
+  const RenderMesh split = split_for_render(tubes.mesh, tubes.poles);
+  std::vector<char> used(split.mesh.positions.size(), 0);
+  for (const glm::uvec3& t : split.mesh.triangles)
+    for (int k = 0; k < 3; ++k) used[t[k]] = 1;
+  EXPECT_EQ(std::count(used.begin(), used.end(), 0), 0);
+}
+
+// Regression: a tip cone's apex kept its normal along the branch axis, perpendicular to
+// every face around it (black slivers in renderers).
+TEST_F(MeshIo, RenderSplitGivesEveryCornerANormalThatServesItsFace) {
+  const TubeMesh tubes = tubes_with_apices();
+  std::size_t bad_before = 0;
+  for (std::size_t t = 0; t < tubes.mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      bad_before += glm::dot(glm::normalize(tubes.mesh.normals[tubes.mesh.triangles[t][k]]), face_normal(tubes.mesh, t)) < 0.5f;
+  ASSERT_GT(bad_before, 0u) << "the fixture must have apices whose vertex normal cannot serve their faces";
+  const RenderMesh split = split_for_render(tubes.mesh, tubes.poles);
+  for (std::size_t t = 0; t < split.mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const glm::vec3 n = split.mesh.normals[split.mesh.triangles[t][k]];
+      ASSERT_NEAR(glm::length(n), 1.0f, 1e-3f) << "triangle " << t;
+      EXPECT_GE(glm::dot(n, face_normal(split.mesh, t)), 0.5f) << "triangle " << t;
+    }
+}
+
+// OBJ keeps positions shared (watertight) and gives apex corners their own normals.
+TEST_F(MeshIo, ObjGivesApexCornersTheirOwnNormals) {
+  const TubeMesh tubes = tubes_with_apices();
+  MeshWriteOptions z_up;
+  z_up.obj_up = ObjUp::Z;
+  write_mesh(path("t.obj"), tubes.mesh, z_up);
+  std::ifstream in(path("t.obj"));
+  std::vector<glm::vec3> v, vn;
+  std::string line;
+  std::size_t faces = 0, bad = 0;
+  while (std::getline(in, line)) {
+    std::istringstream ls(line);
+    std::string key;
+    ls >> key;
+    glm::vec3 x;
+    if (key == "v" && ls >> x.x >> x.y >> x.z) v.push_back(x);
+    if (key == "vn" && ls >> x.x >> x.y >> x.z) vn.push_back(x);
+    if (key != "f") continue;
+    std::string c[3];
+    ls >> c[0] >> c[1] >> c[2];
+    std::uint32_t pi[3], ni[3];
+    for (int k = 0; k < 3; ++k) {
+      pi[k] = std::stoul(c[k].substr(0, c[k].find('/'))) - 1;
+      ni[k] = std::stoul(c[k].substr(c[k].rfind('/') + 1)) - 1;
+    }
+    const glm::vec3 f = glm::normalize(glm::cross(v[pi[1]] - v[pi[0]], v[pi[2]] - v[pi[0]]));
+    for (int k = 0; k < 3; ++k) bad += glm::dot(glm::normalize(vn[ni[k]]), f) < 0.5f;
+    ++faces;
+  }
+  EXPECT_EQ(faces, tubes.mesh.triangles.size());
+  EXPECT_EQ(v.size(), tubes.mesh.positions.size());
+  EXPECT_EQ(bad, 0u);
+  EXPECT_TRUE(check_mesh(read_mesh(path("t.obj"))).passed());
+}
+
+// Regression: OBJ was written Z up, so importers that follow the format's Y-up convention
+// laid the tree on its side.
+TEST_F(MeshIo, ObjIsWrittenYUpByDefaultAndReadBackInTreekitAxes) {
+  const TubeMesh tubes = test_tubes();
+  write_mesh(path("t.obj"), tubes.mesh);
+  std::ifstream in(path("t.obj"));
+  std::string first;
+  std::getline(in, first);
+  EXPECT_NE(first.find("Y up"), std::string::npos) << first;
+  float max_y = -1e9f, max_z = -1e9f;
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream ls(line);
+    std::string key;
+    float x, y, z;
+    if (ls >> key && key == "v" && ls >> x >> y >> z) max_y = std::max(max_y, y), max_z = std::max(max_z, z);
+  }
+  EXPECT_GT(max_y, 5.5f);  // the 6 m trunk rises along +y
+  EXPECT_LT(max_z, 3.0f);
+  EXPECT_EQ(read_mesh(path("t.obj")).positions, tubes.mesh.positions);
+  // --up z keeps treekit's axes and says so; read back as it is.
+  MeshWriteOptions z_up;
+  z_up.obj_up = ObjUp::Z;
+  write_mesh(path("z.obj"), tubes.mesh, z_up);
+  EXPECT_EQ(read_mesh(path("z.obj")).positions, tubes.mesh.positions);
+}
+
+TEST_F(MeshIo, ForeignObjIsReadAsYUp) {
+  write_text("y.obj", "v 0 0 0\nv 1 0 0\nv 0 2 0\nf 1 2 3\n");
+  const Mesh m = read_mesh(path("y.obj"));
+  EXPECT_EQ(m.positions[2], glm::vec3(0, 0, 2));  // up in the file is +z in treekit
+  EXPECT_EQ(read_mesh(path("y.obj"), {.obj_up = ObjUp::Z}).positions[2], glm::vec3(0, 2, 0));
+}
+
+TEST_F(MeshIo, ObjLeavesAreReadApartAndCountedAsCards) {
+  const Tree tree = testing::make_test_tree(3, 2);
+  MeshScene scene;
+  scene.bark = test_tubes().mesh;
+  scene.leaf_prototype = make_quad_leaf();
+  scene.leaf_instances = leaf_instances(tree);
+  ASSERT_FALSE(scene.leaf_instances.empty());
+  write_scene(path("t.obj"), scene);
+  // Everything together fails: leaf cards are open.
+  EXPECT_FALSE(check_mesh(read_mesh(path("t.obj")), {.check_self_intersections = false}).passed());
+  const MeshParts parts = read_mesh_parts(path("t.obj"));
+  EXPECT_EQ(parts.bark.positions, scene.bark.positions);
+  EXPECT_EQ(parts.bark.triangles, scene.bark.triangles);
+  EXPECT_EQ(parts.leaves.triangles.size(), 2 * scene.leaf_instances.size());
+  const MeshCheckReport report = check_mesh_parts(parts);
+  EXPECT_TRUE(report.passed());
+  EXPECT_EQ(report.leaf_cards, scene.leaf_instances.size());
+  EXPECT_NE(to_json(report).find("\"cards\": " + std::to_string(scene.leaf_instances.size())), std::string::npos);
+}
+
+TEST_F(MeshIo, ObjGroupsAndMaterialsNamedLeavesMarkLeaves) {
+  write_text("g.obj",
+             "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 5 5 5\nv 6 5 5\nv 5 6 5\n"
+             "g trunk\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\ng Leaf\nf 5 6 7\n"
+             "g trunk\nusemtl leaves\nf 5 7 6\n");
+  const MeshParts parts = read_mesh_parts(path("g.obj"), {.obj_up = ObjUp::Z});
+  EXPECT_EQ(parts.bark.triangles.size(), 4u);
+  EXPECT_EQ(parts.bark.positions.size(), 4u);
+  EXPECT_EQ(parts.leaves.triangles.size(), 2u);
+  EXPECT_EQ(parts.leaves.positions.size(), 3u);
+}
+
+// Regression: PLY merged leaf cards into the bark, and `treekit check` then failed the file.
+TEST_F(MeshIo, PlyRefusesLeavesItCannotMark) {
+  MeshScene scene;
+  scene.bark = test_tubes().mesh;
+  scene.merged_leaves = merge_leaves(make_quad_leaf(), leaf_instances(testing::make_test_tree(3, 2)));
+  EXPECT_THROW(write_scene(path("t.ply"), scene), InvalidParameter);
+  EXPECT_FALSE(fs::exists(path("t.ply")));
+}
+
+// Regression: PLY stored one UV per vertex, so the tube seam showed; each face now carries
+// its corner UVs, continuous across the seam, and the vertices stay shared.
+TEST_F(MeshIo, PlyCarriesContinuousCornerUvs) {
+  const TubeMesh tubes = test_tubes();
+  MeshScene scene;
+  scene.bark = tubes.mesh;
+  scene.bark_uv_poles = tubes.poles;
+  write_scene(path("t.ply"), scene);
+  EXPECT_EQ(read_mesh(path("t.ply")), tubes.mesh);
+  const std::string bytes = read_file_text(path("t.ply"));
+  ASSERT_NE(bytes.find("property list uchar float texcoord\n"), std::string::npos);
+  std::size_t at = bytes.find("end_header\n") + 11 + tubes.mesh.positions.size() * 32;
+  std::size_t seam_faces = 0;
+  for (const glm::uvec3& t : tubes.mesh.triangles) {
+    ASSERT_EQ(bytes[at], 3);
+    at += 13;
+    ASSERT_EQ(bytes[at], 6);
+    float uv[6];
+    std::memcpy(uv, bytes.data() + at + 1, sizeof uv);
+    at += 25;
+    EXPECT_LE(std::max({uv[0], uv[2], uv[4]}) - std::min({uv[0], uv[2], uv[4]}), 0.5f);
+    const float a = tubes.mesh.uvs[t[0]].x, b = tubes.mesh.uvs[t[1]].x, c = tubes.mesh.uvs[t[2]].x;
+    seam_faces += std::max({a, b, c}) - std::min({a, b, c}) > 0.5f;
+  }
+  EXPECT_EQ(at, bytes.size());
+  EXPECT_GT(seam_faces, 0u) << "the vertex UVs must jump at the seam for this test to mean anything";
+}
+
+TEST_F(MeshIo, PlyKeepsTheVertexHolders) {
+  const TubeMesh tubes = test_tubes();
+  MeshScene scene;
+  scene.bark = tubes.mesh;
+  for (std::size_t v = 0; v < tubes.mesh.positions.size(); ++v)
+    scene.bark_holders.branch.push_back(v % 7 == 0 ? VertexHolders::kHeroSurface : std::int32_t(tubes.vertex_branch[v]));
+  scene.bark_holders.hero_branches = {0, 3, 4};
+  write_scene(path("h.ply"), scene);
+  const MeshParts parts = read_mesh_parts(path("h.ply"));
+  EXPECT_EQ(parts.bark, tubes.mesh);
+  EXPECT_EQ(parts.bark_holders, scene.bark_holders);
+  EXPECT_EQ(read_mesh(path("h.ply")), tubes.mesh);  // other readers skip them
+  scene.bark_holders.branch.pop_back();
+  EXPECT_THROW(write_scene(path("bad.ply"), scene), InvalidParameter);
+}
+
+// A little-endian PLY header for x y z float vertices, then `more` header lines, then `body`.
+std::string binary_ply(int vertices, const std::string& more, const std::string& body) {
+  return "ply\nformat binary_little_endian 1.0\nelement vertex " + std::to_string(vertices) +
+         "\nproperty float x\nproperty float y\nproperty float z\n" + more + "end_header\n" + body;
+}
+
+template <typename T>
+std::string raw(std::initializer_list<T> values) {
+  std::string out;
+  for (T v : values) out.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  return out;
+}
+
+// Regression (fuzz_ply): a float face index of NaN passed the range check and was cast to
+// an unsigned index (undefined behaviour; the triangle pointed anywhere); a fractional one
+// was truncated.
+TEST_F(MeshIo, PlyFaceIndexThatIsNoIntegerIsRefused) {
+  const std::string verts = raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0});
+  const std::string face = "element face 1\nproperty list uchar float vertex_indices\n";
+  write_text("nan.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, NAN})));
+  EXPECT_NE(error_reading("nan.ply").find("face 0 uses vertex nan of 3"), std::string::npos) << error_reading("nan.ply");
+  write_text("half.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, 1.5f})));
+  EXPECT_NE(error_reading("half.ply").find("face 0 uses vertex 1.5 of 3"), std::string::npos);
+  const std::string float_count = "element face 1\nproperty list float int vertex_indices\n";
+  write_text("count.ply", binary_ply(3, float_count, verts + raw<float>({NAN}) + raw<std::int32_t>({0, 1, 2})));
+  EXPECT_NE(error_reading("count.ply").find("face 0 has nan vertices"), std::string::npos);
+  write_text("good.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, 2})));
+  EXPECT_EQ(read_mesh(path("good.ply")).triangles, std::vector<glm::uvec3>{glm::uvec3(0, 1, 2)});
+}
+
+// Regression (fuzz_ply): an element without properties takes no bytes, so its count escaped
+// the size check, and skipping 2^64 - 1 empty items never ended.
+TEST_F(MeshIo, PlyElementWithoutPropertiesIsSkippedWhateverItsCount) {
+  const std::string verts = raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0});
+  write_text("empty.ply", binary_ply(3, "element nothing 18446744073709551615\n", verts));
+  EXPECT_EQ(read_mesh(path("empty.ply")).positions.size(), 3u);
+  write_text("hero.ply", binary_ply(3, "element hero_branch 18446744073709551615\n", verts));
+  EXPECT_EQ(read_mesh_parts(path("hero.ply")).bark.positions.size(), 3u);
+}
+
+// Regression (fuzz_ply): a second vertex element replaced the positions but not the holders
+// of the first, so read_mesh_parts returned a `branch` per vertex of the wrong mesh.
+TEST_F(MeshIo, PlySecondVertexElementIsRefused) {
+  const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                             "property float y\nproperty float z\nproperty int branch\nelement vertex 2\n"
+                             "property float x\nproperty float y\nproperty float z\nend_header\n";
+  std::string body;
+  for (int v = 0; v < 3; ++v) body += raw<float>({float(v), 0, 0}) + raw<std::int32_t>({0});
+  body += raw<float>({0, 0, 0, 1, 1, 1});
+  write_text("two.ply", header + body);
+  EXPECT_NE(error_reading("two.ply").find("more than one vertex element"), std::string::npos);
+  EXPECT_THROW(read_mesh_parts(path("two.ply")), FileError);
+}
+
+// Regression (fuzz_ply): "end_header" found on the last header line with no newline after
+// it sent the header loop back to the start of the file, forever.
+TEST_F(MeshIo, PlyHeaderEndingWithoutANewlineIsRefused) {
+  write_text("open.ply", "ply\nformat ascii 1.0\ncomment tred_end_header 0 -0.577;35");
+  EXPECT_NE(error_reading("open.ply").find("open.ply: PLY file has no vertex element"), std::string::npos)
+      << error_reading("open.ply");
+  write_text("bare.ply", "ply\nformat ascii 1.0\nend_header");
+  EXPECT_THROW(read_mesh(path("bare.ply")), FileError);
+}
+
+// Regression: the hero and deformed PLY headers said "tube mesh".
+TEST_F(MeshIo, HeaderSaysWhatTheFileHolds) {
+  MeshWriteOptions o;
+  o.description = "hero mesh";
+  write_mesh(path("h.ply"), test_tubes().mesh, o);
+  write_mesh(path("h.obj"), test_tubes().mesh, o);
+  EXPECT_NE(read_file_text(path("h.ply")).find("comment treekit hero mesh, Z up, metres\n"), std::string::npos);
+  EXPECT_EQ(read_file_text(path("h.obj")).rfind("# treekit hero mesh, Y up, metres\n", 0), 0u);
+}
+
+TEST_F(MeshIo, GlbHoldsBarkAndInstancedLeavesInYUp) {
+  const Tree tree = testing::make_test_tree(3, 2);
+  MeshScene scene;
+  TubeOptions o;
+  o.tolerance = 0.01f;
+  scene.bark = make_tubes(tree, o).mesh;
+  scene.leaf_prototype = make_blade_leaf();
+  scene.leaf_instances = leaf_instances(tree);
+  ASSERT_EQ(scene.leaf_instances.size(), tree.leaves.size());
+  write_scene(path("t.glb"), scene);
+
+  tinygltf::TinyGLTF loader;
+  tinygltf::Model model;
+  std::string err, warn;
+  ASSERT_TRUE(loader.LoadBinaryFromFile(&model, &err, &warn, path("t.glb").string())) << err;
+  ASSERT_EQ(model.nodes.size(), 2u);
+  ASSERT_EQ(model.materials.size(), 2u);
+  EXPECT_TRUE(model.materials[1].doubleSided);
+  // One naming across formats: OBJ's materials are "bark" and "leaves" too.
+  EXPECT_EQ(model.materials[0].name, "bark");
+  EXPECT_EQ(model.materials[1].name, "leaves");
+  // Every bark vertex is used by a triangle.
+  {
+    const tinygltf::Primitive& bark = model.meshes[0].primitives[0];
+    const tinygltf::Accessor& idx = model.accessors[static_cast<std::size_t>(bark.indices)];
+    const tinygltf::BufferView& view = model.bufferViews[static_cast<std::size_t>(idx.bufferView)];
+    const std::size_t vertex_count = model.accessors[static_cast<std::size_t>(bark.attributes.at("POSITION"))].count;
+    std::vector<char> used(vertex_count, 0);
+    ASSERT_EQ(idx.componentType, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT);
+    const auto* data = reinterpret_cast<const std::uint32_t*>(model.buffers[0].data.data() + view.byteOffset + idx.byteOffset);
+    for (std::size_t i = 0; i < idx.count; ++i) used[data[i]] = 1;
+    EXPECT_EQ(std::count(used.begin(), used.end(), 0), 0) << "unreferenced vertices in the GLB";
+  }
+  const tinygltf::Node& leaves = model.nodes[1];
+  ASSERT_TRUE(leaves.extensions.count("EXT_mesh_gpu_instancing"));
+  const int translation = leaves.extensions.at("EXT_mesh_gpu_instancing").Get("attributes").Get("TRANSLATION").GetNumberAsInt();
+  EXPECT_EQ(model.accessors[static_cast<std::size_t>(translation)].count, tree.leaves.size());
+  // Y-up: the 6 m trunk rises along +y.
+  const tinygltf::Accessor& positions = model.accessors[static_cast<std::size_t>(model.meshes[0].primitives[0].attributes.at("POSITION"))];
+  EXPECT_GT(positions.maxValues[1], 5.5);
+  EXPECT_LT(positions.maxValues[2] - positions.minValues[2], 3.0);
+}
+
+TEST_F(MeshIo, WritersLeaveNoPartialFileBehind) {
+  EXPECT_THROW(write_mesh(path("no/such/dir/t.ply"), test_tubes().mesh), FileError);
+  EXPECT_FALSE(fs::exists(path("no")));
+  EXPECT_THROW(write_mesh(path("t.xyz"), test_tubes().mesh), FileError);
+}
+
+}  // namespace
+}  // namespace treekit

@@ -1,0 +1,209 @@
+#include "treekit/skin/skin_gltf.h"
+
+#include <gtest/gtest.h>
+#include <tiny_gltf.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <set>
+#include <string>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/type_ptr.hpp>
+
+#include "skin_fixtures.h"
+#include "treekit/tree/errors.h"
+#include "treekit/mesh/leaves.h"
+
+namespace treekit {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace treekit::testing;
+
+struct Scene {
+  Tree tree;
+  SkinBinding skin;
+  SkinRig rig;
+  std::vector<Tree> poses;
+  std::vector<double> times;
+};
+
+Scene make_scene() {
+  Scene s;
+  s.tree = skin_test_tree();
+  s.skin = bind_skin(skin_test_tubes(s.tree), s.tree).skin;
+  s.rig = make_skin_rig(s.skin, s.tree);
+  for (int f = 0; f < 4; ++f) {
+    s.poses.push_back(breeze(s.tree, 0.15f * float(f), 0.7f * float(f)));
+    s.times.push_back(f / 24.0);
+  }
+  return s;
+}
+
+template <class T>
+const T* accessor_data(const tinygltf::Model& m, int index, std::size_t& count) {
+  const tinygltf::Accessor& a = m.accessors[static_cast<std::size_t>(index)];
+  const tinygltf::BufferView& v = m.bufferViews[static_cast<std::size_t>(a.bufferView)];
+  count = a.count;
+  return reinterpret_cast<const T*>(m.buffers[static_cast<std::size_t>(v.buffer)].data.data() + v.byteOffset +
+                                    a.byteOffset);
+}
+
+// Skinned positions of the GLB's mesh at keyframe `frame` of its first animation,
+// evaluated from the file alone: joint globals from the animated TRS, times the inverse
+// bind matrices, blended by the weights.
+std::vector<glm::vec3> evaluate_glb_skin(const tinygltf::Model& m, std::size_t frame) {
+  std::vector<glm::dvec3> t(m.nodes.size(), glm::dvec3(0.0));
+  std::vector<glm::dquat> r(m.nodes.size(), glm::dquat(1, 0, 0, 0));
+  std::vector<int> parent(m.nodes.size(), -1);
+  for (std::size_t n = 0; n < m.nodes.size(); ++n) {
+    const auto& node = m.nodes[n];
+    if (node.translation.size() == 3) t[n] = {node.translation[0], node.translation[1], node.translation[2]};
+    if (node.rotation.size() == 4) r[n] = glm::dquat(node.rotation[3], node.rotation[0], node.rotation[1], node.rotation[2]);
+    for (int c : node.children) parent[static_cast<std::size_t>(c)] = static_cast<int>(n);
+  }
+  for (const auto& channel : m.animations.at(0).channels) {
+    const auto& sampler = m.animations[0].samplers[static_cast<std::size_t>(channel.sampler)];
+    std::size_t count = 0;
+    const auto n = static_cast<std::size_t>(channel.target_node);
+    if (channel.target_path == "translation") {
+      const float* v = accessor_data<float>(m, sampler.output, count) + 3 * frame;
+      t[n] = {v[0], v[1], v[2]};
+    } else if (channel.target_path == "rotation") {
+      const float* v = accessor_data<float>(m, sampler.output, count) + 4 * frame;
+      r[n] = glm::dquat(v[3], v[0], v[1], v[2]);
+    }
+  }
+  std::vector<glm::dmat4> global(m.nodes.size());
+  std::vector<std::uint8_t> done(m.nodes.size(), 0);
+  std::function<const glm::dmat4&(std::size_t)> g = [&](std::size_t n) -> const glm::dmat4& {
+    if (!done[n]) {
+      const glm::dmat4 local = glm::translate(glm::dmat4(1.0), t[n]) * glm::mat4_cast(glm::normalize(r[n]));
+      global[n] = parent[n] < 0 ? local : g(static_cast<std::size_t>(parent[n])) * local;
+      done[n] = 1;
+    }
+    return global[n];
+  };
+  const tinygltf::Skin& skin = m.skins.at(0);
+  std::size_t count = 0;
+  const glm::mat4* ibm = accessor_data<glm::mat4>(m, skin.inverseBindMatrices, count);
+  std::vector<glm::dmat4> joint(skin.joints.size());
+  for (std::size_t j = 0; j < joint.size(); ++j) joint[j] = g(static_cast<std::size_t>(skin.joints[j])) * glm::dmat4(ibm[j]);
+
+  const auto& prim = m.meshes.at(0).primitives.at(0);
+  std::size_t vertices = 0;
+  const glm::vec3* pos = accessor_data<glm::vec3>(m, prim.attributes.at("POSITION"), vertices);
+  const std::uint16_t* jnt = accessor_data<std::uint16_t>(m, prim.attributes.at("JOINTS_0"), count);
+  const float* wts = accessor_data<float>(m, prim.attributes.at("WEIGHTS_0"), count);
+  std::vector<glm::vec3> out(vertices);
+  for (std::size_t v = 0; v < vertices; ++v) {
+    glm::dmat4 blend(0.0);
+    for (int k = 0; k < 4; ++k) blend += double(wts[4 * v + k]) * joint[jnt[4 * v + k]];
+    out[v] = glm::vec3(blend * glm::dvec4(glm::dvec3(pos[v]), 1.0));
+  }
+  return out;
+}
+
+tinygltf::Model load(const std::vector<std::byte>& bytes) {
+  tinygltf::TinyGLTF loader;
+  tinygltf::Model model;
+  std::string err, warn;
+  const bool ok = loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(bytes.data()),
+                                              static_cast<unsigned int>(bytes.size()));
+  EXPECT_TRUE(ok) << err;
+  return model;
+}
+
+TEST(SkinGltf, JointAnimationReproducesTheDeformationAtTheSampleTimes) {
+  const Scene s = make_scene();
+  const auto bytes = encode_skinned_glb(s.skin, s.rig, {s.poses, s.times}, make_blade_leaf());
+  const tinygltf::Model model = load(bytes);
+  ASSERT_EQ(model.skins.size(), 1u);
+  ASSERT_EQ(model.animations.size(), 1u);
+  const float diagonal = bbox_diagonal(s.skin.mesh);
+  for (std::size_t f = 0; f < s.poses.size(); ++f) {
+    const Mesh expected = deformed_mesh(s.skin, s.rig, make_skin_pose(s.rig, s.poses[f]));
+    const std::vector<glm::vec3> got = evaluate_glb_skin(model, f);
+    ASSERT_GE(got.size(), expected.positions.size());
+    float worst = 0.0f;
+    for (std::size_t v = 0; v < expected.positions.size(); ++v) {
+      const glm::vec3 e = expected.positions[v];
+      worst = std::max(worst, glm::length(got[v] - glm::vec3(e.x, e.z, -e.y)));
+    }
+    // Frame 0 is the rest pose: exact up to float rounding. Posed frames differ only by
+    // glTF's linear blend between joints one CV apart against treekit's dual quaternions
+    // between dense samples.
+    EXPECT_LT(worst, (f == 0 ? 1e-5f : 2e-3f) * diagonal) << "frame " << f << ": worst " << worst;
+  }
+}
+
+TEST(SkinGltf, WeightsAreNormalisedAndJointsBounded) {
+  const Scene s = make_scene();
+  SkinnedGltfOptions o;
+  o.max_joints = 40;
+  const tinygltf::Model model = load(encode_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, o));
+  ASSERT_EQ(model.skins.size(), 1u);
+  EXPECT_LE(model.skins[0].joints.size(), 40u);
+  const auto& prim = model.meshes.at(0).primitives.at(0);
+  std::size_t count = 0;
+  const float* w = accessor_data<float>(model, prim.attributes.at("WEIGHTS_0"), count);
+  for (std::size_t v = 0; v < count; ++v) ASSERT_NEAR(w[4 * v] + w[4 * v + 1] + w[4 * v + 2] + w[4 * v + 3], 1.0f, 1e-5f);
+  EXPECT_TRUE(model.extensionsUsed.empty()) << "no leaves, no instancing";
+}
+
+TEST(SkinGltf, LeavesAreInstancedUnderJoints) {
+  const Scene s = make_scene();
+  const tinygltf::Model model = load(encode_skinned_glb(s.skin, s.rig, {s.poses, s.times}, make_blade_leaf()));
+  std::size_t instances = 0;
+  std::set<int> joints(model.skins[0].joints.begin(), model.skins[0].joints.end());
+  std::map<int, int> parent;
+  for (std::size_t n = 0; n < model.nodes.size(); ++n)
+    for (int c : model.nodes[n].children) parent[c] = static_cast<int>(n);
+  for (std::size_t n = 0; n < model.nodes.size(); ++n) {
+    const auto it = model.nodes[n].extensions.find("EXT_mesh_gpu_instancing");
+    if (it == model.nodes[n].extensions.end()) continue;
+    EXPECT_TRUE(joints.count(parent.at(static_cast<int>(n)))) << "leaf node not under a joint";
+    const int a = it->second.Get("attributes").Get("TRANSLATION").GetNumberAsInt();
+    instances += model.accessors[static_cast<std::size_t>(a)].count;
+  }
+  EXPECT_EQ(instances, s.tree.leaves.size());
+}
+
+TEST(SkinGltf, MismatchedPosesAndTimesAreRefused) {
+  const Scene s = make_scene();
+  const std::vector<double> times = {0.0, 0.1};
+  EXPECT_THROW(encode_skinned_glb(s.skin, s.rig, {s.poses, times}, Mesh{}), InvalidParameter);
+  const std::vector<double> backwards = {0.3, 0.2, 0.1, 0.0};
+  EXPECT_THROW(encode_skinned_glb(s.skin, s.rig, {s.poses, backwards}, Mesh{}), InvalidParameter);
+}
+
+bool found(const std::string& program) { return !program.empty() && program.find("NOTFOUND") == std::string::npos; }
+
+TEST(SkinGltf, PassesTheKhronosValidator) {
+  const std::string node = TREEKIT_NODE;
+  const fs::path dir = TREEKIT_GLTF_VALIDATOR_DIR;
+  if (!found(node)) GTEST_SKIP() << "node not found";
+  if (!fs::exists(dir / "node_modules" / "gltf-validator")) GTEST_SKIP() << "gltf-validator not installed";
+  const Scene s = make_scene();
+  const fs::path file = fs::temp_directory_path() / ("treekit_skin_" + std::to_string(::getpid()) + ".glb");
+  write_skinned_glb(file, s.skin, s.rig, {s.poses, s.times}, make_blade_leaf());
+  const std::string command = "'" + node + "' '" + (dir / "validate.js").string() + "' '" + file.string() + "' 2>&1";
+  std::string report;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  char buf[4096];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, pipe)) report.append(buf, n);
+  const int rc = ::pclose(pipe);
+  fs::remove(file);
+  EXPECT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 0) << report;
+  EXPECT_NE(report.find("\"errors\": 0"), std::string::npos) << report;
+  EXPECT_NE(report.find("\"warnings\": 0"), std::string::npos) << report;
+}
+
+}  // namespace
+}  // namespace treekit

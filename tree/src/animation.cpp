@@ -1,0 +1,294 @@
+#include "treekit/tree/animation.h"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <mutex>
+#include <string>
+
+#include <glm/gtc/packing.hpp>
+#include <tbb/parallel_for.h>
+
+#include "treekit/tree/budget.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+
+static_assert(std::endian::native == std::endian::little, ".treeanim I/O assumes a little-endian host");
+
+namespace treekit {
+namespace {
+
+constexpr std::array<unsigned char, 8> kMagic = {0x89, 'T', 'K', 'A', '\r', '\n', 0x1a, '\n'};
+constexpr std::size_t kHeaderBytes = 56;
+constexpr std::uint32_t kFlagHalf = 1u, kFlagNoAccumulate = 2u;
+constexpr float kHalfMax = 65504.0f;
+
+template <class T>
+void put(std::vector<std::byte>& out, T v) {
+  const auto* p = reinterpret_cast<const std::byte*>(&v);
+  out.insert(out.end(), p, p + sizeof(T));
+}
+
+template <class T>
+T get(std::span<const std::byte> bytes, std::size_t at) {
+  T v;
+  std::memcpy(&v, bytes.data() + at, sizeof(T));
+  return v;
+}
+
+std::uint16_t to_half(float v) { return glm::packHalf1x16(std::clamp(v, -kHalfMax, kHalfMax)); }
+
+glm::vec3 through_half(glm::vec3 v) {
+  return {glm::unpackHalf1x16(to_half(v.x)), glm::unpackHalf1x16(to_half(v.y)), glm::unpackHalf1x16(to_half(v.z))};
+}
+
+}  // namespace
+
+TreeSignature tree_signature(const Tree& tree) {
+  std::uint32_t crc = 0;
+  auto feed = [&](const auto& v) {
+    crc = crc32(std::span(reinterpret_cast<const std::byte*>(&v), sizeof(v)), crc);
+  };
+  for (const Branch& b : tree.branches) {
+    feed(b.id);
+    feed(b.parent);
+    feed(b.parent_u);
+    feed(b.level);
+    feed(static_cast<std::uint32_t>(b.cvs.size()));
+    crc = crc32(std::as_bytes(std::span(b.cvs)), crc);
+  }
+  // Posed leaves are placed from these, in the frames of the rest branches.
+  feed(static_cast<std::uint32_t>(tree.leaves.size()));
+  for (const Leaf& leaf : tree.leaves) {
+    feed(leaf.branch);
+    feed(leaf.u);
+    feed(leaf.orientation.w);
+    feed(leaf.orientation.x);
+    feed(leaf.orientation.y);
+    feed(leaf.orientation.z);
+    feed(leaf.scale);
+  }
+  return {static_cast<std::uint32_t>(tree.branches.size()), crc};
+}
+
+std::size_t TreeAnimation::total_branches() const {
+  std::size_t n = 0;
+  for (const TreeSignature& s : trees) n += s.branch_count;
+  return n;
+}
+
+std::size_t TreeAnimation::tree_offset(std::size_t tree) const {
+  std::size_t n = 0;
+  for (std::size_t k = 0; k < tree && k < trees.size(); ++k) n += trees[k].branch_count;
+  return n;
+}
+
+std::span<const glm::vec3> TreeAnimation::frame_bends(std::int32_t frame, std::size_t tree) const {
+  const std::int64_t index = std::int64_t(frame) - first_frame;
+  if (index < 0 || index >= std::int64_t(frame_count))
+    throw InvalidParameter("frame " + std::to_string(frame) + " is not in the animation (frames " +
+                           std::to_string(first_frame) + "-" +
+                           std::to_string(std::int64_t(first_frame) + frame_count - 1) + ")");
+  if (tree >= trees.size())
+    throw InvalidParameter("tree " + std::to_string(tree) + " is not in the animation (" +
+                           std::to_string(trees.size()) + " trees)");
+  const std::size_t at = static_cast<std::size_t>(index) * total_branches() + tree_offset(tree);
+  return std::span(bends).subspan(at, trees[tree].branch_count);
+}
+
+TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceField& field,
+                             const BakeOptions& options) {
+  if (!(options.fps > 0.0) || !std::isfinite(options.fps))
+    throw InvalidParameter("fps: must be positive (" + std::to_string(options.fps) + ")");
+  if (options.last_frame >= kMaxAnimationFrameNumber)
+    throw InvalidParameter("frames: last frame " + std::to_string(options.last_frame) + ": frame numbers must be below " +
+                           std::to_string(kMaxAnimationFrameNumber));
+  if (options.last_frame < options.first_frame)
+    throw InvalidParameter("frames: last frame " + std::to_string(options.last_frame) + " before first " +
+                           std::to_string(options.first_frame));
+  TreeAnimation anim;
+  anim.fps = options.fps;
+  anim.first_frame = options.first_frame;
+  anim.frame_count = static_cast<std::uint32_t>(std::int64_t(options.last_frame) - options.first_frame + 1);
+  anim.half_floats = options.half_floats;
+  anim.accumulate = options.pose.accumulate;
+  for (const AnimatedTree& t : trees) anim.trees.push_back(t.signature);
+  const std::size_t per_frame = anim.total_branches();
+  // The bends, then the encoded file (payload and output buffer) beside them.
+  check_memory_budget(double(per_frame) * double(anim.frame_count) * 12.0 * 3.0,
+                      "animate: " + std::to_string(anim.frame_count) + " frames x " + std::to_string(per_frame) +
+                          " branches");
+  anim.bends.resize(per_frame * anim.frame_count);
+
+  std::atomic<std::uint32_t> done{0};
+  std::mutex report_mutex;
+  report_progress(options.progress, "animate", 0.0);
+  tbb::parallel_for(std::uint32_t{0}, anim.frame_count, [&](std::uint32_t fi) {
+    throw_if_cancelled(options.progress);
+    const double t = double(std::int64_t(anim.first_frame) + fi) / options.fps;
+    std::size_t offset = std::size_t(fi) * per_frame;
+    PosedFrame frame;
+    for (const AnimatedTree& tree : trees) {
+      const std::span<glm::vec3> out(anim.bends.data() + offset, tree.rig->branches.size());
+      SampleOptions sample = tree.sample;
+      sample.parallel = false;
+      sample_bends(*tree.rig, field, t, out, sample);
+      const std::vector<Collider> colliders = colliders_at(field, t, sample.placement);
+      if (!colliders.empty()) {
+        // The refined bends are what the cache stores, so posing from it needs no colliders.
+        PoseOptions po = options.pose;
+        po.colliders = colliders;
+        po.collision = field.collision;
+        po.bend = field.bend;
+        po.parallel = false;
+        pose_with_bends(*tree.rig, out, frame, po);
+        std::copy(frame.bends.begin(), frame.bends.end(), out.begin());
+        frame.cvs.clear();
+      }
+      if (anim.half_floats)
+        for (glm::vec3& b : out) b = through_half(b);
+      offset += out.size();
+    }
+    const std::uint32_t n = ++done;
+    std::lock_guard lock(report_mutex);
+    report_progress(options.progress, "animate", double(n) / double(anim.frame_count));
+  });
+  return anim;
+}
+
+std::vector<std::byte> encode_animation(const TreeAnimation& a) {
+  std::vector<std::byte> payload;
+  for (const TreeSignature& s : a.trees) {
+    put(payload, s.branch_count);
+    put(payload, s.checksum);
+  }
+  for (const glm::vec3& b : a.bends)
+    for (int k = 0; k < 3; ++k) {
+      if (a.half_floats) put(payload, to_half(b[k]));
+      else put(payload, b[k]);
+    }
+  std::vector<std::byte> out;
+  out.reserve(kHeaderBytes + payload.size());
+  for (unsigned char c : kMagic) out.push_back(std::byte{c});
+  put(out, kAnimationFileVersion);
+  put(out, (a.half_floats ? kFlagHalf : 0u) | (a.accumulate ? 0u : kFlagNoAccumulate));
+  put(out, a.fps);
+  put(out, a.first_frame);
+  put(out, a.frame_count);
+  put(out, static_cast<std::uint32_t>(a.trees.size()));
+  put(out, std::uint32_t{0});
+  put(out, static_cast<std::uint64_t>(payload.size()));
+  put(out, crc32(payload));
+  put(out, std::uint32_t{0});
+  out.insert(out.end(), payload.begin(), payload.end());
+  return out;
+}
+
+TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_view source) {
+  const std::string src(source);
+  auto fail = [&](const std::string& what) { throw FileError(src + ": " + what); };
+  if (bytes.size() < kHeaderBytes) fail("truncated (" + std::to_string(bytes.size()) + " bytes, header needs 56)");
+  if (std::memcmp(bytes.data(), kMagic.data(), kMagic.size()) != 0) fail("not a .treeanim file (bad magic)");
+  const auto version = get<std::uint32_t>(bytes, 8);
+  if (version == 1)
+    fail("version 1: written by an older build, whose tree checksum leaves out the leaves, so it cannot be "
+         "checked against a tree; bake the cache again (this build reads version " +
+         std::to_string(kAnimationFileVersion) + ")");
+  if (version != kAnimationFileVersion)
+    fail("version: " + std::to_string(version) + " not supported (this build reads " +
+         std::to_string(kAnimationFileVersion) + ")");
+  const auto flags = get<std::uint32_t>(bytes, 12);
+  if (flags & ~(kFlagHalf | kFlagNoAccumulate)) fail("flags: unknown bits set");
+  TreeAnimation a;
+  a.half_floats = (flags & kFlagHalf) != 0;
+  a.accumulate = (flags & kFlagNoAccumulate) == 0;
+  a.fps = get<double>(bytes, 16);
+  a.first_frame = get<std::int32_t>(bytes, 24);
+  a.frame_count = get<std::uint32_t>(bytes, 28);
+  const auto tree_count = get<std::uint32_t>(bytes, 32);
+  const auto payload_bytes = get<std::uint64_t>(bytes, 40);
+  const auto crc = get<std::uint32_t>(bytes, 48);
+  if (!(a.fps > 0.0) || !std::isfinite(a.fps)) fail("fps: not a positive number");
+  if (a.frame_count == 0) fail("frame_count: 0 (an animation has at least one frame)");
+  // Frame numbers are int32 everywhere downstream; the last one must leave room to count past it.
+  if (std::int64_t(a.first_frame) + std::int64_t(a.frame_count) > std::int64_t(kMaxAnimationFrameNumber))
+    fail("frames: " + std::to_string(a.first_frame) + " + " + std::to_string(a.frame_count) +
+         " frames runs past the largest frame number " + std::to_string(kMaxAnimationFrameNumber));
+  if (payload_bytes != bytes.size() - kHeaderBytes)
+    fail("truncated or padded (payload " + std::to_string(bytes.size() - kHeaderBytes) + " bytes, header says " +
+         std::to_string(payload_bytes) + ")");
+  const auto payload = bytes.subspan(kHeaderBytes);
+  if (crc32(payload) != crc) fail("checksum mismatch (corrupt file)");
+  if (std::uint64_t(tree_count) * 8 > payload.size()) fail("tree table: truncated");
+  std::uint64_t total = 0;
+  for (std::uint32_t k = 0; k < tree_count; ++k) {
+    TreeSignature s{get<std::uint32_t>(payload, std::size_t(k) * 8), get<std::uint32_t>(payload, std::size_t(k) * 8 + 4)};
+    total += s.branch_count;
+    a.trees.push_back(s);
+  }
+  // total < 2^64 / 2^32 and frame_count < 2^32, but their product with the record size can
+  // wrap: compute it with overflow checks so a forged header cannot pass the size test.
+  const std::uint64_t component = a.half_floats ? 2 : 4;
+  std::uint64_t bend_bytes = 0;
+  if (__builtin_mul_overflow(total, 3 * component, &bend_bytes) ||
+      __builtin_mul_overflow(bend_bytes, std::uint64_t(a.frame_count), &bend_bytes) ||
+      bend_bytes > payload.size())
+    fail("size: " + std::to_string(total) + " branches x " + std::to_string(a.frame_count) +
+         " frames is more than the " + std::to_string(payload.size()) + " payload bytes hold");
+  const std::uint64_t expected = std::uint64_t(tree_count) * 8 + bend_bytes;
+  if (expected != payload.size())
+    fail("size: " + std::to_string(payload.size()) + " payload bytes, " + std::to_string(expected) +
+         " expected for " + std::to_string(a.frame_count) + " frames");
+  a.bends.resize(total * a.frame_count);
+  std::size_t at = std::size_t(tree_count) * 8;
+  for (glm::vec3& b : a.bends)
+    for (int k = 0; k < 3; ++k) {
+      if (a.half_floats) {
+        b[k] = glm::unpackHalf1x16(get<std::uint16_t>(payload, at));
+        at += 2;
+      } else {
+        b[k] = get<float>(payload, at);
+        at += 4;
+      }
+      if (!std::isfinite(b[k])) fail("bends: not a finite number");
+    }
+  return a;
+}
+
+TreeAnimation read_animation(const std::filesystem::path& path) {
+  ReadFileOptions options;  // a foreign file is named before it is read whole
+  options.magic = std::string_view(reinterpret_cast<const char*>(kMagic.data()), kMagic.size());
+  options.magic_error = "not a .treeanim file (bad magic)";
+  return decode_animation(read_file_bytes(path, options), path.string());
+}
+
+void write_animation(const TreeAnimation& animation, const std::filesystem::path& path) {
+  write_file_atomically(path, encode_animation(animation));
+}
+
+void check_animation_matches(const TreeAnimation& a, std::size_t k, const Tree& tree, std::string_view source) {
+  const std::string prefix = std::string(source) + ": tree " + std::to_string(k) + ": ";
+  if (k >= a.trees.size())
+    throw FileError(std::string(source) + ": animates " + std::to_string(a.trees.size()) +
+                    " trees, tree " + std::to_string(k) + " is not among them");
+  const TreeSignature s = tree_signature(tree);
+  if (a.trees[k].branch_count != s.branch_count)
+    throw FileError(prefix + "branch count " + std::to_string(a.trees[k].branch_count) + " does not match the tree's " +
+                    std::to_string(s.branch_count));
+  if (a.trees[k].checksum != s.checksum)
+    throw FileError(prefix + "tree checksum does not match (the cache was baked for a different tree)");
+}
+
+AnimationFootprint animation_footprint(const Tree& tree, bool half_floats, int ring_sides) {
+  AnimationFootprint f;
+  const double cvs = static_cast<double>(total_cvs(tree));
+  f.cache_bytes = double(tree.branches.size()) * 3.0 * (half_floats ? 2.0 : 4.0);
+  f.baked_cv_bytes = cvs * 16.0;
+  f.baked_mesh_bytes = cvs * double(ring_sides) * 12.0;
+  return f;
+}
+
+}  // namespace treekit

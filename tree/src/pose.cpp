@@ -1,0 +1,251 @@
+#include "treekit/tree/pose.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <glm/mat3x3.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace treekit {
+namespace {
+
+// Shortest-arc rotation taking unit vector `from` onto unit vector `to`.
+glm::quat rotation_between(glm::vec3 from, glm::vec3 to) {
+  const float d = glm::dot(from, to);
+  if (d >= 1.0f - 1e-7f) return glm::quat(1.0f, 0.0f, 0.0f, 0.0f);
+  if (d <= -1.0f + 1e-6f) {
+    const glm::vec3 axis = default_normal(from);
+    return glm::quat(0.0f, axis.x, axis.y, axis.z);
+  }
+  const glm::vec3 c = glm::cross(from, to);
+  return glm::normalize(glm::quat(1.0f + d, c.x, c.y, c.z));
+}
+
+bool is_identity(const glm::quat& q) { return q.w == 1.0f && q.x == 0.0f && q.y == 0.0f && q.z == 0.0f; }
+
+// The shortest-arc rotation taking unit `a` onto unit `b` as a matrix, without square roots:
+// R = c I + [v]x + v v^T / (1 + c), v = a x b, c = a . b.
+glm::mat3 rotation_matrix_between(glm::vec3 a, glm::vec3 b) {
+  const float c = glm::dot(a, b);
+  if (c < -0.99f) return glm::mat3_cast(rotation_between(a, b));
+  const glm::vec3 v = glm::cross(a, b);
+  const float k = 1.0f / (1.0f + c);
+  return glm::mat3(glm::vec3(c + k * v.x * v.x, k * v.x * v.y + v.z, k * v.x * v.z - v.y),
+                   glm::vec3(k * v.x * v.y - v.z, c + k * v.y * v.y, k * v.y * v.z + v.x),
+                   glm::vec3(k * v.x * v.z + v.y, k * v.y * v.z - v.x, c + k * v.z * v.z));
+}
+
+glm::vec3 safe_unit(glm::vec3 v, glm::vec3 fallback) {
+  const float len2 = glm::dot(v, v);
+  return len2 > 1e-30f ? v / std::sqrt(len2) : fallback;
+}
+
+struct CollisionProbe {
+  float penetration = 0.0f;  // of the deepest CV, metres (<= 0: none)
+  std::uint32_t cv = 0;      // its index within the branch
+  glm::vec3 outward{0.0f};
+};
+
+CollisionProbe deepest_penetration(std::span<const ControlVertex> cvs, std::span<const Collider> colliders,
+                                   const CollisionOptions& o) {
+  CollisionProbe probe;
+  for (std::uint32_t i = 1; i < cvs.size(); ++i) {
+    const glm::vec3 p = cvs[i].position;
+    const float margin = o.include_tube_radius ? cvs[i].radius : 0.0f;
+    for (const Collider& c : colliders) {
+      const glm::vec3 core = closest_core_point(c, p);
+      const glm::vec3 off = p - core;
+      const float dist = glm::length(off);
+      const float pen = c.radius + margin - dist;
+      if (pen > probe.penetration) {
+        probe.penetration = pen;
+        probe.cv = i;
+        probe.outward = dist > 1e-12f ? off / dist : default_normal(c.b - c.a + glm::vec3(0, 0, 1e-3f));
+      }
+    }
+  }
+  return probe;
+}
+
+// Could any collider reach this branch? (bounding sphere about its posed root)
+bool may_touch(const BranchRig& b, glm::vec3 root, std::span<const Collider> colliders) {
+  for (const Collider& c : colliders) {
+    const float reach = c.radius + b.length + b.max_radius;
+    const glm::vec3 core = closest_core_point(c, root);
+    const glm::vec3 off = root - core;
+    if (glm::dot(off, off) <= reach * reach) return true;
+  }
+  return false;
+}
+
+void pose_branch(const PoseRig& rig, std::uint32_t bi, std::span<const glm::vec3> bends, PosedFrame& f,
+                 const PoseOptions& o, const BendKernel& kernel, float& residual) {
+  const BranchRig& b = rig.branches[bi];
+  const std::span<ControlVertex> out(f.cvs.data() + b.first_cv, b.cv_count);
+  glm::vec3 bend = sanitize_bend(bends[bi]);
+
+  glm::vec3 root;
+  glm::mat3 J(1.0f);
+  bool rotated = false;  // J is not exactly the identity
+  bool parent_moved = false;
+  if (b.parent < 0) {
+    root = rig.rest_cvs[b.first_cv].position;
+    rotated = !is_identity(o.base_rotation);
+    if (rotated) J = glm::mat3_cast(o.base_rotation);
+  } else if (f.moved[static_cast<std::size_t>(b.parent)] == 0) {
+    // The parent is exactly at rest, so is the attachment.
+    root = rig.rest_cvs[b.first_cv].position;
+  } else {
+    const std::size_t p = static_cast<std::size_t>(b.parent);
+    parent_moved = true;
+    glm::vec3 position(0.0f), derivative(0.0f);
+    for (std::uint32_t k = 0; k < b.attach_count; ++k) {
+      const glm::vec3 c = f.cvs[b.attach_first + k].position;
+      position += b.attach_position[k] * c;
+      derivative += b.attach_tangent[k] * c;
+    }
+    root = position;
+    if (o.accumulate) {
+      const glm::mat3& Jp = f.orientation[p];
+      const glm::vec3 z = Jp * b.rest_parent_tangent;
+      const glm::vec3 w = safe_unit(derivative, z);
+      J = rotation_matrix_between(z, w) * Jp;
+      rotated = true;
+    }
+  }
+
+  // Exactly at rest: copy, so a zero force gives back the rest tree bit for bit.
+  bool at_rest = !parent_moved && !rotated && bend == glm::vec3(0.0f);
+  const glm::mat3& M = J;
+  const std::span<const glm::vec3> dirs(rig.directions.data() + b.first_cv, b.cv_count);
+  const std::span<const float> lens(rig.lengths.data() + b.first_cv, b.cv_count);
+  if (at_rest) std::copy_n(rig.rest_cvs.begin() + b.first_cv, b.cv_count, out.begin());
+  else bend_polyline(root, M, dirs, lens, bend, out, kernel);
+
+  if (!o.colliders.empty() && b.cv_count > 1 && may_touch(b, root, o.colliders)) {
+    // Refine the bend: push the deepest CV outward by its penetration, through the
+    // (linearised) response of CV k to the bend vector, sum_j L_j (j/(n-1))^2. The last
+    // bend tried is the one posed, so re-posing with the stored bend reproduces the CVs.
+    const float inv = 1.0f / float(b.cv_count - 1);
+    for (int iter = 0; iter < o.collision.max_iterations; ++iter) {
+      const CollisionProbe probe = deepest_penetration(out, o.colliders, o.collision);
+      if (probe.penetration <= o.collision.tolerance) break;
+      if (iter + 1 == o.collision.max_iterations) {
+        residual = std::max(residual, probe.penetration);
+        break;
+      }
+      float gain = 0.0f;
+      for (std::uint32_t j = 1; j <= probe.cv; ++j) gain += lens[j] * (float(j) * inv) * (float(j) * inv);
+      gain = std::max(gain, 1e-6f);
+      bend = sanitize_bend(bend + probe.outward * ((probe.penetration + 0.5f * o.collision.tolerance) / gain));
+      bend_polyline(root, M, dirs, lens, bend, out, kernel);
+      at_rest = false;
+    }
+  }
+  f.orientation[bi] = J;
+  f.bends[bi] = bend;
+  f.moved[bi] = at_rest ? 0 : 1;
+}
+
+}  // namespace
+
+void pose_with_bends(const PoseRig& rig, std::span<const glm::vec3> bends, PosedFrame& f,
+                     const PoseOptions& o) {
+  const std::size_t nb = rig.branches.size();
+  assert(bends.size() == nb);
+  if (f.cvs.size() != rig.rest_cvs.size()) f.cvs = rig.rest_cvs;  // radii never change
+  f.orientation.resize(nb);
+  f.bends.resize(nb);
+  f.moved.resize(nb);
+  std::vector<float> residuals(o.colliders.empty() ? 0 : nb, 0.0f);
+  float unused = 0.0f;
+  const BendKernel kernel = make_bend_kernel(o.bend);
+
+  for (std::size_t g = 0; g + 1 < rig.generation_offsets.size(); ++g) {
+    const std::uint32_t begin = rig.generation_offsets[g], end = rig.generation_offsets[g + 1];
+    auto run = [&](std::uint32_t k0, std::uint32_t k1) {
+      for (std::uint32_t k = k0; k < k1; ++k) {
+        const std::uint32_t bi = rig.order[k];
+        pose_branch(rig, bi, bends, f, o, kernel, residuals.empty() ? unused : residuals[bi]);
+      }
+    };
+    if (o.parallel && end - begin > 64) {
+      tbb::parallel_for(tbb::blocked_range<std::uint32_t>(begin, end, 32),
+                        [&](const tbb::blocked_range<std::uint32_t>& r) { run(r.begin(), r.end()); });
+    } else {
+      run(begin, end);
+    }
+  }
+  f.collision_residual = 0.0f;
+  for (float r : residuals) f.collision_residual = std::max(f.collision_residual, r);
+}
+
+std::vector<glm::quat> orientations(const PosedFrame& frame) {
+  std::vector<glm::quat> q(frame.orientation.size());
+  for (std::size_t b = 0; b < q.size(); ++b) q[b] = glm::normalize(glm::quat_cast(frame.orientation[b]));
+  return q;
+}
+
+Tree posed_tree(const Tree& rest, const PoseRig& rig, const PosedFrame& frame) {
+  assert(rest.branches.size() == rig.branches.size());
+  Tree posed = rest;
+  for (std::size_t b = 0; b < posed.branches.size(); ++b) {
+    const BranchRig& r = rig.branches[b];
+    auto& cvs = posed.branches[b].cvs;
+    for (std::uint32_t i = 0; i < r.cv_count; ++i) cvs[i].position = frame.cvs[r.first_cv + i].position;
+  }
+  return posed;
+}
+
+PoseResult pose(const Tree& tree, const ForceField& forces, double time, const PoseOptions& options,
+                const SampleOptions& sample) {
+  const PoseRig rig = make_pose_rig(tree);
+  const std::vector<glm::vec3> bends = sample_bends(rig, forces, time, sample);
+  const std::vector<Collider> colliders = colliders_at(forces, time, sample.placement);
+  PoseOptions o = options;
+  if (!colliders.empty()) {
+    o.colliders = colliders;
+    o.collision = forces.collision;
+  }
+  o.bend = forces.bend;
+  PosedFrame frame;
+  pose_with_bends(rig, bends, frame, o);
+  return {posed_tree(tree, rig, frame), orientations(frame), std::move(frame.bends), frame.collision_residual};
+}
+
+std::vector<LeafTransform> posed_leaf_transforms(const Tree& rest, const Tree& posed,
+                                                 std::span<const glm::quat> orientation,
+                                                 const LeafTransformOptions& options) {
+  assert(rest.branches.size() == posed.branches.size());
+  std::vector<LeafTransform> out(posed.leaves.size());
+  // Leaves grouped by branch so each branch's frames are computed once.
+  std::vector<std::vector<std::size_t>> by_branch(posed.branches.size());
+  for (std::size_t l = 0; l < posed.leaves.size(); ++l) {
+    const std::int32_t b = find_branch(posed, posed.leaves[l].branch);
+    if (b >= 0) by_branch[static_cast<std::size_t>(b)].push_back(l);
+  }
+  if (posed.leaves.empty()) return out;
+  const std::vector<glm::vec3> rest_normals = branch_initial_normals(rest);
+  tbb::parallel_for(std::size_t{0}, by_branch.size(), [&](std::size_t b) {
+    const auto& leaves = by_branch[b];
+    if (leaves.empty() || posed.branches[b].cvs.size() < 2) return;
+    const glm::quat J = b < orientation.size() ? orientation[b] : glm::quat(1.0f, 0.0f, 0.0f, 0.0f);
+    const glm::vec3 normal = J * rest_normals[b];
+    std::vector<float> us(leaves.size());
+    for (std::size_t k = 0; k < leaves.size(); ++k) us[k] = posed.leaves[leaves[k]].u;
+    const auto frames = rotation_minimising_frames(make_curve(posed.branches[b].cvs), us, normal, options.frames);
+    for (std::size_t k = 0; k < leaves.size(); ++k) {
+      const CurveFrame& fr = frames[k];
+      const Leaf& leaf = posed.leaves[leaves[k]];
+      const glm::quat frame_q = glm::quat_cast(glm::mat3(fr.normal, fr.binormal, fr.tangent));
+      out[leaves[k]] = {fr.position, glm::normalize(frame_q * leaf.orientation), leaf.scale};
+    }
+  });
+  return out;
+}
+
+}  // namespace treekit
