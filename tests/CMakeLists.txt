@@ -119,3 +119,26 @@ set_tests_properties(readme PROPERTIES TIMEOUT 600)
 add_test(NAME light_commands_load_no_heavy_library
   COMMAND sh -c "out=$(LD_DEBUG=files \"$1\" species 2>&1 >/dev/null) || exit 1; if printf '%s' \"$out\" | grep -E 'libopenvdb|libembree|libgmp|libOpenMesh|libtinygltf'; then exit 1; fi; printf '%s' \"$out\" | grep -q 'libtbb'"
           sh "$<TARGET_FILE:treekit>")
+
+# Layers: no library includes a header of a library above it or of a third-party library
+# it does not link, and render and skin need neither OpenMesh nor CGAL's number types (the
+# probes link one library each, with every library of its link interface kept as needed).
+add_test(NAME layers.includes
+  COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/layers/check_includes.sh" "${PROJECT_SOURCE_DIR}")
+foreach(library IN ITEMS render skin)
+  add_executable(layers_${library}_probe layers/${library}_probe.cpp)
+  target_link_libraries(layers_${library}_probe PRIVATE treekit::${library})
+  target_link_options(layers_${library}_probe PRIVATE -Wl,--no-as-needed)
+  add_test(NAME layers.${library}_links_no_openmesh_or_cgal
+    COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/layers/check_needed.sh" "$<TARGET_FILE:layers_${library}_probe>"
+            "OpenMesh|libgmp|libmpfr|libCGAL")
+endforeach()
+
+# The CMake package, as a consumer project sees it: installed (find_package(treekit
+# COMPONENTS fillet)) and as a subproject (add_subdirectory, treekit::mesh).
+foreach(mode IN ITEMS installed subdirectory)
+  add_test(NAME package.${mode}_consumer_builds_and_runs
+    COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.sh" ${mode} "${PROJECT_BINARY_DIR}" "${PROJECT_SOURCE_DIR}"
+            "${PROJECT_BINARY_DIR}/consumer_${mode}" "${CMAKE_CXX_COMPILER_LAUNCHER}")
+  set_tests_properties(package.${mode}_consumer_builds_and_runs PROPERTIES TIMEOUT 1200)
+endforeach()
