@@ -22,6 +22,7 @@
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/forces.h"
+#include "treekit/tree/frame_pattern.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/pose.h"
@@ -37,56 +38,13 @@ namespace {
 namespace fs = std::filesystem;
 
 
-// A file-name pattern with one frame field, "%d" or "%0Nd" (N < 10); "%%" is a percent sign.
-struct FramePattern {
-  std::string before, after;
-  int width = 0;
-  bool has_field = false;
-
-  std::string name(std::int32_t frame) const {
-    if (!has_field) return before;
-    std::string digits = std::to_string(frame);
-    if (static_cast<int>(digits.size()) < width) digits.insert(0, std::size_t(width) - digits.size(), '0');
-    return before + digits + after;
+// The -o pattern, with the option named in its error.
+FramePattern output_pattern(const std::string& text) {
+  try {
+    return parse_frame_pattern(text);
+  } catch (const InvalidParameter& e) {
+    throw InvalidParameter(std::string("deform: -o ") + e.what());
   }
-};
-
-FramePattern parse_pattern(const std::string& text) {
-  FramePattern p;
-  std::string* out = &p.before;
-  for (std::size_t i = 0; i < text.size(); ++i) {
-    if (text[i] != '%') {
-      *out += text[i];
-      continue;
-    }
-    if (i + 1 < text.size() && text[i + 1] == '%') {
-      *out += '%';
-      ++i;
-      continue;
-    }
-    std::size_t j = i + 1;
-    int width = 0;
-    if (j < text.size() && text[j] == '0') ++j;
-    if (j < text.size() && text[j] >= '1' && text[j] <= '9') width = text[j++] - '0';
-    if (j >= text.size() || text[j] != 'd' || p.has_field)
-      throw InvalidParameter("deform: -o " + text + ": a name takes one frame field, %d or %04d");
-    p.has_field = true;
-    p.width = width;
-    out = &p.after;
-    i = j;
-  }
-  return p;
-}
-
-// True when `name` is the pattern's name of some frame (digits, at least `width` of them).
-bool matches(const FramePattern& p, const std::string& name) {
-  if (!p.has_field) return name == p.before;
-  if (name.size() < p.before.size() + p.after.size() || name.compare(0, p.before.size(), p.before) != 0 ||
-      name.compare(name.size() - p.after.size(), p.after.size(), p.after) != 0)
-    return false;
-  const std::string digits = name.substr(p.before.size(), name.size() - p.before.size() - p.after.size());
-  return !digits.empty() && static_cast<int>(digits.size()) >= p.width &&
-         digits.find_first_not_of("0123456789") == std::string::npos;
 }
 
 // Refuses an output (the GLB, or any frame file the -o pattern can name, with its .mtl)
@@ -97,15 +55,15 @@ void refuse_overwriting_inputs(const std::vector<NamedPath>& inputs, const std::
   if (ext == ".glb") return refuse_output_over_input("deform", inputs, {{"-o", output}});
   const fs::path folder = fs::path(output).parent_path();
   const std::string name = fs::path(output).filename().string();
-  std::vector<FramePattern> patterns{parse_pattern(name)};
-  if (ext == ".obj") patterns.push_back(parse_pattern(obj_materials(name).string()));
+  std::vector<FramePattern> patterns{output_pattern(name)};
+  if (ext == ".obj") patterns.push_back(output_pattern(obj_materials(name).string()));
   std::vector<NamedPath> outputs;
   for (const NamedPath& in : inputs) {
     if (in.path.empty()) continue;
     std::error_code ec;
     for (const fs::path& seen : {in.path, fs::weakly_canonical(in.path, ec)})
       for (const FramePattern& p : patterns)
-        if (matches(p, seen.filename().string())) outputs.push_back({"-o " + output + " names", folder / seen.filename()});
+        if (p.matches(seen.filename().string())) outputs.push_back({"-o " + output + " names", folder / seen.filename()});
   }
   refuse_output_over_input("deform", inputs, outputs);
 }
@@ -239,7 +197,7 @@ void add_deform_command(CLI::App& app) {
       return;
     }
 
-    const FramePattern pattern = parse_pattern(fs::path(args->output).filename().string());
+    const FramePattern pattern = output_pattern(fs::path(args->output).filename().string());
     if (!pattern.has_field && frames.size() > 1)
       throw InvalidParameter("deform: -o " + args->output + ": several frames need a frame field in the name (e.g. %04d)");
     const fs::path folder = fs::path(args->output).parent_path().empty() ? fs::path(".") : fs::path(args->output).parent_path();

@@ -22,6 +22,7 @@
 #include "treekit/tree/budget.h"
 #include "treekit/render/camera.h"
 #include "treekit/tree/errors.h"
+#include "treekit/tree/frame_pattern.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/forces.h"
 #include "treekit/render/image.h"
@@ -103,18 +104,11 @@ TimeRange parse_filmstrip(const std::string& text) {
 // Where frame `index` of a turntable goes: a printf-style %d in the name (e.g. spin_%04d.png)
 // takes the frame number; otherwise "_0000" is added before the extension.
 std::filesystem::path frame_path(const std::filesystem::path& pattern, int index) {
-  static const std::regex conversion(R"(%0?(\d{0,2})d)");
-  const std::string name = pattern.filename().string();
-  std::smatch m;
-  if (std::regex_search(name, m, conversion)) {
-    const int width = m[1].length() ? std::stoi(m[1]) : 0;
-    char number[32];
-    std::snprintf(number, sizeof number, "%0*d", width, index);
-    return pattern.parent_path() / (m.prefix().str() + number + m.suffix().str());
+  try {
+    return pattern.parent_path() / numbered_frame_pattern(pattern.filename().string()).name(index);
+  } catch (const InvalidParameter& e) {
+    throw InvalidParameter(std::string("render: -o ") + e.what());
   }
-  char suffix[16];
-  std::snprintf(suffix, sizeof suffix, "_%04d", index);
-  return pattern.parent_path() / (pattern.stem().string() + suffix + pattern.extension().string());
 }
 
 // Refuse an output that cannot be written before spending minutes on the picture.

@@ -21,6 +21,7 @@ treekit_add_test_suite(tree_tests
     tree/forces_test.cpp
     tree/file_util_test.cpp
     tree/forest_test.cpp
+    tree/frame_pattern_test.cpp
     tree/pose_test.cpp
     tree/species_params_test.cpp
     tree/tree_io_test.cpp

@@ -11,29 +11,13 @@
 #include <tbb/parallel_for.h>
 
 #include "treekit/tree/errors.h"
+#include "disjoint_sets.h"
 #include "triangle_predicates.h"
 
 namespace treekit {
 namespace {
 
 constexpr double kDegrees = 180.0 / std::numbers::pi;
-
-struct UnionFind {
-  std::vector<std::uint32_t> parent;
-  explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-  std::uint32_t find(std::uint32_t x) {
-    while (parent[x] != x) {
-      parent[x] = parent[parent[x]];
-      x = parent[x];
-    }
-    return x;
-  }
-  void unite(std::uint32_t a, std::uint32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a != b) parent[std::max(a, b)] = std::min(a, b);
-  }
-};
 
 struct HalfEdge {
   std::uint64_t key;  // (min vertex << 32) | max vertex
@@ -79,7 +63,7 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   report_progress(options.progress, "check", 0.0);
 
   // Components: triangles connected through shared vertices.
-  UnionFind vertex_sets(nv);
+  detail::DisjointSets vertex_sets(nv);
   std::vector<char> referenced(nv, 0);
   for (const glm::uvec3& t : mesh.triangles) {
     vertex_sets.unite(t[0], t[1]);
@@ -160,30 +144,22 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
       for (int k = 0; k < 3; ++k) incident[fill[mesh.triangles[t][k]]++] = static_cast<std::uint32_t>(t);
   }
   std::vector<std::pair<std::uint32_t, std::uint32_t>> spokes;  // (other vertex, local triangle)
-  std::vector<std::uint32_t> local_parent;
+  detail::DisjointSets fan_sets;  // the triangles around one vertex, joined across shared edges
   for (std::size_t v = 0; v < nv; ++v) {
     const std::uint32_t begin = offsets[v], end = offsets[v + 1];
     if (end - begin < 2) continue;
     spokes.clear();
-    local_parent.resize(end - begin);
-    std::iota(local_parent.begin(), local_parent.end(), 0u);
+    fan_sets.reset(end - begin);
     for (std::uint32_t i = begin; i < end; ++i) {
       const glm::uvec3 t = mesh.triangles[incident[i]];
       for (int k = 0; k < 3; ++k)
         if (t[k] != v) spokes.emplace_back(t[k], i - begin);
     }
     std::sort(spokes.begin(), spokes.end());
-    auto find = [&](std::uint32_t x) {
-      while (local_parent[x] != x) x = local_parent[x] = local_parent[local_parent[x]];
-      return x;
-    };
     for (std::size_t s = 1; s < spokes.size(); ++s)
-      if (spokes[s].first == spokes[s - 1].first) {
-        const std::uint32_t a = find(spokes[s].second), b = find(spokes[s - 1].second);
-        if (a != b) local_parent[std::max(a, b)] = std::min(a, b);
-      }
+      if (spokes[s].first == spokes[s - 1].first) fan_sets.unite(spokes[s].second, spokes[s - 1].second);
     std::size_t fans = 0;
-    for (std::uint32_t i = 0; i < end - begin; ++i) fans += find(i) == i ? 1 : 0;
+    for (std::uint32_t i = 0; i < end - begin; ++i) fans += fan_sets.find(i) == i ? 1 : 0;
     if (fans > 1) ++report.components[triangle_component[incident[begin]]].non_manifold_vertices;
   }
   report_progress(options.progress, "check", 0.5);

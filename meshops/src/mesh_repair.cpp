@@ -11,22 +11,12 @@
 
 #include <glm/geometric.hpp>
 
+#include "disjoint_sets.h"
+
 namespace treekit {
 namespace {
 
-struct DisjointSets {
-  std::vector<std::uint32_t> parent;
-  explicit DisjointSets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-  std::uint32_t find(std::uint32_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  }
-  void unite(std::uint32_t a, std::uint32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a != b) parent[std::max(a, b)] = std::min(a, b);  // smallest index represents: deterministic
-  }
-};
+using detail::DisjointSets;
 
 std::uint64_t cell_key(std::int64_t x, std::int64_t y, std::int64_t z) {
   const auto h = [](std::int64_t v) { return static_cast<std::uint64_t>(v) & 0x1FFFFF; };
