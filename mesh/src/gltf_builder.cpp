@@ -6,6 +6,7 @@
 #include <limits>
 #include <sstream>
 
+#include <glm/geometric.hpp>
 #include <tiny_gltf.h>
 
 #include "treekit/tree/errors.h"
@@ -15,6 +16,15 @@ namespace treekit::gltf {
 double srgb_to_linear(float c) {
   const double x = std::clamp(static_cast<double>(c), 0.0, 1.0);
   return x <= 0.04045 ? x / 12.92 : std::pow((x + 0.055) / 1.055, 2.4);
+}
+
+std::vector<glm::vec3> unit_normals(const std::vector<glm::vec3>& normals) {
+  std::vector<glm::vec3> unit(normals.size());
+  for (std::size_t i = 0; i < unit.size(); ++i) {
+    const float len = glm::length(normals[i]);
+    unit[i] = len > 0.0f && std::isfinite(len) ? normals[i] / len : glm::vec3(0, 1, 0);
+  }
+  return unit;
 }
 
 Builder::Builder() : model_(std::make_unique<tinygltf::Model>()) {
@@ -95,6 +105,37 @@ int Builder::material(const std::string& name, glm::vec3 srgb, double roughness,
 int Builder::node(const tinygltf::Node& n) {
   model_->nodes.push_back(n);
   return static_cast<int>(model_->nodes.size() - 1);
+}
+
+int Builder::mesh(const std::string& name, const Mesh& m, int material, bool normals, bool uvs) {
+  tinygltf::Primitive prim;
+  prim.mode = TINYGLTF_MODE_TRIANGLES;
+  prim.material = material;
+  prim.attributes["POSITION"] = vec3(m.positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+  if (normals && !m.normals.empty()) prim.attributes["NORMAL"] = vec3(unit_normals(m.normals), TINYGLTF_TARGET_ARRAY_BUFFER, false);
+  if (uvs && !m.uvs.empty()) prim.attributes["TEXCOORD_0"] = this->uvs(m.uvs);
+  prim.indices = indices(m.triangles);
+  tinygltf::Mesh mesh;
+  mesh.name = name;
+  mesh.primitives.push_back(prim);
+  model_->meshes.push_back(mesh);
+  return static_cast<int>(model_->meshes.size() - 1);
+}
+
+void Builder::instance(tinygltf::Node& node, const std::vector<glm::vec3>& translation,
+                       const std::vector<glm::vec4>& rotation, const std::vector<glm::vec3>& scale) {
+  tinygltf::Value::Object attributes;
+  attributes["TRANSLATION"] = tinygltf::Value(vec3(translation, 0, false));
+  attributes["ROTATION"] = tinygltf::Value(data(rotation, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, 0));
+  attributes["SCALE"] = tinygltf::Value(vec3(scale, 0, false));
+  tinygltf::Value::Object extension;
+  extension["attributes"] = tinygltf::Value(attributes);
+  node.extensions["EXT_mesh_gpu_instancing"] = tinygltf::Value(extension);
+}
+
+void Builder::use_extension(const std::string& name) {
+  auto& used = model_->extensionsUsed;
+  if (std::find(used.begin(), used.end(), name) == used.end()) used.push_back(name);
 }
 
 std::vector<std::byte> Builder::encode_glb(std::string_view what) {

@@ -25,25 +25,7 @@ const glm::quat kToYUp = glm::angleAxis(-0.5f * 3.14159265358979f, glm::vec3(1, 
 
 // A mesh whose positions and normals are already in glTF space.
 int add_mesh(gltf::Builder& b, const std::string& name, const Mesh& m, int material, const MeshWriteOptions& options) {
-  tinygltf::Primitive prim;
-  prim.mode = TINYGLTF_MODE_TRIANGLES;
-  prim.material = material;
-  prim.attributes["POSITION"] = b.vec3(m.positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
-  if (options.normals && !m.normals.empty()) {
-    std::vector<glm::vec3> unit(m.normals.size());
-    for (std::size_t i = 0; i < unit.size(); ++i) {
-      const float len = glm::length(m.normals[i]);
-      unit[i] = len > 0.0f && std::isfinite(len) ? m.normals[i] / len : glm::vec3(0, 1, 0);
-    }
-    prim.attributes["NORMAL"] = b.vec3(unit, TINYGLTF_TARGET_ARRAY_BUFFER, false);
-  }
-  if (options.uvs && !m.uvs.empty()) prim.attributes["TEXCOORD_0"] = b.uvs(m.uvs);
-  prim.indices = b.indices(m.triangles);
-  tinygltf::Mesh mesh;
-  mesh.name = name;
-  mesh.primitives.push_back(prim);
-  b.model().meshes.push_back(mesh);
-  return static_cast<int>(b.model().meshes.size() - 1);
+  return b.mesh(name, m, material, options.normals, options.uvs);
 }
 
 // A root node of the scene showing `mesh`.
@@ -89,15 +71,8 @@ std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions
       rotation[i] = {q.x, q.y, q.z, q.w};
       scale[i] = glm::vec3(inst.scale);
     }
-    tinygltf::Node& instances = add_scene_node(b, "leaves", prototype);
-    tinygltf::Value::Object attributes;
-    attributes["TRANSLATION"] = tinygltf::Value(b.vec3(translation, 0, false));
-    attributes["ROTATION"] = tinygltf::Value(b.data(rotation, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, 0));
-    attributes["SCALE"] = tinygltf::Value(b.vec3(scale, 0, false));
-    tinygltf::Value::Object extension;
-    extension["attributes"] = tinygltf::Value(attributes);
-    instances.extensions["EXT_mesh_gpu_instancing"] = tinygltf::Value(extension);
-    b.model().extensionsUsed.push_back("EXT_mesh_gpu_instancing");
+    b.instance(add_scene_node(b, "leaves", prototype), translation, rotation, scale);
+    b.use_extension("EXT_mesh_gpu_instancing");
   }
   return b.encode_glb("scene");
 }

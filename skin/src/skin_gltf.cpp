@@ -60,14 +60,6 @@ struct Joint {
   int parent = -1;  // joint index, -1: hangs from the skeleton root
 };
 
-void unit_normals(const std::vector<glm::vec3>& normals, std::vector<glm::vec3>& out) {
-  out.resize(normals.size());
-  for (std::size_t i = 0; i < normals.size(); ++i) {
-    const float len = glm::length(normals[i]);
-    out[i] = len > 0.0f && std::isfinite(len) ? normals[i] / len : glm::vec3(0, 1, 0);
-  }
-}
-
 }  // namespace
 
 std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
@@ -272,7 +264,7 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   const RenderMesh render = split_for_render(skin.mesh);
   const Mesh& split = render.mesh;
   const std::vector<std::uint32_t>& original = render.source;
-  std::vector<glm::vec3> positions(split.positions.size()), normals;
+  std::vector<glm::vec3> positions(split.positions.size());
   for (std::size_t v = 0; v < positions.size(); ++v) positions[v] = to_y_up(split.positions[v]);
   std::vector<std::array<std::uint16_t, 4>> joints_attr(positions.size());
   std::vector<glm::vec4> weights_attr(positions.size());
@@ -288,8 +280,7 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   if (!split.normals.empty()) {
     std::vector<glm::vec3> n(split.normals.size());
     for (std::size_t v = 0; v < n.size(); ++v) n[v] = to_y_up(split.normals[v]);
-    unit_normals(n, normals);
-    prim.attributes["NORMAL"] = b.vec3(normals, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+    prim.attributes["NORMAL"] = b.vec3(gltf::unit_normals(n), TINYGLTF_TARGET_ARRAY_BUFFER, false);
   }
   if (!split.uvs.empty()) prim.attributes["TEXCOORD_0"] = b.uvs(split.uvs);
   prim.attributes["JOINTS_0"] =
@@ -375,22 +366,8 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
       if (leaf_branch[i] < 0) continue;
       by_joint[joint_at(static_cast<std::size_t>(leaf_branch[i]), rest.leaves[i].u).lo].push_back(i);
     }
-    tinygltf::Primitive lp;
-    lp.mode = TINYGLTF_MODE_TRIANGLES;
-    lp.material = b.material("leaves", options.leaf_color, 0.7, true);
-    lp.attributes["POSITION"] = b.vec3(leaf_prototype.positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
-    if (!leaf_prototype.normals.empty()) {
-      std::vector<glm::vec3> n;
-      unit_normals(leaf_prototype.normals, n);
-      lp.attributes["NORMAL"] = b.vec3(n, TINYGLTF_TARGET_ARRAY_BUFFER, false);
-    }
-    if (!leaf_prototype.uvs.empty()) lp.attributes["TEXCOORD_0"] = b.uvs(leaf_prototype.uvs);
-    lp.indices = b.indices(leaf_prototype.triangles);
-    tinygltf::Mesh leaf_mesh;
-    leaf_mesh.name = "leaves";
-    leaf_mesh.primitives.push_back(lp);
-    b.model().meshes.push_back(leaf_mesh);
-    const int leaf_mesh_index = static_cast<int>(b.model().meshes.size() - 1);
+    const int leaf_mesh_index =
+        b.mesh("leaves", leaf_prototype, b.material("leaves", options.leaf_color, 0.7, true));
 
     for (std::size_t j = 0; j < joint_count; ++j) {
       if (by_joint[j].empty()) continue;
@@ -410,17 +387,11 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
       tinygltf::Node n;
       n.name = "leaves_j" + std::to_string(j);
       n.mesh = leaf_mesh_index;
-      tinygltf::Value::Object attributes;
-      attributes["TRANSLATION"] = tinygltf::Value(b.vec3(translation, 0, false));
-      attributes["ROTATION"] = tinygltf::Value(b.data(rotation, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, 0));
-      attributes["SCALE"] = tinygltf::Value(b.vec3(scale, 0, false));
-      tinygltf::Value::Object extension;
-      extension["attributes"] = tinygltf::Value(attributes);
-      n.extensions["EXT_mesh_gpu_instancing"] = tinygltf::Value(extension);
+      b.instance(n, translation, rotation, scale);
       const int index = b.node(n);
       b.model().nodes[static_cast<std::size_t>(first_joint_node) + j].children.push_back(index);
     }
-    b.model().extensionsUsed.push_back("EXT_mesh_gpu_instancing");
+    b.use_extension("EXT_mesh_gpu_instancing");
   }
   report_progress(options.progress, "glb", 1.0);
 

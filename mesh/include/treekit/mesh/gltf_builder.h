@@ -11,6 +11,9 @@
 
 #include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
+#include <glm/vec4.hpp>
+
+#include "treekit/mesh/mesh.h"
 
 namespace tinygltf {
 class Model;
@@ -24,6 +27,9 @@ inline glm::vec3 to_y_up(glm::vec3 v) { return {v.x, v.z, -v.y}; }
 
 // glTF colour factors are linear; treekit's style colours are sRGB.
 double srgb_to_linear(float c);
+
+// Normals scaled to unit length; a zero or non-finite one becomes +Y.
+std::vector<glm::vec3> unit_normals(const std::vector<glm::vec3>& normals);
 
 class Builder {
  public:
@@ -50,6 +56,14 @@ class Builder {
   int indices(const std::vector<glm::uvec3>& triangles);
   int material(const std::string& name, glm::vec3 srgb, double roughness, bool double_sided);
   int node(const tinygltf::Node& n);
+  // A triangle mesh of one primitive whose positions (and normals) are already in glTF
+  // space: positions with bounds, unit normals and UVs when asked for and present.
+  int mesh(const std::string& name, const Mesh& m, int material, bool normals = true, bool uvs = true);
+  // Draws `node`'s mesh once per instance (EXT_mesh_gpu_instancing), in the node's space.
+  void instance(tinygltf::Node& node, const std::vector<glm::vec3>& translation,
+                const std::vector<glm::vec4>& rotation, const std::vector<glm::vec3>& scale);
+  // Lists an extension as used (once).
+  void use_extension(const std::string& name);
   tinygltf::Model& model() { return *model_; }
 
   // Pads the buffer and encodes the model as binary glTF; `what` names it in errors.
