@@ -12,10 +12,9 @@
 #include "output_guard.h"
 #include "obj_axes.h"
 #include "terminal.h"
-#include "treekit/fillet/branch_sdf.h"
+#include "treekit/fillet/hero_mesh.h"
 #include "treekit/tree/errors.h"
 #include "treekit/mesh/leaves.h"
-#include "treekit/meshops/mesh_check.h"
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/skin/skin_bind.h"
 #include "treekit/skin/skin_io.h"
@@ -28,9 +27,7 @@ void add_bind_command(CLI::App& app) {
     std::string mesh, tree, output;
     BindOptions bind;
     bool hero = false;
-    float voxel = 0.0f;
-    float voxels_per_trunk_radius = 24.0f;
-    float min_radius_voxels = 2.0f;
+    BranchUnionOptions shape;  // the fillet's voxel options, with its defaults
     ObjUp up = ObjUp::Auto;
   };
   auto args = std::make_shared<Args>();
@@ -49,15 +46,17 @@ void add_bind_command(CLI::App& app) {
                 "For a fillet mesh that does not say who carries its vertices (OBJ; treekit's PLY does, and "
                 "needs no flag): only the branches it voxelized carry its hero surface (the largest component; "
                 "twigs bind as usual). Give the same voxel options as to fillet");
-  auto* voxel = cmd->add_option("--voxel", args->voxel, "With --hero: the fillet's voxel size in metres")
+  auto* voxel = cmd->add_option("--voxel", args->shape.voxel, "With --hero: the fillet's voxel size in metres")
                     ->check(CLI::PositiveNumber);
-  cmd->add_option("--voxels-per-trunk-radius", args->voxels_per_trunk_radius,
-                  "With --hero: the fillet's voxels per trunk base radius (default 24)")
+  cmd->add_option("--voxels-per-trunk-radius", args->shape.voxels_per_trunk_radius,
+                  "With --hero: the fillet's voxels per trunk base radius")
       ->check(CLI::PositiveNumber)
-      ->excludes(voxel);
-  cmd->add_option("--min-radius-voxels", args->min_radius_voxels,
-                  "With --hero: the fillet's thinnest voxelized radius in voxels (default 2)")
-      ->check(CLI::Range(1.0f, 1000.0f));
+      ->excludes(voxel)
+      ->capture_default_str();
+  cmd->add_option("--min-radius-voxels", args->shape.min_radius_voxels,
+                  "With --hero: the fillet's thinnest voxelized radius in voxels")
+      ->check(CLI::Range(1.0f, 1000.0f))
+      ->capture_default_str();
   cmd->footer(
       "Examples:\n"
       "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
@@ -74,8 +73,6 @@ void add_bind_command(CLI::App& app) {
       throw FileError(args->mesh + (leaf_triangles ? ": holds only leaves (object \"leaves\"), no bark to bind"
                                                    : ": holds no triangles, nothing to bind"));
     if (mesh.normals.empty()) mesh.normals = vertex_normals(mesh);
-    std::vector<std::int32_t> shape_of_branch;
-    std::vector<char> on_hero;
     if (!parts.bark_holders.empty()) {
       // The file says who carries each vertex (treekit's own PLY): nothing to guess.
       try {
@@ -84,28 +81,7 @@ void add_bind_command(CLI::App& app) {
         throw FileError(args->mesh + ": " + e.what() + " (" + args->tree + ")");
       }
     } else if (args->hero) {
-      // The same branches the fillet voxelized: a thinner branch, left as a tube, passes
-      // through the hero surface without a collar and must not carry it. The hero surface
-      // is the largest component; the rest (the twigs' tubes) binds to any branch.
-      BranchUnionOptions shape;
-      shape.voxel = args->voxel;
-      shape.voxels_per_trunk_radius = args->voxels_per_trunk_radius;
-      shape.min_radius_voxels = args->min_radius_voxels;
-      shape_of_branch = make_branch_union(tree, shape).shape_of_branch;
-      MeshCheckOptions all_parts;
-      all_parts.check_self_intersections = false;
-      all_parts.max_components_listed = SIZE_MAX;
-      const MeshCheckReport pieces = check_mesh(mesh, all_parts);
-      const auto largest = std::max_element(pieces.components.begin(), pieces.components.end(), [](const auto& a, const auto& b) {
-        return a.triangles < b.triangles;
-      });
-      on_hero.assign(mesh.positions.size(), 0);
-      if (largest != pieces.components.end())
-        for (std::uint32_t t : largest->triangle_indices)
-          for (int c = 0; c < 3; ++c) on_hero[mesh.triangles[t][c]] = 1;
-      args->bind.may_hold = [&shape_of_branch, &on_hero](std::uint32_t v, std::uint32_t b) {
-        return !on_hero[v] || shape_of_branch[b] >= 0;
-      };
+      args->bind.may_hold = hero_surface_may_hold(tree, mesh, args->shape);
     }
     ProgressBar bar;
     args->bind.progress = bar.progress();

@@ -23,10 +23,8 @@ namespace treekit::cli {
 void add_fillet_command(CLI::App& app) {
   struct Args {
     std::string input, output, vdb, leaves = "instanced";
-    float voxel = 0.0f;
-    float voxels_per_trunk_radius = 24.0f;
+    BranchUnionOptions shape;  // voxel, voxels_per_trunk_radius, min_radius_voxels
     float fillet = 1.0f;
-    float min_radius_voxels = 2.0f;
     std::size_t target_faces = 0;
     double max_error = 0.0;
     std::uint64_t max_voxels = 0;
@@ -39,16 +37,18 @@ void add_fillet_command(CLI::App& app) {
       "fillet", "Hero mesh: the branch union voxelized with large fillets at junctions, cleaned and decimated");
   cmd->add_option("input", args->input, "Tree file (.tree or .tree.json)")->required();
   cmd->add_option("-o,--output", args->output, "Mesh file (.ply, .obj with NAME.mtl beside it, or .glb)")->required();
-  auto* voxel = cmd->add_option("--voxel", args->voxel, "Voxel size in metres")->check(CLI::PositiveNumber);
-  cmd->add_option("--voxels-per-trunk-radius", args->voxels_per_trunk_radius,
-                  "Voxel size as a fraction of the trunk base radius (default 24)")
+  auto* voxel = cmd->add_option("--voxel", args->shape.voxel, "Voxel size in metres")->check(CLI::PositiveNumber);
+  cmd->add_option("--voxels-per-trunk-radius", args->shape.voxels_per_trunk_radius,
+                  "Voxel size as a fraction of the trunk base radius")
       ->check(CLI::PositiveNumber)
-      ->excludes(voxel);
+      ->excludes(voxel)
+      ->capture_default_str();
   cmd->add_option("--fillet", args->fillet, "Collar size as a multiple of the child radius (default 1; 0: none)")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--min-radius-voxels", args->min_radius_voxels,
-                  "Branch parts thinner than this many voxels stay tubes (default 2)")
-      ->check(CLI::Range(1.0f, 1000.0f));
+  cmd->add_option("--min-radius-voxels", args->shape.min_radius_voxels,
+                  "Branch parts thinner than this many voxels stay tubes")
+      ->check(CLI::Range(1.0f, 1000.0f))
+      ->capture_default_str();
   auto* faces = cmd->add_option("--target-faces", args->target_faces, "Decimate the hero surface to this many faces");
   cmd->add_option("--max-error", args->max_error, "Decimate as far as this surface error allows (metres)")
       ->check(CLI::PositiveNumber)
@@ -83,9 +83,7 @@ void add_fillet_command(CLI::App& app) {
     const Tree tree = read_tree(args->input);
     ProgressBar bar;
     HeroMeshOptions options;
-    options.shape.voxel = args->voxel;
-    options.shape.voxels_per_trunk_radius = args->voxels_per_trunk_radius;
-    options.shape.min_radius_voxels = args->min_radius_voxels;
+    options.shape = args->shape;
     options.fillet.fillet = args->fillet;
     options.target_faces = args->target_faces;
     options.max_error = args->max_error;

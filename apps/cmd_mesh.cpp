@@ -13,7 +13,7 @@
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/mesh/leaves.h"
-#include "treekit/meshops/mesh_check.h"
+#include "treekit/meshops/tube_check.h"
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/tree_io.h"
 #include "treekit/mesh/tubes.h"
@@ -35,23 +35,6 @@ struct MeshArgs {
   ObjUp up = ObjUp::Y;
 };
 
-// The branches of the tube piece that holds `triangle`, as ids.
-std::string piece_branches(const Tree& tree, const TubeMesh& tubes, std::uint32_t triangle) {
-  for (const TubePiece& p : tubes.pieces) {
-    if (triangle < p.first_triangle || triangle >= p.first_triangle + p.triangle_count) continue;
-    std::string s;
-    for (std::size_t i = 0; i < p.branches.size(); ++i) {
-      if (i == 4) {
-        s += ", ...";
-        break;
-      }
-      s += (i ? ", " : "") + std::to_string(tree.branches[p.branches[i]].id);
-    }
-    return (p.branches.size() > 1 ? "branches " : "branch ") + s;
-  }
-  return "unknown branch";
-}
-
 void run_mesh(const MeshArgs& args) {
   const bool leaf_file = !args.leaf_shape.empty() && args.leaf_shape != "quad" && args.leaf_shape != "blade";
   refuse_output_over_input("mesh", {{"input", args.input}, {"--leaf-shape", leaf_file ? args.leaf_shape : ""}},
@@ -72,35 +55,12 @@ void run_mesh(const MeshArgs& args) {
   tube.progress = bar.progress();
   const TubeMesh tubes = make_tubes(tree, tube);
 
-  // Nothing is written unless every tube piece is a closed, outward-oriented 2-manifold
-  // free of self-intersections. Neighbouring rings never cross by construction, so only
-  // pieces whose axis turns by more than 90 degrees are tested for self-intersections
-  // (all of them with --verify).
-  MeshCheckOptions check;
-  check.check_self_intersections = false;
-  check.progress = bar.progress();
-  const MeshCheckReport report = check_mesh(tubes.mesh, check);
-  for (const ComponentReport& c : report.components)
-    if (!c.passed())
-      throw InvalidTree(args.input + ": the tube of " + piece_branches(tree, tubes, c.triangle_indices.front()) +
-                        " is not a valid closed mesh (" + c.problems.front() + "); nothing written");
-  Mesh turning;
-  std::vector<std::uint32_t> turning_triangles;  // index in tubes.mesh of each triangle of `turning`
-  for (const TubePiece& p : tubes.pieces) {
-    if (!args.verify && p.turning <= 1.5707964f) continue;
-    turning.triangles.insert(turning.triangles.end(), tubes.mesh.triangles.begin() + p.first_triangle,
-                             tubes.mesh.triangles.begin() + p.first_triangle + p.triangle_count);
-    for (std::uint32_t t = 0; t < p.triangle_count; ++t) turning_triangles.push_back(p.first_triangle + t);
-  }
-  if (!turning.triangles.empty()) {
-    turning.positions = tubes.mesh.positions;  // shared: indices stay valid
-    const MeshCheckReport overlaps = check_mesh(turning, {.check_self_intersections = true});
-    for (const ComponentReport& c : overlaps.components)
-      if (c.self_intersections > 0)
-        throw InvalidTree(args.input + ": the tube of " +
-                          piece_branches(tree, tubes, turning_triangles[c.triangle_indices.front()]) +
-                          " is not a valid closed mesh (" + c.problems.back() + "); nothing written");
-  }
+  // Nothing is written unless every tube piece is proven a closed, outward-oriented
+  // 2-manifold free of self-intersections.
+  const TubeCheckResult proof = check_tubes(tree, tubes, {.search_every_piece = args.verify, .progress = bar.progress()});
+  if (!proof.passed)
+    throw InvalidTree(args.input + ": the tube of " + proof.piece + " is not a valid closed mesh (" + proof.problem +
+                      "); nothing written");
 
   MeshScene scene;
   scene.bark = tubes.mesh;

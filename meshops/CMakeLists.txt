@@ -17,6 +17,7 @@ treekit_add_library(meshops
   SOURCES
     src/mesh_check.cpp
     src/mesh_repair.cpp
+    src/tube_check.cpp
     $<TARGET_OBJECTS:treekit_meshops_cgal>
   PUBLIC treekit::mesh OpenMeshCore
   PRIVATE $<LINK_ONLY:CGAL::CGAL> OpenMeshTools TBB::tbb nlohmann_json::nlohmann_json)

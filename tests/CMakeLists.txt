@@ -53,6 +53,7 @@ treekit_add_test_suite(meshops_tests
     meshops/decimate_test.cpp
     meshops/mesh_check_test.cpp
     meshops/mesh_repair_test.cpp
+    meshops/tube_check_test.cpp
   LIBS treekit::meshops)
 
 # Bind, deform, the .skin file and the skinned glTF (checked by the validator too). The

@@ -332,4 +332,22 @@ VertexHolders hero_vertex_holders(const Tree& tree, const HeroMesh& hero) {
   return holders;
 }
 
+std::function<bool(std::uint32_t vertex, std::uint32_t branch)> hero_surface_may_hold(
+    const Tree& tree, const Mesh& mesh, const BranchUnionOptions& shape) {
+  std::vector<std::int32_t> shape_of_branch = make_branch_union(tree, shape).shape_of_branch;
+  MeshCheckOptions all_parts;
+  all_parts.check_self_intersections = false;
+  all_parts.max_components_listed = SIZE_MAX;
+  const MeshCheckReport pieces = check_mesh(mesh, all_parts);
+  const auto largest = std::max_element(pieces.components.begin(), pieces.components.end(),
+                                        [](const auto& a, const auto& b) { return a.triangles < b.triangles; });
+  std::vector<char> on_hero(mesh.positions.size(), 0);
+  if (largest != pieces.components.end())
+    for (std::uint32_t t : largest->triangle_indices)
+      for (int c = 0; c < 3; ++c) on_hero[mesh.triangles[t][c]] = 1;
+  return [shape_of_branch = std::move(shape_of_branch), on_hero = std::move(on_hero)](std::uint32_t v, std::uint32_t b) {
+    return !on_hero[v] || shape_of_branch[b] >= 0;
+  };
+}
+
 }  // namespace treekit

@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -95,6 +96,14 @@ std::string summary_line(const HeroMeshSummary& summary);
 // writes them): the hero surface by the voxelized branches, each twig vertex by its tube's
 // branch. Written with the mesh (PLY), so `bind` needs no voxel options to bind it safely.
 VertexHolders hero_vertex_holders(const Tree& tree, const HeroMesh& hero);
+
+// For a hero mesh from a file that does not say who carries its vertices (OBJ): the
+// branches a fillet with `shape` (the options it was made with) voxelizes may carry the
+// hero surface, taken to be the mesh's largest component; a thinner branch, left as a tube,
+// passes through that surface without a collar and must not. Every other vertex (the
+// twigs' tubes) may be carried by any branch. For BindOptions::may_hold.
+std::function<bool(std::uint32_t vertex, std::uint32_t branch)> hero_surface_may_hold(
+    const Tree& tree, const Mesh& mesh, const BranchUnionOptions& shape = {});
 
 // Writes the narrow band as an OpenVDB level set grid named "hero" (atomically).
 void write_level_set(const SparseDistanceField& field, const std::filesystem::path& path);
