@@ -144,3 +144,6 @@ foreach(mode IN ITEMS installed subdirectory)
             "${PROJECT_BINARY_DIR}/consumer_${mode}" "${CMAKE_CXX_COMPILER_LAUNCHER}")
   set_tests_properties(package.${mode}_consumer_builds_and_runs PROPERTIES TIMEOUT 1200)
 endforeach()
+add_test(NAME layers.readme_table_matches_the_folders
+  COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/layers/check_readme_layout.sh" "${PROJECT_SOURCE_DIR}")
+set_tests_properties(layers.readme_table_matches_the_folders PROPERTIES SKIP_RETURN_CODE 77)
