@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "treekit/tree/errors.h"
+#include "json_fields.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/forces.h"
 
@@ -63,25 +64,14 @@ class Reader {
   explicit Reader(std::string_view source) : source_(source) {}
 
   [[noreturn]] void fail(const std::string& field, const std::string& problem) const {
-    throw FileError(std::string(source_) + ": " + field + ": " + problem);
+    detail::json_fail(source_, field, problem);
   }
 
   void check_keys(const Json& obj, const std::string& field, std::initializer_list<const char*> allowed) const {
-    if (!obj.is_object()) fail(field.empty() ? "(top level)" : field, "expected an object");
-    for (auto it = obj.begin(); it != obj.end(); ++it) {
-      bool known = false;
-      for (const char* a : allowed) known = known || it.key() == a;
-      if (!known) {
-        std::string list;
-        for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
-        fail(join(field, it.key()), "unknown field (expected one of: " + list + ")");
-      }
-    }
+    detail::json_check_keys(obj, source_, field, allowed);
   }
 
-  static std::string join(const std::string& field, const std::string& key) {
-    return field.empty() ? key : field + "." + key;
-  }
+  static std::string join(const std::string& field, const std::string& key) { return detail::json_join(field, key); }
 
   double number(const Json& v, const std::string& field) const {
     if (v.is_string()) {
@@ -89,10 +79,7 @@ class Reader {
       if (s.rfind(kNonFiniteMarker, 0) == 0)
         fail(field, "not a finite number (" + s.substr(std::string(kNonFiniteMarker).size()) + ")");
     }
-    if (!v.is_number()) fail(field, "expected a number");
-    const double d = v.get<double>();
-    if (!std::isfinite(d)) fail(field, "not a finite number");
-    return d;
+    return detail::json_number(v, source_, field);
   }
 
   // Fields stored as floats: a double beyond float range would become infinity and then

@@ -11,6 +11,7 @@
 #include <tbb/parallel_for.h>
 
 #include "treekit/tree/errors.h"
+#include "json_fields.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/tree_io.h"
 
@@ -19,15 +20,10 @@ namespace {
 
 using Json = nlohmann::json;
 
-[[noreturn]] void fail(std::string_view source, const std::string& field, const std::string& problem) {
-  throw FileError(std::string(source) + ": " + field + ": " + problem);
-}
+using detail::json_fail;
 
 double number(const Json& v, std::string_view source, const std::string& field) {
-  if (!v.is_number()) fail(source, field, "expected a number");
-  const double d = v.get<double>();
-  if (!std::isfinite(d)) fail(source, field, "not a finite number");
-  return d;
+  return detail::json_number(v, source, field);
 }
 
 std::string format(double d) {
@@ -44,7 +40,7 @@ constexpr double kMaxHeadingDegrees = 1.0e6;
 
 double bounded(const Json& v, std::string_view source, const std::string& field, double limit, const char* unit) {
   const double d = number(v, source, field);
-  if (std::abs(d) > limit) fail(source, field, format(d) + unit + " is beyond the accepted +-" + format(limit) + unit);
+  if (std::abs(d) > limit) json_fail(source, field, format(d) + unit + " is beyond the accepted +-" + format(limit) + unit);
   return d;
 }
 
@@ -64,48 +60,48 @@ Forest forest_from_json(std::string_view text, std::string_view source) {
     // The parser's message quotes what it last read, which may be any bytes of any length.
     throw FileError(std::string(source) + ": not valid JSON: " + printable(e.what(), 160));
   }
-  if (!root.is_object()) fail(source, "(top level)", "expected an object");
+  if (!root.is_object()) json_fail(source, "(top level)", "expected an object");
   for (auto it = root.begin(); it != root.end(); ++it)
     if (it.key() != "format" && it.key() != "version" && it.key() != "instances")
-      fail(source, it.key(), "unknown field (expected format, version, instances)");
-  if (!root.contains("format") || root["format"] != "treekit-forest") fail(source, "format", "expected \"treekit-forest\"");
+      json_fail(source, it.key(), "unknown field (expected format, version, instances)");
+  if (!root.contains("format") || root["format"] != "treekit-forest") json_fail(source, "format", "expected \"treekit-forest\"");
   if (root.contains("version") && number(root["version"], source, "version") != 1.0)
-    fail(source, "version", "unsupported (this build reads version 1)");
-  if (!root.contains("instances") || !root["instances"].is_array()) fail(source, "instances", "expected an array");
+    json_fail(source, "version", "unsupported (this build reads version 1)");
+  if (!root.contains("instances") || !root["instances"].is_array()) json_fail(source, "instances", "expected an array");
   Forest forest;
   const Json& a = root["instances"];
   for (std::size_t i = 0; i < a.size(); ++i) {
     const std::string f = "instances[" + std::to_string(i) + "]";
     const Json& j = a[i];
-    if (!j.is_object()) fail(source, f, "expected an object");
+    if (!j.is_object()) json_fail(source, f, "expected an object");
     for (auto it = j.begin(); it != j.end(); ++it) {
       static constexpr std::string_view known[] = {"tree", "translation", "rotation", "heading_degrees", "scale", "seed"};
       if (std::find(std::begin(known), std::end(known), it.key()) == std::end(known))
-        fail(source, f + "." + it.key(), "unknown field (expected tree, translation, rotation, heading_degrees, scale, seed)");
+        json_fail(source, f + "." + it.key(), "unknown field (expected tree, translation, rotation, heading_degrees, scale, seed)");
     }
     ForestInstance inst;
-    if (!j.contains("tree") || !j["tree"].is_string()) fail(source, f + ".tree", "expected a file name");
+    if (!j.contains("tree") || !j["tree"].is_string()) json_fail(source, f + ".tree", "expected a file name");
     inst.tree = j["tree"].get<std::string>();
     if (j.contains("translation")) {
       const Json& t = j["translation"];
-      if (!t.is_array() || t.size() != 3) fail(source, f + ".translation", "expected [x, y, z]");
+      if (!t.is_array() || t.size() != 3) json_fail(source, f + ".translation", "expected [x, y, z]");
       for (int k = 0; k < 3; ++k)
         inst.placement.translation[k] = static_cast<float>(
             bounded(t[k], source, f + ".translation[" + std::to_string(k) + "]", kMaxTranslation, " m"));
     }
     if (j.contains("rotation") && j.contains("heading_degrees"))
-      fail(source, f + ".heading_degrees", "give either rotation or heading_degrees");
+      json_fail(source, f + ".heading_degrees", "give either rotation or heading_degrees");
     if (j.contains("rotation")) {
       const Json& q = j["rotation"];
-      if (!q.is_array() || q.size() != 4) fail(source, f + ".rotation", "expected a quaternion [w, x, y, z]");
+      if (!q.is_array() || q.size() != 4) json_fail(source, f + ".rotation", "expected a quaternion [w, x, y, z]");
       // Normalised in double: components too large for a float (1e300) still give a rotation.
       glm::dquat r(number(q[0], source, f + ".rotation[0]"), number(q[1], source, f + ".rotation[1]"),
                    number(q[2], source, f + ".rotation[2]"), number(q[3], source, f + ".rotation[3]"));
       const double big = std::max({std::abs(r.w), std::abs(r.x), std::abs(r.y), std::abs(r.z)});
-      if (!(big > 0.0)) fail(source, f + ".rotation", "zero quaternion");
+      if (!(big > 0.0)) json_fail(source, f + ".rotation", "zero quaternion");
       r = r / big;
       const double len = glm::length(r);
-      if (!(len > 1e-6)) fail(source, f + ".rotation", "zero quaternion");
+      if (!(len > 1e-6)) json_fail(source, f + ".rotation", "zero quaternion");
       inst.placement.rotation = glm::quat(r / len);
     }
     if (j.contains("heading_degrees")) {
@@ -114,15 +110,15 @@ Forest forest_from_json(std::string_view text, std::string_view source) {
     }
     if (j.contains("scale")) {
       const double s = number(j["scale"], source, f + ".scale");
-      if (!(s > 0.0)) fail(source, f + ".scale", "must be positive");
+      if (!(s > 0.0)) json_fail(source, f + ".scale", "must be positive");
       if (s < kMinScale || s > kMaxScale)
-        fail(source, f + ".scale", format(s) + " is outside the accepted [" + format(kMinScale) + ", " + format(kMaxScale) + "]");
+        json_fail(source, f + ".scale", format(s) + " is outside the accepted [" + format(kMinScale) + ", " + format(kMaxScale) + "]");
       inst.placement.scale = static_cast<float>(s);
     }
     inst.seed = static_cast<std::uint32_t>(i);
     if (j.contains("seed")) {
       const double s = number(j["seed"], source, f + ".seed");
-      if (s < 0 || s != std::floor(s) || s > 4294967295.0) fail(source, f + ".seed", "expected a non-negative integer");
+      if (s < 0 || s != std::floor(s) || s > 4294967295.0) json_fail(source, f + ".seed", "expected a non-negative integer");
       inst.seed = static_cast<std::uint32_t>(s);
     }
     forest.instances.push_back(std::move(inst));

@@ -13,6 +13,7 @@
 
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
+#include "json_fields.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/validate.h"
 
@@ -177,39 +178,26 @@ std::string style_to_json(const TreeStyle& s) {
   return out;
 }
 
-[[noreturn]] void field_error(std::string_view source, const std::string& field, const std::string& problem) {
-  throw FileError(std::string(source) + ": " + field + ": " + problem);
-}
+using detail::json_fail;
 
 float get_float(const Json& j, std::string_view source, const std::string& field) {
-  if (!j.is_number()) field_error(source, field, "expected a number");
+  if (!j.is_number()) json_fail(source, field, "expected a number");
   const float v = j.get<float>();
-  if (!std::isfinite(v)) field_error(source, field, "not a finite number");
+  if (!std::isfinite(v)) json_fail(source, field, "not a finite number");
   return v;
 }
 
 glm::vec3 get_vec3(const Json& j, std::string_view source, const std::string& field) {
-  if (!j.is_array() || j.size() != 3) field_error(source, field, "expected [x, y, z]");
+  if (!j.is_array() || j.size() != 3) json_fail(source, field, "expected [x, y, z]");
   return {get_float(j[0], source, field + "[0]"), get_float(j[1], source, field + "[1]"),
           get_float(j[2], source, field + "[2]")};
 }
 
-template <class Int>
-Int get_int(const Json& j, std::string_view source, const std::string& field, std::int64_t lo, std::int64_t hi) {
-  if (!j.is_number_integer()) field_error(source, field, "expected an integer");
-  const std::int64_t v = j.is_number_unsigned()
-                             ? static_cast<std::int64_t>(std::min<std::uint64_t>(j.get<std::uint64_t>(), INT64_MAX))
-                             : j.get<std::int64_t>();
-  if (v < lo || v > hi)
-    field_error(source, field, std::to_string(v) + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-  return static_cast<Int>(v);
-}
-
 TreeStyle style_from_json(const Json& j, std::string_view source, const std::string& field) {
   TreeStyle s;
-  if (!j.is_object()) field_error(source, field, "expected an object");
+  if (!j.is_object()) json_fail(source, field, "expected an object");
   if (auto it = j.find("species"); it != j.end()) {
-    if (!it->is_string()) field_error(source, field + ".species", "expected a string");
+    if (!it->is_string()) json_fail(source, field + ".species", "expected a string");
     s.species = it->get<std::string>();
   }
   if (auto it = j.find("leaf_shape"); it != j.end()) {
@@ -217,11 +205,11 @@ TreeStyle style_from_json(const Json& j, std::string_view source, const std::str
     if (name == "quad") s.leaf_shape = LeafShape::Quad;
     else if (name == "blade") s.leaf_shape = LeafShape::Blade;
     else if (name == "custom") s.leaf_shape = LeafShape::Custom;
-    else field_error(source, field + ".leaf_shape", "expected \"quad\", \"blade\" or \"custom\"");
+    else json_fail(source, field + ".leaf_shape", "expected \"quad\", \"blade\" or \"custom\"");
   }
   if (auto it = j.find("leaf_aspect"); it != j.end()) {
     s.leaf_aspect = get_float(*it, source, field + ".leaf_aspect");
-    if (s.leaf_aspect <= 0.0f) field_error(source, field + ".leaf_aspect", "must be positive");
+    if (s.leaf_aspect <= 0.0f) json_fail(source, field + ".leaf_aspect", "must be positive");
   }
   if (auto it = j.find("bark_color"); it != j.end()) s.bark_color = get_vec3(*it, source, field + ".bark_color");
   if (auto it = j.find("leaf_color"); it != j.end()) s.leaf_color = get_vec3(*it, source, field + ".leaf_color");
@@ -633,63 +621,63 @@ Tree tree_from_json(std::string_view text, std::string_view source) {
   const Json j = parse_json(text, source, "JSON");
   if (!j.is_object() || !j.contains("format") || !j["format"].is_string() ||
       j["format"].get<std::string>() != "treekit-tree")
-    field_error(source, "format", "not a treekit tree (expected \"format\": \"treekit-tree\")");
-  const auto version = get_int<std::uint32_t>(j.value("version", Json()), source, "version", 1, 1'000'000);
+    json_fail(source, "format", "not a treekit tree (expected \"format\": \"treekit-tree\")");
+  const auto version = detail::json_integer<std::uint32_t>(j.value("version", Json()), source, "version", 1, 1'000'000);
   if (version > kTreeFileVersion)
-    field_error(source, "version", std::to_string(version) + " is newer than this treekit reads (" +
+    json_fail(source, "version", std::to_string(version) + " is newer than this treekit reads (" +
                                       std::to_string(kTreeFileVersion) + ")");
   Tree tree;
   if (auto it = j.find("style"); it != j.end()) tree.style = style_from_json(*it, source, "style");
   const auto bit = j.find("branches");
-  if (bit == j.end() || !bit->is_array()) field_error(source, "branches", "missing or not an array");
+  if (bit == j.end() || !bit->is_array()) json_fail(source, "branches", "missing or not an array");
   tree.branches.reserve(bit->size());
   for (std::size_t i = 0; i < bit->size(); ++i) {
     const Json& jb = (*bit)[i];
     const std::string f = "branches[" + std::to_string(i) + "]";
-    if (!jb.is_object()) field_error(source, f, "expected an object");
+    if (!jb.is_object()) json_fail(source, f, "expected an object");
     Branch b;
     auto req = [&](const char* key) -> const Json& {
       auto it = jb.find(key);
-      if (it == jb.end()) field_error(source, f + "." + key, "missing");
+      if (it == jb.end()) json_fail(source, f + "." + key, "missing");
       return *it;
     };
-    b.id = get_int<std::uint32_t>(req("id"), source, f + ".id", 0, UINT32_MAX);
-    b.parent = get_int<std::int32_t>(jb.value("parent", Json(-1)), source, f + ".parent", -1, INT32_MAX);
+    b.id = detail::json_integer<std::uint32_t>(req("id"), source, f + ".id", 0, UINT32_MAX);
+    b.parent = detail::json_integer<std::int32_t>(jb.value("parent", Json(-1)), source, f + ".parent", -1, INT32_MAX);
     b.parent_u = jb.contains("parent_u") ? get_float(jb["parent_u"], source, f + ".parent_u") : 0.0f;
-    b.level = get_int<std::uint8_t>(jb.value("level", Json(0)), source, f + ".level", 0, 255);
+    b.level = detail::json_integer<std::uint8_t>(jb.value("level", Json(0)), source, f + ".level", 0, 255);
     if (auto it = jb.find("continues_parent"); it != jb.end()) {
-      if (!it->is_boolean()) field_error(source, f + ".continues_parent", "expected true or false");
+      if (!it->is_boolean()) json_fail(source, f + ".continues_parent", "expected true or false");
       b.continues_parent = it->get<bool>();
     }
-    if (auto it = jb.find("lobes"); it != jb.end()) b.lobes = get_int<std::uint8_t>(*it, source, f + ".lobes", 0, 255);
+    if (auto it = jb.find("lobes"); it != jb.end()) b.lobes = detail::json_integer<std::uint8_t>(*it, source, f + ".lobes", 0, 255);
     if (auto it = jb.find("lobe_depth"); it != jb.end()) b.lobe_depth = get_float(*it, source, f + ".lobe_depth");
     const Json& cvs = req("cvs");
-    if (!cvs.is_array()) field_error(source, f + ".cvs", "expected an array of [x, y, z, radius]");
+    if (!cvs.is_array()) json_fail(source, f + ".cvs", "expected an array of [x, y, z, radius]");
     b.cvs.resize(cvs.size());
     for (std::size_t k = 0; k < cvs.size(); ++k) {
       const std::string fk = f + ".cvs[" + std::to_string(k) + "]";
       const Json& c = cvs[k];
-      if (!c.is_array() || c.size() != 4) field_error(source, fk, "expected [x, y, z, radius]");
+      if (!c.is_array() || c.size() != 4) json_fail(source, fk, "expected [x, y, z, radius]");
       b.cvs[k].position = {get_float(c[0], source, fk + ".x"), get_float(c[1], source, fk + ".y"),
                            get_float(c[2], source, fk + ".z")};
       b.cvs[k].radius = get_float(c[3], source, fk + ".radius");
-      if (b.cvs[k].radius < 0.0f) field_error(source, fk + ".radius", "negative (" + format_float(b.cvs[k].radius) + ")");
+      if (b.cvs[k].radius < 0.0f) json_fail(source, fk + ".radius", "negative (" + format_float(b.cvs[k].radius) + ")");
     }
     tree.branches.push_back(std::move(b));
   }
   if (auto lit = j.find("leaves"); lit != j.end()) {
-    if (!lit->is_array()) field_error(source, "leaves", "expected an array");
+    if (!lit->is_array()) json_fail(source, "leaves", "expected an array");
     tree.leaves.reserve(lit->size());
     for (std::size_t i = 0; i < lit->size(); ++i) {
       const Json& jl = (*lit)[i];
       const std::string f = "leaves[" + std::to_string(i) + "]";
-      if (!jl.is_object()) field_error(source, f, "expected an object");
+      if (!jl.is_object()) json_fail(source, f, "expected an object");
       Leaf l;
-      if (!jl.contains("branch")) field_error(source, f + ".branch", "missing");
-      l.branch = get_int<std::uint32_t>(jl["branch"], source, f + ".branch", 0, UINT32_MAX);
+      if (!jl.contains("branch")) json_fail(source, f + ".branch", "missing");
+      l.branch = detail::json_integer<std::uint32_t>(jl["branch"], source, f + ".branch", 0, UINT32_MAX);
       l.u = jl.contains("u") ? get_float(jl["u"], source, f + ".u") : 0.0f;
       if (auto it = jl.find("orientation"); it != jl.end()) {
-        if (!it->is_array() || it->size() != 4) field_error(source, f + ".orientation", "expected [w, x, y, z]");
+        if (!it->is_array() || it->size() != 4) json_fail(source, f + ".orientation", "expected [w, x, y, z]");
         l.orientation = glm::quat(get_float((*it)[0], source, f + ".orientation[0]"),
                                   get_float((*it)[1], source, f + ".orientation[1]"),
                                   get_float((*it)[2], source, f + ".orientation[2]"),
