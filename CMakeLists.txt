@@ -21,6 +21,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 option(TREEKIT_BUILD_TESTS "Build the GoogleTest suites" ${PROJECT_IS_TOP_LEVEL})
 option(TREEKIT_BUILD_BENCH "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
 option(TREEKIT_BUILD_APPS "Build the treekit command line" ON)
+option(TREEKIT_BUILD_PYTHON "Build the Python module" ${PROJECT_IS_TOP_LEVEL})
 
 # Golden inputs of the tests and fuzz seeds (the species of Weber & Penn), in the tree.
 set(TREEKIT_REFERENCE_DIR "${PROJECT_SOURCE_DIR}/data/reference" CACHE PATH "Reference data folder")
@@ -59,6 +60,10 @@ if(TREEKIT_BUILD_TESTS AND TREEKIT_BUILD_APPS)
 endif()
 if(TREEKIT_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+# `import treekit` (python/); its tests are registered with the others when they are built.
+if(TREEKIT_BUILD_PYTHON AND pybind11_FOUND)
+  add_subdirectory(python)
 endif()
 
 # Fuzz smoke runs: the libFuzzer targets need clang, so they are a project of their own.

@@ -30,6 +30,24 @@ find_path(STB_INCLUDE_DIR stb/stb_image_write.h PATHS /usr/include REQUIRED)
 add_library(treekit_stb INTERFACE)
 target_include_directories(treekit_stb SYSTEM INTERFACE ${STB_INCLUDE_DIR})
 
+# The Python module. Debian's pybind11 and NumPy belong to the system interpreter, so /usr is
+# searched before PATH (where pyenv or conda may have put another python3);
+# -DPython3_EXECUTABLE=... or -DPython3_ROOT_DIR=... chooses another. Without pybind11 the
+# module is not built.
+if(TREEKIT_BUILD_PYTHON)
+  if(NOT DEFINED Python3_EXECUTABLE AND NOT DEFINED Python3_ROOT_DIR)
+    set(Python3_ROOT_DIR /usr)
+  endif()
+  find_package(Python3 3.9 COMPONENTS Interpreter Development.Module)
+  if(Python3_FOUND)
+    find_package(pybind11 2.6 CONFIG)
+  endif()
+  if(NOT pybind11_FOUND)
+    message(STATUS "pybind11 or the Python 3 headers not found: the Python module is not built "
+                   "(scripts/bootstrap.sh installs pybind11-dev and python3-dev)")
+  endif()
+endif()
+
 if(TREEKIT_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
 endif()
