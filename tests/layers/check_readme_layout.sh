@@ -17,7 +17,7 @@ for f in $listed; do
 done
 while IFS='|' read -r _ folder library _; do
   library=$(printf '%s' "$library" | tr -d ' `')
-  [ -n "$library" ] || continue
+  [[ $library == treekit::* ]] || continue  # the C++ libraries; not the Python module
   name=${library#treekit::}
   dir=$(printf '%s' "$folder" | tr -d ' `/')
   grep -q "treekit_add_library($name\b" "$dir/CMakeLists.txt" ||
