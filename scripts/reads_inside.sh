@@ -50,7 +50,9 @@ done
 log="$(mktemp "${TMPDIR:-/tmp}/reads_inside.XXXXXX")"
 trap 'rm -f "$log"' EXIT
 status=0
-strace -f -qq -y -s 4096 --seccomp-bpf -e trace=%file -e status=successful -o "$log" -- "$@" || status=$?
+# A shell started under the trace stats $OLDPWD, the caller's previous folder, which says
+# nothing about what the test reads: it is left out of the traced environment.
+strace -f -qq -y -s 4096 --seccomp-bpf -e trace=%file -e status=successful -o "$log" -- env -u OLDPWD "$@" || status=$?
 
 # One line per process and system call; -y names the folder of a dirfd (AT_FDCWD<cwd>) and
 # the file behind a returned descriptor (= 3</path>). Paths are normalised lexically.
