@@ -4,7 +4,6 @@
 #include <array>
 #include <cmath>
 #include <cstring>
-#include <functional>
 #include <limits>
 #include <sstream>
 #include <string>
@@ -60,12 +59,45 @@ struct Joint {
   int parent = -1;  // joint index, -1: hangs from the skeleton root
 };
 
-}  // namespace
+// How a branch is jointed: at every stride-th CV and the last, once at its base (it moves
+// rigidly), or not at all (it rides on its parent's joints at parent_u).
+enum class Joints : std::uint8_t { None, Base, Along };
 
-std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
-                                          const Mesh& leaf_prototype, const SkinnedGltfOptions& options) {
-  const Tree& rest = rig.rest;
-  const std::size_t branch_count = rest.branches.size();
+// The joints around u on a branch (lo, hi, fraction).
+struct JointSpan {
+  std::uint32_t lo = 0, hi = 0;
+  float fraction = 0.0f;
+};
+
+// The joint table and, per branch, how it is jointed and where its joints sit.
+struct Skeleton {
+  std::vector<Joint> joints;
+  std::vector<Joints> mode;                  // per branch
+  std::vector<std::uint32_t> first_joint;    // per branch: index of its first joint
+  std::vector<std::vector<float>> joint_us;  // per branch, increasing
+  std::vector<std::int32_t> parent;          // per branch: parent branch index, -1 for trunks
+  std::vector<float> parent_u;               // per branch
+
+  std::size_t size() const { return joints.size(); }
+
+  // The joints around u on `branch`; a branch without joints resolves to its parent's
+  // joints at parent_u.
+  JointSpan span(std::size_t branch, float u) const {
+    while (mode[branch] == Joints::None) {
+      u = parent_u[branch];
+      branch = static_cast<std::size_t>(parent[branch]);
+    }
+    const auto& us = joint_us[branch];
+    const auto at = std::upper_bound(us.begin(), us.end(), u);
+    const std::size_t lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1));
+    const std::uint32_t base = first_joint[branch];
+    if (lo + 1 >= us.size()) return {base + std::uint32_t(lo), base + std::uint32_t(lo), 0.0f};
+    return {base + std::uint32_t(lo), base + std::uint32_t(lo + 1),
+            std::clamp((u - us[lo]) / (us[lo + 1] - us[lo]), 0.0f, 1.0f)};
+  }
+};
+
+void check_inputs(const Tree& rest, const SkinnedAnimation& animation, const SkinnedGltfOptions& options) {
   if (animation.poses.size() != animation.times.size())
     throw InvalidParameter("glb: " + std::to_string(animation.poses.size()) + " poses but " +
                            std::to_string(animation.times.size()) + " times");
@@ -77,32 +109,43 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   if (!options.leaves_kept.empty() && options.leaves_kept.size() != rest.leaves.size())
     throw InvalidParameter("glb: leaves_kept has " + std::to_string(options.leaves_kept.size()) + " entries for " +
                            std::to_string(rest.leaves.size()) + " leaves");
-  const bool with_leaves = !leaf_prototype.empty() && !rest.leaves.empty();
+}
 
-  // Branches that need joints: those holding vertices or leaves, and their ancestors.
-  const TreeTopology topo = build_topology(rest);
-  std::vector<std::uint8_t> jointed(branch_count, 0);
-  for (const SkinInfluence& in : skin.influences) jointed[in.branch] = 1;
+// Per leaf, the index of its branch, or -1 for a leaf not written (not kept, or on a
+// branch the tree lacks).
+std::vector<std::int32_t> leaf_branches(const Tree& rest, const SkinnedGltfOptions& options) {
   std::vector<std::int32_t> leaf_branch(rest.leaves.size(), -1);
-  if (with_leaves) {
-    std::unordered_map<std::uint32_t, std::int32_t> index_of;
-    for (std::size_t b = 0; b < branch_count; ++b) index_of.emplace(rest.branches[b].id, static_cast<std::int32_t>(b));
-    for (std::size_t i = 0; i < rest.leaves.size(); ++i) {
-      if (!options.leaves_kept.empty() && !options.leaves_kept[i]) continue;
-      const auto found = index_of.find(rest.leaves[i].branch);
-      leaf_branch[i] = found == index_of.end() ? -1 : found->second;
-      if (leaf_branch[i] >= 0) jointed[static_cast<std::size_t>(leaf_branch[i])] = 1;
-    }
+  std::unordered_map<std::uint32_t, std::int32_t> index_of;
+  for (std::size_t b = 0; b < rest.branches.size(); ++b)
+    index_of.emplace(rest.branches[b].id, static_cast<std::int32_t>(b));
+  for (std::size_t i = 0; i < rest.leaves.size(); ++i) {
+    if (!options.leaves_kept.empty() && !options.leaves_kept[i]) continue;
+    const auto found = index_of.find(rest.leaves[i].branch);
+    leaf_branch[i] = found == index_of.end() ? -1 : found->second;
   }
+  return leaf_branch;
+}
+
+// Branches that need joints: those holding vertices or leaves, and their ancestors.
+std::vector<std::uint8_t> jointed_branches(const SkinBinding& skin, const TreeTopology& topo,
+                                           const std::vector<std::int32_t>& leaf_branch) {
+  std::vector<std::uint8_t> jointed(topo.parent_index.size(), 0);
+  for (const SkinInfluence& in : skin.influences) jointed[in.branch] = 1;
+  for (std::int32_t b : leaf_branch)
+    if (b >= 0) jointed[static_cast<std::size_t>(b)] = 1;
   for (auto it = topo.order.rbegin(); it != topo.order.rend(); ++it)
     if (jointed[*it] && topo.parent_index[*it] >= 0) jointed[static_cast<std::size_t>(topo.parent_index[*it])] = 1;
+  return jointed;
+}
 
-  // Joints per branch: every stride-th CV and the last; where that is too many, the
-  // thinnest branches first get one joint (at their base: they move rigidly), then none
-  // (they ride on their parent's joints at parent_u), until the count fits.
+// Joints per branch: every stride-th CV and the last; where that is too many, the
+// thinnest branches first get one joint (at their base: they move rigidly), then none
+// (they ride on their parent's joints at parent_u), until the count fits.
+std::vector<Joints> joint_modes(const Tree& rest, const TreeTopology& topo, const std::vector<std::uint8_t>& jointed,
+                                const SkinnedGltfOptions& options) {
+  const std::size_t branch_count = rest.branches.size();
   const std::size_t limit = std::min<std::size_t>(options.max_joints, 65535);
   const int stride = options.cvs_per_joint;
-  enum class Joints : std::uint8_t { None, Base, Along };
   std::vector<Joints> mode(branch_count, Joints::None);
   auto along_count = [&](std::size_t b) {
     const std::size_t n = rest.branches[b].cvs.size();
@@ -133,134 +176,168 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   if (total > limit)
     throw InvalidParameter("glb: the tree needs " + std::to_string(total) + " joints even with one a trunk (limit " +
                            std::to_string(limit) + ")");
+  return mode;
+}
 
-  std::vector<Joint> joints;
-  std::vector<std::uint32_t> first_joint(branch_count + 1, 0);
-  std::vector<std::vector<float>> joint_us(branch_count);
-  // The joints around u on branch b (lo, hi, fraction); a branch without joints resolves to
-  // its parent's joints at parent_u.
-  struct JointSpan {
-    std::uint32_t lo = 0, hi = 0;
-    float fraction = 0.0f;
-  };
-  std::function<JointSpan(std::size_t, float)> joint_at = [&](std::size_t branch, float u) -> JointSpan {
-    if (mode[branch] == Joints::None)
-      return joint_at(static_cast<std::size_t>(topo.parent_index[branch]), rest.branches[branch].parent_u);
-    const auto& us = joint_us[branch];
-    const auto at = std::upper_bound(us.begin(), us.end(), u);
-    const std::size_t lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at - us.begin() - 1));
-    const std::uint32_t base = first_joint[branch];
-    if (lo + 1 >= us.size()) return {base + std::uint32_t(lo), base + std::uint32_t(lo), 0.0f};
-    return {base + std::uint32_t(lo), base + std::uint32_t(lo + 1),
-            std::clamp((u - us[lo]) / (us[lo + 1] - us[lo]), 0.0f, 1.0f)};
-  };
+// The joints of every jointed branch, parents first, each chained to the one before it on
+// its branch and a branch's first joint to its parent's joint at or below parent_u.
+Skeleton build_skeleton(const Tree& rest, const std::vector<BranchCurve>& curves, const TreeTopology& topo,
+                        std::vector<Joints> mode, int stride) {
+  const std::size_t branch_count = rest.branches.size();
+  Skeleton s;
+  s.mode = std::move(mode);
+  s.first_joint.assign(branch_count, 0);
+  s.joint_us.resize(branch_count);
+  s.parent = topo.parent_index;
+  s.parent_u.resize(branch_count);
+  for (std::size_t b = 0; b < branch_count; ++b) s.parent_u[b] = rest.branches[b].parent_u;
   for (std::uint32_t b : topo.order) {
-    if (mode[b] == Joints::None) continue;
-    const BranchCurve& curve = rig.rest_skeleton.curves[b];
+    if (s.mode[b] == Joints::None) continue;
+    const BranchCurve& curve = curves[b];
     std::vector<std::uint32_t> cvs = {0};
-    if (mode[b] == Joints::Along) {
+    if (s.mode[b] == Joints::Along) {
       for (std::size_t i = static_cast<std::size_t>(stride); i + 1 < curve.knots.size(); i += static_cast<std::size_t>(stride))
         cvs.push_back(std::uint32_t(i));
       cvs.push_back(static_cast<std::uint32_t>(curve.knots.size() - 1));
     }
     int parent = topo.parent_index[b] < 0
                      ? -1
-                     : static_cast<int>(joint_at(static_cast<std::size_t>(topo.parent_index[b]), rest.branches[b].parent_u).lo);
-    first_joint[b] = static_cast<std::uint32_t>(joints.size());
+                     : static_cast<int>(s.span(static_cast<std::size_t>(topo.parent_index[b]), rest.branches[b].parent_u).lo);
+    s.first_joint[b] = static_cast<std::uint32_t>(s.joints.size());
     for (std::uint32_t cv : cvs) {
-      joints.push_back({b, curve.knots[cv], parent});
-      joint_us[b].push_back(curve.knots[cv]);
-      parent = static_cast<int>(joints.size() - 1);
+      s.joints.push_back({b, curve.knots[cv], parent});
+      s.joint_us[b].push_back(curve.knots[cv]);
+      parent = static_cast<int>(s.joints.size() - 1);
     }
   }
-  const std::size_t joint_count = joints.size();
+  return s;
+}
 
-  // Joint frames: rest, then per pose.
-  auto joint_globals = [&](const SkeletonCurves& skeleton, std::vector<glm::dmat4>& out) {
-    out.resize(joint_count);
-    tbb::parallel_for(std::size_t{0}, branch_count, [&](std::size_t b) {
-      if (mode[b] == Joints::None) return;
-      const auto frames = branch_frames(skeleton, static_cast<std::uint32_t>(b), joint_us[b], options.deform.frames);
-      for (std::size_t k = 0; k < frames.size(); ++k) out[first_joint[b] + k] = frame_transform(frames[k]);
-    });
-  };
-  auto locals = [&](const std::vector<glm::dmat4>& globals, std::vector<glm::dmat4>& out) {
-    out.resize(joint_count);
-    for (std::size_t j = 0; j < joint_count; ++j)
-      out[j] = joints[j].parent < 0 ? globals[j] : rigid_inverse(globals[static_cast<std::size_t>(joints[j].parent)]) * globals[j];
-  };
-  std::vector<glm::dmat4> rest_global, rest_local;
-  joint_globals(rig.rest_skeleton, rest_global);
-  locals(rest_global, rest_local);
-
-  const std::size_t frame_count = animation.poses.size();
-  std::vector<glm::vec3> translations(joint_count * frame_count);
-  std::vector<glm::vec4> rotations(joint_count * frame_count);
-  {
-    std::vector<glm::dmat4> global, local;
-    for (std::size_t f = 0; f < frame_count; ++f) {
-      throw_if_cancelled(options.progress);
-      report_progress(options.progress, "glb", double(f) / double(std::max<std::size_t>(1, frame_count)));
-      const SkeletonCurves posed = posed_skeleton(rest, rig.rest_skeleton, animation.poses[f], options.deform.frames);
-      joint_globals(posed, global);
-      locals(global, local);
-      for (std::size_t j = 0; j < joint_count; ++j) {
-        glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local[j])));
-        if (f > 0) {
-          const glm::vec4& prev = rotations[j * frame_count + f - 1];
-          if (q.x * prev.x + q.y * prev.y + q.z * prev.z + q.w * prev.w < 0.0) q = -q;
-        }
-        translations[j * frame_count + f] = glm::vec3(local[j][3]);
-        rotations[j * frame_count + f] = glm::vec4(float(q.x), float(q.y), float(q.z), float(q.w));
-      }
-    }
-  }
-
-  // Joint weights per vertex from the curve influences.
-  const std::size_t vertex_count = skin.vertex_count();
-  std::vector<std::array<std::uint16_t, 4>> vertex_joints(vertex_count);
-  std::vector<glm::vec4> vertex_weights(vertex_count);
-  tbb::parallel_for(std::size_t{0}, vertex_count, [&](std::size_t v) {
-    std::array<std::pair<std::uint32_t, float>, 2 * kMaxSkinInfluences> w{};
-    int n = 0;
-    auto add = [&](std::uint32_t joint, float weight) {
-      if (!(weight > 0.0f)) return;
-      for (int i = 0; i < n; ++i)
-        if (w[i].first == joint) {
-          w[i].second += weight;
-          return;
-        }
-      w[n++] = {joint, weight};
-    };
-    for (std::uint32_t k = skin.influence_offsets[v]; k < skin.influence_offsets[v + 1]; ++k) {
-      const SkinInfluence& in = skin.influences[k];
-      const JointSpan span = joint_at(in.branch, in.u);
-      add(span.lo, in.weight * (1.0f - span.fraction));
-      if (span.hi != span.lo) add(span.hi, in.weight * span.fraction);
-    }
-    // Largest weights first (ties: lower joint); insertion sort over at most eight entries.
-    for (int i = 1; i < n; ++i)
-      for (int k = i; k > 0; --k) {
-        const auto &a = w[k], &prev = w[k - 1];
-        if (!(a.second > prev.second || (a.second == prev.second && a.first < prev.first))) break;
-        std::swap(w[k], w[k - 1]);
-      }
-    n = std::min(n, 4);
-    float sum = 0.0f;
-    for (int i = 0; i < n; ++i) sum += w[i].second;
-    std::array<std::uint16_t, 4> j{0, 0, 0, 0};
-    glm::vec4 weights(0.0f);
-    for (int i = 0; i < n; ++i) {
-      j[i] = static_cast<std::uint16_t>(w[i].first);
-      weights[i] = w[i].second / sum;
-    }
-    vertex_joints[v] = j;
-    vertex_weights[v] = weights;
+// Global joint transforms (glTF space) from the branch frames of `skeleton` at the joints.
+// Every joint's entry is written, so `out` may be reused from frame to frame.
+void joint_globals(const Skeleton& s, const SkeletonCurves& skeleton, const FrameOptions& frames_options,
+                   std::vector<glm::dmat4>& out) {
+  out.resize(s.size());
+  tbb::parallel_for(std::size_t{0}, s.mode.size(), [&](std::size_t b) {
+    if (s.mode[b] == Joints::None) return;
+    const auto frames = branch_frames(skeleton, static_cast<std::uint32_t>(b), s.joint_us[b], frames_options);
+    for (std::size_t k = 0; k < frames.size(); ++k) out[s.first_joint[b] + k] = frame_transform(frames[k]);
   });
+}
 
-  Builder b;
-  // Vertices split where UVs or normals differ per corner (copies keep their original's
-  // skinning), unused ones dropped.
+// Each joint's transform relative to its parent joint (or the skeleton root).
+void joint_locals(const Skeleton& s, const std::vector<glm::dmat4>& globals, std::vector<glm::dmat4>& out) {
+  out.resize(s.size());
+  for (std::size_t j = 0; j < s.size(); ++j)
+    out[j] = s.joints[j].parent < 0 ? globals[j]
+                                     : rigid_inverse(globals[static_cast<std::size_t>(s.joints[j].parent)]) * globals[j];
+}
+
+struct RestTransforms {
+  std::vector<glm::dmat4> global, local;
+};
+
+RestTransforms rest_transforms(const Skeleton& s, const SkinRig& rig, const SkinnedGltfOptions& options) {
+  RestTransforms rest;
+  joint_globals(s, rig.rest_skeleton, options.deform.frames, rest.global);
+  joint_locals(s, rest.global, rest.local);
+  return rest;
+}
+
+// Local joint transforms per pose, joint-major (joint j, frame f at j × frames + f); each
+// rotation takes the sign nearer the previous frame's, so linear keys do not swing round.
+struct JointTracks {
+  std::size_t frames = 0;
+  std::vector<glm::vec3> translations;
+  std::vector<glm::vec4> rotations;
+};
+
+JointTracks joint_tracks(const Skeleton& s, const SkinRig& rig, const SkinnedAnimation& animation,
+                         const SkinnedGltfOptions& options) {
+  const std::size_t joint_count = s.size();
+  const std::size_t frame_count = animation.poses.size();
+  JointTracks tracks;
+  tracks.frames = frame_count;
+  tracks.translations.resize(joint_count * frame_count);
+  tracks.rotations.resize(joint_count * frame_count);
+  std::vector<glm::dmat4> global, local;
+  for (std::size_t f = 0; f < frame_count; ++f) {
+    throw_if_cancelled(options.progress);
+    report_progress(options.progress, "glb", double(f) / double(std::max<std::size_t>(1, frame_count)));
+    const SkeletonCurves posed = posed_skeleton(rig.rest, rig.rest_skeleton, animation.poses[f], options.deform.frames);
+    joint_globals(s, posed, options.deform.frames, global);
+    joint_locals(s, global, local);
+    for (std::size_t j = 0; j < joint_count; ++j) {
+      glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local[j])));
+      if (f > 0) {
+        const glm::vec4& prev = tracks.rotations[j * frame_count + f - 1];
+        if (q.x * prev.x + q.y * prev.y + q.z * prev.z + q.w * prev.w < 0.0) q = -q;
+      }
+      tracks.translations[j * frame_count + f] = glm::vec3(local[j][3]);
+      tracks.rotations[j * frame_count + f] = glm::vec4(float(q.x), float(q.y), float(q.z), float(q.w));
+    }
+  }
+  return tracks;
+}
+
+// Up to four joints and their weights per vertex of the bound mesh.
+struct VertexJoints {
+  std::vector<std::array<std::uint16_t, 4>> joints;
+  std::vector<glm::vec4> weights;
+};
+
+// One vertex: each curve influence split between the two joints around its u, the four
+// largest joint weights kept and normalised.
+void weigh_vertex(const SkinBinding& skin, const Skeleton& s, std::size_t v, std::array<std::uint16_t, 4>& joints,
+                  glm::vec4& weights) {
+  std::array<std::pair<std::uint32_t, float>, 2 * kMaxSkinInfluences> w{};
+  int n = 0;
+  auto add = [&](std::uint32_t joint, float weight) {
+    if (!(weight > 0.0f)) return;
+    for (int i = 0; i < n; ++i)
+      if (w[i].first == joint) {
+        w[i].second += weight;
+        return;
+      }
+    w[n++] = {joint, weight};
+  };
+  for (std::uint32_t k = skin.influence_offsets[v]; k < skin.influence_offsets[v + 1]; ++k) {
+    const SkinInfluence& in = skin.influences[k];
+    const JointSpan span = s.span(in.branch, in.u);
+    add(span.lo, in.weight * (1.0f - span.fraction));
+    if (span.hi != span.lo) add(span.hi, in.weight * span.fraction);
+  }
+  // Largest weights first (ties: lower joint); insertion sort over at most eight entries.
+  for (int i = 1; i < n; ++i)
+    for (int k = i; k > 0; --k) {
+      const auto &a = w[k], &prev = w[k - 1];
+      if (!(a.second > prev.second || (a.second == prev.second && a.first < prev.first))) break;
+      std::swap(w[k], w[k - 1]);
+    }
+  n = std::min(n, 4);
+  float sum = 0.0f;
+  for (int i = 0; i < n; ++i) sum += w[i].second;
+  std::array<std::uint16_t, 4> j{0, 0, 0, 0};
+  glm::vec4 out(0.0f);
+  for (int i = 0; i < n; ++i) {
+    j[i] = static_cast<std::uint16_t>(w[i].first);
+    out[i] = w[i].second / sum;
+  }
+  joints = j;
+  weights = out;
+}
+
+VertexJoints vertex_joints(const SkinBinding& skin, const Skeleton& s) {
+  const std::size_t vertex_count = skin.vertex_count();
+  VertexJoints out{std::vector<std::array<std::uint16_t, 4>>(vertex_count), std::vector<glm::vec4>(vertex_count)};
+  tbb::parallel_for(std::size_t{0}, vertex_count,
+                    [&](std::size_t v) { weigh_vertex(skin, s, v, out.joints[v], out.weights[v]); });
+  return out;
+}
+
+// The bark: mesh 0, one primitive with JOINTS_0 and WEIGHTS_0. Vertices split where UVs or
+// normals differ per corner (copies keep their original's skinning), unused ones dropped.
+void add_bark(Builder& b, const SkinBinding& skin, const VertexJoints& skinning, const SkinnedGltfOptions& options) {
   const RenderMesh render = split_for_render(skin.mesh);
   const Mesh& split = render.mesh;
   const std::vector<std::uint32_t>& original = render.source;
@@ -269,8 +346,8 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   std::vector<std::array<std::uint16_t, 4>> joints_attr(positions.size());
   std::vector<glm::vec4> weights_attr(positions.size());
   for (std::size_t v = 0; v < positions.size(); ++v) {
-    joints_attr[v] = vertex_joints[original[v]];
-    weights_attr[v] = vertex_weights[original[v]];
+    joints_attr[v] = skinning.joints[original[v]];
+    weights_attr[v] = skinning.weights[original[v]];
   }
 
   tinygltf::Primitive prim;
@@ -292,7 +369,17 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   bark.name = "bark";
   bark.primitives.push_back(prim);
   b.model().meshes.push_back(bark);
+}
 
+// Node index of the skeleton root and of joint 0 (joint j is node first_joint + j).
+struct SkeletonNodes {
+  int root = 0;
+  int first_joint = 0;
+};
+
+// The scene: the bark's node (skin 0), then the skeleton root and one node per joint at
+// its rest transform, each under its parent joint.
+SkeletonNodes add_skeleton_nodes(Builder& b, const Tree& rest, const Skeleton& s, const RestTransforms& at_rest) {
   tinygltf::Node mesh_node;
   mesh_node.name = rest.style.species.empty() ? "tree" : rest.style.species;
   mesh_node.mesh = 0;
@@ -300,101 +387,138 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   const int mesh_node_index = b.node(mesh_node);
   tinygltf::Node root;
   root.name = "skeleton";
-  const int root_index = b.node(root);
-  b.model().scenes[0].nodes = {mesh_node_index, root_index};
+  SkeletonNodes nodes;
+  nodes.root = b.node(root);
+  b.model().scenes[0].nodes = {mesh_node_index, nodes.root};
 
-  const int first_joint_node = static_cast<int>(b.model().nodes.size());
-  for (std::size_t j = 0; j < joint_count; ++j) {
+  nodes.first_joint = static_cast<int>(b.model().nodes.size());
+  for (std::size_t j = 0; j < s.size(); ++j) {
     tinygltf::Node n;
-    n.name = "branch" + std::to_string(rest.branches[joints[j].branch].id) + "_j" +
-             std::to_string(j - first_joint[joints[j].branch]);
-    set_trs(n, rest_local[j]);
+    n.name = "branch" + std::to_string(rest.branches[s.joints[j].branch].id) + "_j" +
+             std::to_string(j - s.first_joint[s.joints[j].branch]);
+    set_trs(n, at_rest.local[j]);
     b.node(n);
   }
-  for (std::size_t j = 0; j < joint_count; ++j) {
-    const int parent = joints[j].parent < 0 ? root_index : first_joint_node + joints[j].parent;
-    b.model().nodes[static_cast<std::size_t>(parent)].children.push_back(first_joint_node + static_cast<int>(j));
+  for (std::size_t j = 0; j < s.size(); ++j) {
+    const int parent = s.joints[j].parent < 0 ? nodes.root : nodes.first_joint + s.joints[j].parent;
+    b.model().nodes[static_cast<std::size_t>(parent)].children.push_back(nodes.first_joint + static_cast<int>(j));
   }
+  return nodes;
+}
 
+// Skin 0 over the joint nodes, with the inverses of the rest transforms.
+void add_skin(Builder& b, const SkeletonNodes& nodes, const RestTransforms& at_rest) {
+  const std::size_t joint_count = at_rest.global.size();
   tinygltf::Skin gskin;
   gskin.name = "curves";
-  gskin.skeleton = root_index;
+  gskin.skeleton = nodes.root;
   std::vector<glm::mat4> inverse_bind(joint_count);
   for (std::size_t j = 0; j < joint_count; ++j) {
-    gskin.joints.push_back(first_joint_node + static_cast<int>(j));
-    inverse_bind[j] = glm::mat4(rigid_inverse(rest_global[j]));
+    gskin.joints.push_back(nodes.first_joint + static_cast<int>(j));
+    inverse_bind[j] = glm::mat4(rigid_inverse(at_rest.global[j]));
   }
   gskin.inverseBindMatrices = b.data(inverse_bind, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_MAT4, 0);
   b.model().skins.push_back(gskin);
+}
 
-  if (frame_count > 0) {
-    std::vector<float> times(frame_count);
-    for (std::size_t f = 0; f < frame_count; ++f) times[f] = static_cast<float>(animation.times[f]);
-    const int input = b.data(times, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, 0, {double(times.front())},
-                             {double(times.back())});
-    const int tview = b.view(translations.data(), translations.size() * sizeof(glm::vec3), 0);
-    const int rview = b.view(rotations.data(), rotations.size() * sizeof(glm::vec4), 0);
-    tinygltf::Animation anim;
-    anim.name = "sway";
-    for (std::size_t j = 0; j < joint_count; ++j) {
-      const int t = b.accessor(tview, j * frame_count * sizeof(glm::vec3), frame_count, TINYGLTF_COMPONENT_TYPE_FLOAT,
-                               TINYGLTF_TYPE_VEC3);
-      const int r = b.accessor(rview, j * frame_count * sizeof(glm::vec4), frame_count, TINYGLTF_COMPONENT_TYPE_FLOAT,
-                               TINYGLTF_TYPE_VEC4);
-      for (const auto& [output, path] : {std::pair{t, "translation"}, std::pair{r, "rotation"}}) {
-        tinygltf::AnimationSampler sampler;
-        sampler.input = input;
-        sampler.output = output;
-        sampler.interpolation = "LINEAR";
-        anim.samplers.push_back(sampler);
-        tinygltf::AnimationChannel channel;
-        channel.sampler = static_cast<int>(anim.samplers.size() - 1);
-        channel.target_node = first_joint_node + static_cast<int>(j);
-        channel.target_path = path;
-        anim.channels.push_back(channel);
-      }
+// "sway": per joint a linear translation and a linear rotation sampler over the shared
+// times, reading the joint's stretch of the two track views.
+void add_animation(Builder& b, const SkinnedAnimation& animation, const JointTracks& tracks, std::size_t joint_count,
+                   const SkeletonNodes& nodes) {
+  const std::size_t frame_count = tracks.frames;
+  if (frame_count == 0) return;
+  std::vector<float> times(frame_count);
+  for (std::size_t f = 0; f < frame_count; ++f) times[f] = static_cast<float>(animation.times[f]);
+  const int input = b.data(times, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, 0, {double(times.front())},
+                           {double(times.back())});
+  const int tview = b.view(tracks.translations.data(), tracks.translations.size() * sizeof(glm::vec3), 0);
+  const int rview = b.view(tracks.rotations.data(), tracks.rotations.size() * sizeof(glm::vec4), 0);
+  tinygltf::Animation anim;
+  anim.name = "sway";
+  for (std::size_t j = 0; j < joint_count; ++j) {
+    const int t = b.accessor(tview, j * frame_count * sizeof(glm::vec3), frame_count, TINYGLTF_COMPONENT_TYPE_FLOAT,
+                             TINYGLTF_TYPE_VEC3);
+    const int r = b.accessor(rview, j * frame_count * sizeof(glm::vec4), frame_count, TINYGLTF_COMPONENT_TYPE_FLOAT,
+                             TINYGLTF_TYPE_VEC4);
+    for (const auto& [output, path] : {std::pair{t, "translation"}, std::pair{r, "rotation"}}) {
+      tinygltf::AnimationSampler sampler;
+      sampler.input = input;
+      sampler.output = output;
+      sampler.interpolation = "LINEAR";
+      anim.samplers.push_back(sampler);
+      tinygltf::AnimationChannel channel;
+      channel.sampler = static_cast<int>(anim.samplers.size() - 1);
+      channel.target_node = nodes.first_joint + static_cast<int>(j);
+      channel.target_path = path;
+      anim.channels.push_back(channel);
     }
-    b.model().animations.push_back(anim);
   }
+  b.model().animations.push_back(anim);
+}
 
-  if (with_leaves) {
-    // Leaves grouped under the joint at or below their u; instance transforms in its space.
-    const SkinPose rest_pose = make_skin_pose(rig, rest, options.deform);
-    const std::vector<LeafInstance> placed = posed_leaves(rig, rest_pose, options.deform);
-    std::vector<std::vector<std::uint32_t>> by_joint(joint_count);
-    for (std::uint32_t i = 0; i < rest.leaves.size(); ++i) {
-      if (leaf_branch[i] < 0) continue;
-      by_joint[joint_at(static_cast<std::size_t>(leaf_branch[i]), rest.leaves[i].u).lo].push_back(i);
-    }
-    const int leaf_mesh_index =
-        b.mesh("leaves", leaf_prototype, b.material("leaves", options.leaf_color, 0.7, true));
-
-    for (std::size_t j = 0; j < joint_count; ++j) {
-      if (by_joint[j].empty()) continue;
-      const glm::dmat4 to_joint = rigid_inverse(rest_global[j]);
-      std::vector<glm::vec3> translation, scale;
-      std::vector<glm::vec4> rotation;
-      for (std::uint32_t i : by_joint[j]) {
-        const LeafInstance& leaf = placed[i];
-        const glm::dmat4 world = kToYUp * glm::translate(glm::dmat4(1.0), glm::dvec3(leaf.position)) *
-                                 glm::dmat4(glm::mat4_cast(glm::dquat(leaf.rotation)));
-        const glm::dmat4 local = to_joint * world;
-        const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local)));
-        translation.emplace_back(local[3]);
-        rotation.emplace_back(float(q.x), float(q.y), float(q.z), float(q.w));
-        scale.emplace_back(leaf.scale);
-      }
-      tinygltf::Node n;
-      n.name = "leaves_j" + std::to_string(j);
-      n.mesh = leaf_mesh_index;
-      b.instance(n, translation, rotation, scale);
-      const int index = b.node(n);
-      b.model().nodes[static_cast<std::size_t>(first_joint_node) + j].children.push_back(index);
-    }
-    b.use_extension("EXT_mesh_gpu_instancing");
+// Leaves grouped under the joint at or below their u; instance transforms in its space.
+void add_leaves(Builder& b, const SkinRig& rig, const Mesh& leaf_prototype, const std::vector<std::int32_t>& leaf_branch,
+                const Skeleton& s, const RestTransforms& at_rest, const SkeletonNodes& nodes,
+                const SkinnedGltfOptions& options) {
+  const Tree& rest = rig.rest;
+  const SkinPose rest_pose = make_skin_pose(rig, rest, options.deform);
+  const std::vector<LeafInstance> placed = posed_leaves(rig, rest_pose, options.deform);
+  std::vector<std::vector<std::uint32_t>> by_joint(s.size());
+  for (std::uint32_t i = 0; i < rest.leaves.size(); ++i) {
+    if (leaf_branch[i] < 0) continue;
+    by_joint[s.span(static_cast<std::size_t>(leaf_branch[i]), rest.leaves[i].u).lo].push_back(i);
   }
+  const int leaf_mesh_index = b.mesh("leaves", leaf_prototype, b.material("leaves", options.leaf_color, 0.7, true));
+
+  for (std::size_t j = 0; j < s.size(); ++j) {
+    if (by_joint[j].empty()) continue;
+    const glm::dmat4 to_joint = rigid_inverse(at_rest.global[j]);
+    std::vector<glm::vec3> translation, scale;
+    std::vector<glm::vec4> rotation;
+    for (std::uint32_t i : by_joint[j]) {
+      const LeafInstance& leaf = placed[i];
+      const glm::dmat4 world = kToYUp * glm::translate(glm::dmat4(1.0), glm::dvec3(leaf.position)) *
+                               glm::dmat4(glm::mat4_cast(glm::dquat(leaf.rotation)));
+      const glm::dmat4 local = to_joint * world;
+      const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(local)));
+      translation.emplace_back(local[3]);
+      rotation.emplace_back(float(q.x), float(q.y), float(q.z), float(q.w));
+      scale.emplace_back(leaf.scale);
+    }
+    tinygltf::Node n;
+    n.name = "leaves_j" + std::to_string(j);
+    n.mesh = leaf_mesh_index;
+    b.instance(n, translation, rotation, scale);
+    const int index = b.node(n);
+    b.model().nodes[static_cast<std::size_t>(nodes.first_joint) + j].children.push_back(index);
+  }
+  b.use_extension("EXT_mesh_gpu_instancing");
+}
+
+}  // namespace
+
+std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
+                                          const Mesh& leaf_prototype, const SkinnedGltfOptions& options) {
+  const Tree& rest = rig.rest;
+  check_inputs(rest, animation, options);
+  const bool with_leaves = !leaf_prototype.empty() && !rest.leaves.empty();
+  const std::vector<std::int32_t> leaf_branch =
+      with_leaves ? leaf_branches(rest, options) : std::vector<std::int32_t>(rest.leaves.size(), -1);
+
+  const TreeTopology topo = build_topology(rest);
+  std::vector<Joints> mode = joint_modes(rest, topo, jointed_branches(skin, topo, leaf_branch), options);
+  const Skeleton skeleton = build_skeleton(rest, rig.rest_skeleton.curves, topo, std::move(mode), options.cvs_per_joint);
+  const RestTransforms at_rest = rest_transforms(skeleton, rig, options);
+  const JointTracks tracks = joint_tracks(skeleton, rig, animation, options);
+  const VertexJoints skinning = vertex_joints(skin, skeleton);
+
+  Builder b;
+  add_bark(b, skin, skinning, options);
+  const SkeletonNodes nodes = add_skeleton_nodes(b, rest, skeleton, at_rest);
+  add_skin(b, nodes, at_rest);
+  add_animation(b, animation, tracks, skeleton.size(), nodes);
+  if (with_leaves) add_leaves(b, rig, leaf_prototype, leaf_branch, skeleton, at_rest, nodes, options);
   report_progress(options.progress, "glb", 1.0);
-
   return b.encode_glb("skinned scene");
 }
 
