@@ -168,31 +168,7 @@ struct Influences {
   bool far = false;
 };
 
-}  // namespace
-
-std::uint32_t skin_tree_checksum(const Tree& rest) {
-  std::vector<std::byte> bytes;
-  auto put = [&](const void* p, std::size_t n) {
-    const auto* b = static_cast<const std::byte*>(p);
-    bytes.insert(bytes.end(), b, b + n);
-  };
-  const std::uint64_t count = rest.branches.size();
-  put(&count, sizeof count);
-  for (const Branch& b : rest.branches) {
-    put(&b.id, sizeof b.id);
-    put(&b.parent, sizeof b.parent);
-    put(&b.parent_u, sizeof b.parent_u);
-    const std::uint64_t cvs = b.cvs.size();
-    put(&cvs, sizeof cvs);
-    for (const ControlVertex& cv : b.cvs) {
-      put(&cv.position, sizeof cv.position);
-      put(&cv.radius, sizeof cv.radius);
-    }
-  }
-  return crc32(bytes);
-}
-
-BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
+void check_inputs(const Mesh& mesh, const Tree& rest, const BindOptions& options) {
   if (mesh.positions.empty()) throw InvalidParameter("bind: the mesh has no vertices");
   if (rest.branches.empty()) throw InvalidParameter("bind: the tree has no branches");
   if (!(options.reach > 1.0f) || !std::isfinite(options.reach))
@@ -206,10 +182,24 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
     if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
       throw InvalidParameter("bind: vertex " + std::to_string(v) + " has a non-finite position");
   }
+}
 
+// The rest tree as the search reads it: curves, their initial normals, the pieces of every
+// curve and the hierarchy over the pieces' reach boxes.
+struct BranchSampling {
+  std::vector<BranchCurve> curves;
+  std::vector<BranchInfo> info;
+  // The rest frames rest_skeleton gives (curve_frames.h), so deform reads the offsets back.
+  std::vector<glm::vec3> initial_normals;
+  std::vector<CurvePiece> pieces;  // by branch, then u
+  PieceTree piece_tree;
+};
+
+// Each branch's curve, largest radius and base point and tangent.
+void sample_curves(const Tree& rest, std::vector<BranchCurve>& curves, std::vector<BranchInfo>& info) {
   const std::size_t branch_count = rest.branches.size();
-  std::vector<BranchCurve> curves(branch_count);
-  std::vector<BranchInfo> info(branch_count);
+  curves.resize(branch_count);
+  info.resize(branch_count);
   tbb::parallel_for(std::size_t{0}, branch_count, [&](std::size_t b) {
     curves[b] = make_curve(rest.branches[b].cvs);
     float rmax = 0.0f;
@@ -217,13 +207,14 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
     const CurvePoint base = evaluate(curves[b], 0.0f);
     info[b] = {rmax, rest.branches[b].parent != kNoParent, base.position, base.tangent};
   });
-  // The rest frames rest_skeleton gives (curve_frames.h), so deform reads the offsets back.
-  const std::vector<glm::vec3> initial_normals = branch_initial_normals(rest, curves);
+}
 
-  // Pieces of every curve, each with the box a vertex it may hold can lie in.
+// Pieces of every curve, each with the box a vertex it may hold can lie in.
+std::vector<CurvePiece> curve_pieces(const std::vector<BranchCurve>& curves, const std::vector<BranchInfo>& info,
+                                     const BindOptions& options) {
   const int per_segment = std::max(1, options.pieces_per_segment);
   std::vector<CurvePiece> pieces;
-  for (std::uint32_t b = 0; b < branch_count; ++b) {
+  for (std::uint32_t b = 0; b < curves.size(); ++b) {
     const BranchCurve& curve = curves[b];
     for (std::size_t seg = 0; seg + 1 < curve.knots.size(); ++seg) {
       const float r_hold = std::max({curve.radii[seg], curve.radii[seg + 1], 0.5f * info[b].max_radius});
@@ -251,152 +242,199 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
       }
     }
   }
-  const PieceTree piece_tree = build_piece_tree(pieces);
+  return pieces;
+}
 
+BranchSampling sample_branches(const Tree& rest, const BindOptions& options) {
+  BranchSampling s;
+  sample_curves(rest, s.curves, s.info);
+  s.initial_normals = branch_initial_normals(rest, s.curves);
+  s.pieces = curve_pieces(s.curves, s.info, options);
+  s.piece_tree = build_piece_tree(s.pieces);
+  return s;
+}
+
+// Squared distance from x to the chord of a piece.
+float chord_distance2(const CurvePiece& piece, glm::vec3 x) {
+  const glm::vec3 ab = piece.b - piece.a;
+  const float len2 = glm::dot(ab, ab);
+  const float t = len2 > 0.0f ? std::clamp(glm::dot(x - piece.a, ab) / len2, 0.0f, 1.0f) : 0.0f;
+  const glm::vec3 d = x - (piece.a + t * ab);
+  return glm::dot(d, d);
+}
+
+// Whether BindOptions::may_hold lets piece p's branch hold vertex v.
+bool allowed(const BranchSampling& s, const BindOptions& options, std::size_t v, std::uint32_t p) {
+  return !options.may_hold || options.may_hold(static_cast<std::uint32_t>(v), s.pieces[p].branch);
+}
+
+// Among the pieces whose reach box holds x, the nearest by chord distance per branch
+// (piece, chord distance²), branches in increasing index order.
+void nearest_piece_per_branch(const BranchSampling& s, const BindOptions& options, std::size_t v, glm::vec3 x,
+                              std::vector<std::pair<std::uint32_t, float>>& best) {
+  thread_local std::vector<std::uint32_t> hits;
+  hits.clear();
+  for_each_piece_containing(s.piece_tree, x, [&](std::uint32_t p) {
+    if (allowed(s, options, v, p)) hits.push_back(p);
+  });
+  std::sort(hits.begin(), hits.end());  // pieces are ordered by branch, then u
+  best.clear();
+  for (std::uint32_t p : hits) {
+    const CurvePiece& piece = s.pieces[p];
+    const float dist2 = chord_distance2(piece, x);
+    if (!best.empty() && s.pieces[best.back().first].branch == piece.branch) {
+      if (dist2 < best.back().second) best.back() = {p, dist2};
+    } else {
+      best.emplace_back(p, dist2);
+    }
+  }
+}
+
+// The nearest point on each branch's curve from its best piece, kept where the branch
+// reaches x (within reach × its holding radius).
+void reaching_candidates(const BranchSampling& s, const BindOptions& options, glm::vec3 x,
+                         const std::vector<std::pair<std::uint32_t, float>>& best, std::vector<Candidate>& candidates) {
+  candidates.clear();
+  for (const auto& [p, dist2] : best) {
+    Candidate c;
+    c.branch = s.pieces[p].branch;
+    refine_on_curve(s.curves[c.branch], s.pieces[p], x, c);
+    const float hold = std::max(c.radius, 0.5f * s.info[c.branch].max_radius);
+    if (c.distance <= options.reach * hold) candidates.push_back(c);
+  }
+}
+
+// Nothing reaches: the nearest tube surface over every branch (rare; brute force).
+void far_influence(const BranchSampling& s, const BindOptions& options, std::size_t v, glm::vec3 x, Influences& out) {
+  out.far = true;
+  Candidate nearest;
+  nearest.surface = std::numeric_limits<float>::max();
+  std::uint32_t last_branch = std::numeric_limits<std::uint32_t>::max();
+  Candidate branch_best;
+  float branch_chord = std::numeric_limits<float>::max();
+  std::uint32_t branch_piece = 0;
+  auto flush = [&] {
+    if (last_branch == std::numeric_limits<std::uint32_t>::max()) return;
+    branch_best.branch = last_branch;
+    refine_on_curve(s.curves[last_branch], s.pieces[branch_piece], x, branch_best);
+    if (branch_best.surface < nearest.surface) nearest = branch_best;
+  };
+  for (std::uint32_t p = 0; p < s.pieces.size(); ++p) {
+    if (!allowed(s, options, v, p)) continue;
+    const CurvePiece& piece = s.pieces[p];
+    if (piece.branch != last_branch) {
+      flush();
+      last_branch = piece.branch;
+      branch_chord = std::numeric_limits<float>::max();
+    }
+    const float dist2 = chord_distance2(piece, x);
+    if (dist2 < branch_chord) {
+      branch_chord = dist2;
+      branch_piece = p;
+    }
+  }
+  flush();
+  if (!(nearest.surface < std::numeric_limits<float>::max()))
+    throw InvalidParameter("bind: no branch may hold vertex " + std::to_string(v) + " (BindOptions::may_hold)");
+  nearest.weight = 1.0f;
+  out.items[0] = nearest;
+  out.count = 1;
+}
+
+// Weights of the candidates reaching x: the primary (nearest tube surface, ties to the
+// thinner branch) fully, the others fading over `blend` radii of surface distance, and a
+// child branch fading out below its base; the largest `max_influences` kept, normalised,
+// in branch order.
+void blend_candidates(const std::vector<BranchInfo>& info, const BindOptions& options, glm::vec3 x,
+                      std::vector<Candidate>& candidates, Influences& out) {
+  std::size_t primary = 0;
+  for (std::size_t i = 1; i < candidates.size(); ++i) {
+    const Candidate &c = candidates[i], &p = candidates[primary];
+    const float tol = 1e-4f * std::min(c.radius, p.radius);
+    if (c.surface < p.surface - tol || (c.surface <= p.surface + tol && c.radius < p.radius)) primary = i;
+  }
+  const Candidate& prim = candidates[primary];
+  for (Candidate& c : candidates) {
+    const float width = options.blend * std::max(std::min(c.radius, prim.radius), 1e-6f);
+    float w = 1.0f - smoothstep01((c.surface - prim.surface) / width);
+    if (info[c.branch].is_child) {
+      const float axial = glm::dot(x - info[c.branch].base, info[c.branch].base_tangent);
+      w *= smoothstep01(1.0f + axial / width);
+    }
+    c.weight = w;
+  }
+  candidates[primary].weight = std::max(candidates[primary].weight, 1e-3f);
+  // Keep the largest weights (ties: lower branch index); candidates are in branch order.
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [](const Candidate& a, const Candidate& b) { return a.weight > b.weight; });
+  int n = 0;
+  float sum = 0.0f;
+  for (const Candidate& c : candidates) {
+    if (n == options.max_influences || !(c.weight > 0.0f)) break;
+    out.items[n++] = c;
+    sum += c.weight;
+  }
+  for (int i = 0; i < n; ++i) out.items[i].weight /= sum;
+  // Store in branch order so the result does not depend on sort stability details.
+  std::sort(out.items.begin(), out.items.begin() + n,
+            [](const Candidate& a, const Candidate& b) { return a.branch < b.branch; });
+  out.count = n;
+}
+
+void bind_vertex(const BranchSampling& s, const BindOptions& options, std::size_t v, glm::vec3 x, Influences& out) {
+  thread_local std::vector<std::pair<std::uint32_t, float>> best;  // (piece, chord distance²)
+  thread_local std::vector<Candidate> candidates;
+  nearest_piece_per_branch(s, options, v, x, best);
+  reaching_candidates(s, options, x, best, candidates);
+  if (candidates.empty())
+    far_influence(s, options, v, x, out);
+  else
+    blend_candidates(s.info, options, x, candidates, out);
+}
+
+// Every vertex on its own, in chunks between progress reports.
+std::vector<Influences> bind_vertices(const Mesh& mesh, const BranchSampling& s, const BindOptions& options) {
   const std::size_t vertex_count = mesh.positions.size();
   std::vector<Influences> chosen(vertex_count);
-  const int keep = options.max_influences;
-
-  auto bind_vertex = [&](std::size_t v) {
-    const glm::vec3 x = mesh.positions[v];
-    // Best piece per branch by chord distance; branches in increasing index order.
-    thread_local std::vector<std::pair<std::uint32_t, float>> best;  // (piece, chord distance²)
-    thread_local std::vector<std::uint32_t> hits;
-    hits.clear();
-    const auto allowed = [&](std::uint32_t p) {
-      return !options.may_hold || options.may_hold(static_cast<std::uint32_t>(v), pieces[p].branch);
-    };
-    for_each_piece_containing(piece_tree, x, [&](std::uint32_t p) {
-      if (allowed(p)) hits.push_back(p);
-    });
-    std::sort(hits.begin(), hits.end());  // pieces are ordered by branch, then u
-    best.clear();
-    for (std::uint32_t p : hits) {
-      const CurvePiece& piece = pieces[p];
-      const glm::vec3 ab = piece.b - piece.a;
-      const float len2 = glm::dot(ab, ab);
-      const float t = len2 > 0.0f ? std::clamp(glm::dot(x - piece.a, ab) / len2, 0.0f, 1.0f) : 0.0f;
-      const glm::vec3 d = x - (piece.a + t * ab);
-      const float dist2 = glm::dot(d, d);
-      if (!best.empty() && pieces[best.back().first].branch == piece.branch) {
-        if (dist2 < best.back().second) best.back() = {p, dist2};
-      } else {
-        best.emplace_back(p, dist2);
-      }
-    }
-    thread_local std::vector<Candidate> candidates;
-    candidates.clear();
-    for (const auto& [p, dist2] : best) {
-      Candidate c;
-      c.branch = pieces[p].branch;
-      refine_on_curve(curves[c.branch], pieces[p], x, c);
-      const float hold = std::max(c.radius, 0.5f * info[c.branch].max_radius);
-      if (c.distance <= options.reach * hold) candidates.push_back(c);
-    }
-    Influences& out = chosen[v];
-    if (candidates.empty()) {
-      // Nothing reaches: the nearest tube surface over every branch (rare; brute force).
-      out.far = true;
-      Candidate nearest;
-      nearest.surface = std::numeric_limits<float>::max();
-      std::uint32_t last_branch = std::numeric_limits<std::uint32_t>::max();
-      Candidate branch_best;
-      float branch_chord = std::numeric_limits<float>::max();
-      std::uint32_t branch_piece = 0;
-      auto flush = [&] {
-        if (last_branch == std::numeric_limits<std::uint32_t>::max()) return;
-        branch_best.branch = last_branch;
-        refine_on_curve(curves[last_branch], pieces[branch_piece], x, branch_best);
-        if (branch_best.surface < nearest.surface) nearest = branch_best;
-      };
-      for (std::uint32_t p = 0; p < pieces.size(); ++p) {
-        if (!allowed(p)) continue;
-        const CurvePiece& piece = pieces[p];
-        if (piece.branch != last_branch) {
-          flush();
-          last_branch = piece.branch;
-          branch_chord = std::numeric_limits<float>::max();
-        }
-        const glm::vec3 ab = piece.b - piece.a;
-        const float len2 = glm::dot(ab, ab);
-        const float t = len2 > 0.0f ? std::clamp(glm::dot(x - piece.a, ab) / len2, 0.0f, 1.0f) : 0.0f;
-        const glm::vec3 d = x - (piece.a + t * ab);
-        if (glm::dot(d, d) < branch_chord) {
-          branch_chord = glm::dot(d, d);
-          branch_piece = p;
-        }
-      }
-      flush();
-      if (!(nearest.surface < std::numeric_limits<float>::max()))
-        throw InvalidParameter("bind: no branch may hold vertex " + std::to_string(v) + " (BindOptions::may_hold)");
-      nearest.weight = 1.0f;
-      out.items[0] = nearest;
-      out.count = 1;
-      return;
-    }
-    // Primary: nearest tube surface, ties to the thinner branch.
-    std::size_t primary = 0;
-    for (std::size_t i = 1; i < candidates.size(); ++i) {
-      const Candidate &c = candidates[i], &p = candidates[primary];
-      const float tol = 1e-4f * std::min(c.radius, p.radius);
-      if (c.surface < p.surface - tol || (c.surface <= p.surface + tol && c.radius < p.radius)) primary = i;
-    }
-    const Candidate& prim = candidates[primary];
-    for (Candidate& c : candidates) {
-      const float width = options.blend * std::max(std::min(c.radius, prim.radius), 1e-6f);
-      float w = 1.0f - smoothstep01((c.surface - prim.surface) / width);
-      if (info[c.branch].is_child) {
-        const float axial = glm::dot(x - info[c.branch].base, info[c.branch].base_tangent);
-        w *= smoothstep01(1.0f + axial / width);
-      }
-      c.weight = w;
-    }
-    candidates[primary].weight = std::max(candidates[primary].weight, 1e-3f);
-    // Keep the largest weights (ties: lower branch index); candidates are in branch order.
-    std::stable_sort(candidates.begin(), candidates.end(),
-                     [](const Candidate& a, const Candidate& b) { return a.weight > b.weight; });
-    int n = 0;
-    float sum = 0.0f;
-    for (const Candidate& c : candidates) {
-      if (n == keep || !(c.weight > 0.0f)) break;
-      out.items[n++] = c;
-      sum += c.weight;
-    }
-    for (int i = 0; i < n; ++i) out.items[i].weight /= sum;
-    // Store in branch order so the result does not depend on sort stability details.
-    std::sort(out.items.begin(), out.items.begin() + n,
-              [](const Candidate& a, const Candidate& b) { return a.branch < b.branch; });
-    out.count = n;
-  };
-
   constexpr std::size_t kChunk = 1 << 16;
   for (std::size_t begin = 0; begin < vertex_count; begin += kChunk) {
     throw_if_cancelled(options.progress);
     report_progress(options.progress, "bind", double(begin) / double(vertex_count));
     const std::size_t end = std::min(vertex_count, begin + kChunk);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(begin, end, 256), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t v = r.begin(); v != r.end(); ++v) bind_vertex(v);
+      for (std::size_t v = r.begin(); v != r.end(); ++v) bind_vertex(s, options, v, mesh.positions[v], chosen[v]);
     });
   }
+  return chosen;
+}
 
-  BindResult result;
-  SkinBinding& skin = result.skin;
+// The chosen influences as the binding's CSR lists (their offsets come later).
+void store_influences(const std::vector<Influences>& chosen, SkinBinding& skin) {
+  const std::size_t vertex_count = chosen.size();
   skin.influence_offsets.resize(vertex_count + 1);
   skin.influence_offsets[0] = 0;
   for (std::size_t v = 0; v < vertex_count; ++v)
     skin.influence_offsets[v + 1] = skin.influence_offsets[v] + static_cast<std::uint32_t>(chosen[v].count);
   skin.influences.resize(skin.influence_offsets.back());
-  BindReport& report = result.report;
-  report.vertices = vertex_count;
   for (std::size_t v = 0; v < vertex_count; ++v) {
     const Influences& in = chosen[v];
+    for (int i = 0; i < in.count; ++i) {
+      const Candidate& c = in.items[i];
+      skin.influences[skin.influence_offsets[v] + i] = {c.branch, c.u, glm::vec3(0.0f), c.weight};
+    }
+  }
+}
+
+BindReport bind_report(const std::vector<Influences>& chosen) {
+  BindReport report;
+  report.vertices = chosen.size();
+  for (const Influences& in : chosen) {
     report.far_vertices += in.far ? 1 : 0;
     report.blended_vertices += in.count > 1 ? 1 : 0;
     float primary_surface = std::numeric_limits<float>::max();
     float best_weight = -1.0f;
     for (int i = 0; i < in.count; ++i) {
       const Candidate& c = in.items[i];
-      skin.influences[skin.influence_offsets[v] + i] = {c.branch, c.u, glm::vec3(0.0f), c.weight};
       if (c.weight > best_weight) {
         best_weight = c.weight;
         primary_surface = std::abs(c.surface);
@@ -404,8 +442,14 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
     }
     report.max_surface_distance = std::max(report.max_surface_distance, primary_surface);
   }
+  return report;
+}
 
-  // Offsets in the rest frames: one frame evaluation per branch for all its influences.
+// Offsets in the rest frames: one frame evaluation per branch for all its influences.
+void rest_frame_offsets(const std::vector<glm::vec3>& positions, const BranchSampling& s, const BindOptions& options,
+                        SkinBinding& skin) {
+  const std::size_t branch_count = s.curves.size();
+  const std::size_t vertex_count = positions.size();
   std::vector<std::uint32_t> by_branch_offsets(branch_count + 1, 0);
   for (const SkinInfluence& in : skin.influences) ++by_branch_offsets[in.branch + 1];
   std::partial_sum(by_branch_offsets.begin(), by_branch_offsets.end(), by_branch_offsets.begin());
@@ -425,19 +469,53 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
     if (first == last) return;
     std::vector<float> us(last - first);
     for (std::uint32_t i = first; i < last; ++i) us[i - first] = skin.influences[by_branch[i]].u;
-    const auto frames = rotation_minimising_frames(curves[b], us, initial_normals[b], options.frames);
+    const auto frames = rotation_minimising_frames(s.curves[b], us, s.initial_normals[b], options.frames);
     for (std::uint32_t i = first; i < last; ++i) {
       SkinInfluence& in = skin.influences[by_branch[i]];
       const CurveFrame& f = frames[i - first];
-      const glm::vec3 d = mesh.positions[vertex_of[by_branch[i]]] - f.position;
+      const glm::vec3 d = positions[vertex_of[by_branch[i]]] - f.position;
       in.offset = {glm::dot(d, f.normal), glm::dot(d, f.binormal), glm::dot(d, f.tangent)};
     }
   });
+}
+
+}  // namespace
+
+std::uint32_t skin_tree_checksum(const Tree& rest) {
+  std::vector<std::byte> bytes;
+  auto put = [&](const void* p, std::size_t n) {
+    const auto* b = static_cast<const std::byte*>(p);
+    bytes.insert(bytes.end(), b, b + n);
+  };
+  const std::uint64_t count = rest.branches.size();
+  put(&count, sizeof count);
+  for (const Branch& b : rest.branches) {
+    put(&b.id, sizeof b.id);
+    put(&b.parent, sizeof b.parent);
+    put(&b.parent_u, sizeof b.parent_u);
+    const std::uint64_t cvs = b.cvs.size();
+    put(&cvs, sizeof cvs);
+    for (const ControlVertex& cv : b.cvs) {
+      put(&cv.position, sizeof cv.position);
+      put(&cv.radius, sizeof cv.radius);
+    }
+  }
+  return crc32(bytes);
+}
+
+BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
+  check_inputs(mesh, rest, options);
+  const BranchSampling sampling = sample_branches(rest, options);
+  const std::vector<Influences> chosen = bind_vertices(mesh, sampling, options);
+  BindResult result;
+  store_influences(chosen, result.skin);
+  result.report = bind_report(chosen);
+  rest_frame_offsets(mesh.positions, sampling, options, result.skin);
   report_progress(options.progress, "bind", 1.0);
 
-  skin.mesh = std::move(mesh);
-  skin.tree_checksum = skin_tree_checksum(rest);
-  skin.branch_count = static_cast<std::uint32_t>(branch_count);
+  result.skin.mesh = std::move(mesh);
+  result.skin.tree_checksum = skin_tree_checksum(rest);
+  result.skin.branch_count = static_cast<std::uint32_t>(rest.branches.size());
   return result;
 }
 
