@@ -208,15 +208,18 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   if (options.keep_field) result.field = std::move(field);
   else SparseDistanceField().bricks.swap(field.bricks);
 
-  TriMesh mesh = clock.run("clean", [&] {
+  // Cleaned in place: TriMesh has no move constructor, and copying a 2.5M-face surface out
+  // of the result took 0.6 s that could not be interrupted.
+  RepairResult cleaned = clock.run("clean", [&] {
     report_progress(progress, "clean", 0.0);
     RepairOptions repair;
     repair.keep_largest_component = true;
-    RepairResult repaired = repair_mesh(raw, repair);
-    summary.repair = repaired.report;
-    report_progress(progress, "clean", 1.0);
-    return std::move(repaired.mesh);
+    repair.progress = progress;
+    return repair_mesh(raw, repair);
   });
+  summary.repair = cleaned.report;
+  report_progress(progress, "clean", 1.0);
+  TriMesh& mesh = cleaned.mesh;
   Mesh().triangles.swap(raw.triangles);
   throw_if_cancelled(progress);
 
@@ -256,7 +259,12 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
       if (check_mesh(fitted, check).passed()) {
         mesh = std::move(candidate);
       } else {
-        RepairResult repaired = repair_mesh(fitted, {});
+        // Cancellable, but silent: its "clean" fractions would break up the refine bar.
+        Progress cancel_only;
+        cancel_only.cancel = progress ? progress->cancel : nullptr;
+        RepairOptions repair;
+        repair.progress = &cancel_only;
+        RepairResult repaired = repair_mesh(fitted, repair);
         check.check_self_intersections = true;
         if (!check_mesh(to_mesh(repaired.mesh), check).passed()) {
           ++summary.refine_rejected;

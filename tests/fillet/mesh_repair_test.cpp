@@ -1,11 +1,16 @@
 #include "treekit/mesh_repair.h"
 
+#include <algorithm>
+#include <atomic>
+#include <string_view>
 #include <utility>
+#include <vector>
 
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
 #include "mesh_shapes.h"
+#include "treekit/errors.h"
 
 namespace treekit {
 namespace {
@@ -92,6 +97,42 @@ TEST(MeshRepair, RoundTripsThroughToMesh) {
   const Mesh back = to_mesh(r.mesh);
   EXPECT_EQ(back.positions, ball.positions);
   EXPECT_EQ(back.triangles, ball.triangles);
+}
+
+// The clean stage of a fine hero surface takes over a second: it reports its progress, the
+// report changes nothing it makes, and Ctrl-C stops it.
+TEST(MeshRepair, ReportsCleanProgressAndStopsWhenCancelled) {
+  const Mesh raw = unwelded_inward(make_sphere(4));
+  std::atomic<bool> stop{false};
+  std::vector<double> fractions;
+  Progress progress;
+  progress.cancel = &stop;
+  progress.report = [&](std::string_view stage, double fraction) {
+    EXPECT_EQ(stage, "clean");
+    fractions.push_back(fraction);
+  };
+  RepairOptions options;
+  options.keep_largest_component = true;
+  options.progress = &progress;
+  const Mesh watched = to_mesh(repair_mesh(raw, options).mesh);
+  options.progress = nullptr;
+  const Mesh plain = to_mesh(repair_mesh(raw, options).mesh);
+  EXPECT_EQ(watched.positions, plain.positions);
+  EXPECT_EQ(watched.triangles, plain.triangles);
+  ASSERT_GE(fractions.size(), 3u);
+  EXPECT_TRUE(std::is_sorted(fractions.begin(), fractions.end()));
+  EXPECT_GT(fractions.front(), 0.0);
+  EXPECT_LT(fractions.back(), 1.0);
+
+  // Asked to stop at its first report (welding done): it stops before the next one.
+  std::size_t reports = 0;
+  progress.report = [&](std::string_view, double) {
+    ++reports;
+    stop = true;
+  };
+  options.progress = &progress;
+  EXPECT_THROW(repair_mesh(raw, options), Cancelled);
+  EXPECT_EQ(reports, 1u);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
 #include "treekit/mesh.h"
+#include "treekit/progress.h"
 
 namespace treekit {
 
@@ -26,6 +27,9 @@ struct RepairOptions {
   // Keep only the component with the most triangles (reported in dropped_*): the specks a
   // sub-voxel feature leaves in an iso-surface.
   bool keep_largest_component = false;
+  // Reports "clean" fractions and stops with Cancelled when asked: a fine hero surface of
+  // millions of triangles takes over a second here.
+  const Progress* progress = nullptr;
 };
 
 struct RepairReport {
