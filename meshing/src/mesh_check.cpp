@@ -53,6 +53,12 @@ double smallest_angle(const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3
   return std::min({A, B, std::numbers::pi - A - B}) * kDegrees;
 }
 
+// Every 2^16 elements: each loop below takes 0.1-0.6 s on a 2.5M-triangle hero surface, and
+// the fit checks every refined surface before the self-intersection search.
+void check_cancel_every(const Progress* progress, std::size_t i) {
+  if ((i & 0xFFFFu) == 0) throw_if_cancelled(progress);
+}
+
 std::string count_message(std::size_t n, const char* singular, const char* plural) {
   return std::to_string(n) + " " + (n == 1 ? singular : plural);
 }
@@ -88,7 +94,9 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   }
   std::vector<std::int64_t> component_of_root(nv, -1);
   std::vector<std::uint32_t> triangle_component(nt);
+  throw_if_cancelled(options.progress);
   for (std::size_t t = 0; t < nt; ++t) {
+    check_cancel_every(options.progress, t);
     const std::uint32_t root = vertex_sets.find(mesh.triangles[t][0]);
     if (component_of_root[root] < 0) {
       component_of_root[root] = static_cast<std::int64_t>(report.components.size());
@@ -111,6 +119,7 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   // Edges: boundary, non-manifold, orientation; dihedral angles at two-triangle edges.
   std::vector<glm::dvec3> face_normals(nt);
   for (std::size_t t = 0; t < nt; ++t) {
+    check_cancel_every(options.progress, t);
     const glm::uvec3 f = mesh.triangles[t];
     const glm::dvec3 n = glm::cross(dpos(mesh, f[1]) - dpos(mesh, f[0]), dpos(mesh, f[2]) - dpos(mesh, f[0]));
     const double len = glm::length(n);
@@ -118,18 +127,23 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   }
   std::vector<HalfEdge> half_edges;
   half_edges.reserve(3 * nt);
-  for (std::size_t t = 0; t < nt; ++t)
+  for (std::size_t t = 0; t < nt; ++t) {
+    check_cancel_every(options.progress, t);
     for (int k = 0; k < 3; ++k) {
       const std::uint32_t a = mesh.triangles[t][k], b = mesh.triangles[t][(k + 1) % 3];
       if (a == b) continue;
       const std::uint64_t lo = std::min(a, b), hi = std::max(a, b);
       half_edges.push_back({(lo << 32) | hi, static_cast<std::uint32_t>(t), a < b});
     }
+  }
+  throw_if_cancelled(options.progress);
   std::sort(half_edges.begin(), half_edges.end(), [](const HalfEdge& x, const HalfEdge& y) {
     return x.key != y.key ? x.key < y.key : (x.triangle != y.triangle ? x.triangle < y.triangle : x.forward < y.forward);
   });
+  throw_if_cancelled(options.progress);
   std::vector<double> dihedrals;
-  for (std::size_t i = 0; i < half_edges.size();) {
+  for (std::size_t i = 0, groups = 0; i < half_edges.size(); ++groups) {
+    check_cancel_every(options.progress, groups);
     std::size_t j = i;
     while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
     ComponentReport& c = report.components[triangle_component[half_edges[i].triangle]];
@@ -161,7 +175,9 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   }
   std::vector<std::pair<std::uint32_t, std::uint32_t>> spokes;  // (other vertex, local triangle)
   std::vector<std::uint32_t> local_parent;
+  throw_if_cancelled(options.progress);
   for (std::size_t v = 0; v < nv; ++v) {
+    check_cancel_every(options.progress, v);
     const std::uint32_t begin = offsets[v], end = offsets[v + 1];
     if (end - begin < 2) continue;
     spokes.clear();
@@ -193,6 +209,7 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   double angle_sum = 0.0;
   report.min_angle_min = nt > 0 ? 180.0 : 0.0;
   for (std::size_t t = 0; t < nt; ++t) {
+    check_cancel_every(options.progress, t);
     const glm::uvec3 f = mesh.triangles[t];
     const glm::dvec3 a = dpos(mesh, f[0]), b = dpos(mesh, f[1]), c = dpos(mesh, f[2]);
     ComponentReport& comp = report.components[triangle_component[t]];

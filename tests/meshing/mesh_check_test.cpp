@@ -232,5 +232,17 @@ TEST(MeshCheck, TheSelfIntersectionSearchStopsWhenCancelled) {
   EXPECT_TRUE(self_intersecting_pairs(sphere, SIZE_MAX, &progress).empty());
 }
 
+// Regression: with the self-intersection search off (how the fit checks a refined surface)
+// nothing could interrupt the check, 2.5 s on a fine hero surface.
+TEST(MeshCheck, TheCombinatorialChecksStopWhenCancelled) {
+  const Mesh sphere = testing::make_sphere(5);
+  std::atomic<bool> stop{false};
+  Progress progress;
+  progress.cancel = &stop;
+  // Asked to stop once the check has begun, as Ctrl-C during it would.
+  progress.report = [&](std::string_view, double) { stop = true; };
+  EXPECT_THROW((void)check_mesh(sphere, {.check_self_intersections = false, .progress = &progress}), Cancelled);
+}
+
 }  // namespace
 }  // namespace treekit
