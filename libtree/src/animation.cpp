@@ -121,7 +121,14 @@ TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceFie
   check_memory_budget(double(per_frame) * double(anim.frame_count) * 12.0 * 3.0,
                       "animate: " + std::to_string(anim.frame_count) + " frames x " + std::to_string(per_frame) +
                           " branches");
-  anim.bends.resize(per_frame * anim.frame_count);
+  // In pieces: first touching 70 MB took 0.35 s on a loaded machine, too long to wait for
+  // after Ctrl-C.
+  const std::size_t total = per_frame * anim.frame_count;
+  anim.bends.reserve(total);
+  while (anim.bends.size() < total) {
+    throw_if_cancelled(options.progress);
+    anim.bends.resize(std::min(total, anim.bends.size() + (std::size_t{1} << 20)));
+  }
 
   std::atomic<std::uint32_t> done{0};
   std::mutex report_mutex;
@@ -160,18 +167,12 @@ TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceFie
 }
 
 std::vector<std::byte> encode_animation(const TreeAnimation& a) {
-  std::vector<std::byte> payload;
-  for (const TreeSignature& s : a.trees) {
-    put(payload, s.branch_count);
-    put(payload, s.checksum);
-  }
-  for (const glm::vec3& b : a.bends)
-    for (int k = 0; k < 3; ++k) {
-      if (a.half_floats) put(payload, to_half(b[k]));
-      else put(payload, b[k]);
-    }
+  // One buffer of the final size, the payload size and checksum filled in last: 600 frames
+  // of a 10,000-branch tree are 71 MB, and growing a separate payload four bytes at a time
+  // and copying it behind the header took 1.7 s that could not be interrupted.
+  const std::size_t payload_bytes = a.trees.size() * 8 + a.bends.size() * 3 * (a.half_floats ? 2 : 4);
   std::vector<std::byte> out;
-  out.reserve(kHeaderBytes + payload.size());
+  out.reserve(kHeaderBytes + payload_bytes);
   for (unsigned char c : kMagic) out.push_back(std::byte{c});
   put(out, kAnimationFileVersion);
   put(out, (a.half_floats ? kFlagHalf : 0u) | (a.accumulate ? 0u : kFlagNoAccumulate));
@@ -180,10 +181,24 @@ std::vector<std::byte> encode_animation(const TreeAnimation& a) {
   put(out, a.frame_count);
   put(out, static_cast<std::uint32_t>(a.trees.size()));
   put(out, std::uint32_t{0});
-  put(out, static_cast<std::uint64_t>(payload.size()));
-  put(out, crc32(payload));
+  const std::size_t size_at = out.size();
+  put(out, std::uint64_t{0});  // payload size
+  put(out, std::uint32_t{0});  // payload checksum
   put(out, std::uint32_t{0});
-  out.insert(out.end(), payload.begin(), payload.end());
+  for (const TreeSignature& s : a.trees) {
+    put(out, s.branch_count);
+    put(out, s.checksum);
+  }
+  for (const glm::vec3& b : a.bends)
+    for (int k = 0; k < 3; ++k) {
+      if (a.half_floats) put(out, to_half(b[k]));
+      else put(out, b[k]);
+    }
+  const auto payload = std::span<const std::byte>(out).subspan(kHeaderBytes);
+  const auto size = static_cast<std::uint64_t>(payload.size());
+  const std::uint32_t crc = crc32(payload);
+  std::memcpy(out.data() + size_at, &size, sizeof size);
+  std::memcpy(out.data() + size_at + sizeof size, &crc, sizeof crc);
   return out;
 }
 

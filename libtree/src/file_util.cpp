@@ -1,5 +1,6 @@
 #include "treekit/file_util.h"
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cerrno>
@@ -214,8 +215,14 @@ std::string read_file_text(const fs::path& path, const ReadFileOptions& options)
 
 void write_file_atomically(const fs::path& path, std::span<const std::byte> bytes) {
   AtomicOutput out(path, true);
-  if (!write_all(out.fd_, bytes.data(), bytes.size()))
-    throw FileError(path.string() + ": write failed (" + errno_text() + ")");
+  // In pieces, the cancel flag checked between them: a 70 MB write took 0.5 s on a loaded
+  // machine.
+  constexpr std::size_t kPiece = std::size_t{8} << 20;
+  for (std::size_t at = 0; at < bytes.size(); at += kPiece) {
+    throw_if_output_cancelled();
+    if (!write_all(out.fd_, bytes.data() + at, std::min(kPiece, bytes.size() - at)))
+      throw FileError(path.string() + ": write failed (" + errno_text() + ")");
+  }
   out.commit();
 }
 
