@@ -1,5 +1,6 @@
 #include "output_guard.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <cstring>
@@ -65,17 +66,28 @@ std::string describe(const NamedPath& p) { return p.role + " " + p.path.string()
 void refuse_output_over_input(std::string_view command, const std::vector<NamedPath>& inputs,
                               const std::vector<NamedPath>& outputs) {
   Resolver resolver;
-  std::vector<std::pair<const NamedPath*, Identity>> in;
-  for (const NamedPath& p : inputs)
-    if (!p.path.empty()) in.emplace_back(&p, resolver.identify(p.path));
+  // Looked up, not compared pair by pair: a forest of 3000 trees posed beside its 3000
+  // posed trees made 9M path comparisons (0.4 s before Ctrl-C could stop anything). Each
+  // map keeps the first input of a key, so the message names the same input as before.
+  std::map<fs::path, std::size_t> input_by_key;
+  std::map<std::pair<dev_t, ino_t>, std::size_t> input_by_inode;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    if (inputs[i].path.empty()) continue;
+    const Identity id = resolver.identify(inputs[i].path);
+    input_by_key.emplace(id.key, i);
+    if (id.inode) input_by_inode.emplace(*id.inode, i);
+  }
   std::map<fs::path, const NamedPath*> written;
   for (const NamedPath& out : outputs) {
     if (out.path.empty()) continue;
     const Identity id = resolver.identify(out.path);
-    for (const auto& [input, input_id] : in)
-      if (id.key == input_id.key || (id.inode && input_id.inode && *id.inode == *input_id.inode))
-        throw InvalidParameter(std::string(command) + ": " + describe(out) + " is the same file as the " +
-                               describe(*input) + "; the output would replace it (write to another name)");
+    std::size_t same = inputs.size();
+    if (const auto it = input_by_key.find(id.key); it != input_by_key.end()) same = it->second;
+    if (id.inode)
+      if (const auto it = input_by_inode.find(*id.inode); it != input_by_inode.end()) same = std::min(same, it->second);
+    if (same < inputs.size())
+      throw InvalidParameter(std::string(command) + ": " + describe(out) + " is the same file as the " +
+                             describe(inputs[same]) + "; the output would replace it (write to another name)");
     const auto [it, inserted] = written.emplace(id.key, &out);
     if (!inserted)
       throw InvalidParameter(std::string(command) + ": " + describe(out) + " is the same file as " +
