@@ -83,6 +83,12 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
     pose_options.progress = options.progress;
     pose_forest(forest, *forces, time, frames, pose_options);
   }
+  // The tube mesher stops at Ctrl-C too (a 10,000-branch tree takes 0.3 s), silently: its
+  // "tubes" stage would break up the "meshing" bar once per instance.
+  Progress cancel_only;
+  cancel_only.cancel = options.progress ? options.progress->cancel : nullptr;
+  TreeSceneOptions tree_options = options.tree;
+  tree_options.tubes.progress = &cancel_only;
   for (std::size_t i = 0; i < n; ++i) {
     throw_if_cancelled(options.progress);
     report_progress(options.progress, "meshing", double(i) / double(n));
@@ -93,11 +99,11 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
       const std::vector<LeafTransform> leaves = options.tree.leaves
                                                     ? posed_leaf_transforms(rest, posed, orientations(frames[i]))
                                                     : std::vector<LeafTransform>{};
-      add_tree(scene, posed, leaves, placement, options.tree);
+      add_tree(scene, posed, leaves, placement, tree_options);
     } else {
       const std::vector<LeafTransform> leaves =
           options.tree.leaves ? rest_leaf_transforms(rest) : std::vector<LeafTransform>{};
-      add_tree(scene, rest, leaves, placement, options.tree);
+      add_tree(scene, rest, leaves, placement, tree_options);
     }
   }
   report_progress(options.progress, "meshing", 1.0);

@@ -1,5 +1,6 @@
 #include "treekit/render_input.h"
 
+#include <atomic>
 #include <filesystem>
 #include <string>
 
@@ -77,6 +78,24 @@ TEST(RenderInput, ReadsTreesMeshesAndForests) {
   EXPECT_THROW(input_tree(m, nullptr, 0.0), InvalidParameter);
   EXPECT_EQ(input_tree(t, nullptr, 0.0), tree);
   std::filesystem::remove_all(dir);
+}
+
+// Regression: the tube mesher was not told about Ctrl-C, so a large tree (0.3 s) or a
+// one-tree input meshed to the end before the render could stop.
+TEST(RenderInput, MeshingATreeStopsWhenCancelled) {
+  RenderInput input;
+  input.trees = single_tree_forest(testing::make_test_tree(), "t.tree");
+  std::atomic<bool> stop{false};
+  Progress progress;
+  progress.cancel = &stop;
+  progress.report = [&](std::string_view, double) { stop = true; };  // Ctrl-C once meshing began
+  InputSceneOptions options;
+  options.tree.tubes.tolerance = 0.01f;
+  options.progress = &progress;
+  EXPECT_THROW(input_scene(input, nullptr, 0.0, options), Cancelled);
+  stop = false;
+  progress.report = nullptr;
+  EXPECT_FALSE(input_scene(input, nullptr, 0.0, options).meshes.empty());
 }
 
 TEST(RenderInput, WindMovesTheTreeAndOnlyWithAField) {
