@@ -18,6 +18,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "child_process.h"
 #include "run_cli.h"
 
 namespace treekit {
@@ -25,125 +26,17 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using testing::changes;
+using testing::Child;
 using testing::line_count;
+using testing::regular_files_under;
+using testing::restore;
 using testing::run_program;
 using testing::run_treekit;
 using testing::shell_quote;
 using testing::slurp;
-
-// Every file under `folder` (recursively) and its bytes; symlinks as "-> target".
-std::map<std::string, std::string> snapshot(const fs::path& folder) {
-  std::map<std::string, std::string> files;
-  for (auto it = fs::recursive_directory_iterator(folder); it != fs::recursive_directory_iterator(); ++it) {
-    const std::string name = fs::relative(it->path(), folder).string();
-    if (it->is_symlink()) {
-      files[name] = "-> " + fs::read_symlink(it->path()).string();
-      it.disable_recursion_pending();
-    } else if (it->is_directory()) {
-      files[name + "/"] = "";
-    } else {
-      files[name] = slurp(it->path());
-    }
-  }
-  return files;
-}
-
-// The names that differ between two snapshots ("" when none): changed, added or gone.
-std::string changes(const std::map<std::string, std::string>& before, const std::map<std::string, std::string>& after) {
-  std::string out;
-  for (const auto& [name, bytes] : before) {
-    const auto it = after.find(name);
-    if (it == after.end()) out += " gone:" + name;
-    else if (it->second != bytes) out += " changed:" + name;
-  }
-  for (const auto& [name, bytes] : after)
-    if (!before.count(name)) out += " added:" + name;
-  return out;
-}
-
-// Puts the regular files of `snapshot` back as they were and removes everything else.
-void restore(const fs::path& folder, const std::map<std::string, std::string>& snapshot) {
-  for (const auto& e : fs::directory_iterator(folder))
-    if (!snapshot.count(e.path().filename().string())) fs::remove_all(e.path());
-  for (const auto& [name, bytes] : snapshot) {
-    fs::remove(folder / name);
-    std::ofstream(folder / name, std::ios::binary) << bytes;
-  }
-}
-
-std::size_t regular_files_under(const fs::path& folder) {
-  std::size_t n = 0;
-  std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(folder, ec); !ec && it != fs::recursive_directory_iterator();
-       it.increment(ec))
-    n += it->is_regular_file(ec);
-  return n;
-}
-
-// treekit started in the background, its stderr in a file.
-class Child {
- public:
-  Child(const std::vector<std::string>& args, const fs::path& err) : err_(err) {
-    pid_ = ::fork();
-    if (pid_ == 0) {
-      const int e = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      const int null = ::open("/dev/null", O_RDWR);
-      ::dup2(null, 0);
-      ::dup2(null, 1);
-      ::dup2(e, 2);
-      std::vector<char*> argv{const_cast<char*>(TREEKIT_CLI)};
-      for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      ::execv(TREEKIT_CLI, argv.data());
-      ::_exit(127);
-    }
-  }
-  ~Child() {
-    if (pid_ > 0 && !waited_) {
-      ::kill(pid_, SIGKILL);
-      wait();
-    }
-  }
-  bool running() {
-    int status = 0;
-    if (waited_) return false;
-    const pid_t r = ::waitpid(pid_, &status, WNOHANG);
-    if (r == pid_) {
-      waited_ = true;
-      status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    }
-    return !waited_;
-  }
-  void signal(int sig) { ::kill(pid_, sig); }
-  int wait() {
-    if (!waited_) {
-      int status = 0;
-      ::waitpid(pid_, &status, 0);
-      waited_ = true;
-      status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    }
-    return status_;
-  }
-  std::string err() const { return slurp(err_); }
-
- private:
-  fs::path err_;
-  pid_t pid_ = -1;
-  bool waited_ = false;
-  int status_ = -1;
-};
-
-// Waits until `condition` holds while the child runs; false when the child ended first.
-template <class F>
-bool when(Child& child, F condition, std::chrono::seconds limit = std::chrono::seconds(60)) {
-  const auto end = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < end) {
-    if (condition()) return child.running();
-    if (!child.running()) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
-  return false;
-}
+using testing::snapshot;
+using testing::when;
 
 class SafeOutput : public ::testing::Test {
  protected:
