@@ -75,6 +75,7 @@ int run(CLI::App& app, int argc, char** argv) {
     return app.exit(e);
   } catch (const Cancelled&) {
     std::fprintf(stderr, "treekit: interrupted; no output was written\n");
+    interruption_reported();
     return 130;
   } catch (const Error& e) {
     // Messages carry file names and text read from files: never raw to the terminal.

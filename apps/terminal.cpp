@@ -2,6 +2,7 @@
 
 #include <csignal>
 #include <cstdio>
+#include <ctime>
 
 #include <unistd.h>
 
@@ -10,21 +11,70 @@
 namespace treekit::cli {
 namespace {
 std::atomic<bool> g_interrupted{false};
+std::atomic<bool> g_reported{false};
+volatile std::sig_atomic_t g_first_signal = 0;
+// Made before the handlers are installed and only armed by them: timer_settime is
+// async-signal-safe, timer_create is not.
+timer_t g_watchdog{};
+bool g_have_watchdog = false;
 
-// Async-signal-safe: an atomic exchange, unlink/rmdir of the registered temporaries, write
-// and _exit.
-extern "C" void on_signal(int sig) {
-  if (!g_interrupted.exchange(true)) return;
-  remove_live_temporaries();
-  static const char message[] = "treekit: interrupted again; stopped at once, no output was written\n";
-  const ssize_t ignored = ::write(STDERR_FILENO, message, sizeof message - 1);
+// How long the first signal waits for the work to reach its next check. Checks are at most
+// a few tenths of a second apart; the rest of the second is for unwinding and exiting.
+constexpr long kWatchdogNanoseconds = 700'000'000;
+
+void arm_watchdog(long nanoseconds) {
+  if (!g_have_watchdog) return;
+  itimerspec when{};
+  when.it_value.tv_sec = nanoseconds / 1'000'000'000;
+  when.it_value.tv_nsec = nanoseconds % 1'000'000'000;
+  ::timer_settime(g_watchdog, 0, &when, nullptr);
+}
+
+template <std::size_t N>
+void write_stderr(const char (&message)[N]) {
+  const ssize_t ignored = ::write(STDERR_FILENO, message, N - 1);
   (void)ignored;
+}
+
+// Async-signal-safe: an atomic exchange, timer_settime, unlink/rmdir of the registered
+// temporaries, write and _exit.
+extern "C" void on_signal(int sig) {
+  if (!g_interrupted.exchange(true)) {
+    g_first_signal = sig;
+    arm_watchdog(kWatchdogNanoseconds);
+    return;
+  }
+  remove_live_temporaries();
+  write_stderr("treekit: interrupted again; stopped at once, no output was written\n");
   ::_exit(128 + sig);
+}
+
+// The first signal's deadline: work that has not stopped by then (inside a library call
+// that cannot be interrupted, such as OpenVDB's volumeToMesh) ends as a second signal would
+// end it. Outputs already being renamed into place mean the work was done before the
+// signal: the watchdog stands down so that they all appear and the command ends normally.
+// Once "interrupted" is printed only the exit is left to cut short.
+extern "C" void on_watchdog(int) {
+  if (!g_interrupted.load() || committing_outputs()) return;
+  remove_live_temporaries();
+  if (g_reported.load()) ::_exit(130);
+  write_stderr(
+      "treekit: interrupted; the current stage did not stop within 0.7 s, stopped at once, no output was written\n");
+  ::_exit(128 + g_first_signal);
 }
 }  // namespace
 
 const std::atomic<bool>& interrupt_flag() {
   static const bool installed = [] {
+    sigevent alarm{};
+    alarm.sigev_notify = SIGEV_SIGNAL;
+    alarm.sigev_signo = SIGALRM;
+    g_have_watchdog = ::timer_create(CLOCK_MONOTONIC, &alarm, &g_watchdog) == 0;
+    struct sigaction watchdog {};
+    watchdog.sa_handler = on_watchdog;
+    watchdog.sa_flags = SA_RESTART;  // when it stands down, the interrupted calls go on
+    sigemptyset(&watchdog.sa_mask);
+    sigaction(SIGALRM, &watchdog, nullptr);
     struct sigaction sa {};
     sa.sa_handler = on_signal;
     sigemptyset(&sa.sa_mask);
@@ -42,6 +92,8 @@ const std::atomic<bool>& interrupt_flag() {
 }
 
 void install_signal_handlers() { (void)interrupt_flag(); }
+
+void interruption_reported() { g_reported = true; }
 
 ProgressBar::ProgressBar() : tty_(::isatty(STDERR_FILENO) != 0) {
   progress_.cancel = &interrupt_flag();

@@ -14,8 +14,14 @@ namespace treekit::cli {
 // SIGTERM or SIGHUP. The work then stops at its next check by throwing Cancelled, which
 // unwinds the output guards and removes their temporaries, and no output is committed
 // after it (see set_output_cancel_flag). A second signal removes every temporary still
-// live and ends the process at once with status 128 + the signal number.
+// live and ends the process at once with status 128 + the signal number, and so does a
+// watchdog 0.7 s after the first signal if the process is still running then (unless it
+// is renaming finished outputs into place: the work was done, and ends normally).
 const std::atomic<bool>& interrupt_flag();
+
+// Tells the watchdog that "interrupted" has been printed: if exiting then takes too long,
+// it ends the process with status 130 and no second message.
+void interruption_reported();
 
 // Installs the handlers above, and ignores SIGXFSZ so that a file size limit (ulimit -f)
 // makes a write fail with an error instead of killing the process with its temporary left.

@@ -115,6 +115,7 @@ void remove_folder_signal_safe(const char* path) noexcept {
 // --- Cancellation and the current group -----------------------------------------------
 
 std::atomic<const std::atomic<bool>*> g_cancel{nullptr};
+std::atomic<int> g_committing{0};  // OutputGroup commits renaming now (committing_outputs)
 
 void throw_if_output_cancelled() {
   const std::atomic<bool>* flag = g_cancel.load();
@@ -331,6 +332,10 @@ void OutputGroup::commit() {
   std::error_code ec;
   for (const auto& [temp, final_path] : impl_->staged)
     if (fs::is_directory(final_path, ec)) throw FileError(final_path.string() + ": is a folder");
+  struct Committing {
+    Committing() { ++g_committing; }
+    ~Committing() { --g_committing; }
+  } committing;
   for (const auto& [temp, final_path] : impl_->staged)
     if (::rename(temp.c_str(), final_path.c_str()) != 0) {
       const int e = errno;
@@ -340,6 +345,8 @@ void OutputGroup::commit() {
 }
 
 void set_output_cancel_flag(const std::atomic<bool>* flag) { g_cancel.store(flag); }
+
+bool committing_outputs() noexcept { return g_committing.load() > 0; }
 
 void remove_live_temporaries() noexcept {
   for (LiveSlot& slot : g_live) {

@@ -268,6 +268,38 @@ TEST_F(SafeOutput, AnInterruptedTurntableLeavesNoFrame) {
   EXPECT_EQ(changes(before, snapshot(dir_)), "") << "frames or temporaries left";
 }
 
+// A stage that does not reach a check (reading a 57 MB OBJ is one call of 1-1.5 s here,
+// like OpenVDB's meshing of a fine level set) is ended 0.7 s after the first signal by the
+// watchdog, which removes what is staged as a second signal does.
+TEST_F(SafeOutput, TheWatchdogEndsAStageThatDoesNotStop) {
+  {
+    std::string obj;
+    constexpr int n = 1000;  // a grid of 1M vertices and 2M triangles
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) obj += "v " + std::to_string(i) + " " + std::to_string(j) + " 0\n";
+    for (int i = 0; i + 1 < n; ++i)
+      for (int j = 0; j + 1 < n; ++j) {
+        const std::string a = std::to_string(i * n + j + 1), b = std::to_string((i + 1) * n + j + 1);
+        const std::string a1 = std::to_string(i * n + j + 2), b1 = std::to_string((i + 1) * n + j + 2);
+        obj += "f " + a + " " + b + " " + a1 + "\nf " + b + " " + b1 + " " + a1 + "\n";
+      }
+    write("grid.obj", obj);
+  }
+  const auto before = snapshot(dir_);
+  Child child({"render", path("grid.obj"), "--size", "16x16", "--samples", "1", "-o", path("grid.png")}, err_file());
+  ASSERT_TRUE(when(child, [&] { return child.catches(SIGINT); }));
+  const auto sent = std::chrono::steady_clock::now();
+  child.signal(SIGINT);
+  const int status = child.wait();
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+  if (child.err().find("did not stop") == std::string::npos && seconds < 0.7)
+    GTEST_SKIP() << "the mesh was read in less than 0.7 s: nothing here for the watchdog to stop";
+  EXPECT_EQ(status, 128 + SIGINT);
+  EXPECT_THAT(child.err(), HasSubstr("the current stage did not stop within 0.7 s, stopped at once"));
+  EXPECT_LT(seconds, 1.0);
+  EXPECT_EQ(changes(before, snapshot(dir_)), "");
+}
+
 // SIGTERM is Ctrl-C: a forest pose stops, and neither posed trees nor temporaries remain.
 TEST_F(SafeOutput, SigtermOfAForestPoseLeavesNothing) {
   write_forest("big.forest.json", 3000);

@@ -114,6 +114,11 @@ void set_output_cancel_flag(const std::atomic<bool>* flag);
 // async-signal-safe calls: for a signal handler that is about to end the process.
 void remove_live_temporaries() noexcept;
 
+// True while an OutputGroup renames its files into place (async-signal-safe): a handler
+// that would end the process can wait for that instead of leaving some files renamed and
+// the rest not.
+bool committing_outputs() noexcept;
+
 namespace testing {
 // Replaces the random source of temporary file names (nullptr: the system's), so a test
 // can make a writer meet a name that is already taken.
