@@ -1,5 +1,6 @@
 #include "treekit/tree/file_util.h"
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cerrno>
@@ -114,6 +115,7 @@ void remove_folder_signal_safe(const char* path) noexcept {
 // --- Cancellation and the current group -----------------------------------------------
 
 std::atomic<const std::atomic<bool>*> g_cancel{nullptr};
+std::atomic<int> g_committing{0};  // OutputGroup commits renaming now (committing_outputs)
 
 void throw_if_output_cancelled() {
   const std::atomic<bool>* flag = g_cancel.load();
@@ -214,8 +216,14 @@ std::string read_file_text(const fs::path& path, const ReadFileOptions& options)
 
 void write_file_atomically(const fs::path& path, std::span<const std::byte> bytes) {
   AtomicOutput out(path, true);
-  if (!write_all(out.fd_, bytes.data(), bytes.size()))
-    throw FileError(path.string() + ": write failed (" + errno_text() + ")");
+  // In pieces, the cancel flag checked between them: a 70 MB write took 0.5 s on a loaded
+  // machine.
+  constexpr std::size_t kPiece = std::size_t{8} << 20;
+  for (std::size_t at = 0; at < bytes.size(); at += kPiece) {
+    throw_if_output_cancelled();
+    if (!write_all(out.fd_, bytes.data() + at, std::min(kPiece, bytes.size() - at)))
+      throw FileError(path.string() + ": write failed (" + errno_text() + ")");
+  }
   out.commit();
 }
 
@@ -324,6 +332,10 @@ void OutputGroup::commit() {
   std::error_code ec;
   for (const auto& [temp, final_path] : impl_->staged)
     if (fs::is_directory(final_path, ec)) throw FileError(final_path.string() + ": is a folder");
+  struct Committing {
+    Committing() { ++g_committing; }
+    ~Committing() { --g_committing; }
+  } committing;
   for (const auto& [temp, final_path] : impl_->staged)
     if (::rename(temp.c_str(), final_path.c_str()) != 0) {
       const int e = errno;
@@ -333,6 +345,8 @@ void OutputGroup::commit() {
 }
 
 void set_output_cancel_flag(const std::atomic<bool>* flag) { g_cancel.store(flag); }
+
+bool committing_outputs() noexcept { return g_committing.load() > 0; }
 
 void remove_live_temporaries() noexcept {
   for (LiveSlot& slot : g_live) {
