@@ -1,8 +1,10 @@
 include(GoogleTest)
 
-# One test executable per library; every test case is visible to CTest.
+# One test executable per library; every test case is visible to CTest. SERIAL is a gtest
+# filter of cases that CTest runs alone (RUN_SERIAL): ones whose time bounds other tests
+# running beside them would distort.
 function(treekit_add_test_suite name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "SERIAL" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main GTest::gmock)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
@@ -10,7 +12,13 @@ function(treekit_add_test_suite name)
     TREEKIT_REFERENCE_DIR="${TREEKIT_REFERENCE_DIR}"
     TREEKIT_CLI="$<TARGET_FILE:treekit>")
   treekit_set_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  if(ARG_SERIAL)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${ARG_SERIAL}" PROPERTIES TIMEOUT 600)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER "${ARG_SERIAL}" TEST_LIST ${name}_SERIAL_TESTS
+                         PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  endif()
 endfunction()
 
 treekit_add_test_suite(tree_tests
@@ -40,8 +48,9 @@ treekit_add_test_suite(fillet_tests
 
 # The command line end to end: needs the treekit executable built first.
 treekit_add_test_suite(cli_tests
-  SOURCES cli/cli_test.cpp cli/hardening_test.cpp cli/safe_output_test.cpp
-  LIBS)
+  SOURCES cli/cli_test.cpp cli/hardening_test.cpp cli/interrupt_test.cpp cli/safe_output_test.cpp
+  LIBS
+  SERIAL "Interrupt.*:SafeOutput.TheWatchdogEndsAStageThatDoesNotStop")
 add_dependencies(cli_tests treekit)
 
 # Tubes, leaves, mesh files and checks; the glTF validator runs when node is present.

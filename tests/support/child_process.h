@@ -132,6 +132,16 @@ class Child {
   int status_ = -1;
 };
 
+// Whether this process runs under a tracer (scripts/reads_inside.sh runs whole suites under
+// strace, which slows every file system call of treekit and of its children): time bounds
+// are then not the program's.
+inline bool traced() {
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("TracerPid:", 0) == 0) return std::stol(line.substr(10)) != 0;
+  return false;
+}
+
 // Waits until `condition` holds while the child runs; false when the child ended first.
 template <class F>
 bool when(Child& child, F condition, std::chrono::seconds limit = std::chrono::seconds(60)) {
