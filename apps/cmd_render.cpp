@@ -211,6 +211,15 @@ void run(const Args& a) {
   InputSceneOptions scene_options;
   scene_options.tree.leaves = !a.no_leaves;
   scene_options.tree.tubes.tolerance = a.tolerance > 0.0f ? a.tolerance : preview_tube_tolerance(camera, size.height);
+  // Refused before a mesh is built: a forest of 200 black tupelos meshed for 22 s and took
+  // 1.3 GB before the count after meshing refused it.
+  const std::size_t estimate = estimated_triangles(input, scene_options);
+  const std::size_t trees = input.kind == RenderInputKind::Mesh ? 0 : input.trees.forest.instances.size();
+  check_memory_budget(double(estimate) * kEmbreeBytesPerTriangle,
+                      "render " + a.input + ": " +
+                          (trees ? std::to_string(trees) + (trees == 1 ? " tree, " : " trees, ") : std::string()) +
+                          "an estimated " + std::to_string(estimate) + " triangles for the ray tracer");
+
   RenderOptions render_options;
   render_options.width = size.width;
   render_options.height = size.height;

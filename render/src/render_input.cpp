@@ -110,6 +110,22 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
   return scene;
 }
 
+std::size_t estimated_triangles(const RenderInput& input, const InputSceneOptions& options) {
+  if (input.kind == RenderInputKind::Mesh) return input.mesh.triangles.size();
+  const LoadedForest& forest = input.trees;
+  std::vector<std::size_t> per_tree(forest.trees.size(), 0);
+  std::vector<char> estimated(forest.trees.size(), 0);
+  std::size_t triangles = 0;
+  for (const std::uint32_t k : forest.instance_tree) {
+    if (!estimated[k]) {
+      per_tree[k] = estimated_triangles(forest.trees[k], options.tree);
+      estimated[k] = 1;
+    }
+    triangles += per_tree[k];
+  }
+  return triangles;
+}
+
 Box3 input_bounds(const RenderInput& input, const ForceField* forces, double time) {
   Box3 box;
   if (input.kind == RenderInputKind::Mesh) {

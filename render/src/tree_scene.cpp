@@ -2,12 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
+
+#include "treekit/curve.h"
 
 namespace treekit {
 namespace {
@@ -25,6 +28,8 @@ Mesh transformed(Mesh mesh, const glm::mat4& m) {
 }
 
 bool is_identity(const glm::mat4& m) { return m == glm::mat4(1.0f); }
+
+constexpr float kPi = std::numbers::pi_v<float>;
 
 }  // namespace
 
@@ -73,6 +78,74 @@ void add_tree(RenderScene& scene, const Tree& tree, std::span<const LeafTransfor
     group.transforms.push_back(placement * local);
   }
   scene.instanced.push_back(std::move(group));
+}
+
+std::size_t estimated_triangles(const Tree& tree, const TreeSceneOptions& options) {
+  const TubeOptions& tubes = options.tubes;
+  const float tolerance = tubes.tolerance;
+  constexpr int kFull = 512;  // the mesher refines a CV segment at most 9 times
+  std::size_t triangles = 0;
+  // Chains as the mesher makes them: a continuation shares its parent's end ring, and only
+  // a chain's ends are capped.
+  for (const std::vector<std::uint32_t>& chain : tube_chains(tree, tubes)) {
+    std::size_t last_sides = 0;
+    float last_radius = 0.0f, last_outer = 0.0f;
+    for (std::size_t k = 0; k < chain.size(); ++k) {
+      const Branch& branch = tree.branches[chain[k]];
+      if (branch.cvs.size() < 2) continue;
+      const BranchCurve curve = make_curve(branch.cvs);
+      const float lobe_scale = branch.lobes > 0 ? 1.0f + std::abs(branch.lobe_depth) : 1.0f;
+      const auto sides = [&](float radius) {
+        return std::size_t(ring_sides(radius, branch.lobes, branch.lobe_depth, tubes));
+      };
+      CurvePoint p0 = evaluate(curve, curve.knots.front());
+      if (k == 0) triangles += sides(p0.radius);  // the base cap
+      for (std::size_t s = 0; s + 1 < curve.knots.size(); ++s) {
+        // The mesher's own refinement (tubes.cpp): halve the segment until the midpoint's
+        // distance from the chord plus the outer fibre's share of the bend is within the
+        // tolerance, at most 9 times. Each piece is a band of two triangles per side of its
+        // widest ring.
+        const float k0 = curve.knots[s], h = curve.knots[s + 1] - k0;
+        const auto at = [&](int n) { return n == kFull ? curve.knots[s + 1] : k0 + h * (float(n) / float(kFull)); };
+        const auto bands = [&](const auto& self, int n0, int n1, const CurvePoint& a, const CurvePoint& b) -> std::size_t {
+          const int nm = (n0 + n1) / 2;
+          const CurvePoint m = evaluate(curve, at(nm));
+          const float radius = std::max({a.radius, m.radius, b.radius});
+          const float half_bend = 0.5f * std::acos(std::clamp(glm::dot(a.tangent, b.tangent), -1.0f, 1.0f));
+          const float deviation = glm::length(m.position - 0.5f * (a.position + b.position)) +
+                                  radius * lobe_scale * (1.0f - std::cos(half_bend));
+          if (n1 - n0 > 1 && deviation > tolerance) return self(self, n0, nm, a, m) + self(self, nm, n1, m, b);
+          return 2 * sides(radius);
+        };
+        const CurvePoint p1 = evaluate(curve, curve.knots[s + 1]);
+        triangles += bands(bands, 0, kFull, p0, p1);
+        p0 = p1;
+      }
+      last_sides = sides(p0.radius);
+      last_radius = p0.radius;
+      last_outer = p0.radius * lobe_scale;
+    }
+    if (last_radius < std::max(1e-6f, 1e-3f * tolerance)) {
+      // A tip that tapers to nothing ends in a cone from the last ring: its band is a fan,
+      // and there is no cap.
+      triangles -= last_sides;
+      continue;
+    }
+    // The rounded tip: a ring every angle step whose chord stays within the tolerance, then
+    // a fan.
+    const float step = 2.0f * std::acos(std::clamp(1.0f - tolerance / std::max(last_outer, 1e-12f), -1.0f, 1.0f));
+    const auto tip_rings = std::size_t(std::max(1.0f, std::ceil(0.5f * kPi / std::max(step, 1e-3f))));
+    triangles += (2 * (tip_rings - 1) + 1) * last_sides;
+  }
+  if (options.leaves && !tree.leaves.empty()) {
+    LeafPrototypeOptions proto;
+    proto.aspect = tree.style.leaf_aspect;
+    const std::size_t per_leaf = options.leaf_prototype.empty()
+                                     ? make_leaf_prototype(tree.style.leaf_shape, proto).triangles.size()
+                                     : options.leaf_prototype.triangles.size();
+    triangles += per_leaf * tree.leaves.size();
+  }
+  return triangles;
 }
 
 RenderScene tree_scene(const Tree& tree, const TreeSceneOptions& options) {

@@ -332,6 +332,36 @@ TEST_F(Hardening, OversizedWorkIsRefusedUpFront) {
   EXPECT_FALSE(fs::exists(path("a.treeanim")));
 }
 
+// Regression: a forest's triangles were counted only once every instance was meshed (200
+// black tupelos: 22 s and 1.3 GB of meshing before the refusal). They are estimated from the
+// trees before any mesh is built, and refused in one line with the figure and the budget.
+TEST_F(Hardening, ForestRenderOverTheTriangleBudgetIsRefusedBeforeMeshing) {
+  ASSERT_EQ(run_treekit("grow --species black_tupelo --seed 1 -o " + arg("bt.tree")).exit_code, 0);
+  std::string forest = R"({"format":"treekit-forest","instances":[)";
+  for (int i = 0; i < 200; ++i)
+    forest += std::string(i ? "," : "") + R"({"tree":"bt.tree","translation":[)" + std::to_string(20 * (i % 15)) + "," +
+              std::to_string(20 * (i / 15)) + ",0]}";
+  write("grove.forest.json", forest + "]}\n");
+  // A fixed budget (3.73 GiB) that the forest (about 22 GiB) exceeds on any machine.
+  const std::string render = "env TREEKIT_MEMORY_BUDGET=4000000000 " + shell_quote(TREEKIT_CLI) + " render " +
+                             arg("grove.forest.json") + " -o " + arg("x.png") + " --size 64x64 --samples 1";
+  const CliResult r = run_program("/usr/bin/timeout", "60 " + render);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(line_count(r.err), 1) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("render " + path("grove.forest.json") + ": 200 trees, an estimated "));
+  EXPECT_THAT(r.err, HasSubstr("more than the 3.73 GiB budget (TREEKIT_MEMORY_BUDGET)"));
+  EXPECT_FALSE(fs::exists(path("x.png")));
+  // On a terminal the progress bar shows every stage: the refusal comes before "meshing".
+  // (script runs the command with $SHELL; sh, without OLDPWD, looks at no folder of the
+  // caller's, which scripts/reads_inside.sh would count.)
+  if (fs::exists("/usr/bin/script")) {
+    const CliResult tty = run_program(
+        "/usr/bin/env", "-u OLDPWD SHELL=/bin/sh /usr/bin/script -qec " + shell_quote(render) + " /dev/null");
+    EXPECT_THAT(tty.out, HasSubstr("an estimated ")) << tty.out;
+    EXPECT_THAT(tty.out, Not(HasSubstr("meshing"))) << tty.out;
+  }
+}
+
 TEST_F(HardeningAnim, DeformFrameRangeIsBoundedUpFront) {
   expect_refused("deform " + arg("t.skin") + " " + arg("t.tree.json") + " --forces " + arg("breeze.json") +
                      " --frames 0-2147483647 -o " + arg("out.glb"),

@@ -1,6 +1,7 @@
 #include "treekit/tree_scene.h"
 
 #include <algorithm>
+#include <string>
 #include <vector>
 
 #include <glm/geometric.hpp>
@@ -11,6 +12,8 @@
 #include "treekit/pose.h"
 #include "treekit/pose_rig.h"
 #include "treekit/render.h"
+#include "treekit/species_params.h"
+#include "treekit/weber_penn.h"
 
 namespace treekit {
 namespace {
@@ -134,6 +137,25 @@ TEST(TreeScene, PlacementMovesTheTree) {
   const Box3 ba = scene_bounds(a), bb = scene_bounds(b);
   EXPECT_NEAR(glm::distance(bb.min - ba.min, glm::vec3(10.0f, -2.0f, 0.5f)), 0.0f, 1e-4f);
   EXPECT_NEAR(glm::distance(bb.max - ba.max, glm::vec3(10.0f, -2.0f, 0.5f)), 0.0f, 1e-4f);
+}
+
+// The up-front estimate that lets `render` refuse a forest before meshing it: never below
+// what meshing gives, and close to it, for every bundled species at coarse and fine tolerances.
+TEST(TreeScene, EstimatedTrianglesBoundTheSceneClosely) {
+  for (const std::string& species : bundled_species()) {
+    const Tree tree = grow_tree(bundled_species_params(species));
+    for (const float tolerance : {0.002f, 0.05f})
+      for (const bool leaves : {false, true}) {
+        TreeSceneOptions options;
+        options.tubes.tolerance = tolerance;
+        options.leaves = leaves;
+        const std::size_t actual = triangle_count(tree_scene(tree, options));
+        const std::size_t estimate = estimated_triangles(tree, options);
+        const std::string what = species + " at " + std::to_string(tolerance) + " m" + (leaves ? " with leaves" : "");
+        EXPECT_GE(estimate, actual) << what;
+        EXPECT_LE(double(estimate), 1.05 * double(actual)) << what;  // 1.000-1.024 measured
+      }
+  }
 }
 
 }  // namespace

@@ -43,6 +43,11 @@ struct InputSceneOptions {
 RenderScene input_scene(const RenderInput& input, const ForceField* forces, double time,
                         const InputSceneOptions& options = {});
 
+// An upper bound, close to it, of triangle_count(input_scene(input, ...)) found without
+// meshing: each tree of a forest estimated once (estimated_triangles in tree_scene.h, at
+// rest) and counted for every instance of it; a mesh input as it is.
+std::size_t estimated_triangles(const RenderInput& input, const InputSceneOptions& options = {});
+
 // Bounds of what input_scene would draw, found without meshing: CVs inflated by their
 // radius and by the longest leaf (for trees), placed instances (forests), vertices (meshes).
 Box3 input_bounds(const RenderInput& input, const ForceField* forces, double time);

@@ -37,6 +37,13 @@ glm::vec3 srgb_to_linear(glm::vec3 srgb);
 void add_tree(RenderScene& scene, const Tree& tree, std::span<const LeafTransform> leaves,
               const glm::mat4& placement, const TreeSceneOptions& options = {});
 
+// An upper bound, close to what add_tree adds, of the triangles of `tree` in a scene (bark
+// tubes at options.tubes.tolerance, and each leaf with all of its prototype's triangles),
+// found without meshing: for refusing a scene before it is built. Each CV segment gets the
+// rings the tube mesher's own deviation test asks for, at the sides of its widest ring. For
+// the rest pose; a pose that bends branches further can add rings.
+std::size_t estimated_triangles(const Tree& tree, const TreeSceneOptions& options = {});
+
 // The rest-pose tree at the origin.
 RenderScene tree_scene(const Tree& tree, const TreeSceneOptions& options = {});
 
