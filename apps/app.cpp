@@ -3,6 +3,8 @@
 #include <array>
 #include <cstdio>
 #include <exception>
+#include <iostream>
+#include <sstream>
 #include <string>
 #include <string_view>
 
@@ -72,7 +74,14 @@ int run(CLI::App& app, int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) return app.exit(e);  // --help, --version
+    // CLI11 echoes what was typed (an unknown option, a value it cannot convert or does not
+    // accept): never raw to the terminal.
+    std::ostringstream message;
+    const int code = app.exit(e, std::cout, message);
+    std::istringstream lines(message.str());
+    for (std::string line; std::getline(lines, line);) std::fprintf(stderr, "%s\n", printable(line, 2000).c_str());
+    return code;
   } catch (const Cancelled&) {
     std::fprintf(stderr, "treekit: interrupted; no output was written\n");
     interruption_reported();

@@ -277,6 +277,30 @@ TEST_F(Hardening, UntrustedTextReachesTheTerminalEscaped) {
   EXPECT_THAT(missing.err, HasSubstr("a\\x1b[31mred.tree"));
 }
 
+// Regression: CLI11's own messages (an unknown option, a value it does not accept) echoed
+// what was typed raw, terminal escapes and all.
+TEST_F(Hardening, OptionParseErrorsEchoTypedTextEscaped) {
+  write("t.tree.json", tree_json());
+  const std::string cases[] = {
+      "grow -o " + arg("g.tree") + " " + shell_quote("--\x1b[31mred"),
+      "fillet " + arg("t.tree.json") + " -o " + arg("h.ply") + " --leaves " + shell_quote("\x1b]0;owned\x07"),
+      "render " + arg("t.tree.json") + " -o " + arg("x.png") + " --size 16x16 " + shell_quote("-\x1b[2J"),
+      "grow --species " + shell_quote("\x1b[31mred") + " -o " + arg("g.tree"),
+  };
+  for (const std::string& args : cases) {
+    const CliResult r = run_limited(args);
+    EXPECT_NE(r.exit_code, 0) << args;
+    EXPECT_FALSE(crashed_or_hung(r.exit_code)) << args << " exit " << r.exit_code << ": " << r.err;
+    for (const char c : r.err)
+      EXPECT_TRUE(c == '\n' || (static_cast<unsigned char>(c) >= 0x20 && c != 0x7f))
+          << args << ": control character " << int(static_cast<unsigned char>(c)) << " in " << r.err;
+    EXPECT_THAT(r.err, HasSubstr("\\x1b")) << args;  // shown, as an escape
+    EXPECT_LE(line_count(r.err), 2) << r.err;
+  }
+  EXPECT_FALSE(fs::exists(path("g.tree")));
+  EXPECT_FALSE(fs::exists(path("h.ply")));
+}
+
 TEST_F(Hardening, JsonErrorsDoNotEchoWholeLines) {
   // A forest pointing at a file that is not JSON, all on one long line.
   // The parser quotes the token it was reading: here an unterminated string of 5000 bytes
