@@ -525,7 +525,20 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
   const std::string text = read_file_text(path, options);
   if (text.rfind("ply", 0) != 0 || (text.size() > 3 && text[3] != '\n' && text[3] != '\r'))
     fail(path, 1, "not a PLY file (no 'ply' magic line)");
-  const std::size_t header_end = text.find("end_header");
+  // The header ends at the first line that is exactly "end_header" (a \r before the \n
+  // allowed): the words inside a comment, an obj_info or a name must not end it.
+  std::size_t header_end = std::string::npos;
+  for (std::size_t at = 0; at < text.size();) {
+    std::size_t eol = text.find('\n', at);
+    if (eol == std::string::npos) eol = text.size();
+    std::string_view line = std::string_view(text).substr(at, eol - at);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    if (line == "end_header") {
+      header_end = at;
+      break;
+    }
+    at = eol + 1;
+  }
   if (header_end == std::string::npos) fail(path, 0, "PLY header has no end_header");
   std::size_t body_start = text.find('\n', header_end);
   if (body_start == std::string::npos) body_start = text.size();

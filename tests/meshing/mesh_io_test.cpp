@@ -414,10 +414,33 @@ TEST_F(MeshIo, PlySecondVertexElementIsRefused) {
 // it sent the header loop back to the start of the file, forever.
 TEST_F(MeshIo, PlyHeaderEndingWithoutANewlineIsRefused) {
   write_text("open.ply", "ply\nformat ascii 1.0\ncomment tred_end_header 0 -0.577;35");
-  EXPECT_NE(error_reading("open.ply").find("open.ply: PLY file has no vertex element"), std::string::npos)
+  EXPECT_NE(error_reading("open.ply").find("open.ply: PLY header has no end_header"), std::string::npos)
       << error_reading("open.ply");
   write_text("bare.ply", "ply\nformat ascii 1.0\nend_header");
   EXPECT_THROW(read_mesh(path("bare.ply")), FileError);
+}
+
+// Regression: "end_header" inside a comment or obj_info line ended the header there, so the
+// element lines after it were never read ("no vertex element"). Only a line that is exactly
+// end_header ends it, with or without a \r before the newline.
+TEST_F(MeshIo, PlyHeaderEndsOnlyAtAnEndHeaderLine) {
+  const std::string face = "element face 1\nproperty list uchar int vertex_indices\n";
+  const std::string body = raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0}) + raw<std::uint8_t>({3}) +
+                           raw<std::int32_t>({0, 1, 2});
+  for (const std::string more : {"comment end_header\n", "obj_info end_header by hand\n", "comment end_header\r\n"}) {
+    write_text("c.ply", "ply\nformat binary_little_endian 1.0\n" + more +
+                            "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n" + face +
+                            "end_header\n" + body);
+    EXPECT_EQ(read_mesh(path("c.ply")).triangles, std::vector<glm::uvec3>{glm::uvec3(0, 1, 2)}) << more;
+  }
+  write_text("crlf.ply",
+             "ply\r\nformat ascii 1.0\r\ncomment end_header\r\nelement vertex 3\r\nproperty float x\r\n"
+             "property float y\r\nproperty float z\r\nelement face 1\r\nproperty list uchar int vertex_indices\r\n"
+             "end_header\r\n0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n");
+  EXPECT_EQ(read_mesh(path("crlf.ply")).triangles, std::vector<glm::uvec3>{glm::uvec3(0, 1, 2)});
+  // A header whose only "end_header" is inside a comment has no end.
+  write_text("none.ply", "ply\nformat ascii 1.0\ncomment end_header is below\nelement vertex 0\n");
+  EXPECT_NE(error_reading("none.ply").find("no end_header"), std::string::npos) << error_reading("none.ply");
 }
 
 // Regression: the hero and deformed PLY headers said "tube mesh".
