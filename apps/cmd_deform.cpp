@@ -156,6 +156,8 @@ void add_deform_command(CLI::App& app) {
                               args->output);
     const MeshFormat format = mesh_format(args->output);
 
+    // Made first: reading a 600-frame cache of a large tree takes 0.6 s, and Ctrl-C must stop it.
+    ProgressBar bar;
     const Tree tree = read_tree(args->tree);
     const SkinBinding skin = read_skin(args->skin);
     SkinRig rig;
@@ -176,7 +178,7 @@ void add_deform_command(CLI::App& app) {
       const FrameRange range = parse_frames(args->frames, "deform");
       for (std::int32_t f = range.first; f <= range.last; ++f) frames.push_back(f);
     } else {
-      animation = read_animation(args->anim);
+      animation = read_animation(args->anim, bar.progress());
       check_animation_matches(animation, 0, tree, args->anim);
       fps = animation.fps;
       pose_rig = make_pose_rig(tree);
@@ -214,7 +216,6 @@ void add_deform_command(CLI::App& app) {
                                                    leaf_options)
                              : Mesh{};
 
-    ProgressBar bar;
     if (format == MeshFormat::Glb) {
       std::vector<Tree> poses;
       std::vector<double> times;

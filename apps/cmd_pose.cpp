@@ -90,7 +90,7 @@ void add_pose_command(CLI::App& app) {
     ForestPoseOptions options;
     options.progress = bar.progress();
     if (!args->anim.empty()) {
-      const TreeAnimation animation = read_animation(args->anim);
+      const TreeAnimation animation = read_animation(args->anim, bar.progress());
       const std::size_t n = forest.forest.instances.size();
       if (animation.trees.size() != n)
         throw FileError(args->anim + ": animates " + std::to_string(animation.trees.size()) + " trees, " +

@@ -202,7 +202,7 @@ std::vector<std::byte> encode_animation(const TreeAnimation& a) {
   return out;
 }
 
-TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_view source) {
+TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_view source, const Progress* progress) {
   const std::string src(source);
   auto fail = [&](const std::string& what) { throw FileError(src + ": " + what); };
   if (bytes.size() < kHeaderBytes) fail("truncated (" + std::to_string(bytes.size()) + " bytes, header needs 56)");
@@ -257,7 +257,13 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
   if (expected != payload.size())
     fail("size: " + std::to_string(payload.size()) + " payload bytes, " + std::to_string(expected) +
          " expected for " + std::to_string(a.frame_count) + " frames");
-  a.bends.resize(total * a.frame_count);
+  // In pieces, as bake_animation zeroes them: first touching 71 MB took 0.22 s.
+  const std::size_t count = total * a.frame_count;
+  a.bends.reserve(count);
+  while (a.bends.size() < count) {
+    throw_if_cancelled(progress);
+    a.bends.resize(std::min(count, a.bends.size() + (std::size_t{1} << 20)));
+  }
   std::size_t at = std::size_t(tree_count) * 8;
   for (glm::vec3& b : a.bends)
     for (int k = 0; k < 3; ++k) {
@@ -273,11 +279,12 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
   return a;
 }
 
-TreeAnimation read_animation(const std::filesystem::path& path) {
+TreeAnimation read_animation(const std::filesystem::path& path, const Progress* progress) {
   ReadFileOptions options;  // a foreign file is named before it is read whole
   options.magic = std::string_view(reinterpret_cast<const char*>(kMagic.data()), kMagic.size());
   options.magic_error = "not a .treeanim file (bad magic)";
-  return decode_animation(read_file_bytes(path, options), path.string());
+  options.progress = progress;
+  return decode_animation(read_file_bytes(path, options), path.string(), progress);
 }
 
 void write_animation(const TreeAnimation& animation, const std::filesystem::path& path) {

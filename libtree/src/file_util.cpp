@@ -204,8 +204,16 @@ std::vector<std::byte> read_file_bytes(const fs::path& path, const ReadFileOptio
   if (size > options.max_bytes)
     throw FileError(name + ": " + std::to_string(size) + " bytes is larger than the " +
                     std::to_string(options.max_bytes) + " bytes accepted");
-  std::vector<std::byte> bytes(static_cast<std::size_t>(size));
-  if (size > 0) read_exact(bytes.data(), bytes.size(), 0);
+  // Each piece allocated as it is read, so that the pages are touched between checks.
+  constexpr std::size_t kPiece = std::size_t{8} << 20;
+  std::vector<std::byte> bytes;
+  bytes.reserve(static_cast<std::size_t>(size));
+  while (bytes.size() < size) {
+    throw_if_cancelled(options.progress);
+    const std::size_t at = bytes.size(), n = static_cast<std::size_t>(std::min<std::uint64_t>(kPiece, size - at));
+    bytes.resize(at + n);
+    read_exact(bytes.data() + at, n, at);
+  }
   return bytes;
 }
 

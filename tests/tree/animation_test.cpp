@@ -9,6 +9,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <unistd.h>
 
 #include "test_trees.h"
 #include "treekit/errors.h"
@@ -191,6 +192,25 @@ TEST(Animation, StopsWhenCancelled) {
   o.last_frame = 100;
   o.progress = &progress;
   EXPECT_THROW(bake_animation(std::span(&animated, 1), breeze_with_collider(), o), Cancelled);
+}
+
+// Regression: reading a 600-frame cache of black tupelo (71 MB) took 0.6-0.8 s that Ctrl-C
+// could not interrupt, so deform was ended by the watchdog instead.
+TEST(Animation, ReadingStopsWhenCancelled) {
+  const Tree tree = testing::make_test_tree();
+  const PoseRig rig = make_pose_rig(tree);
+  const TreeAnimation anim = bake(tree, rig, breeze_with_collider(), 0, 5);
+  const auto path =
+      std::filesystem::temp_directory_path() / ("treekit_anim_cancel_" + std::to_string(::getpid()) + ".treeanim");
+  write_animation(anim, path);
+  std::atomic<bool> stop{true};
+  Progress progress;
+  progress.cancel = &stop;
+  EXPECT_THROW(read_animation(path, &progress), Cancelled);
+  EXPECT_THROW(decode_animation(encode_animation(anim), "<memory>", &progress), Cancelled);
+  stop = false;
+  EXPECT_EQ(read_animation(path, &progress).bends, anim.bends);
+  std::filesystem::remove(path);
 }
 
 TEST(Animation, FootprintIsFarBelowBakedGeometry) {

@@ -4,6 +4,7 @@
 #include "treekit/file_util.h"
 
 #include <atomic>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -73,6 +74,24 @@ TEST_F(FileUtil, SymlinkAtTheOldPredictableTempNameIsNotFollowed) {
 }
 
 // A symlink at the final path is replaced by the new file; its target keeps its bytes.
+// A large input is read in pieces with the cancel flag checked between them: it stops when
+// asked, and otherwise gives every byte.
+TEST_F(FileUtil, ReadingALargeFileStopsWhenCancelled) {
+  std::string text(20u << 20, '\0');
+  for (std::size_t i = 0; i < text.size(); ++i) text[i] = char(i * 2654435761u >> 24);
+  write(dir_ / "big.bin", text);
+  std::atomic<bool> stop{true};
+  Progress progress;
+  progress.cancel = &stop;
+  ReadFileOptions options;
+  options.progress = &progress;
+  EXPECT_THROW(read_file_bytes(dir_ / "big.bin", options), Cancelled);
+  stop = false;
+  const std::vector<std::byte> bytes = read_file_bytes(dir_ / "big.bin", options);
+  ASSERT_EQ(bytes.size(), text.size());
+  EXPECT_EQ(std::memcmp(bytes.data(), text.data(), text.size()), 0);
+}
+
 TEST_F(FileUtil, SymlinkAtTheFinalPathIsReplacedNotWrittenThrough) {
   const fs::path victim = dir_ / "victim.txt";
   write(victim, "precious");

@@ -89,8 +89,10 @@ TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceFie
                              const BakeOptions& options);
 
 std::vector<std::byte> encode_animation(const TreeAnimation& animation);
-TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_view source = "<memory>");
-TreeAnimation read_animation(const std::filesystem::path& path);
+// `progress` is checked (Cancelled) while a large cache is read and its bends allocated.
+TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_view source = "<memory>",
+                               const Progress* progress = nullptr);
+TreeAnimation read_animation(const std::filesystem::path& path, const Progress* progress = nullptr);
 void write_animation(const TreeAnimation& animation, const std::filesystem::path& path);
 
 // Throws FileError "<source>: tree <k>: ..." when tree k of the cache is not `tree`.

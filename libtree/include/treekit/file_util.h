@@ -19,6 +19,8 @@
 #include <string_view>
 #include <vector>
 
+#include "treekit/progress.h"
+
 namespace treekit {
 
 struct ReadFileOptions {
@@ -28,6 +30,9 @@ struct ReadFileOptions {
   // refused with "<path>: <magic_error>".
   std::string_view magic;
   std::string magic_error = "wrong magic number";
+  // Checked between 8 MB pieces of the read (Cancelled): most of the 0.35 s that a 71 MB
+  // animation cache takes is first touching the buffer's pages.
+  const Progress* progress = nullptr;
 };
 
 // Plausible ceilings for the text formats, refused before they are read.
