@@ -19,7 +19,7 @@
 #include <string_view>
 #include <vector>
 
-#include "treekit/progress.h"
+#include "treekit/tree/progress.h"
 
 namespace treekit {
 
