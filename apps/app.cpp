@@ -20,8 +20,9 @@ constexpr std::array<std::string_view, 6> kLightCommands{"grow", "info", "conver
 }  // namespace
 
 void configure_root(CLI::App& app) {
-  app.description("treekit: model, mesh and animate trees as hierarchies of curves.\n"
-                  "Run 'treekit <command> --help' for each command's options and examples.");
+  app.description(
+      "treekit: model, mesh and animate trees as hierarchies of curves.\n"
+      "Run 'treekit <command> --help' for each command's options and examples.");
   app.name("treekit");
   app.require_subcommand(1);
   app.set_version_flag("--version", "treekit 0.1.0");

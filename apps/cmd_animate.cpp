@@ -7,9 +7,9 @@
 #include <vector>
 
 #include "commands.h"
+#include "frame_range.h"
 #include "option_checks.h"
 #include "output_guard.h"
-#include "frame_range.h"
 #include "terminal.h"
 #include "treekit/tree/animation.h"
 #include "treekit/tree/errors.h"

@@ -9,15 +9,15 @@
 #include <vector>
 
 #include "commands.h"
-#include "output_guard.h"
 #include "obj_axes.h"
+#include "output_guard.h"
 #include "terminal.h"
 #include "treekit/fillet/hero_mesh.h"
-#include "treekit/tree/errors.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/skin/skin_bind.h"
 #include "treekit/skin/skin_io.h"
+#include "treekit/tree/errors.h"
 #include "treekit/tree/tree_io.h"
 
 namespace treekit::cli {

@@ -6,8 +6,8 @@
 
 #include "commands.h"
 #include "terminal.h"
-#include "treekit/meshops/mesh_check.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/meshops/mesh_check.h"
 
 namespace treekit::cli {
 

@@ -18,7 +18,9 @@ void add_convert_command(CLI::App& app) {
   cmd->add_option("input", args->input, "Tree file to read (.tree or .tree.json)")->required();
   cmd->add_option("output", args->output, "Tree file to write; the kind follows the extension")->required();
   cmd->add_flag("--quantize", args->quantize, "Store positions and radii as 16-bit integers (binary only)");
-  cmd->footer("Examples:\n  treekit convert tupelo.tree tupelo.tree.json\n  treekit convert tupelo.tree.json small.tree --quantize");
+  cmd->footer(
+      "Examples:\n  treekit convert tupelo.tree tupelo.tree.json\n  treekit convert tupelo.tree.json small.tree "
+      "--quantize");
   cmd->callback([args] {
     refuse_output_over_input("convert", {{"input", args->input}}, {{"output", args->output}});
     const Tree tree = read_tree(args->input);

@@ -13,30 +13,29 @@
 #include <vector>
 
 #include "commands.h"
-#include "option_checks.h"
-#include "output_guard.h"
 #include "frame_range.h"
 #include "obj_axes.h"
+#include "option_checks.h"
+#include "output_guard.h"
 #include "terminal.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/skin/skin_deform.h"
+#include "treekit/skin/skin_gltf.h"
+#include "treekit/skin/skin_io.h"
 #include "treekit/tree/animation.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/forces.h"
 #include "treekit/tree/frame_pattern.h"
-#include "treekit/mesh/leaves.h"
-#include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/pose.h"
 #include "treekit/tree/pose_rig.h"
-#include "treekit/skin/skin_deform.h"
-#include "treekit/skin/skin_gltf.h"
-#include "treekit/skin/skin_io.h"
 #include "treekit/tree/tree_io.h"
 
 namespace treekit::cli {
 namespace {
 
 namespace fs = std::filesystem;
-
 
 // The -o pattern, with the option named in its error.
 FramePattern output_pattern(const std::string& text) {
@@ -63,7 +62,8 @@ void refuse_overwriting_inputs(const std::vector<NamedPath>& inputs, const std::
     std::error_code ec;
     for (const fs::path& seen : {in.path, fs::weakly_canonical(in.path, ec)})
       for (const FramePattern& p : patterns)
-        if (p.matches(seen.filename().string())) outputs.push_back({"-o " + output + " names", folder / seen.filename()});
+        if (p.matches(seen.filename().string()))
+          outputs.push_back({"-o " + output + " names", folder / seen.filename()});
   }
   refuse_output_over_input("deform", inputs, outputs);
 }
@@ -89,8 +89,9 @@ void add_deform_command(CLI::App& app) {
   auto* fps_option = cmd->add_option("--fps", args->fps, "Frames per second (with --forces)")
                          ->check(finite_in(0.0, 1e4, true))
                          ->capture_default_str();
-  cmd->add_flag("--no-leaves", args->no_leaves,
-                "Leave the leaves out (otherwise the tree's leaves on the bark the skin carries; PLY frames have none)");
+  cmd->add_flag(
+      "--no-leaves", args->no_leaves,
+      "Leave the leaves out (otherwise the tree's leaves on the bark the skin carries; PLY frames have none)");
   add_obj_up_write_option(*cmd, args->up);
   cmd->add_option("--cvs-per-joint", args->cvs_per_joint, "GLB: a joint every this many CVs along a branch")
       ->capture_default_str();
@@ -107,11 +108,10 @@ void add_deform_command(CLI::App& app) {
   cmd->callback([args] {
     if (args->forces.empty() == args->anim.empty())
       throw InvalidParameter("deform: give either --forces FILE with --frames A-B, or --anim FILE");
-    if (!args->forces.empty() && args->frames.empty())
-      throw InvalidParameter("deform: --forces needs --frames A-B");
+    if (!args->forces.empty() && args->frames.empty()) throw InvalidParameter("deform: --forces needs --frames A-B");
     if (!(args->fps > 0.0)) throw InvalidParameter("deform: --fps must be positive");
-    refuse_overwriting_inputs({{"skin", args->skin}, {"tree", args->tree}, {"--forces", args->forces}, {"--anim", args->anim}},
-                              args->output);
+    refuse_overwriting_inputs(
+        {{"skin", args->skin}, {"tree", args->tree}, {"--forces", args->forces}, {"--anim", args->anim}}, args->output);
     const MeshFormat format = mesh_format(args->output);
 
     // Made first: reading a 600-frame cache of a large tree takes 0.6 s, and Ctrl-C must stop it.
@@ -166,7 +166,8 @@ void add_deform_command(CLI::App& app) {
     std::string leaf_note = std::to_string(leaf_count) + " leaves";
     if (!args->no_leaves && !ply && leaf_count < tree.leaves.size())
       leaf_note += " (of " + std::to_string(tree.leaves.size()) + "; the rest sit on branches the skin does not carry)";
-    if (ply && !args->no_leaves && !tree.leaves.empty()) leaf_note += " (PLY cannot mark leaves: write .obj or .glb for them)";
+    if (ply && !args->no_leaves && !tree.leaves.empty())
+      leaf_note += " (PLY cannot mark leaves: write .obj or .glb for them)";
     LeafPrototypeOptions leaf_options;
     leaf_options.aspect = tree.style.leaf_aspect;
     const Mesh leaf = leaves ? make_leaf_prototype(tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade
@@ -200,8 +201,10 @@ void add_deform_command(CLI::App& app) {
 
     const FramePattern pattern = output_pattern(fs::path(args->output).filename().string());
     if (!pattern.has_field && frames.size() > 1)
-      throw InvalidParameter("deform: -o " + args->output + ": several frames need a frame field in the name (e.g. %04d)");
-    const fs::path folder = fs::path(args->output).parent_path().empty() ? fs::path(".") : fs::path(args->output).parent_path();
+      throw InvalidParameter("deform: -o " + args->output +
+                             ": several frames need a frame field in the name (e.g. %04d)");
+    const fs::path folder =
+        fs::path(args->output).parent_path().empty() ? fs::path(".") : fs::path(args->output).parent_path();
     if (format == MeshFormat::Obj)
       for (std::int32_t f : frames) refuse_foreign_materials("deform", folder / pattern.name(f));
     // Every frame is staged in a hidden folder (mkdtemp) beside them and all are renamed

@@ -8,14 +8,14 @@
 #include <vector>
 
 #include "commands.h"
-#include "output_guard.h"
 #include "obj_axes.h"
+#include "output_guard.h"
 #include "terminal.h"
-#include "treekit/tree/errors.h"
-#include "treekit/tree/file_util.h"
 #include "treekit/fillet/hero_mesh.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
 #include "treekit/tree/tree_io.h"
 
 namespace treekit::cli {
@@ -125,13 +125,16 @@ void add_fillet_command(CLI::App& app) {
     if (!args->vdb.empty()) write_level_set(hero.field, args->vdb);
     files.commit();
     bar.finish();
-    const std::size_t leaves_written = scene.leaf_instances.empty() && scene.merged_leaves.empty()
-                                           ? 0
-                                           : (scene.leaf_instances.empty() ? tree.leaves.size() : scene.leaf_instances.size());
+    const std::size_t leaves_written =
+        scene.leaf_instances.empty() && scene.merged_leaves.empty()
+            ? 0
+            : (scene.leaf_instances.empty() ? tree.leaves.size() : scene.leaf_instances.size());
     std::string leaves = " · " + std::to_string(leaves_written) + " leaves";
-    if (ply_drops_leaves && !tree.leaves.empty()) leaves += " (PLY cannot mark leaves: write .obj or .glb for them)";
+    if (ply_drops_leaves && !tree.leaves.empty())
+      leaves += " (PLY cannot mark leaves: write .obj or .glb for them)";
     else if (leaves_written)
-      leaves += scene.leaf_instances.empty() || mesh_format(args->output) != MeshFormat::Glb ? " (merged)" : " (instanced)";
+      leaves +=
+          scene.leaf_instances.empty() || mesh_format(args->output) != MeshFormat::Glb ? " (merged)" : " (instanced)";
     std::printf("%s: %s%s\n", args->output.c_str(), summary_line(hero.summary).c_str(), leaves.c_str());
   });
 }

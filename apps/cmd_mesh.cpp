@@ -6,17 +6,17 @@
 #include <string>
 
 #include "commands.h"
+#include "obj_axes.h"
 #include "option_checks.h"
 #include "output_guard.h"
-#include "obj_axes.h"
 #include "terminal.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/mesh/tubes.h"
+#include "treekit/meshops/tube_check.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
-#include "treekit/mesh/leaves.h"
-#include "treekit/meshops/tube_check.h"
-#include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/tree_io.h"
-#include "treekit/mesh/tubes.h"
 
 namespace treekit::cli {
 namespace {
@@ -43,7 +43,8 @@ void run_mesh(const MeshArgs& args) {
   const MeshFormat format = mesh_format(args.output);
   const bool ply_drops_leaves = format == MeshFormat::Ply && args.leaves != "none";
   if (ply_drops_leaves && args.leaves_given)
-    throw InvalidParameter("mesh: " + args.output + ": PLY cannot mark leaves apart from bark (write .obj or .glb, or --leaves none)");
+    throw InvalidParameter("mesh: " + args.output +
+                           ": PLY cannot mark leaves apart from bark (write .obj or .glb, or --leaves none)");
   const Tree tree = read_tree(args.input);
   ProgressBar bar;
 
@@ -57,7 +58,8 @@ void run_mesh(const MeshArgs& args) {
 
   // Nothing is written unless every tube piece is proven a closed, outward-oriented
   // 2-manifold free of self-intersections.
-  const TubeCheckResult proof = check_tubes(tree, tubes, {.search_every_piece = args.verify, .progress = bar.progress()});
+  const TubeCheckResult proof =
+      check_tubes(tree, tubes, {.search_every_piece = args.verify, .progress = bar.progress()});
   if (!proof.passed)
     throw InvalidTree(args.input + ": the tube of " + proof.piece + " is not a valid closed mesh (" + proof.problem +
                       "); nothing written");
@@ -67,7 +69,8 @@ void run_mesh(const MeshArgs& args) {
   scene.bark_uv_poles = tubes.poles;
   // Each tube vertex is carried by its own branch when the mesh is bound (PLY keeps this).
   scene.bark_holders.branch.reserve(tubes.vertex_branch.size());
-  for (std::uint32_t b : tubes.vertex_branch) scene.bark_holders.branch.push_back(static_cast<std::int32_t>(tree.branches[b].id));
+  for (std::uint32_t b : tubes.vertex_branch)
+    scene.bark_holders.branch.push_back(static_cast<std::int32_t>(tree.branches[b].id));
   scene.bark_color = tree.style.bark_color;
   scene.leaf_color = tree.style.leaf_color;
   std::size_t leaf_count = 0;
@@ -120,18 +123,23 @@ void add_mesh_command(CLI::App& app) {
       ->check(CLI::IsMember({"instanced", "merged", "none"}))
       ->default_str("instanced")
       ->each([args](const std::string&) { args->leaves_given = true; });
-  cmd->add_option("--leaf-shape", args->leaf_shape, "Leaf prototype: quad, blade, or an OBJ/PLY file (default: the tree's style)");
+  cmd->add_option("--leaf-shape", args->leaf_shape,
+                  "Leaf prototype: quad, blade, or an OBJ/PLY file (default: the tree's style)");
   cmd->add_option("--max-level", args->max_level, "Leave out branches above this level (-1: all)")->default_str("-1");
   cmd->add_option("--tolerance", args->tolerance, "Largest distance from the mesh to the ideal tube, metres")
       ->check(finite_in(1e-4, 1e3))
       ->default_str(std::to_string(args->tolerance));
-  cmd->add_option("--junctions", args->junctions, "Stitch branches that continue one another, or overlap separate tubes")
+  cmd->add_option("--junctions", args->junctions,
+                  "Stitch branches that continue one another, or overlap separate tubes")
       ->check(CLI::IsMember({"overlap", "stitch"}))
       ->default_str("stitch");
-  cmd->add_option("--tip", args->tip, "Tip caps: rounded or flat")->check(CLI::IsMember({"rounded", "flat"}))->default_str("rounded");
+  cmd->add_option("--tip", args->tip, "Tip caps: rounded or flat")
+      ->check(CLI::IsMember({"rounded", "flat"}))
+      ->default_str("rounded");
   add_obj_up_write_option(*cmd, args->up);
-  cmd->add_flag("--verify", args->verify,
-                "Test every tube for self-intersections before writing, not only those whose axis turns by more than 90 degrees");
+  cmd->add_flag(
+      "--verify", args->verify,
+      "Test every tube for self-intersections before writing, not only those whose axis turns by more than 90 degrees");
   cmd->footer(
       "Examples:\n"
       "  treekit mesh tupelo.tree -o tupelo.glb\n"

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
-#include <utility>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "commands.h"
@@ -34,7 +34,8 @@ std::filesystem::path instance_tree_path(const std::filesystem::path& forest_out
 void refuse_overwriting_inputs(const std::string& input, std::vector<NamedPath> inputs, const std::string& output) {
   std::vector<NamedPath> members = forest_members(input);
   std::vector<NamedPath> outputs{{"-o", output}};
-  for (std::size_t i = 0; i < members.size(); ++i) outputs.push_back({"posed tree of -o", instance_tree_path(output, i)});
+  for (std::size_t i = 0; i < members.size(); ++i)
+    outputs.push_back({"posed tree of -o", instance_tree_path(output, i)});
   inputs.push_back({"input", input});
   for (NamedPath& member : members) inputs.push_back(std::move(member));
   refuse_output_over_input("pose", inputs, outputs);
@@ -54,7 +55,8 @@ void add_pose_command(CLI::App& app) {
       "pose", "Pose a tree (or a forest) in a force field at a time, or at a frame of an animation cache");
   cmd->add_option("input", args->input, "Tree (.tree, .tree.json) or forest (.forest.json) to pose")->required();
   auto* forces = cmd->add_option("--forces", args->forces, "Force-field description (JSON, see docs/forces.md)");
-  auto* time = cmd->add_option("--time", args->time, "Time in seconds")->check(finite_in(-1e9, 1e9))->capture_default_str();
+  auto* time =
+      cmd->add_option("--time", args->time, "Time in seconds")->check(finite_in(-1e9, 1e9))->capture_default_str();
   auto* anim = cmd->add_option("--anim", args->anim, "Animation cache (.treeanim) made by 'treekit animate'");
   auto* frame = cmd->add_option("--frame", args->frame, "Frame of the animation cache");
   auto* no_acc = cmd->add_flag("--no-accumulate", args->no_accumulate,
@@ -93,8 +95,8 @@ void add_pose_command(CLI::App& app) {
       const TreeAnimation animation = read_animation(args->anim, bar.progress());
       const std::size_t n = forest.forest.instances.size();
       if (animation.trees.size() != n)
-        throw FileError(args->anim + ": animates " + std::to_string(animation.trees.size()) + " trees, " +
-                        args->input + " has " + std::to_string(n));
+        throw FileError(args->anim + ": animates " + std::to_string(animation.trees.size()) + " trees, " + args->input +
+                        " has " + std::to_string(n));
       std::vector<std::span<const glm::vec3>> bends(n);
       for (std::size_t i = 0; i < n; ++i) {
         check_animation_matches(animation, i, forest.trees[forest.instance_tree[i]], args->anim);

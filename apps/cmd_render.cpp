@@ -19,15 +19,15 @@
 #include "option_checks.h"
 #include "output_guard.h"
 #include "terminal.h"
-#include "treekit/tree/budget.h"
 #include "treekit/render/camera.h"
-#include "treekit/tree/errors.h"
-#include "treekit/tree/frame_pattern.h"
-#include "treekit/tree/file_util.h"
-#include "treekit/tree/forces.h"
 #include "treekit/render/image.h"
 #include "treekit/render/render.h"
 #include "treekit/render/render_input.h"
+#include "treekit/tree/budget.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
+#include "treekit/tree/forces.h"
+#include "treekit/tree/frame_pattern.h"
 
 namespace treekit::cli {
 namespace {
@@ -117,8 +117,7 @@ void check_writable(const std::filesystem::path& output) {
   std::error_code ec;
   if (!std::filesystem::is_directory(folder, ec))
     throw FileError(output.string() + ": cannot write: folder '" + folder.string() + "' does not exist");
-  if (::access(folder.c_str(), W_OK) != 0)
-    throw FileError(output.string() + ": cannot write: " + std::strerror(errno));
+  if (::access(folder.c_str(), W_OK) != 0) throw FileError(output.string() + ": cannot write: " + std::strerror(errno));
   if (std::filesystem::is_directory(output, ec)) throw FileError(output.string() + ": is a folder");
 }
 
@@ -128,7 +127,8 @@ void refuse_overwriting_inputs(const Args& a) {
   for (NamedPath& member : forest_members(a.input)) inputs.push_back(std::move(member));
   std::vector<NamedPath> outputs;
   if (a.turntable > 0)
-    for (int i = 0; i < a.turntable; ++i) outputs.push_back({"-o (frame " + std::to_string(i) + ")", frame_path(a.output, i)});
+    for (int i = 0; i < a.turntable; ++i)
+      outputs.push_back({"-o (frame " + std::to_string(i) + ")", frame_path(a.output, i)});
   else
     outputs.push_back({"-o", a.output});
   refuse_output_over_input("render", inputs, outputs);
@@ -152,8 +152,8 @@ Progress frame_progress(const Progress* bar, int frame, int frames, const std::s
   Progress p;
   p.cancel = bar->cancel;
   p.report = [bar, frame, frames, what](std::string_view stage, double fraction) {
-    const std::string label = frames > 1 ? what + " " + std::to_string(frame + 1) + "/" + std::to_string(frames)
-                                         : std::string(stage);
+    const std::string label =
+        frames > 1 ? what + " " + std::to_string(frame + 1) + "/" + std::to_string(frames) : std::string(stage);
     report_progress(bar, label, fraction);
   };
   return p;
@@ -161,8 +161,10 @@ Progress frame_progress(const Progress* bar, int frame, int frames, const std::s
 
 void run(const Args& a) {
   const ImageSize size = parse_size(a.size);
-  if (a.samples < 1 || a.samples > 4096) throw InvalidParameter("--samples " + std::to_string(a.samples) + ": must be 1 .. 4096");
-  if (a.turntable < 0 || a.turntable > 3600) throw InvalidParameter("--turntable " + std::to_string(a.turntable) + ": must be 1 .. 3600");
+  if (a.samples < 1 || a.samples > 4096)
+    throw InvalidParameter("--samples " + std::to_string(a.samples) + ": must be 1 .. 4096");
+  if (a.turntable < 0 || a.turntable > 3600)
+    throw InvalidParameter("--turntable " + std::to_string(a.turntable) + ": must be 1 .. 3600");
   const bool filmstrip = !a.filmstrip.empty();
   if (filmstrip && a.turntable > 0) throw InvalidParameter("--filmstrip and --turntable cannot be combined");
   if (filmstrip && a.forces.empty()) throw InvalidParameter("--filmstrip needs --forces F.json (the wind to film)");
@@ -276,7 +278,8 @@ void add_render_command(CLI::App& app) {
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("render", "Ray-trace a preview picture of a tree, mesh or forest (PNG)");
   cmd->add_option("input", args->input, "A .tree/.tree.json, an .obj/.ply mesh or a .forest.json")->required();
-  cmd->add_option("-o,--output", args->output, "Output PNG (turntables: a name with %04d, or _NNNN is added)")->required();
+  cmd->add_option("-o,--output", args->output, "Output PNG (turntables: a name with %04d, or _NNNN is added)")
+      ->required();
   cmd->add_option("--size", args->size, "Image size WIDTHxHEIGHT (per frame for filmstrips)")->capture_default_str();
   cmd->add_option("--samples", args->samples, "Camera rays per pixel (anti-aliasing and noise)")
       ->check(integer_in(1, 4096))

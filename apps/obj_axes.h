@@ -21,7 +21,8 @@ inline CLI::Option* add_obj_up_write_option(CLI::App& cmd, ObjUp& up) {
 // Readers: auto (treekit's own Z-up OBJ files as they are, any other OBJ as Y up), y or z.
 inline CLI::Option* add_obj_up_read_option(CLI::App& cmd, ObjUp& up) {
   static const std::map<std::string, ObjUp> names{{"auto", ObjUp::Auto}, {"y", ObjUp::Y}, {"z", ObjUp::Z}};
-  return cmd.add_option("--up", up, "Axes of an OBJ input: auto (treekit's Z-up files as they are, others Y up), y or z")
+  return cmd
+      .add_option("--up", up, "Axes of an OBJ input: auto (treekit's Z-up files as they are, others Y up), y or z")
       ->transform(CLI::CheckedTransformer(names, CLI::ignore_case))
       ->default_str("auto");
 }

@@ -33,8 +33,7 @@ inline CLI::Validator finite_in(double lo, double hi, bool open_low = false) {
         const auto [stop, ec] = std::from_chars(begin, end, v);
         if (ec != std::errc() || stop != end || begin == end || !std::isfinite(v))
           return "'" + printable(input, 40) + "' is not a finite number";
-        if (v < lo || v > hi || (open_low && v == lo))
-          return "'" + printable(input, 40) + "' is outside " + range;
+        if (v < lo || v > hi || (open_low && v == lo)) return "'" + printable(input, 40) + "' is outside " + range;
         return {};
       },
       "in " + range);

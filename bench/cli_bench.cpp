@@ -61,8 +61,10 @@ const std::string& tupelo() {
 
 void command(benchmark::State& state, std::vector<std::string> args) {
   for (std::string& a : args)
-    if (a == "TREE") a = tupelo();
-    else if (a.rfind("OUT", 0) == 0) a = in_work(a.substr(3));
+    if (a == "TREE")
+      a = tupelo();
+    else if (a.rfind("OUT", 0) == 0)
+      a = in_work(a.substr(3));
   for (auto _ : state)
     if (!run(args)) {
       state.SkipWithError("the command failed");
@@ -87,7 +89,9 @@ BENCHMARK_CAPTURE(command, convert_to_json, {"convert", "TREE", "OUTtupelo.tree.
 BENCHMARK_CAPTURE(command, mesh_ply_no_leaves, {"mesh", "TREE", "--leaves", "none", "-o", "OUTtupelo.ply"});
 BENCHMARK_CAPTURE(command, mesh_glb_instanced_leaves, {"mesh", "TREE", "-o", "OUTtupelo.glb"});
 BENCHMARK_CAPTURE(command, check_tubes_ply, {"check", "OUTtupelo.ply"});
-BENCHMARK_CAPTURE(command, pose_breeze, {"pose", "TREE", "--forces", TREEKIT_DATA "/forces/breeze.json", "--time", "1", "-o", "OUTposed.tree"});
+BENCHMARK_CAPTURE(command, pose_breeze,
+                  {"pose", "TREE", "--forces", TREEKIT_DATA "/forces/breeze.json", "--time", "1", "-o",
+                   "OUTposed.tree"});
 
 }  // namespace
 

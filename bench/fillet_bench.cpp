@@ -23,10 +23,10 @@
 #include <openvdb/tools/VolumeToMesh.h>
 
 #include "treekit/fillet/hero_mesh.h"
+#include "treekit/mesh/tubes.h"
 #include "treekit/meshops/mesh_check.h"
 #include "treekit/meshops/mesh_repair.h"
 #include "treekit/tree/species_params.h"
-#include "treekit/mesh/tubes.h"
 #include "treekit/tree/weber_penn.h"
 
 namespace {
@@ -72,7 +72,8 @@ void hero_mesh(benchmark::State& state) {
   state.counters["faces"] = double(s.faces_before);
   state.counters["twig_faces"] = double(s.twig_faces);
   // Every twig piece closed (those continuing a voxelized branch are capped in the hero).
-  state.counters["twigs_passed"] = treekit::check_mesh(hero.twigs, {.check_self_intersections = false}).passed() ? 1 : 0;
+  state.counters["twigs_passed"] =
+      treekit::check_mesh(hero.twigs, {.check_self_intersections = false}).passed() ? 1 : 0;
   const treekit::MeshCheckReport check = treekit::check_mesh(hero.hero);
   state.counters["hero_passed"] = check.passed() ? 1 : 0;
   state.counters["hero_components"] = double(check.components.size());

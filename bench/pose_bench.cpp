@@ -10,10 +10,10 @@
 #include <vector>
 
 #include <benchmark/benchmark.h>
-#include <glm/geometric.hpp>
-#include <glm/gtx/quaternion.hpp>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
+#include <glm/geometric.hpp>
+#include <glm/gtx/quaternion.hpp>
 
 #include "treekit/tree/bend.h"
 #include "treekit/tree/curve.h"
@@ -49,7 +49,8 @@ void tree_counters(benchmark::State& state, std::size_t cvs_per_iteration) {
   const double cvs = double(cvs_per_iteration) * double(state.iterations());
   state.counters["cvs"] = double(total_cvs(tupelo()));
   state.counters["branches"] = double(tupelo().branches.size());
-  state.counters["ns_per_cv"] = benchmark::Counter(cvs * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["ns_per_cv"] =
+      benchmark::Counter(cvs * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
 // The rigged, allocation-free loop: bends given, one thread.
@@ -93,8 +94,8 @@ const Tree& long_branched_tree() {
       limb.parent = 0;
       limb.parent_u = u;
       limb.level = 1;
-      limb.cvs = line(evaluate_position(make_curve(trunk.cvs), u), glm::normalize(glm::vec3(std::cos(a), std::sin(a), 0.5f)),
-                      4.0f, 48, 0.08f);
+      limb.cvs = line(evaluate_position(make_curve(trunk.cvs), u),
+                      glm::normalize(glm::vec3(std::cos(a), std::sin(a), 0.5f)), 4.0f, 48, 0.08f);
       t.branches.push_back(limb);
       const std::uint32_t li = limb.id;
       for (int k = 0; k < 8; ++k) {
@@ -130,7 +131,8 @@ void BM_PoseRigLongBranchesSingleThread(benchmark::State& state) {
   const double cvs = double(rig.rest_cvs.size()) * double(state.iterations());
   state.counters["cvs"] = double(rig.rest_cvs.size());
   state.counters["branches"] = double(rig.branches.size());
-  state.counters["ns_per_cv"] = benchmark::Counter(cvs * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["ns_per_cv"] =
+      benchmark::Counter(cvs * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_PoseRigLongBranchesSingleThread)->Unit(benchmark::kMicrosecond);
 
@@ -148,9 +150,8 @@ void BM_SampleBendsSingleThread(benchmark::State& state) {
     benchmark::DoNotOptimize(bends.data());
   }
   tree_counters(state, rig.rest_cvs.size());
-  state.counters["ns_per_branch"] =
-      benchmark::Counter(double(rig.branches.size()) * double(state.iterations()) * 1e-9,
-                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["ns_per_branch"] = benchmark::Counter(double(rig.branches.size()) * double(state.iterations()) * 1e-9,
+                                                       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_SampleBendsSingleThread)->Unit(benchmark::kMicrosecond);
 

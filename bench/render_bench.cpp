@@ -6,8 +6,8 @@
 #include "treekit/render/camera.h"
 #include "treekit/render/render.h"
 #include "treekit/render/render_input.h"
-#include "treekit/tree/species_params.h"
 #include "treekit/render/tree_scene.h"
+#include "treekit/tree/species_params.h"
 #include "treekit/tree/weber_penn.h"
 
 namespace {
@@ -48,8 +48,9 @@ void BM_TupeloRender1024(benchmark::State& state) {
   state.counters["triangles"] = double(triangle_count(scene.scene()));
   state.counters["leaves"] = double(instance_count(scene.scene()));
   for (auto _ : state) benchmark::DoNotOptimize(render(scene, shot.camera, shot.render));
-  state.counters["Mpixel_samples_per_s"] = benchmark::Counter(
-      double(shot.render.width) * shot.render.height * shot.render.samples * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["Mpixel_samples_per_s"] =
+      benchmark::Counter(double(shot.render.width) * shot.render.height * shot.render.samples * 1e-6,
+                         benchmark::Counter::kIsIterationInvariantRate);
 }
 
 // Tree in memory to PNG bytes: meshing, BVH, ray tracing, encoding.

@@ -15,11 +15,11 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
-#include "treekit/tree/pose.h"
-#include "treekit/tree/pose_rig.h"
+#include "treekit/mesh/tubes.h"
 #include "treekit/skin/skin_bind.h"
 #include "treekit/skin/skin_deform.h"
-#include "treekit/mesh/tubes.h"
+#include "treekit/tree/pose.h"
+#include "treekit/tree/pose_rig.h"
 
 namespace {
 
@@ -102,7 +102,8 @@ const Fixture& fixture() {
 }
 
 std::size_t bytes_read(const Fixture& f) {
-  return f.rig.groups.size() * sizeof(SkinRig::VertexGroup) + f.rig.extra_influences.size() * sizeof(SkinRig::Influence);
+  return f.rig.groups.size() * sizeof(SkinRig::VertexGroup) +
+         f.rig.extra_influences.size() * sizeof(SkinRig::Influence);
 }
 std::size_t bytes_written(const Fixture& f) { return f.rig.vertex_count * 2 * sizeof(glm::vec3); }
 
@@ -118,8 +119,7 @@ void deform_benchmark(benchmark::State& state, const SkinDeformOptions& options)
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * f.rig.vertex_count));
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * (bytes_read(f) + bytes_written(f))));
   state.counters["vertices"] = double(f.rig.vertex_count);
-  state.counters["influences_per_vertex"] =
-      1.0 + double(f.rig.extra_influences.size()) / double(f.rig.vertex_count);
+  state.counters["influences_per_vertex"] = 1.0 + double(f.rig.extra_influences.size()) / double(f.rig.vertex_count);
   state.counters["bytes_per_vertex"] = double(bytes_read(f) + bytes_written(f)) / double(f.rig.vertex_count);
 }
 

@@ -2,18 +2,18 @@
 // with leaves to GLB (tree read, tubes, topology check, leaf instances, GLB encoded and
 // written). Run with --benchmark_format=json.
 
+#include <unistd.h>
 #include <filesystem>
 #include <string>
-#include <unistd.h>
 
 #include <benchmark/benchmark.h>
 
 #include "treekit/mesh/leaves.h"
-#include "treekit/meshops/mesh_check.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/mesh/tubes.h"
+#include "treekit/meshops/mesh_check.h"
 #include "treekit/tree/species_params.h"
 #include "treekit/tree/tree_io.h"
-#include "treekit/mesh/tubes.h"
 #include "treekit/tree/weber_penn.h"
 
 namespace {
@@ -26,7 +26,8 @@ const treekit::Tree& tupelo() {
 }
 
 void BM_Tubes(benchmark::State& state, const std::string& species) {
-  const treekit::Tree tree = species == "black_tupelo" ? tupelo() : treekit::grow_tree(treekit::bundled_species_params(species), {.seed = 7});
+  const treekit::Tree tree =
+      species == "black_tupelo" ? tupelo() : treekit::grow_tree(treekit::bundled_species_params(species), {.seed = 7});
   treekit::TubeOptions options;
   options.tolerance = static_cast<float>(state.range(0)) * 1e-3f;
   std::size_t triangles = 0;
@@ -48,8 +49,8 @@ void BM_Check(benchmark::State& state) {
     const treekit::MeshCheckReport report = treekit::check_mesh(tubes.mesh, options);
     benchmark::DoNotOptimize(report.components.data());
   }
-  state.counters["triangles_per_second"] = benchmark::Counter(
-      static_cast<double>(tubes.mesh.triangles.size()), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["triangles_per_second"] = benchmark::Counter(static_cast<double>(tubes.mesh.triangles.size()),
+                                                              benchmark::Counter::kIsIterationInvariantRate);
 }
 
 // What `treekit mesh tupelo.tree -o tupelo.glb` does, from the file on disk to the file on disk.
@@ -87,8 +88,15 @@ void BM_MeshTupeloToGlb(benchmark::State& state) {
   fs::remove_all(dir);
 }
 
-BENCHMARK_CAPTURE(BM_Tubes, black_tupelo, std::string("black_tupelo"))->Arg(2)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_Tubes, weeping_willow, std::string("weeping_willow"))->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Tubes, black_tupelo, std::string("black_tupelo"))
+    ->Arg(2)
+    ->Arg(5)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Tubes, weeping_willow, std::string("weeping_willow"))
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_Check)->ArgName("intersections")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_MeshTupeloToGlb)->ArgName("verify_all")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 

@@ -5,8 +5,8 @@
 
 #include "mesh_invariants.h"
 #include "temp_input.h"
-#include "treekit/tree/errors.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/tree/errors.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static TempInput file(".ply");

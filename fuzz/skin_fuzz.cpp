@@ -8,9 +8,9 @@
 
 #include "mesh_invariants.h"
 #include "temp_input.h"
+#include "treekit/skin/skin_io.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
-#include "treekit/skin/skin_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static TempInput file(".skin");
@@ -18,8 +18,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   // Repair the checksum for half of the inputs so the payload parsing is reached.
   constexpr std::size_t header = 56, crc_at = 48;
   if (size >= header && (data[size - 1] & 1u)) {
-    const std::uint32_t crc =
-        treekit::crc32(std::as_bytes(std::span(bytes).subspan(header)));
+    const std::uint32_t crc = treekit::crc32(std::as_bytes(std::span(bytes).subspan(header)));
     std::memcpy(bytes.data() + crc_at, &crc, 4);
   }
   std::optional<treekit::SkinBinding> skin;

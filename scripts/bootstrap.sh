@@ -16,6 +16,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   pybind11-dev python3-dev python3-numpy python3-pytest   # the Python module and its tests
   strace                            # the reads_inside tests: no test reads outside the tree
+  clang-format                      # the style test (scripts/format.sh --check)
 )
 
 # Node and npm run the Khronos glTF validator in the tests. They may come from another

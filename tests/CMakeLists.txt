@@ -156,3 +156,9 @@ endforeach()
 add_test(NAME layers.readme_table_matches_the_folders
   COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/layers/check_readme_layout.sh" "${PROJECT_SOURCE_DIR}")
 set_tests_properties(layers.readme_table_matches_the_folders PROPERTIES SKIP_RETURN_CODE 77)
+
+# Every C++ file is laid out by .clang-format (scripts/format.sh formats them).
+find_program(TREEKIT_CLANG_FORMAT clang-format)
+if(TREEKIT_CLANG_FORMAT)
+  add_test(NAME style.clang_format COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/format.sh" --check)
+endif()

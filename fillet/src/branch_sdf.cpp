@@ -7,15 +7,15 @@
 #include <limits>
 #include <string>
 
-#include <glm/geometric.hpp>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 #include <unistd.h>
+#include <glm/geometric.hpp>
 
+#include "treekit/fillet/fillet.h"
 #include "treekit/tree/budget.h"
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
-#include "treekit/fillet/fillet.h"
 
 namespace treekit {
 namespace {
@@ -148,7 +148,8 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
   const ShapePiece& first = u.pieces[shape.first_piece];
   const glm::vec3 base = first.a;
   float parent_radius = 0.0f;
-  if (parent_shape >= 0) parent_radius = std::max(0.0f, -shape_distance(u, static_cast<std::uint32_t>(parent_shape), base));
+  if (parent_shape >= 0)
+    parent_radius = std::max(0.0f, -shape_distance(u, static_cast<std::uint32_t>(parent_shape), base));
   const float own_radius = first.ra;
   // Arc length from the base within which contacts belong to the junction.
   const float junction = 2.0f * parent_radius + 3.0f * own_radius + 2.0f * voxel;
@@ -159,7 +160,8 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
     lo = glm::min(lo, glm::min(p.a, p.b) - r);
     hi = glm::max(hi, glm::max(p.a, p.b) + r);
   }
-  const std::int32_t grandparent = parent_shape >= 0 ? u.shapes[static_cast<std::size_t>(parent_shape)].parent_shape : -1;
+  const std::int32_t grandparent =
+      parent_shape >= 0 ? u.shapes[static_cast<std::size_t>(parent_shape)].parent_shape : -1;
   for (std::uint32_t o = 0; o < u.shapes.size(); ++o) {
     const BranchShape& other = u.shapes[o];
     // Siblings count only when they share the attachment point (clones of a split).
@@ -170,7 +172,8 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
       throw_if_cancelled(progress);  // every piece pair of the two shapes: long at fine voxels
       const ShapePiece& q = u.pieces[other.first_piece + j];
       const float rq = std::max(q.ra, q.rb) * (1.0f + other.lobe_depth);
-      if (glm::any(glm::lessThan(glm::max(q.a, q.b) + rq, lo)) || glm::any(glm::greaterThan(glm::min(q.a, q.b) - rq, hi)))
+      if (glm::any(glm::lessThan(glm::max(q.a, q.b) + rq, lo)) ||
+          glm::any(glm::greaterThan(glm::min(q.a, q.b) - rq, hi)))
         continue;
       float along = 0.0f;
       for (std::uint32_t i = 0; i < shape.piece_count; ++i) {
@@ -317,7 +320,8 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
       piece.ua = frames[i].u;
       piece.ub = frames[i + 1].u;
       piece.branch = bi;
-      const float slant = std::sqrt(glm::dot(piece.b - piece.a, piece.b - piece.a) + (piece.ra - piece.rb) * (piece.ra - piece.rb));
+      const float slant =
+          std::sqrt(glm::dot(piece.b - piece.a, piece.b - piece.a) + (piece.ra - piece.rb) * (piece.ra - piece.rb));
       result.lateral_area += double(kPi) * double(piece.ra + piece.rb) * double(slant);
       result.pieces.push_back(piece);
     }
@@ -329,8 +333,8 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
       ++result.stub_branches;
       continue;
     }
-    if (options.avoid_crossings && crosses_other_shapes(result, shape, parent_shape, voxel, options.min_gap_voxels * voxel,
-                                                     options.progress)) {
+    if (options.avoid_crossings &&
+        crosses_other_shapes(result, shape, parent_shape, voxel, options.min_gap_voxels * voxel, options.progress)) {
       // Its union with what is already there would close a loop (a handle): a tube instead.
       result.pieces.resize(pieces_before);
       ++result.crossing_branches;
@@ -373,7 +377,8 @@ std::uint64_t estimate_band_voxels(const Tree& tree, const BranchUnionOptions& o
     const Branch& branch = tree.branches[bi];
     if (branch.cvs.size() < 2 || branch.cvs.front().radius < r_min) continue;
     if (const std::int32_t parent = topology.parent_index[bi];
-        parent >= 0 && !(cut[static_cast<std::size_t>(parent)] >= 0.0f && branch.parent_u <= cut[static_cast<std::size_t>(parent)]))
+        parent >= 0 &&
+        !(cut[static_cast<std::size_t>(parent)] >= 0.0f && branch.parent_u <= cut[static_cast<std::size_t>(parent)]))
       continue;
     const BranchCurve curve = make_curve(branch.cvs);
     const float cut_u = cut[bi] = cut_parameter(curve, r_min);
@@ -383,7 +388,8 @@ std::uint64_t estimate_band_voxels(const Tree& tree, const BranchUnionOptions& o
     for (std::size_t s = 0; s + 1 < curve.knots.size() && curve.knots[s] < cut_u; ++s) {
       const float u0 = curve.knots[s], u1 = std::min(curve.knots[s + 1], cut_u);
       const auto radius = [&](float u) {
-        return curve.radii[s] + (u - curve.knots[s]) / (curve.knots[s + 1] - curve.knots[s]) * (curve.radii[s + 1] - curve.radii[s]);
+        return curve.radii[s] +
+               (u - curve.knots[s]) / (curve.knots[s + 1] - curve.knots[s]) * (curve.radii[s + 1] - curve.radii[s]);
       };
       glm::vec3 pa = evaluate_position(curve, u0);
       float ra = radius(u0);
@@ -470,7 +476,8 @@ BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<Juncti
             const glm::ivec3 brick(x, y, z);
             const float d = round_cone_distance(brick_centre(brick, voxel), piece.a, piece.b, piece.ra, piece.rb);
             if (d > margin) continue;
-            out.push_back({brick_key(brick), static_cast<std::uint32_t>(pi), d < -margin ? RefKind::Interior : RefKind::Piece});
+            out.push_back(
+                {brick_key(brick), static_cast<std::uint32_t>(pi), d < -margin ? RefKind::Interior : RefKind::Piece});
           }
     }
   });
@@ -510,9 +517,12 @@ BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<Juncti
       index.offsets.push_back(static_cast<std::uint32_t>(index.entries.size()));
       index.interior.push_back(0);
     }
-    if (refs[i].kind == RefKind::Interior) index.interior.back() = 1;
-    else if (refs[i].kind == RefKind::Piece) index.entries.push_back(refs[i].index);
-    else index.entries.push_back(BrickIndex::kFilletEntry | refs[i].index);
+    if (refs[i].kind == RefKind::Interior)
+      index.interior.back() = 1;
+    else if (refs[i].kind == RefKind::Piece)
+      index.entries.push_back(refs[i].index);
+    else
+      index.entries.push_back(BrickIndex::kFilletEntry | refs[i].index);
   }
   index.offsets.push_back(static_cast<std::uint32_t>(index.entries.size()));
   return index;
@@ -529,7 +539,8 @@ float brick_distance(const BranchUnion& shapes, const std::vector<JunctionFillet
       d = std::min(d, fillet_distance(shapes, fillets[entry & ~BrickIndex::kFilletEntry], p));
     } else {
       const ShapePiece& piece = shapes.pieces[entry];
-      d = std::min(d, piece_distance(piece, shapes.shapes[static_cast<std::size_t>(shapes.shape_of_branch[piece.branch])], p));
+      d = std::min(
+          d, piece_distance(piece, shapes.shapes[static_cast<std::size_t>(shapes.shape_of_branch[piece.branch])], p));
     }
   }
   return std::clamp(d, -index.band, index.band);
@@ -573,7 +584,7 @@ SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<Junct
     tbb::parallel_for(tbb::blocked_range<std::size_t>(c0, c1, 4), [&](const auto& range) {
       for (std::size_t bi = range.begin(); bi != range.end(); ++bi) {
         if (cancel_requested(progress)) return;  // thrown after the loop
-        if (index.interior[bi]) continue;  // every voxel is deeper than the band inside some piece
+        if (index.interior[bi]) continue;        // every voxel is deeper than the band inside some piece
         const glm::ivec3 origin = brick_of_key(index.keys[bi]) * kBrickSize;
         auto& brick = values[bi];
         bool any = false;

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <limits>
 
-#include <glm/geometric.hpp>
 #include <tbb/parallel_for.h>
+#include <glm/geometric.hpp>
 
 namespace treekit {
 namespace {
@@ -70,7 +70,8 @@ float pieces_distance(const BranchUnion& shapes, const std::vector<std::uint32_t
   float d = std::numeric_limits<float>::max();
   for (std::uint32_t pi : pieces) {
     const ShapePiece& piece = shapes.pieces[pi];
-    d = std::min(d, piece_distance(piece, shapes.shapes[static_cast<std::size_t>(shapes.shape_of_branch[piece.branch])], p));
+    d = std::min(
+        d, piece_distance(piece, shapes.shapes[static_cast<std::size_t>(shapes.shape_of_branch[piece.branch])], p));
   }
   return d;
 }
@@ -183,7 +184,8 @@ JunctionFillet make_fillet(const BranchUnion& shapes, std::uint32_t child, std::
     const ShapePiece& first = shapes.pieces[cs.first_piece];
     const BranchShape& ps = shapes.shapes[partner];
     const ShapePiece* shared = nullptr;
-    if (f.between_siblings) shared = &shapes.pieces[ps.first_piece];
+    if (f.between_siblings)
+      shared = &shapes.pieces[ps.first_piece];
     else if (glm::length(first.a - shapes.pieces[ps.first_piece + ps.piece_count - 1].b) <= voxel)
       shared = &shapes.pieces[ps.first_piece + ps.piece_count - 1];
     if (shared) {
@@ -259,7 +261,8 @@ std::vector<JunctionFillet> make_junction_fillets(const BranchUnion& shapes, con
 float crease_distance(const JunctionFillet& fillet, glm::vec3 p) {
   float d = std::numeric_limits<float>::max();
   const std::size_t n = fillet.crease.size();
-  for (std::size_t i = 0; i < n; ++i) d = std::min(d, segment_distance(p, fillet.crease[i], fillet.crease[(i + 1) % n]));
+  for (std::size_t i = 0; i < n; ++i)
+    d = std::min(d, segment_distance(p, fillet.crease[i], fillet.crease[(i + 1) % n]));
   return d;
 }
 

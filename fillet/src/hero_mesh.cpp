@@ -9,12 +9,12 @@
 
 #include <glm/geometric.hpp>
 
-#include "treekit/tree/budget.h"
-#include "treekit/meshops/decimate.h"
-#include "treekit/mesh/leaves.h"
-#include "treekit/meshops/mesh_check.h"
 #include "treekit/fillet/surface_refine.h"
+#include "treekit/mesh/leaves.h"
 #include "treekit/mesh/tubes.h"
+#include "treekit/meshops/decimate.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/tree/budget.h"
 
 namespace treekit {
 namespace {
@@ -134,9 +134,12 @@ Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptio
 
 std::string count(double n) {
   char buf[32];
-  if (n >= 1e6) std::snprintf(buf, sizeof buf, "%.2fM", n / 1e6);
-  else if (n >= 1e4) std::snprintf(buf, sizeof buf, "%.0fk", n / 1e3);
-  else std::snprintf(buf, sizeof buf, "%.0f", n);
+  if (n >= 1e6)
+    std::snprintf(buf, sizeof buf, "%.2fM", n / 1e6);
+  else if (n >= 1e4)
+    std::snprintf(buf, sizeof buf, "%.0fk", n / 1e3);
+  else
+    std::snprintf(buf, sizeof buf, "%.0f", n);
   return buf;
 }
 
@@ -205,8 +208,10 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
 
   Mesh raw = clock.run("extract", [&] { return extract_surface(field, progress); });
   summary.extracted_faces = raw.triangles.size();
-  if (options.keep_field) result.field = std::move(field);
-  else SparseDistanceField().bricks.swap(field.bricks);
+  if (options.keep_field)
+    result.field = std::move(field);
+  else
+    SparseDistanceField().bricks.swap(field.bricks);
 
   // Cleaned in place: TriMesh has no move constructor, and copying a 2.5M-face surface out
   // of the result took 0.6 s that could not be interrupted.
@@ -312,7 +317,8 @@ std::string summary_line(const HeroMeshSummary& s) {
                 count(double(s.faces_before)).c_str(), count(double(s.faces_after)).c_str(), s.decimation_error);
   std::string line = head;
   if (s.refine_smoothed) line += " · " + std::to_string(s.refine_smoothed) + " vertices relaxed to untangle the fit";
-  if (s.refine_rejected) line += " · " + std::to_string(s.refine_rejected) + " refinements refused (self-intersections)";
+  if (s.refine_rejected)
+    line += " · " + std::to_string(s.refine_rejected) + " refinements refused (self-intersections)";
   if (s.crossing_branches) line += " · " + std::to_string(s.crossing_branches) + " crossing branches as tubes";
   if (s.stub_branches) line += " · " + std::to_string(s.stub_branches) + " stubs as tubes";
   if (s.repair.dropped_components)
@@ -340,8 +346,9 @@ VertexHolders hero_vertex_holders(const Tree& tree, const HeroMesh& hero) {
   return holders;
 }
 
-std::function<bool(std::uint32_t vertex, std::uint32_t branch)> hero_surface_may_hold(
-    const Tree& tree, const Mesh& mesh, const BranchUnionOptions& shape) {
+std::function<bool(std::uint32_t vertex, std::uint32_t branch)> hero_surface_may_hold(const Tree& tree,
+                                                                                      const Mesh& mesh,
+                                                                                      const BranchUnionOptions& shape) {
   std::vector<std::int32_t> shape_of_branch = make_branch_union(tree, shape).shape_of_branch;
   MeshCheckOptions all_parts;
   all_parts.check_self_intersections = false;
@@ -353,9 +360,8 @@ std::function<bool(std::uint32_t vertex, std::uint32_t branch)> hero_surface_may
   if (largest != pieces.components.end())
     for (std::uint32_t t : largest->triangle_indices)
       for (int c = 0; c < 3; ++c) on_hero[mesh.triangles[t][c]] = 1;
-  return [shape_of_branch = std::move(shape_of_branch), on_hero = std::move(on_hero)](std::uint32_t v, std::uint32_t b) {
-    return !on_hero[v] || shape_of_branch[b] >= 0;
-  };
+  return [shape_of_branch = std::move(shape_of_branch), on_hero = std::move(on_hero)](
+             std::uint32_t v, std::uint32_t b) { return !on_hero[v] || shape_of_branch[b] >= 0; };
 }
 
 }  // namespace treekit

@@ -3,14 +3,14 @@
 #include <algorithm>
 #include <cmath>
 
-#include <glm/geometric.hpp>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/SignedFloodFill.h>
 #include <openvdb/tools/VolumeToMesh.h>
+#include <glm/geometric.hpp>
 
+#include "treekit/fillet/hero_mesh.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
-#include "treekit/fillet/hero_mesh.h"
 
 namespace treekit {
 namespace {
@@ -38,8 +38,10 @@ openvdb::FloatGrid::Ptr to_grid(const SparseDistanceField& field, const Progress
     // OpenVDB's leaf layout is x-major too: offset = (x << 6) | (y << 3) | z.
     for (openvdb::Index i = 0; i < 512; ++i) {
       const float v = values[i];
-      if (std::abs(v) < field.band) leaf->setValueOn(i, v);
-      else leaf->setValueOff(i, v < 0.0f ? -field.band : field.band);
+      if (std::abs(v) < field.band)
+        leaf->setValueOn(i, v);
+      else
+        leaf->setValueOff(i, v < 0.0f ? -field.band : field.band);
     }
   }
   throw_if_cancelled(progress);
@@ -65,7 +67,8 @@ Mesh extract_surface(const SparseDistanceField& field, const Progress* progress)
   // volumeToMesh winds its faces clockwise seen from outside: reverse every one.
   for (const auto& t : triangles) mesh.triangles.emplace_back(t[0], t[2], t[1]);
   for (const auto& q : quads) {
-    const glm::vec3 &a = mesh.positions[q[0]], &b = mesh.positions[q[1]], &c = mesh.positions[q[2]], &d = mesh.positions[q[3]];
+    const glm::vec3 &a = mesh.positions[q[0]], &b = mesh.positions[q[1]], &c = mesh.positions[q[2]],
+                    &d = mesh.positions[q[3]];
     if (glm::dot(a - c, a - c) <= glm::dot(b - d, b - d)) {
       mesh.triangles.emplace_back(q[0], q[2], q[1]);
       mesh.triangles.emplace_back(q[0], q[3], q[2]);

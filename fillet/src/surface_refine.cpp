@@ -7,8 +7,8 @@
 #include <limits>
 #include <vector>
 
-#include <glm/geometric.hpp>
 #include <tbb/parallel_for.h>
+#include <glm/geometric.hpp>
 
 namespace treekit {
 namespace {
@@ -123,8 +123,7 @@ std::size_t improve_by_flips(TriMesh& mesh, const RefineOptions& options) {
 RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec3)>& distance,
                                const RefineOptions& options) {
   RefineReport report;
-  if (!(options.chord_tolerance > 0.0f) || !(options.gradient_step > 0.0f) || !(options.max_move > 0.0f))
-    return report;
+  if (!(options.chord_tolerance > 0.0f) || !(options.gradient_step > 0.0f) || !(options.max_move > 0.0f)) return report;
 
   // Project every vertex, in pre-sized slots.
   {
@@ -159,7 +158,8 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
         const auto h = mesh.halfedge_handle(e, 0);
         if (mesh.from_vertex_handle(h).idx() < first_new_vertex && mesh.to_vertex_handle(h).idx() < first_new_vertex)
           continue;
-        const glm::vec3 mid = 0.5f * (to_glm(mesh.point(mesh.from_vertex_handle(h))) + to_glm(mesh.point(mesh.to_vertex_handle(h))));
+        const glm::vec3 mid =
+            0.5f * (to_glm(mesh.point(mesh.from_vertex_handle(h))) + to_glm(mesh.point(mesh.to_vertex_handle(h))));
         const float d = distance(mid);
         if (std::abs(d) <= options.chord_tolerance) continue;
         split[i] = 1;
@@ -173,7 +173,8 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
       if (!split[i]) continue;
       const TriMesh::EdgeHandle e{static_cast<int>(i)};
       const auto h = mesh.halfedge_handle(e, 0);
-      const glm::vec3 mid = 0.5f * (to_glm(mesh.point(mesh.from_vertex_handle(h))) + to_glm(mesh.point(mesh.to_vertex_handle(h))));
+      const glm::vec3 mid =
+          0.5f * (to_glm(mesh.point(mesh.from_vertex_handle(h))) + to_glm(mesh.point(mesh.to_vertex_handle(h))));
       const auto v = mesh.add_vertex(TriMesh::Point(mid.x, mid.y, mid.z));
       mesh.split_edge(e, v);
       const glm::vec3& p = target[i];

@@ -5,9 +5,9 @@
 #include <cmath>
 #include <string>
 
+#include <tbb/parallel_for.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
-#include <tbb/parallel_for.h>
 
 #include "treekit/tree/errors.h"
 
@@ -52,8 +52,8 @@ bool best_fit_rotation(std::span<const glm::dvec3> rest, std::span<const glm::dv
     scale += glm::dot(a, a);
   }
   if (!(scale > 0.0)) return false;
-  const double Sxx = S[0][0], Sxy = S[0][1], Sxz = S[0][2], Syx = S[1][0], Syy = S[1][1], Syz = S[1][2],
-               Szx = S[2][0], Szy = S[2][1], Szz = S[2][2];
+  const double Sxx = S[0][0], Sxy = S[0][1], Sxz = S[0][2], Syx = S[1][0], Syy = S[1][1], Syz = S[1][2], Szx = S[2][0],
+               Szy = S[2][1], Szz = S[2][2];
   double N[4][4] = {{Sxx + Syy + Szz, Syz - Szy, Szx - Sxz, Sxy - Syx},
                     {Syz - Szy, Sxx - Syy - Szz, Sxy + Syx, Szx + Sxz},
                     {Szx - Sxz, Sxy + Syx, -Sxx + Syy - Szz, Syz + Szy},
@@ -137,8 +137,8 @@ SampleInterval locate_sample(const SkeletonSampling& sampling, const BranchCurve
   const float local = k1 > k0 ? std::clamp((u - k0) / (k1 - k0), 0.0f, 1.0f) * float(steps) : 0.0f;
   const int j = std::min(steps - 1, static_cast<int>(local));
   SampleInterval interval;
-  interval.sample = first + static_cast<std::uint32_t>(seg) * static_cast<std::uint32_t>(steps) +
-                    static_cast<std::uint32_t>(j);
+  interval.sample =
+      first + static_cast<std::uint32_t>(seg) * static_cast<std::uint32_t>(steps) + static_cast<std::uint32_t>(j);
   assert(interval.sample < last);
   const float u0 = sampling.u[interval.sample], u1 = sampling.u[interval.sample + 1];
   interval.fraction = u1 > u0 ? std::clamp((u - u0) / (u1 - u0), 0.0f, 1.0f) : 0.0f;
@@ -203,7 +203,8 @@ SkeletonCurves posed_skeleton(const Tree& rest, const SkeletonCurves& rest_curve
           rest_points.emplace_back(rest.branches[k].cvs[i].position);
           posed_points.emplace_back(posed.branches[k].cvs[i].position);
         }
-        for (std::uint32_t c = topo.child_offsets[k]; c < topo.child_offsets[k + 1]; ++c) stack.push_back(topo.children[c]);
+        for (std::uint32_t c = topo.child_offsets[k]; c < topo.child_offsets[k + 1]; ++c)
+          stack.push_back(topo.children[c]);
       }
       glm::vec3 t_rest = evaluate(rest_curves.curves[b], 0.0f).tangent;
       glm::vec3 normal = rest_curves.initial_normals[b];
@@ -221,7 +222,8 @@ SkeletonCurves posed_skeleton(const Tree& rest, const SkeletonCurves& rest_curve
     std::vector<float> us;
     us.reserve(c1 - c0);
     for (std::uint32_t k = c0; k < c1; ++k) us.push_back(rest.branches[topo.children[k]].parent_u);
-    const auto rest_frames = rotation_minimising_frames(rest_curves.curves[b], us, rest_curves.initial_normals[b], options);
+    const auto rest_frames =
+        rotation_minimising_frames(rest_curves.curves[b], us, rest_curves.initial_normals[b], options);
     const auto posed_frames = rotation_minimising_frames(s.curves[b], us, s.initial_normals[b], options);
     for (std::uint32_t k = c0; k < c1; ++k) {
       const std::uint32_t c = topo.children[k];

@@ -6,8 +6,8 @@
 #include <limits>
 #include <sstream>
 
-#include <glm/geometric.hpp>
 #include <tiny_gltf.h>
+#include <glm/geometric.hpp>
 
 #include "treekit/tree/errors.h"
 
@@ -87,14 +87,15 @@ int Builder::uvs(const std::vector<glm::vec2>& uv) {
 }
 
 int Builder::indices(const std::vector<glm::uvec3>& triangles) {
-  return accessor(view(triangles.data(), triangles.size() * sizeof(glm::uvec3), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER), 0,
-                  3 * triangles.size(), TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR);
+  return accessor(view(triangles.data(), triangles.size() * sizeof(glm::uvec3), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER),
+                  0, 3 * triangles.size(), TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR);
 }
 
 int Builder::material(const std::string& name, glm::vec3 srgb, double roughness, bool double_sided) {
   tinygltf::Material m;
   m.name = name;
-  m.pbrMetallicRoughness.baseColorFactor = {srgb_to_linear(srgb.x), srgb_to_linear(srgb.y), srgb_to_linear(srgb.z), 1.0};
+  m.pbrMetallicRoughness.baseColorFactor = {srgb_to_linear(srgb.x), srgb_to_linear(srgb.y), srgb_to_linear(srgb.z),
+                                            1.0};
   m.pbrMetallicRoughness.metallicFactor = 0.0;
   m.pbrMetallicRoughness.roughnessFactor = roughness;
   m.doubleSided = double_sided;
@@ -112,7 +113,8 @@ int Builder::mesh(const std::string& name, const Mesh& m, int material, bool nor
   prim.mode = TINYGLTF_MODE_TRIANGLES;
   prim.material = material;
   prim.attributes["POSITION"] = vec3(m.positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
-  if (normals && !m.normals.empty()) prim.attributes["NORMAL"] = vec3(unit_normals(m.normals), TINYGLTF_TARGET_ARRAY_BUFFER, false);
+  if (normals && !m.normals.empty())
+    prim.attributes["NORMAL"] = vec3(unit_normals(m.normals), TINYGLTF_TARGET_ARRAY_BUFFER, false);
   if (uvs && !m.uvs.empty()) prim.attributes["TEXCOORD_0"] = this->uvs(m.uvs);
   prim.indices = indices(m.triangles);
   tinygltf::Mesh mesh;

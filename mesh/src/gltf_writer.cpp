@@ -6,13 +6,13 @@
 #include <limits>
 #include <sstream>
 
+#include <tiny_gltf.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
-#include <tiny_gltf.h>
 
+#include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
-#include "treekit/mesh/mesh_io.h"
 
 #include "treekit/mesh/gltf_builder.h"
 
@@ -53,8 +53,9 @@ std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions
   const bool leaves = !scene.merged_leaves.empty() || (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty());
   const int leaf_material = leaves ? b.material("leaves", scene.leaf_color, 0.7, true) : -1;
   if (!scene.bark.empty())
-    add_scene_node(b, "bark",
-                   add_mesh(b, "bark", to_y_up(split_for_render(scene.bark, scene.bark_uv_poles).mesh), bark_material, options));
+    add_scene_node(
+        b, "bark",
+        add_mesh(b, "bark", to_y_up(split_for_render(scene.bark, scene.bark_uv_poles).mesh), bark_material, options));
   if (!scene.merged_leaves.empty())
     add_scene_node(b, "leaves", add_mesh(b, "leaves", to_y_up(scene.merged_leaves), leaf_material, options));
   if (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty()) {

@@ -8,9 +8,9 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 
+#include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
-#include "treekit/mesh/mesh_io.h"
 
 namespace treekit {
 
@@ -73,9 +73,12 @@ Mesh make_blade_leaf(const LeafPrototypeOptions& options) {
 
 Mesh make_leaf_prototype(LeafShape shape, const LeafPrototypeOptions& options) {
   switch (shape) {
-    case LeafShape::Quad: return make_quad_leaf(options);
-    case LeafShape::Blade: return make_blade_leaf(options);
-    case LeafShape::Custom: break;
+    case LeafShape::Quad:
+      return make_quad_leaf(options);
+    case LeafShape::Blade:
+      return make_blade_leaf(options);
+    case LeafShape::Custom:
+      break;
   }
   throw InvalidParameter("leaves: a custom leaf shape needs a prototype file");
 }
@@ -83,7 +86,8 @@ Mesh make_leaf_prototype(LeafShape shape, const LeafPrototypeOptions& options) {
 std::vector<glm::vec3> vertex_normals(const Mesh& mesh) {
   std::vector<glm::vec3> normals(mesh.positions.size(), glm::vec3(0.0f));
   for (const glm::uvec3& t : mesh.triangles) {
-    const glm::vec3 n = glm::cross(mesh.positions[t[1]] - mesh.positions[t[0]], mesh.positions[t[2]] - mesh.positions[t[0]]);
+    const glm::vec3 n =
+        glm::cross(mesh.positions[t[1]] - mesh.positions[t[0]], mesh.positions[t[2]] - mesh.positions[t[0]]);
     for (int k = 0; k < 3; ++k) normals[t[k]] += n;
   }
   for (glm::vec3& n : normals) {

@@ -5,10 +5,10 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
-#include <string>
-#include <string_view>
 #include <map>
 #include <numeric>
+#include <string>
+#include <string_view>
 #include <tuple>
 
 #include <glm/geometric.hpp>
@@ -80,7 +80,8 @@ std::uint32_t obj_index(std::string_view s, std::size_t count, const char* what,
   if (!parse_number(s, i)) fail(path, line, std::string("bad ") + what + " index '" + std::string(s) + "'");
   const long long resolved = i < 0 ? static_cast<long long>(count) + i : i - 1;
   if (i == 0 || resolved < 0 || resolved >= static_cast<long long>(count))
-    fail(path, line, std::string(what) + " index " + std::to_string(i) + " out of range (" + std::to_string(count) + " defined)");
+    fail(path, line,
+         std::string(what) + " index " + std::to_string(i) + " out of range (" + std::to_string(count) + " defined)");
   return static_cast<std::uint32_t>(resolved);
 }
 
@@ -102,21 +103,29 @@ enum class PlyType { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64
 
 std::size_t ply_size(PlyType t) {
   switch (t) {
-    case PlyType::Int8: case PlyType::UInt8: return 1;
-    case PlyType::Int16: case PlyType::UInt16: return 2;
-    case PlyType::Int32: case PlyType::UInt32: case PlyType::Float32: return 4;
-    case PlyType::Float64: return 8;
+    case PlyType::Int8:
+    case PlyType::UInt8:
+      return 1;
+    case PlyType::Int16:
+    case PlyType::UInt16:
+      return 2;
+    case PlyType::Int32:
+    case PlyType::UInt32:
+    case PlyType::Float32:
+      return 4;
+    case PlyType::Float64:
+      return 8;
   }
   return 0;
 }
 
 bool ply_type(std::string_view s, PlyType& t) {
   static const std::pair<std::string_view, PlyType> names[] = {
-      {"char", PlyType::Int8},     {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
-      {"uint8", PlyType::UInt8},   {"short", PlyType::Int16},     {"int16", PlyType::Int16},
-      {"ushort", PlyType::UInt16}, {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
-      {"int32", PlyType::Int32},   {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
-      {"float", PlyType::Float32}, {"float32", PlyType::Float32}, {"double", PlyType::Float64},
+      {"char", PlyType::Int8},      {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
+      {"uint8", PlyType::UInt8},    {"short", PlyType::Int16},     {"int16", PlyType::Int16},
+      {"ushort", PlyType::UInt16},  {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
+      {"int32", PlyType::Int32},    {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
+      {"float", PlyType::Float32},  {"float32", PlyType::Float32}, {"double", PlyType::Float64},
       {"float64", PlyType::Float64}};
   for (const auto& [name, type] : names)
     if (s == name) {
@@ -157,14 +166,43 @@ class PlyBody {
     const bool swap = (format_ == PlyFormat::BinaryBig) == (std::endian::native == std::endian::little);
     if (swap) std::reverse(b, b + n);
     switch (type) {
-      case PlyType::Int8: { std::int8_t v; std::memcpy(&v, b, 1); return v; }
-      case PlyType::UInt8: return b[0];
-      case PlyType::Int16: { std::int16_t v; std::memcpy(&v, b, 2); return v; }
-      case PlyType::UInt16: { std::uint16_t v; std::memcpy(&v, b, 2); return v; }
-      case PlyType::Int32: { std::int32_t v; std::memcpy(&v, b, 4); return v; }
-      case PlyType::UInt32: { std::uint32_t v; std::memcpy(&v, b, 4); return v; }
-      case PlyType::Float32: { float v; std::memcpy(&v, b, 4); return v; }
-      case PlyType::Float64: { double v; std::memcpy(&v, b, 8); return v; }
+      case PlyType::Int8: {
+        std::int8_t v;
+        std::memcpy(&v, b, 1);
+        return v;
+      }
+      case PlyType::UInt8:
+        return b[0];
+      case PlyType::Int16: {
+        std::int16_t v;
+        std::memcpy(&v, b, 2);
+        return v;
+      }
+      case PlyType::UInt16: {
+        std::uint16_t v;
+        std::memcpy(&v, b, 2);
+        return v;
+      }
+      case PlyType::Int32: {
+        std::int32_t v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case PlyType::UInt32: {
+        std::uint32_t v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case PlyType::Float32: {
+        float v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case PlyType::Float64: {
+        double v;
+        std::memcpy(&v, b, 8);
+        return v;
+      }
     }
     return 0.0;
   }
@@ -263,8 +301,8 @@ CornerNormals corner_normals(const Mesh& m) {
   c.changed.assign(3 * m.triangles.size(), 0);
   for (std::size_t t = 0; t < m.triangles.size(); ++t) {
     const glm::uvec3 tri = m.triangles[t];
-    const glm::vec3 face = unit_or_zero(
-        glm::cross(m.positions[tri[1]] - m.positions[tri[0]], m.positions[tri[2]] - m.positions[tri[0]]));
+    const glm::vec3 face =
+        unit_or_zero(glm::cross(m.positions[tri[1]] - m.positions[tri[0]], m.positions[tri[2]] - m.positions[tri[0]]));
     glm::vec3 vn[3];
     for (int k = 0; k < 3; ++k) vn[k] = unit_or_zero(m.normals[tri[k]]);
     for (int k = 0; k < 3; ++k) {
@@ -369,9 +407,9 @@ Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions
   bool leaf_object = false, leaf_group = false, leaf_material = false;
   std::vector<std::pair<std::uint32_t, std::int64_t>> uv_corners, normal_corners;  // (vertex, index) per corner
   const std::string_view first_line = std::string_view(text).substr(0, text.find('\n'));
-  const bool z_up = options.obj_up == ObjUp::Z ||
-                    (options.obj_up == ObjUp::Auto && first_line.starts_with("# treekit") &&
-                     first_line.find("Z up") != std::string_view::npos);
+  const bool z_up =
+      options.obj_up == ObjUp::Z || (options.obj_up == ObjUp::Auto && first_line.starts_with("# treekit") &&
+                                     first_line.find("Z up") != std::string_view::npos);
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
     if (end == std::string::npos) end = text.size();
@@ -390,7 +428,8 @@ Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions
       normal_of.push_back(-1);
     } else if (key == "vt") {
       if (t.size() < 2) fail(path, line_number, "texture coordinate needs a value");
-      uvs.emplace_back(parse_float(t[1], path, line_number), t.size() > 2 ? parse_float(t[2], path, line_number) : 0.0f);
+      uvs.emplace_back(parse_float(t[1], path, line_number),
+                       t.size() > 2 ? parse_float(t[2], path, line_number) : 0.0f);
     } else if (key == "vn") {
       if (t.size() < 4) fail(path, line_number, "normal needs three coordinates");
       normals.emplace_back(parse_float(t[1], path, line_number), parse_float(t[2], path, line_number),
@@ -434,9 +473,8 @@ Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions
       for (std::size_t k = 1; k < t.size(); ++k) leaf_group = leaf_group || is_leaf_name(t[k]);
     } else if (key == "usemtl") {
       leaf_material = t.size() > 1 && is_leaf_name(line.substr(6));
-    } else if (key == "vp" || key == "s" || key == "mtllib" ||
-               key == "l" || key == "p" || key == "cstype" || key == "deg" || key == "curv" || key == "parm" ||
-               key == "end") {
+    } else if (key == "vp" || key == "s" || key == "mtllib" || key == "l" || key == "p" || key == "cstype" ||
+               key == "deg" || key == "curv" || key == "parm" || key == "end") {
       continue;
     } else {
       fail(path, line_number, "unknown OBJ statement '" + std::string(key) + "'");
@@ -480,9 +518,12 @@ Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions
 
 Mesh read_mesh(const std::filesystem::path& path, const MeshReadOptions& options) {
   switch (mesh_format(path)) {
-    case MeshFormat::Obj: return read_obj(path, options);
-    case MeshFormat::Ply: return read_ply(path);
-    case MeshFormat::Glb: break;
+    case MeshFormat::Obj:
+      return read_obj(path, options);
+    case MeshFormat::Ply:
+      return read_ply(path);
+    case MeshFormat::Glb:
+      break;
   }
   throw FileError(path.string() + ": reading GLB is not supported (read OBJ or PLY)");
 }
@@ -541,8 +582,10 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
   }
   if (header_end == std::string::npos) fail(path, 0, "PLY header has no end_header");
   std::size_t body_start = text.find('\n', header_end);
-  if (body_start == std::string::npos) body_start = text.size();
-  else ++body_start;
+  if (body_start == std::string::npos)
+    body_start = text.size();
+  else
+    ++body_start;
 
   PlyFormat format = PlyFormat::Ascii;
   bool has_format = false;
@@ -559,10 +602,14 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
     if (t.empty() || t[0] == "ply" || t[0] == "comment" || t[0] == "obj_info") continue;
     if (t[0] == "format") {
       if (t.size() < 3) fail(path, line_number, "format line needs a format and a version");
-      if (t[1] == "ascii") format = PlyFormat::Ascii;
-      else if (t[1] == "binary_little_endian") format = PlyFormat::BinaryLittle;
-      else if (t[1] == "binary_big_endian") format = PlyFormat::BinaryBig;
-      else fail(path, line_number, "unknown PLY format '" + std::string(t[1]) + "'");
+      if (t[1] == "ascii")
+        format = PlyFormat::Ascii;
+      else if (t[1] == "binary_little_endian")
+        format = PlyFormat::BinaryLittle;
+      else if (t[1] == "binary_big_endian")
+        format = PlyFormat::BinaryBig;
+      else
+        fail(path, line_number, "unknown PLY format '" + std::string(t[1]) + "'");
       if (t[2] != "1.0") fail(path, line_number, "unsupported PLY version '" + std::string(t[2]) + "'");
       has_format = true;
     } else if (t[0] == "element") {
@@ -601,7 +648,8 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
     // Refuse counts the data cannot hold before allocating for them.
     std::size_t min_bytes = 0;
     for (const PlyProperty& p : e.properties) min_bytes += p.is_list ? ply_size(p.count_type) : ply_size(p.type);
-    const std::size_t per_item = format == PlyFormat::Ascii ? std::max<std::size_t>(1, 2 * e.properties.size()) : min_bytes;
+    const std::size_t per_item =
+        format == PlyFormat::Ascii ? std::max<std::size_t>(1, 2 * e.properties.size()) : min_bytes;
     if (per_item > 0 && e.count > body.remaining_bytes() / per_item + 1)
       fail(path, 0, "element '" + e.name + "' claims " + std::to_string(e.count) + " items, more than the file holds");
     if (e.name == "vertex") {
@@ -612,15 +660,24 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
         const std::string& n = e.properties[k].name;
         const int i = static_cast<int>(k);
         if (e.properties[k].is_list) continue;
-        if (n == "x") x = i;
-        else if (n == "y") y = i;
-        else if (n == "z") z = i;
-        else if (n == "nx") nx = i;
-        else if (n == "ny") ny = i;
-        else if (n == "nz") nz = i;
-        else if (n == "s" || n == "u" || n == "texture_u") s = i;
-        else if (n == "t" || n == "v" || n == "texture_v") tt = i;
-        else if (n == "branch") holder = i;
+        if (n == "x")
+          x = i;
+        else if (n == "y")
+          y = i;
+        else if (n == "z")
+          z = i;
+        else if (n == "nx")
+          nx = i;
+        else if (n == "ny")
+          ny = i;
+        else if (n == "nz")
+          nz = i;
+        else if (n == "s" || n == "u" || n == "texture_u")
+          s = i;
+        else if (n == "t" || n == "v" || n == "texture_v")
+          tt = i;
+        else if (n == "branch")
+          holder = i;
       }
       if (x < 0 || y < 0 || z < 0) fail(path, 0, "vertex element lacks x, y or z");
       const bool normals = nx >= 0 && ny >= 0 && nz >= 0, uvs = s >= 0 && tt >= 0;
@@ -647,8 +704,8 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
         if (holders && holder >= 0) {
           const double b = values[holder];
           if (b != std::floor(b) || b < -1.0 || b > 2147483647.0)
-            fail(path, body.line(), "vertex " + std::to_string(v) + " has branch " + std::to_string(b) +
-                                        " (a branch id or -1 expected)");
+            fail(path, body.line(),
+                 "vertex " + std::to_string(v) + " has branch " + std::to_string(b) + " (a branch id or -1 expected)");
           holders->branch[v] = static_cast<std::int32_t>(b);
         }
       }
@@ -657,7 +714,8 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
       if (!have_vertices) fail(path, 0, "face element before the vertex element");
       int list = -1;
       for (std::size_t k = 0; k < e.properties.size(); ++k)
-        if (e.properties[k].is_list && (e.properties[k].name == "vertex_indices" || e.properties[k].name == "vertex_index"))
+        if (e.properties[k].is_list &&
+            (e.properties[k].name == "vertex_indices" || e.properties[k].name == "vertex_index"))
           list = static_cast<int>(k);
       if (list < 0) fail(path, 0, "face element has no vertex_indices list");
       mesh.triangles.reserve(e.count);
@@ -681,11 +739,13 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
             const double idx = body.read(p.type);
             // Written so that NaN (a float index type) fails too; fractions are no index either.
             if (!(idx >= 0 && idx < double(mesh.positions.size()) && idx == std::floor(idx)))
-              fail(path, body.line(), "face " + std::to_string(f) + " uses vertex " + index_text(idx) + " of " +
-                                          std::to_string(mesh.positions.size()));
+              fail(path, body.line(),
+                   "face " + std::to_string(f) + " uses vertex " + index_text(idx) + " of " +
+                       std::to_string(mesh.positions.size()));
             corners.push_back(static_cast<std::uint32_t>(idx));
           }
-          for (std::size_t j = 1; j + 1 < corners.size(); ++j) mesh.triangles.emplace_back(corners[0], corners[j], corners[j + 1]);
+          for (std::size_t j = 1; j + 1 < corners.size(); ++j)
+            mesh.triangles.emplace_back(corners[0], corners[j], corners[j + 1]);
         }
       }
     } else if (e.name == "hero_branch" && holders && e.properties.size() == 1 && !e.properties[0].is_list) {
@@ -763,12 +823,16 @@ void write_mesh(const std::filesystem::path& path, const Mesh& bark, const MeshW
 
 void write_scene(const std::filesystem::path& path, const MeshScene& scene, const MeshWriteOptions& options) {
   switch (mesh_format(path)) {
-    case MeshFormat::Obj: write_obj(path, scene, options); return;
-    case MeshFormat::Glb: write_glb(path, scene, options); return;
+    case MeshFormat::Obj:
+      write_obj(path, scene, options);
+      return;
+    case MeshFormat::Glb:
+      write_glb(path, scene, options);
+      return;
     case MeshFormat::Ply:
       if (!scene.merged_leaves.empty() || !scene.leaf_instances.empty())
-        throw InvalidParameter(path.string() +
-                               ": PLY cannot mark leaves apart from bark (write .obj or .glb, or leave the leaves out)");
+        throw InvalidParameter(
+            path.string() + ": PLY cannot mark leaves apart from bark (write .obj or .glb, or leave the leaves out)");
       write_ply_with_poles(path, scene.bark, scene.bark_uv_poles, scene.bark_holders, options);
       return;
   }
@@ -873,7 +937,8 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
     return s + "\nKa 0 0 0\nKs 0 0 0\nillum 1\n";
   };
   // The material file first: a reader that finds the OBJ finds its materials.
-  write_file_atomically(mtl, "# treekit materials\n" + colour("bark", scene.bark_color) + colour("leaves", scene.leaf_color));
+  write_file_atomically(
+      mtl, "# treekit materials\n" + colour("bark", scene.bark_color) + colour("leaves", scene.leaf_color));
   write_file_atomically(path, out);
 }
 

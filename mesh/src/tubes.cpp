@@ -8,8 +8,8 @@
 #include <span>
 #include <string>
 
-#include <glm/geometric.hpp>
 #include <tbb/parallel_for.h>
+#include <glm/geometric.hpp>
 
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
@@ -94,7 +94,8 @@ std::vector<Ring> chain_rings(const Tree& tree, const std::vector<std::uint32_t>
   for (std::size_t k = 0; k < chain.size(); ++k) {
     const Branch& branch = tree.branches[chain[k]];
     const BranchCurve curve = make_curve(branch.cvs);
-    const std::vector<float> us = ring_parameters(curve, lobe_scale(branch.lobes, branch.lobe_depth), options.tolerance);
+    const std::vector<float> us =
+        ring_parameters(curve, lobe_scale(branch.lobes, branch.lobe_depth), options.tolerance);
     const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial_normals[chain[k]]);
     const float base_arc = rings.empty() ? 0.0f : rings.back().arc;
     for (std::size_t q = 0; q < frames.size(); ++q) {
@@ -246,7 +247,8 @@ struct ChainBuilder {
       const glm::vec3 around = -s * r.normal + c * r.binormal;
       const float lobe = r.lobes > 0 ? r.lobe_depth * std::sin(float(r.lobes) * theta) : 0.0f;
       const float rho = r.radius * (1.0f + lobe);
-      const float drho = r.lobes > 0 ? r.radius * r.lobe_depth * float(r.lobes) * std::cos(float(r.lobes) * theta) : 0.0f;
+      const float drho =
+          r.lobes > 0 ? r.radius * r.lobe_depth * float(r.lobes) * std::cos(float(r.lobes) * theta) : 0.0f;
       glm::vec3 section_normal = glm::normalize(rho * radial - drho * around);
       const glm::vec3 n = glm::normalize(std::cos(cap_angle) * section_normal + std::sin(cap_angle) * r.tangent);
       vertex(centre + scale * rho * radial, n, {float(i) / float(sides), v}, r.branch, r.u);
@@ -259,8 +261,7 @@ struct ChainBuilder {
     auto A = [&](int k) { return a + static_cast<std::uint32_t>(k % na); };
     auto B = [&](int k) { return b + static_cast<std::uint32_t>(k % nb); };
     while (i < na || j < nb) {
-      const bool advance_a =
-          j == nb || (i < na && std::int64_t(i + 1) * nb <= std::int64_t(j + 1) * na);
+      const bool advance_a = j == nb || (i < na && std::int64_t(i + 1) * nb <= std::int64_t(j + 1) * na);
       if (advance_a) {
         triangle(A(i), A(i + 1), B(j), branch);
         ++i;
@@ -273,11 +274,13 @@ struct ChainBuilder {
   // Fan from a point behind the ring (base cap or cone) / in front of it (tip).
   void fan_behind(std::uint32_t point, std::uint32_t ring_first, int n, std::uint32_t branch) {
     for (int i = 0; i < n; ++i)
-      triangle(point, ring_first + static_cast<std::uint32_t>((i + 1) % n), ring_first + static_cast<std::uint32_t>(i), branch);
+      triangle(point, ring_first + static_cast<std::uint32_t>((i + 1) % n), ring_first + static_cast<std::uint32_t>(i),
+               branch);
   }
   void fan_ahead(std::uint32_t ring_first, int n, std::uint32_t point, std::uint32_t branch) {
     for (int i = 0; i < n; ++i)
-      triangle(ring_first + static_cast<std::uint32_t>(i), ring_first + static_cast<std::uint32_t>((i + 1) % n), point, branch);
+      triangle(ring_first + static_cast<std::uint32_t>(i), ring_first + static_cast<std::uint32_t>((i + 1) % n), point,
+               branch);
   }
 };
 
@@ -316,8 +319,10 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain,
     }
     const int sides = ring_sides(r.radius, r.lobes, r.lobe_depth, options);
     const std::uint32_t ring_first = out.ring(r, sides, 0.0f, 1.0f, 0.0f, r.arc);
-    if (i == 1 && start_is_apex) out.fan_behind(start_point, ring_first, sides, r.branch);
-    else out.zipper(prev_first, prev_sides, ring_first, sides, r.branch);
+    if (i == 1 && start_is_apex)
+      out.fan_behind(start_point, ring_first, sides, r.branch);
+    else
+      out.zipper(prev_first, prev_sides, ring_first, sides, r.branch);
     prev_first = ring_first;
     prev_sides = sides;
     if (i + 1 == rings.size()) {  // tip cap
@@ -435,7 +440,8 @@ std::vector<std::vector<std::uint32_t>> tube_chains(const Tree& tree, const Tube
     std::vector<float> best(n, 0.0f);
     for (std::uint32_t i = 0; i < n; ++i) {
       const std::int32_t p = topology.parent_index[i];
-      if (!included[i] || p < 0 || !included[static_cast<std::size_t>(p)] || !tree.branches[i].continues_parent) continue;
+      if (!included[i] || p < 0 || !included[static_cast<std::size_t>(p)] || !tree.branches[i].continues_parent)
+        continue;
       const auto pi = static_cast<std::size_t>(p);
       // Only joints bending by less than 90 degrees are stitched.
       const float alignment = glm::dot(end_tangent(tree.branches[pi]), start_tangent(tree.branches[i]));
@@ -465,7 +471,8 @@ TubeMesh make_chain_tube(const Tree& tree, const std::vector<std::uint32_t>& cha
   check_options(options);
   if (chain.empty()) return {};
   for (std::uint32_t b : chain)
-    if (b >= tree.branches.size()) throw InvalidParameter("tubes: chain names branch index " + std::to_string(b) + " out of range");
+    if (b >= tree.branches.size())
+      throw InvalidParameter("tubes: chain names branch index " + std::to_string(b) + " out of range");
   return build_chain(tree, chain, branch_initial_normals(tree), options);
 }
 

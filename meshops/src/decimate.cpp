@@ -9,12 +9,12 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Simple_cartesian.h>
+#include <tbb/parallel_for.h>
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
 #include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
 #include <OpenMesh/Tools/Decimater/ModHausdorffT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
-#include <tbb/parallel_for.h>
 
 namespace treekit {
 namespace {
@@ -91,8 +91,14 @@ SurfaceDistance surface_distance(const Mesh& a, const Mesh& b) {
   const std::vector<double> ab = one_sided(a, b);
   const std::vector<double> ba = one_sided(b, a);
   double sum = 0.0;
-  for (double d : ab) { result.max = std::max(result.max, d); sum += d; }
-  for (double d : ba) { result.max = std::max(result.max, d); sum += d; }
+  for (double d : ab) {
+    result.max = std::max(result.max, d);
+    sum += d;
+  }
+  for (double d : ba) {
+    result.max = std::max(result.max, d);
+    sum += d;
+  }
   result.mean = sum / double(ab.size() + ba.size());
   return result;
 }

@@ -6,12 +6,12 @@
 #include <numeric>
 #include <sstream>
 
+#include <tbb/parallel_for.h>
 #include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
-#include <tbb/parallel_for.h>
 
-#include "treekit/tree/errors.h"
 #include "disjoint_sets.h"
+#include "treekit/tree/errors.h"
 #include "triangle_predicates.h"
 
 namespace treekit {
@@ -22,7 +22,7 @@ constexpr double kDegrees = 180.0 / std::numbers::pi;
 struct HalfEdge {
   std::uint64_t key;  // (min vertex << 32) | max vertex
   std::uint32_t triangle;
-  bool forward;       // traversed from the smaller to the larger vertex
+  bool forward;  // traversed from the smaller to the larger vertex
 };
 
 glm::dvec3 dpos(const Mesh& mesh, std::uint32_t v) { return glm::dvec3(mesh.positions[v]); }
@@ -97,7 +97,8 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
       ++report.isolated_vertices;
       continue;
     }
-    ++report.components[static_cast<std::size_t>(component_of_root[vertex_sets.find(static_cast<std::uint32_t>(v))])].vertices;
+    ++report.components[static_cast<std::size_t>(component_of_root[vertex_sets.find(static_cast<std::uint32_t>(v))])]
+          .vertices;
   }
 
   // Edges: boundary, non-manifold, orientation; dihedral angles at two-triangle edges.
@@ -122,7 +123,8 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   }
   throw_if_cancelled(options.progress);
   std::sort(half_edges.begin(), half_edges.end(), [](const HalfEdge& x, const HalfEdge& y) {
-    return x.key != y.key ? x.key < y.key : (x.triangle != y.triangle ? x.triangle < y.triangle : x.forward < y.forward);
+    return x.key != y.key ? x.key < y.key
+                          : (x.triangle != y.triangle ? x.triangle < y.triangle : x.forward < y.forward);
   });
   throw_if_cancelled(options.progress);
   std::vector<double> dihedrals;
@@ -133,8 +135,10 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
     ComponentReport& c = report.components[triangle_component[half_edges[i].triangle]];
     ++c.edges;
     const std::size_t count = j - i;
-    if (count == 1) ++c.boundary_edges;
-    else if (count > 2) ++c.non_manifold_edges;
+    if (count == 1)
+      ++c.boundary_edges;
+    else if (count > 2)
+      ++c.non_manifold_edges;
     else {
       if (half_edges[i].forward == half_edges[i + 1].forward) ++c.inconsistent_edges;
       const glm::dvec3 &n0 = face_normals[half_edges[i].triangle], &n1 = face_normals[half_edges[i + 1].triangle];
@@ -229,9 +233,12 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
     const bool surface = c.closed && c.edge_manifold && c.vertex_manifold && c.consistently_oriented;
     c.genus = surface ? (2 - c.euler_characteristic) / 2 : -1;
     report.volume += c.volume;
-    if (!c.closed) c.problems.push_back(count_message(c.boundary_edges, "boundary edge (not closed)", "boundary edges (not closed)"));
+    if (!c.closed)
+      c.problems.push_back(
+          count_message(c.boundary_edges, "boundary edge (not closed)", "boundary edges (not closed)"));
     if (!c.edge_manifold)
-      c.problems.push_back(count_message(c.non_manifold_edges, "edge with more than two triangles", "edges with more than two triangles"));
+      c.problems.push_back(count_message(c.non_manifold_edges, "edge with more than two triangles",
+                                         "edges with more than two triangles"));
     if (!c.vertex_manifold)
       c.problems.push_back(count_message(c.non_manifold_vertices, "non-manifold vertex", "non-manifold vertices"));
     if (!c.consistently_oriented)
@@ -240,7 +247,8 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
     if (c.closed && c.edge_manifold && c.consistently_oriented && !c.outward_oriented)
       c.problems.push_back("oriented inward (signed volume " + std::to_string(c.volume) + ")");
     if (c.self_intersections > 0)
-      c.problems.push_back(count_message(c.self_intersections, "pair of intersecting triangles", "pairs of intersecting triangles"));
+      c.problems.push_back(
+          count_message(c.self_intersections, "pair of intersecting triangles", "pairs of intersecting triangles"));
     if (c.degenerate_triangles > 0)
       c.problems.push_back(count_message(c.degenerate_triangles, "degenerate triangle", "degenerate triangles"));
   }
@@ -298,24 +306,26 @@ std::string to_json(const MeshCheckReport& report) {
                           {"passed", c->passed()},
                           {"problems", c->problems}});
   }
-  const json out = {
-      {"passed", report.passed()},
-      {"vertices", report.vertices},
-      {"triangles", report.triangles},
-      {"isolated_vertices", report.isolated_vertices},
-      {"component_count", report.components.size()},
-      {"failed_components", report.failed_components()},
-      {"volume", report.volume},
-      {"self_intersections_checked", report.self_intersections_checked},
-      {"min_angle",
-       {{"min", report.min_angle_min},
-        {"mean", report.min_angle_mean},
-        {"bin_degrees", report.histogram_bin_degrees},
-        {"histogram", report.min_angle_histogram}}},
-      {"dihedral",
-       {{"mean", report.dihedral_mean}, {"p99", report.dihedral_p99}, {"max", report.dihedral_max}, {"edges", report.dihedral_edges}}},
-      {"leaves", {{"triangles", report.leaf_triangles}, {"cards", report.leaf_cards}}},
-      {"components", components}};
+  const json out = {{"passed", report.passed()},
+                    {"vertices", report.vertices},
+                    {"triangles", report.triangles},
+                    {"isolated_vertices", report.isolated_vertices},
+                    {"component_count", report.components.size()},
+                    {"failed_components", report.failed_components()},
+                    {"volume", report.volume},
+                    {"self_intersections_checked", report.self_intersections_checked},
+                    {"min_angle",
+                     {{"min", report.min_angle_min},
+                      {"mean", report.min_angle_mean},
+                      {"bin_degrees", report.histogram_bin_degrees},
+                      {"histogram", report.min_angle_histogram}}},
+                    {"dihedral",
+                     {{"mean", report.dihedral_mean},
+                      {"p99", report.dihedral_p99},
+                      {"max", report.dihedral_max},
+                      {"edges", report.dihedral_edges}}},
+                    {"leaves", {{"triangles", report.leaf_triangles}, {"cards", report.leaf_cards}}},
+                    {"components", components}};
   return out.dump(2) + "\n";
 }
 
@@ -340,11 +350,13 @@ std::string to_text(const MeshCheckReport& report) {
     for (std::size_t i = 0; i < c.problems.size(); ++i) s << (i ? "; " : " ") << c.problems[i];
     s << "\n";
   }
-  if (report.triangles == 0) s << "FAILED: no triangles to check\n";
+  if (report.triangles == 0)
+    s << "FAILED: no triangles to check\n";
   else
-    s << (report.passed() ? "passed: every component is closed, manifold, outward oriented and free of self-intersections\n"
-                          : "FAILED: " + std::to_string(report.failed_components()) + " of " +
-                                std::to_string(report.components.size()) + " components\n");
+    s << (report.passed()
+              ? "passed: every component is closed, manifold, outward oriented and free of self-intersections\n"
+              : "FAILED: " + std::to_string(report.failed_components()) + " of " +
+                    std::to_string(report.components.size()) + " components\n");
   return s.str();
 }
 

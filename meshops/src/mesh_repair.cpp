@@ -89,7 +89,7 @@ float height_ratio(const TriMesh& mesh, TriMesh::FaceHandle f) {
   const float longest2 = std::max({(p[1] - p[0]).sqrnorm(), (p[2] - p[1]).sqrnorm(), (p[0] - p[2]).sqrnorm()});
   if (longest2 <= 0.0f) return 0.0f;
   const float area2 = ((p[1] - p[0]) % (p[2] - p[0])).norm();  // twice the area
-  return area2 / longest2;  // height / longest edge
+  return area2 / longest2;                                     // height / longest edge
 }
 
 // Removes degenerate faces by collapsing their shortest edge or flipping their longest.
@@ -103,7 +103,8 @@ void remove_degenerate(TriMesh& mesh, float threshold, RepairReport& report, con
       std::array<TriMesh::HalfedgeHandle, 3> hs;
       int i = 0;
       for (auto h : mesh.fh_range(f)) hs[static_cast<std::size_t>(i++)] = h;
-      std::sort(hs.begin(), hs.end(), [&](auto a, auto b) { return mesh.calc_edge_sqr_length(a) < mesh.calc_edge_sqr_length(b); });
+      std::sort(hs.begin(), hs.end(),
+                [&](auto a, auto b) { return mesh.calc_edge_sqr_length(a) < mesh.calc_edge_sqr_length(b); });
       bool fixed = false;
       for (auto h : {hs[0], mesh.opposite_halfedge_handle(hs[0])}) {
         if (mesh.is_collapse_ok(h)) {

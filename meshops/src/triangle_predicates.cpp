@@ -16,8 +16,7 @@ using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Point = Kernel::Point_3;
 using Triangle = Kernel::Triangle_3;
 using Segment = Kernel::Segment_3;
-using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::uint32_t,
-                                                      CGAL::Box_intersection_d::ID_EXPLICIT>;
+using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::uint32_t, CGAL::Box_intersection_d::ID_EXPLICIT>;
 
 Point point(const Mesh& mesh, std::uint32_t v) {
   const glm::vec3& p = mesh.positions[v];
@@ -65,8 +64,8 @@ bool intersect(const Mesh& mesh, std::uint32_t ta, std::uint32_t tb) {
 
 }  // namespace
 
-std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint32_t> triangles,
-                                     std::size_t limit, const Progress* progress) {
+std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint32_t> triangles, std::size_t limit,
+                                     const Progress* progress) {
   return intersecting_pairs(mesh, triangles, limit, progress).size();
 }
 
@@ -75,8 +74,7 @@ std::size_t count_intersecting_pairs(const Mesh& mesh, std::span<const std::uint
 // slab holding the start of the two boxes' overlap along that axis, which both boxes reach,
 // so every pair is found exactly once. The number of slabs depends on the input alone,
 // and so do the pairs.
-std::vector<std::array<std::uint32_t, 2>> intersecting_pairs(const Mesh& mesh,
-                                                             std::span<const std::uint32_t> triangles,
+std::vector<std::array<std::uint32_t, 2>> intersecting_pairs(const Mesh& mesh, std::span<const std::uint32_t> triangles,
                                                              std::size_t limit, const Progress* progress) {
   std::vector<Box> boxes;
   boxes.reserve(triangles.size());

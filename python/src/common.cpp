@@ -1,8 +1,8 @@
 #include "common.h"
 
+#include <signal.h>
 #include <cmath>
 #include <cstdio>
-#include <signal.h>
 #include <string_view>
 
 #include <pybind11/stl/filesystem.h>

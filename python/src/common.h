@@ -13,9 +13,9 @@
 #include <utility>
 #include <vector>
 
-#include <glm/vec3.hpp>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
+#include <glm/vec3.hpp>
 
 #include "treekit/fillet/hero_mesh.h"
 #include "treekit/mesh/leaves.h"

@@ -15,7 +15,7 @@ namespace treekit {
 namespace {
 
 struct ViewBasis {
-  glm::vec3 back;   // from target towards the camera
+  glm::vec3 back;  // from target towards the camera
   glm::vec3 right;
   glm::vec3 up;
 };
@@ -60,10 +60,14 @@ View parse_view(std::string_view name) {
 
 std::string_view view_name(View view) {
   switch (view) {
-    case View::Front: return "front";
-    case View::Side: return "side";
-    case View::Top: return "top";
-    case View::ThreeQuarter: return "three-quarter";
+    case View::Front:
+      return "front";
+    case View::Side:
+      return "side";
+    case View::Top:
+      return "top";
+    case View::ThreeQuarter:
+      return "three-quarter";
   }
   return "three-quarter";
 }
@@ -71,9 +75,15 @@ std::string_view view_name(View view) {
 glm::vec3 view_direction(View view, float azimuth_degrees) {
   glm::vec3 d{0.0f, -1.0f, 0.0f};
   switch (view) {
-    case View::Front: d = {0, -1, 0}; break;
-    case View::Side: d = {1, 0, 0}; break;
-    case View::Top: d = {0, 0, 1}; break;
+    case View::Front:
+      d = {0, -1, 0};
+      break;
+    case View::Side:
+      d = {1, 0, 0};
+      break;
+    case View::Top:
+      d = {0, 0, 1};
+      break;
     case View::ThreeQuarter: {
       const float el = glm::radians(20.0f);
       const float s = std::sqrt(0.5f);
@@ -124,8 +134,8 @@ Camera frame_box(const Box3& box, float aspect, const FramingOptions& options) {
     for (const glm::vec3& p : pts) {
       const glm::vec3 d = p - target;
       const float z = glm::dot(d, b.back);
-      distance = std::max({distance, z + std::abs(glm::dot(d, b.right)) / tan_h,
-                           z + std::abs(glm::dot(d, b.up)) / tan_v});
+      distance =
+          std::max({distance, z + std::abs(glm::dot(d, b.right)) / tan_h, z + std::abs(glm::dot(d, b.up)) / tan_v});
     }
     float x0 = 1e30f, x1 = -1e30f, y0 = 1e30f, y1 = -1e30f;
     for (const glm::vec3& p : pts) {
@@ -161,8 +171,7 @@ Camera orbit(const Camera& camera, glm::vec3 pivot, float degrees) {
   return out;
 }
 
-Camera frame_junction(const Tree& tree, std::uint32_t branch_id, float aspect,
-                      const JunctionFramingOptions& options) {
+Camera frame_junction(const Tree& tree, std::uint32_t branch_id, float aspect, const JunctionFramingOptions& options) {
   const std::int32_t index = find_branch(tree, branch_id);
   if (index < 0)
     throw InvalidParameter("focus branch " + std::to_string(branch_id) + ": no branch with that id (the tree has " +

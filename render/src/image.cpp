@@ -47,7 +47,9 @@ std::vector<std::byte> encode_png(const Image& image) {
   };
   const int ok = stbi_write_png_to_func(sink, &bytes, image.width, image.height, image.channels, image.pixels.data(),
                                         image.width * image.channels);
-  if (!ok) throw Error("PNG encoding failed for a " + std::to_string(image.width) + "x" + std::to_string(image.height) + " image");
+  if (!ok)
+    throw Error("PNG encoding failed for a " + std::to_string(image.width) + "x" + std::to_string(image.height) +
+                " image");
   return bytes;
 }
 
@@ -81,14 +83,16 @@ Image contact_sheet(std::span<const Image> frames, const ContactSheetOptions& op
   const int gap = std::max(0, options.gap);
   Image sheet = make_image(columns * w + (columns + 1) * gap, rows * h + (rows + 1) * gap, channels);
   std::uint8_t fill[4];
-  for (int c = 0; c < 3; ++c) fill[c] = static_cast<std::uint8_t>(std::lround(std::clamp(options.background[c], 0.0f, 1.0f) * 255.0f));
+  for (int c = 0; c < 3; ++c)
+    fill[c] = static_cast<std::uint8_t>(std::lround(std::clamp(options.background[c], 0.0f, 1.0f) * 255.0f));
   fill[3] = 255;
   for (std::size_t i = 0; i < sheet.pixels.size(); ++i) sheet.pixels[i] = fill[i % std::size_t(channels)];
   for (int i = 0; i < n; ++i) {
     const int x0 = gap + (i % columns) * (w + gap);
     const int y0 = gap + (i / columns) * (h + gap);
     for (int y = 0; y < h; ++y)
-      std::memcpy(sheet.at(x0, y0 + y), frames[static_cast<std::size_t>(i)].at(0, y), std::size_t(w) * std::size_t(channels));
+      std::memcpy(sheet.at(x0, y0 + y), frames[static_cast<std::size_t>(i)].at(0, y),
+                  std::size_t(w) * std::size_t(channels));
   }
   return sheet;
 }

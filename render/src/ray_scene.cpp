@@ -42,8 +42,8 @@ void check_mesh(const Mesh& mesh, const char* what, std::size_t index) {
       throw InvalidParameter(std::string(what) + " " + std::to_string(index) + ": a triangle indexes vertex " +
                              std::to_string(std::max({t.x, t.y, t.z})) + " of " + std::to_string(n));
   if (!mesh.normals.empty() && mesh.normals.size() != n)
-    throw InvalidParameter(std::string(what) + " " + std::to_string(index) + ": " + std::to_string(mesh.normals.size()) +
-                           " normals for " + std::to_string(n) + " positions");
+    throw InvalidParameter(std::string(what) + " " + std::to_string(index) + ": " +
+                           std::to_string(mesh.normals.size()) + " normals for " + std::to_string(n) + " positions");
 }
 
 }  // namespace
@@ -63,12 +63,14 @@ void RayScene::Impl::throw_on_error() {
 RayScene::RayScene(RenderScene scene) : impl_(std::make_unique<Impl>()) {
   Impl& impl = *impl_;
   for (std::size_t i = 0; i < scene.meshes.size(); ++i) check_mesh(scene.meshes[i].mesh, "mesh", i);
-  for (std::size_t i = 0; i < scene.instanced.size(); ++i) check_mesh(scene.instanced[i].prototype, "instanced mesh", i);
+  for (std::size_t i = 0; i < scene.instanced.size(); ++i)
+    check_mesh(scene.instanced[i].prototype, "instanced mesh", i);
   impl.scene = std::move(scene);
   impl.bounds = scene_bounds(impl.scene);
 
   impl.device = rtcNewDevice(nullptr);
-  if (!impl.device) throw Error("Embree: cannot create a device (error " + std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
+  if (!impl.device)
+    throw Error("Embree: cannot create a device (error " + std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
   rtcSetDeviceErrorFunction(impl.device, on_embree_error, &impl);
 
   impl.top = rtcNewScene(impl.device);

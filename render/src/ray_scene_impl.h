@@ -24,9 +24,9 @@ struct RayScene::Impl {
   Box3 bounds;
   RTCDevice device = nullptr;
   RTCScene top = nullptr;
-  std::vector<RTCScene> prototypes;  // per instanced group
+  std::vector<RTCScene> prototypes;   // per instanced group
   std::vector<GeometryRef> geometry;  // by top-level geometry id
-  std::mutex error_mutex;  // Embree may report from any of its build threads
+  std::mutex error_mutex;             // Embree may report from any of its build threads
   std::string first_error;
 
   Impl() = default;

@@ -9,12 +9,12 @@
 #include <numbers>
 #include <vector>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <glm/geometric.hpp>
 #include <glm/mat3x3.hpp>
 #include <glm/matrix.hpp>
 #include <glm/trigonometric.hpp>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "ray_scene_impl.h"
 #include "treekit/tree/errors.h"
@@ -50,8 +50,15 @@ struct PixelRandom {
 };
 
 enum Dimension : std::uint32_t {
-  kPixelShuffle, kSunShuffle, kAoShuffle,
-  kPixelX, kPixelY, kSunU, kSunV, kAoU, kAoV,
+  kPixelShuffle,
+  kSunShuffle,
+  kAoShuffle,
+  kPixelX,
+  kPixelY,
+  kSunU,
+  kSunV,
+  kAoU,
+  kAoV,
 };
 
 // Strata of a kx × ky grid with at least `samples` cells; sample s of a dimension uses cell
@@ -117,7 +124,7 @@ std::uint8_t to_byte(float v) { return static_cast<std::uint8_t>(std::lround(std
 
 struct CameraRays {
   glm::vec3 origin, forward, right, up;
-  float tan_h = 0, tan_v = 0;  // perspective
+  float tan_h = 0, tan_v = 0;    // perspective
   float half_w = 0, half_h = 0;  // orthographic
   bool ortho = false;
   float near_clip = 0;
@@ -254,9 +261,8 @@ class Tracer {
     const float bu = rh.hit.u, bv = rh.hit.v, bw = 1.0f - bu - bv;
     glm::vec3 p0 = mesh->positions[tri.x], p1 = mesh->positions[tri.y], p2 = mesh->positions[tri.z];
     glm::vec3 ng = glm::cross(p1 - p0, p2 - p0);
-    glm::vec3 ns = mesh->normals.empty()
-                       ? ng
-                       : bw * mesh->normals[tri.x] + bu * mesh->normals[tri.y] + bv * mesh->normals[tri.z];
+    glm::vec3 ns =
+        mesh->normals.empty() ? ng : bw * mesh->normals[tri.x] + bu * mesh->normals[tri.y] + bv * mesh->normals[tri.z];
     if (transform) {
       const glm::mat3 normal_matrix = glm::transpose(glm::inverse(glm::mat3(*transform)));
       ng = normal_matrix * ng;
@@ -397,7 +403,8 @@ Image render(const RayScene& ray_scene, const Camera& camera, const RenderOption
         std::vector<int> pixel_perm, sun_perm, ao_perm;
         for (std::size_t tile = range.begin(); tile != range.end(); ++tile) {
           if (cancel_requested(options.progress)) return;
-          const int x0 = int(tile % std::size_t(tiles_x)) * kTileSize, y0 = int(tile / std::size_t(tiles_x)) * kTileSize;
+          const int x0 = int(tile % std::size_t(tiles_x)) * kTileSize,
+                    y0 = int(tile / std::size_t(tiles_x)) * kTileSize;
           const int x1 = std::min(width, x0 + kTileSize), y1 = std::min(height, y0 + kTileSize);
           for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
@@ -410,7 +417,8 @@ Image render(const RayScene& ray_scene, const Camera& camera, const RenderOption
               for (int s = 0; s < options.samples; ++s) {
                 const auto us = static_cast<std::uint32_t>(s);
                 const std::size_t si = static_cast<std::size_t>(s);
-                const glm::vec2 jitter = strata.point(pixel_perm[si], rng.uniform(us, kPixelX), rng.uniform(us, kPixelY));
+                const glm::vec2 jitter =
+                    strata.point(pixel_perm[si], rng.uniform(us, kPixelX), rng.uniform(us, kPixelY));
                 const glm::vec2 sun_u = strata.point(sun_perm[si], rng.uniform(us, kSunU), rng.uniform(us, kSunV));
                 const glm::vec2 ao_u = strata.point(ao_perm[si], rng.uniform(us, kAoU), rng.uniform(us, kAoV));
                 const float sx = 2.0f * (float(x) + jitter.x) / float(width) - 1.0f;
@@ -436,8 +444,8 @@ Image render(const RayScene& ray_scene, const Camera& camera, const RenderOption
                 sum += radiance;
               }
               std::uint8_t* px = image.at(x, y);
-              const glm::vec3 mean = transparent ? (hits > 0 ? hit_sum / float(hits) : glm::vec3(0.0f))
-                                                 : sum / float(options.samples);
+              const glm::vec3 mean =
+                  transparent ? (hits > 0 ? hit_sum / float(hits) : glm::vec3(0.0f)) : sum / float(options.samples);
               for (int c = 0; c < 3; ++c) {
                 const float v = options.unlit ? mean[c] : tone_map(mean[c] * options.exposure);
                 px[c] = to_byte(srgb_encode(v));

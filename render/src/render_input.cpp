@@ -10,8 +10,8 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 
-#include "treekit/tree/errors.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/tree/errors.h"
 #include "treekit/tree/pose.h"
 #include "treekit/tree/tree_io.h"
 
@@ -33,8 +33,7 @@ glm::mat4 placement_matrix(const Placement& p) {
 
 RenderInput read_render_input(const std::filesystem::path& path, const Progress* progress) {
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec))
-    throw FileError(path.string() + ": no such file");
+  if (!std::filesystem::exists(path, ec)) throw FileError(path.string() + ": no such file");
   if (std::filesystem::is_directory(path, ec))
     throw FileError(path.string() + ": is a folder, not a tree, mesh or forest file");
   RenderInput input;

@@ -37,7 +37,8 @@ float preview_tube_tolerance(const Camera& camera, int image_height) {
   const float pixel = camera.projection == Projection::Orthographic
                           ? camera.ortho_height / float(std::max(1, image_height))
                           : 2.0f * glm::distance(camera.position, camera.target) *
-                                std::tan(glm::radians(0.5f * camera.vertical_fov_degrees)) / float(std::max(1, image_height));
+                                std::tan(glm::radians(0.5f * camera.vertical_fov_degrees)) /
+                                float(std::max(1, image_height));
   return std::clamp(pixel / 3.0f, 2e-4f, 0.05f);
 }
 
@@ -63,8 +64,8 @@ void add_tree(RenderScene& scene, const Tree& tree, std::span<const LeafTransfor
   InstancedMesh group;
   LeafPrototypeOptions proto;
   proto.aspect = tree.style.leaf_aspect;
-  group.prototype = options.leaf_prototype.empty() ? make_leaf_prototype(tree.style.leaf_shape, proto)
-                                                   : options.leaf_prototype;
+  group.prototype =
+      options.leaf_prototype.empty() ? make_leaf_prototype(tree.style.leaf_shape, proto) : options.leaf_prototype;
   if (group.prototype.normals.empty()) group.prototype.normals = vertex_normals(group.prototype);
   group.material.color = srgb_to_linear(tree.style.leaf_color);
   group.material.translucency = options.leaf_translucency;
@@ -107,7 +108,8 @@ std::size_t estimated_triangles(const Tree& tree, const TreeSceneOptions& option
         // widest ring.
         const float k0 = curve.knots[s], h = curve.knots[s + 1] - k0;
         const auto at = [&](int n) { return n == kFull ? curve.knots[s + 1] : k0 + h * (float(n) / float(kFull)); };
-        const auto bands = [&](const auto& self, int n0, int n1, const CurvePoint& a, const CurvePoint& b) -> std::size_t {
+        const auto bands = [&](const auto& self, int n0, int n1, const CurvePoint& a,
+                               const CurvePoint& b) -> std::size_t {
           const int nm = (n0 + n1) / 2;
           const CurvePoint m = evaluate(curve, at(nm));
           const float radius = std::max({a.radius, m.radius, b.radius});

@@ -1,19 +1,19 @@
 #include "treekit/skin/skin_bind.h"
 
 #include <algorithm>
-#include <memory>
 #include <array>
 #include <cassert>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <string>
 #include <unordered_map>
 
+#include <tbb/parallel_for.h>
 #include <glm/common.hpp>
 #include <glm/geometric.hpp>
-#include <tbb/parallel_for.h>
 
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
@@ -520,7 +520,7 @@ BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
 }
 
 std::function<bool(std::uint32_t, std::uint32_t)> holders_may_hold(const Tree& rest, const VertexHolders& holders,
-                                                                  std::size_t vertex_count) {
+                                                                   std::size_t vertex_count) {
   if (holders.branch.size() != vertex_count)
     throw InvalidParameter("bind: " + std::to_string(holders.branch.size()) + " vertex holders for " +
                            std::to_string(vertex_count) + " vertices");
@@ -552,8 +552,7 @@ std::function<bool(std::uint32_t, std::uint32_t)> holders_may_hold(const Tree& r
   return [holder, hero, continues](std::uint32_t v, std::uint32_t b) {
     const std::int32_t h = (*holder)[v];
     if (h < 0) return (*hero)[b] != 0;
-    return std::int32_t(b) == h || (*continues)[std::size_t(h)] == std::int32_t(b) ||
-           (*continues)[b] == h;
+    return std::int32_t(b) == h || (*continues)[std::size_t(h)] == std::int32_t(b) || (*continues)[b] == h;
   };
 }
 

@@ -9,9 +9,9 @@
 #include <string>
 #include <unordered_map>
 
+#include <tbb/parallel_for.h>
 #include <glm/geometric.hpp>
 #include <glm/mat3x3.hpp>
-#include <tbb/parallel_for.h>
 
 #include "treekit/tree/errors.h"
 
@@ -85,9 +85,9 @@ struct Deformed {
 // reference and no loads of its own: it is inlined into the AVX kernel too, and
 // eight-float values pass in registers only between AVX functions.)
 template <class V>
-TREEKIT_INLINE void apply_motion(const V& x, const V& y, const V& z, const V& w, const V& dx, const V& dy,
-                                 const V& dz, const V& dw, const V (&position)[3], const V (&normal)[3],
-                                 bool with_normals, Deformed<V>& out) {
+TREEKIT_INLINE void apply_motion(const V& x, const V& y, const V& z, const V& w, const V& dx, const V& dy, const V& dz,
+                                 const V& dw, const V (&position)[3], const V (&normal)[3], bool with_normals,
+                                 Deformed<V>& out) {
   // The rotation matrix and translation of the normalised blend q / |q|, with the
   // normalisation folded into one factor 2 / |q|^2 (every term is a product of two
   // components), so no square root.
@@ -389,8 +389,8 @@ SkinPose make_skin_pose(const SkinRig& rig, const Tree& posed, const SkinDeformO
     for (std::uint32_t s = rig.sampling.first_sample[b] + 1; s < rig.sampling.first_sample[b + 1]; ++s) {
       DualQuaternion& q = pose.sample_motion[s];
       const DualQuaternion& prev = pose.sample_motion[s - 1];
-      const float dot = q.real[0] * prev.real[0] + q.real[1] * prev.real[1] + q.real[2] * prev.real[2] +
-                        q.real[3] * prev.real[3];
+      const float dot =
+          q.real[0] * prev.real[0] + q.real[1] * prev.real[1] + q.real[2] * prev.real[2] + q.real[3] * prev.real[3];
       if (dot < 0.0f)
         for (int c = 0; c < 4; ++c) {
           q.real[c] = -q.real[c];
@@ -424,15 +424,19 @@ DualQuaternion vertex_motion(const SkinRig& rig, const SkinPose& pose, std::size
   return out;
 }
 
-void deform_skin(const SkinRig& rig, const SkinPose& pose, std::span<glm::vec3> positions,
-                 std::span<glm::vec3> normals, const SkinDeformOptions& options) {
+void deform_skin(const SkinRig& rig, const SkinPose& pose, std::span<glm::vec3> positions, std::span<glm::vec3> normals,
+                 const SkinDeformOptions& options) {
   const std::size_t n = rig.vertex_count;
   if (positions.size() != n || (!normals.empty() && normals.size() != n))
     throw InvalidParameter("deform: output spans must have one entry per vertex");
   if (pose.sample_motion.size() != rig.sampling.sample_count())
     throw InvalidParameter("deform: the pose was made for another rig");
-  const DeformTarget target{rig.groups.data(),    rig.extra_influences.data(), pose.sample_motion.data(),
-                            positions.data(),     normals.empty() ? nullptr : normals.data(), n};
+  const DeformTarget target{rig.groups.data(),
+                            rig.extra_influences.data(),
+                            pose.sample_motion.data(),
+                            positions.data(),
+                            normals.empty() ? nullptr : normals.data(),
+                            n};
   void (*run)(const DeformTarget&, std::size_t, std::size_t) = deform_groups_4;
 #if TREEKIT_SKIN_HAS_AVX
   if (options.wide_simd && __builtin_cpu_supports("avx")) run = deform_groups_8;
@@ -448,7 +452,8 @@ void deform_skin(const SkinRig& rig, const SkinPose& pose, std::span<glm::vec3> 
   }
 }
 
-Mesh deformed_mesh(const SkinBinding& skin, const SkinRig& rig, const SkinPose& pose, const SkinDeformOptions& options) {
+Mesh deformed_mesh(const SkinBinding& skin, const SkinRig& rig, const SkinPose& pose,
+                   const SkinDeformOptions& options) {
   Mesh mesh;
   mesh.triangles = skin.mesh.triangles;
   mesh.uvs = skin.mesh.uvs;

@@ -9,16 +9,16 @@
 #include <string>
 #include <unordered_map>
 
+#include <tbb/parallel_for.h>
+#include <tiny_gltf.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 #include <glm/mat4x4.hpp>
-#include <tbb/parallel_for.h>
-#include <tiny_gltf.h>
 
+#include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
-#include "treekit/mesh/mesh_io.h"
 
 #include "treekit/mesh/gltf_builder.h"
 
@@ -196,13 +196,15 @@ Skeleton build_skeleton(const Tree& rest, const std::vector<BranchCurve>& curves
     const BranchCurve& curve = curves[b];
     std::vector<std::uint32_t> cvs = {0};
     if (s.mode[b] == Joints::Along) {
-      for (std::size_t i = static_cast<std::size_t>(stride); i + 1 < curve.knots.size(); i += static_cast<std::size_t>(stride))
+      for (std::size_t i = static_cast<std::size_t>(stride); i + 1 < curve.knots.size();
+           i += static_cast<std::size_t>(stride))
         cvs.push_back(std::uint32_t(i));
       cvs.push_back(static_cast<std::uint32_t>(curve.knots.size() - 1));
     }
-    int parent = topo.parent_index[b] < 0
-                     ? -1
-                     : static_cast<int>(s.span(static_cast<std::size_t>(topo.parent_index[b]), rest.branches[b].parent_u).lo);
+    int parent =
+        topo.parent_index[b] < 0
+            ? -1
+            : static_cast<int>(s.span(static_cast<std::size_t>(topo.parent_index[b]), rest.branches[b].parent_u).lo);
     s.first_joint[b] = static_cast<std::uint32_t>(s.joints.size());
     for (std::uint32_t cv : cvs) {
       s.joints.push_back({b, curve.knots[cv], parent});
@@ -230,7 +232,7 @@ void joint_locals(const Skeleton& s, const std::vector<glm::dmat4>& globals, std
   out.resize(s.size());
   for (std::size_t j = 0; j < s.size(); ++j)
     out[j] = s.joints[j].parent < 0 ? globals[j]
-                                     : rigid_inverse(globals[static_cast<std::size_t>(s.joints[j].parent)]) * globals[j];
+                                    : rigid_inverse(globals[static_cast<std::size_t>(s.joints[j].parent)]) * globals[j];
 }
 
 struct RestTransforms {
@@ -457,9 +459,9 @@ void add_animation(Builder& b, const SkinnedAnimation& animation, const JointTra
 }
 
 // Leaves grouped under the joint at or below their u; instance transforms in its space.
-void add_leaves(Builder& b, const SkinRig& rig, const Mesh& leaf_prototype, const std::vector<std::int32_t>& leaf_branch,
-                const Skeleton& s, const RestTransforms& at_rest, const SkeletonNodes& nodes,
-                const SkinnedGltfOptions& options) {
+void add_leaves(Builder& b, const SkinRig& rig, const Mesh& leaf_prototype,
+                const std::vector<std::int32_t>& leaf_branch, const Skeleton& s, const RestTransforms& at_rest,
+                const SkeletonNodes& nodes, const SkinnedGltfOptions& options) {
   const Tree& rest = rig.rest;
   const SkinPose rest_pose = make_skin_pose(rig, rest, options.deform);
   const std::vector<LeafInstance> placed = posed_leaves(rig, rest_pose, options.deform);
@@ -497,8 +499,9 @@ void add_leaves(Builder& b, const SkinRig& rig, const Mesh& leaf_prototype, cons
 
 }  // namespace
 
-std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
-                                          const Mesh& leaf_prototype, const SkinnedGltfOptions& options) {
+std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig,
+                                          const SkinnedAnimation& animation, const Mesh& leaf_prototype,
+                                          const SkinnedGltfOptions& options) {
   const Tree& rest = rig.rest;
   check_inputs(rest, animation, options);
   const bool with_leaves = !leaf_prototype.empty() && !rest.leaves.empty();
@@ -507,7 +510,8 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
 
   const TreeTopology topo = build_topology(rest);
   std::vector<Joints> mode = joint_modes(rest, topo, jointed_branches(skin, topo, leaf_branch), options);
-  const Skeleton skeleton = build_skeleton(rest, rig.rest_skeleton.curves, topo, std::move(mode), options.cvs_per_joint);
+  const Skeleton skeleton =
+      build_skeleton(rest, rig.rest_skeleton.curves, topo, std::move(mode), options.cvs_per_joint);
   const RestTransforms at_rest = rest_transforms(skeleton, rig, options);
   const JointTracks tracks = joint_tracks(skeleton, rig, animation, options);
   const VertexJoints skinning = vertex_joints(skin, skeleton);

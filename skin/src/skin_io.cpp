@@ -134,8 +134,8 @@ SkinBinding decode_skin(std::span<const std::byte> bytes, std::string_view sourc
   Header hd;
   hd.version = r.get<std::uint32_t>("version");
   if (hd.version != kSkinFileVersion)
-    r.fail("version " + std::to_string(hd.version) + " is not supported (expected " +
-           std::to_string(kSkinFileVersion) + ")");
+    r.fail("version " + std::to_string(hd.version) + " is not supported (expected " + std::to_string(kSkinFileVersion) +
+           ")");
   hd.flags = r.get<std::uint32_t>("flags");
   if (hd.flags & ~(kFlagNormals | kFlagUvs)) r.fail("unknown flags " + std::to_string(hd.flags));
   hd.tree_checksum = r.get<std::uint32_t>("tree checksum");

@@ -14,8 +14,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
-using ::testing::Not;
 using testing::line_count;
+using ::testing::Not;
 using testing::run_program;
 using testing::run_treekit;
 using testing::shell_quote;
@@ -24,16 +24,17 @@ using testing::slurp;
 class Cli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("treekit_cli_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = fs::temp_directory_path() / ("treekit_cli_test_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::create_directories(dir_);
   }
   void TearDown() override { fs::remove_all(dir_); }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
   // The path as one shell word, for the command line.
   std::string arg(const std::string& name) const { return shell_quote(path(name)); }
-  void write(const std::string& name, const std::string& text) const { std::ofstream(dir_ / name, std::ios::binary) << text; }
+  void write(const std::string& name, const std::string& text) const {
+    std::ofstream(dir_ / name, std::ios::binary) << text;
+  }
   // A bad-input run: non-zero exit, one line on stderr naming `expect`, nothing on disk.
   void expect_refused(const std::string& args, const std::string& expect, const std::string& output) {
     const auto r = run_treekit(args);
@@ -80,7 +81,8 @@ TEST_F(Cli, TruncatedTreeIsRefused) {
   ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + arg("a.tree")).exit_code, 0);
   const std::string bytes = slurp(path("a.tree"));
   write("cut.tree", bytes.substr(0, bytes.size() / 2));
-  expect_refused("convert " + arg("cut.tree") + " " + arg("out.tree.json"), "cut.tree: header.payload_size", "out.tree.json");
+  expect_refused("convert " + arg("cut.tree") + " " + arg("out.tree.json"), "cut.tree: header.payload_size",
+                 "out.tree.json");
 }
 
 TEST_F(Cli, ForeignFileIsRefused) {
@@ -89,21 +91,25 @@ TEST_F(Cli, ForeignFileIsRefused) {
 }
 
 TEST_F(Cli, JsonWithNaNIsRefused) {
-  write("nan.tree.json", R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"cvs":[[0,0,0,NaN],[0,0,1,0]]}]})");
-  expect_refused("convert " + arg("nan.tree.json") + " " + arg("out.tree"), "nan.tree.json: JSON: parse error", "out.tree");
+  write("nan.tree.json",
+        R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"cvs":[[0,0,0,NaN],[0,0,1,0]]}]})");
+  expect_refused("convert " + arg("nan.tree.json") + " " + arg("out.tree"), "nan.tree.json: JSON: parse error",
+                 "out.tree");
 }
 
 TEST_F(Cli, NegativeRadiusIsRefused) {
-  write("neg.tree.json", R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"cvs":[[0,0,0,0.1],[0,0,1,-0.2]]}]})");
-  expect_refused("convert " + arg("neg.tree.json") + " " + arg("out.tree"), "neg.tree.json: branches[0].cvs[1].radius: negative",
-                 "out.tree");
+  write("neg.tree.json",
+        R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"cvs":[[0,0,0,0.1],[0,0,1,-0.2]]}]})");
+  expect_refused("convert " + arg("neg.tree.json") + " " + arg("out.tree"),
+                 "neg.tree.json: branches[0].cvs[1].radius: negative", "out.tree");
 }
 
 TEST_F(Cli, MissingParentIsRefused) {
-  write("orphan.tree.json",
-        R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"cvs":[[0,0,0,0.1],[0,0,1,0]]},{"id":1,"parent":5,"parent_u":0.5,"level":1,"cvs":[[0,0,0.5,0.05],[1,0,1,0]]}]})");
-  expect_refused("convert " + arg("orphan.tree.json") + " " + arg("out.tree"), "orphan.tree.json: branch 1: parent: no branch has id 5",
-                 "out.tree");
+  write(
+      "orphan.tree.json",
+      R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"cvs":[[0,0,0,0.1],[0,0,1,0]]},{"id":1,"parent":5,"parent_u":0.5,"level":1,"cvs":[[0,0,0.5,0.05],[1,0,1,0]]}]})");
+  expect_refused("convert " + arg("orphan.tree.json") + " " + arg("out.tree"),
+                 "orphan.tree.json: branch 1: parent: no branch has id 5", "out.tree");
 }
 
 TEST_F(Cli, UnknownSpeciesIsRefused) {
@@ -142,13 +148,15 @@ TEST_F(Cli, PathsWithSpacesWorkThroughThePipeline) {
   } steps[] = {
       {"grow --params " + arg("in put/aspen params.xml") + " --levels 2 --seed 4 -o " + arg("out put/my aspen.tree"),
        "out put/my aspen.tree"},
-      {"convert " + arg("out put/my aspen.tree") + " " + arg("out put/my aspen.tree.json"), "out put/my aspen.tree.json"},
+      {"convert " + arg("out put/my aspen.tree") + " " + arg("out put/my aspen.tree.json"),
+       "out put/my aspen.tree.json"},
       {"mesh " + arg("out put/my aspen.tree.json") + " -o " + arg("out put/aspen tubes.glb") + " --tolerance 0.02",
        "out put/aspen tubes.glb"},
-      {"fillet " + arg("out put/my aspen.tree") + " -o " + arg("out put/aspen hero.ply") + voxels + " --no-twigs --leaves none",
+      {"fillet " + arg("out put/my aspen.tree") + " -o " + arg("out put/aspen hero.ply") + voxels +
+           " --no-twigs --leaves none",
        "out put/aspen hero.ply"},
-      {"bind " + arg("out put/aspen hero.ply") + " " + arg("out put/my aspen.tree") + " -o " + arg("out put/aspen hero.skin") +
-           " --hero" + voxels,
+      {"bind " + arg("out put/aspen hero.ply") + " " + arg("out put/my aspen.tree") + " -o " +
+           arg("out put/aspen hero.skin") + " --hero" + voxels,
        "out put/aspen hero.skin"},
       {"deform " + arg("out put/aspen hero.skin") + " " + arg("out put/my aspen.tree") + " --forces " +
            arg("in put/light wind.json") + " --frames 0-1 -o " + arg("out put/frames dir/aspen frame %04d.ply"),

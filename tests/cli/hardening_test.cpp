@@ -20,10 +20,10 @@ namespace treekit {
 namespace {
 
 namespace fs = std::filesystem;
-using ::testing::HasSubstr;
-using ::testing::Not;
 using testing::CliResult;
+using ::testing::HasSubstr;
 using testing::line_count;
+using ::testing::Not;
 using testing::run_program;
 using testing::run_treekit;
 using testing::shell_quote;
@@ -54,9 +54,8 @@ std::uint32_t crc32(const std::byte* data, std::size_t n) {
 class Hardening : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("treekit_hardening_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = fs::temp_directory_path() / ("treekit_hardening_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::create_directories(dir_);
   }
   void TearDown() override { fs::remove_all(dir_); }
@@ -113,8 +112,7 @@ TEST_F(Hardening, ForestPlacementsFarAwayOrHugeAreRefused) {
         R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"parent":-1,"parent_u":0,"level":0,)"
         R"("cvs":[[0,0,0,1],[0,0,2000,0.5]]}]})");
   write("edge.forest.json", R"({"format":"treekit-forest","instances":[{"tree":"tall.tree.json","scale":1000}]})");
-  expect_refused("render " + arg("edge.forest.json") + " -o " + arg("x.png") + " --size 32x32 --samples 1",
-                 "extent");
+  expect_refused("render " + arg("edge.forest.json") + " -o " + arg("x.png") + " --size 32x32 --samples 1", "extent");
 }
 
 class HardeningAnim : public Hardening {
@@ -125,8 +123,8 @@ class HardeningAnim : public Hardening {
     write("breeze.json", kBreeze);
     ASSERT_EQ(run_treekit("mesh " + arg("t.tree.json") + " -o " + arg("t.obj") + " --leaves none").exit_code, 0);
     ASSERT_EQ(run_treekit("bind " + arg("t.obj") + " " + arg("t.tree.json") + " -o " + arg("t.skin")).exit_code, 0);
-    ASSERT_EQ(run_treekit("animate " + arg("t.tree.json") + " --forces " + arg("breeze.json") +
-                          " --frames 0-1 -o " + arg("good.treeanim"))
+    ASSERT_EQ(run_treekit("animate " + arg("t.tree.json") + " --forces " + arg("breeze.json") + " --frames 0-1 -o " +
+                          arg("good.treeanim"))
                   .exit_code,
               0);
     const std::string s = slurp(path("good.treeanim"));
@@ -136,8 +134,7 @@ class HardeningAnim : public Hardening {
   }
   // A copy of the cache with header fields replaced and the payload cut to `payload_bytes`,
   // with a valid checksum, so only the checks of the fields themselves can refuse it.
-  void forge(const std::string& name, std::int32_t first_frame, std::uint32_t frame_count,
-             std::size_t payload_bytes) {
+  void forge(const std::string& name, std::int32_t first_frame, std::uint32_t frame_count, std::size_t payload_bytes) {
     std::vector<std::byte> b(good_.begin(), good_.begin() + 56 + payload_bytes);
     std::memcpy(&b[24], &first_frame, 4);
     std::memcpy(&b[28], &frame_count, 4);
@@ -145,7 +142,8 @@ class HardeningAnim : public Hardening {
     std::memcpy(&b[40], &size, 8);
     const std::uint32_t crc = crc32(b.data() + 56, payload_bytes);
     std::memcpy(&b[48], &crc, 4);
-    std::ofstream(dir_ / name, std::ios::binary).write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
+    std::ofstream(dir_ / name, std::ios::binary)
+        .write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
   }
   std::string deform(const std::string& anim, const std::string& out) const {
     return "deform " + arg("t.skin") + " " + arg("t.tree.json") + " --anim " + arg(anim) + " -o " + arg(out);
@@ -180,8 +178,7 @@ TEST_F(HardeningAnim, AnimationSizeOverflowIsRefused) {
   std::memcpy(&b[48], &crc, 4);
   std::ofstream(dir_ / "wrap.treeanim", std::ios::binary)
       .write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
-  expect_refused("pose " + arg("t.tree.json") + " --anim " + arg("wrap.treeanim") + " --frame 0 -o " +
-                     arg("p.tree"),
+  expect_refused("pose " + arg("t.tree.json") + " --anim " + arg("wrap.treeanim") + " --frame 0 -o " + arg("p.tree"),
                  "payload bytes hold");
 }
 
@@ -203,8 +200,8 @@ TEST_F(Hardening, ForestRotationOutsideFloatRangeStillRoundTrips) {
   write("breeze.json", kBreeze);
   write("r.forest.json",
         R"({"format":"treekit-forest","instances":[{"tree":"t.tree.json","rotation":[1e300,0,0,1e300]}]})");
-  const CliResult r = run_treekit("pose " + arg("r.forest.json") + " --forces " + arg("breeze.json") +
-                                  " --time 0 -o " + arg("posed.forest.json"));
+  const CliResult r = run_treekit("pose " + arg("r.forest.json") + " --forces " + arg("breeze.json") + " --time 0 -o " +
+                                  arg("posed.forest.json"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_THAT(slurp(path("posed.forest.json")), Not(HasSubstr("null")));
   // What was written reads back: a 90-degree turn about z, not NaNs.
@@ -225,9 +222,9 @@ TEST_F(Hardening, DocumentedInclusiveBoundsAreAccepted) {
 TEST_F(Hardening, SeedsOutsideTheirTypeAreRefusedNotWrapped) {
   expect_refused("grow --species quaking_aspen --levels 1 --seed -1 -o " + arg("a.tree"), "--seed");
   expect_refused("grow --species quaking_aspen --levels 1 --seed 99999999999999999999 -o " + arg("b.tree"), "--seed");
-  EXPECT_EQ(run_treekit("grow --species quaking_aspen --levels 1 --seed 18446744073709551615 -o " + arg("c.tree"))
-                .exit_code,
-            0);
+  EXPECT_EQ(
+      run_treekit("grow --species quaking_aspen --levels 1 --seed 18446744073709551615 -o " + arg("c.tree")).exit_code,
+      0);
   write("t.tree.json", tree_json());
   expect_refused("render " + arg("t.tree.json") + " -o " + arg("x.png") + " --seed 4294967296", "--seed");
 }
@@ -327,8 +324,8 @@ TEST_F(Hardening, ForeignBinaryIsNamedBeforeItIsReadWhole) {
     big << "NOTATREE";
   }
   fs::resize_file(dir_ / "big.tree", std::uintmax_t{3} << 30);
-  const CliResult r = run_program(
-      "/bin/sh", "-c " + shell_quote("ulimit -v 1000000; exec " + shell_quote(TREEKIT_CLI) + " info " + arg("big.tree")));
+  const CliResult r = run_program("/bin/sh", "-c " + shell_quote("ulimit -v 1000000; exec " + shell_quote(TREEKIT_CLI) +
+                                                                 " info " + arg("big.tree")));
   EXPECT_NE(r.exit_code, 0);
   EXPECT_THAT(r.err, HasSubstr("wrong magic number")) << r.err;
 }
@@ -393,9 +390,9 @@ TEST_F(HardeningAnim, DeformFrameRangeIsBoundedUpFront) {
 }
 
 TEST_F(HardeningAnim, AnimateMemoryBudgetNamesTheFigure) {
-  const CliResult r = run_program(
-      "/usr/bin/env", "TREEKIT_MEMORY_BUDGET=1000 " + shell_quote(TREEKIT_CLI) + " animate " + arg("t.tree.json") +
-                          " --forces " + arg("breeze.json") + " --frames 0-999 -o " + arg("a.treeanim"));
+  const CliResult r = run_program("/usr/bin/env", "TREEKIT_MEMORY_BUDGET=1000 " + shell_quote(TREEKIT_CLI) +
+                                                      " animate " + arg("t.tree.json") + " --forces " +
+                                                      arg("breeze.json") + " --frames 0-999 -o " + arg("a.treeanim"));
   EXPECT_NE(r.exit_code, 0);
   EXPECT_THAT(r.err, HasSubstr("more than the 1000 bytes budget (TREEKIT_MEMORY_BUDGET)")) << r.err;
   EXPECT_FALSE(fs::exists(path("a.treeanim")));

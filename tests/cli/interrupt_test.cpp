@@ -29,9 +29,9 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-using ::testing::HasSubstr;
 using testing::changes;
 using testing::Child;
+using ::testing::HasSubstr;
 using testing::restore;
 using testing::run_treekit;
 using testing::shell_quote;
@@ -70,10 +70,11 @@ class Interrupt : public ::testing::Test {
     if (name == "hero.ply")
       step = "fillet " + shell_quote(in("bt.tree")) + " -o " + shell_quote(path.string()) + " --no-twigs --leaves none";
     if (name == "hero.skin")
-      step = "bind " + shell_quote(in("hero.ply")) + " " + shell_quote(in("bt.tree")) + " -o " + shell_quote(path.string());
-    if (name == "a.treeanim")
-      step = "animate " + shell_quote(in("bt.tree")) + " --forces " + shell_quote(in("f.json")) + " --frames 0-599 -o " +
+      step = "bind " + shell_quote(in("hero.ply")) + " " + shell_quote(in("bt.tree")) + " -o " +
              shell_quote(path.string());
+    if (name == "a.treeanim")
+      step = "animate " + shell_quote(in("bt.tree")) + " --forces " + shell_quote(in("f.json")) +
+             " --frames 0-599 -o " + shell_quote(path.string());
     if (name == "grove.forest.json") {
       (void)in("t.tree");
       std::string forest = R"({"format": "treekit-forest", "version": 1, "instances": [)";
@@ -165,10 +166,11 @@ class Interrupt : public ::testing::Test {
       }
       restore(out_, before);
     }
-    std::printf("[ interrupt ] %s: run %.2f s; %d signals, %d mid-run: %d stopped (%d normal, %d watchdog), %d "
-                "finished anyway; worst signal-to-exit %.3f s\n",
-                command.c_str(), run_seconds, kSignals, mid_run, stopped, stopped - by_watchdog, by_watchdog,
-                finished_anyway, worst);
+    std::printf(
+        "[ interrupt ] %s: run %.2f s; %d signals, %d mid-run: %d stopped (%d normal, %d watchdog), %d "
+        "finished anyway; worst signal-to-exit %.3f s\n",
+        command.c_str(), run_seconds, kSignals, mid_run, stopped, stopped - by_watchdog, by_watchdog, finished_anyway,
+        worst);
     std::fflush(stdout);
     EXPECT_GT(mid_run, kSignals / 2) << command << ": most signals should land while it runs";
   }
@@ -181,15 +183,15 @@ fs::path Interrupt::inputs_;
 std::set<std::string> Interrupt::made_;
 
 TEST_F(Interrupt, Fillet) {
-  interrupt_at_random_points("fillet", {"fillet", in("bt.tree"), "-o", out("hero.ply"), "--no-twigs", "--leaves", "none"},
-                             "hero.ply", 1);
+  interrupt_at_random_points(
+      "fillet", {"fillet", in("bt.tree"), "-o", out("hero.ply"), "--no-twigs", "--leaves", "none"}, "hero.ply", 1);
 }
 
 TEST_F(Interrupt, RenderTurntable) {
-  interrupt_at_random_points("render --turntable",
-                             {"render", in("bt.tree"), "--turntable", "8", "--size", "240x240", "--samples", "2", "-o",
-                              out("spin_%04d.png")},
-                             "spin_0000.png", 2);
+  interrupt_at_random_points(
+      "render --turntable",
+      {"render", in("bt.tree"), "--turntable", "8", "--size", "240x240", "--samples", "2", "-o", out("spin_%04d.png")},
+      "spin_0000.png", 2);
 }
 
 TEST_F(Interrupt, Animate) {
@@ -199,10 +201,10 @@ TEST_F(Interrupt, Animate) {
 }
 
 TEST_F(Interrupt, Deform) {
-  interrupt_at_random_points("deform",
-                             {"deform", in("hero.skin"), in("bt.tree"), "--anim", in("a.treeanim"), "--frames", "0-23",
-                              "-o", out("sway.glb")},
-                             "sway.glb", 4);
+  interrupt_at_random_points(
+      "deform",
+      {"deform", in("hero.skin"), in("bt.tree"), "--anim", in("a.treeanim"), "--frames", "0-23", "-o", out("sway.glb")},
+      "sway.glb", 4);
 }
 
 TEST_F(Interrupt, ForestPose) {

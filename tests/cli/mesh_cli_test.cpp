@@ -7,17 +7,17 @@
 #include <fstream>
 #include <string>
 
+#include <gtest/gtest.h>
 #include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
-#include <gtest/gtest.h>
 
 #include "../support/test_trees.h"
 #include "mesh_shapes.h"
 #include "treekit/fillet/branch_sdf.h"
-#include "treekit/tree/file_util.h"
-#include "treekit/meshops/mesh_check.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/meshops/mesh_check.h"
 #include "treekit/skin/skin_io.h"
+#include "treekit/tree/file_util.h"
 #include "treekit/tree/tree_io.h"
 
 namespace treekit {
@@ -55,7 +55,8 @@ class MeshCli : public ::testing::Test {
 
 TEST_F(MeshCli, MeshThenCheckPasses) {
   write_tree(testing::make_test_tree(4, 2), path("t.tree"));
-  const CommandResult mesh = treekit("mesh " + path("t.tree") + " -o " + path("t.obj") + " --leaves none --tolerance 0.01");
+  const CommandResult mesh =
+      treekit("mesh " + path("t.tree") + " -o " + path("t.obj") + " --leaves none --tolerance 0.01");
   ASSERT_EQ(mesh.status, 0) << mesh.out;
   const CommandResult check = treekit("check " + path("t.obj") + " --json");
   ASSERT_EQ(check.status, 0) << check.out;
@@ -63,7 +64,8 @@ TEST_F(MeshCli, MeshThenCheckPasses) {
   EXPECT_TRUE(j["passed"].get<bool>());
   EXPECT_EQ(j["component_count"].get<int>(), 13);
 
-  const CommandResult ply = treekit("mesh " + path("t.tree") + " -o " + path("t.ply") + " --leaves none --junctions overlap --tip flat");
+  const CommandResult ply =
+      treekit("mesh " + path("t.tree") + " -o " + path("t.ply") + " --leaves none --junctions overlap --tip flat");
   ASSERT_EQ(ply.status, 0) << ply.out;
   EXPECT_EQ(treekit("check " + path("t.ply")).status, 0);
 }
@@ -71,8 +73,8 @@ TEST_F(MeshCli, MeshThenCheckPasses) {
 TEST_F(MeshCli, GlbWithInstancedAndMergedLeaves) {
   write_tree(testing::make_test_tree(3, 2), path("t.tree"));
   for (const char* leaves : {"instanced", "merged"}) {
-    const CommandResult r = treekit("mesh " + path("t.tree") + " -o " + path(std::string(leaves) + ".glb") + " --leaves " + leaves +
-                          " --leaf-shape quad --verify");
+    const CommandResult r = treekit("mesh " + path("t.tree") + " -o " + path(std::string(leaves) + ".glb") +
+                                    " --leaves " + leaves + " --leaf-shape quad --verify");
     ASSERT_EQ(r.status, 0) << r.out;
     EXPECT_NE(r.out.find(std::string("(") + leaves + ")"), std::string::npos) << r.out;
     EXPECT_GT(fs::file_size(path(std::string(leaves) + ".glb")), 1000u);
@@ -96,18 +98,20 @@ TEST_F(MeshCli, CheckFailsOnABrokenMeshAndSaysWhy) {
 TEST_F(MeshCli, BindHeroUsesOnlyTheVoxelizedBranches) {
   const Tree tree = testing::make_test_tree(6, 3);
   write_tree(tree, path("t.tree"));
-  ASSERT_EQ(treekit("fillet " + path("t.tree") + " -o " + path("hero.ply") + " --voxel 0.02 --no-twigs --leaves none")
-                .status, 0);
-  const CommandResult hero = treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("hero.skin") +
-                                     " --hero --voxel 0.02");
+  ASSERT_EQ(
+      treekit("fillet " + path("t.tree") + " -o " + path("hero.ply") + " --voxel 0.02 --no-twigs --leaves none").status,
+      0);
+  const CommandResult hero =
+      treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("hero.skin") + " --hero --voxel 0.02");
   ASSERT_EQ(hero.status, 0) << hero.out;
   // treekit's PLY says who carries each vertex, so no flag and no voxel options are needed;
   // an OBJ of the same hero does not, and bound without --hero lets thin tubes hold it.
   const CommandResult plain = treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("plain.skin"));
   ASSERT_EQ(plain.status, 0) << plain.out;
   EXPECT_EQ(read_file_text(path("plain.skin")), read_file_text(path("hero.skin")));
-  ASSERT_EQ(treekit("fillet " + path("t.tree") + " -o " + path("hero.obj") + " --voxel 0.02 --no-twigs --leaves none")
-                .status, 0);
+  ASSERT_EQ(
+      treekit("fillet " + path("t.tree") + " -o " + path("hero.obj") + " --voxel 0.02 --no-twigs --leaves none").status,
+      0);
   const CommandResult all = treekit("bind " + path("hero.obj") + " " + path("t.tree") + " -o " + path("all.skin"));
   ASSERT_EQ(all.status, 0) << all.out;
   BranchUnionOptions shape;
@@ -124,10 +128,13 @@ TEST_F(MeshCli, BindHeroUsesOnlyTheVoxelizedBranches) {
   // With its twigs in the same file: the hero surface (the largest component) still holds
   // to the voxelized branches only, and the twigs' tubes to their own thin branches.
   ASSERT_EQ(treekit("fillet " + path("t.tree") + " -o " + path("full.ply") + " --voxel 0.02 --leaves none").status, 0);
-  ASSERT_EQ(treekit("bind " + path("full.ply") + " " + path("t.tree") + " -o " + path("full.skin") + " --hero --voxel 0.02")
-                .status, 0);
+  ASSERT_EQ(
+      treekit("bind " + path("full.ply") + " " + path("t.tree") + " -o " + path("full.skin") + " --hero --voxel 0.02")
+          .status,
+      0);
   const SkinBinding full = read_skin(path("full.skin"));
-  const MeshCheckReport parts = check_mesh(full.mesh, {.check_self_intersections = false, .max_components_listed = SIZE_MAX});
+  const MeshCheckReport parts =
+      check_mesh(full.mesh, {.check_self_intersections = false, .max_components_listed = SIZE_MAX});
   const auto hero_part = std::max_element(parts.components.begin(), parts.components.end(),
                                           [](const auto& a, const auto& b) { return a.triangles < b.triangles; });
   ASSERT_NE(hero_part, parts.components.end());
@@ -156,7 +163,8 @@ TEST_F(MeshCli, FilletWithDefaultOptionsWritesWhatCheckPasses) {
     const nlohmann::json j = nlohmann::json::parse(check.out);
     EXPECT_TRUE(j["passed"].get<bool>());
     // OBJ keeps the leaves as its object "leaves", counted apart; PLY cannot mark them.
-    EXPECT_EQ(j["leaves"]["cards"].get<std::size_t>(), std::string(name) == "hero.obj" ? tree.leaves.size() : 0u) << name;
+    EXPECT_EQ(j["leaves"]["cards"].get<std::size_t>(), std::string(name) == "hero.obj" ? tree.leaves.size() : 0u)
+        << name;
   }
   // Asking PLY for leaves it cannot mark is refused before any work.
   const CommandResult merged = treekit("fillet " + path("t.tree") + " -o " + path("m.ply") + " --leaves merged");
@@ -207,8 +215,10 @@ TEST_F(MeshCli, DeformWritesOnlyLeavesOnBarkTheSkinCarries) {
     if (b.level == 1) tree.leaves.push_back({.branch = b.id, .u = 0.5f, .scale = 0.1f});
   write_tree(tree, path("t.tree"));
   ASSERT_EQ(treekit("fillet " + path("t.tree") + " -o " + path("hero.ply") + " --voxel 0.02 --no-twigs").status, 0);
-  ASSERT_EQ(treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("hero.skin") + " --hero --voxel 0.02")
-                .status, 0);
+  ASSERT_EQ(
+      treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("hero.skin") + " --hero --voxel 0.02")
+          .status,
+      0);
   std::ofstream(path("breeze.json")) << R"({"wind": {"direction": [1, 0, 0], "speed": 4}})";
   const CommandResult deform = treekit("deform " + path("hero.skin") + " " + path("t.tree") + " --forces " +
                                        path("breeze.json") + " --frames 0-0 -o " + path("d_%04d.obj"));
@@ -224,7 +234,8 @@ TEST_F(MeshCli, DeformWritesOnlyLeavesOnBarkTheSkinCarries) {
     for (const glm::vec3& p : frame.bark.positions) nearest = std::min(nearest, glm::distance(p, stalk));
     EXPECT_LT(nearest, 0.1f) << "leaf " << c;
   }
-  EXPECT_NE(deform.out.find(std::to_string(cards) + " leaves (of " + std::to_string(tree.leaves.size())), std::string::npos)
+  EXPECT_NE(deform.out.find(std::to_string(cards) + " leaves (of " + std::to_string(tree.leaves.size())),
+            std::string::npos)
       << deform.out;
 }
 

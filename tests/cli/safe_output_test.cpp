@@ -25,9 +25,9 @@ namespace treekit {
 namespace {
 
 namespace fs = std::filesystem;
-using ::testing::HasSubstr;
 using testing::changes;
 using testing::Child;
+using ::testing::HasSubstr;
 using testing::line_count;
 using testing::regular_files_under;
 using testing::restore;
@@ -77,7 +77,9 @@ class SafeOutput : public ::testing::Test {
   fs::path err_file() const { return dir_.string() + ".err"; }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
   std::string arg(const std::string& name) const { return shell_quote(path(name)); }
-  void write(const std::string& name, const std::string& text) const { std::ofstream(dir_ / name, std::ios::binary) << text; }
+  void write(const std::string& name, const std::string& text) const {
+    std::ofstream(dir_ / name, std::ios::binary) << text;
+  }
   // A forest of `n` instances of t.tree.
   void write_forest(const std::string& name, int n, const std::string& tree = "t.tree") const {
     std::string json = R"({"format": "treekit-forest", "version": 1, "instances": [)";
@@ -95,10 +97,10 @@ fs::path SafeOutput::inputs_;
 // For each command, -o (or another output) equal to each of its inputs: refused in one line
 // naming the file, before any work, and every file in the folder keeps its bytes.
 TEST_F(SafeOutput, AnOutputEqualToAnInputIsRefusedAndTheInputKept) {
-  fs::copy_file(dir_ / "t.tree", dir_ / "m.mtl");         // a tree whose name is the OBJ's .mtl
-  fs::copy_file(dir_ / "t.tree", dir_ / "fr_0001.ply");   // a tree named like a deform frame
+  fs::copy_file(dir_ / "t.tree", dir_ / "m.mtl");          // a tree whose name is the OBJ's .mtl
+  fs::copy_file(dir_ / "t.tree", dir_ / "fr_0001.ply");    // a tree named like a deform frame
   fs::copy_file(dir_ / "t.tree", dir_ / "spin_0002.png");  // a tree named like a turntable frame
-  fs::copy_file(dir_ / "t.tree", dir_ / "p-1.tree");      // the name pose gives instance 1 of p.forest.json
+  fs::copy_file(dir_ / "t.tree", dir_ / "p-1.tree");       // the name pose gives instance 1 of p.forest.json
   write("leaf.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
   write_forest("g.forest.json", 2);
   write_forest("h.forest.json", 2, "p-1.tree");
@@ -197,7 +199,8 @@ TEST_F(SafeOutput, AFailingVdbKeepsTheEarlierMesh) {
   EXPECT_THAT(r.err, HasSubstr("x.vdb"));
   EXPECT_EQ(changes(before, snapshot(dir_)), "") << "hero.ply changed or a temporary was left";
   // And both together when both can be written.
-  const auto both = run_treekit("fillet " + arg("t.tree") + " -o " + arg("hero.obj") + hero + " --vdb " + arg("hero.vdb"));
+  const auto both =
+      run_treekit("fillet " + arg("t.tree") + " -o " + arg("hero.obj") + hero + " --vdb " + arg("hero.vdb"));
   ASSERT_EQ(both.exit_code, 0) << both.err;
   for (const char* name : {"hero.obj", "hero.mtl", "hero.vdb"}) EXPECT_TRUE(fs::exists(path(name))) << name;
 }

@@ -4,15 +4,15 @@
 #include <random>
 #include <string>
 
-#include <glm/geometric.hpp>
-#include <glm/gtc/quaternion.hpp>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
 
 #include "test_trees.h"
+#include "treekit/fillet/fillet.h"
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
-#include "treekit/fillet/fillet.h"
 
 namespace treekit {
 namespace {
@@ -145,7 +145,9 @@ TEST(BranchSdf, ABranchCrossingAnotherStaysATube) {
   // Out along x below the first branch, then straight up through it.
   Branch crossing = testing::make_child(tree, 0, 0.3f, {1, 0, 0}, 1.5f, 4, 0.4f);
   const glm::vec3 start = crossing.cvs.front().position;
-  crossing.cvs = {{start, 0.07f}, {start + glm::vec3(0.6f, 0, 0), 0.07f}, {start + glm::vec3(0.6f, 0, 0.7f), 0.06f},
+  crossing.cvs = {{start, 0.07f},
+                  {start + glm::vec3(0.6f, 0, 0), 0.07f},
+                  {start + glm::vec3(0.6f, 0, 0.7f), 0.06f},
                   {start + glm::vec3(0.6f, 0, 1.3f), 0.05f}};
   tree.branches.push_back(crossing);
   BranchUnionOptions options;

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <random>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 #include "test_trees.h"
 
@@ -149,7 +149,8 @@ TEST(Fillet, TheCrotchOfASplitIsFilleted) {
   const BranchUnion u = make_branch_union(fork(), options);
   ASSERT_EQ(u.shapes.size(), 3u);
   const std::vector<JunctionFillet> fillets = make_junction_fillets(u);
-  const auto crotch = std::find_if(fillets.begin(), fillets.end(), [](const JunctionFillet& f) { return f.between_siblings; });
+  const auto crotch =
+      std::find_if(fillets.begin(), fillets.end(), [](const JunctionFillet& f) { return f.between_siblings; });
   ASSERT_NE(crotch, fillets.end());
   EXPECT_EQ(crotch->child_shape, 2u);
   EXPECT_EQ(crotch->parent_shape, 1u);

@@ -6,14 +6,14 @@
 #include <cmath>
 #include <string_view>
 
+#include <gtest/gtest.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
-#include <gtest/gtest.h>
 
 #include "test_trees.h"
 #include "treekit/meshops/decimate.h"
-#include "treekit/tree/errors.h"
 #include "treekit/meshops/mesh_check.h"
+#include "treekit/tree/errors.h"
 #include "treekit/tree/species_params.h"
 #include "treekit/tree/weber_penn.h"
 
@@ -235,7 +235,8 @@ TEST(HeroMesh, ReportsEveryStage) {
   const HeroMeshSummary& s = hero().summary;
   std::vector<std::string> names;
   for (const HeroStage& st : s.stages) names.push_back(st.name);
-  EXPECT_EQ(names, (std::vector<std::string>{"shapes", "fillets", "voxelize", "extract", "clean", "refine", "decimate", "twigs"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"shapes", "fillets", "voxelize", "extract", "clean", "refine", "decimate",
+                                             "twigs"}));
   const std::string line = summary_line(s);
   EXPECT_NE(line.find("voxels"), std::string::npos);
   EXPECT_NE(line.find("voxelize"), std::string::npos);

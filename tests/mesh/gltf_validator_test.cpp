@@ -60,7 +60,8 @@ TEST(GltfValidator, GlbWithInstancedAndMergedLeavesHasNoErrors) {
   write_scene(file, scene);
 
   int status = 0;
-  const std::string report = run("'" + node + "' '" + (dir / "validate.js").string() + "' '" + file.string() + "' 2>&1", status);
+  const std::string report =
+      run("'" + node + "' '" + (dir / "validate.js").string() + "' '" + file.string() + "' 2>&1", status);
   fs::remove(file);
   EXPECT_EQ(status, 0) << report;
   EXPECT_NE(report.find("\"errors\": 0"), std::string::npos) << report;

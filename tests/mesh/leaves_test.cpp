@@ -1,11 +1,11 @@
 #include "treekit/mesh/leaves.h"
 
-#include <glm/gtc/quaternion.hpp>
 #include <gtest/gtest.h>
+#include <glm/gtc/quaternion.hpp>
 
 #include "../support/test_trees.h"
-#include "treekit/tree/curve.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/tree/curve.h"
 
 namespace treekit {
 namespace {
@@ -64,8 +64,8 @@ TEST(Leaves, InstancesMoveWithTheTree) {
   tree.leaves.push_back({0, 0.5f, glm::angleAxis(0.3f, glm::vec3(0, 1, 0)), 0.2f});  // on the trunk
   tree.leaves.push_back({1, 0.7f, glm::angleAxis(-0.8f, glm::vec3(0, 0, 1)), 0.2f});
   const std::vector<LeafInstance> a = leaf_instances(tree);
-  for (const glm::quat& q : {glm::angleAxis(1.3f, glm::normalize(glm::vec3(0.2f, 1.0f, -0.4f))),
-                             glm::angleAxis(3.0f, glm::vec3(1, 0, 0))}) {
+  for (const glm::quat& q :
+       {glm::angleAxis(1.3f, glm::normalize(glm::vec3(0.2f, 1.0f, -0.4f))), glm::angleAxis(3.0f, glm::vec3(1, 0, 0))}) {
     const glm::vec3 move(0.5f, -3.0f, 7.0f);
     Tree moved = tree;
     for (Branch& b : moved.branches)
@@ -100,7 +100,8 @@ TEST(Leaves, MaxLevelLeavesOutLeavesOfDeeperBranches) {
 }
 
 TEST(Leaves, UserPrototypeIsReadFromAFile) {
-  const std::filesystem::path file = std::filesystem::temp_directory_path() / ("treekit_leaf_" + std::to_string(::getpid()) + ".obj");
+  const std::filesystem::path file =
+      std::filesystem::temp_directory_path() / ("treekit_leaf_" + std::to_string(::getpid()) + ".obj");
   {
     MeshScene scene;
     Mesh m = make_blade_leaf();

@@ -1,13 +1,13 @@
 #include "treekit/mesh/mesh_io.h"
 
-#include <filesystem>
-#include <fstream>
-#include <random>
-#include <sstream>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <initializer_list>
+#include <random>
+#include <sstream>
 
 #include <glm/geometric.hpp>
 
@@ -16,11 +16,11 @@
 
 #include "../support/test_trees.h"
 #include "mesh_shapes.h"
+#include "treekit/mesh/leaves.h"
+#include "treekit/mesh/tubes.h"
+#include "treekit/meshops/mesh_check.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
-#include "treekit/mesh/leaves.h"
-#include "treekit/meshops/mesh_check.h"
-#include "treekit/mesh/tubes.h"
 
 namespace treekit {
 namespace {
@@ -166,7 +166,8 @@ TEST_F(MeshIo, RenderSplitGivesContinuousUvsAndDropsNoVertexInUse) {
   EXPECT_GT(split.mesh.positions.size(), tubes.mesh.positions.size());
   EXPECT_EQ(split.mesh.triangles.size(), tubes.mesh.triangles.size());
   ASSERT_EQ(split.source.size(), split.mesh.positions.size());
-  for (std::size_t v = 0; v < split.source.size(); ++v) EXPECT_EQ(split.mesh.positions[v], tubes.mesh.positions[split.source[v]]);
+  for (std::size_t v = 0; v < split.source.size(); ++v)
+    EXPECT_EQ(split.mesh.positions[v], tubes.mesh.positions[split.source[v]]);
   for (const glm::uvec3& t : split.mesh.triangles) {
     const float a = split.mesh.uvs[t[0]].x, b = split.mesh.uvs[t[1]].x, c = split.mesh.uvs[t[2]].x;
     EXPECT_LE(std::max({a, b, c}) - std::min({a, b, c}), 0.5f);
@@ -192,7 +193,8 @@ TEST_F(MeshIo, RenderSplitGivesEveryCornerANormalThatServesItsFace) {
   std::size_t bad_before = 0;
   for (std::size_t t = 0; t < tubes.mesh.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k)
-      bad_before += glm::dot(glm::normalize(tubes.mesh.normals[tubes.mesh.triangles[t][k]]), face_normal(tubes.mesh, t)) < 0.5f;
+      bad_before +=
+          glm::dot(glm::normalize(tubes.mesh.normals[tubes.mesh.triangles[t][k]]), face_normal(tubes.mesh, t)) < 0.5f;
   ASSERT_GT(bad_before, 0u) << "the fixture must have apices whose vertex normal cannot serve their faces";
   const RenderMesh split = split_for_render(tubes.mesh, tubes.poles);
   for (std::size_t t = 0; t < split.mesh.triangles.size(); ++t)
@@ -345,7 +347,8 @@ TEST_F(MeshIo, PlyKeepsTheVertexHolders) {
   MeshScene scene;
   scene.bark = tubes.mesh;
   for (std::size_t v = 0; v < tubes.mesh.positions.size(); ++v)
-    scene.bark_holders.branch.push_back(v % 7 == 0 ? VertexHolders::kHeroSurface : std::int32_t(tubes.vertex_branch[v]));
+    scene.bark_holders.branch.push_back(v % 7 == 0 ? VertexHolders::kHeroSurface
+                                                   : std::int32_t(tubes.vertex_branch[v]));
   scene.bark_holders.hero_branches = {0, 3, 4};
   write_scene(path("h.ply"), scene);
   const MeshParts parts = read_mesh_parts(path("h.ply"));
@@ -376,7 +379,8 @@ TEST_F(MeshIo, PlyFaceIndexThatIsNoIntegerIsRefused) {
   const std::string verts = raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0});
   const std::string face = "element face 1\nproperty list uchar float vertex_indices\n";
   write_text("nan.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, NAN})));
-  EXPECT_NE(error_reading("nan.ply").find("face 0 uses vertex nan of 3"), std::string::npos) << error_reading("nan.ply");
+  EXPECT_NE(error_reading("nan.ply").find("face 0 uses vertex nan of 3"), std::string::npos)
+      << error_reading("nan.ply");
   write_text("half.ply", binary_ply(3, face, verts + raw<std::uint8_t>({3}) + raw<float>({0, 1, 1.5f})));
   EXPECT_NE(error_reading("half.ply").find("face 0 uses vertex 1.5 of 3"), std::string::npos);
   const std::string float_count = "element face 1\nproperty list float int vertex_indices\n";
@@ -399,9 +403,10 @@ TEST_F(MeshIo, PlyElementWithoutPropertiesIsSkippedWhateverItsCount) {
 // Regression (fuzz_ply): a second vertex element replaced the positions but not the holders
 // of the first, so read_mesh_parts returned a `branch` per vertex of the wrong mesh.
 TEST_F(MeshIo, PlySecondVertexElementIsRefused) {
-  const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
-                             "property float y\nproperty float z\nproperty int branch\nelement vertex 2\n"
-                             "property float x\nproperty float y\nproperty float z\nend_header\n";
+  const std::string header =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+      "property float y\nproperty float z\nproperty int branch\nelement vertex 2\n"
+      "property float x\nproperty float y\nproperty float z\nend_header\n";
   std::string body;
   for (int v = 0; v < 3; ++v) body += raw<float>({float(v), 0, 0}) + raw<std::int32_t>({0});
   body += raw<float>({0, 0, 0, 1, 1, 1});
@@ -425,8 +430,8 @@ TEST_F(MeshIo, PlyHeaderEndingWithoutANewlineIsRefused) {
 // end_header ends it, with or without a \r before the newline.
 TEST_F(MeshIo, PlyHeaderEndsOnlyAtAnEndHeaderLine) {
   const std::string face = "element face 1\nproperty list uchar int vertex_indices\n";
-  const std::string body = raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0}) + raw<std::uint8_t>({3}) +
-                           raw<std::int32_t>({0, 1, 2});
+  const std::string body =
+      raw<float>({0, 0, 0, 1, 0, 0, 0, 1, 0}) + raw<std::uint8_t>({3}) + raw<std::int32_t>({0, 1, 2});
   for (const std::string more : {"comment end_header\n", "obj_info end_header by hand\n", "comment end_header\r\n"}) {
     write_text("c.ply", "ply\nformat binary_little_endian 1.0\n" + more +
                             "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n" + face +
@@ -482,16 +487,19 @@ TEST_F(MeshIo, GlbHoldsBarkAndInstancedLeavesInYUp) {
     const std::size_t vertex_count = model.accessors[static_cast<std::size_t>(bark.attributes.at("POSITION"))].count;
     std::vector<char> used(vertex_count, 0);
     ASSERT_EQ(idx.componentType, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT);
-    const auto* data = reinterpret_cast<const std::uint32_t*>(model.buffers[0].data.data() + view.byteOffset + idx.byteOffset);
+    const auto* data =
+        reinterpret_cast<const std::uint32_t*>(model.buffers[0].data.data() + view.byteOffset + idx.byteOffset);
     for (std::size_t i = 0; i < idx.count; ++i) used[data[i]] = 1;
     EXPECT_EQ(std::count(used.begin(), used.end(), 0), 0) << "unreferenced vertices in the GLB";
   }
   const tinygltf::Node& leaves = model.nodes[1];
   ASSERT_TRUE(leaves.extensions.count("EXT_mesh_gpu_instancing"));
-  const int translation = leaves.extensions.at("EXT_mesh_gpu_instancing").Get("attributes").Get("TRANSLATION").GetNumberAsInt();
+  const int translation =
+      leaves.extensions.at("EXT_mesh_gpu_instancing").Get("attributes").Get("TRANSLATION").GetNumberAsInt();
   EXPECT_EQ(model.accessors[static_cast<std::size_t>(translation)].count, tree.leaves.size());
   // Y-up: the 6 m trunk rises along +y.
-  const tinygltf::Accessor& positions = model.accessors[static_cast<std::size_t>(model.meshes[0].primitives[0].attributes.at("POSITION"))];
+  const tinygltf::Accessor& positions =
+      model.accessors[static_cast<std::size_t>(model.meshes[0].primitives[0].attributes.at("POSITION"))];
   EXPECT_GT(positions.maxValues[1], 5.5);
   EXPECT_LT(positions.maxValues[2] - positions.minValues[2], 3.0);
 }

@@ -3,13 +3,13 @@
 
 #include <algorithm>
 
-#include <glm/gtc/quaternion.hpp>
 #include <gtest/gtest.h>
+#include <glm/gtc/quaternion.hpp>
 
 #include "treekit/mesh/leaves.h"
+#include "treekit/mesh/tubes.h"
 #include "treekit/meshops/mesh_check.h"
 #include "treekit/tree/species_params.h"
-#include "treekit/mesh/tubes.h"
 #include "treekit/tree/validate.h"
 #include "treekit/tree/weber_penn.h"
 

@@ -5,15 +5,15 @@
 #include <set>
 #include <tuple>
 
-#include <glm/gtc/quaternion.hpp>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <glm/gtc/quaternion.hpp>
 
 #include "../support/test_trees.h"
 #include "mesh_shapes.h"
+#include "treekit/meshops/mesh_check.h"
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
-#include "treekit/meshops/mesh_check.h"
 #include "treekit/tree/validate.h"
 
 namespace treekit {
@@ -58,8 +58,10 @@ std::pair<float, float> distance_to_curve(const BranchCurve& curve, glm::vec3 p)
   float lo = std::max(0.0f, best_u - 1.0f / kSamples), hi = std::min(1.0f, best_u + 1.0f / kSamples);
   for (int it = 0; it < 40; ++it) {
     const float a = lo + 0.382f * (hi - lo), b = lo + 0.618f * (hi - lo);
-    if (glm::distance(evaluate_position(curve, a), p) < glm::distance(evaluate_position(curve, b), p)) hi = b;
-    else lo = a;
+    if (glm::distance(evaluate_position(curve, a), p) < glm::distance(evaluate_position(curve, b), p))
+      hi = b;
+    else
+      lo = a;
   }
   const CurvePoint at = evaluate(curve, 0.5f * (lo + hi));
   return {glm::distance(at.position, p), at.radius};
@@ -172,8 +174,10 @@ TEST(Tubes, RotatedTreeGivesTheRotatedMesh) {
   Tree tree = make_test_tree(4, 2);
   for (ControlVertex& cv : tree.branches[0].cvs) cv.position += glm::vec3(0.8f, 0.0f, 0.0f) * cv.position.z;
   for (std::size_t i = 1; i < tree.branches.size(); ++i) {
-    const Branch& parent = tree.branches[static_cast<std::size_t>(find_branch(tree, static_cast<std::uint32_t>(tree.branches[i].parent)))];
-    const glm::vec3 shift = evaluate_position(make_curve(parent.cvs), tree.branches[i].parent_u) - tree.branches[i].cvs.front().position;
+    const Branch& parent =
+        tree.branches[static_cast<std::size_t>(find_branch(tree, static_cast<std::uint32_t>(tree.branches[i].parent)))];
+    const glm::vec3 shift =
+        evaluate_position(make_curve(parent.cvs), tree.branches[i].parent_u) - tree.branches[i].cvs.front().position;
     for (ControlVertex& cv : tree.branches[i].cvs) cv.position += shift;
   }
   validate(tree);
@@ -214,9 +218,9 @@ Tree lobed_tree() {
 TEST(Tubes, LobedTreeMovedAnyWayGivesTheMovedMesh) {
   const Tree tree = lobed_tree();
   const TubeMesh a = make_tubes(tree, coarse());
-  for (const glm::quat& q : {glm::angleAxis(1.1f, glm::normalize(glm::vec3(1, 2, 0.5f))),
-                             glm::angleAxis(2.5f, glm::normalize(glm::vec3(-0.3f, 0.2f, -1))),
-                             glm::angleAxis(0.4f, glm::vec3(0, 0, 1))}) {
+  for (const glm::quat& q :
+       {glm::angleAxis(1.1f, glm::normalize(glm::vec3(1, 2, 0.5f))),
+        glm::angleAxis(2.5f, glm::normalize(glm::vec3(-0.3f, 0.2f, -1))), glm::angleAxis(0.4f, glm::vec3(0, 0, 1))}) {
     const glm::vec3 move(-1.5f, 4.0f, 2.25f);
     const TubeMesh b = make_tubes(transformed(tree, q, move), coarse());
     ASSERT_EQ(a.mesh.triangles, b.mesh.triangles);
@@ -253,7 +257,8 @@ Tree single_branch(std::vector<ControlVertex> cvs) {
 }
 
 TEST(Tubes, NearCoincidentControlVerticesStillGiveAValidTube) {
-  const Tree tree = single_branch({{{0, 0, 0}, 0.1f}, {{0, 0, 1}, 0.09f}, {{0, 1e-6f, 1.0000005f}, 0.09f}, {{0, 0.3f, 2}, 0.05f}});
+  const Tree tree =
+      single_branch({{{0, 0, 0}, 0.1f}, {{0, 0, 1}, 0.09f}, {{0, 1e-6f, 1.0000005f}, 0.09f}, {{0, 0.3f, 2}, 0.05f}});
   validate(tree);
   const TubeMesh tubes = make_tubes(tree, coarse(0.002f));
   expect_valid_pieces(tubes);
@@ -273,7 +278,8 @@ TEST(Tubes, ZeroRadiusTipsBecomeConeApices) {
 
 TEST(Tubes, HairpinTighterThanTheRadiusStaysValid) {
   // A sharp V: the curve turns by about 150 degrees within less than the tube radius.
-  const Tree tree = single_branch({{{0, 0, 0}, 0.08f}, {{0, 0, 1}, 0.08f}, {{0.05f, 0, 1.02f}, 0.08f}, {{0.6f, 0, 0.0f}, 0.06f}});
+  const Tree tree =
+      single_branch({{{0, 0, 0}, 0.08f}, {{0, 0, 1}, 0.08f}, {{0.05f, 0, 1.02f}, 0.08f}, {{0.6f, 0, 0.0f}, 0.06f}});
   validate(tree);
   for (float tolerance : {0.001f, 0.005f, 0.02f}) {
     const TubeMesh tubes = make_tubes(tree, coarse(tolerance));

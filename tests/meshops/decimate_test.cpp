@@ -3,8 +3,8 @@
 #include <cmath>
 #include <map>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 namespace treekit {
 namespace {

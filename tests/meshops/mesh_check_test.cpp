@@ -2,8 +2,8 @@
 
 #include <algorithm>
 
-#include <nlohmann/json.hpp>
 #include <atomic>
+#include <nlohmann/json.hpp>
 
 #include <gtest/gtest.h>
 
@@ -141,15 +141,19 @@ TEST(MeshCheck, IntersectingPairsAreFoundOnceAcrossSlabs) {
     const float x = 1.0f * float(i);
     const auto base = static_cast<std::uint32_t>(m.positions.size());
     // A horizontal triangle and a vertical one piercing it.
-    m.positions.insert(m.positions.end(), {{x, -1, 0}, {x + 0.9f, -1, 0}, {x + 0.45f, 1, 0},
-                                           {x + 0.45f, 0, -1}, {x + 0.45f, 0, 1}, {x + 0.5f, 0.5f, 0.5f}});
+    m.positions.insert(m.positions.end(), {{x, -1, 0},
+                                           {x + 0.9f, -1, 0},
+                                           {x + 0.45f, 1, 0},
+                                           {x + 0.45f, 0, -1},
+                                           {x + 0.45f, 0, 1},
+                                           {x + 0.5f, 0.5f, 0.5f}});
     m.triangles.push_back({base, base + 1, base + 2});
     m.triangles.push_back({base + 3, base + 4, base + 5});
   }
   // Two long triangles above them, crossing each other, both in every slab.
   const auto base = static_cast<std::uint32_t>(m.positions.size());
-  m.positions.insert(m.positions.end(), {{-1, -1, 5}, {40001, -1, 5}, {20000, 1, 5},
-                                         {-1, 0, 4}, {40001, 0, 4}, {20000, 0, 6}});
+  m.positions.insert(m.positions.end(),
+                     {{-1, -1, 5}, {40001, -1, 5}, {20000, 1, 5}, {-1, 0, 4}, {40001, 0, 4}, {20000, 0, 6}});
   m.triangles.push_back({base, base + 1, base + 2});
   m.triangles.push_back({base + 3, base + 4, base + 5});
   const auto pairs = self_intersecting_pairs(m);
@@ -188,17 +192,34 @@ TEST(MeshCheck, JsonCarriesEveryDocumentedKey) {
   Mesh m = make_grid_cube(2);
   m.triangles.pop_back();
   const nlohmann::json j = nlohmann::json::parse(to_json(check_mesh(m)));
-  for (const char* key : {"passed", "vertices", "triangles", "isolated_vertices", "component_count", "failed_components",
-                          "volume", "self_intersections_checked", "min_angle", "dihedral", "components"})
+  for (const char* key :
+       {"passed", "vertices", "triangles", "isolated_vertices", "component_count", "failed_components", "volume",
+        "self_intersections_checked", "min_angle", "dihedral", "components"})
     EXPECT_TRUE(j.contains(key)) << key;
   EXPECT_FALSE(j["passed"].get<bool>());
   EXPECT_EQ(j["min_angle"]["histogram"].size(), 12u);
   EXPECT_TRUE(j["dihedral"].contains("p99"));
   const nlohmann::json& c = j["components"][0];
-  for (const char* key : {"index", "vertices", "edges", "triangles", "boundary_edges", "non_manifold_edges",
-                          "non_manifold_vertices", "inconsistent_edges", "self_intersections", "degenerate_triangles",
-                          "closed", "edge_manifold", "vertex_manifold", "consistently_oriented", "outward_oriented",
-                          "euler_characteristic", "genus", "volume", "passed", "problems"})
+  for (const char* key : {"index",
+                          "vertices",
+                          "edges",
+                          "triangles",
+                          "boundary_edges",
+                          "non_manifold_edges",
+                          "non_manifold_vertices",
+                          "inconsistent_edges",
+                          "self_intersections",
+                          "degenerate_triangles",
+                          "closed",
+                          "edge_manifold",
+                          "vertex_manifold",
+                          "consistently_oriented",
+                          "outward_oriented",
+                          "euler_characteristic",
+                          "genus",
+                          "volume",
+                          "passed",
+                          "problems"})
     EXPECT_TRUE(c.contains(key)) << key;
   EXPECT_EQ(c["boundary_edges"].get<int>(), 3);
   EXPECT_EQ(c["genus"].get<int>(), -1);

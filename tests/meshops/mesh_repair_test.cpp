@@ -6,8 +6,8 @@
 #include <utility>
 #include <vector>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 #include "mesh_shapes.h"
 #include "treekit/tree/errors.h"
@@ -28,9 +28,7 @@ Mesh unwelded_inward(const Mesh& in) {
   return out;
 }
 
-long euler_characteristic(const TriMesh& m) {
-  return long(m.n_vertices()) - long(m.n_edges()) + long(m.n_faces());
-}
+long euler_characteristic(const TriMesh& m) { return long(m.n_vertices()) - long(m.n_edges()) + long(m.n_faces()); }
 
 TEST(MeshRepair, WeldsOrientsAndBuildsAClosedManifold) {
   const Mesh ball = make_sphere(3);

@@ -4,8 +4,8 @@
 #include <array>
 #include <cmath>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 #include "test_trees.h"
 #include "treekit/tree/curve.h"
@@ -98,10 +98,10 @@ TEST(Camera, JunctionCloseUpLooksAtWhereTheBranchLeavesItsParent) {
   EXPECT_LT(std::abs(s.x), 0.3f);
   EXPECT_LT(std::abs(s.y), 0.3f);
   // Close: the frame is a few radii of the parent across, not the whole tree.
-  const float parent_radius = evaluate(make_curve(tree.branches[static_cast<std::size_t>(child.parent)].cvs),
-                                       child.parent_u).radius;
-  const float frame_height = 2.0f * glm::distance(cam.position, cam.target) *
-                             std::tan(glm::radians(0.5f * cam.vertical_fov_degrees));
+  const float parent_radius =
+      evaluate(make_curve(tree.branches[static_cast<std::size_t>(child.parent)].cvs), child.parent_u).radius;
+  const float frame_height =
+      2.0f * glm::distance(cam.position, cam.target) * std::tan(glm::radians(0.5f * cam.vertical_fov_degrees));
   EXPECT_LT(frame_height, 12.0f * parent_radius);
   EXPECT_GT(frame_height, 2.0f * parent_radius);
   // Looking across the plane of the two branches.

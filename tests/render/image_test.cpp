@@ -102,8 +102,8 @@ TEST(Image, ContactSheetPlacesFramesInReadingOrder) {
     const int x = 2 + (i % 3) * 12 + 5, y = 2 + (i / 3) * 8 + 3;
     EXPECT_EQ(sheet.at(x, y)[0], 40 * (i + 1)) << "frame " << i;
   }
-  EXPECT_EQ(sheet.at(0, 0)[0], 31);                        // the gap colour
-  EXPECT_EQ(sheet.at(2 + 2 * 12 + 5, 2 + 8 + 3)[0], 31);   // the empty sixth cell
+  EXPECT_EQ(sheet.at(0, 0)[0], 31);                       // the gap colour
+  EXPECT_EQ(sheet.at(2 + 2 * 12 + 5, 2 + 8 + 3)[0], 31);  // the empty sixth cell
 }
 
 TEST(Image, ContactSheetChoosesAWideLayoutByDefault) {

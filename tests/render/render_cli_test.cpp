@@ -70,9 +70,9 @@ TEST_F(RenderCli, UnwritableOutputIsOneLineBeforeAnyWork) {
 }
 
 TEST_F(RenderCli, BadOptionsAreRefusedByName) {
-  for (const std::string& bad : {std::string("--size 10by10"), std::string("--view bottom"),
-                                 std::string("--filmstrip 0:1:4"), std::string("--time 2"),
-                                 std::string("--focus-branch 0")}) {
+  for (const std::string& bad :
+       {std::string("--size 10by10"), std::string("--view bottom"), std::string("--filmstrip 0:1:4"),
+        std::string("--time 2"), std::string("--focus-branch 0")}) {
     const auto r = run_treekit("render " + path("t.tree") + " -o " + path("x.png") + " " + bad);
     EXPECT_EQ(r.exit_code, 1) << bad;
     EXPECT_EQ(line_count(r.err), 1) << bad << ": " << r.err;

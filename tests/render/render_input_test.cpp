@@ -8,10 +8,10 @@
 #include <unistd.h>
 
 #include "test_trees.h"
-#include "treekit/tree/errors.h"
-#include "treekit/tree/file_util.h"
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/render/render.h"
+#include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
 #include "treekit/tree/tree_io.h"
 
 namespace treekit {

@@ -6,12 +6,12 @@
 
 #include <glm/geometric.hpp>
 
+#include "treekit/mesh/tubes.h"
 #include "treekit/render/camera.h"
 #include "treekit/render/image.h"
 #include "treekit/render/render.h"
-#include "treekit/tree/tree.h"
 #include "treekit/render/tree_scene.h"
-#include "treekit/mesh/tubes.h"
+#include "treekit/tree/tree.h"
 
 namespace treekit::testing {
 

@@ -6,15 +6,15 @@
 #include <cmath>
 #include <numbers>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <glm/geometric.hpp>
 
 #include "render_shapes.h"
 #include "test_trees.h"
-#include "treekit/tree/errors.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/render/tree_scene.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {
@@ -48,8 +48,7 @@ TEST(Render, SameInputGivesSameBytesForAnyThreadCount) {
   EXPECT_EQ(encode_png(two), encode_png(again));
   // And the picture is not trivially blank: the tree, sky and ground are all there.
   std::size_t distinct = 0;
-  for (int y = 1; y < one.height; ++y)
-    distinct += std::equal(one.at(0, y), one.at(0, y) + 3, one.at(0, y - 1)) ? 0 : 1;
+  for (int y = 1; y < one.height; ++y) distinct += std::equal(one.at(0, y), one.at(0, y) + 3, one.at(0, y - 1)) ? 0 : 1;
   EXPECT_GT(distinct, 5u);
 }
 
@@ -80,7 +79,8 @@ TEST(Render, TubeSilhouetteCoversTheExpectedFractionOfItsProjectedBox) {
   scene_options.tubes.tip_cap = TipCap::Flat;
   const RayScene scene(tree_scene(tree, scene_options));
 
-  for (const auto& [azimuth, elevation] : std::array<std::pair<float, float>, 3>{{{-90.0f, 0.0f}, {-60.0f, 35.0f}, {20.0f, 60.0f}}}) {
+  for (const auto& [azimuth, elevation] :
+       std::array<std::pair<float, float>, 3>{{{-90.0f, 0.0f}, {-60.0f, 35.0f}, {20.0f, 60.0f}}}) {
     SCOPED_TRACE(::testing::Message() << "azimuth " << azimuth << " elevation " << elevation);
     const glm::vec3 back = testing::view_back(azimuth, elevation);
     const glm::vec3 right = glm::normalize(glm::cross(-back, glm::vec3(0, 0, 1)));

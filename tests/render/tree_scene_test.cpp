@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 #include "render_shapes.h"
 #include "test_trees.h"
@@ -29,7 +29,9 @@ struct PixelBox {
     x1 = std::max(x1, int(std::ceil(p.x)));
     y1 = std::max(y1, int(std::ceil(p.y)));
   }
-  bool contains(int x, int y, int pad) const { return x >= x0 - pad && x <= x1 + pad && y >= y0 - pad && y <= y1 + pad; }
+  bool contains(int x, int y, int pad) const {
+    return x >= x0 - pad && x <= x1 + pad && y >= y0 - pad && y <= y1 + pad;
+  }
 };
 
 // Pixel position of p for an orthographic camera.
@@ -69,8 +71,8 @@ TEST(TreeScene, LeafInstancesCostATransformEach) {
   EXPECT_EQ(instance_count(scene), tree.leaves.size());
   // One prototype, however many leaves.
   EXPECT_LT(scene.instanced[0].prototype.positions.size(), 200u);
-  EXPECT_EQ(triangle_count(scene), scene.meshes[0].mesh.triangles.size() +
-                                       tree.leaves.size() * scene.instanced[0].prototype.triangles.size());
+  EXPECT_EQ(triangle_count(scene),
+            scene.meshes[0].mesh.triangles.size() + tree.leaves.size() * scene.instanced[0].prototype.triangles.size());
 }
 
 // One branch bent: the rest and posed renders differ, and only where that branch (with
@@ -90,7 +92,8 @@ TEST(TreeScene, PosedRenderDiffersFromRestOnlyWhereTheTreeMoved) {
   options.tubes.tolerance = 0.005f;
   const RayScene rest_scene(tree_scene(tree, options));
   RenderScene posed_render_scene;
-  add_tree(posed_render_scene, posed, posed_leaf_transforms(tree, posed, orientations(frame)), glm::mat4(1.0f), options);
+  add_tree(posed_render_scene, posed, posed_leaf_transforms(tree, posed, orientations(frame)), glm::mat4(1.0f),
+           options);
   const RayScene posed_scene(std::move(posed_render_scene));
 
   Box3 both = rest_scene.bounds();
@@ -110,7 +113,8 @@ TEST(TreeScene, PosedRenderDiffersFromRestOnlyWhereTheTreeMoved) {
       for (const ControlVertex& cv : t->branches[b].cvs)
         for (int k = 0; k < 8; ++k) {
           const float s = cv.radius + 0.12f;
-          moved.add(to_pixel(cam, w, h, cv.position + s * glm::vec3((k & 1) ? 1 : -1, (k & 2) ? 1 : -1, (k & 4) ? 1 : -1)));
+          moved.add(
+              to_pixel(cam, w, h, cv.position + s * glm::vec3((k & 1) ? 1 : -1, (k & 2) ? 1 : -1, (k & 4) ? 1 : -1)));
         }
     }
   std::size_t inside = 0, outside = 0;

@@ -127,8 +127,11 @@ TEST(SkinBind, ThinBranchNearAThickOneNeverBindsToIt) {
   thin.parent = 0;
   thin.parent_u = 1.0f;
   thin.level = 1;
-  thin.cvs = {{{0, 0, 4}, 0.02f}, {{0.45f, 0, 3.9f}, 0.02f}, {{0.45f, 0, 3.0f}, 0.02f},
-              {{0.45f, 0, 2.0f}, 0.015f}, {{0.45f, 0, 1.0f}, 0.01f}};
+  thin.cvs = {{{0, 0, 4}, 0.02f},
+              {{0.45f, 0, 3.9f}, 0.02f},
+              {{0.45f, 0, 3.0f}, 0.02f},
+              {{0.45f, 0, 2.0f}, 0.015f},
+              {{0.45f, 0, 1.0f}, 0.01f}};
   tree.branches.push_back(thin);
   TubeOptions o;
   o.tolerance = 0.005f;

@@ -7,9 +7,9 @@
 #include <cmath>
 
 #include "skin_fixtures.h"
-#include "treekit/tree/errors.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/meshops/mesh_check.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {
@@ -172,7 +172,8 @@ TEST(SkinDeform, EveryVertexFollowsItsBlendedMotion) {
     for (std::size_t v = 0; v < posed.positions.size(); ++v) {
       const DualQuaternion q = vertex_motion(b.rig, pose, v);
       ASSERT_LT(glm::length(posed.positions[v] - transform_point(q, b.skin.mesh.positions[v])), tol) << "vertex " << v;
-      ASSERT_LT(glm::length(posed.normals[v] - transform_direction(q, b.skin.mesh.normals[v])), 1e-5f) << "vertex " << v;
+      ASSERT_LT(glm::length(posed.normals[v] - transform_direction(q, b.skin.mesh.normals[v])), 1e-5f)
+          << "vertex " << v;
       if (!wide) blended += b.rig.influences(v).size() > 1;
     }
   }

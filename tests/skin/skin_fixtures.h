@@ -10,10 +10,10 @@
 
 #include "test_trees.h"
 #include "treekit/mesh/mesh.h"
+#include "treekit/mesh/tubes.h"
 #include "treekit/tree/pose.h"
 #include "treekit/tree/pose_rig.h"
 #include "treekit/tree/tree.h"
-#include "treekit/mesh/tubes.h"
 
 namespace treekit::testing {
 

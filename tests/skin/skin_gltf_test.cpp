@@ -16,8 +16,8 @@
 #include <glm/gtc/type_ptr.hpp>
 
 #include "skin_fixtures.h"
-#include "treekit/tree/errors.h"
 #include "treekit/mesh/leaves.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {
@@ -64,7 +64,8 @@ std::vector<glm::vec3> evaluate_glb_skin(const tinygltf::Model& m, std::size_t f
   for (std::size_t n = 0; n < m.nodes.size(); ++n) {
     const auto& node = m.nodes[n];
     if (node.translation.size() == 3) t[n] = {node.translation[0], node.translation[1], node.translation[2]};
-    if (node.rotation.size() == 4) r[n] = glm::dquat(node.rotation[3], node.rotation[0], node.rotation[1], node.rotation[2]);
+    if (node.rotation.size() == 4)
+      r[n] = glm::dquat(node.rotation[3], node.rotation[0], node.rotation[1], node.rotation[2]);
     for (int c : node.children) parent[static_cast<std::size_t>(c)] = static_cast<int>(n);
   }
   for (const auto& channel : m.animations.at(0).channels) {
@@ -93,7 +94,8 @@ std::vector<glm::vec3> evaluate_glb_skin(const tinygltf::Model& m, std::size_t f
   std::size_t count = 0;
   const glm::mat4* ibm = accessor_data<glm::mat4>(m, skin.inverseBindMatrices, count);
   std::vector<glm::dmat4> joint(skin.joints.size());
-  for (std::size_t j = 0; j < joint.size(); ++j) joint[j] = g(static_cast<std::size_t>(skin.joints[j])) * glm::dmat4(ibm[j]);
+  for (std::size_t j = 0; j < joint.size(); ++j)
+    joint[j] = g(static_cast<std::size_t>(skin.joints[j])) * glm::dmat4(ibm[j]);
 
   const auto& prim = m.meshes.at(0).primitives.at(0);
   std::size_t vertices = 0;
@@ -152,7 +154,8 @@ TEST(SkinGltf, WeightsAreNormalisedAndJointsBounded) {
   const auto& prim = model.meshes.at(0).primitives.at(0);
   std::size_t count = 0;
   const float* w = accessor_data<float>(model, prim.attributes.at("WEIGHTS_0"), count);
-  for (std::size_t v = 0; v < count; ++v) ASSERT_NEAR(w[4 * v] + w[4 * v + 1] + w[4 * v + 2] + w[4 * v + 3], 1.0f, 1e-5f);
+  for (std::size_t v = 0; v < count; ++v)
+    ASSERT_NEAR(w[4 * v] + w[4 * v + 1] + w[4 * v + 2] + w[4 * v + 3], 1.0f, 1e-5f);
   EXPECT_TRUE(model.extensionsUsed.empty()) << "no leaves, no instancing";
 }
 

@@ -39,12 +39,15 @@ inline std::map<std::string, std::string> snapshot(const fs::path& folder) {
 }
 
 // The names that differ between two snapshots ("" when none): changed, added or gone.
-inline std::string changes(const std::map<std::string, std::string>& before, const std::map<std::string, std::string>& after) {
+inline std::string changes(const std::map<std::string, std::string>& before,
+                           const std::map<std::string, std::string>& after) {
   std::string out;
   for (const auto& [name, bytes] : before) {
     const auto it = after.find(name);
-    if (it == after.end()) out += " gone:" + name;
-    else if (it->second != bytes) out += " changed:" + name;
+    if (it == after.end())
+      out += " gone:" + name;
+    else if (it->second != bytes)
+      out += " changed:" + name;
   }
   for (const auto& [name, bytes] : after)
     if (!before.count(name)) out += " added:" + name;
@@ -153,6 +156,5 @@ bool when(Child& child, F condition, std::chrono::seconds limit = std::chrono::s
   }
   return false;
 }
-
 
 }  // namespace treekit::testing

@@ -9,8 +9,8 @@
 
 #include <glm/geometric.hpp>
 
-#include "treekit/tree/curve.h"
 #include "treekit/mesh/mesh.h"
+#include "treekit/tree/curve.h"
 #include "treekit/tree/tree.h"
 
 namespace treekit::testing {
@@ -61,7 +61,8 @@ inline Mesh make_grid_cube(int n = 2, glm::vec3 origin = glm::vec3(0.0f), float 
           glm::ivec3 p(0);
           p[d] = side * n;
           const glm::ivec3 base = p + a * i + b * j;
-          const std::uint32_t v0 = vertex(base), v1 = vertex(base + a), v2 = vertex(base + a + b), v3 = vertex(base + b);
+          const std::uint32_t v0 = vertex(base), v1 = vertex(base + a), v2 = vertex(base + a + b),
+                              v3 = vertex(base + b);
           m.triangles.emplace_back(v0, v1, v2);
           m.triangles.emplace_back(v0, v2, v3);
         }

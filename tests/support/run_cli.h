@@ -39,8 +39,8 @@ inline CliResult run_program(const std::string& program, const std::string& args
   const auto base = std::filesystem::temp_directory_path() /
                     ("treekit_cli_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
   const std::string out = base.string() + ".out", err = base.string() + ".err";
-  const std::string cmd = shell_quote(program) + " " + args + " >" + shell_quote(out) + " 2>" + shell_quote(err) +
-                          " </dev/null";
+  const std::string cmd =
+      shell_quote(program) + " " + args + " >" + shell_quote(out) + " 2>" + shell_quote(err) + " </dev/null";
   const int status = std::system(cmd.c_str());
   CliResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);

@@ -14,8 +14,8 @@ namespace treekit::testing {
 
 // A curve of `n` CVs from `base` along `direction`, bending sideways by `bend` (metres at
 // the tip), tapering from `r0` to `r1`.
-inline std::vector<ControlVertex> make_curve_cvs(glm::vec3 base, glm::vec3 direction, float length, int n,
-                                                 float r0, float r1, glm::vec3 bend = glm::vec3(0.0f)) {
+inline std::vector<ControlVertex> make_curve_cvs(glm::vec3 base, glm::vec3 direction, float length, int n, float r0,
+                                                 float r1, glm::vec3 bend = glm::vec3(0.0f)) {
   std::vector<ControlVertex> cvs(static_cast<std::size_t>(n));
   const glm::vec3 d = glm::normalize(direction);
   for (int i = 0; i < n; ++i) {

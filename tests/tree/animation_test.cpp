@@ -4,12 +4,12 @@
 #include <cstring>
 #include <filesystem>
 
-#include <glm/geometric.hpp>
-#include <glm/gtc/quaternion.hpp>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 #include <unistd.h>
+#include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
 
 #include "test_trees.h"
 #include "treekit/tree/errors.h"
@@ -115,7 +115,8 @@ TEST(Animation, RefusesATreeWhoseLeavesDiffer) {
     }
   };
   Tree turned = tree;
-  turned.leaves[3].orientation = glm::normalize(turned.leaves[3].orientation * glm::angleAxis(0.2f, glm::vec3(0, 0, 1)));
+  turned.leaves[3].orientation =
+      glm::normalize(turned.leaves[3].orientation * glm::angleAxis(0.2f, glm::vec3(0, 0, 1)));
   expect_refused(turned, "orientation");
   Tree slid = tree;
   slid.leaves[3].u += 0.05f;

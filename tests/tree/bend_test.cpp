@@ -4,8 +4,8 @@
 #include <limits>
 #include <random>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 #include "test_trees.h"
 
@@ -68,8 +68,8 @@ TEST(Bend, AnyBendStaysFiniteAndUnfolded) {
   const auto rest = sample_branch();
   const float inf = std::numeric_limits<float>::infinity();
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  const glm::vec3 cases[] = {{1e3f, 0, 0},       {0, 0, -1e9f},    {0, 0, -2.0f},      {1e-3f, 0, -1e7f},
-                             {inf, 0, 0},        {nan, 1.0f, 0},   {3e38f, 3e38f, 0}, {-0.3f, 0.0f, -1e30f}};
+  const glm::vec3 cases[] = {{1e3f, 0, 0}, {0, 0, -1e9f},  {0, 0, -2.0f},     {1e-3f, 0, -1e7f},
+                             {inf, 0, 0},  {nan, 1.0f, 0}, {3e38f, 3e38f, 0}, {-0.3f, 0.0f, -1e30f}};
   const BendOptions options;
   for (const glm::vec3& b : cases) {
     const auto bent = bend_branch(rest, b);

@@ -3,9 +3,9 @@
 #include <cmath>
 #include <numbers>
 
+#include <gtest/gtest.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
-#include <gtest/gtest.h>
 
 #include "test_trees.h"
 
@@ -122,13 +122,15 @@ TEST(Frames, ParameterNextToAGridPointGivesTheGridFrame) {
   int checked = 0;
   for (std::size_t seg = 0; seg + 1 < c.knots.size(); ++seg)
     for (int j = 1; j < options.steps_per_segment; ++j) {
-      const float on_grid = c.knots[seg] + (c.knots[seg + 1] - c.knots[seg]) * (float(j) / float(options.steps_per_segment));
+      const float on_grid =
+          c.knots[seg] + (c.knots[seg + 1] - c.knots[seg]) * (float(j) / float(options.steps_per_segment));
       std::vector<float> us = {on_grid};
       float u = on_grid;
       for (int k = 0; k < 64; ++k) us.push_back(u = std::nextafter(u, 1.0f));
       const auto f = rotation_minimising_frames(c, us, n0, options);
       for (std::size_t k = 1; k < f.size(); ++k, ++checked)
-        ASSERT_GT(glm::dot(f[0].normal, f[k].normal), 0.9999f) << "segment " << seg << " step " << j << " +" << k << " ulp";
+        ASSERT_GT(glm::dot(f[0].normal, f[k].normal), 0.9999f)
+            << "segment " << seg << " step " << j << " +" << k << " ulp";
     }
   EXPECT_GT(checked, 100);
 }

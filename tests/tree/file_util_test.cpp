@@ -299,7 +299,8 @@ TEST(Crc32, MatchesTheCheckValueAndTheBytewiseReferenceAtEveryLengthAndOffset) {
   for (std::byte& b : data) b = static_cast<std::byte>(rng());
   for (std::size_t offset = 0; offset < 9; ++offset)
     for (std::size_t length = 0; offset + length <= data.size(); length += 1 + length / 4) {
-      const std::vector<std::byte> part(data.begin() + std::ptrdiff_t(offset), data.begin() + std::ptrdiff_t(offset + length));
+      const std::vector<std::byte> part(data.begin() + std::ptrdiff_t(offset),
+                                        data.begin() + std::ptrdiff_t(offset + length));
       ASSERT_EQ(crc32(std::span(part)), reference_crc32(part)) << offset << " " << length;
     }
   // Chained: the CRC of a whole equals the CRC of its tail seeded with that of its head.

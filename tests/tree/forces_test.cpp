@@ -3,9 +3,9 @@
 #include <cmath>
 #include <string>
 
-#include <glm/geometric.hpp>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 #include "test_trees.h"
 #include "treekit/tree/errors.h"
@@ -230,7 +230,8 @@ TEST(Interpolation, PassesThroughKeysAndHoldsAtTheEnds) {
   const glm::vec3 values[] = {{0, 0, 0}, {1, 2, 0}, {-1, 0, 3}, {0, 0, 0}};
   for (Interpolation mode : {Interpolation::CatmullRom, Interpolation::Smoothstep}) {
     auto at = [&](double t) {
-      return interpolate_keys(4, [&](std::size_t i) { return times[i]; }, [&](std::size_t i) { return values[i]; }, t, mode);
+      return interpolate_keys(
+          4, [&](std::size_t i) { return times[i]; }, [&](std::size_t i) { return values[i]; }, t, mode);
     };
     for (int k = 0; k < 4; ++k) EXPECT_LT(glm::length(at(times[k]) - values[k]), 1e-6f);
     EXPECT_EQ(at(-1.0), values[0]);

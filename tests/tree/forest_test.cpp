@@ -1,14 +1,14 @@
 #include "treekit/tree/forest.h"
 
+#include <unistd.h>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
-#include <glm/geometric.hpp>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <glm/geometric.hpp>
 
 #include "test_trees.h"
 #include "treekit/tree/errors.h"
@@ -22,9 +22,8 @@ using ::testing::HasSubstr;
 class ForestFiles : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("treekit-forest-test-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = std::filesystem::temp_directory_path() / ("treekit-forest-test-" + std::to_string(::getpid()) + "-" +
+                                                     ::testing::UnitTest::GetInstance()->current_test_info()->name());
     std::filesystem::create_directories(dir_);
     write_tree(testing::make_test_tree(), dir_ / "a.tree");
     write_tree(testing::make_test_tree(3, 2), dir_ / "b.tree");
@@ -62,9 +61,10 @@ TEST_F(ForestFiles, ReadsInstancesSharingTrees) {
 }
 
 TEST(ForestJson, NumberTooLargeForADoubleIsAFileError) {
-  EXPECT_THROW(forest_from_json(R"({"format":"treekit-forest","version":1,"instances":[{"tree":"a.tree","scale":1e999}]})",
-                                "big.forest.json"),
-               FileError);
+  EXPECT_THROW(
+      forest_from_json(R"({"format":"treekit-forest","version":1,"instances":[{"tree":"a.tree","scale":1e999}]})",
+                       "big.forest.json"),
+      FileError);
 }
 
 TEST_F(ForestFiles, RefusesBadInstances) {

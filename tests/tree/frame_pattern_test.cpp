@@ -28,7 +28,7 @@ TEST(FramePattern, APercentSignIsWrittenAsTwo) {
 TEST(FramePattern, MatchesExactlyTheNamesOfItsFrames) {
   const FramePattern p = parse_frame_pattern("s_%03d.ply");
   for (int f : {0, 7, 999, 1000, 123456}) EXPECT_TRUE(p.matches(p.name(f))) << f;
-  EXPECT_FALSE(p.matches("s_07.ply"));    // fewer digits than the width
+  EXPECT_FALSE(p.matches("s_07.ply"));  // fewer digits than the width
   EXPECT_FALSE(p.matches("s_.ply"));
   EXPECT_FALSE(p.matches("s_0a7.ply"));
   EXPECT_FALSE(p.matches("t_007.ply"));

@@ -4,9 +4,9 @@
 #include <cstring>
 #include <random>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <glm/geometric.hpp>
 
 #include "test_trees.h"
 #include "treekit/tree/curve.h"
@@ -141,7 +141,7 @@ TEST(Pose, AccumulationKeepsJunctionAnglesThatNoAccumulationLoses) {
   RecordProperty("mean_junction_angle_change_unaccumulated_deg", std::to_string(change_no * 57.29578));
   std::printf("mean junction angle change: accumulated %.5f deg, not accumulated %.3f deg\n", change_acc * 57.29578,
               change_no * 57.29578);
-  EXPECT_GT(change_no, 0.05);            // several degrees
+  EXPECT_GT(change_no, 0.05);  // several degrees
   EXPECT_LT(change_acc, 0.01 * change_no);
 }
 

@@ -1,10 +1,10 @@
 #include "treekit/tree/species_params.h"
 
+#include <unistd.h>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
-#include <unistd.h>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -22,9 +22,8 @@ const std::string kReference = std::string(TREEKIT_REFERENCE_DIR) + "/weber-penn
 class SpeciesFile : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("treekit_species_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = std::filesystem::temp_directory_path() / ("treekit_species_test_" + std::to_string(::getpid()) + "_" +
+                                                     ::testing::UnitTest::GetInstance()->current_test_info()->name());
     std::filesystem::create_directories(dir_);
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
@@ -107,9 +106,9 @@ TEST(SpeciesParams, ReferenceXmlLoadsWithBothQuoteStylesAndArbaroExtras) {
   const WeberPennParams willow = load_species_params(kReference + "weeping_willow.xml");  // single quotes
   EXPECT_EQ(willow.name, "weeping_willow");
   EXPECT_FLOAT_EQ(willow.level[1].rotate, -120.0f);
-  EXPECT_EQ(willow.leaf_shape, 0);  // Arbaro's 'disc2'
+  EXPECT_EQ(willow.leaf_shape, 0);         // Arbaro's 'disc2'
   EXPECT_EQ(willow.leaf.distribution, 3);  // LeafDistrib is used; Smooth, LeafBend are ignored
-  EXPECT_FLOAT_EQ(willow.leaves, 10.0f);  // the file's value, not the paper's
+  EXPECT_FLOAT_EQ(willow.leaves, 10.0f);   // the file's value, not the paper's
 }
 
 TEST(SpeciesParams, JsonRoundTripsEveryParameter) {

@@ -129,8 +129,7 @@ TEST(TreeIo, EveryTruncationIsAnErrorNotACrash) {
 TEST(TreeIo, DetectsCorruptionByChecksum) {
   auto bytes = encode_tree(testing::make_test_tree());
   bytes[bytes.size() / 2] ^= std::byte{0x10};
-  EXPECT_THAT([&] { decode_tree(bytes, "c.tree"); },
-              ::testing::ThrowsMessage<FileError>(HasSubstr("checksum")));
+  EXPECT_THAT([&] { decode_tree(bytes, "c.tree"); }, ::testing::ThrowsMessage<FileError>(HasSubstr("checksum")));
 }
 
 TEST(TreeIo, HostileCvCountIsRefusedWithoutAllocating) {
@@ -147,16 +146,14 @@ TEST(TreeIo, HostileSectionCountIsRefused) {
   auto bytes = encode_tree(testing::make_test_tree());
   const std::uint32_t huge = 0x7FFFFFFFu;
   std::memcpy(bytes.data() + 12, &huge, 4);
-  EXPECT_THAT([&] { decode_tree(bytes, "h.tree"); },
-              ::testing::ThrowsMessage<FileError>(HasSubstr("section_count")));
+  EXPECT_THAT([&] { decode_tree(bytes, "h.tree"); }, ::testing::ThrowsMessage<FileError>(HasSubstr("section_count")));
 }
 
 TEST(TreeIo, NewerVersionIsRefused) {
   auto bytes = encode_tree(testing::make_test_tree());
   const std::uint32_t v = kTreeFileVersion + 1;
   std::memcpy(bytes.data() + 8, &v, 4);
-  EXPECT_THAT([&] { decode_tree(bytes, "v.tree"); },
-              ::testing::ThrowsMessage<FileError>(HasSubstr("header.version")));
+  EXPECT_THAT([&] { decode_tree(bytes, "v.tree"); }, ::testing::ThrowsMessage<FileError>(HasSubstr("header.version")));
 }
 
 // Appends a section to a valid file (and fixes its header), as a newer writer would.
@@ -192,7 +189,8 @@ TEST(TreeIo, RefusesUnknownCriticalSections) {
 }
 
 TEST(TreeIo, JsonErrorsNameTheField) {
-  const std::string base = R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"parent":-1,"parent_u":0,"level":0,"cvs":[[0,0,0,0.1],[0,0,1,CV]]}]})";
+  const std::string base =
+      R"({"format":"treekit-tree","version":1,"branches":[{"id":0,"parent":-1,"parent_u":0,"level":0,"cvs":[[0,0,0,0.1],[0,0,1,CV]]}]})";
   auto with = [&](const std::string& cv) {
     std::string s = base;
     s.replace(s.find("CV"), 2, cv);
@@ -233,8 +231,9 @@ TEST_F(TempDir, ReadingAFileWithAnInvalidTreeNamesTheFile) {
   // Detach branch 1 from its parent by editing the text.
   tree.branches[1].cvs[0].position.x += 1.0f;
   write_file_atomically(dir_ / "d.tree.json", tree_to_json(tree));
-  EXPECT_THAT([&] { read_tree(dir_ / "d.tree.json"); },
-              ::testing::ThrowsMessage<InvalidTree>(HasSubstr("d.tree.json: branch 1: cvs[0]: does not start on its parent")));
+  EXPECT_THAT(
+      [&] { read_tree(dir_ / "d.tree.json"); },
+      ::testing::ThrowsMessage<InvalidTree>(HasSubstr("d.tree.json: branch 1: cvs[0]: does not start on its parent")));
 }
 
 TEST_F(TempDir, MissingFileIsAClearError) {

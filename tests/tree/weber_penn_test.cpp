@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
+#include <glm/geometric.hpp>
 
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
@@ -293,9 +293,7 @@ TEST(WeberPenn, HandModelledTrunkIsKept) {
   EXPECT_EQ(tree.branches[0].cvs, trunk.cvs);
   EXPECT_EQ(tree.branches[0].parent, kNoParent);
   EXPECT_GT(count_per_level(tree)[1], 10);
-  EXPECT_EQ(std::count_if(tree.branches.begin(), tree.branches.end(),
-                          [](const Branch& b) { return b.level == 0; }),
-            1);
+  EXPECT_EQ(std::count_if(tree.branches.begin(), tree.branches.end(), [](const Branch& b) { return b.level == 0; }), 1);
 
   Branch one_cv;
   one_cv.cvs.push_back({{0, 0, 0}, 1.0f});
@@ -331,7 +329,7 @@ TEST(WeberPenn, LevelThreeParametersServeLevelFour) {
 
 TEST(WeberPenn, NegativeDownAngleVVariesAlongTheParent) {
   WeberPennParams p = counting_params();  // 1DownAngle 60, 1DownAngleV -40
-  p.level[0].curve_v = 0.0f;  // a straight vertical trunk
+  p.level[0].curve_v = 0.0f;              // a straight vertical trunk
   p.level[1].curve_v = 0.0f;
   const Tree tree = grow_tree(p, {.seed = 1, .levels = 2, .leaves = false});
   const float l0 = p.scale, base = p.base_size * p.scale;

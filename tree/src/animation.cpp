@@ -9,8 +9,8 @@
 #include <mutex>
 #include <string>
 
-#include <glm/gtc/packing.hpp>
 #include <tbb/parallel_for.h>
+#include <glm/gtc/packing.hpp>
 
 #include "treekit/tree/budget.h"
 #include "treekit/tree/errors.h"
@@ -49,9 +49,7 @@ glm::vec3 through_half(glm::vec3 v) {
 
 TreeSignature tree_signature(const Tree& tree) {
   std::uint32_t crc = 0;
-  auto feed = [&](const auto& v) {
-    crc = crc32(std::span(reinterpret_cast<const std::byte*>(&v), sizeof(v)), crc);
-  };
+  auto feed = [&](const auto& v) { crc = crc32(std::span(reinterpret_cast<const std::byte*>(&v), sizeof(v)), crc); };
   for (const Branch& b : tree.branches) {
     feed(b.id);
     feed(b.parent);
@@ -99,13 +97,12 @@ std::span<const glm::vec3> TreeAnimation::frame_bends(std::int32_t frame, std::s
   return std::span(bends).subspan(at, trees[tree].branch_count);
 }
 
-TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceField& field,
-                             const BakeOptions& options) {
+TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceField& field, const BakeOptions& options) {
   if (!(options.fps > 0.0) || !std::isfinite(options.fps))
     throw InvalidParameter("fps: must be positive (" + std::to_string(options.fps) + ")");
   if (options.last_frame >= kMaxAnimationFrameNumber)
-    throw InvalidParameter("frames: last frame " + std::to_string(options.last_frame) + ": frame numbers must be below " +
-                           std::to_string(kMaxAnimationFrameNumber));
+    throw InvalidParameter("frames: last frame " + std::to_string(options.last_frame) +
+                           ": frame numbers must be below " + std::to_string(kMaxAnimationFrameNumber));
   if (options.last_frame < options.first_frame)
     throw InvalidParameter("frames: last frame " + std::to_string(options.last_frame) + " before first " +
                            std::to_string(options.first_frame));
@@ -118,9 +115,9 @@ TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceFie
   for (const AnimatedTree& t : trees) anim.trees.push_back(t.signature);
   const std::size_t per_frame = anim.total_branches();
   // The bends, then the encoded file (payload and output buffer) beside them.
-  check_memory_budget(double(per_frame) * double(anim.frame_count) * 12.0 * 3.0,
-                      "animate: " + std::to_string(anim.frame_count) + " frames x " + std::to_string(per_frame) +
-                          " branches");
+  check_memory_budget(
+      double(per_frame) * double(anim.frame_count) * 12.0 * 3.0,
+      "animate: " + std::to_string(anim.frame_count) + " frames x " + std::to_string(per_frame) + " branches");
   // In pieces: first touching 70 MB took 0.35 s on a loaded machine, too long to wait for
   // after Ctrl-C.
   const std::size_t total = per_frame * anim.frame_count;
@@ -191,8 +188,10 @@ std::vector<std::byte> encode_animation(const TreeAnimation& a) {
   }
   for (const glm::vec3& b : a.bends)
     for (int k = 0; k < 3; ++k) {
-      if (a.half_floats) put(out, to_half(b[k]));
-      else put(out, b[k]);
+      if (a.half_floats)
+        put(out, to_half(b[k]));
+      else
+        put(out, b[k]);
     }
   const auto payload = std::span<const std::byte>(out).subspan(kHeaderBytes);
   const auto size = static_cast<std::uint64_t>(payload.size());
@@ -209,9 +208,10 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
   if (std::memcmp(bytes.data(), kMagic.data(), kMagic.size()) != 0) fail("not a .treeanim file (bad magic)");
   const auto version = get<std::uint32_t>(bytes, 8);
   if (version == 1)
-    fail("version 1: written by an older build, whose tree checksum leaves out the leaves, so it cannot be "
-         "checked against a tree; bake the cache again (this build reads version " +
-         std::to_string(kAnimationFileVersion) + ")");
+    fail(
+        "version 1: written by an older build, whose tree checksum leaves out the leaves, so it cannot be "
+        "checked against a tree; bake the cache again (this build reads version " +
+        std::to_string(kAnimationFileVersion) + ")");
   if (version != kAnimationFileVersion)
     fail("version: " + std::to_string(version) + " not supported (this build reads " +
          std::to_string(kAnimationFileVersion) + ")");
@@ -240,7 +240,8 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
   if (std::uint64_t(tree_count) * 8 > payload.size()) fail("tree table: truncated");
   std::uint64_t total = 0;
   for (std::uint32_t k = 0; k < tree_count; ++k) {
-    TreeSignature s{get<std::uint32_t>(payload, std::size_t(k) * 8), get<std::uint32_t>(payload, std::size_t(k) * 8 + 4)};
+    TreeSignature s{get<std::uint32_t>(payload, std::size_t(k) * 8),
+                    get<std::uint32_t>(payload, std::size_t(k) * 8 + 4)};
     total += s.branch_count;
     a.trees.push_back(s);
   }
@@ -249,14 +250,13 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
   const std::uint64_t component = a.half_floats ? 2 : 4;
   std::uint64_t bend_bytes = 0;
   if (__builtin_mul_overflow(total, 3 * component, &bend_bytes) ||
-      __builtin_mul_overflow(bend_bytes, std::uint64_t(a.frame_count), &bend_bytes) ||
-      bend_bytes > payload.size())
+      __builtin_mul_overflow(bend_bytes, std::uint64_t(a.frame_count), &bend_bytes) || bend_bytes > payload.size())
     fail("size: " + std::to_string(total) + " branches x " + std::to_string(a.frame_count) +
          " frames is more than the " + std::to_string(payload.size()) + " payload bytes hold");
   const std::uint64_t expected = std::uint64_t(tree_count) * 8 + bend_bytes;
   if (expected != payload.size())
-    fail("size: " + std::to_string(payload.size()) + " payload bytes, " + std::to_string(expected) +
-         " expected for " + std::to_string(a.frame_count) + " frames");
+    fail("size: " + std::to_string(payload.size()) + " payload bytes, " + std::to_string(expected) + " expected for " +
+         std::to_string(a.frame_count) + " frames");
   // In pieces, as bake_animation zeroes them: first touching 71 MB took 0.22 s.
   const std::size_t count = total * a.frame_count;
   a.bends.reserve(count);
@@ -294,8 +294,8 @@ void write_animation(const TreeAnimation& animation, const std::filesystem::path
 void check_animation_matches(const TreeAnimation& a, std::size_t k, const Tree& tree, std::string_view source) {
   const std::string prefix = std::string(source) + ": tree " + std::to_string(k) + ": ";
   if (k >= a.trees.size())
-    throw FileError(std::string(source) + ": animates " + std::to_string(a.trees.size()) +
-                    " trees, tree " + std::to_string(k) + " is not among them");
+    throw FileError(std::string(source) + ": animates " + std::to_string(a.trees.size()) + " trees, tree " +
+                    std::to_string(k) + " is not among them");
   const TreeSignature s = tree_signature(tree);
   if (a.trees[k].branch_count != s.branch_count)
     throw FileError(prefix + "branch count " + std::to_string(a.trees[k].branch_count) + " does not match the tree's " +

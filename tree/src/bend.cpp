@@ -43,8 +43,7 @@ glm::vec3 bent_direction(glm::vec3 s, glm::vec3 bend_i, const BendOptions& o) {
   const float len2 = glm::dot(t, t);
   const float c = std::cos(o.exact_turn_limit);
   // Exact formula while the turn stays within the limit: cos(turn) = (1 + axial) / |t|.
-  if (1.0f + axial > 0.0f && (1.0f + axial) * (1.0f + axial) >= c * c * len2)
-    return t * (1.0f / std::sqrt(len2));
+  if (1.0f + axial > 0.0f && (1.0f + axial) * (1.0f + axial) >= c * c * len2) return t * (1.0f / std::sqrt(len2));
   return slow_direction(s, bend_i, axial, o);
 }
 
@@ -82,8 +81,7 @@ void bend_polyline(glm::vec3 root, const glm::mat3& rotation, std::span<const gl
   }
 }
 
-std::vector<ControlVertex> bend_branch(std::span<const ControlVertex> cvs, glm::vec3 bend,
-                                       const BendOptions& options) {
+std::vector<ControlVertex> bend_branch(std::span<const ControlVertex> cvs, glm::vec3 bend, const BendOptions& options) {
   const std::size_t n = cvs.size();
   std::vector<glm::vec3> directions(n, glm::vec3(0.0f));
   std::vector<float> lengths(n, 0.0f);
@@ -94,7 +92,8 @@ std::vector<ControlVertex> bend_branch(std::span<const ControlVertex> cvs, glm::
   }
   std::vector<ControlVertex> out(cvs.begin(), cvs.end());
   if (n == 0) return out;
-  bend_polyline(cvs[0].position, glm::mat3(1.0f), directions, lengths, sanitize_bend(bend), out, make_bend_kernel(options));
+  bend_polyline(cvs[0].position, glm::mat3(1.0f), directions, lengths, sanitize_bend(bend), out,
+                make_bend_kernel(options));
   return out;
 }
 

@@ -14,8 +14,6 @@ glm::vec3 closest_core_point(const Collider& c, glm::vec3 p) {
   return c.a + s * ab;
 }
 
-float signed_distance(const Collider& c, glm::vec3 p) {
-  return glm::length(p - closest_core_point(c, p)) - c.radius;
-}
+float signed_distance(const Collider& c, glm::vec3 p) { return glm::length(p - closest_core_point(c, p)) - c.radius; }
 
 }  // namespace treekit

@@ -5,21 +5,21 @@
 #include <cassert>
 #include <cmath>
 
-#include <glm/geometric.hpp>
 #include <tbb/parallel_for.h>
+#include <glm/geometric.hpp>
 
 namespace treekit {
 namespace {
 
 struct HermiteBasis {
-  float h00, h10, h01, h11;     // position weights
-  float d00, d10, d01, d11;     // derivative weights (per unit of local s)
+  float h00, h10, h01, h11;  // position weights
+  float d00, d10, d01, d11;  // derivative weights (per unit of local s)
 };
 
 HermiteBasis basis(float s) {
   const float s2 = s * s, s3 = s2 * s;
-  return {2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2,
-          6 * s2 - 6 * s,      3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s};
+  return {2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s,    -2 * s3 + 3 * s2, s3 - s2,
+          6 * s2 - 6 * s,      3 * s2 - 4 * s + 1, -6 * s2 + 6 * s,  3 * s2 - 2 * s};
 }
 
 glm::vec3 reflect_across(glm::vec3 v, glm::vec3 axis, float axis_len2) {
@@ -156,11 +156,10 @@ float arc_length(const BranchCurve& curve, float u0, float u1) {
   u0 = std::clamp(u0, 0.0f, 1.0f);
   u1 = std::clamp(u1, 0.0f, 1.0f);
   if (u1 <= u0) return 0.0f;
-  static constexpr std::array<double, 5> x = {0.0, -0.5384693101056831, 0.5384693101056831,
-                                               -0.9061798459386640, 0.9061798459386640};
-  static constexpr std::array<double, 5> w = {0.5688888888888889, 0.4786286704993665,
-                                               0.4786286704993665, 0.2369268850561891,
-                                               0.2369268850561891};
+  static constexpr std::array<double, 5> x = {0.0, -0.5384693101056831, 0.5384693101056831, -0.9061798459386640,
+                                              0.9061798459386640};
+  static constexpr std::array<double, 5> w = {0.5688888888888889, 0.4786286704993665, 0.4786286704993665,
+                                              0.2369268850561891, 0.2369268850561891};
   double total = 0.0;
   for (std::size_t seg = segment_at(curve, u0); seg + 1 < curve.knots.size(); ++seg) {
     const float a = std::max(u0, curve.knots[seg]);
@@ -182,10 +181,8 @@ glm::vec3 default_normal(glm::vec3 tangent) {
   return safe_normalize(glm::cross(helper, tangent), glm::vec3(1, 0, 0));
 }
 
-std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve,
-                                                   std::span<const float> us,
-                                                   glm::vec3 initial_normal,
-                                                   const FrameOptions& options) {
+std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve, std::span<const float> us,
+                                                   glm::vec3 initial_normal, const FrameOptions& options) {
   const int steps = std::max(1, options.steps_per_segment);
   const std::size_t segments = curve.knots.size() - 1;
   const std::size_t grid = segments * static_cast<std::size_t>(steps) + 1;
@@ -222,7 +219,8 @@ std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve,
     const float local = curve.knots[seg + 1] > curve.knots[seg]
                             ? (u - curve.knots[seg]) / (curve.knots[seg + 1] - curve.knots[seg])
                             : 0.0f;
-    std::size_t g = seg * steps + std::min<std::size_t>(steps - 1, static_cast<std::size_t>(std::max(0.0f, local) * steps));
+    std::size_t g =
+        seg * steps + std::min<std::size_t>(steps - 1, static_cast<std::size_t>(std::max(0.0f, local) * steps));
     if (g + 1 < grid && grid_u[g + 1] <= u) ++g;
     const glm::vec3 r =
         grid_u[g] == u ? grid_r[g] : double_reflect(grid_r[g], grid_x[g], grid_t[g], e.position, t, min_step);
@@ -310,9 +308,8 @@ std::vector<glm::vec3> branch_initial_normals(const Tree& tree, std::span<const 
   for (std::uint32_t b : topo.order) generations[depth[b]].push_back(b);
 
   const std::vector<std::uint32_t>& trunks = generations.front();
-  tbb::parallel_for(std::size_t{0}, trunks.size(), [&](std::size_t i) {
-    normals[trunks[i]] = trunk_initial_normal(tree, topo, curves, trunks[i]);
-  });
+  tbb::parallel_for(std::size_t{0}, trunks.size(),
+                    [&](std::size_t i) { normals[trunks[i]] = trunk_initial_normal(tree, topo, curves, trunks[i]); });
   // Each parent writes only its own children's normals, from its frames at their parent_u.
   for (const std::vector<std::uint32_t>& parents : generations)
     tbb::parallel_for(std::size_t{0}, parents.size(), [&](std::size_t i) {
@@ -333,7 +330,8 @@ std::vector<glm::vec3> branch_initial_normals(const Tree& tree, std::span<const 
 
 std::vector<glm::vec3> branch_initial_normals(const Tree& tree) {
   std::vector<BranchCurve> curves(tree.branches.size());
-  tbb::parallel_for(std::size_t{0}, curves.size(), [&](std::size_t b) { curves[b] = make_curve(tree.branches[b].cvs); });
+  tbb::parallel_for(std::size_t{0}, curves.size(),
+                    [&](std::size_t b) { curves[b] = make_curve(tree.branches[b].cvs); });
   return branch_initial_normals(tree, curves);
 }
 

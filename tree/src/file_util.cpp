@@ -124,9 +124,7 @@ void throw_if_output_cancelled() {
 
 thread_local OutputGroup* t_group = nullptr;
 
-fs::path folder_of(const fs::path& file) {
-  return file.parent_path().empty() ? fs::path(".") : file.parent_path();
-}
+fs::path folder_of(const fs::path& file) { return file.parent_path().empty() ? fs::path(".") : file.parent_path(); }
 
 // Creates a new empty file in `folder` under a random name; never opens an existing one.
 int create_exclusive(const fs::path& folder, const fs::path& final_path, fs::path& temp) {

@@ -6,9 +6,9 @@
 #include <numbers>
 #include <string>
 
-#include <glm/geometric.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <glm/geometric.hpp>
 
 #include "treekit/tree/errors.h"
 #include "treekit/tree/interpolation.h"
@@ -190,8 +190,7 @@ void sample_bends(const PoseRig& rig, const ForceField& field, double time, std:
         glm::vec3 sway(0.0f);
         for (int k = 0; k < 3; ++k) {
           double f = double(f0) * kRatio[k];
-          if (field.loop_period > 0.0)
-            f = std::max(1.0, std::round(f * field.loop_period)) / field.loop_period;
+          if (field.loop_period > 0.0) f = std::max(1.0, std::round(f * field.loop_period)) / field.loop_period;
           // The cycle count f t is reduced to its fraction in double, so long times keep
           // their precision; the sine itself is float.
           const double cycles = f * t + double(unit_from(mix64(h + std::uint64_t(k) + 1)));

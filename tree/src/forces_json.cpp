@@ -8,8 +8,8 @@
 #include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
 
-#include "treekit/tree/errors.h"
 #include "json_fields.h"
+#include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/forces.h"
 
@@ -30,8 +30,10 @@ std::string mark_non_finite_tokens(std::string_view text) {
     const char c = text[i];
     if (in_string) {
       out += c;
-      if (c == '\\' && i + 1 < text.size()) out += text[++i];
-      else if (c == '"') in_string = false;
+      if (c == '\\' && i + 1 < text.size())
+        out += text[++i];
+      else if (c == '"')
+        in_string = false;
       continue;
     }
     if (c == '"') {
@@ -198,8 +200,8 @@ std::vector<Key> read_keys(const Reader& r, const Json& a, const std::string& fi
     Key k;
     fill(a[i], kf, k);
     if (!keys.empty() && !(k.time > keys.back().time))
-      r.fail(kf + ".time", "times must increase (" + Reader::format(k.time) + " after " +
-                               Reader::format(keys.back().time) + ")");
+      r.fail(kf + ".time",
+             "times must increase (" + Reader::format(k.time) + " after " + Reader::format(keys.back().time) + ")");
     keys.push_back(k);
   }
   return keys;
@@ -248,11 +250,10 @@ ForceField forces_from_json(std::string_view text, std::string_view source) {
   } catch (const Json::exception& e) {  // parse errors, and numbers no double holds (1e999)
     throw FileError(std::string(source) + ": not valid JSON: " + printable(e.what(), 160));
   }
-  r.check_keys(root, "",
-               {"format", "version", "seed", "loop_period", "wind", "response", "bend", "keyed", "colliders",
-                "collision"});
-  if (root.contains("format") && root["format"] != "treekit-forces")
-    r.fail("format", "expected \"treekit-forces\"");
+  r.check_keys(
+      root, "",
+      {"format", "version", "seed", "loop_period", "wind", "response", "bend", "keyed", "colliders", "collision"});
+  if (root.contains("format") && root["format"] != "treekit-forces") r.fail("format", "expected \"treekit-forces\"");
   if (root.contains("version") && r.number(root["version"], "version") != 1.0)
     r.fail("version", "unsupported (this build reads version 1)");
 
@@ -270,7 +271,8 @@ ForceField forces_from_json(std::string_view text, std::string_view source) {
     r.check_keys(b, "bend", {"exact_turn_limit_degrees", "max_turn_degrees"});
     constexpr float deg = 0.017453292f;
     if (b.contains("exact_turn_limit_degrees"))
-      field.bend.exact_turn_limit = deg * r.non_negative(b["exact_turn_limit_degrees"], "bend.exact_turn_limit_degrees");
+      field.bend.exact_turn_limit =
+          deg * r.non_negative(b["exact_turn_limit_degrees"], "bend.exact_turn_limit_degrees");
     if (b.contains("max_turn_degrees"))
       field.bend.max_turn = deg * r.positive(b["max_turn_degrees"], "bend.max_turn_degrees");
     if (!(field.bend.max_turn < 1.5707963f))
@@ -304,12 +306,13 @@ ForceField forces_from_json(std::string_view text, std::string_view source) {
       KeyedForce kf;
       read_selection(r, k["select"], f + ".select", kf.select);
       if (k.contains("interpolation")) kf.interpolation = r.interpolation(k["interpolation"], f + ".interpolation");
-      kf.keys = read_keys<ForceKey>(r, k["keys"], f + ".keys", [&](const Json& j, const std::string& kf_, ForceKey& key) {
-        r.check_keys(j, kf_, {"time", "force"});
-        if (!j.contains("time") || !j.contains("force")) r.fail(kf_, "needs time and force");
-        key.time = r.number(j["time"], kf_ + ".time");
-        key.force = r.vec3(j["force"], kf_ + ".force");
-      });
+      kf.keys =
+          read_keys<ForceKey>(r, k["keys"], f + ".keys", [&](const Json& j, const std::string& kf_, ForceKey& key) {
+            r.check_keys(j, kf_, {"time", "force"});
+            if (!j.contains("time") || !j.contains("force")) r.fail(kf_, "needs time and force");
+            key.time = r.number(j["time"], kf_ + ".time");
+            key.force = r.vec3(j["force"], kf_ + ".force");
+          });
       field.keyed.push_back(std::move(kf));
     }
   }

@@ -5,13 +5,13 @@
 #include <cstdio>
 #include <map>
 
+#include <tbb/parallel_for.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
 #include <nlohmann/json.hpp>
-#include <tbb/parallel_for.h>
 
-#include "treekit/tree/errors.h"
 #include "json_fields.h"
+#include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/tree_io.h"
 
@@ -40,7 +40,8 @@ constexpr double kMaxHeadingDegrees = 1.0e6;
 
 double bounded(const Json& v, std::string_view source, const std::string& field, double limit, const char* unit) {
   const double d = number(v, source, field);
-  if (std::abs(d) > limit) json_fail(source, field, format(d) + unit + " is beyond the accepted +-" + format(limit) + unit);
+  if (std::abs(d) > limit)
+    json_fail(source, field, format(d) + unit + " is beyond the accepted +-" + format(limit) + unit);
   return d;
 }
 
@@ -64,7 +65,8 @@ Forest forest_from_json(std::string_view text, std::string_view source) {
   for (auto it = root.begin(); it != root.end(); ++it)
     if (it.key() != "format" && it.key() != "version" && it.key() != "instances")
       json_fail(source, it.key(), "unknown field (expected format, version, instances)");
-  if (!root.contains("format") || root["format"] != "treekit-forest") json_fail(source, "format", "expected \"treekit-forest\"");
+  if (!root.contains("format") || root["format"] != "treekit-forest")
+    json_fail(source, "format", "expected \"treekit-forest\"");
   if (root.contains("version") && number(root["version"], source, "version") != 1.0)
     json_fail(source, "version", "unsupported (this build reads version 1)");
   if (!root.contains("instances") || !root["instances"].is_array()) json_fail(source, "instances", "expected an array");
@@ -75,9 +77,11 @@ Forest forest_from_json(std::string_view text, std::string_view source) {
     const Json& j = a[i];
     if (!j.is_object()) json_fail(source, f, "expected an object");
     for (auto it = j.begin(); it != j.end(); ++it) {
-      static constexpr std::string_view known[] = {"tree", "translation", "rotation", "heading_degrees", "scale", "seed"};
+      static constexpr std::string_view known[] = {"tree",  "translation", "rotation", "heading_degrees",
+                                                   "scale", "seed"};
       if (std::find(std::begin(known), std::end(known), it.key()) == std::end(known))
-        json_fail(source, f + "." + it.key(), "unknown field (expected tree, translation, rotation, heading_degrees, scale, seed)");
+        json_fail(source, f + "." + it.key(),
+                  "unknown field (expected tree, translation, rotation, heading_degrees, scale, seed)");
     }
     ForestInstance inst;
     if (!j.contains("tree") || !j["tree"].is_string()) json_fail(source, f + ".tree", "expected a file name");
@@ -112,13 +116,15 @@ Forest forest_from_json(std::string_view text, std::string_view source) {
       const double s = number(j["scale"], source, f + ".scale");
       if (!(s > 0.0)) json_fail(source, f + ".scale", "must be positive");
       if (s < kMinScale || s > kMaxScale)
-        json_fail(source, f + ".scale", format(s) + " is outside the accepted [" + format(kMinScale) + ", " + format(kMaxScale) + "]");
+        json_fail(source, f + ".scale",
+                  format(s) + " is outside the accepted [" + format(kMinScale) + ", " + format(kMaxScale) + "]");
       inst.placement.scale = static_cast<float>(s);
     }
     inst.seed = static_cast<std::uint32_t>(i);
     if (j.contains("seed")) {
       const double s = number(j["seed"], source, f + ".seed");
-      if (s < 0 || s != std::floor(s) || s > 4294967295.0) json_fail(source, f + ".seed", "expected a non-negative integer");
+      if (s < 0 || s != std::floor(s) || s > 4294967295.0)
+        json_fail(source, f + ".seed", "expected a non-negative integer");
       inst.seed = static_cast<std::uint32_t>(s);
     }
     forest.instances.push_back(std::move(inst));
@@ -215,7 +221,8 @@ void pose_forest(const LoadedForest& forest, const ForceField& field, double tim
     po.parallel = !options.parallel;
     pose_with_bends(rig, bends, f, po);
   };
-  if (options.parallel) tbb::parallel_for(std::size_t{0}, n, one);
+  if (options.parallel)
+    tbb::parallel_for(std::size_t{0}, n, one);
   else
     for (std::size_t i = 0; i < n; ++i) one(i);
 }
@@ -231,7 +238,8 @@ void pose_forest_with_bends(const LoadedForest& forest, std::span<const std::spa
     po.parallel = !options.parallel;
     pose_with_bends(forest.rigs[forest.instance_tree[i]], bends[i], frames[i], po);
   };
-  if (options.parallel) tbb::parallel_for(std::size_t{0}, n, one);
+  if (options.parallel)
+    tbb::parallel_for(std::size_t{0}, n, one);
   else
     for (std::size_t i = 0; i < n; ++i) one(i);
 }

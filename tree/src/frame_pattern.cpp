@@ -29,9 +29,7 @@ FramePattern parse_frame_pattern(std::string_view text) {
   constexpr int kMaxWidth = 10;
   FramePattern p;
   std::string* out = &p.before;
-  const auto refuse = [&] {
-    throw InvalidParameter(std::string(text) + ": a name takes one frame field, %d or %04d");
-  };
+  const auto refuse = [&] { throw InvalidParameter(std::string(text) + ": a name takes one frame field, %d or %04d"); };
   for (std::size_t i = 0; i < text.size(); ++i) {
     if (text[i] != '%') {
       *out += text[i];

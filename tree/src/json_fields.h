@@ -35,11 +35,13 @@ double json_number(const Json& v, std::string_view source, const std::string& fi
 template <class Int, class Json>
 Int json_integer(const Json& j, std::string_view source, const std::string& field, std::int64_t lo, std::int64_t hi) {
   if (!j.is_number_integer()) json_fail(source, field, "expected an integer");
-  const std::int64_t v = j.is_number_unsigned()
-                             ? static_cast<std::int64_t>(std::min<std::uint64_t>(j.template get<std::uint64_t>(), INT64_MAX))
-                             : j.template get<std::int64_t>();
+  const std::int64_t v =
+      j.is_number_unsigned()
+          ? static_cast<std::int64_t>(std::min<std::uint64_t>(j.template get<std::uint64_t>(), INT64_MAX))
+          : j.template get<std::int64_t>();
   if (v < lo || v > hi)
-    json_fail(source, field, std::to_string(v) + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    json_fail(source, field,
+              std::to_string(v) + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
   return static_cast<Int>(v);
 }
 

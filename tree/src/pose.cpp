@@ -4,11 +4,11 @@
 #include <cassert>
 #include <cmath>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
 #include <glm/mat3x3.hpp>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 namespace treekit {
 namespace {
@@ -123,8 +123,10 @@ void pose_branch(const PoseRig& rig, std::uint32_t bi, std::span<const glm::vec3
   const glm::mat3& M = J;
   const std::span<const glm::vec3> dirs(rig.directions.data() + b.first_cv, b.cv_count);
   const std::span<const float> lens(rig.lengths.data() + b.first_cv, b.cv_count);
-  if (at_rest) std::copy_n(rig.rest_cvs.begin() + b.first_cv, b.cv_count, out.begin());
-  else bend_polyline(root, M, dirs, lens, bend, out, kernel);
+  if (at_rest)
+    std::copy_n(rig.rest_cvs.begin() + b.first_cv, b.cv_count, out.begin());
+  else
+    bend_polyline(root, M, dirs, lens, bend, out, kernel);
 
   if (!o.colliders.empty() && b.cv_count > 1 && may_touch(b, root, o.colliders)) {
     // Refine the bend: push the deepest CV outward by its penetration, through the
@@ -153,8 +155,7 @@ void pose_branch(const PoseRig& rig, std::uint32_t bi, std::span<const glm::vec3
 
 }  // namespace
 
-void pose_with_bends(const PoseRig& rig, std::span<const glm::vec3> bends, PosedFrame& f,
-                     const PoseOptions& o) {
+void pose_with_bends(const PoseRig& rig, std::span<const glm::vec3> bends, PosedFrame& f, const PoseOptions& o) {
   const std::size_t nb = rig.branches.size();
   assert(bends.size() == nb);
   if (f.cvs.size() != rig.rest_cvs.size()) f.cvs = rig.rest_cvs;  // radii never change

@@ -23,10 +23,8 @@ std::span<const std::pair<std::string_view, std::string_view>> bundled_species_t
 namespace {
 
 // One named parameter: where it lives in WeberPennParams and its accepted range.
-using Field = std::variant<float WeberPennParams::*, int WeberPennParams::*,
-                           float LevelParams::*, int LevelParams::*,
-                           std::optional<float> LeafInstancing::*, float LeafInstancing::*,
-                           int LeafInstancing::*>;
+using Field = std::variant<float WeberPennParams::*, int WeberPennParams::*, float LevelParams::*, int LevelParams::*,
+                           std::optional<float> LeafInstancing::*, float LeafInstancing::*, int LeafInstancing::*>;
 
 struct ParamSpec {
   std::string name;
@@ -118,8 +116,7 @@ const ParamSpec* find_param(std::string_view name) {
 }
 
 bool is_integer_field(const Field& f) {
-  return std::holds_alternative<int WeberPennParams::*>(f) ||
-         std::holds_alternative<int LevelParams::*>(f) ||
+  return std::holds_alternative<int WeberPennParams::*>(f) || std::holds_alternative<int LevelParams::*>(f) ||
          std::holds_alternative<int LeafInstancing::*>(f);
 }
 
@@ -147,13 +144,20 @@ void set_value(WeberPennParams& p, const ParamSpec& s, double value) {
   std::visit(
       [&](auto member) {
         using M = decltype(member);
-        if constexpr (std::is_same_v<M, float WeberPennParams::*>) p.*member = static_cast<float>(value);
-        else if constexpr (std::is_same_v<M, int WeberPennParams::*>) p.*member = static_cast<int>(std::lround(value));
-        else if constexpr (std::is_same_v<M, float LevelParams::*>) lp.*member = static_cast<float>(value);
-        else if constexpr (std::is_same_v<M, int LevelParams::*>) lp.*member = static_cast<int>(std::lround(value));
-        else if constexpr (std::is_same_v<M, std::optional<float> LeafInstancing::*>) p.leaf.*member = static_cast<float>(value);
-        else if constexpr (std::is_same_v<M, float LeafInstancing::*>) p.leaf.*member = static_cast<float>(value);
-        else p.leaf.*member = static_cast<int>(std::lround(value));
+        if constexpr (std::is_same_v<M, float WeberPennParams::*>)
+          p.*member = static_cast<float>(value);
+        else if constexpr (std::is_same_v<M, int WeberPennParams::*>)
+          p.*member = static_cast<int>(std::lround(value));
+        else if constexpr (std::is_same_v<M, float LevelParams::*>)
+          lp.*member = static_cast<float>(value);
+        else if constexpr (std::is_same_v<M, int LevelParams::*>)
+          lp.*member = static_cast<int>(std::lround(value));
+        else if constexpr (std::is_same_v<M, std::optional<float> LeafInstancing::*>)
+          p.leaf.*member = static_cast<float>(value);
+        else if constexpr (std::is_same_v<M, float LeafInstancing::*>)
+          p.leaf.*member = static_cast<float>(value);
+        else
+          p.leaf.*member = static_cast<int>(std::lround(value));
       },
       s.field);
 }
@@ -265,7 +269,8 @@ std::string species_params_to_json(const WeberPennParams& params) {
     if (!v) continue;
     out += first ? "\n" : ",\n";
     first = false;
-    out += "    \"" + s.name + "\": " + (is_integer_field(s.field) ? format_number(*v) : format_float(static_cast<float>(*v)));
+    out += "    \"" + s.name +
+           "\": " + (is_integer_field(s.field) ? format_number(*v) : format_float(static_cast<float>(*v)));
   }
   out += "\n  }\n}\n";
   return out;
@@ -287,22 +292,22 @@ WeberPennParams species_params_from_arbaro_xml(std::string_view text, std::strin
     const std::string name = param.attribute("name").as_string();
     const pugi::xml_attribute value_attr = param.attribute("value");
     if (name.empty()) throw FileError(std::string(source) + ": <param> without a name attribute");
-    if (!value_attr)
-      throw FileError(std::string(source) + ": param " + name + ": missing value attribute");
+    if (!value_attr) throw FileError(std::string(source) + ": param " + name + ": missing value attribute");
     const ParamSpec* spec = find_param(name);
     // Names outside the table are Arbaro's extras (Smooth, LeafBend, LeafStemLen,
     // nBranchDist, ...): accepted and ignored, as the geometry here does not use them.
     if (!spec) continue;
     const std::string_view value_text = value_attr.as_string();
     if (name == "LeafShape") {
-      if (const auto v = parse_number(value_text)) assign_checked(p, *spec, *v, source);
-      else p.leaf_shape = leaf_shape_from_name(value_text);
+      if (const auto v = parse_number(value_text))
+        assign_checked(p, *spec, *v, source);
+      else
+        p.leaf_shape = leaf_shape_from_name(value_text);
       continue;
     }
     const std::optional<double> v = parse_number(value_text);
     if (!v)
-      throw FileError(std::string(source) + ": param " + name + ": '" + std::string(value_text) +
-                      "' is not a number");
+      throw FileError(std::string(source) + ": param " + name + ": '" + std::string(value_text) + "' is not a number");
     assign_checked(p, *spec, *v, source);
   }
   check_species_params(p, source);

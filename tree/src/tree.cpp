@@ -29,8 +29,7 @@ TreeTopology build_topology(const Tree& tree) {
     index_of.reserve(n);
     for (std::size_t i = 0; i < n; ++i) {
       auto [it, inserted] = index_of.emplace(tree.branches[i].id, static_cast<std::int32_t>(i));
-      if (!inserted)
-        throw InvalidTree("branch " + std::to_string(tree.branches[i].id) + ": id: duplicate id");
+      if (!inserted) throw InvalidTree("branch " + std::to_string(tree.branches[i].id) + ": id: duplicate id");
     }
   }
   for (std::size_t i = 0; i < n; ++i) {
@@ -86,8 +85,8 @@ TreeTopology build_topology(const Tree& tree) {
       if (seen[cur]) break;
       seen[cur] = true;
     }
-    throw InvalidTree("branch " + std::to_string(tree.branches[first].id) +
-                      ": parent: cycle in the hierarchy (" + chain + ")");
+    throw InvalidTree("branch " + std::to_string(tree.branches[first].id) + ": parent: cycle in the hierarchy (" +
+                      chain + ")");
   }
   return topo;
 }

@@ -11,9 +11,9 @@
 #include <glm/gtc/quaternion.hpp>
 #include <nlohmann/json.hpp>
 
+#include "json_fields.h"
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
-#include "json_fields.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/validate.h"
 
@@ -24,8 +24,7 @@ namespace {
 
 // nlohmann::json with float numbers: parsing goes straight to float (std::strtof), so the
 // shortest decimal a writer printed for a float reads back to the same bits.
-using Json = nlohmann::basic_json<std::map, std::vector, std::string, bool, std::int64_t,
-                                  std::uint64_t, float>;
+using Json = nlohmann::basic_json<std::map, std::vector, std::string, bool, std::int64_t, std::uint64_t, float>;
 
 constexpr std::array<unsigned char, 8> kMagic = {0x89, 'T', 'K', 'T', '\r', '\n', 0x1a, '\n'};
 constexpr std::size_t kHeaderBytes = 32;
@@ -44,9 +43,8 @@ constexpr std::uint32_t tag(const char (&s)[5]) {
   return std::uint32_t(std::uint8_t(s[0])) | std::uint32_t(std::uint8_t(s[1])) << 8 |
          std::uint32_t(std::uint8_t(s[2])) << 16 | std::uint32_t(std::uint8_t(s[3])) << 24;
 }
-constexpr std::uint32_t kMeta = tag("META"), kBranches = tag("BRCH"), kCv32 = tag("CV32"),
-                        kCv16 = tag("CV16"), kLeaves = tag("LEAF"),
-                        kLeaves16 = tag("LF16");
+constexpr std::uint32_t kMeta = tag("META"), kBranches = tag("BRCH"), kCv32 = tag("CV32"), kCv16 = tag("CV16"),
+                        kLeaves = tag("LEAF"), kLeaves16 = tag("LF16");
 
 std::string tag_name(std::uint32_t t) {
   std::string s(4, ' ');
@@ -121,9 +119,12 @@ class ByteReader {
 
 const char* leaf_shape_name(LeafShape s) {
   switch (s) {
-    case LeafShape::Quad: return "quad";
-    case LeafShape::Blade: return "blade";
-    case LeafShape::Custom: return "custom";
+    case LeafShape::Quad:
+      return "quad";
+    case LeafShape::Blade:
+      return "blade";
+    case LeafShape::Custom:
+      return "custom";
   }
   return "blade";
 }
@@ -150,10 +151,18 @@ std::string escape_json(std::string_view s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\t': out += "\\t"; break;
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
       default:
         if (static_cast<unsigned char>(c) < 0x20) {
           char buf[8];
@@ -202,10 +211,14 @@ TreeStyle style_from_json(const Json& j, std::string_view source, const std::str
   }
   if (auto it = j.find("leaf_shape"); it != j.end()) {
     const std::string name = it->is_string() ? it->get<std::string>() : "";
-    if (name == "quad") s.leaf_shape = LeafShape::Quad;
-    else if (name == "blade") s.leaf_shape = LeafShape::Blade;
-    else if (name == "custom") s.leaf_shape = LeafShape::Custom;
-    else json_fail(source, field + ".leaf_shape", "expected \"quad\", \"blade\" or \"custom\"");
+    if (name == "quad")
+      s.leaf_shape = LeafShape::Quad;
+    else if (name == "blade")
+      s.leaf_shape = LeafShape::Blade;
+    else if (name == "custom")
+      s.leaf_shape = LeafShape::Custom;
+    else
+      json_fail(source, field + ".leaf_shape", "expected \"quad\", \"blade\" or \"custom\"");
   }
   if (auto it = j.find("leaf_aspect"); it != j.end()) {
     s.leaf_aspect = get_float(*it, source, field + ".leaf_aspect");
@@ -289,7 +302,8 @@ struct CvQuantiser {
       std::array<std::uint16_t, 3> prev{};
       for (std::size_t i = 0; i < b.cvs.size(); ++i) {
         const ControlVertex& cv = b.cvs[i];
-        const std::array<std::uint16_t, 3> p = {q(cv.position.x, box_min.x, extent.x), q(cv.position.y, box_min.y, extent.y),
+        const std::array<std::uint16_t, 3> p = {q(cv.position.x, box_min.x, extent.x),
+                                                q(cv.position.y, box_min.y, extent.y),
                                                 q(cv.position.z, box_min.z, extent.z)};
         if (i > 0 && p == prev)
           throw InvalidParameter("quantise: branch " + std::to_string(b.id) + ": cvs[" + std::to_string(i) +
@@ -349,14 +363,17 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
   }
   if (!options.quantize) {
     begin_section(kCv32, kSectionCritical);
-    for (const Branch& b : tree.branches)
-      w.put_bytes(std::as_bytes(std::span<const ControlVertex>(b.cvs)));
+    for (const Branch& b : tree.branches) w.put_bytes(std::as_bytes(std::span<const ControlVertex>(b.cvs)));
     end_section();
   } else {
     const CvQuantiser quantiser(tree);
     begin_section(kCv16, kSectionCritical);
-    w.put(quantiser.box_min.x); w.put(quantiser.box_min.y); w.put(quantiser.box_min.z);
-    w.put(quantiser.extent.x); w.put(quantiser.extent.y); w.put(quantiser.extent.z);
+    w.put(quantiser.box_min.x);
+    w.put(quantiser.box_min.y);
+    w.put(quantiser.box_min.z);
+    w.put(quantiser.extent.x);
+    w.put(quantiser.extent.y);
+    w.put(quantiser.extent.z);
     w.put(quantiser.max_radius);
     w.put<std::uint32_t>(0);
     quantiser.for_each(tree, [&](const std::array<std::uint16_t, 4>& cv) {
@@ -437,7 +454,8 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
                     std::to_string(kTreeFileVersion) + ")");
   if (payload_size != bytes.size() - kHeaderBytes)
     throw FileError(src + ": header.payload_size: says " + std::to_string(payload_size) + " bytes, the file has " +
-                    std::to_string(bytes.size() - kHeaderBytes) + (payload_size > bytes.size() - kHeaderBytes ? " (truncated)" : ""));
+                    std::to_string(bytes.size() - kHeaderBytes) +
+                    (payload_size > bytes.size() - kHeaderBytes ? " (truncated)" : ""));
   const auto payload = bytes.subspan(kHeaderBytes);
   if (crc32(payload) != checksum) throw FileError(src + ": header.checksum: mismatch, the file is corrupt");
   // Each section takes at least its header, so a hostile count cannot ask for more.
@@ -454,14 +472,17 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
     const auto flags = r.get<std::uint32_t>();
     const auto size = r.get<std::uint64_t>();
     if (size > r.remaining())
-      throw FileError(src + ": section " + tag_name(t) + ": size " + std::to_string(size) + " runs past the end of the file");
+      throw FileError(src + ": section " + tag_name(t) + ": size " + std::to_string(size) +
+                      " runs past the end of the file");
     const auto data = r.take(static_cast<std::size_t>(size));
     auto once = [&](std::span<const std::byte>& slot) {
       if (slot.data() != nullptr) throw FileError(src + ": section " + tag_name(t) + ": appears twice");
       slot = data;
     };
-    if (t == kMeta) once(meta_data);
-    else if (t == kBranches) once(branch_data);
+    if (t == kMeta)
+      once(meta_data);
+    else if (t == kBranches)
+      once(branch_data);
     else if (t == kCv32 || t == kCv16) {
       if (cv_tag != 0) throw FileError(src + ": section " + tag_name(t) + ": a second CV section");
       cv_tag = t;
@@ -470,12 +491,12 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
       if (leaf_tag != 0) throw FileError(src + ": section " + tag_name(t) + ": a second leaf section");
       leaf_tag = t;
       leaf_data = data;
-    }
-    else if (flags & kSectionCritical)
+    } else if (flags & kSectionCritical)
       throw FileError(src + ": section " + tag_name(t) + ": required by the file but unknown to this treekit");
     // Other unknown sections are skipped: files from newer writers stay readable.
   }
-  if (r.remaining() != 0) throw FileError(src + ": sections: " + std::to_string(r.remaining()) + " stray bytes after the last section");
+  if (r.remaining() != 0)
+    throw FileError(src + ": sections: " + std::to_string(r.remaining()) + " stray bytes after the last section");
   if (branch_data.data() == nullptr) throw FileError(src + ": section BRCH: missing");
   if (cv_tag == 0) throw FileError(src + ": section CV32: missing");
 
@@ -485,7 +506,8 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
   }
 
   if (branch_data.size() % kBranchRecordBytes != 0)
-    throw FileError(src + ": section BRCH: size " + std::to_string(branch_data.size()) + " is not a whole number of branches");
+    throw FileError(src + ": section BRCH: size " + std::to_string(branch_data.size()) +
+                    " is not a whole number of branches");
   const std::size_t branch_count = branch_data.size() / kBranchRecordBytes;
   tree.branches.resize(branch_count);
   std::vector<std::uint32_t> cv_counts(branch_count);
@@ -523,8 +545,12 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
     }
   } else {
     glm::vec3 lo, ext;
-    lo.x = cr.get<float>(); lo.y = cr.get<float>(); lo.z = cr.get<float>();
-    ext.x = cr.get<float>(); ext.y = cr.get<float>(); ext.z = cr.get<float>();
+    lo.x = cr.get<float>();
+    lo.y = cr.get<float>();
+    lo.z = cr.get<float>();
+    ext.x = cr.get<float>();
+    ext.y = cr.get<float>();
+    ext.z = cr.get<float>();
     const float max_radius = cr.get<float>();
     cr.get<std::uint32_t>();
     for (std::size_t i = 0; i < branch_count; ++i) {
@@ -539,7 +565,8 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
 
   if (leaf_tag == kLeaves) {
     if (leaf_data.size() % kLeafRecordBytes != 0)
-      throw FileError(src + ": section LEAF: size " + std::to_string(leaf_data.size()) + " is not a whole number of leaves");
+      throw FileError(src + ": section LEAF: size " + std::to_string(leaf_data.size()) +
+                      " is not a whole number of leaves");
     tree.leaves.resize(leaf_data.size() / kLeafRecordBytes);
     ByteReader lr(leaf_data, source, "section LEAF");
     for (Leaf& l : tree.leaves) {
@@ -553,7 +580,8 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
     }
   } else if (leaf_tag == kLeaves16) {
     if (leaf_data.size() < kLeaf16HeaderBytes || (leaf_data.size() - kLeaf16HeaderBytes) % kLeaf16RecordBytes != 0)
-      throw FileError(src + ": section LF16: size " + std::to_string(leaf_data.size()) + " is not a whole number of leaves");
+      throw FileError(src + ": section LF16: size " + std::to_string(leaf_data.size()) +
+                      " is not a whole number of leaves");
     ByteReader lr(leaf_data, source, "section LF16");
     const float max_scale = lr.get<float>();
     lr.get<std::uint32_t>();
@@ -599,8 +627,8 @@ std::string tree_to_json(const Tree& tree) {
     for (std::size_t k = 0; k < b.cvs.size(); ++k) {
       const ControlVertex& cv = b.cvs[k];
       if (k) out += ',';
-      out += '[' + format_float(cv.position.x) + ',' + format_float(cv.position.y) + ',' +
-             format_float(cv.position.z) + ',' + format_float(cv.radius) + ']';
+      out += '[' + format_float(cv.position.x) + ',' + format_float(cv.position.y) + ',' + format_float(cv.position.z) +
+             ',' + format_float(cv.radius) + ']';
     }
     out += "]}";
   }
@@ -609,9 +637,8 @@ std::string tree_to_json(const Tree& tree) {
     const Leaf& l = tree.leaves[i];
     out += i ? ",\n" : "\n";
     out += "{\"branch\":" + std::to_string(l.branch) + ",\"u\":" + format_float(l.u) + ",\"orientation\":[" +
-           format_float(l.orientation.w) + ',' + format_float(l.orientation.x) + ',' +
-           format_float(l.orientation.y) + ',' + format_float(l.orientation.z) + "],\"scale\":" +
-           format_float(l.scale) + '}';
+           format_float(l.orientation.w) + ',' + format_float(l.orientation.x) + ',' + format_float(l.orientation.y) +
+           ',' + format_float(l.orientation.z) + "],\"scale\":" + format_float(l.scale) + '}';
   }
   out += tree.leaves.empty() ? "]}\n" : "\n]}\n";
   return out;
@@ -624,8 +651,8 @@ Tree tree_from_json(std::string_view text, std::string_view source) {
     json_fail(source, "format", "not a treekit tree (expected \"format\": \"treekit-tree\")");
   const auto version = detail::json_integer<std::uint32_t>(j.value("version", Json()), source, "version", 1, 1'000'000);
   if (version > kTreeFileVersion)
-    json_fail(source, "version", std::to_string(version) + " is newer than this treekit reads (" +
-                                      std::to_string(kTreeFileVersion) + ")");
+    json_fail(source, "version",
+              std::to_string(version) + " is newer than this treekit reads (" + std::to_string(kTreeFileVersion) + ")");
   Tree tree;
   if (auto it = j.find("style"); it != j.end()) tree.style = style_from_json(*it, source, "style");
   const auto bit = j.find("branches");
@@ -649,7 +676,8 @@ Tree tree_from_json(std::string_view text, std::string_view source) {
       if (!it->is_boolean()) json_fail(source, f + ".continues_parent", "expected true or false");
       b.continues_parent = it->get<bool>();
     }
-    if (auto it = jb.find("lobes"); it != jb.end()) b.lobes = detail::json_integer<std::uint8_t>(*it, source, f + ".lobes", 0, 255);
+    if (auto it = jb.find("lobes"); it != jb.end())
+      b.lobes = detail::json_integer<std::uint8_t>(*it, source, f + ".lobes", 0, 255);
     if (auto it = jb.find("lobe_depth"); it != jb.end()) b.lobe_depth = get_float(*it, source, f + ".lobe_depth");
     const Json& cvs = req("cvs");
     if (!cvs.is_array()) json_fail(source, f + ".cvs", "expected an array of [x, y, z, radius]");
@@ -678,10 +706,9 @@ Tree tree_from_json(std::string_view text, std::string_view source) {
       l.u = jl.contains("u") ? get_float(jl["u"], source, f + ".u") : 0.0f;
       if (auto it = jl.find("orientation"); it != jl.end()) {
         if (!it->is_array() || it->size() != 4) json_fail(source, f + ".orientation", "expected [w, x, y, z]");
-        l.orientation = glm::quat(get_float((*it)[0], source, f + ".orientation[0]"),
-                                  get_float((*it)[1], source, f + ".orientation[1]"),
-                                  get_float((*it)[2], source, f + ".orientation[2]"),
-                                  get_float((*it)[3], source, f + ".orientation[3]"));
+        l.orientation = glm::quat(
+            get_float((*it)[0], source, f + ".orientation[0]"), get_float((*it)[1], source, f + ".orientation[1]"),
+            get_float((*it)[2], source, f + ".orientation[2]"), get_float((*it)[3], source, f + ".orientation[3]"));
       }
       if (auto it = jl.find("scale"); it != jl.end()) l.scale = get_float(*it, source, f + ".scale");
       tree.leaves.push_back(l);
@@ -709,7 +736,8 @@ Tree read_tree(const std::filesystem::path& path) {
 
 void write_tree(const Tree& tree, const std::filesystem::path& path, const TreeWriteOptions& options) {
   if (options.quantize && tree_file_kind(path) == TreeFileKind::Json)
-    throw InvalidParameter(path.string() + ": quantize: a .tree.json holds full floats; quantised CVs need a binary .tree");
+    throw InvalidParameter(path.string() +
+                           ": quantize: a .tree.json holds full floats; quantised CVs need a binary .tree");
   validate(tree, path.string());
   if (tree_file_kind(path) == TreeFileKind::Json) {
     write_file_atomically(path, tree_to_json(tree));

@@ -32,8 +32,7 @@ std::vector<std::string> find_problems(const Tree& tree, const ValidateOptions& 
   bool geometry_ok = true;
   for (const Branch& b : tree.branches) {
     if (b.cvs.size() < 2) {
-      problems.push_back(where(b) + ": cvs: needs at least 2 control vertices, has " +
-                         std::to_string(b.cvs.size()));
+      problems.push_back(where(b) + ": cvs: needs at least 2 control vertices, has " + std::to_string(b.cvs.size()));
       geometry_ok = false;
       continue;
     }
@@ -52,8 +51,7 @@ std::vector<std::string> find_problems(const Tree& tree, const ValidateOptions& 
           finite = false;
         } else if (std::abs(cv.position[a]) > options.max_coordinate) {
           problems.push_back(field + "." + axis[a] + ": " + num(cv.position[a]) +
-                             " m is beyond the largest accepted coordinate (" +
-                             num(options.max_coordinate) + " m)");
+                             " m is beyond the largest accepted coordinate (" + num(options.max_coordinate) + " m)");
           finite = false;
         } else {
           extent = std::max(extent, std::abs(cv.position[a]));
@@ -69,8 +67,7 @@ std::vector<std::string> find_problems(const Tree& tree, const ValidateOptions& 
       }
       geometry_ok = geometry_ok && finite;
       if (finite && i > 0 && b.cvs[i].position == b.cvs[i - 1].position) {
-        problems.push_back(field + ": zero-length segment (same position as cvs[" +
-                           std::to_string(i - 1) + "])");
+        problems.push_back(field + ": zero-length segment (same position as cvs[" + std::to_string(i - 1) + "])");
         geometry_ok = false;
       }
     }
@@ -112,8 +109,8 @@ std::vector<std::string> find_problems(const Tree& tree, const ValidateOptions& 
       const float gap = glm::length(b.cvs.front().position - on_parent);
       if (!(gap <= tolerance))
         problems.push_back(where(b) + ": cvs[0]: does not start on its parent (branch " +
-                           std::to_string(tree.branches[p].id) + " at u=" + num(b.parent_u) + "): " +
-                           num(gap) + " m away");
+                           std::to_string(tree.branches[p].id) + " at u=" + num(b.parent_u) + "): " + num(gap) +
+                           " m away");
     }
   }
 
@@ -129,8 +126,8 @@ std::vector<std::string> find_problems(const Tree& tree, const ValidateOptions& 
     else if (leaf.scale > options.max_coordinate)
       problems.push_back(field + ": scale: " + num(leaf.scale) + " m is beyond the largest accepted size (" +
                          num(options.max_coordinate) + " m)");
-    const float qlen = glm::length(glm::vec4(leaf.orientation.w, leaf.orientation.x, leaf.orientation.y,
-                                             leaf.orientation.z));
+    const float qlen =
+        glm::length(glm::vec4(leaf.orientation.w, leaf.orientation.x, leaf.orientation.y, leaf.orientation.z));
     if (!std::isfinite(qlen) || std::abs(qlen - 1.0f) > 1e-3f)
       problems.push_back(field + ": orientation: not a unit quaternion (length " + num(qlen) + ")");
   }

@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
+#include <tbb/parallel_for.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
-#include <tbb/parallel_for.h>
 
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
@@ -73,8 +73,13 @@ std::uint64_t mix_seed(std::uint64_t seed, std::uint64_t stream) {
 }
 
 // Seed streams of one stem.
-enum Stream : std::uint64_t { kTraceStream = 1, kChildStream = 2, kLeafStream = 3, kPieceStream = 100,
-                              kChildSeedStream = 1u << 20 };
+enum Stream : std::uint64_t {
+  kTraceStream = 1,
+  kChildStream = 2,
+  kLeafStream = 3,
+  kPieceStream = 100,
+  kChildSeedStream = 1u << 20
+};
 
 glm::vec3 rotate(glm::vec3 v, glm::vec3 unit_axis, float angle) {
   const float c = std::cos(angle), s = std::sin(angle);
@@ -100,13 +105,13 @@ struct StemSpec {
   int level = 0;
   glm::vec3 origin{0.0f};
   Turtle turtle;
-  float length = 0.0f;          // before pruning
-  float length_max = 1.0f;      // the child's nLength ± nLengthV draw (branch count, leaf size)
-  float offset = 0.0f;          // along the parent stem
-  float parent_length = 0.0f;   // 0 for a trunk
-  float parent_radius = 0.0f;   // the parent stem's base radius
+  float length = 0.0f;         // before pruning
+  float length_max = 1.0f;     // the child's nLength ± nLengthV draw (branch count, leaf size)
+  float offset = 0.0f;         // along the parent stem
+  float parent_length = 0.0f;  // 0 for a trunk
+  float parent_radius = 0.0f;  // the parent stem's base radius
   float radius_cap = std::numeric_limits<float>::max();  // parent radius at the attachment
-  float trunk_radius = 0.0f;    // level 0 only: r0
+  float trunk_radius = 0.0f;                             // level 0 only: r0
   std::uint64_t seed = 0;
   std::int32_t parent_branch = kNoParent;
   float parent_u = 0.0f;
@@ -120,9 +125,9 @@ float stem_base_radius(const WeberPennParams& p, const StemSpec& spec, float len
 
 // One piece of a stem between splits, as the turtle traced it.
 struct TracedPiece {
-  int parent_piece = -1;            // -1: the stem's own start
-  int first_segment = 0;            // its first segment's index along the stem
-  std::vector<glm::vec3> points;    // start, then one point per segment end
+  int parent_piece = -1;          // -1: the stem's own start
+  int first_segment = 0;          // its first segment's index along the stem
+  std::vector<glm::vec3> points;  // start, then one point per segment end
 };
 
 struct TraceState {
@@ -135,17 +140,17 @@ struct TraceState {
 struct HelixShape {
   float pitch_angle = 0.0f;  // angle between the stem and the helix axis, radians
   float phase = 0.0f;
-  float step = 0.0f;         // turn per segment, radians
+  float step = 0.0f;  // turn per segment, radians
 };
 
 // nCurve / nCurveBack, nCurveV, the split correction and AttractionUp, applied at the
 // start of every segment after the first.
-void turn_for_segment(const WeberPennParams& p, const LevelParams& lp, int level, int segment,
-                      TraceState& state, Random& rng) {
+void turn_for_segment(const WeberPennParams& p, const LevelParams& lp, int level, int segment, TraceState& state,
+                      Random& rng) {
   const int n = lp.curve_res;
-  float delta = lp.curve_back == 0.0f ? lp.curve / float(n)
-                                      : (segment < (n + 1) / 2 ? 2.0f * lp.curve / float(n)
-                                                               : 2.0f * lp.curve_back / float(n));
+  float delta = lp.curve_back == 0.0f
+                    ? lp.curve / float(n)
+                    : (segment < (n + 1) / 2 ? 2.0f * lp.curve / float(n) : 2.0f * lp.curve_back / float(n));
   delta += state.split_correction;
   state.turtle.turn(state.turtle.bend_axis, radians(delta));
   if (lp.curve_v > 0.0f) {
@@ -175,8 +180,8 @@ int clone_count(const WeberPennParams& p, const LevelParams& lp, int level, int 
 }
 
 // Turns continuation `index` (0 is the original stem) of a split at the end of `segment`.
-void split_turtle(const WeberPennParams& p, const LevelParams& lp, int level, int segment, int index,
-                  int clones, Random& rng, TraceState& state) {
+void split_turtle(const WeberPennParams& p, const LevelParams& lp, int level, int segment, int index, int clones,
+                  Random& rng, TraceState& state) {
   const float declination = degrees(std::acos(std::clamp(state.turtle.heading.z, -1.0f, 1.0f)));
   const float split_angle = std::max(0.0f, lp.split_angle + rng.variation(lp.split_angle_v) - declination);
   state.turtle.turn(state.turtle.bend_axis, radians(split_angle));
@@ -334,8 +339,10 @@ GrownStem grow_cvs(const WeberPennParams& p, const StemSpec& spec, float length)
       const float segment_pos = (z - z0) * float(n);
       const float rounded = std::round(segment_pos);
       glm::vec3 position;
-      if (std::abs(segment_pos - rounded) < 1e-4f) position = t.points[std::size_t(rounded)];
-      else position = evaluate_position(coarse_curve, (z - z0) / (z1 - z0));
+      if (std::abs(segment_pos - rounded) < 1e-4f)
+        position = t.points[std::size_t(rounded)];
+      else
+        position = evaluate_position(coarse_curve, (z - z0) / (z1 - z0));
       piece.cvs.push_back({position, stem_radius(p, spec.level, z, length, stem.radius)});
       piece.z.push_back(z);
     }
@@ -533,9 +540,8 @@ std::vector<StemSpec> place_children(const GrowContext& ctx, const StemSpec& spe
     const float rotate = rotation.next(rng);
     const float down = down_angle(cp.down_angle, cp.down_angle_v, rng.variation(1.0f), along);
     const float length_max = cp.length + rng.variation(cp.length_v);
-    const float child_length = child_level == 1
-                                   ? length * length_max * shape_ratio(p.shape, along, p)
-                                   : length_max * (length - 0.6f * a.offset);
+    const float child_length = child_level == 1 ? length * length_max * shape_ratio(p.shape, along, p)
+                                                : length_max * (length - 0.6f * a.offset);
     if (!(child_length >= kMinStemLength)) continue;
     StemSpec c;
     c.level = child_level;
@@ -558,8 +564,8 @@ std::vector<StemSpec> place_children(const GrowContext& ctx, const StemSpec& spe
 // Leaves on the last level of stems: Leaves · ShapeRatio(LeafDistrib, offset / L_parent) ·
 // LeafQuality of them, oriented like one more level of stems. A negative Leaves puts them
 // in a fan at the stem's tips.
-void place_leaves(const GrowContext& ctx, const StemSpec& spec, const GrownStem& stem,
-                  std::uint32_t first_branch, std::vector<Leaf>& out) {
+void place_leaves(const GrowContext& ctx, const StemSpec& spec, const GrownStem& stem, std::uint32_t first_branch,
+                  std::vector<Leaf>& out) {
   const WeberPennParams& p = ctx.params;
   if (!ctx.leaves || spec.level != ctx.levels - 1 || p.leaves == 0.0f) return;
   const LeafInstancing& li = p.leaf;
@@ -593,8 +599,7 @@ void place_leaves(const GrowContext& ctx, const StemSpec& spec, const GrownStem&
   const float size = p.leaf_scale / std::sqrt(li.quality) * std::pow(relative_length, li.scale_length_power);
   for (int i = 0; i < count; ++i) {
     const Attachment& a = attachments[std::size_t(i)];
-    const float rotate = fan ? 360.0f * float(i) / float(count) + rng.variation(rotation.rotate_v)
-                             : rotation.next(rng);
+    const float rotate = fan ? 360.0f * float(i) / float(count) + rng.variation(rotation.rotate_v) : rotation.next(rng);
     const float along = std::clamp(1.0f - a.offset / stem.length, 0.0f, 1.0f);
     const float tilt = down_angle(down, down_v, rng.variation(1.0f), along);
     Leaf leaf;
@@ -747,8 +752,7 @@ void check_trunk(const Branch& trunk) {
       throw InvalidParameter(field + ": not a finite number");
     if (cv.radius < 0.0f || (cv.radius == 0.0f && i + 1 < trunk.cvs.size()))
       throw InvalidParameter(field + ".radius: must be positive (only the tip may be 0)");
-    if (i > 0 && cv.position == trunk.cvs[i - 1].position)
-      throw InvalidParameter(field + ": zero-length segment");
+    if (i > 0 && cv.position == trunk.cvs[i - 1].position) throw InvalidParameter(field + ": zero-length segment");
   }
 }
 
@@ -808,8 +812,8 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
   };
   const float tree_scale = vary_size(params.scale, params.scale_v);
   std::atomic<std::size_t> branches_grown{0};
-  GrowContext ctx{params, levels, options.leaves, options.prune, tree_scale, {},
-                  options.max_branches, &branches_grown, options.progress};
+  GrowContext ctx{params,          levels,          options.leaves, options.prune, tree_scale, {}, options.max_branches,
+                  &branches_grown, options.progress};
   const float z_scale = vary_size(params.z_scale, params.z_scale_v);
   const LevelParams& trunk_params = params.level[0];
   const float trunk_length =

@@ -63,19 +63,19 @@ struct BranchUnionOptions {
 
 // One round cone of a branch sweep, with the frame the lobes are measured in.
 struct ShapePiece {
-  glm::vec3 a{0.0f}, b{0.0f};       // axis end points
+  glm::vec3 a{0.0f}, b{0.0f};  // axis end points
   // End sphere radii (without lobes): the branch radius divided by sqrt(1 + taper²), so
   // the hull's cross-section radius is the branch's, as a tube's rings are.
   float ra = 0.0f, rb = 0.0f;
   glm::vec3 normal_a{1, 0, 0}, normal_b{1, 0, 0};  // frame normals at a and b
-  float ua = 0.0f, ub = 0.0f;       // curve parameters at a and b
-  std::uint32_t branch = 0;         // branch index in the tree
+  float ua = 0.0f, ub = 0.0f;                      // curve parameters at a and b
+  std::uint32_t branch = 0;                        // branch index in the tree
 };
 
 struct BranchShape {
-  std::uint32_t branch = 0;         // branch index in the tree
-  std::int32_t parent_shape = -1;   // index into BranchUnion::shapes, -1 for the trunk
-  float cut_u = 1.0f;               // voxelized from u = 0 to here
+  std::uint32_t branch = 0;        // branch index in the tree
+  std::int32_t parent_shape = -1;  // index into BranchUnion::shapes, -1 for the trunk
+  float cut_u = 1.0f;              // voxelized from u = 0 to here
   std::uint8_t lobes = 0;
   float lobe_depth = 0.0f;
   std::uint32_t first_piece = 0, piece_count = 0;
@@ -83,12 +83,12 @@ struct BranchShape {
 
 struct BranchUnion {
   float voxel = 0.0f;
-  std::vector<BranchShape> shapes;    // parent before child
-  std::vector<ShapePiece> pieces;     // grouped by shape
+  std::vector<BranchShape> shapes;            // parent before child
+  std::vector<ShapePiece> pieces;             // grouped by shape
   std::vector<std::int32_t> shape_of_branch;  // per branch index: shape index or -1
-  double lateral_area = 0.0;          // surface area of the voxelized sweeps, m²
-  std::size_t crossing_branches = 0;  // thick enough, but left as tubes (avoid_crossings)
-  std::size_t stub_branches = 0;      // thick enough, but too short outside their parent
+  double lateral_area = 0.0;                  // surface area of the voxelized sweeps, m²
+  std::size_t crossing_branches = 0;          // thick enough, but left as tubes (avoid_crossings)
+  std::size_t stub_branches = 0;              // thick enough, but too short outside their parent
 };
 
 // Throws InvalidParameter for a non-positive voxel size and InvalidTree when no branch
@@ -109,9 +109,9 @@ inline constexpr int kBrickSize = 8;  // voxels per brick edge
 // the band ("active") when |value| < band.
 struct SparseDistanceField {
   float voxel = 0.0f;
-  float band = 0.0f;                              // metres
-  std::vector<glm::ivec3> brick_origins;          // index-space origin of each brick, sorted
-  std::vector<std::array<float, 512>> bricks;     // x-major: [(x * 8 + y) * 8 + z]
+  float band = 0.0f;                           // metres
+  std::vector<glm::ivec3> brick_origins;       // index-space origin of each brick, sorted
+  std::vector<std::array<float, 512>> bricks;  // x-major: [(x * 8 + y) * 8 + z]
 
   std::size_t active_voxels() const;
 };
@@ -148,10 +148,10 @@ void check_voxel_budget(std::uint64_t needed, float voxel, std::uint64_t max_vox
 struct BrickIndex {
   float voxel = 0.0f;
   float band = 0.0f;
-  std::vector<std::uint64_t> keys;       // sorted brick keys
-  std::vector<std::uint32_t> offsets;    // CSR: entries of brick i are [offsets[i], offsets[i+1])
-  std::vector<std::uint32_t> entries;    // piece index, or kFilletEntry | fillet index
-  std::vector<char> interior;            // per brick: deeper than the band inside a piece
+  std::vector<std::uint64_t> keys;     // sorted brick keys
+  std::vector<std::uint32_t> offsets;  // CSR: entries of brick i are [offsets[i], offsets[i+1])
+  std::vector<std::uint32_t> entries;  // piece index, or kFilletEntry | fillet index
+  std::vector<char> interior;          // per brick: deeper than the band inside a piece
   static constexpr std::uint32_t kFilletEntry = 0x80000000u;
 };
 
@@ -161,8 +161,8 @@ BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<Juncti
 
 // The filleted union's distance at p, exact within the band (clamped to ±band outside it;
 // +band where no brick is indexed).
-float indexed_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
-                       const BrickIndex& index, glm::vec3 p);
+float indexed_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, const BrickIndex& index,
+                       glm::vec3 p);
 
 // Throws InvalidParameter when the estimate exceeds max_voxels (naming the figure).
 SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,

@@ -66,8 +66,7 @@ struct JunctionFillet {
   std::vector<std::uint32_t> child_pieces, parent_pieces;
 };
 
-std::vector<JunctionFillet> make_junction_fillets(const BranchUnion& shapes,
-                                                  const FilletOptions& options = {});
+std::vector<JunctionFillet> make_junction_fillets(const BranchUnion& shapes, const FilletOptions& options = {});
 
 // Blend weight in [0, 1] at p for one junction (1 at the crease, 0 far from it).
 float fillet_weight(const JunctionFillet& fillet, glm::vec3 p);
@@ -80,8 +79,7 @@ float crease_distance(const JunctionFillet& fillet, glm::vec3 p);
 float fillet_distance(const BranchUnion& shapes, const JunctionFillet& fillet, glm::vec3 p);
 
 // Distance of the whole filleted shape at p (brute force; for tests and checks).
-float filleted_union_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
-                              glm::vec3 p);
+float filleted_union_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, glm::vec3 p);
 
 inline float smooth_min(float a, float b, float k) {
   if (k <= 0.0f) return a < b ? a : b;

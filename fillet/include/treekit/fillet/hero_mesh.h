@@ -23,8 +23,8 @@
 namespace treekit {
 
 struct HeroMeshOptions {
-  BranchUnionOptions shape;   // voxel size, min_radius_voxels
-  FilletOptions fillet;       // fillet size (× child radius)
+  BranchUnionOptions shape;  // voxel size, min_radius_voxels
+  FilletOptions fillet;      // fillet size (× child radius)
   float band_voxels = 3.0f;
   std::uint64_t max_voxels = 0;  // 0: bounded by physical memory
   // Decimation: stop at target_faces and/or keep the error within max_error (metres);
@@ -49,22 +49,22 @@ struct HeroStage {
 
 struct HeroMeshSummary {
   float voxel = 0.0f;
-  std::size_t shapes = 0;          // branches voxelized
+  std::size_t shapes = 0;             // branches voxelized
   std::size_t crossing_branches = 0;  // thick enough but crossing another: tubes
   std::size_t stub_branches = 0;      // thick enough but too short outside the parent: tubes
-  std::size_t junctions = 0;       // junctions filleted
-  std::size_t limited_fillets = 0; // fillets reduced to keep clear of a neighbour
+  std::size_t junctions = 0;          // junctions filleted
+  std::size_t limited_fillets = 0;    // fillets reduced to keep clear of a neighbour
   std::uint64_t estimated_voxels = 0;
   std::size_t active_voxels = 0;
   std::size_t bricks = 0;
-  std::size_t extracted_faces = 0;   // triangles from volumeToMesh (quads split)
-  std::size_t faces_before = 0;      // after cleaning
-  std::size_t faces_after = 0;       // after decimation
-  double decimation_error = 0.0;     // measured, metres
+  std::size_t extracted_faces = 0;  // triangles from volumeToMesh (quads split)
+  std::size_t faces_before = 0;     // after cleaning
+  std::size_t faces_after = 0;      // after decimation
+  double decimation_error = 0.0;    // measured, metres
   std::size_t twig_faces = 0;
   RepairReport repair;
-  std::size_t refined_splits = 0;     // edges split to fit the surface
-  double refine_max_move = 0.0;       // largest vertex projection, metres
+  std::size_t refined_splits = 0;  // edges split to fit the surface
+  double refine_max_move = 0.0;    // largest vertex projection, metres
   // Refinements that were checked (CGAL) and refused for self-intersecting; after two the
   // surface stays as extracted.
   std::size_t refine_rejected = 0;
@@ -76,8 +76,8 @@ struct HeroMeshSummary {
 };
 
 struct HeroMesh {
-  Mesh hero;      // one closed component (positions, triangles; normals from the surface)
-  Mesh twigs;     // closed tube pieces; where one continues a voxelized branch, its rim is capped inside the hero surface
+  Mesh hero;   // one closed component (positions, triangles; normals from the surface)
+  Mesh twigs;  // closed tube pieces; where one continues a voxelized branch, its rim is capped inside the hero surface
   std::vector<std::uint32_t> twig_branch;  // per twig vertex: the branch index of its tube
   HeroMeshSummary summary;
   BranchUnion shapes;

@@ -44,8 +44,8 @@ struct SkeletonSamplingOptions {
 struct SkeletonSampling {
   // Samples of branch b are [first_sample[b], first_sample[b + 1]).
   std::vector<std::uint32_t> first_sample;
-  std::vector<float> u;                // per sample, increasing within a branch, 0 .. 1
-  std::vector<std::uint32_t> branch;   // per sample: branch index
+  std::vector<float> u;               // per sample, increasing within a branch, 0 .. 1
+  std::vector<std::uint32_t> branch;  // per sample: branch index
   int samples_per_segment = 0;
 
   std::size_t sample_count() const { return u.size(); }
@@ -60,8 +60,8 @@ struct SampleInterval {
   std::uint32_t sample = 0;
   float fraction = 0.0f;
 };
-SampleInterval locate_sample(const SkeletonSampling& sampling, const BranchCurve& rest_curve,
-                             std::uint32_t branch, float u);
+SampleInterval locate_sample(const SkeletonSampling& sampling, const BranchCurve& rest_curve, std::uint32_t branch,
+                             float u);
 
 // The curves of every branch (tree storage order) and the initial normal each one's frame
 // starts from.
@@ -82,8 +82,8 @@ std::vector<CurveFrame> skeleton_frames(const SkeletonCurves& skeleton, const Sk
                                         const FrameOptions& options = {});
 
 // Frames of branch `branch` at parameters `us`.
-std::vector<CurveFrame> branch_frames(const SkeletonCurves& skeleton, std::uint32_t branch,
-                                      std::span<const float> us, const FrameOptions& options = {});
+std::vector<CurveFrame> branch_frames(const SkeletonCurves& skeleton, std::uint32_t branch, std::span<const float> us,
+                                      const FrameOptions& options = {});
 
 // Throws InvalidTree when `posed` does not have the branches of `rest` (same count, ids,
 // parents and CV counts); `source` names the posed tree in the message.

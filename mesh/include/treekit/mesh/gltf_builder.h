@@ -60,8 +60,8 @@ class Builder {
   // space: positions with bounds, unit normals and UVs when asked for and present.
   int mesh(const std::string& name, const Mesh& m, int material, bool normals = true, bool uvs = true);
   // Draws `node`'s mesh once per instance (EXT_mesh_gpu_instancing), in the node's space.
-  void instance(tinygltf::Node& node, const std::vector<glm::vec3>& translation,
-                const std::vector<glm::vec4>& rotation, const std::vector<glm::vec3>& scale);
+  void instance(tinygltf::Node& node, const std::vector<glm::vec3>& translation, const std::vector<glm::vec4>& rotation,
+                const std::vector<glm::vec3>& scale);
   // Lists an extension as used (once).
   void use_extension(const std::string& name);
   tinygltf::Model& model() { return *model_; }

@@ -35,8 +35,8 @@ struct LeafInstance {
 };
 
 struct LeafPrototypeOptions {
-  float aspect = 0.5f;      // width / length
-  int blade_segments = 6;   // rows of the blade outline between stalk and tip
+  float aspect = 0.5f;     // width / length
+  int blade_segments = 6;  // rows of the blade outline between stalk and tip
 };
 
 // Two triangles, width `aspect`, length 1, with normals and UVs.

@@ -11,8 +11,8 @@ namespace treekit {
 
 struct Mesh {
   std::vector<glm::vec3> positions;
-  std::vector<glm::vec3> normals;  // empty, or one per position
-  std::vector<glm::vec2> uvs;      // empty, or one per position
+  std::vector<glm::vec3> normals;     // empty, or one per position
+  std::vector<glm::vec2> uvs;         // empty, or one per position
   std::vector<glm::uvec3> triangles;  // counter-clockwise seen from outside
 
   bool empty() const { return triangles.empty(); }

@@ -51,8 +51,8 @@ MeshFormat mesh_format(const std::filesystem::path& path);
 enum class ObjUp { Auto, Y, Z };
 
 struct MeshWriteOptions {
-  bool normals = true;  // write normals when the mesh has them
-  bool uvs = true;      // write UVs when the mesh has them
+  bool normals = true;      // write normals when the mesh has them
+  bool uvs = true;          // write UVs when the mesh has them
   ObjUp obj_up = ObjUp::Y;  // OBJ only: Y (the format's convention; Auto means Y) or Z (treekit's axes)
   // What the file holds, for the OBJ and PLY header comment (e.g. "tube mesh", "hero mesh").
   std::string description = "mesh";
@@ -62,8 +62,6 @@ struct MeshReadOptions {
   // OBJ only: Auto reads treekit's own Z-up files as they are and every other OBJ as Y up.
   ObjUp obj_up = ObjUp::Auto;
 };
-
-
 
 // A tree's geometry for export: bark, leaves merged into one mesh, and/or leaves as
 // instances of one prototype (in prototype space, see leaves.h).

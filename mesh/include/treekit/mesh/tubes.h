@@ -26,7 +26,8 @@
 // branch_initial_normals (curve.h), the convention leaves, skinning and the fillet share;
 // for a stitched continuation that is its parent's frame normal at u = 1 carried onto its
 // tangent, so a chain has no twist across its joints, and since the convention follows
-// the tree, a turned and moved tree gives the turned and moved mesh, lobes included. The joint ring lies in the plane of the bisector of the two tangents.
+// the tree, a turned and moved tree gives the turned and moved mesh, lobes included. The joint ring lies in the plane
+// of the bisector of the two tangents.
 //
 // Attributes. Vertex normals are those of the analytic surface; UVs are
 // (angle around / 2π, arc length along the chain in metres), u in [0, 1) with the seam at
@@ -96,8 +97,7 @@ TubeMesh make_tubes(const Tree& tree, const TubeOptions& options = {});
 
 // The tube of one chain of branch indices (as tube_chains returns them), on its own (the
 // frames' initial normals are computed for the whole tree on each call).
-TubeMesh make_chain_tube(const Tree& tree, const std::vector<std::uint32_t>& chain,
-                         const TubeOptions& options = {});
+TubeMesh make_chain_tube(const Tree& tree, const std::vector<std::uint32_t>& chain, const TubeOptions& options = {});
 
 // Sides a ring of radius `radius` needs (with `lobes` lobes of relative depth `lobe_depth`).
 int ring_sides(float radius, int lobes, float lobe_depth, const TubeOptions& options = {});

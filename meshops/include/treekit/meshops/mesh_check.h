@@ -107,8 +107,7 @@ MeshCheckReport check_mesh_parts(const MeshParts& parts, const MeshCheckOptions&
 // Pairs of triangles (first < second) that intersect other than in the vertices or the
 // edge they share, in index order; at most `limit` (exact predicates).
 // Throws Cancelled when `progress` asks to.
-std::vector<std::array<std::uint32_t, 2>> self_intersecting_pairs(const Mesh& mesh,
-                                                                  std::size_t limit = SIZE_MAX,
+std::vector<std::array<std::uint32_t, 2>> self_intersecting_pairs(const Mesh& mesh, std::size_t limit = SIZE_MAX,
                                                                   const Progress* progress = nullptr);
 
 std::string to_json(const MeshCheckReport& report);

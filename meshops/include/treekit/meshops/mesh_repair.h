@@ -35,17 +35,17 @@ struct RepairOptions {
 struct RepairReport {
   std::size_t input_vertices = 0;
   std::size_t input_triangles = 0;
-  std::size_t welded_vertices = 0;        // removed by welding
-  std::size_t collapsed_triangles = 0;    // triangles with a repeated vertex after welding
-  std::size_t non_manifold_triangles = 0; // refused by the halfedge structure (complex edge)
-  std::size_t degenerate_removed = 0;     // zero-area triangles removed by collapse or flip
-  std::size_t degenerate_left = 0;        // ones no legal collapse or flip could remove
+  std::size_t welded_vertices = 0;         // removed by welding
+  std::size_t collapsed_triangles = 0;     // triangles with a repeated vertex after welding
+  std::size_t non_manifold_triangles = 0;  // refused by the halfedge structure (complex edge)
+  std::size_t degenerate_removed = 0;      // zero-area triangles removed by collapse or flip
+  std::size_t degenerate_left = 0;         // ones no legal collapse or flip could remove
   std::size_t flipped_components = 0;
-  std::size_t dropped_components = 0;     // keep_largest_component
+  std::size_t dropped_components = 0;  // keep_largest_component
   std::size_t dropped_triangles = 0;
   std::size_t components = 0;
   std::size_t boundary_edges = 0;
-  double signed_volume = 0.0;             // after orientation, cubic metres
+  double signed_volume = 0.0;  // after orientation, cubic metres
 };
 
 struct RepairResult {

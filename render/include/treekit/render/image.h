@@ -18,8 +18,12 @@ struct Image {
   int channels = 3;
   std::vector<std::uint8_t> pixels;
 
-  std::uint8_t* at(int x, int y) { return pixels.data() + (std::size_t(y) * std::size_t(width) + std::size_t(x)) * std::size_t(channels); }
-  const std::uint8_t* at(int x, int y) const { return pixels.data() + (std::size_t(y) * std::size_t(width) + std::size_t(x)) * std::size_t(channels); }
+  std::uint8_t* at(int x, int y) {
+    return pixels.data() + (std::size_t(y) * std::size_t(width) + std::size_t(x)) * std::size_t(channels);
+  }
+  const std::uint8_t* at(int x, int y) const {
+    return pixels.data() + (std::size_t(y) * std::size_t(width) + std::size_t(x)) * std::size_t(channels);
+  }
   friend bool operator==(const Image&, const Image&) = default;
 };
 
@@ -32,8 +36,8 @@ std::vector<std::byte> encode_png(const Image& image);
 void write_png(const Image& image, const std::filesystem::path& path);
 
 struct ContactSheetOptions {
-  int columns = 0;    // 0: as close to a 4:3 sheet as the frame size allows
-  int gap = 4;        // pixels between frames and at the border
+  int columns = 0;                            // 0: as close to a 4:3 sheet as the frame size allows
+  int gap = 4;                                // pixels between frames and at the border
   glm::vec3 background{0.12f, 0.12f, 0.12f};  // sRGB, 0..1
 };
 

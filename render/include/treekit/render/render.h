@@ -21,8 +21,8 @@
 
 #include "treekit/render/camera.h"
 #include "treekit/render/image.h"
-#include "treekit/tree/progress.h"
 #include "treekit/render/render_scene.h"
+#include "treekit/tree/progress.h"
 
 namespace treekit {
 
@@ -39,7 +39,7 @@ struct RenderOptions {
   float sun_elevation_degrees = 45.0f;
   float sun_angular_radius_degrees = 2.5f;  // larger: softer shadows
   glm::vec3 sun_color{1.0f, 0.93f, 0.82f};
-  float sun_irradiance = 2.6f;              // on a surface facing the sun
+  float sun_irradiance = 2.6f;                // on a surface facing the sun
   glm::vec3 sky_zenith{0.20f, 0.36f, 0.75f};  // radiance, linear
   glm::vec3 sky_horizon{0.62f, 0.72f, 0.88f};
   // Ambient-occlusion rays reach this far, as a fraction of the scene's bounding-box

@@ -5,12 +5,12 @@
 #include <filesystem>
 #include <optional>
 
-#include "treekit/tree/forces.h"
-#include "treekit/tree/forest.h"
 #include "treekit/mesh/mesh.h"
-#include "treekit/tree/progress.h"
 #include "treekit/render/render_scene.h"
 #include "treekit/render/tree_scene.h"
+#include "treekit/tree/forces.h"
+#include "treekit/tree/forest.h"
+#include "treekit/tree/progress.h"
 
 namespace treekit {
 

@@ -6,12 +6,12 @@
 
 #include <glm/mat4x4.hpp>
 
-#include "treekit/render/camera.h"
 #include "treekit/mesh/leaves.h"
-#include "treekit/tree/pose.h"
-#include "treekit/render/render_scene.h"
-#include "treekit/tree/tree.h"
 #include "treekit/mesh/tubes.h"
+#include "treekit/render/camera.h"
+#include "treekit/render/render_scene.h"
+#include "treekit/tree/pose.h"
+#include "treekit/tree/tree.h"
 
 namespace treekit {
 
@@ -34,8 +34,8 @@ glm::vec3 srgb_to_linear(glm::vec3 srgb);
 // Appends `tree` (bark, and leaves at `leaves`, one per Tree::leaves entry) placed by
 // `placement` (tree frame to world). Leaf transforms come from leaf_instances() at rest or
 // posed_leaf_transforms() for a posed tree; pass an empty span to leave leaves out.
-void add_tree(RenderScene& scene, const Tree& tree, std::span<const LeafTransform> leaves,
-              const glm::mat4& placement, const TreeSceneOptions& options = {});
+void add_tree(RenderScene& scene, const Tree& tree, std::span<const LeafTransform> leaves, const glm::mat4& placement,
+              const TreeSceneOptions& options = {});
 
 // An upper bound, close to what add_tree adds, of the triangles of `tree` in a scene (bark
 // tubes at options.tubes.tolerance, and each leaf with all of its prototype's triangles),

@@ -34,8 +34,8 @@
 
 #include <glm/vec3.hpp>
 
-#include "treekit/tree/curve.h"
 #include "treekit/mesh/mesh.h"
+#include "treekit/tree/curve.h"
 #include "treekit/tree/progress.h"
 #include "treekit/tree/tree.h"
 
@@ -46,8 +46,8 @@ inline constexpr int kMaxSkinInfluences = 4;
 struct SkinInfluence {
   std::uint32_t branch = 0;  // branch index in the rest tree
   float u = 0.0f;
-  glm::vec3 offset{0.0f};    // in the branch's rest frame at u: (normal, binormal, tangent)
-  float weight = 0.0f;       // the weights of a vertex sum to 1
+  glm::vec3 offset{0.0f};  // in the branch's rest frame at u: (normal, binormal, tangent)
+  float weight = 0.0f;     // the weights of a vertex sum to 1
 };
 
 struct SkinBinding {
@@ -80,9 +80,9 @@ struct BindOptions {
 
 struct BindReport {
   std::size_t vertices = 0;
-  std::size_t far_vertices = 0;           // reached by no candidate, bound to the nearest tube
-  std::size_t blended_vertices = 0;       // more than one influence
-  float max_surface_distance = 0.0f;      // largest |e| of a primary influence, metres
+  std::size_t far_vertices = 0;       // reached by no candidate, bound to the nearest tube
+  std::size_t blended_vertices = 0;   // more than one influence
+  float max_surface_distance = 0.0f;  // largest |e| of a primary influence, metres
 };
 
 struct BindResult {
@@ -101,8 +101,8 @@ std::uint32_t skin_tree_checksum(const Tree& rest);
 // or that continues it; a hero-surface vertex by the hero branches. Throws InvalidParameter
 // when the holders do not fit the mesh's vertex count or name a branch `rest` lacks.
 std::function<bool(std::uint32_t vertex, std::uint32_t branch)> holders_may_hold(const Tree& rest,
-                                                                                const VertexHolders& holders,
-                                                                                std::size_t vertex_count);
+                                                                                 const VertexHolders& holders,
+                                                                                 std::size_t vertex_count);
 
 // Preconditions: `rest` passes validate(). Throws InvalidParameter for a mesh with no
 // vertices, a non-finite position, or options out of range. Takes ownership of `mesh`.

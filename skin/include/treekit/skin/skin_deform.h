@@ -30,8 +30,8 @@
 #include "treekit/mesh/curve_frames.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh.h"
-#include "treekit/tree/progress.h"
 #include "treekit/skin/skin_bind.h"
+#include "treekit/tree/progress.h"
 #include "treekit/tree/tree.h"
 
 namespace treekit {
@@ -102,7 +102,7 @@ SkinRig make_skin_rig(const SkinBinding& skin, const Tree& rest, const SkinDefor
 
 // The transforms of one pose.
 struct SkinPose {
-  SkeletonCurves skeleton;                     // posed curves and initial normals
+  SkeletonCurves skeleton;  // posed curves and initial normals
   // Per sample: F' F^-1, its sign chosen so that neighbouring samples of a branch lie in
   // one hemisphere (q and -q are the same motion; a blend of the two would cancel).
   std::vector<DualQuaternion> sample_motion;
@@ -113,8 +113,8 @@ SkinPose make_skin_pose(const SkinRig& rig, const Tree& posed, const SkinDeformO
 
 // Writes the deformed positions (and normals, when `normals` is not empty) of every vertex.
 // Both spans have the rig's vertex count.
-void deform_skin(const SkinRig& rig, const SkinPose& pose, std::span<glm::vec3> positions,
-                 std::span<glm::vec3> normals, const SkinDeformOptions& options = {});
+void deform_skin(const SkinRig& rig, const SkinPose& pose, std::span<glm::vec3> positions, std::span<glm::vec3> normals,
+                 const SkinDeformOptions& options = {});
 
 // The bound mesh posed: `skin.mesh` with deformed positions and normals.
 Mesh deformed_mesh(const SkinBinding& skin, const SkinRig& rig, const SkinPose& pose,

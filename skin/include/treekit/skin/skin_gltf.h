@@ -6,11 +6,10 @@
 // holds vertices or leaves, and of their ancestors. Where that exceeds `max_joints` (glTF
 // readers take 16-bit joint indices, and baked animation grows with joints × frames), the
 // thinnest branches first get a single joint at their base (they move rigidly with it),
-// then none (they ride on their parent's joints at parent_u), until the count fits. A joint's global transform is the branch's
-// rotation-minimising frame at the CV's parameter (curve_frames.h: the same frames the
-// deformation uses) turned from treekit's Z-up to glTF's Y-up; joints are chained along
-// each branch and a branch's first joint hangs from the parent's joint at or below
-// parent_u, so the hierarchy is the tree's.
+// then none (they ride on their parent's joints at parent_u), until the count fits. A joint's global transform is the
+// branch's rotation-minimising frame at the CV's parameter (curve_frames.h: the same frames the deformation uses)
+// turned from treekit's Z-up to glTF's Y-up; joints are chained along each branch and a branch's first joint hangs from
+// the parent's joint at or below parent_u, so the hierarchy is the tree's.
 //
 // Weights. Each influence (branch, u, weight) is split between the two joints around u
 // in proportion to u's position between them; the four largest joint weights are kept
@@ -32,9 +31,9 @@
 #include <glm/vec3.hpp>
 
 #include "treekit/mesh/mesh.h"
-#include "treekit/tree/progress.h"
 #include "treekit/skin/skin_bind.h"
 #include "treekit/skin/skin_deform.h"
+#include "treekit/tree/progress.h"
 #include "treekit/tree/tree.h"
 
 namespace treekit {
@@ -59,8 +58,9 @@ struct SkinnedAnimation {
 // `leaf_prototype` may be empty (no leaves). Throws InvalidParameter for mismatched poses
 // and times, non-increasing times, or a tree needing more joints than allowed even with
 // one joint a trunk.
-std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
-                                          const Mesh& leaf_prototype, const SkinnedGltfOptions& options = {});
+std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig,
+                                          const SkinnedAnimation& animation, const Mesh& leaf_prototype,
+                                          const SkinnedGltfOptions& options = {});
 
 // Atomic: temporary file, then rename.
 void write_skinned_glb(const std::filesystem::path& path, const SkinBinding& skin, const SkinRig& rig,

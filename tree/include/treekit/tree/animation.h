@@ -85,8 +85,7 @@ struct BakeOptions {
 
 // Frame f is the pose at t = f / fps. Frames are computed independently (in parallel) and
 // each equals pose() at its time. Reports progress over frames; throws Cancelled.
-TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceField& field,
-                             const BakeOptions& options);
+TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceField& field, const BakeOptions& options);
 
 std::vector<std::byte> encode_animation(const TreeAnimation& animation);
 // `progress` is checked (Cancelled) while a large cache is read and its bends allocated.
@@ -96,14 +95,13 @@ TreeAnimation read_animation(const std::filesystem::path& path, const Progress* 
 void write_animation(const TreeAnimation& animation, const std::filesystem::path& path);
 
 // Throws FileError "<source>: tree <k>: ..." when tree k of the cache is not `tree`.
-void check_animation_matches(const TreeAnimation& animation, std::size_t k, const Tree& tree,
-                             std::string_view source);
+void check_animation_matches(const TreeAnimation& animation, std::size_t k, const Tree& tree, std::string_view source);
 
 // Cache size per tree per frame, against baking the same tree every frame.
 struct AnimationFootprint {
-  double cache_bytes = 0.0;      // bend vectors only
-  double baked_cv_bytes = 0.0;   // every CV, 16 bytes
-  double baked_mesh_bytes = 0.0; // tube mesh positions: one ring of `ring_sides` vertices per CV, 12 bytes each
+  double cache_bytes = 0.0;       // bend vectors only
+  double baked_cv_bytes = 0.0;    // every CV, 16 bytes
+  double baked_mesh_bytes = 0.0;  // tube mesh positions: one ring of `ring_sides` vertices per CV, 12 bytes each
 };
 AnimationFootprint animation_footprint(const Tree& tree, bool half_floats, int ring_sides = 8);
 

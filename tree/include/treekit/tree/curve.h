@@ -20,7 +20,7 @@ struct BranchCurve {
   std::vector<glm::vec3> derivatives;  // dp/du at each CV
   std::vector<float> knots;            // u at each CV: 0 .. 1, strictly increasing
   std::vector<float> radii;
-  float polyline_length = 0.0f;        // sum of CV segment lengths
+  float polyline_length = 0.0f;  // sum of CV segment lengths
 };
 
 // Precondition: at least two CVs and no zero-length segment (validate() checks both).
@@ -65,10 +65,8 @@ glm::vec3 default_normal(glm::vec3 tangent);
 
 // Frames at each of `us` (any order). The frame at u = 0 has `initial_normal`, projected
 // perpendicular to the tangent there.
-std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve,
-                                                   std::span<const float> us,
-                                                   glm::vec3 initial_normal,
-                                                   const FrameOptions& options = {});
+std::vector<CurveFrame> rotation_minimising_frames(const BranchCurve& curve, std::span<const float> us,
+                                                   glm::vec3 initial_normal, const FrameOptions& options = {});
 
 // The initial normal of every branch's rotation-minimising frame (tree storage order):
 // the one convention every consumer of branch frames shares (Weber–Penn leaf orientations,

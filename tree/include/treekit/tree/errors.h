@@ -79,8 +79,8 @@ inline std::string printable(std::string_view text, std::size_t max_bytes = 240)
       ok = (cc & 0xc0) == 0x80;
       cp = (cp << 6) | (cc & 0x3fu);
     }
-    ok = ok && cp >= 0xa0 && !(cp >= 0xd800 && cp <= 0xdfff) && cp <= 0x10ffff &&
-         !(len == 3 && cp < 0x800) && !(len == 4 && cp < 0x10000);
+    ok = ok && cp >= 0xa0 && !(cp >= 0xd800 && cp <= 0xdfff) && cp <= 0x10ffff && !(len == 3 && cp < 0x800) &&
+         !(len == 4 && cp < 0x10000);
     if (!ok) {
       escape(c);
       ++i;

@@ -42,8 +42,7 @@ inline constexpr std::size_t kMaxSettingsFileBytes = std::size_t{64} << 20;  // 
 // before they are opened, and again on the opened descriptor.
 
 // Throws FileError naming the path when it cannot be read.
-std::vector<std::byte> read_file_bytes(const std::filesystem::path& path,
-                                       const ReadFileOptions& options = {});
+std::vector<std::byte> read_file_bytes(const std::filesystem::path& path, const ReadFileOptions& options = {});
 std::string read_file_text(const std::filesystem::path& path, const ReadFileOptions& options = {});
 
 // Writes to a fresh temporary in the same folder, then renames over `path` (inside an

@@ -33,16 +33,16 @@ namespace treekit {
 
 struct WindField {
   glm::vec3 direction{1.0f, 0.0f, 0.0f};  // unit after parsing
-  float speed = 0.0f;                    // mean speed, m/s
-  float gust_strength = 0.4f;            // gust speed amplitude relative to the mean
-  float gust_length = 25.0f;             // along-wind size of a gust, m
-  float gust_width = 40.0f;              // cross-wind size of a gust, m
-  float gust_time = 8.0f;                // how long a gust pattern lives while it travels, s
-  float turbulence = 0.25f;              // random velocity amplitude relative to the mean
-  float turbulence_length = 3.0f;        // m
-  float turbulence_time = 1.5f;          // s
-  float sway = 0.35f;                    // resonant sway amplitude relative to the steady bend
-  float damping_ratio = 0.15f;           // of each branch's oscillator
+  float speed = 0.0f;                     // mean speed, m/s
+  float gust_strength = 0.4f;             // gust speed amplitude relative to the mean
+  float gust_length = 25.0f;              // along-wind size of a gust, m
+  float gust_width = 40.0f;               // cross-wind size of a gust, m
+  float gust_time = 8.0f;                 // how long a gust pattern lives while it travels, s
+  float turbulence = 0.25f;               // random velocity amplitude relative to the mean
+  float turbulence_length = 3.0f;         // m
+  float turbulence_time = 1.5f;           // s
+  float sway = 0.35f;                     // resonant sway amplitude relative to the steady bend
+  float damping_ratio = 0.15f;            // of each branch's oscillator
 };
 
 // How a branch of length L and base radius r answers loads.
@@ -59,14 +59,14 @@ struct WindField {
 // [min_frequency, max_frequency].
 // Every flexibility is multiplied by level_scale[level] (the last entry repeats).
 struct BranchResponse {
-  float wind_coefficient = 2.5e-6f;    // s²/m²
+  float wind_coefficient = 2.5e-6f;  // s²/m²
   float slenderness_exponent = 1.5f;
-  float wood_modulus = 1.0e10f;        // Pa
+  float wood_modulus = 1.0e10f;  // Pa
   std::vector<float> level_scale{1.0f};
-  float frequency_scale = 2.4f;        // Hz m
-  float min_frequency = 0.1f;          // Hz
-  float max_frequency = 12.0f;         // Hz
-  float min_radius = 1.0e-4f;          // radii below this count as this (m)
+  float frequency_scale = 2.4f;  // Hz m
+  float min_frequency = 0.1f;    // Hz
+  float max_frequency = 12.0f;   // Hz
+  float min_radius = 1.0e-4f;    // radii below this count as this (m)
 };
 
 struct BranchSelection {

@@ -60,15 +60,15 @@ LoadedForest single_tree_forest(Tree tree, const std::filesystem::path& path);
 LoadedForest load_tree_or_forest(const std::filesystem::path& path, const Progress* progress = nullptr);
 
 struct ForestPoseOptions {
-  PoseOptions pose;           // colliders are taken from the field
-  bool parallel = true;       // over instances (each instance is posed on one thread)
+  PoseOptions pose;      // colliders are taken from the field
+  bool parallel = true;  // over instances (each instance is posed on one thread)
   const Progress* progress = nullptr;
 };
 
 // Poses every instance at time t into frames[i] (resized to the instance count; reuse
 // the vector between frames to avoid allocation). Deterministic for any thread count.
-void pose_forest(const LoadedForest& forest, const ForceField& field, double time,
-                 std::vector<PosedFrame>& frames, const ForestPoseOptions& options = {});
+void pose_forest(const LoadedForest& forest, const ForceField& field, double time, std::vector<PosedFrame>& frames,
+                 const ForestPoseOptions& options = {});
 
 // Poses every instance from per-instance bends (e.g. from an animation cache).
 void pose_forest_with_bends(const LoadedForest& forest, std::span<const std::span<const glm::vec3>> bends,

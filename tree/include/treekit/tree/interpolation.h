@@ -14,8 +14,7 @@ enum class Interpolation : unsigned char { CatmullRom, Smoothstep };
 
 // `time_of(i)` must increase strictly with i; count == 0 gives zero.
 template <class TimeOf, class ValueOf>
-glm::vec3 interpolate_keys(std::size_t count, TimeOf time_of, ValueOf value_of, double t,
-                           Interpolation interpolation) {
+glm::vec3 interpolate_keys(std::size_t count, TimeOf time_of, ValueOf value_of, double t, Interpolation interpolation) {
   if (count == 0) return glm::vec3(0.0f);
   if (count == 1 || t <= time_of(0)) return value_of(0);
   if (t >= time_of(count - 1)) return value_of(count - 1);

@@ -78,8 +78,8 @@ struct PoseResult {
 // colliders at t into PoseOptions::colliders, and poses; the bend and collision settings
 // are the field's. Pure: same inputs, same output. For many frames of one tree, make the
 // rig once and call sample_bends / pose_with_bends with a reused PosedFrame.
-PoseResult pose(const Tree& tree, const ForceField& forces, double time,
-                const PoseOptions& options = {}, const SampleOptions& sample = {});
+PoseResult pose(const Tree& tree, const ForceField& forces, double time, const PoseOptions& options = {},
+                const SampleOptions& sample = {});
 
 // A leaf placed in the world: position on its branch, orientation (leaf frame to world),
 // scale.

@@ -18,8 +18,8 @@ namespace treekit {
 struct BranchRig {
   std::uint32_t id = 0;
   std::uint8_t level = 0;
-  std::int32_t parent = -1;      // branch index, -1 for a trunk
-  std::uint32_t first_cv = 0;    // into PoseRig's flat arrays
+  std::int32_t parent = -1;    // branch index, -1 for a trunk
+  std::uint32_t first_cv = 0;  // into PoseRig's flat arrays
   std::uint32_t cv_count = 0;
   // Parent curve at parent_u = sum_k w_k * parent CV (attach_first + k), k < attach_count;
   // its derivative likewise with attach_tangent (flat CV indices).
@@ -35,12 +35,12 @@ struct BranchRig {
 };
 
 struct PoseRig {
-  std::vector<BranchRig> branches;               // tree storage order
-  std::vector<std::uint32_t> order;              // branch indices, parents before children
-  std::vector<std::uint32_t> generation_offsets; // order[g_k .. g_{k+1}) share a hierarchy depth
-  std::vector<ControlVertex> rest_cvs;           // all branches' CVs, concatenated
-  std::vector<glm::vec3> directions;             // per CV: unit direction of the segment ending there
-  std::vector<float> lengths;                    // per CV: length of that segment (0 at a first CV)
+  std::vector<BranchRig> branches;                // tree storage order
+  std::vector<std::uint32_t> order;               // branch indices, parents before children
+  std::vector<std::uint32_t> generation_offsets;  // order[g_k .. g_{k+1}) share a hierarchy depth
+  std::vector<ControlVertex> rest_cvs;            // all branches' CVs, concatenated
+  std::vector<glm::vec3> directions;              // per CV: unit direction of the segment ending there
+  std::vector<float> lengths;                     // per CV: length of that segment (0 at a first CV)
 };
 
 // Precondition: a valid tree (validate.h). Throws InvalidTree on a broken hierarchy.

@@ -22,9 +22,7 @@ inline void report_progress(const Progress* p, std::string_view stage, double fr
   if (p && p->report) p->report(stage, fraction);
 }
 
-inline bool cancel_requested(const Progress* p) {
-  return p && p->cancel && p->cancel->load(std::memory_order_relaxed);
-}
+inline bool cancel_requested(const Progress* p) { return p && p->cancel && p->cancel->load(std::memory_order_relaxed); }
 
 // Throws Cancelled when cancellation was requested.
 inline void throw_if_cancelled(const Progress* p) {

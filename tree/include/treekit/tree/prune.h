@@ -16,7 +16,7 @@ namespace treekit {
 float shape_ratio(int shape, float ratio, const WeberPennParams& params);
 
 struct PruningEnvelope {
-  glm::vec3 base{0.0f};    // the trunk's base point
+  glm::vec3 base{0.0f};     // the trunk's base point
   float tree_scale = 1.0f;  // the tree's actual Scale (Scale ± ScaleV) for this seed
 };
 

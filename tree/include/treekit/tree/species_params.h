@@ -50,36 +50,36 @@ struct LeafInstancing {
   // LeafScaleLengthPower: leaf size *= (stem length / longest length its parent allows)^power,
   // so short twigs carry smaller leaves; 0 turns it off.
   float scale_length_power = 0.0f;
-  float quality = 1.0f;               // LeafQuality (Arbaro): count × q, size / sqrt(q)
-  int distribution = 4;               // LeafDistrib (Arbaro): shape ratio used for the leaf count
+  float quality = 1.0f;  // LeafQuality (Arbaro): count × q, size / sqrt(q)
+  int distribution = 4;  // LeafDistrib (Arbaro): shape ratio used for the leaf count
 
   friend bool operator==(const LeafInstancing&, const LeafInstancing&) = default;
 };
 
 struct WeberPennParams {
-  std::string name;             // species name (informational)
+  std::string name;  // species name (informational)
 
-  int shape = 0;                // Shape 0..8 (8: the pruning envelope)
-  float base_size = 0.3f;       // BaseSize: bare fraction of the trunk
-  float scale = 10.0f;          // Scale: tree size, metres
-  float scale_v = 0.0f;         // ScaleV
-  float z_scale = 1.0f;         // ZScale: vertical stretch of the whole tree
-  float z_scale_v = 0.0f;       // ZScaleV
-  int levels = 3;               // Levels: recursion depth, 1..9
-  float ratio = 0.015f;         // Ratio: trunk radius / trunk length
-  float ratio_power = 1.2f;     // RatioPower: child radius falls as (L/L_parent)^power
-  int lobes = 0;                // Lobes around the trunk
-  float lobe_depth = 0.0f;      // LobeDepth
-  float flare = 0.0f;           // Flare: trunk base widening
-  int base_splits = 0;          // 0BaseSplits: clones at the trunk base
-  float trunk_scale = 1.0f;     // 0Scale: trunk radius scale
-  float trunk_scale_v = 0.0f;   // 0ScaleV
+  int shape = 0;               // Shape 0..8 (8: the pruning envelope)
+  float base_size = 0.3f;      // BaseSize: bare fraction of the trunk
+  float scale = 10.0f;         // Scale: tree size, metres
+  float scale_v = 0.0f;        // ScaleV
+  float z_scale = 1.0f;        // ZScale: vertical stretch of the whole tree
+  float z_scale_v = 0.0f;      // ZScaleV
+  int levels = 3;              // Levels: recursion depth, 1..9
+  float ratio = 0.015f;        // Ratio: trunk radius / trunk length
+  float ratio_power = 1.2f;    // RatioPower: child radius falls as (L/L_parent)^power
+  int lobes = 0;               // Lobes around the trunk
+  float lobe_depth = 0.0f;     // LobeDepth
+  float flare = 0.0f;          // Flare: trunk base widening
+  int base_splits = 0;         // 0BaseSplits: clones at the trunk base
+  float trunk_scale = 1.0f;    // 0Scale: trunk radius scale
+  float trunk_scale_v = 0.0f;  // 0ScaleV
 
-  float leaves = 0.0f;          // Leaves per leaf-bearing stem; negative: a fan at the tip
-  int leaf_shape = 0;           // LeafShape: 0 blade, 1 quad, 2..9 custom geometry
-  float leaf_scale = 0.2f;      // LeafScale: leaf length, metres
-  float leaf_scale_x = 1.0f;    // LeafScaleX: width / length
-  float attraction_up = 0.0f;   // AttractionUp: pull of stems (level >= 2) toward up (< 0: down)
+  float leaves = 0.0f;         // Leaves per leaf-bearing stem; negative: a fan at the tip
+  int leaf_shape = 0;          // LeafShape: 0 blade, 1 quad, 2..9 custom geometry
+  float leaf_scale = 0.2f;     // LeafScale: leaf length, metres
+  float leaf_scale_x = 1.0f;   // LeafScaleX: width / length
+  float attraction_up = 0.0f;  // AttractionUp: pull of stems (level >= 2) toward up (< 0: down)
 
   float prune_ratio = 0.0f;       // PruneRatio: 0 no pruning .. 1 fully inside the envelope
   float prune_width = 0.5f;       // PruneWidth: envelope half-width / Scale
@@ -109,8 +109,7 @@ std::string species_params_to_json(const WeberPennParams& params);
 
 // Arbaro XML. Unknown param names are accepted (Arbaro extras such as Smooth, LeafBend or
 // nBranchDist); malformed XML, a missing <species> and non-numeric values are FileErrors.
-WeberPennParams species_params_from_arbaro_xml(std::string_view text,
-                                               std::string_view source = "<memory>");
+WeberPennParams species_params_from_arbaro_xml(std::string_view text, std::string_view source = "<memory>");
 
 // .json or Arbaro .xml by extension; errors name the file.
 WeberPennParams load_species_params(const std::filesystem::path& file);

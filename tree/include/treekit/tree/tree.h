@@ -24,10 +24,10 @@ struct ControlVertex {
 inline constexpr std::int32_t kNoParent = -1;
 
 struct Branch {
-  std::uint32_t id = 0;            // stable across posing and file round trips
-  std::int32_t parent = kNoParent; // the parent's id, kNoParent for a trunk
-  float parent_u = 0.0f;           // curve parameter on the parent where this branch starts
-  std::uint8_t level = 0;          // 0 trunk, 1 its branches, ...
+  std::uint32_t id = 0;             // stable across posing and file round trips
+  std::int32_t parent = kNoParent;  // the parent's id, kNoParent for a trunk
+  float parent_u = 0.0f;            // curve parameter on the parent where this branch starts
+  std::uint8_t level = 0;           // 0 trunk, 1 its branches, ...
   // The branch continues its parent end to end (a segment split, a clone, a leader):
   // tube meshing stitches such chains into one piece. Requires parent_u == 1.
   bool continues_parent = false;
@@ -42,10 +42,10 @@ struct Branch {
 // A leaf instance: where it sits on its branch and how it is oriented relative to the
 // branch's rotation-minimising frame at u, so it follows the branch when posed.
 struct Leaf {
-  std::uint32_t branch = 0;          // branch id
-  float u = 0.0f;                    // curve parameter on that branch
-  glm::quat orientation{1, 0, 0, 0}; // leaf frame in the branch frame (x: normal, y: binormal, z: tangent)
-  float scale = 1.0f;                // length of the leaf blade, metres
+  std::uint32_t branch = 0;           // branch id
+  float u = 0.0f;                     // curve parameter on that branch
+  glm::quat orientation{1, 0, 0, 0};  // leaf frame in the branch frame (x: normal, y: binormal, z: tangent)
+  float scale = 1.0f;                 // length of the leaf blade, metres
 
   friend bool operator==(const Leaf&, const Leaf&) = default;
 };
@@ -54,9 +54,9 @@ enum class LeafShape : std::uint8_t { Quad = 0, Blade = 1, Custom = 2 };
 
 // Species-level appearance carried with the tree for meshing and rendering.
 struct TreeStyle {
-  std::string species;                     // preset or params name, informational
+  std::string species;  // preset or params name, informational
   LeafShape leaf_shape = LeafShape::Blade;
-  float leaf_aspect = 0.5f;                // leaf width / length (Weber–Penn LeafScaleX)
+  float leaf_aspect = 0.5f;  // leaf width / length (Weber–Penn LeafScaleX)
   glm::vec3 bark_color{0.36f, 0.27f, 0.20f};
   glm::vec3 leaf_color{0.26f, 0.45f, 0.16f};
 
@@ -74,9 +74,9 @@ struct Tree {
 // Index structure derived from a tree: parent indices and a parent-first order.
 // Computing it validates the hierarchy (throws InvalidTree on missing parents or cycles).
 struct TreeTopology {
-  std::vector<std::int32_t> parent_index; // per branch index, -1 for trunks
-  std::vector<std::uint32_t> order;       // branch indices, every parent before its children
-  std::vector<std::uint32_t> child_offsets; // CSR: children of i are children[child_offsets[i] .. [i+1])
+  std::vector<std::int32_t> parent_index;    // per branch index, -1 for trunks
+  std::vector<std::uint32_t> order;          // branch indices, every parent before its children
+  std::vector<std::uint32_t> child_offsets;  // CSR: children of i are children[child_offsets[i] .. [i+1])
   std::vector<std::uint32_t> children;
 };
 

@@ -46,7 +46,6 @@ Tree tree_from_json(std::string_view text, std::string_view source = "<memory>")
 // Reads either kind and validates it; throws FileError or InvalidTree naming the file.
 Tree read_tree(const std::filesystem::path& path);
 // Validates, then writes atomically (temporary file + rename).
-void write_tree(const Tree& tree, const std::filesystem::path& path,
-                const TreeWriteOptions& options = {});
+void write_tree(const Tree& tree, const std::filesystem::path& path, const TreeWriteOptions& options = {});
 
 }  // namespace treekit

@@ -11,8 +11,8 @@ namespace treekit {
 struct LevelStats {
   std::size_t branches = 0;
   std::size_t cvs = 0;
-  std::size_t leaves = 0;        // leaves whose branch is on this level
-  double total_length = 0.0;     // sum of curve arc lengths, metres
+  std::size_t leaves = 0;     // leaves whose branch is on this level
+  double total_length = 0.0;  // sum of curve arc lengths, metres
 };
 
 struct TreeStats {
@@ -20,11 +20,11 @@ struct TreeStats {
   std::size_t branches = 0;
   std::size_t cvs = 0;
   std::size_t leaves = 0;
-  float height = 0.0f;               // highest CV above the lowest trunk base, metres
-  float trunk_base_radius = 0.0f;    // radius of the first CV of the first trunk
+  float height = 0.0f;             // highest CV above the lowest trunk base, metres
+  float trunk_base_radius = 0.0f;  // radius of the first CV of the first trunk
   TreeBounds bounds;
-  std::size_t binary_bytes = 0;      // size as .tree
-  std::size_t quantized_bytes = 0;   // size as quantised .tree (0 when it cannot be quantised)
+  std::size_t binary_bytes = 0;     // size as .tree
+  std::size_t quantized_bytes = 0;  // size as quantised .tree (0 when it cannot be quantised)
 };
 
 TreeStats compute_stats(const Tree& tree);

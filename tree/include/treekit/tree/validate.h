@@ -22,7 +22,6 @@ struct ValidateOptions {
 std::vector<std::string> find_problems(const Tree& tree, const ValidateOptions& options = {});
 
 // Throws InvalidTree("<source>: <first problem>") when the tree is not valid.
-void validate(const Tree& tree, std::string_view source = "tree",
-              const ValidateOptions& options = {});
+void validate(const Tree& tree, std::string_view source = "tree", const ValidateOptions& options = {});
 
 }  // namespace treekit

@@ -26,7 +26,6 @@ struct NoiseCellCache {
   std::array<glm::vec3, 16> corners{};
 };
 
-glm::vec3 value_noise(const NoiseLattice& lattice, const std::array<double, 4>& point,
-                      NoiseCellCache* cache = nullptr);
+glm::vec3 value_noise(const NoiseLattice& lattice, const std::array<double, 4>& point, NoiseCellCache* cache = nullptr);
 
 }  // namespace treekit

@@ -22,7 +22,7 @@ struct GrowOptions {
   int levels = -1;                // recursion depth; -1 takes the species' Levels
   const Branch* trunk = nullptr;  // hand-modelled trunk (>= 2 CVs) replacing the level-0 stem
   bool leaves = true;
-  bool prune = true;              // apply PruneRatio (false: grow as if PruneRatio were 0)
+  bool prune = true;  // apply PruneRatio (false: grow as if PruneRatio were 0)
   // Growing stops with InvalidParameter beyond this many branches (deep Levels multiply
   // the counts: nine levels of a preset would not fit in memory).
   std::size_t max_branches = 5'000'000;
