@@ -53,11 +53,11 @@ extern "C" void on_signal(int sig) {
 // that cannot be interrupted, such as OpenVDB's volumeToMesh) ends as a second signal would
 // end it. Outputs already being renamed into place mean the work was done before the
 // signal: the watchdog stands down so that they all appear and the command ends normally.
-// Once "interrupted" is printed only the exit is left to cut short.
+// Once "interrupted" is printed the work has stopped and the exit is under way: cutting it
+// short would skip the cleanup of what worker threads wrote last into a staging folder.
 extern "C" void on_watchdog(int) {
-  if (!g_interrupted.load() || committing_outputs()) return;
+  if (!g_interrupted.load() || committing_outputs() || g_reported.load()) return;
   remove_live_temporaries();
-  if (g_reported.load()) ::_exit(130);
   write_stderr(
       "treekit: interrupted; the current stage did not stop within 0.7 s, stopped at once, no output was written\n");
   ::_exit(128 + g_first_signal);

@@ -19,8 +19,8 @@ namespace treekit::cli {
 // is renaming finished outputs into place: the work was done, and ends normally).
 const std::atomic<bool>& interrupt_flag();
 
-// Tells the watchdog that "interrupted" has been printed: if exiting then takes too long,
-// it ends the process with status 130 and no second message.
+// Tells the watchdog that "interrupted" has been printed: the work has stopped, and the
+// watchdog stands down so that the exit cleans up everything the work staged.
 void interruption_reported();
 
 // Installs the handlers above, and ignores SIGXFSZ so that a file size limit (ulimit -f)
