@@ -34,18 +34,6 @@ static_assert(sizeof(glm::vec3) == 12 && sizeof(glm::quat) == 16);
 
 py::tuple vec3_tuple(glm::vec3 v) { return py::make_tuple(v.x, v.y, v.z); }
 
-const char* leaf_shape_name(LeafShape s) {
-  switch (s) {
-    case LeafShape::Quad:
-      return "quad";
-    case LeafShape::Blade:
-      return "blade";
-    case LeafShape::Custom:
-      return "custom";
-  }
-  return "blade";
-}
-
 // The dtype of Tree.leaves: one record per treekit::Leaf, as it lies in memory.
 py::dtype leaf_dtype() {
   return record_dtype({{"branch", "<u4", offsetof(Leaf, branch)},

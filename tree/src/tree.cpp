@@ -9,6 +9,18 @@
 
 namespace treekit {
 
+const char* leaf_shape_name(LeafShape s) {
+  switch (s) {
+    case LeafShape::Quad:
+      return "quad";
+    case LeafShape::Blade:
+      return "blade";
+    case LeafShape::Custom:
+      return "custom";
+  }
+  return "blade";
+}
+
 std::int32_t find_branch(const Tree& tree, std::uint32_t id) {
   // Generated and canonical trees store branch i with id i: try that first.
   if (id < tree.branches.size() && tree.branches[id].id == id) return static_cast<std::int32_t>(id);

@@ -117,18 +117,6 @@ class ByteReader {
 
 // ---- style <-> JSON ---------------------------------------------------------------------
 
-const char* leaf_shape_name(LeafShape s) {
-  switch (s) {
-    case LeafShape::Quad:
-      return "quad";
-    case LeafShape::Blade:
-      return "blade";
-    case LeafShape::Custom:
-      return "custom";
-  }
-  return "blade";
-}
-
 std::string format_float(float v) {
   char buf[32];
   auto [end, ec] = std::to_chars(buf, buf + sizeof buf, v);

@@ -52,6 +52,9 @@ struct Leaf {
 
 enum class LeafShape : std::uint8_t { Quad = 0, Blade = 1, Custom = 2 };
 
+// "quad", "blade" or "custom", as tree files and the command line name them.
+const char* leaf_shape_name(LeafShape shape);
+
 // Species-level appearance carried with the tree for meshing and rendering.
 struct TreeStyle {
   std::string species;  // preset or params name, informational
