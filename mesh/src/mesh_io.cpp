@@ -853,16 +853,17 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
     const bool uvs = options.uvs && !m.uvs.empty();
     out += std::string("o ") + name + "\nusemtl " + name + "\n";
     auto axes = [z_up](glm::vec3 v) { return z_up ? v : z_up_to_y_up(v); };
-    for (const glm::vec3& position : m.positions) {
-      const glm::vec3 p = axes(position);
-      out += "v ";
-      append_text(out, p.x);
-      out += ' ';
-      append_text(out, p.y);
-      out += ' ';
-      append_text(out, p.z);
+    // "v x y z" or "vn x y z" in the file's axes.
+    const auto append_line = [&](const char* key, glm::vec3 v) {
+      const glm::vec3 w = axes(v);
+      out += key;
+      for (int k = 0; k < 3; ++k) {
+        out += ' ';
+        append_text(out, w[k]);
+      }
       out += '\n';
-    }
+    };
+    for (const glm::vec3& position : m.positions) append_line("v", position);
     // Normals: one per vertex, plus one for each corner whose vertex normal cannot serve its
     // face (a tip cone's apex), so positions stay shared and shading is right.
     std::vector<glm::vec3> vns;
@@ -873,17 +874,7 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
       tri_vn = corner_indices(m, corners.changed, corners.normal, vns,
                               [](std::uint32_t, glm::vec3 n) { return std::tuple(0u, n.x, n.y, n.z); });
     }
-    if (normals)
-      for (const glm::vec3& normal : vns) {
-        const glm::vec3 n = axes(normal);
-        out += "vn ";
-        append_text(out, n.x);
-        out += ' ';
-        append_text(out, n.y);
-        out += ' ';
-        append_text(out, n.z);
-        out += '\n';
-      }
+    for (const glm::vec3& normal : vns) append_line("vn", normal);
     // Texture coordinates: one per vertex, plus one at u + 1 for each vertex used by a
     // triangle that spans the seam, so positions stay shared and UVs continuous.
     std::vector<glm::vec2> vts;
