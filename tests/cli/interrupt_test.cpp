@@ -40,6 +40,8 @@ using testing::when;
 
 constexpr int kSignals = 6;         // per command
 constexpr double kExitBound = 1.0;  // seconds from kill() to the process reaped
+constexpr int kTimedRuns = 2;       // uninterrupted runs that set the signal window
+constexpr double kWindow = 0.8;     // signals fall in [0, kWindow x the shortest run)
 const std::string kEarlier = "an earlier output, to be kept\n";
 
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
@@ -106,23 +108,28 @@ class Interrupt : public ::testing::Test {
   fs::path err_file() const { return out_.string() + ".err"; }
   std::string out(const std::string& name) const { return (out_ / name).string(); }
 
-  // Runs `args` once to the end, then kSignals times with a SIGINT at a delay drawn from
-  // [0, 0.9 x its run time) after its handlers are installed (runs vary by a few tenths on a
-  // loaded machine), with `earlier` (a file name in the output folder) holding kEarlier
+  // Runs `args` kTimedRuns times to the end, then kSignals times with a SIGINT at a delay
+  // drawn from [0, kWindow x its shortest run) after its handlers are installed (runs vary by
+  // a few tenths on a loaded machine), with `earlier` (a file name in the output folder) holding kEarlier
   // before every run.
   void interrupt_at_random_points(const std::string& command, const std::vector<std::string>& args,
                                   const std::string& earlier, std::uint32_t seed) {
     std::ofstream(out_ / earlier, std::ios::binary) << kEarlier;
     const auto before = snapshot(out_);
 
-    // The whole run, timed from the moment a signal would be handled.
+    // The whole run, timed from the moment a signal would be handled: twice, keeping the
+    // shorter, since the first run after making the inputs can be much slower (cold caches,
+    // the machine still busy with the test before). A window drawn from a slow run put half
+    // the signals of one CI run after the end.
     double run_seconds = 0.0;
-    {
+    for (int timed = 0; timed < kTimedRuns; ++timed) {
       Child child(args, err_file());
       ASSERT_TRUE(when(child, [&] { return child.catches(SIGINT); })) << command << " ended at once: " << child.err();
       const auto start = Clock::now();
       ASSERT_EQ(child.wait(), 0) << command << ": " << child.err();
-      run_seconds = seconds_since(start);
+      const double seconds = seconds_since(start);
+      run_seconds = timed == 0 ? seconds : std::min(run_seconds, seconds);
+      if (timed + 1 < kTimedRuns) restore(out_, before);
     }
     const auto finished = snapshot(out_);
     ASSERT_NE(changes(before, finished).find("changed:" + earlier), std::string::npos)
@@ -130,15 +137,15 @@ class Interrupt : public ::testing::Test {
     restore(out_, before);
 
     std::mt19937 random(seed);
-    std::uniform_real_distribution<double> delay_of(0.0, 0.9 * run_seconds);
     int mid_run = 0, stopped = 0, by_watchdog = 0, finished_anyway = 0;
     double worst = 0.0;
     for (int i = 0; i < kSignals; ++i) {
-      const double delay = delay_of(random);
+      const double delay = std::uniform_real_distribution<double>(0.0, kWindow * run_seconds)(random);
       const std::string what = command + ", SIGINT " + std::to_string(delay) + " s in";
       Child child(args, err_file());
       ASSERT_TRUE(when(child, [&] { return child.catches(SIGINT); })) << what << ": " << child.err();
-      std::this_thread::sleep_until(Clock::now() + std::chrono::duration<double>(delay));
+      const auto start = Clock::now();
+      std::this_thread::sleep_until(start + std::chrono::duration<double>(delay));
       const bool running = child.running();
       const auto sent = Clock::now();
       if (running) child.signal(SIGINT);
@@ -146,6 +153,8 @@ class Interrupt : public ::testing::Test {
       const double latency = seconds_since(sent);
       const std::string err = child.err();
       if (!running) {
+        // It ran faster than the timed runs: later signals are drawn from before its end.
+        run_seconds = std::min(run_seconds, delay);
         EXPECT_EQ(status, 0) << what << ": " << err;
         EXPECT_EQ(changes(finished, snapshot(out_)), "") << what << ": not the complete output";
       } else {
