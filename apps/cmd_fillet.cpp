@@ -12,6 +12,7 @@
 #include "output_guard.h"
 #include "terminal.h"
 #include "treekit/fillet/hero_mesh.h"
+#include "treekit/fillet/whole_tree_hero.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/errors.h"
@@ -29,6 +30,8 @@ void add_fillet_command(CLI::App& app) {
     double max_error = 0.0;
     std::uint64_t max_voxels = 0;
     bool no_twigs = false;
+    float hero_min_radius = -1.0f;
+    std::size_t max_faces = 0;
     bool leaves_given = false;
     ObjUp up = ObjUp::Y;
   };
@@ -53,6 +56,10 @@ void add_fillet_command(CLI::App& app) {
   cmd->add_option("--max-error", args->max_error, "Decimate as far as this surface error allows (metres)")
       ->check(CLI::PositiveNumber)
       ->excludes(faces);
+  cmd->add_option("--hero-min-radius", args->hero_min_radius,
+                  "Fillet every junction of the branches with at least this base radius (metres)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--max-faces", args->max_faces, "Refuse a hero surface estimated above this many faces");
   cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
   cmd->add_option("--leaves", args->leaves,
                   "Leaves as GLB instances, merged geometry, or none (OBJ merges them into its object \"leaves\"; "
@@ -91,7 +98,20 @@ void add_fillet_command(CLI::App& app) {
     options.twigs = !args->no_twigs;
     options.keep_field = !args->vdb.empty();
     options.progress = bar.progress();
-    HeroMesh hero = make_hero_mesh(tree, options);
+    HeroMesh hero;
+    if (args->hero_min_radius > 0.0f) {
+      WholeTreeHeroOptions whole;
+      whole.min_radius = args->hero_min_radius;
+      whole.fillet.fillet = args->fillet;
+      whole.max_faces = args->max_faces;
+      whole.target_faces = args->target_faces;
+      whole.max_error = args->max_error;
+      whole.twigs = !args->no_twigs;
+      whole.progress = bar.progress();
+      hero = make_whole_tree_hero(tree, whole);
+    } else {
+      hero = make_hero_mesh(tree, options);
+    }
 
     MeshScene scene;
     scene.bark_holders = hero_vertex_holders(tree, hero);

@@ -5,6 +5,7 @@ treekit_add_library(fillet
     src/branch_sdf.cpp
     src/fillet.cpp
     src/hero_mesh.cpp
+    src/whole_tree_hero.cpp
     src/level_set_vdb.cpp
     src/surface_refine.cpp
   PUBLIC treekit::tree treekit::mesh treekit::meshops

@@ -82,6 +82,7 @@ treekit_add_test_suite(fillet_tests
     fillet/fillet_test.cpp
     fillet/hero_mesh_test.cpp
     fillet/surface_refine_test.cpp
+    fillet/whole_tree_hero_test.cpp
   LIBS treekit::fillet TBB::tbb)
 
 # The command line end to end: needs the treekit executable built first. The libraries

@@ -293,7 +293,9 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
     BranchShape shape;
     shape.branch = bi;
     shape.parent_shape = parent_shape;
-    shape.cut_u = cut_parameter(curve, r_min);
+    shape.cut_u = options.cut_radius_voxels < 0.0f    ? cut_parameter(curve, r_min)
+                  : options.cut_radius_voxels == 0.0f ? 1.0f
+                                                      : cut_parameter(curve, options.cut_radius_voxels * voxel);
     shape.lobes = branch.lobes;
     shape.lobe_depth = branch.lobe_depth;
     shape.first_piece = static_cast<std::uint32_t>(result.pieces.size());

@@ -310,7 +310,56 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   return result;
 }
 
+namespace {
+
+std::string stage_times(const HeroMeshSummary& s) {
+  std::string line;
+  for (const HeroStage& st : s.stages) {
+    char part[64];
+    std::snprintf(part, sizeof part, " %s %.2f s", st.name.c_str(), st.seconds);
+    line += part;
+  }
+  char total[48];
+  std::snprintf(total, sizeof total, " · total %.2f s", s.total_seconds());
+  return line + total;
+}
+
+std::string whole_tree_summary_line(const HeroMeshSummary& s) {
+  char head[320];
+  std::snprintf(head, sizeof head,
+                "hero branches from %.3g m: %zu · junctions filleted %zu of %zu in %zu patches (voxel %.3g–%.3g m) · "
+                "faces %s (tubes %s) → %s",
+                double(s.hero_min_radius), s.shapes, s.junctions, s.eligible_junctions, s.patches,
+                double(s.finest_voxel), double(s.coarsest_voxel), count(double(s.faces_before)).c_str(),
+                count(double(s.tube_faces)).c_str(), count(double(s.faces_after)).c_str());
+  std::string line = head;
+  std::string tubes;
+  const auto add = [&](std::size_t n, const char* why) {
+    if (n) tubes += (tubes.empty() ? "" : ", ") + std::to_string(n) + " " + why;
+  };
+  add(s.hugging_junctions, "run along their parent");
+  add(s.base_junctions, "too near the parent's base");
+  add(s.thin_junctions, "too thin for their patch");
+  add(s.unjoined_junctions, "patch not joined");
+  add(s.crossing_branches, "cross another branch");
+  add(s.stub_branches, "stubs");
+  if (!tubes.empty()) line += " · left as tubes: " + tubes;
+  if (s.detached_components) line += " · " + std::to_string(s.detached_components) + " pieces apart";
+  if (s.refine_smoothed) line += " · " + std::to_string(s.refine_smoothed) + " vertices relaxed to untangle";
+  if (s.refine_rejected) line += " · self-intersections left";
+  if (s.decimation_error > 0.0) {
+    char e[48];
+    std::snprintf(e, sizeof e, " · error %.3g m", s.decimation_error);
+    line += e;
+  }
+  if (s.twig_faces) line += " · twigs " + count(double(s.twig_faces)) + " faces";
+  return line + " ·" + stage_times(s);
+}
+
+}  // namespace
+
 std::string summary_line(const HeroMeshSummary& s) {
+  if (s.hero_min_radius > 0.0f) return whole_tree_summary_line(s);
   char head[256];
   std::snprintf(head, sizeof head, "voxels %s (voxel %.4g m, %zu branches, %zu fillets) · faces %s → %s · error %.3g m",
                 count(double(s.active_voxels)).c_str(), double(s.voxel), s.shapes, s.junctions,
@@ -325,15 +374,7 @@ std::string summary_line(const HeroMeshSummary& s) {
     line += " · dropped " + std::to_string(s.repair.dropped_components) + " specks (" +
             std::to_string(s.repair.dropped_triangles) + " faces)";
   if (s.twig_faces) line += " · twigs " + count(double(s.twig_faces)) + " faces";
-  line += " ·";
-  for (const HeroStage& st : s.stages) {
-    char part[64];
-    std::snprintf(part, sizeof part, " %s %.2f s", st.name.c_str(), st.seconds);
-    line += part;
-  }
-  char total[48];
-  std::snprintf(total, sizeof total, " · total %.2f s", s.total_seconds());
-  return line + total;
+  return line + " ·" + stage_times(s);
 }
 
 VertexHolders hero_vertex_holders(const Tree& tree, const HeroMesh& hero) {

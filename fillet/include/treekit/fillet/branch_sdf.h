@@ -40,6 +40,10 @@ struct BranchUnionOptions {
   float voxels_per_trunk_radius = 24.0f;
   // Branch parts thinner than this many voxels (radius) stay tubes.
   float min_radius_voxels = 2.0f;
+  // Where a shape ends: at the first parameter where the radius falls below this many
+  // voxels; negative: min_radius_voxels; 0: every shape runs to its branch's tip (the
+  // whole-tree hero, whose junction patches need the branches whole).
+  float cut_radius_voxels = -1.0f;
   // Largest distance between a piece's chord and the curve.
   float chord_tolerance_voxels = 0.05f;
   // Longest piece; shorter pieces cull bricks more tightly.

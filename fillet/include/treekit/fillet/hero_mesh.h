@@ -71,6 +71,18 @@ struct HeroMeshSummary {
   // Vertices relaxed towards their neighbours because the fit crossed the surface there
   // (smooth_where_intersecting).
   std::size_t refine_smoothed = 0;
+  // The whole-tree hero (whole_tree_hero.h); hero_min_radius 0 for the uniform grid.
+  float hero_min_radius = 0.0f;        // base radius limit, metres
+  std::size_t eligible_junctions = 0;  // junctions between two branches on the hero surface
+  std::size_t hugging_junctions = 0;   // no clear span: the child runs along its parent
+  std::size_t base_junctions = 0;      // the span would reach the parent chain's base
+  std::size_t thin_junctions = 0;      // the child is too thin for the voxel of its patch
+  std::size_t unjoined_junctions = 0;  // their patch did not close onto the tube rings
+  std::size_t patches = 0;             // junction clusters meshed
+  float finest_voxel = 0.0f, coarsest_voxel = 0.0f;
+  std::size_t tube_faces = 0;           // faces of the tube spans on the hero surface
+  std::size_t detached_components = 0;  // closed pieces not joined to the trunk (with the twigs)
+  std::size_t peak_patch_voxels = 0;    // largest local grid, voxels in its band
   std::vector<HeroStage> stages;
   double total_seconds() const;
 };

@@ -1,0 +1,85 @@
+#pragma once
+// The whole-tree hero surface: a fillet at every junction of the branches thicker than a
+// limit, at a resolution that follows each junction, joined to swept tubes into one closed
+// surface.
+//
+// Why not one grid. A uniform grid's voxel must resolve the thinnest branch it fillets, and
+// its cost grows with the square of the ratio between the trunk and that branch (24 voxels
+// per trunk radius filleted 13 of the black tupelo's 743 branches of 1 cm or more; 96 took
+// 5.4 GiB and 461 branches). Here the cost follows the number of junctions instead:
+//
+// 1. Shapes. Every branch whose base radius is at least `min_radius` (and whose parent is a
+//    shape) is swept whole as round cones (branch_sdf.h); one that would touch a branch
+//    other than its parent near its base (a handle) stays a tube, as in the uniform grid.
+// 2. Tubes. The shapes' chains are meshed as stitched tubes (tubes.h) with at least
+//    `tube_sides` sides: exact circles, flat at the trunk's base.
+// 3. Junction spans. Around every junction, a span of the parent chain and the start of the
+//    child chain are found whose end rings stand clear of the other branch and of the
+//    fillet's reach; spans that overlap or touch on a chain join one cluster.
+// 4. Patches. Each cluster's shapes (only the pieces near its spans) and fillets (fillet.h)
+//    are rasterized on a local grid whose voxel is the cluster's thinnest child radius over
+//    `voxels_per_radius`, extracted (OpenVDB volumeToMesh), cleaned and fitted to the exact
+//    filleted union, then cut by the planes of the spans' end rings.
+// 5. Zips. The tube triangles inside the spans are dropped, and each cut loop is merged with
+//    its tube ring by angle around the ring's axis: every vertex of one side is inserted
+//    into the other side's boundary edge, so the two share one loop of vertices and the
+//    surface is closed without a gap or a T-junction.
+//
+// A junction whose span cannot be found (the child hugs its parent, or the span would reach
+// the parent's base) or whose cluster does not close into matching loops keeps its child as
+// a tube with a buried base; it is counted, and the hero is the largest closed component.
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "treekit/fillet/fillet.h"
+#include "treekit/fillet/hero_mesh.h"
+#include "treekit/tree/progress.h"
+#include "treekit/tree/tree.h"
+
+namespace treekit {
+
+struct WholeTreeHeroOptions {
+  // Base radius from which a branch is on the hero surface, metres; 0: min_radius_fraction
+  // of the trunk's base radius.
+  float min_radius = 0.0f;
+  float min_radius_fraction = 0.015f;
+  // Voxel of a junction patch: the thinnest child radius in it over this.
+  float voxels_per_radius = 5.0f;
+  // A patch holds whole cross-sections of the chains it spans: its voxel is never finer
+  // than its widest ring's radius over max_voxels_per_radius, and a child thinner than
+  // min_voxels_per_child_radius of those voxels stays a tube.
+  float max_voxels_per_radius = 64.0f;
+  float min_voxels_per_child_radius = 2.5f;
+  FilletOptions fillet;
+  // Tubes between the patches: at least this many sides (the dihedral angle around a tube
+  // is 360° / sides), and within tube_tolerance_fraction × min_radius of the circle.
+  int tube_sides = 32;
+  float tube_tolerance_fraction = 0.05f;
+  float band_voxels = 3.0f;
+  // Patches are fitted to the exact filleted union: chords within this many voxels.
+  float chord_tolerance_voxels = 0.02f;
+  // Faces the hero surface may have before decimation, estimated up front; 0: 8M.
+  std::size_t max_faces = 0;
+  // Decimation after assembly, as HeroMeshOptions.
+  std::size_t target_faces = 0;
+  double max_error = 0.0;
+  // Tubes for the branches thinner than min_radius (false: dropped).
+  bool twigs = true;
+  float twig_tolerance = 0.002f;
+  const Progress* progress = nullptr;
+};
+
+// Default of WholeTreeHeroOptions::max_faces.
+inline constexpr std::size_t kDefaultHeroMaxFaces = 8'000'000;
+
+// The base radius limit `options` give for `tree`.
+float hero_min_radius(const Tree& tree, const WholeTreeHeroOptions& options = {});
+
+// Throws InvalidParameter (limits, budget, with the figure), InvalidTree (no branch at or
+// above the limit), Cancelled. HeroMesh::summary counts junctions filleted and eligible.
+HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options = {});
+
+}  // namespace treekit

@@ -1,0 +1,189 @@
+#include "treekit/fillet/whole_tree_hero.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
+
+#include "test_trees.h"
+#include "treekit/fillet/branch_sdf.h"
+#include "treekit/meshops/mesh_check.h"
+#include "treekit/meshops/mesh_repair.h"
+#include "treekit/tree/errors.h"
+
+namespace treekit {
+namespace {
+
+// The shared test tree: a lobed trunk (base radius 0.25 m) with six branches and three
+// twigs on each. From 3 cm up, the six branches and some of the twigs are on the hero.
+constexpr float kMinRadius = 0.03f;
+
+WholeTreeHeroOptions options_at(float min_radius) {
+  WholeTreeHeroOptions options;
+  options.min_radius = min_radius;
+  return options;
+}
+
+const HeroMesh& hero() {
+  static const HeroMesh h = make_whole_tree_hero(testing::make_test_tree(6, 3), options_at(kMinRadius));
+  return h;
+}
+
+const HeroMesh& unfilleted_hero() {
+  static const HeroMesh h = [] {
+    WholeTreeHeroOptions options = options_at(kMinRadius);
+    options.fillet.fillet = 0.0f;
+    return make_whole_tree_hero(testing::make_test_tree(6, 3), options);
+  }();
+  return h;
+}
+
+// Whether p is inside the closed mesh: crossings of a ray in a direction no face is
+// parallel to.
+bool inside(const Mesh& mesh, glm::vec3 p) {
+  const glm::vec3 dir = glm::normalize(glm::vec3(0.5727f, 0.3141f, 0.7573f));
+  int crossings = 0;
+  for (const glm::uvec3& t : mesh.triangles) {
+    const glm::vec3 a = mesh.positions[t.x], b = mesh.positions[t.y], c = mesh.positions[t.z];
+    const glm::vec3 e1 = b - a, e2 = c - a, q = glm::cross(dir, e2);
+    const float det = glm::dot(e1, q);
+    if (std::abs(det) < 1e-12f) continue;
+    const glm::vec3 s = p - a;
+    const float u = glm::dot(s, q) / det;
+    if (u < 0.0f || u > 1.0f) continue;
+    const glm::vec3 r = glm::cross(s, e1);
+    const float v = glm::dot(dir, r) / det;
+    if (v < 0.0f || u + v > 1.0f) continue;
+    if (glm::dot(e2, r) / det > 0.0f) ++crossings;
+  }
+  return crossings % 2 == 1;
+}
+
+TEST(WholeTreeHero, IsOneClosedManifoldGenusZeroSurfaceWithoutSelfIntersections) {
+  const HeroMesh& h = hero();
+  const MeshCheckReport report = check_mesh(h.hero);
+  ASSERT_EQ(report.components.size(), 1u);
+  const ComponentReport& c = report.components.front();
+  EXPECT_TRUE(c.passed()) << (c.problems.empty() ? "" : c.problems.front());
+  EXPECT_TRUE(c.closed && c.edge_manifold && c.vertex_manifold && c.outward_oriented);
+  EXPECT_EQ(c.self_intersections, 0u);
+  EXPECT_EQ(c.genus, 0);
+  EXPECT_LT(report.dihedral_p99, 20.0);
+}
+
+TEST(WholeTreeHero, FilletsEveryJunctionOfTheBranchesAboveTheLimit) {
+  const HeroMeshSummary& s = hero().summary;
+  // Six branches on the trunk, and the twigs of 3 cm or more on them.
+  EXPECT_GE(s.eligible_junctions, 6u);
+  EXPECT_EQ(s.junctions, s.eligible_junctions) << summary_line(s);
+  EXPECT_EQ(s.unjoined_junctions + s.hugging_junctions + s.base_junctions + s.thin_junctions, 0u);
+  EXPECT_EQ(s.detached_components, 0u);
+  EXPECT_GE(s.patches, 1u);
+  // The patches' voxels follow their children, not the trunk (0.25 m / 24 ≈ 1 cm).
+  EXPECT_LT(s.finest_voxel, 0.25f / 24.0f);
+}
+
+// Where a child meets its parent, the plain union has a crease; the fillet adds material
+// there. A point a tenth of the child's radius out of the crease (along the bisector of the
+// two surfaces) is inside the filleted hero and outside the hero made without fillets.
+TEST(WholeTreeHero, TheFilletFillsTheCreaseAtEveryJunction) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  const BranchUnion& shapes = hero().shapes;
+  BranchUnion fine = shapes;
+  fine.voxel = 0.004f;
+  const std::vector<JunctionFillet> creases = make_junction_fillets(fine);
+  ASSERT_FALSE(creases.empty());
+  int tested = 0;
+  for (const JunctionFillet& f : creases) {
+    if (f.between_siblings || f.crease.empty()) continue;
+    const glm::vec3 p = f.crease[f.crease.size() / 4];
+    const auto grad = [&](std::uint32_t shape) {
+      const float e = 1e-4f;
+      const auto d = [&](glm::vec3 q) { return shape_distance(fine, shape, q); };
+      return glm::normalize(glm::vec3(d(p + glm::vec3(e, 0, 0)) - d(p - glm::vec3(e, 0, 0)),
+                                      d(p + glm::vec3(0, e, 0)) - d(p - glm::vec3(0, e, 0)),
+                                      d(p + glm::vec3(0, 0, e)) - d(p - glm::vec3(0, 0, e))));
+    };
+    const glm::vec3 out = glm::normalize(grad(f.child_shape) + grad(f.parent_shape));
+    const glm::vec3 probe = p + 0.1f * f.child_radius * out;
+    EXPECT_TRUE(inside(hero().hero, probe)) << "junction of shape " << f.child_shape;
+    EXPECT_FALSE(inside(unfilleted_hero().hero, probe)) << "junction of shape " << f.child_shape;
+    ++tested;
+  }
+  EXPECT_GE(tested, 6);
+  (void)tree;
+}
+
+TEST(WholeTreeHero, TheTrunkEndsInAFlatCutAtItsBase) {
+  // The trunk's base CV is at z = 0: nothing of the surface is below it (no ball), and
+  // the cut is a disk there.
+  const Mesh& m = hero().hero;
+  float lowest = 1e9f;
+  int on_base = 0;
+  for (const glm::vec3& p : m.positions) {
+    lowest = std::min(lowest, p.z);
+    on_base += std::abs(p.z) < 1e-5f;
+  }
+  EXPECT_GT(lowest, -1e-5f);
+  EXPECT_GE(on_base, 32);  // the base ring (at least tube_sides) and its centre
+}
+
+TEST(WholeTreeHero, MovesWithTheTree) {
+  Tree moved = testing::make_test_tree(6, 3);
+  const glm::vec3 offset(3.0f, -2.0f, 1.5f);
+  for (Branch& b : moved.branches)
+    for (ControlVertex& cv : b.cvs) cv.position += offset;
+  const HeroMesh h = make_whole_tree_hero(moved, options_at(kMinRadius));
+  EXPECT_EQ(h.summary.junctions, hero().summary.junctions);
+  const double v0 = signed_volume(hero().hero), v1 = signed_volume(h.hero);
+  EXPECT_NEAR(v1, v0, 2e-3 * v0);
+  glm::vec3 lo0(1e9f), lo1(1e9f), hi0(-1e9f), hi1(-1e9f);
+  for (const glm::vec3& p : hero().hero.positions) lo0 = glm::min(lo0, p), hi0 = glm::max(hi0, p);
+  for (const glm::vec3& p : h.hero.positions) lo1 = glm::min(lo1, p), hi1 = glm::max(hi1, p);
+  EXPECT_LT(glm::length(lo1 - (lo0 + offset)), 0.01f);
+  EXPECT_LT(glm::length(hi1 - (hi0 + offset)), 0.01f);
+}
+
+TEST(WholeTreeHero, IsDeterministic) {
+  const HeroMesh again = make_whole_tree_hero(testing::make_test_tree(6, 3), options_at(kMinRadius));
+  EXPECT_EQ(again.hero.positions, hero().hero.positions);
+  EXPECT_EQ(again.hero.triangles, hero().hero.triangles);
+  EXPECT_EQ(again.twigs.triangles, hero().twigs.triangles);
+}
+
+TEST(WholeTreeHero, ThinnerBranchesStayTubesWithTheirOwnBranch) {
+  const HeroMesh& h = hero();
+  ASSERT_FALSE(h.twigs.empty());
+  EXPECT_EQ(h.twig_branch.size(), h.twigs.positions.size());
+  const VertexHolders holders = hero_vertex_holders(testing::make_test_tree(6, 3), h);
+  EXPECT_EQ(holders.branch.size(), h.hero.positions.size() + h.twigs.positions.size());
+  EXPECT_EQ(holders.hero_branches.size(), h.summary.shapes);
+}
+
+TEST(WholeTreeHero, RefusesABudgetUpFrontWithTheFigure) {
+  WholeTreeHeroOptions options = options_at(kMinRadius);
+  options.max_faces = 1000;
+  try {
+    make_whole_tree_hero(testing::make_test_tree(6, 3), options);
+    FAIL() << "no error";
+  } catch (const InvalidParameter& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("faces"), std::string::npos) << what;
+    EXPECT_NE(what.find("--max-faces"), std::string::npos) << what;
+  }
+}
+
+TEST(WholeTreeHero, ATreeWithNoBranchAboveTheLimitIsAnError) {
+  try {
+    make_whole_tree_hero(testing::make_test_tree(6, 3), options_at(1.0f));
+    FAIL() << "no error";
+  } catch (const InvalidTree& e) {
+    EXPECT_NE(std::string(e.what()).find("--hero-min-radius"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace treekit
