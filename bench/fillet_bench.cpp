@@ -12,9 +12,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <string>
+#include <vector>
 
 #include <benchmark/benchmark.h>
 #include <openvdb/openvdb.h>
@@ -23,6 +25,7 @@
 #include <openvdb/tools/VolumeToMesh.h>
 
 #include "treekit/fillet/hero_mesh.h"
+#include "treekit/fillet/whole_tree_hero.h"
 #include "treekit/mesh/tubes.h"
 #include "treekit/meshops/mesh_check.h"
 #include "treekit/meshops/mesh_repair.h"
@@ -157,8 +160,52 @@ void naive_pipeline(benchmark::State& state) {
   state.counters["peak_rss_gib"] = peak_rss_gib();
 }
 
+// The whole-tree hero of black tupelo at --hero-min-radius 6, 5 and 4 cm: faces, seconds
+// and peak RSS against the junctions filleted. `faces_per_junction_slope` (on the last
+// run) is the log-log slope of faces against filleted junctions from the first run.
+struct WholeTreeRun {
+  double junctions = 0.0, faces = 0.0;
+};
+std::vector<WholeTreeRun> g_whole_tree_runs;
+
+void whole_tree_hero(benchmark::State& state) {
+  const treekit::Tree& tree = species_tree("black_tupelo");
+  treekit::WholeTreeHeroOptions options;
+  options.min_radius = float(state.range(0)) / 100.0f;
+  options.max_faces = 40'000'000;
+  treekit::HeroMesh hero;
+  for (auto _ : state) {
+    hero = treekit::make_whole_tree_hero(tree, options);
+    benchmark::DoNotOptimize(hero.hero.triangles.data());
+  }
+  const treekit::HeroMeshSummary& s = hero.summary;
+  for (const treekit::HeroStage& st : s.stages) state.counters[st.name + "_s"] = st.seconds;
+  state.counters["total_s"] = s.total_seconds();
+  state.counters["peak_rss_gib"] = peak_rss_gib();
+  state.counters["hero_min_radius_m"] = options.min_radius;
+  state.counters["hero_branches"] = double(s.shapes);
+  state.counters["junctions_eligible"] = double(s.eligible_junctions);
+  state.counters["junctions_filleted"] = double(s.junctions);
+  state.counters["patches"] = double(s.patches);
+  state.counters["finest_voxel_m"] = s.finest_voxel;
+  state.counters["faces"] = double(s.faces_before);
+  state.counters["tube_faces"] = double(s.tube_faces);
+  treekit::MeshCheckOptions check_options;
+  const treekit::MeshCheckReport check = treekit::check_mesh(hero.hero, check_options);
+  state.counters["hero_passed"] = check.passed() ? 1 : 0;
+  state.counters["hero_components"] = double(check.components.size());
+  state.counters["dihedral_p99_deg"] = check.dihedral_p99;
+  state.counters["dihedral_max_deg"] = check.dihedral_max;
+  g_whole_tree_runs.push_back({double(s.junctions), double(s.faces_before)});
+  const WholeTreeRun& first = g_whole_tree_runs.front();
+  if (g_whole_tree_runs.size() > 1 && s.junctions > 0 && first.junctions > 0 && s.junctions != first.junctions)
+    state.counters["faces_per_junction_slope"] =
+        std::log(double(s.faces_before) / first.faces) / std::log(double(s.junctions) / first.junctions);
+}
+
 }  // namespace
 
+BENCHMARK(whole_tree_hero)->Arg(6)->Arg(5)->Arg(4)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK(hero_mesh)->DenseRange(0, 3)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK(naive_pipeline)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK_MAIN();

@@ -8,8 +8,8 @@
 #include <numeric>
 #include <unordered_map>
 
-#include <glm/geometric.hpp>
 #include <tbb/parallel_for.h>
+#include <glm/geometric.hpp>
 
 #include "treekit/fillet/branch_sdf.h"
 #include "treekit/fillet/surface_refine.h"
@@ -92,8 +92,7 @@ float pieces_distance(const BranchUnion& u, const std::vector<std::uint32_t>& pi
 
 // Rings of one tube piece: blocks of consecutive vertices on one (branch, u), poles left
 // out; the last block (the tip ring with its cap) is not a ring to cut at.
-std::vector<TubeRing> piece_rings(const TubeMesh& tubes, const TubePiece& piece,
-                                  const std::vector<float>& vertex_s) {
+std::vector<TubeRing> piece_rings(const TubeMesh& tubes, const TubePiece& piece, const std::vector<float>& vertex_s) {
   std::vector<char> pole(piece.vertex_count, 0);
   for (std::uint32_t v : tubes.poles)
     if (v >= piece.first_vertex && v < piece.first_vertex + piece.vertex_count) pole[v - piece.first_vertex] = 1;
@@ -590,7 +589,8 @@ class PatchBuilder {
           const std::int32_t gp = shape.parent_shape;
           // Parent links kept: continuations within the chain, and the cluster's junctions.
           const bool continuation = i != first && tree_.branches[piece.branch].continues_parent;
-          shape.parent_shape = (gp >= 0 && (continuation || junction_child[std::size_t(g)])) ? gp : -1;  // global, for now
+          shape.parent_shape =
+              (gp >= 0 && (continuation || junction_child[std::size_t(g)])) ? gp : -1;  // global, for now
           local_of[std::size_t(g)] = std::int32_t(local.shapes.size());
           local.shape_of_branch[piece.branch] = std::int32_t(local.shapes.size());
           local.shapes.push_back(shape);
@@ -614,7 +614,8 @@ class PatchBuilder {
     for (std::uint32_t i : order) {
       BranchShape shape = local.shapes[i];
       const std::uint32_t first = std::uint32_t(sorted.pieces.size());
-      for (std::uint32_t p = 0; p < shape.piece_count; ++p) sorted.pieces.push_back(local.pieces[shape.first_piece + p]);
+      for (std::uint32_t p = 0; p < shape.piece_count; ++p)
+        sorted.pieces.push_back(local.pieces[shape.first_piece + p]);
       shape.first_piece = first;
       const std::int32_t parent_local = shape.parent_shape >= 0 ? local_of[std::size_t(shape.parent_shape)] : -1;
       shape.parent_shape = parent_local >= 0 ? new_index[std::size_t(parent_local)] : -1;
@@ -631,9 +632,9 @@ class PatchBuilder {
     std::size_t start = 0;
     float best = std::numeric_limits<float>::max();
     for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
-      const glm::vec3 c =
-          (mesh.positions[mesh.triangles[t].x] + mesh.positions[mesh.triangles[t].y] + mesh.positions[mesh.triangles[t].z]) /
-          3.0f;
+      const glm::vec3 c = (mesh.positions[mesh.triangles[t].x] + mesh.positions[mesh.triangles[t].y] +
+                           mesh.positions[mesh.triangles[t].z]) /
+                          3.0f;
       const float d = glm::length(c - seed);
       if (d < best) best = d, start = t;
     }
@@ -848,7 +849,8 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
   std::vector<float> vertex_s(tubes.mesh.positions.size());
   for (std::size_t v = 0; v < vertex_s.size(); ++v)
     vertex_s[v] = float(position[tubes.vertex_branch[v]]) + tubes.vertex_u[v];
-  for (std::uint32_t c = 0; c < tubes.pieces.size(); ++c) chains[c].rings = piece_rings(tubes, tubes.pieces[c], vertex_s);
+  for (std::uint32_t c = 0; c < tubes.pieces.size(); ++c)
+    chains[c].rings = piece_rings(tubes, tubes.pieces[c], vertex_s);
   for (std::uint32_t i = 0; i < shapes.pieces.size(); ++i) {
     const ShapePiece& piece = shapes.pieces[i];
     Chain& chain = chains[chain_of_branch[piece.branch]];

@@ -176,6 +176,38 @@ TEST_F(MeshCli, FilletWithDefaultOptionsWritesWhatCheckPasses) {
   EXPECT_EQ(treekit("check " + path("tubes.ply")).status, 0);
 }
 
+// The whole-tree hero end to end: every junction from 3 cm up filleted into one surface
+// that check passes; bind needs no option to carry it, and a breeze keeps it closed and
+// free of self-intersections.
+TEST_F(MeshCli, WholeTreeHeroBindsAndDeformsInABreeze) {
+  write_tree(testing::make_test_tree(6, 3), path("t.tree"));
+  const CommandResult fillet =
+      treekit("fillet " + path("t.tree") + " -o " + path("hero.ply") + " --hero-min-radius 0.03 --leaves none");
+  ASSERT_EQ(fillet.status, 0) << fillet.out;
+  EXPECT_NE(fillet.out.find("junctions filleted"), std::string::npos) << fillet.out;
+  EXPECT_EQ(fillet.out.find("left as tubes"), std::string::npos) << fillet.out;
+  const CommandResult check = treekit("check " + path("hero.ply") + " --json");
+  ASSERT_EQ(check.status, 0) << check.out.substr(0, 2000);
+  ASSERT_EQ(treekit("bind " + path("hero.ply") + " " + path("t.tree") + " -o " + path("hero.skin")).status, 0);
+  std::ofstream(path("f.json")) << R"({"wind": {"direction": [1, 0, 0], "speed": 8}})";
+  const CommandResult deform = treekit("deform " + path("hero.skin") + " " + path("t.tree") + " --forces " +
+                                       path("f.json") + " --frames 12 -o " + path("posed_%04d.ply"));
+  ASSERT_EQ(deform.status, 0) << deform.out;
+  const CommandResult posed = treekit("check " + path("posed_0012.ply"));
+  EXPECT_EQ(posed.status, 0) << posed.out;
+  // A limit above the trunk is a clear error, and nothing is written.
+  const CommandResult none =
+      treekit("fillet " + path("t.tree") + " -o " + path("none.ply") + " --hero-min-radius 2 --leaves none");
+  EXPECT_EQ(none.status, 1);
+  EXPECT_NE(none.out.find("--hero-min-radius"), std::string::npos) << none.out;
+  EXPECT_FALSE(fs::exists(path("none.ply")));
+  const CommandResult budget = treekit("fillet " + path("t.tree") + " -o " + path("b.ply") +
+                                       " --hero-min-radius 0.03 --max-faces 5000 --leaves none");
+  EXPECT_EQ(budget.status, 1);
+  EXPECT_NE(budget.out.find("--max-faces"), std::string::npos) << budget.out;
+  EXPECT_FALSE(fs::exists(path("b.ply")));
+}
+
 // Regression: `bind` bound leaf cards as bark ("vertices lie beyond every branch's reach"),
 // and `deform` then added the tree's leaves again: every leaf twice.
 TEST_F(MeshCli, BindLeavesOutLeafCardsAndDeformNeverDoublesLeaves) {
