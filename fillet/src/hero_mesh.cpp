@@ -340,7 +340,7 @@ std::string whole_tree_summary_line(const HeroMeshSummary& s) {
   add(s.hugging_junctions, "run along their parent");
   add(s.base_junctions, "too near the parent's base");
   add(s.thin_junctions, "too thin for their patch");
-  add(s.unjoined_junctions, "patch not joined");
+  add(s.unjoined_junctions, ("patch not joined (" + s.unjoined_reasons + ")").c_str());
   add(s.crossing_branches, "cross another branch");
   add(s.stub_branches, "stubs");
   if (!tubes.empty()) line += " · left as tubes: " + tubes;

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numeric>
 #include <unordered_map>
@@ -72,6 +73,7 @@ struct Cluster {
 
 struct Patch {
   bool ok = false;
+  const char* failure = "";  // why it was not joined
   std::vector<glm::vec3> positions;
   std::vector<std::uint32_t> branch;                  // per own vertex
   std::vector<glm::uvec3> triangles;                  // own vertices, or kTubeVertex | tube vertex
@@ -375,6 +377,65 @@ void fan(std::vector<glm::uvec3>& out, std::uint32_t a, std::uint32_t b, std::ui
   out.emplace_back(prev, b, x);
 }
 
+RingAngle ring_angle(const TubeRing& ring, glm::vec3 first_vertex) {
+  RingAngle angle;
+  angle.centre = ring.centre;
+  angle.e1 = first_vertex - ring.centre;
+  angle.e1 = glm::normalize(angle.e1 - glm::dot(angle.e1, ring.tangent) * ring.tangent);
+  angle.e2 = glm::cross(ring.tangent, angle.e1);
+  return angle;
+}
+
+// The cut loop should turn monotonically around the ring's axis, but the fitted surface
+// wobbles by a few hundredths of a voxel along it, and two neighbouring points can come in
+// the wrong order. Such pairs are moved apart along the loop (within the cut plane, keeping
+// their distance from the axis), never by more than `max_move`; returns false if that is not
+// enough.
+bool make_loop_monotone(const RingAngle& angle, const std::vector<std::uint32_t>& loop, Mesh& mesh, float max_move) {
+  const std::size_t n = loop.size();
+  if (n < 3) return false;
+  std::vector<float> theta(n);
+  for (std::size_t i = 0; i < n; ++i) theta[i] = angle(mesh.positions[loop[i]]);
+  float total = 0.0f;
+  for (std::size_t i = 0; i < n; ++i) total += wrap(theta[(i + 1) % n] - theta[i]);
+  const float dir = total > 0.0f ? 1.0f : -1.0f;
+  // Unwrapped along the loop, in the direction it turns.
+  std::vector<float> t(n);
+  t[0] = 0.0f;
+  for (std::size_t i = 1; i < n; ++i) t[i] = t[i - 1] + dir * wrap(theta[i] - theta[i - 1]);
+  const float full = 2.0f * kPi;
+  const std::vector<float> before = t;
+  const float gap = 1e-4f;
+  bool changed = true;
+  for (int pass = 0; pass < 32 && changed; ++pass) {
+    changed = false;
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t j = (i + 1) % n;
+      const float tj = j == 0 ? t[0] + full : t[j];
+      if (tj - t[i] >= gap) continue;
+      const float mid = 0.5f * (t[i] + tj);
+      t[i] = mid - 0.5f * gap;
+      if (j == 0)
+        t[0] = mid + 0.5f * gap - full;
+      else
+        t[j] = mid + 0.5f * gap;
+      changed = true;
+    }
+  }
+  if (changed) return false;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (t[i] == before[i]) continue;
+    glm::vec3& p = mesh.positions[loop[i]];
+    const glm::vec3 d = p - angle.centre;
+    const float x = glm::dot(d, angle.e1), y = glm::dot(d, angle.e2);
+    const float r = std::sqrt(x * x + y * y);
+    if (r * std::abs(t[i] - before[i]) > max_move) return false;
+    const float a = theta[0] + dir * t[i];
+    p += (r * std::cos(a) - x) * angle.e1 + (r * std::sin(a) - y) * angle.e2;
+  }
+  return true;
+}
+
 class PatchBuilder {
  public:
   PatchBuilder(const Tree& tree, const BranchUnion& global, const std::vector<Chain>& chains, const TubeMesh& tubes,
@@ -390,9 +451,15 @@ class PatchBuilder {
 
   Patch build(const Cluster& cluster, const std::vector<Junction>& junctions) const {
     Patch patch;
+    const auto failed = [&](const char* why) {
+      Patch f;
+      f.failure = why;
+      f.band_voxels = patch.band_voxels;
+      return f;
+    };
     const float voxel = cluster.voxel;
     BranchUnion local = local_union(cluster, junctions, voxel);
-    if (local.shapes.empty()) return patch;
+    if (local.shapes.empty()) return failed("no shapes");
     FilletOptions fillet_options = options_.fillet;
     fillet_options.progress = options_.progress;
     const std::vector<JunctionFillet> fillets = make_junction_fillets(local, fillet_options);
@@ -449,7 +516,7 @@ class PatchBuilder {
       for (int c = 0; c < 3; ++c) {
         const std::uint32_t a = t[c], b = t[(c + 1) % 3];
         if (!directed.count((std::uint64_t(b) << 32) | a)) {
-          if (next.count(a)) return patch;  // a boundary vertex twice: not a simple loop
+          if (next.count(a)) return failed("a boundary vertex twice");
           next.emplace(a, b);
         }
       }
@@ -463,18 +530,18 @@ class PatchBuilder {
         seen.emplace(v, 1);
         loop.push_back(v);
         const auto it = next.find(v);
-        if (it == next.end()) return patch;
+        if (it == next.end()) return failed("an open boundary");
         v = it->second;
       }
       const int id = on_plane[loop.front()];
-      if (id < 0) return patch;
+      if (id < 0) return failed("a boundary off the cut planes");
       for (std::uint32_t v : loop)
-        if (on_plane[v] != id) return patch;
-      if (!loop_of_cut[static_cast<std::size_t>(id)].empty()) return patch;
+        if (on_plane[v] != id) return failed("a loop on two planes");
+      if (!loop_of_cut[static_cast<std::size_t>(id)].empty()) return failed("two loops on one plane");
       loop_of_cut[static_cast<std::size_t>(id)] = std::move(loop);
     }
     for (const auto& loop : loop_of_cut)
-      if (loop.size() < 3) return patch;
+      if (loop.size() < 3) return failed("a ring without its loop");
 
     // Tube triangles inside the spans go.
     std::vector<char> removed_tube(tubes_.mesh.triangles.size(), 0);
@@ -497,10 +564,13 @@ class PatchBuilder {
     std::vector<std::uint32_t> replaced(mesh.positions.size(), UINT32_MAX);  // own vertex -> tube vertex
     std::vector<std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>> patch_inserts(cuts.size());
     for (std::size_t c = 0; c < cuts.size(); ++c) {
-      if (!zip(cuts[c], loop_of_cut[c], mesh, removed_tube, replaced, patch, voxel, patch_inserts[c])) {
-        Patch failed;
-        return failed;
-      }
+      const TubeRing& ring = chains_[cuts[c].chain].rings[static_cast<std::size_t>(cuts[c].ring)];
+      if (!make_loop_monotone(ring_angle(ring, tubes_.mesh.positions[ring.first]), loop_of_cut[c], mesh, 0.2f * voxel))
+        return failed("a loop that turns back");
+    }
+    for (std::size_t c = 0; c < cuts.size(); ++c) {
+      if (const char* why = zip(cuts[c], loop_of_cut[c], mesh, removed_tube, replaced, patch, voxel, patch_inserts[c]))
+        return failed(why);
     }
     // Patch triangles, with the loop edges fanned through the tube vertices inserted in them.
     const auto ref = [&](std::uint32_t v) { return replaced[v] != UINT32_MAX ? (kTubeVertex | replaced[v]) : v; };
@@ -513,14 +583,14 @@ class PatchBuilder {
         const std::uint32_t a = t[c], b = t[(c + 1) % 3], x = t[(c + 2) % 3];
         const auto it = by_edge.find((std::uint64_t(a) << 32) | b);
         if (it == by_edge.end() || it->second.empty()) continue;
-        if (++fanned > 1) return Patch{};  // two loop edges on one triangle: too thin here
+        if (++fanned > 1) return failed("two loop edges on one triangle");
         fan(patch.triangles, ref(a), ref(b), ref(x), it->second);
       }
       if (!fanned) patch.triangles.emplace_back(ref(t[0]), ref(t[1]), ref(t[2]));
     }
     // A triangle may have two loop edges (a corner of the patch at a thin place): refuse.
     for (const glm::uvec3& t : patch.triangles)
-      if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return Patch{};
+      if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return failed("a collapsed triangle");
 
     // Compact own vertices; each is carried by the branch of its nearest local piece.
     std::vector<std::uint32_t> remap(mesh.positions.size(), UINT32_MAX);
@@ -537,7 +607,7 @@ class PatchBuilder {
     for (glm::uvec3& t : patch.tube_fans)
       for (int c = 0; c < 3; ++c) {
         if (t[c] & kTubeVertex) continue;
-        if (remap[t[c]] == UINT32_MAX) return Patch{};
+        if (remap[t[c]] == UINT32_MAX) return failed("a fan vertex off the patch");
         t[c] = remap[t[c]];
       }
     patch.branch.resize(patch.positions.size());
@@ -657,15 +727,11 @@ class PatchBuilder {
   }
 
   // Merges a patch loop with its tube ring (see whole_tree_hero.h, step 5).
-  bool zip(const CutRing& cut, const std::vector<std::uint32_t>& loop, const Mesh& mesh,
-           const std::vector<char>& removed_tube, std::vector<std::uint32_t>& replaced, Patch& patch, float voxel,
-           std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>& patch_inserts) const {
+  const char* zip(const CutRing& cut, const std::vector<std::uint32_t>& loop, const Mesh& mesh,
+                  const std::vector<char>& removed_tube, std::vector<std::uint32_t>& replaced, Patch& patch,
+                  float voxel, std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>& patch_inserts) const {
     const TubeRing& ring = chains_[cut.chain].rings[static_cast<std::size_t>(cut.ring)];
-    RingAngle angle;
-    angle.centre = ring.centre;
-    angle.e1 = tubes_.mesh.positions[ring.first] - ring.centre;
-    angle.e1 = glm::normalize(angle.e1 - glm::dot(angle.e1, ring.tangent) * ring.tangent);
-    angle.e2 = glm::cross(ring.tangent, angle.e1);
+    const RingAngle angle = ring_angle(ring, tubes_.mesh.positions[ring.first]);
     const std::uint32_t n = ring.count;
     std::vector<float> tube_angle(n);
     for (std::uint32_t i = 0; i < n; ++i) tube_angle[i] = angle(tubes_.mesh.positions[ring.first + i]);
@@ -675,11 +741,11 @@ class PatchBuilder {
     float turned = 0.0f;
     for (std::size_t i = 0; i < loop.size(); ++i) {
       const float step = wrap(loop_angle[(i + 1) % loop.size()] - loop_angle[i]);
-      if (i > 0 && (step > 0.0f) != (turned > 0.0f)) return false;
-      if (step == 0.0f) return false;
+      if (i > 0 && (step > 0.0f) != (turned > 0.0f)) return "a loop that turns back";
+      if (step == 0.0f) return "a loop that turns back";
       turned += step;
     }
-    if (std::abs(std::abs(turned) - 2.0f * kPi) > 0.1f) return false;
+    if (std::abs(std::abs(turned) - 2.0f * kPi) > 0.1f) return "a loop that does not go once round";
 
     // Loop vertices within a fraction of a voxel of a ring vertex become that vertex.
     std::vector<int> common_of_tube(n, -1);
@@ -733,7 +799,7 @@ class PatchBuilder {
           if (tri[c] == b && tri[(c + 1) % 3] == a) found = t, forward = false;
         }
       }
-      if (found < 0) return false;
+      if (found < 0) return "a ring edge without its tube triangle";
       const glm::uvec3& tri = tubes_.mesh.triangles[static_cast<std::size_t>(found)];
       std::uint32_t x = 0;
       for (int c = 0; c < 3; ++c)
@@ -759,7 +825,7 @@ class PatchBuilder {
       }
       patch.tube_fans.emplace_back(prev, kTubeVertex | to, kTubeVertex | x);
     }
-    return true;
+    return nullptr;
   }
 
   const Tree& tree_;
@@ -963,6 +1029,8 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
   for (std::size_t i = 0; i < clusters.size(); ++i) {
     summary.peak_patch_voxels = std::max(summary.peak_patch_voxels, patches[i].band_voxels);
     if (!patches[i].ok) {
+      if (summary.unjoined_reasons.find(patches[i].failure) == std::string::npos)
+        summary.unjoined_reasons += std::string(summary.unjoined_reasons.empty() ? "" : "; ") + patches[i].failure;
       summary.unjoined_junctions += clusters[i].junctions.size();
       continue;
     }

@@ -77,8 +77,10 @@ struct HeroMeshSummary {
   std::size_t hugging_junctions = 0;   // no clear span: the child runs along its parent
   std::size_t base_junctions = 0;      // the span would reach the parent chain's base
   std::size_t thin_junctions = 0;      // the child is too thin for the voxel of its patch
-  std::size_t unjoined_junctions = 0;  // their patch did not close onto the tube rings
-  std::size_t patches = 0;             // junction clusters meshed
+  std::size_t unjoined_junctions = 0;
+  std::string unjoined_reasons;  // why those patches did not close, "; "-separated  // their patch did not close onto
+                                 // the tube rings
+  std::size_t patches = 0;       // junction clusters meshed
   float finest_voxel = 0.0f, coarsest_voxel = 0.0f;
   std::size_t tube_faces = 0;           // faces of the tube spans on the hero surface
   std::size_t detached_components = 0;  // closed pieces not joined to the trunk (with the twigs)
