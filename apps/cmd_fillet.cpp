@@ -1,6 +1,7 @@
 // treekit fillet: the hero mesh of a tree (voxelized branch union with junction fillets,
 // cleaned and decimated), with the thin branches as tubes and the leaves.
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -30,7 +31,7 @@ void add_fillet_command(CLI::App& app) {
     double max_error = 0.0;
     std::uint64_t max_voxels = 0;
     bool no_twigs = false;
-    float hero_min_radius = -1.0f;
+    std::string hero_min_radius;
     std::size_t max_faces = 0;
     bool leaves_given = false;
     ObjUp up = ObjUp::Y;
@@ -41,26 +42,26 @@ void add_fillet_command(CLI::App& app) {
   cmd->add_option("input", args->input, "Tree file (.tree or .tree.json)")->required();
   cmd->add_option("-o,--output", args->output, "Mesh file (.ply, .obj with NAME.mtl beside it, or .glb)")->required();
   auto* voxel = cmd->add_option("--voxel", args->shape.voxel, "Voxel size in metres")->check(CLI::PositiveNumber);
-  cmd->add_option("--voxels-per-trunk-radius", args->shape.voxels_per_trunk_radius,
-                  "Voxel size as a fraction of the trunk base radius")
-      ->check(CLI::PositiveNumber)
-      ->excludes(voxel)
-      ->capture_default_str();
+  auto* per_trunk = cmd->add_option("--voxels-per-trunk-radius", args->shape.voxels_per_trunk_radius,
+                                    "Voxel size as a fraction of the trunk base radius")
+                        ->check(CLI::PositiveNumber)
+                        ->excludes(voxel)
+                        ->capture_default_str();
   cmd->add_option("--fillet", args->fillet, "Collar size as a multiple of the child radius (default 1; 0: none)")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--min-radius-voxels", args->shape.min_radius_voxels,
-                  "Branch parts thinner than this many voxels stay tubes")
-      ->check(CLI::Range(1.0f, 1000.0f))
-      ->capture_default_str();
+  auto* min_voxels = cmd->add_option("--min-radius-voxels", args->shape.min_radius_voxels,
+                                     "Branch parts thinner than this many voxels stay tubes")
+                         ->check(CLI::Range(1.0f, 1000.0f))
+                         ->capture_default_str();
   auto* faces = cmd->add_option("--target-faces", args->target_faces, "Decimate the hero surface to this many faces");
   cmd->add_option("--max-error", args->max_error, "Decimate as far as this surface error allows (metres)")
       ->check(CLI::PositiveNumber)
       ->excludes(faces);
   cmd->add_option("--hero-min-radius", args->hero_min_radius,
-                  "Fillet every junction of the branches with at least this base radius (metres)")
-      ->check(CLI::PositiveNumber);
+                  "Whole-tree hero: fillet every junction of the branches with at least this base radius, in "
+                  "metres or as a percentage of the trunk's base radius (6%)");
   cmd->add_option("--max-faces", args->max_faces, "Refuse a hero surface estimated above this many faces");
-  cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
+  auto* vdb = cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
   cmd->add_option("--leaves", args->leaves,
                   "Leaves as GLB instances, merged geometry, or none (OBJ merges them into its object \"leaves\"; "
                   "PLY cannot mark them and leaves them out)")
@@ -68,14 +69,23 @@ void add_fillet_command(CLI::App& app) {
       ->each([args](const std::string&) { args->leaves_given = true; });
   add_obj_up_write_option(*cmd, args->up);
   cmd->add_flag("--no-twigs", args->no_twigs, "Leave out the branches too thin for the voxels");
-  cmd->add_option("--max-voxels", args->max_voxels,
-                  "Refuse voxel sizes needing more narrow-band voxels than this (default: from the memory budget, "
-                  "see TREEKIT_MEMORY_BUDGET)");
+  auto* max_voxels =
+      cmd->add_option("--max-voxels", args->max_voxels,
+                      "Refuse voxel sizes needing more narrow-band voxels than this (default: from the memory budget, "
+                      "see TREEKIT_MEMORY_BUDGET)");
+  // The whole-tree hero has a grid per junction: the uniform grid's options do not apply.
+  cmd->get_option("--hero-min-radius")
+      ->excludes(voxel)
+      ->excludes(per_trunk)
+      ->excludes(min_voxels)
+      ->excludes(vdb)
+      ->excludes(max_voxels);
   cmd->footer(
       "Examples:\n"
       "  treekit fillet tupelo.tree -o tupelo_hero.glb\n"
       "  treekit fillet tupelo.tree -o hero.ply --target-faces 200000 --no-twigs --leaves none\n"
-      "  treekit fillet tupelo.tree -o hero.obj --voxel 0.01 --fillet 1.5 --vdb hero.vdb");
+      "  treekit fillet tupelo.tree -o hero.obj --voxel 0.01 --fillet 1.5 --vdb hero.vdb\n"
+      "  treekit fillet tupelo.tree -o whole.ply --hero-min-radius 6% --leaves none   # every junction from 6%");
   cmd->callback([args] {
     std::vector<NamedPath> outputs = mesh_outputs("-o", args->output);
     outputs.push_back({"--vdb", args->vdb});
@@ -99,9 +109,26 @@ void add_fillet_command(CLI::App& app) {
     options.keep_field = !args->vdb.empty();
     options.progress = bar.progress();
     HeroMesh hero;
-    if (args->hero_min_radius > 0.0f) {
+    if (!args->hero_min_radius.empty()) {
       WholeTreeHeroOptions whole;
-      whole.min_radius = args->hero_min_radius;
+      const std::string& text = args->hero_min_radius;
+      const bool percent = text.back() == '%';
+      std::size_t used = 0;
+      float value = 0.0f;
+      try {
+        value = std::stof(text.substr(0, text.size() - (percent ? 1 : 0)), &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used == 0 || used != text.size() - (percent ? 1 : 0) || !(value > 0.0f) || !std::isfinite(value) ||
+          (percent && value > 100.0f))
+        throw InvalidParameter("fillet: --hero-min-radius " + printable(text) +
+                               ": expected a positive number of metres, or a percentage up to 100% of the trunk's "
+                               "base radius");
+      if (percent)
+        whole.min_radius_fraction = value / 100.0f;
+      else
+        whole.min_radius = value;
       whole.fillet.fillet = args->fillet;
       whole.max_faces = args->max_faces;
       whole.target_faces = args->target_faces;

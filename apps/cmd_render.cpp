@@ -28,6 +28,7 @@
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/forces.h"
 #include "treekit/tree/frame_pattern.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit::cli {
 namespace {
@@ -44,6 +45,7 @@ struct Args {
   double time = 0.0;
   bool wireframe = false;
   std::optional<std::uint32_t> focus_branch;
+  std::string tree;  // with a mesh input: the tree it was made from (for --focus-branch)
   bool no_leaves = false;
   bool no_ground = false;
   bool transparent = false;
@@ -123,7 +125,7 @@ void check_writable(const std::filesystem::path& output) {
 
 // Refuse an output (the picture, or any turntable frame) that is one of the inputs.
 void refuse_overwriting_inputs(const Args& a) {
-  std::vector<NamedPath> inputs{{"input", a.input}, {"--forces", a.forces}};
+  std::vector<NamedPath> inputs{{"input", a.input}, {"--forces", a.forces}, {"--tree", a.tree}};
   for (NamedPath& member : forest_members(a.input)) inputs.push_back(std::move(member));
   std::vector<NamedPath> outputs;
   if (a.turntable > 0)
@@ -182,8 +184,15 @@ void run(const Args& a) {
   std::optional<ForceField> forces;
   if (!a.forces.empty()) forces = read_forces(a.forces);
   const ForceField* field = forces ? &*forces : nullptr;
-  if (a.focus_branch && input.kind != RenderInputKind::Tree)
-    throw InvalidParameter("--focus-branch needs a .tree input (" + a.input + " has no branches)");
+  const bool mesh_input = input.kind == RenderInputKind::Mesh;
+  if (!a.tree.empty() && (!mesh_input || !a.focus_branch))
+    throw InvalidParameter(
+        "--tree: only for --focus-branch on a mesh input (it names the tree the mesh was made from)");
+  if (a.focus_branch && input.kind != RenderInputKind::Tree && !(mesh_input && !a.tree.empty()))
+    throw InvalidParameter("--focus-branch needs a .tree input, or a mesh with --tree T (" + a.input +
+                           " has no branches)");
+  if (mesh_input && a.focus_branch && !a.forces.empty())
+    throw InvalidParameter("--focus-branch on a mesh: --forces would pose the tree and not the mesh");
 
   const float aspect = float(size.width) / float(size.height);
   FramingOptions framing;
@@ -196,7 +205,8 @@ void run(const Args& a) {
   if (a.focus_branch) {
     JunctionFramingOptions jf;
     jf.vertical_fov_degrees = a.fov;
-    camera = frame_junction(input_tree(input, field, times.at(0)), *a.focus_branch, aspect, jf);
+    camera = mesh_input ? frame_junction(read_tree(a.tree), *a.focus_branch, aspect, jf)
+                        : frame_junction(input_tree(input, field, times.at(0)), *a.focus_branch, aspect, jf);
   } else {
     Box3 box;
     for (int i = 0; i < times.count; ++i) box.extend(input_bounds(input, field, times.at(i)));
@@ -296,6 +306,7 @@ void add_render_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--wireframe", args->wireframe, "Draw triangle edges over the bark or mesh");
   cmd->add_option("--focus-branch", args->focus_branch, "Close-up of the junction where branch ID leaves its parent");
+  cmd->add_option("--tree", args->tree, "With a mesh input and --focus-branch: the tree the mesh was made from");
   cmd->add_flag("--no-leaves", args->no_leaves, "Leave the leaves out");
   cmd->add_flag("--no-ground", args->no_ground, "No ground plane (and no shadow on it)");
   cmd->add_flag("--transparent", args->transparent, "RGBA with a transparent background, no ground");
@@ -323,7 +334,8 @@ void add_render_command(CLI::App& app) {
       "  treekit render tupelo.tree -o spin_%04d.png --turntable 36 --size 640x800\n"
       "  treekit render tupelo.tree -o gust.png --forces wind.json --filmstrip 0:3:8 --size 320x400\n"
       "  treekit render hero.obj -o fillet.png --wireframe --view side\n"
-      "  treekit render tupelo.tree -o junction.png --focus-branch 12 --wireframe --no-leaves");
+      "  treekit render tupelo.tree -o junction.png --focus-branch 12 --wireframe --no-leaves\n"
+      "  treekit render hero.ply --tree tupelo.tree --focus-branch 12 -o hero_junction.png");
   cmd->callback([args] {
     if (args->forces.empty() && args->time != 0.0)
       throw InvalidParameter("--time needs --forces F.json (there is nothing to pose the tree in)");

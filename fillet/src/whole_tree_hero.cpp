@@ -565,7 +565,7 @@ class PatchBuilder {
     std::vector<std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>> patch_inserts(cuts.size());
     for (std::size_t c = 0; c < cuts.size(); ++c) {
       const TubeRing& ring = chains_[cuts[c].chain].rings[static_cast<std::size_t>(cuts[c].ring)];
-      if (!make_loop_monotone(ring_angle(ring, tubes_.mesh.positions[ring.first]), loop_of_cut[c], mesh, 0.2f * voxel))
+      if (!make_loop_monotone(ring_angle(ring, tubes_.mesh.positions[ring.first]), loop_of_cut[c], mesh, 0.5f * voxel))
         return failed("a loop that turns back");
     }
     for (std::size_t c = 0; c < cuts.size(); ++c) {

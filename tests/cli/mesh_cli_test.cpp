@@ -201,6 +201,17 @@ TEST_F(MeshCli, WholeTreeHeroBindsAndDeformsInABreeze) {
   EXPECT_EQ(none.status, 1);
   EXPECT_NE(none.out.find("--hero-min-radius"), std::string::npos) << none.out;
   EXPECT_FALSE(fs::exists(path("none.ply")));
+  // The limit as a percentage of the trunk's base radius (0.25 m here): 12% is 3 cm.
+  const CommandResult percent =
+      treekit("fillet " + path("t.tree") + " -o " + path("p.ply") + " --hero-min-radius 12% --leaves none");
+  ASSERT_EQ(percent.status, 0) << percent.out;
+  EXPECT_NE(percent.out.find("hero branches from 0.03 m"), std::string::npos) << percent.out;
+  for (const char* bad : {"12x", "0", "-1", "150%", "nan"}) {
+    const CommandResult r = treekit("fillet " + path("t.tree") + " -o " + path("q.ply") + " --hero-min-radius " + bad);
+    EXPECT_NE(r.status, 0) << bad;
+    EXPECT_NE(r.out.find("--hero-min-radius"), std::string::npos) << bad << ": " << r.out;
+  }
+  EXPECT_FALSE(fs::exists(path("q.ply")));
   const CommandResult budget = treekit("fillet " + path("t.tree") + " -o " + path("b.ply") +
                                        " --hero-min-radius 0.03 --max-faces 5000 --leaves none");
   EXPECT_EQ(budget.status, 1);

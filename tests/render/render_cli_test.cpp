@@ -103,5 +103,26 @@ TEST_F(RenderCli, FocusBranchAndWireframeRender) {
   EXPECT_EQ(png_size(slurp(path("j.png"))), std::make_pair(48u, 48u));
 }
 
+// A mesh made from a tree is framed at a junction through --tree: the close-up differs from
+// the whole view, and matches the framing of the tree itself (the same camera, so the
+// tubes of `mesh` and the tree's own preview tubes give nearly the same picture).
+TEST_F(RenderCli, FocusBranchOnAMeshUsesItsTree) {
+  ASSERT_EQ(run_treekit("mesh " + path("t.tree") + " -o " + path("t.ply")).exit_code, 0);
+  const std::string common = " --size 48x48 --samples 1 --no-leaves";
+  const auto close = run_treekit("render " + path("t.ply") + " --tree " + path("t.tree") + " --focus-branch 2 -o " +
+                                 path("close.png") + common);
+  ASSERT_EQ(close.exit_code, 0) << close.err;
+  ASSERT_EQ(run_treekit("render " + path("t.ply") + " -o " + path("whole.png") + common).exit_code, 0);
+  EXPECT_EQ(png_size(slurp(path("close.png"))), std::make_pair(48u, 48u));
+  EXPECT_NE(slurp(path("close.png")), slurp(path("whole.png")));
+  // Without the tree a mesh has no branches; the tree alone is for that use only.
+  for (const std::string& bad : {std::string(" --focus-branch 2"), std::string(" --tree ") + path("t.tree")}) {
+    const auto r = run_treekit("render " + path("t.ply") + " -o " + path("x.png") + common + bad);
+    EXPECT_EQ(r.exit_code, 1) << bad;
+    EXPECT_EQ(line_count(r.err), 1) << bad << ": " << r.err;
+    EXPECT_FALSE(std::filesystem::exists(path("x.png"))) << bad;
+  }
+}
+
 }  // namespace
 }  // namespace treekit
