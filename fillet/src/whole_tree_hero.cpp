@@ -17,6 +17,7 @@
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/tubes.h"
 #include "treekit/meshops/decimate.h"
+#include "treekit/meshops/disjoint_sets.h"
 #include "treekit/meshops/mesh_repair.h"
 #include "treekit/tree/errors.h"
 
@@ -207,20 +208,6 @@ void find_spans(const BranchUnion& u, const std::vector<Chain>& chains, const Wh
   j.partner.lo = lo;
 }
 
-// Disjoint sets over junction indices.
-struct Sets {
-  std::vector<std::uint32_t> parent;
-  explicit Sets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-  std::uint32_t find(std::uint32_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  }
-  void join(std::uint32_t a, std::uint32_t b) {
-    a = find(a), b = find(b);
-    if (a != b) parent[std::max(a, b)] = std::min(a, b);
-  }
-};
-
 std::vector<Cluster> make_clusters(const std::vector<Junction>& junctions, std::size_t chain_count) {
   struct Entry {
     int lo, hi;
@@ -235,7 +222,7 @@ std::vector<Cluster> make_clusters(const std::vector<Junction>& junctions, std::
     per_chain[j.child.chain].push_back({j.child.lo, j.child.hi, i});
     per_chain[j.partner.chain].push_back({j.partner.lo, j.partner.hi, i});
   }
-  Sets sets(junctions.size());
+  DisjointSets sets(junctions.size());
   for (auto& entries : per_chain) {
     std::sort(entries.begin(), entries.end(),
               [](const Entry& a, const Entry& b) { return a.lo != b.lo ? a.lo < b.lo : a.junction < b.junction; });
@@ -244,7 +231,7 @@ std::vector<Cluster> make_clusters(const std::vector<Junction>& junctions, std::
     for (const Entry& e : entries) {
       // Spans that share a band of tube triangles (one ring apart or less) join.
       if (hi != std::numeric_limits<int>::min() && e.lo <= hi + 1)
-        sets.join(head, e.junction);
+        sets.unite(head, e.junction);
       else
         head = e.junction;
       hi = std::max(hi, e.hi);
@@ -1068,8 +1055,8 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
   Mesh hero, detached;
   std::vector<std::uint32_t> detached_branch;
   {
-    Sets sets(all.positions.size());
-    for (const glm::uvec3& t : all.triangles) sets.join(t.x, t.y), sets.join(t.y, t.z);
+    DisjointSets sets(all.positions.size());
+    for (const glm::uvec3& t : all.triangles) sets.unite(t.x, t.y), sets.unite(t.y, t.z);
     std::unordered_map<std::uint32_t, std::size_t> size;
     for (const glm::uvec3& t : all.triangles) ++size[sets.find(t.x)];
     std::uint32_t largest = 0;

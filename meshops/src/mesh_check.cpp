@@ -10,7 +10,7 @@
 #include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
 
-#include "disjoint_sets.h"
+#include "treekit/meshops/disjoint_sets.h"
 #include "treekit/tree/errors.h"
 #include "triangle_predicates.h"
 
@@ -69,7 +69,7 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
   report_progress(options.progress, "check", 0.0);
 
   // Components: triangles connected through shared vertices.
-  detail::DisjointSets vertex_sets(nv);
+  DisjointSets vertex_sets(nv);
   std::vector<char> referenced(nv, 0);
   for (const glm::uvec3& t : mesh.triangles) {
     vertex_sets.unite(t[0], t[1]);
@@ -162,7 +162,7 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
       for (int k = 0; k < 3; ++k) incident[fill[mesh.triangles[t][k]]++] = static_cast<std::uint32_t>(t);
   }
   std::vector<std::pair<std::uint32_t, std::uint32_t>> spokes;  // (other vertex, local triangle)
-  detail::DisjointSets fan_sets;  // the triangles around one vertex, joined across shared edges
+  DisjointSets fan_sets;  // the triangles around one vertex, joined across shared edges
   throw_if_cancelled(options.progress);
   for (std::size_t v = 0; v < nv; ++v) {
     check_cancel_every(options.progress, v);

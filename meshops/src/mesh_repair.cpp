@@ -11,12 +11,10 @@
 
 #include <glm/geometric.hpp>
 
-#include "disjoint_sets.h"
+#include "treekit/meshops/disjoint_sets.h"
 
 namespace treekit {
 namespace {
-
-using detail::DisjointSets;
 
 // Every 2^16 elements: about 10 ms of the slowest loop (add_face) on a 2.5M-triangle surface,
 // and no measurable cost.

@@ -1,7 +1,7 @@
 #pragma once
 // Union-find over 0..n-1 with path halving. The smallest index of a set represents it, so
 // the representatives (and everything numbered after them) do not depend on the order of
-// the unions.
+// the unions. Shared by the mesh checks, the repair and the whole-tree hero's clustering.
 
 #include <algorithm>
 #include <cstddef>
@@ -9,7 +9,7 @@
 #include <numeric>
 #include <vector>
 
-namespace treekit::detail {
+namespace treekit {
 
 class DisjointSets {
  public:
@@ -36,4 +36,4 @@ class DisjointSets {
   std::vector<std::uint32_t> parent_;
 };
 
-}  // namespace treekit::detail
+}  // namespace treekit
