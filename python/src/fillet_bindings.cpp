@@ -12,6 +12,7 @@
 
 #include "common.h"
 #include "treekit/fillet/hero_mesh.h"
+#include "treekit/fillet/whole_tree_hero.h"
 #include "treekit/tree/errors.h"
 
 namespace treekit::python {
@@ -22,6 +23,30 @@ void require(bool ok, const std::string& option, const std::string& rule, double
 }
 
 }  // namespace
+
+// Runs `make` (a hero maker) in `call` and fills the object as the fillet command writes it.
+template <typename Make>
+std::shared_ptr<HeroMeshObject> hero_object(const Tree& tree, LongCall& call, Make&& make) {
+  auto out = std::make_shared<HeroMeshObject>();
+  call.run([&] {
+    HeroMesh hero = make();
+    out->holders = hero_vertex_holders(tree, hero);
+    out->summary = std::move(hero.summary);
+    out->twig_branch = std::move(hero.twig_branch);
+    out->hero = std::move(hero.hero);
+    out->twigs = std::move(hero.twigs);
+    // As the fillet command writes it: tubes carry UVs the hero surface has none of.
+    out->combined = out->hero;
+    if (!out->twigs.empty()) {
+      Mesh twig_copy = out->twigs;
+      twig_copy.uvs.clear();
+      append(out->combined, twig_copy);
+    }
+    return 0;
+  });
+  out->bark_color = tree.style.bark_color;
+  return out;
+}
 
 void init_fillet(py::module_& m) {
   py::class_<HeroStage>(m, "HeroStage", "One stage of the hero mesh pipeline and its time.")
@@ -46,6 +71,21 @@ void init_fillet(py::module_& m) {
       .def_readonly("faces_after", &HeroMeshSummary::faces_after, "Triangles after decimation.")
       .def_readonly("decimation_error", &HeroMeshSummary::decimation_error, "Measured decimation error, metres.")
       .def_readonly("twig_faces", &HeroMeshSummary::twig_faces, "Triangles of the twig tubes.")
+      .def_readonly("hero_min_radius", &HeroMeshSummary::hero_min_radius,
+                    "Whole-tree hero: the base radius limit in metres (0 for the uniform grid).")
+      .def_readonly("eligible_junctions", &HeroMeshSummary::eligible_junctions,
+                    "Whole-tree hero: junctions between two branches on the hero surface.")
+      .def_readonly("hugging_junctions", &HeroMeshSummary::hugging_junctions,
+                    "Whole-tree hero: children left as tubes because they run along their parent.")
+      .def_readonly("base_junctions", &HeroMeshSummary::base_junctions,
+                    "Whole-tree hero: children left as tubes because their span would reach the parent's base.")
+      .def_readonly("thin_junctions", &HeroMeshSummary::thin_junctions,
+                    "Whole-tree hero: children left as tubes, too thin for their patch's voxel.")
+      .def_readonly("unjoined_junctions", &HeroMeshSummary::unjoined_junctions,
+                    "Whole-tree hero: children left as tubes because their patch did not close.")
+      .def_readonly("unjoined_reasons", &HeroMeshSummary::unjoined_reasons, "Why those patches did not close.")
+      .def_readonly("patches", &HeroMeshSummary::patches, "Whole-tree hero: junction patches meshed.")
+      .def_readonly("tube_faces", &HeroMeshSummary::tube_faces, "Whole-tree hero: faces of the tube spans.")
       .def_readonly("refined_splits", &HeroMeshSummary::refined_splits, "Edges split to fit the exact surface.")
       .def_readonly("refine_max_move", &HeroMeshSummary::refine_max_move, "Largest vertex projection, metres.")
       .def_readonly("stages", &HeroMeshSummary::stages, "A HeroStage per stage, in order.")
@@ -95,6 +135,41 @@ void init_fillet(py::module_& m) {
 
   m.def("summary_line", &summary_line, py::arg("summary"), "The one-line summary of a HeroMeshSummary.");
 
+  const WholeTreeHeroOptions whole;
+  m.def(
+      "make_whole_tree_hero",
+      [](const Tree& tree, float min_radius, float min_radius_fraction, float fillet, std::size_t max_faces,
+         std::size_t target_faces, double max_error, bool twigs, py::object progress) {
+        require(std::isfinite(min_radius) && min_radius >= 0.0f, "min_radius",
+                "is not a non-negative number of metres (0: from min_radius_fraction)", min_radius);
+        require(min_radius_fraction > 0.0f && min_radius_fraction <= 1.0f, "min_radius_fraction", "is outside (0, 1]",
+                min_radius_fraction);
+        require(std::isfinite(fillet) && fillet >= 0.0f, "fillet", "is negative", fillet);
+        require(std::isfinite(max_error) && max_error >= 0.0, "max_error", "is negative", max_error);
+        if (target_faces > 0 && max_error > 0.0)
+          throw InvalidParameter("make_whole_tree_hero: give target_faces or max_error, not both");
+        LongCall call(std::move(progress));
+        WholeTreeHeroOptions options;
+        options.min_radius = min_radius;
+        options.min_radius_fraction = min_radius_fraction;
+        options.fillet.fillet = fillet;
+        options.max_faces = max_faces;
+        options.target_faces = target_faces;
+        options.max_error = max_error;
+        options.twigs = twigs;
+        options.progress = call.progress();
+        return hero_object(tree, call, [&] { return make_whole_tree_hero(tree, options); });
+      },
+      py::arg("tree"), py::kw_only(), py::arg("min_radius") = whole.min_radius,
+      py::arg("min_radius_fraction") = whole.min_radius_fraction, py::arg("fillet") = whole.fillet.fillet,
+      py::arg("max_faces") = whole.max_faces, py::arg("target_faces") = whole.target_faces,
+      py::arg("max_error") = whole.max_error, py::arg("twigs") = whole.twigs, py::arg("progress") = py::none(),
+      "The whole-tree hero (HeroMesh), as `treekit fillet --hero-min-radius` makes it: every branch whose base "
+      "radius is at least min_radius metres (0: min_radius_fraction of the trunk's base radius) is on one closed "
+      "surface, each junction filleted on a grid of its own and zipped to swept tubes; the summary counts the "
+      "junctions filleted and those left as tubes, with why. max_faces: refuse an estimate above it (0: 8M). "
+      "Runs without the GIL; Ctrl-C raises treekit.Cancelled.");
+
   const HeroMeshOptions defaults;
   m.def(
       "make_hero_mesh",
@@ -128,25 +203,7 @@ void init_fillet(py::module_& m) {
         options.band_voxels = band_voxels;
         options.tube_tolerance = tube_tolerance;
         options.progress = call.progress();
-        auto out = std::make_shared<HeroMeshObject>();
-        call.run([&] {
-          HeroMesh hero = make_hero_mesh(tree, options);
-          out->holders = hero_vertex_holders(tree, hero);
-          out->summary = std::move(hero.summary);
-          out->twig_branch = std::move(hero.twig_branch);
-          out->hero = std::move(hero.hero);
-          out->twigs = std::move(hero.twigs);
-          // As the fillet command writes it: tubes carry UVs the hero surface has none of.
-          out->combined = out->hero;
-          if (!out->twigs.empty()) {
-            Mesh twig_copy = out->twigs;
-            twig_copy.uvs.clear();
-            append(out->combined, twig_copy);
-          }
-          return 0;
-        });
-        out->bark_color = tree.style.bark_color;
-        return out;
+        return hero_object(tree, call, [&] { return make_hero_mesh(tree, options); });
       },
       py::arg("tree"), py::kw_only(), py::arg("voxel") = defaults.shape.voxel,
       py::arg("voxels_per_trunk_radius") = defaults.shape.voxels_per_trunk_radius,

@@ -95,3 +95,24 @@ def test_fillet_stops_when_its_progress_callback_raises(small_tree):
     with pytest.raises(RuntimeError, match="stop at voxelize"):
         treekit.make_hero_mesh(small_tree, voxels_per_trunk_radius=COARSE, progress=stop)
     assert "voxelize" in seen and "decimate" not in seen
+
+
+def test_whole_tree_hero_is_what_treekit_fillet_writes(tmp_path, small_tree, small_tree_file):
+    # A tenth of the trunk's base radius: the trunk and its nine thickest branches on one surface.
+    hero = treekit.make_whole_tree_hero(small_tree, min_radius_fraction=0.1)
+    s = hero.summary
+    assert s.hero_min_radius == pytest.approx(0.1 * small_tree.info().trunk_base_radius, rel=1e-5)
+    assert s.eligible_junctions >= 1 and s.junctions == s.eligible_junctions
+    report = treekit.check_mesh(hero.hero)
+    assert report.passed(), report.to_text()
+    assert report.component_count == 1 and report.components[0].genus == 0
+    assert len(hero.hero_branches) == s.shapes
+    cli = tmp_path / "cli.ply"
+    run_cli("fillet", small_tree_file, "-o", cli, "--leaves", "none", "--hero-min-radius", "10%")
+    mine = tmp_path / "py.ply"
+    treekit.write_mesh(mine, hero)
+    assert mine.read_bytes() == cli.read_bytes()
+    with pytest.raises(treekit.Error, match="min_radius_fraction"):
+        treekit.make_whole_tree_hero(small_tree, min_radius_fraction=2.0)
+    with pytest.raises(treekit.Error, match="hero-min-radius"):
+        treekit.make_whole_tree_hero(small_tree, min_radius=100.0)
