@@ -49,6 +49,25 @@ const treekit::Tree& species_tree(const std::string& name) {
 
 const char* const kSpecies[] = {"black_tupelo", "ca_black_oak", "quaking_aspen", "weeping_willow"};
 
+// Seconds per stage and in all, and peak RSS so far.
+void count_stages(benchmark::State& state, const treekit::HeroMeshSummary& s) {
+  for (const treekit::HeroStage& st : s.stages) state.counters[st.name + "_s"] = st.seconds;
+  state.counters["total_s"] = s.total_seconds();
+  state.counters["peak_rss_gib"] = peak_rss_gib();
+}
+
+// What `treekit check` says of the hero surface.
+void count_check(benchmark::State& state, const treekit::Mesh& hero) {
+  const treekit::MeshCheckReport check = treekit::check_mesh(hero);
+  state.counters["hero_passed"] = check.passed() ? 1 : 0;
+  state.counters["hero_components"] = double(check.components.size());
+  state.counters["hero_genus"] = check.components.empty() ? -1.0 : double(check.components.front().genus);
+  state.counters["hero_self_intersections"] =
+      check.components.empty() ? -1.0 : double(check.components.front().self_intersections);
+  state.counters["dihedral_p99_deg"] = check.dihedral_p99;
+  state.counters["dihedral_max_deg"] = check.dihedral_max;
+}
+
 long euler(const treekit::TriMesh& m) { return long(m.n_vertices()) - long(m.n_edges()) + long(m.n_faces()); }
 
 // Seconds of our pipeline for black tupelo, shared with the naive benchmark's ratio.
@@ -63,10 +82,8 @@ void hero_mesh(benchmark::State& state) {
     benchmark::DoNotOptimize(hero.hero.triangles.data());
   }
   const treekit::HeroMeshSummary& s = hero.summary;
-  for (const treekit::HeroStage& st : s.stages) state.counters[st.name + "_s"] = st.seconds;
-  state.counters["total_s"] = s.total_seconds();
+  count_stages(state, s);
   if (state.range(0) == 0) g_hero_seconds = s.total_seconds();
-  state.counters["peak_rss_gib"] = peak_rss_gib();
   state.counters["voxel_m"] = s.voxel;
   state.counters["active_voxels"] = double(s.active_voxels);
   state.counters["branches_voxelized"] = double(s.shapes);
@@ -77,14 +94,7 @@ void hero_mesh(benchmark::State& state) {
   // Every twig piece closed (those continuing a voxelized branch are capped in the hero).
   state.counters["twigs_passed"] =
       treekit::check_mesh(hero.twigs, {.check_self_intersections = false}).passed() ? 1 : 0;
-  const treekit::MeshCheckReport check = treekit::check_mesh(hero.hero);
-  state.counters["hero_passed"] = check.passed() ? 1 : 0;
-  state.counters["hero_components"] = double(check.components.size());
-  state.counters["hero_genus"] = check.components.empty() ? -1.0 : double(check.components.front().genus);
-  state.counters["hero_self_intersections"] =
-      check.components.empty() ? -1.0 : double(check.components.front().self_intersections);
-  state.counters["dihedral_p99_deg"] = check.dihedral_p99;
-  state.counters["dihedral_max_deg"] = check.dihedral_max;
+  count_check(state, hero.hero);
   state.SetLabel(species + ": " + treekit::summary_line(s));
 }
 
@@ -179,9 +189,7 @@ void whole_tree_hero(benchmark::State& state) {
     benchmark::DoNotOptimize(hero.hero.triangles.data());
   }
   const treekit::HeroMeshSummary& s = hero.summary;
-  for (const treekit::HeroStage& st : s.stages) state.counters[st.name + "_s"] = st.seconds;
-  state.counters["total_s"] = s.total_seconds();
-  state.counters["peak_rss_gib"] = peak_rss_gib();
+  count_stages(state, s);
   state.counters["hero_min_radius_m"] = options.min_radius;
   state.counters["hero_branches"] = double(s.shapes);
   state.counters["junctions_eligible"] = double(s.eligible_junctions);
@@ -190,12 +198,7 @@ void whole_tree_hero(benchmark::State& state) {
   state.counters["finest_voxel_m"] = s.finest_voxel;
   state.counters["faces"] = double(s.faces_before);
   state.counters["tube_faces"] = double(s.tube_faces);
-  treekit::MeshCheckOptions check_options;
-  const treekit::MeshCheckReport check = treekit::check_mesh(hero.hero, check_options);
-  state.counters["hero_passed"] = check.passed() ? 1 : 0;
-  state.counters["hero_components"] = double(check.components.size());
-  state.counters["dihedral_p99_deg"] = check.dihedral_p99;
-  state.counters["dihedral_max_deg"] = check.dihedral_max;
+  count_check(state, hero.hero);
   g_whole_tree_runs.push_back({double(s.junctions), double(s.faces_before)});
   const WholeTreeRun& first = g_whole_tree_runs.front();
   if (g_whole_tree_runs.size() > 1 && s.junctions > 0 && first.junctions > 0 && s.junctions != first.junctions)

@@ -308,7 +308,7 @@ void split_at_ring(Mesh& mesh, std::vector<int>& on_plane, const CutRing& cut, i
   for (const glm::uvec3& t : mesh.triangles) {
     std::uint32_t poly[6];
     float sign[6];
-    int n = 0, zeros = 0;
+    int n = 0;
     for (int c = 0; c < 3; ++c) {
       const std::uint32_t a = t[c], b = t[(c + 1) % 3];
       poly[n] = a;
@@ -319,7 +319,6 @@ void split_at_ring(Mesh& mesh, std::vector<int>& on_plane, const CutRing& cut, i
           sign[n++] = 0.0f;
         }
     }
-    for (int i = 0; i < n; ++i) zeros += sign[i] == 0.0f;
     if (n == 3) {
       out.push_back(t);
       continue;
@@ -332,7 +331,6 @@ void split_at_ring(Mesh& mesh, std::vector<int>& on_plane, const CutRing& cut, i
         if (sign[i] == 0.0f || (sign[i] < 0.0f) == (side < 0.0f)) part[m++] = poly[i];
       for (int i = 1; i + 1 < m; ++i) out.emplace_back(part[0], part[i], part[i + 1]);
     }
-    (void)zeros;
   }
   mesh.triangles = std::move(out);
 }
@@ -387,8 +385,7 @@ bool make_loop_monotone(const RingAngle& angle, const std::vector<std::uint32_t>
   for (std::size_t i = 0; i < n; ++i) total += wrap(theta[(i + 1) % n] - theta[i]);
   const float dir = total > 0.0f ? 1.0f : -1.0f;
   // Unwrapped along the loop, in the direction it turns.
-  std::vector<float> t(n);
-  t[0] = 0.0f;
+  std::vector<float> t(n, 0.0f);
   for (std::size_t i = 1; i < n; ++i) t[i] = t[i - 1] + dir * wrap(theta[i] - theta[i - 1]);
   const float full = 2.0f * kPi;
   const std::vector<float> before = t;
