@@ -101,13 +101,6 @@ void split_span(const BranchCurve& curve, float u0, float u1, float tolerance, f
   for (int i = 1; i <= m; ++i) us.push_back(u0 + (u1 - u0) * float(i) / float(m));
 }
 
-float trunk_radius(const Tree& tree) {
-  float r = 0.0f;
-  for (const Branch& b : tree.branches)
-    if (b.parent == kNoParent && !b.cvs.empty()) r = std::max(r, b.cvs.front().radius);
-  return r;
-}
-
 float segment_segment_distance(glm::vec3 p0, glm::vec3 p1, glm::vec3 q0, glm::vec3 q1, float& s_out, float& t_out) {
   const glm::vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
   const float a = glm::dot(d1, d1), e = glm::dot(d2, d2), f = glm::dot(d2, r);
@@ -195,13 +188,20 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
 
 }  // namespace
 
+float thickest_trunk_radius(const Tree& tree) {
+  float r = 0.0f;
+  for (const Branch& b : tree.branches)
+    if (b.parent == kNoParent && !b.cvs.empty()) r = std::max(r, b.cvs.front().radius);
+  return r;
+}
+
 float resolve_voxel(const Tree& tree, const BranchUnionOptions& options) {
   float voxel = options.voxel;
   if (voxel == 0.0f) {
     if (!(options.voxels_per_trunk_radius > 0.0f))
       throw InvalidParameter("fillet: voxels_per_trunk_radius must be positive, got " +
                              std::to_string(options.voxels_per_trunk_radius));
-    voxel = trunk_radius(tree) / options.voxels_per_trunk_radius;
+    voxel = thickest_trunk_radius(tree) / options.voxels_per_trunk_radius;
   }
   if (!(voxel > 0.0f) || !std::isfinite(voxel))
     throw InvalidParameter("fillet: voxel size must be positive, got " + std::to_string(voxel));
@@ -264,7 +264,7 @@ float union_distance(const BranchUnion& shapes, glm::vec3 p) {
 
 BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& options) {
   BranchUnion result;
-  const float trunk_r = trunk_radius(tree);
+  const float trunk_r = thickest_trunk_radius(tree);
   const float voxel = resolve_voxel(tree, options);
   result.voxel = voxel;
   const float r_min = options.min_radius_voxels * voxel;

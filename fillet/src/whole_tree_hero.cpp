@@ -831,10 +831,7 @@ float hero_min_radius(const Tree& tree, const WholeTreeHeroOptions& options) {
   if (!(options.min_radius_fraction > 0.0f) || !(options.min_radius_fraction <= 1.0f))
     throw InvalidParameter("fillet: min_radius_fraction must be in (0, 1], got " +
                            std::to_string(options.min_radius_fraction));
-  float trunk = 0.0f;
-  for (const Branch& b : tree.branches)
-    if (b.parent == kNoParent && !b.cvs.empty()) trunk = std::max(trunk, b.cvs.front().radius);
-  return options.min_radius_fraction * trunk;
+  return options.min_radius_fraction * thickest_trunk_radius(tree);
 }
 
 HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options) {

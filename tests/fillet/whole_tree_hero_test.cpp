@@ -13,6 +13,8 @@
 #include "treekit/meshops/mesh_check.h"
 #include "treekit/meshops/mesh_repair.h"
 #include "treekit/tree/errors.h"
+#include "treekit/tree/species_params.h"
+#include "treekit/tree/weber_penn.h"
 
 namespace treekit {
 namespace {
@@ -161,6 +163,19 @@ TEST(WholeTreeHero, ThinnerBranchesStayTubesWithTheirOwnBranch) {
   const VertexHolders holders = hero_vertex_holders(testing::make_test_tree(6, 3), h);
   EXPECT_EQ(holders.branch.size(), h.hero.positions.size() + h.twigs.positions.size());
   EXPECT_EQ(holders.hero_branches.size(), h.summary.shapes);
+}
+
+// Regression: on the black tupelo from 5 cm, the cut loop of the trunk's patch wobbled back
+// by 0.011 rad (a twentieth of a voxel) at one point, and the whole patch was refused ("a
+// loop that turns back"): 0 of 19 junctions filleted, the hero only the trunk's tube.
+TEST(WholeTreeHero, ALoopThatWobblesBackIsStillJoined) {
+  const Tree tree = grow_tree(bundled_species_params("black_tupelo"));
+  const HeroMesh h = make_whole_tree_hero(tree, options_at(0.05f));
+  EXPECT_GE(h.summary.eligible_junctions, 10u);
+  EXPECT_EQ(h.summary.junctions, h.summary.eligible_junctions) << summary_line(h.summary);
+  const MeshCheckReport report = check_mesh(h.hero);
+  ASSERT_EQ(report.components.size(), 1u);
+  EXPECT_TRUE(report.passed());
 }
 
 TEST(WholeTreeHero, RefusesABudgetUpFrontWithTheFigure) {

@@ -134,6 +134,9 @@ inline constexpr double kBytesPerBandVoxel = 64.0;
 // Narrow-band voxel count the union would need (from the lateral area), for refusing up
 // front; also what max_voxels is compared with.
 std::uint64_t estimate_band_voxels(const BranchUnion& shapes, float band_voxels);
+// The base radius of the thickest trunk: what voxels_per_trunk_radius and the whole-tree
+// hero's min_radius_fraction are relative to.
+float thickest_trunk_radius(const Tree& tree);
 // The voxel size `options` give for `tree` (voxel, or the trunk radius over
 // voxels_per_trunk_radius); throws InvalidParameter when not positive.
 float resolve_voxel(const Tree& tree, const BranchUnionOptions& options);
