@@ -15,7 +15,8 @@
 namespace treekit::cli {
 namespace {
 
-constexpr std::array<std::string_view, 6> kLightCommands{"grow", "info", "convert", "species", "pose", "animate"};
+constexpr std::array<std::string_view, 7> kLightCommands{"grow", "info",    "convert", "species",
+                                                         "pose", "animate", "mesh"};
 
 }  // namespace
 
@@ -41,19 +42,26 @@ void configure_root(CLI::App& app) {
       "  treekit render tupelo.tree -o tupelo.png");
 }
 
-void add_light_commands(CLI::App& app) {
+void add_light_commands(CLI::App& app, TubeSearch mesh_verify) {
   add_grow_command(app);
   add_info_command(app);
   add_convert_command(app);
   add_species_command(app);
   add_pose_command(app);
   add_animate_command(app);
+  add_mesh_command(app, std::move(mesh_verify));
 }
 
-bool is_light_command(std::string_view name) {
-  for (std::string_view c : kLightCommands)
-    if (c == name) return true;
-  return false;
+bool runs_in_light_executable(int argc, char** argv) {
+  if (argc < 2) return false;
+  const std::string_view name = argv[1];
+  bool light = false;
+  for (std::string_view c : kLightCommands) light = light || c == name;
+  // The exact search of mesh --verify needs CGAL (CLI11 also takes --verify=VALUE).
+  if (light && name == "mesh")
+    for (int i = 2; i < argc; ++i)
+      if (std::string_view(argv[i]).rfind("--verify", 0) == 0) return false;
+  return light;
 }
 
 int run(CLI::App& app, int argc, char** argv) {
@@ -83,6 +91,8 @@ int run(CLI::App& app, int argc, char** argv) {
     std::istringstream lines(message.str());
     for (std::string line; std::getline(lines, line);) std::fprintf(stderr, "%s\n", printable(line, 2000).c_str());
     return code;
+  } catch (const HandOver&) {
+    return kHandOver;
   } catch (const Cancelled&) {
     std::fprintf(stderr, "treekit: interrupted; no output was written\n");
     interruption_reported();

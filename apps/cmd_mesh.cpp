@@ -12,8 +12,8 @@
 #include "terminal.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/mesh/tube_structure.h"
 #include "treekit/mesh/tubes.h"
-#include "treekit/meshops/tube_check.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/tree_io.h"
@@ -35,7 +35,7 @@ struct MeshArgs {
   ObjUp up = ObjUp::Y;
 };
 
-void run_mesh(const MeshArgs& args) {
+void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
   const bool leaf_file = !args.leaf_shape.empty() && args.leaf_shape != "quad" && args.leaf_shape != "blade";
   refuse_output_over_input("mesh", {{"input", args.input}, {"--leaf-shape", leaf_file ? args.leaf_shape : ""}},
                            mesh_outputs("-o", args.output));
@@ -54,23 +54,34 @@ void run_mesh(const MeshArgs& args) {
   tube.junctions = args.junctions == "overlap" ? TubeOptions::Junctions::Overlap : TubeOptions::Junctions::Stitch;
   tube.tip_cap = args.tip == "flat" ? TipCap::Flat : TipCap::Rounded;
   tube.progress = bar.progress();
-  const TubeMesh tubes = make_tubes(tree, tube);
+  TubeMesh tubes = make_tubes(tree, tube);
 
   // Nothing is written unless every tube piece is proven a closed, outward-oriented
-  // 2-manifold free of self-intersections.
-  const TubeCheckResult proof =
-      check_tubes(tree, tubes, {.search_every_piece = args.verify, .progress = bar.progress()});
-  if (!proof.passed)
-    throw InvalidTree(args.input + ": the tube of " + proof.piece + " is not a valid closed mesh (" + proof.problem +
-                      "); nothing written");
+  // 2-manifold sphere (linear time) that keeps clear of itself: by its rings, or, where a
+  // piece may touch itself (and everywhere with --verify), by the exact search.
+  const TubeStructureResult structure = check_tube_structure(tubes, {.progress = bar.progress()});
+  if (!structure.passed)
+    throw InvalidTree(args.input + ": the tube of " + describe_piece(tree, tubes.pieces[structure.piece]) +
+                      " is not a valid closed mesh (" + structure.problem + "); nothing written");
+  const bool search = args.verify || std::any_of(tubes.pieces.begin(), tubes.pieces.end(),
+                                                 [](const TubePiece& p) { return p.may_touch_itself; });
+  if (search) {
+    if (!verify) throw HandOver{};
+    if (const auto failure = verify(tree, tubes, args.verify, bar.progress()))
+      throw InvalidTree(args.input + ": the tube of " + failure->first + " is not a valid closed mesh (" +
+                        failure->second + "); nothing written");
+  }
 
   MeshScene scene;
-  scene.bark = tubes.mesh;
-  scene.bark_uv_poles = tubes.poles;
+  const std::size_t bark_triangles = tubes.mesh.triangles.size();
+  scene.bark = std::move(tubes.mesh);  // proven: no copy from here on
+  scene.bark_uv_poles = std::move(tubes.poles);
   // Each tube vertex is carried by its own branch when the mesh is bound (PLY keeps this).
-  scene.bark_holders.branch.reserve(tubes.vertex_branch.size());
-  for (std::uint32_t b : tubes.vertex_branch)
-    scene.bark_holders.branch.push_back(static_cast<std::int32_t>(tree.branches[b].id));
+  if (format == MeshFormat::Ply) {
+    scene.bark_holders.branch.reserve(tubes.vertex_branch.size());
+    for (std::uint32_t b : tubes.vertex_branch)
+      scene.bark_holders.branch.push_back(static_cast<std::int32_t>(tree.branches[b].id));
+  }
   scene.bark_color = tree.style.bark_color;
   scene.leaf_color = tree.style.leaf_color;
   std::size_t leaf_count = 0;
@@ -103,15 +114,15 @@ void run_mesh(const MeshArgs& args) {
   write_scene(args.output, scene, write);
   files.commit();
   bar.finish();
-  std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s%s\n", args.output.c_str(),
-              tubes.mesh.triangles.size(), tubes.pieces.size(), leaf_count,
+  std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s%s\n", args.output.c_str(), bark_triangles,
+              tubes.pieces.size(), leaf_count,
               leaf_count == 0 ? "" : (scene.leaf_instances.empty() ? " (merged)" : " (instanced)"),
               ply_drops_leaves && !tree.leaves.empty() ? " (PLY cannot mark leaves: write .obj or .glb for them)" : "");
 }
 
 }  // namespace
 
-void add_mesh_command(CLI::App& app) {
+void add_mesh_command(CLI::App& app, TubeSearch verify) {
   auto args = std::make_shared<MeshArgs>();
   CLI::App* cmd = app.add_subcommand("mesh", "Tube meshes of a tree's branches, with leaves, to OBJ, PLY or GLB");
   cmd->add_option("input", args->input, "Tree file (.tree or .tree.json)")->required();
@@ -137,14 +148,14 @@ void add_mesh_command(CLI::App& app) {
       ->check(CLI::IsMember({"rounded", "flat"}))
       ->default_str("rounded");
   add_obj_up_write_option(*cmd, args->up);
-  cmd->add_flag(
-      "--verify", args->verify,
-      "Test every tube for self-intersections before writing, not only those whose axis turns by more than 90 degrees");
+  cmd->add_flag("--verify", args->verify,
+                "Also search every tube for self-intersections (exact, CGAL) before writing; without it the tubes are "
+                "checked closed, manifold and outward in linear time");
   cmd->footer(
       "Examples:\n"
       "  treekit mesh tupelo.tree -o tupelo.glb\n"
       "  treekit mesh tupelo.tree -o tupelo.obj --leaves none --max-level 2 --tolerance 0.005");
-  cmd->callback([args] { run_mesh(*args); });
+  cmd->callback([args, verify = std::move(verify)] { run_mesh(*args, verify); });
 }
 
 }  // namespace treekit::cli

@@ -1,8 +1,8 @@
 // treekit: the command line. Each subcommand is a thin layer over a library call.
 //
 // This executable runs the commands that need only the tree library and hands the rest to
-// treekit-full beside it, so that `treekit species` or `treekit info` does not pay for
-// loading OpenVDB, Embree and CGAL (app.h).
+// treekit-full beside it, so that `treekit info` or `treekit mesh` does not pay for loading
+// OpenVDB, Embree and CGAL (app.h).
 
 #include <cerrno>
 #include <climits>
@@ -25,17 +25,22 @@ std::string own_folder() {
   return path.substr(0, path.rfind('/') + 1);
 }
 
+// Runs the command line in treekit-full beside this executable; returns only on failure.
+int hand_over(char** argv) {
+  const std::string full = own_folder() + "treekit-full";
+  ::execv(full.c_str(), argv);
+  std::fprintf(stderr, "treekit: error: cannot run %s: %s\n", full.c_str(), std::strerror(errno));
+  return 127;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2 || !treekit::cli::is_light_command(argv[1])) {
-    const std::string full = own_folder() + "treekit-full";
-    ::execv(full.c_str(), argv);
-    std::fprintf(stderr, "treekit: error: cannot run %s: %s\n", full.c_str(), std::strerror(errno));
-    return 127;
-  }
+  if (!treekit::cli::runs_in_light_executable(argc, argv)) return hand_over(argv);
   CLI::App app;
   treekit::cli::configure_root(app);
   treekit::cli::add_light_commands(app);
-  return treekit::cli::run(app, argc, argv);
+  const int status = treekit::cli::run(app, argc, argv);
+  // A tree whose tubes need the exact search: treekit-full meshes it again and searches.
+  return status == treekit::cli::kHandOver ? hand_over(argv) : status;
 }

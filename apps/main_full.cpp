@@ -7,8 +7,7 @@
 int main(int argc, char** argv) {
   CLI::App app;
   treekit::cli::configure_root(app);
-  treekit::cli::add_light_commands(app);
-  treekit::cli::add_mesh_command(app);
+  treekit::cli::add_light_commands(app, treekit::cli::exact_tube_search());
   treekit::cli::add_check_command(app);
   treekit::cli::add_fillet_command(app);
   treekit::cli::add_render_command(app);

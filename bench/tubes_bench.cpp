@@ -1,6 +1,7 @@
-// Tube meshing speed (triangles per second), the checks, and `treekit mesh` of black tupelo
-// with leaves to GLB (tree read, tubes, topology check, leaf instances, GLB encoded and
-// written). Run with --benchmark_format=json.
+// Tube meshing speed (triangles per second), the checks (the linear structural proof beside
+// check_mesh), the GLB encoders (streamed beside tinygltf), and `treekit mesh` of black
+// tupelo with leaves to GLB (tree read, tubes, proof, leaf instances, GLB written). Run
+// with --benchmark_format=json.
 
 #include <unistd.h>
 #include <filesystem>
@@ -8,10 +9,13 @@
 
 #include <benchmark/benchmark.h>
 
+#include "treekit/mesh/gltf_builder.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/mesh/tube_structure.h"
 #include "treekit/mesh/tubes.h"
 #include "treekit/meshops/mesh_check.h"
+#include "treekit/meshops/tube_check.h"
 #include "treekit/tree/species_params.h"
 #include "treekit/tree/tree_io.h"
 #include "treekit/tree/weber_penn.h"
@@ -53,37 +57,67 @@ void BM_Check(benchmark::State& state) {
                                                               benchmark::Counter::kIsIterationInvariantRate);
 }
 
-// What `treekit mesh tupelo.tree -o tupelo.glb` does, from the file on disk to the file on disk.
+// What `treekit mesh` proves of the tupelo's tubes before it writes them, linear in the mesh
+// (the structure of every piece), beside check_mesh's whole report without the search.
+void BM_TubeStructure(benchmark::State& state) {
+  const treekit::TubeMesh tubes = treekit::make_tubes(tupelo());
+  std::size_t may_touch = 0;
+  for (const treekit::TubePiece& p : tubes.pieces) may_touch += p.may_touch_itself ? 1 : 0;
+  for (auto _ : state) {
+    const treekit::TubeStructureResult r = treekit::check_tube_structure(tubes);
+    if (!r.passed) state.SkipWithError("the tubes failed their proof");
+  }
+  state.counters["pieces"] = static_cast<double>(tubes.pieces.size());
+  state.counters["pieces_that_may_touch_themselves"] = static_cast<double>(may_touch);
+  state.counters["triangles_per_second"] = benchmark::Counter(static_cast<double>(tubes.mesh.triangles.size()),
+                                                              benchmark::Counter::kIsIterationInvariantRate);
+}
+
+// The tupelo's scene (tubes, instanced leaves) encoded as GLB bytes: streamed from the arrays
+// (argument 0) and through tinygltf's model and writer (argument 1), the same model.
+void BM_EncodeGlb(benchmark::State& state) {
+  const treekit::Tree& tree = tupelo();
+  const treekit::TubeMesh tubes = treekit::make_tubes(tree);
+  treekit::MeshScene scene;
+  scene.bark = tubes.mesh;
+  scene.bark_uv_poles = tubes.poles;
+  scene.leaf_prototype = treekit::make_leaf_prototype(treekit::LeafShape::Blade, {.aspect = tree.style.leaf_aspect});
+  scene.leaf_instances = treekit::leaf_instances(tree);
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    const std::vector<std::byte> glb =
+        state.range(0) == 0 ? treekit::encode_glb(scene) : treekit::gltf::encode_glb_with_tinygltf(scene);
+    bytes = glb.size();
+    benchmark::DoNotOptimize(glb.data());
+  }
+  state.counters["glb_bytes"] = static_cast<double>(bytes);
+  state.counters["bytes_per_second"] =
+      benchmark::Counter(static_cast<double>(bytes), benchmark::Counter::kIsIterationInvariantRate);
+}
+
+// What `treekit mesh tupelo.tree -o tupelo.glb` does, from the file on disk to the file on
+// disk: the structural proof, then the exact search of the pieces that may touch themselves
+// (of every piece with --verify, argument 1).
 void BM_MeshTupeloToGlb(benchmark::State& state) {
   const fs::path dir = fs::temp_directory_path() / ("treekit_tubes_bench_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   treekit::write_tree(tupelo(), dir / "tupelo.tree");
-  std::size_t bytes = 0, turning_triangles = 0;
+  std::size_t bytes = 0;
   for (auto _ : state) {
     const treekit::Tree tree = treekit::read_tree(dir / "tupelo.tree");
-    const treekit::TubeMesh tubes = treekit::make_tubes(tree);
-    // As the command does: topology everywhere, self-intersections on the pieces whose
-    // axis turns by more than 90 degrees (on all of them with --verify, argument 1).
-    const treekit::MeshCheckReport report = treekit::check_mesh(tubes.mesh, {.check_self_intersections = false});
-    treekit::Mesh turning;
-    for (const treekit::TubePiece& p : tubes.pieces)
-      if (state.range(0) != 0 || p.turning > 1.5707964f)
-        turning.triangles.insert(turning.triangles.end(), tubes.mesh.triangles.begin() + p.first_triangle,
-                                 tubes.mesh.triangles.begin() + p.first_triangle + p.triangle_count);
-    turning.positions = tubes.mesh.positions;
-    const treekit::MeshCheckReport overlaps = treekit::check_mesh(turning, {.check_self_intersections = true});
-    if (!report.passed() || !overlaps.passed()) state.SkipWithError("tube mesh failed its check");
-    turning_triangles = turning.triangles.size();
+    treekit::TubeMesh tubes = treekit::make_tubes(tree);
+    const treekit::TubeCheckResult proof =
+        treekit::check_tubes(tree, tubes, {.search_every_piece = state.range(0) != 0});
+    if (!proof.passed) state.SkipWithError("tube mesh failed its check");
     treekit::MeshScene scene;
-    scene.bark = tubes.mesh;
-    scene.bark_uv_poles = tubes.poles;
+    scene.bark = std::move(tubes.mesh);
+    scene.bark_uv_poles = std::move(tubes.poles);
     scene.leaf_prototype = treekit::make_leaf_prototype(treekit::LeafShape::Blade, {.aspect = tree.style.leaf_aspect});
     scene.leaf_instances = treekit::leaf_instances(tree);
     treekit::write_scene(dir / "tupelo.glb", scene);
     bytes = fs::file_size(dir / "tupelo.glb");
   }
   state.counters["glb_bytes"] = static_cast<double>(bytes);
-  state.counters["intersection_tested_triangles"] = static_cast<double>(turning_triangles);
   state.counters["leaves"] = static_cast<double>(tupelo().leaves.size());
   fs::remove_all(dir);
 }
@@ -98,6 +132,8 @@ BENCHMARK_CAPTURE(BM_Tubes, weeping_willow, std::string("weeping_willow"))
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_Check)->ArgName("intersections")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_TubeStructure)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_EncodeGlb)->ArgName("tinygltf")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_MeshTupeloToGlb)->ArgName("verify_all")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

@@ -45,6 +45,7 @@ treekit_add_test_suite(mesh_tests
     mesh/leaves_test.cpp
     mesh/mesh_io_test.cpp
     mesh/species_tubes_test.cpp
+    mesh/tube_structure_test.cpp
     mesh/tubes_test.cpp
   LIBS treekit::mesh treekit::meshops TBB::tbb)
 find_program(TREEKIT_NODE_EXECUTABLE node)
@@ -130,6 +131,11 @@ set_tests_properties(readme PROPERTIES TIMEOUT 600)
 # (apps/app.h): start-up is paid per library.
 add_test(NAME light_commands_load_no_heavy_library
   COMMAND sh -c "out=$(LD_DEBUG=files \"$1\" species 2>&1 >/dev/null) || exit 1; if printf '%s' \"$out\" | grep -E 'libopenvdb|libembree|libgmp|libOpenMesh|libtinygltf'; then exit 1; fi; printf '%s' \"$out\" | grep -q 'libtbb'"
+          sh "$<TARGET_FILE:treekit>")
+# Meshing a grown tree stays in `treekit`: its tubes are proven without CGAL (none of the
+# aspen's pieces may touch itself), and the GLB is written without tinygltf.
+add_test(NAME light_commands_load_no_heavy_library.mesh
+  COMMAND sh -c "d=$(mktemp -d) || exit 1; \"$1\" grow --species quaking_aspen --seed 3 -o \"$d/t.tree\" >/dev/null && out=$(LD_DEBUG=files \"$1\" mesh \"$d/t.tree\" -o \"$d/t.glb\" 2>&1 >/dev/null); rc=$?; rm -rf \"$d\"; [ $rc -eq 0 ] || exit 1; if printf '%s' \"$out\" | grep -E 'treekit-full|libopenvdb|libembree|libgmp|libOpenMesh|libtinygltf'; then exit 1; fi; printf '%s' \"$out\" | grep -q 'libtbb'"
           sh "$<TARGET_FILE:treekit>")
 
 # Layers: no library includes a header of a library above it or of a third-party library

@@ -13,11 +13,6 @@
 
 namespace treekit::gltf {
 
-double srgb_to_linear(float c) {
-  const double x = std::clamp(static_cast<double>(c), 0.0, 1.0);
-  return x <= 0.04045 ? x / 12.92 : std::pow((x + 0.055) / 1.055, 2.4);
-}
-
 std::vector<glm::vec3> unit_normals(const std::vector<glm::vec3>& normals) {
   std::vector<glm::vec3> unit(normals.size());
   for (std::size_t i = 0; i < unit.size(); ++i) {

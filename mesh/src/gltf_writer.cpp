@@ -1,4 +1,6 @@
-// GLB export through tinygltf (Debian's libtinygltf, linked as a shared library).
+// The scene's GLB through tinygltf's model and writer (Debian's libtinygltf): the reference
+// the streamed writer (glb_writer.cpp) is checked against in the tests and timed against
+// in the benchmarks.
 
 #include <algorithm>
 #include <cmath>
@@ -12,7 +14,6 @@
 
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/errors.h"
-#include "treekit/tree/file_util.h"
 
 #include "treekit/mesh/gltf_builder.h"
 
@@ -38,7 +39,7 @@ tinygltf::Node& add_scene_node(gltf::Builder& b, const std::string& name, int me
   return b.model().nodes.back();
 }
 
-Mesh to_y_up(const Mesh& m) {
+Mesh mesh_to_y_up(const Mesh& m) {
   Mesh out = m;
   for (glm::vec3& p : out.positions) p = to_y_up(p);
   for (glm::vec3& n : out.normals) n = to_y_up(n);
@@ -47,17 +48,17 @@ Mesh to_y_up(const Mesh& m) {
 
 }  // namespace
 
-std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions& options) {
+std::vector<std::byte> gltf::encode_glb_with_tinygltf(const MeshScene& scene, const MeshWriteOptions& options) {
   gltf::Builder b;
   const int bark_material = b.material("bark", scene.bark_color, 0.9, false);
   const bool leaves = !scene.merged_leaves.empty() || (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty());
   const int leaf_material = leaves ? b.material("leaves", scene.leaf_color, 0.7, true) : -1;
   if (!scene.bark.empty())
-    add_scene_node(
-        b, "bark",
-        add_mesh(b, "bark", to_y_up(split_for_render(scene.bark, scene.bark_uv_poles).mesh), bark_material, options));
+    add_scene_node(b, "bark",
+                   add_mesh(b, "bark", mesh_to_y_up(split_for_render(scene.bark, scene.bark_uv_poles).mesh),
+                            bark_material, options));
   if (!scene.merged_leaves.empty())
-    add_scene_node(b, "leaves", add_mesh(b, "leaves", to_y_up(scene.merged_leaves), leaf_material, options));
+    add_scene_node(b, "leaves", add_mesh(b, "leaves", mesh_to_y_up(scene.merged_leaves), leaf_material, options));
   if (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty()) {
     // The prototype stays in its own space; each instance maps it into Y-up world space:
     // world' = C p + (C R) s v, C the Z-up to Y-up rotation.
@@ -76,10 +77,6 @@ std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions
     b.use_extension("EXT_mesh_gpu_instancing");
   }
   return b.encode_glb("scene");
-}
-
-void write_glb(const std::filesystem::path& path, const MeshScene& scene, const MeshWriteOptions& options) {
-  write_file_atomically(path, encode_glb(scene, options));
 }
 
 }  // namespace treekit

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numbers>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
@@ -106,43 +108,55 @@ Mesh read_leaf_prototype(const std::filesystem::path& path) {
 }
 
 std::vector<LeafInstance> leaf_instances(const Tree& tree, const LeafInstanceOptions& options) {
-  // Group leaves by branch so each branch curve and its frames are computed once.
-  std::vector<std::vector<std::uint32_t>> by_branch(tree.branches.size());
-  for (std::uint32_t i = 0; i < tree.leaves.size(); ++i) {
+  if (tree.leaves.empty()) return {};
+  // Leaves grouped by branch (counting sort, leaf order kept within a branch) so each branch
+  // curve and its frames are computed once.
+  const std::size_t nb = tree.branches.size();
+  std::vector<std::int32_t> branch_of(tree.leaves.size(), -1);
+  std::vector<std::uint32_t> first(nb + 1, 0);
+  for (std::size_t i = 0; i < tree.leaves.size(); ++i) {
     const std::int32_t b = find_branch(tree, tree.leaves[i].branch);
     if (b < 0) continue;
     if (options.max_level >= 0 && tree.branches[static_cast<std::size_t>(b)].level > options.max_level) continue;
-    by_branch[static_cast<std::size_t>(b)].push_back(i);
+    branch_of[i] = b;
+    ++first[static_cast<std::size_t>(b) + 1];
   }
-  std::vector<LeafInstance> placed(tree.leaves.size());
-  std::vector<char> present(tree.leaves.size(), 0);
-  if (tree.leaves.empty()) return {};
-  std::vector<BranchCurve> curves(tree.branches.size());
-  for (std::size_t b = 0; b < curves.size(); ++b) curves[b] = make_curve(tree.branches[b].cvs);
+  for (std::size_t b = 0; b < nb; ++b) first[b + 1] += first[b];
+  std::vector<std::uint32_t> by_branch(first[nb]);
+  {
+    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
+    for (std::size_t i = 0; i < tree.leaves.size(); ++i)
+      if (branch_of[i] >= 0) by_branch[fill[static_cast<std::size_t>(branch_of[i])]++] = static_cast<std::uint32_t>(i);
+  }
+  std::vector<BranchCurve> curves(nb);
+  tbb::parallel_for(std::size_t{0}, nb, [&](std::size_t b) { curves[b] = make_curve(tree.branches[b].cvs); });
   const std::vector<glm::vec3> initial_normals = branch_initial_normals(tree, curves);
-  for (std::size_t b = 0; b < by_branch.size(); ++b) {
-    if (by_branch[b].empty()) continue;
-    const BranchCurve& curve = curves[b];
+  std::vector<LeafInstance> placed(tree.leaves.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 64), [&](const tbb::blocked_range<std::size_t>& r) {
     std::vector<float> us;
-    us.reserve(by_branch[b].size());
-    for (std::uint32_t i : by_branch[b]) us.push_back(tree.leaves[i].u);
-    const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial_normals[b]);
-    for (std::size_t k = 0; k < frames.size(); ++k) {
-      const Leaf& leaf = tree.leaves[by_branch[b][k]];
-      const CurveFrame& f = frames[k];
-      const glm::quat frame = glm::quat_cast(glm::mat3(f.normal, f.binormal, f.tangent));
-      LeafInstance& inst = placed[by_branch[b][k]];
-      inst.leaf = by_branch[b][k];
-      inst.position = f.position;
-      inst.rotation = glm::normalize(frame * glm::normalize(leaf.orientation));
-      inst.scale = leaf.scale;
-      present[by_branch[b][k]] = 1;
+    for (std::size_t b = r.begin(); b < r.end(); ++b) {
+      if (first[b] == first[b + 1]) continue;
+      us.clear();
+      for (std::uint32_t k = first[b]; k < first[b + 1]; ++k) us.push_back(tree.leaves[by_branch[k]].u);
+      const std::vector<CurveFrame> frames = rotation_minimising_frames(curves[b], us, initial_normals[b]);
+      for (std::size_t k = 0; k < frames.size(); ++k) {
+        const std::uint32_t i = by_branch[first[b] + k];
+        const Leaf& leaf = tree.leaves[i];
+        const CurveFrame& f = frames[k];
+        const glm::quat frame = glm::quat_cast(glm::mat3(f.normal, f.binormal, f.tangent));
+        LeafInstance& inst = placed[i];
+        inst.leaf = i;
+        inst.position = f.position;
+        inst.rotation = glm::normalize(frame * glm::normalize(leaf.orientation));
+        inst.scale = leaf.scale;
+      }
     }
-  }
+  });
+  if (by_branch.size() == placed.size()) return placed;
   std::vector<LeafInstance> out;
-  out.reserve(placed.size());
+  out.reserve(by_branch.size());
   for (std::size_t i = 0; i < placed.size(); ++i)
-    if (present[i]) out.push_back(placed[i]);
+    if (branch_of[i] >= 0) out.push_back(placed[i]);
   return out;
 }
 

@@ -16,6 +16,8 @@
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 
+#include "render_split.h"
+
 namespace treekit {
 namespace {
 
@@ -241,40 +243,49 @@ struct CornerUvs {
   std::vector<char> changed;
 };
 
-CornerUvs corner_uvs(const Mesh& m, const std::vector<std::uint32_t>& poles) {
+std::vector<char> pole_flags(const Mesh& m, const std::vector<std::uint32_t>& poles) {
   std::vector<char> is_pole(m.positions.size(), 0);
   for (std::uint32_t p : poles)
     if (p < is_pole.size()) is_pole[p] = 1;
+  return is_pole;
+}
+
+// The corner UVs of triangle `t` into uv[3], changed[3].
+void triangle_corner_uvs(const Mesh& m, const std::vector<char>& is_pole, std::size_t t, glm::vec2* uv, char* changed) {
+  float lo = 2.0f, hi = -2.0f;
+  for (int k = 0; k < 3; ++k) {
+    const std::uint32_t v = m.triangles[t][k];
+    uv[k] = m.uvs[v];
+    changed[k] = 0;
+    if (is_pole[v]) continue;
+    lo = std::min(lo, m.uvs[v].x);
+    hi = std::max(hi, m.uvs[v].x);
+  }
+  float sum = 0.0f;
+  int count = 0;
+  for (int k = 0; k < 3; ++k) {
+    if (is_pole[m.triangles[t][k]]) continue;
+    if (hi - lo > 0.5f && uv[k].x < 0.5f) {
+      uv[k].x += 1.0f;
+      changed[k] = 1;
+    }
+    sum += uv[k].x;
+    ++count;
+  }
+  for (int k = 0; k < 3; ++k)
+    if (is_pole[m.triangles[t][k]] && count > 0) {
+      uv[k].x = sum / float(count);
+      changed[k] = uv[k] != m.uvs[m.triangles[t][k]];
+    }
+}
+
+CornerUvs corner_uvs(const Mesh& m, const std::vector<std::uint32_t>& poles) {
+  const std::vector<char> is_pole = pole_flags(m, poles);
   CornerUvs c;
   c.uv.resize(3 * m.triangles.size());
   c.changed.assign(3 * m.triangles.size(), 0);
-  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
-    float lo = 2.0f, hi = -2.0f;
-    for (int k = 0; k < 3; ++k) {
-      const std::uint32_t v = m.triangles[t][k];
-      c.uv[3 * t + k] = m.uvs[v];
-      if (is_pole[v]) continue;
-      lo = std::min(lo, m.uvs[v].x);
-      hi = std::max(hi, m.uvs[v].x);
-    }
-    float sum = 0.0f;
-    int count = 0;
-    for (int k = 0; k < 3; ++k) {
-      glm::vec2& uv = c.uv[3 * t + k];
-      if (is_pole[m.triangles[t][k]]) continue;
-      if (hi - lo > 0.5f && uv.x < 0.5f) {
-        uv.x += 1.0f;
-        c.changed[3 * t + k] = 1;
-      }
-      sum += uv.x;
-      ++count;
-    }
-    for (int k = 0; k < 3; ++k)
-      if (is_pole[m.triangles[t][k]] && count > 0) {
-        c.uv[3 * t + k].x = sum / float(count);
-        c.changed[3 * t + k] = c.uv[3 * t + k] != m.uvs[m.triangles[t][k]];
-      }
-  }
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    triangle_corner_uvs(m, is_pole, t, &c.uv[3 * t], &c.changed[3 * t]);
   return c;
 }
 
@@ -287,35 +298,42 @@ struct CornerNormals {
   std::vector<char> changed;
 };
 
-constexpr float kCornerNormalCos = 0.5f;  // 60 degrees
-constexpr float kMeanNormalCos = 0.9f;    // 26 degrees
+// 70 degrees. Not 60: a three-sided twig tube's vertex normals are 60 degrees off its faces,
+// and at 60 rounding split about half of them (172k extra vertices on the black tupelo).
+constexpr float kCornerNormalCos = 0.342f;
+constexpr float kMeanNormalCos = 0.9f;  // 26 degrees
 
 glm::vec3 unit_or_zero(glm::vec3 v) {
   const float len = glm::length(v);
   return len > 0.0f && std::isfinite(len) ? v / len : glm::vec3(0.0f);
 }
 
+// The corner normals of triangle `t` into normal[3], changed[3].
+void triangle_corner_normals(const Mesh& m, std::size_t t, glm::vec3* normal, char* changed) {
+  const glm::uvec3 tri = m.triangles[t];
+  const glm::vec3 face =
+      unit_or_zero(glm::cross(m.positions[tri[1]] - m.positions[tri[0]], m.positions[tri[2]] - m.positions[tri[0]]));
+  glm::vec3 vn[3];
+  for (int k = 0; k < 3; ++k) vn[k] = unit_or_zero(m.normals[tri[k]]);
+  for (int k = 0; k < 3; ++k) {
+    normal[k] = m.normals[tri[k]];
+    changed[k] = 0;
+    if (face == glm::vec3(0.0f) || glm::dot(vn[k], face) >= kCornerNormalCos) continue;
+    // The other corners' mean keeps a cone's tip smooth; where it is far from the face
+    // (the rim of a flat cap with smooth side normals), the face itself.
+    glm::vec3 n = unit_or_zero(vn[(k + 1) % 3] + vn[(k + 2) % 3]);
+    if (glm::dot(n, face) < kMeanNormalCos) n = face;
+    normal[k] = n;
+    changed[k] = 1;
+  }
+}
+
 CornerNormals corner_normals(const Mesh& m) {
   CornerNormals c;
   c.normal.resize(3 * m.triangles.size());
   c.changed.assign(3 * m.triangles.size(), 0);
-  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
-    const glm::uvec3 tri = m.triangles[t];
-    const glm::vec3 face =
-        unit_or_zero(glm::cross(m.positions[tri[1]] - m.positions[tri[0]], m.positions[tri[2]] - m.positions[tri[0]]));
-    glm::vec3 vn[3];
-    for (int k = 0; k < 3; ++k) vn[k] = unit_or_zero(m.normals[tri[k]]);
-    for (int k = 0; k < 3; ++k) {
-      c.normal[3 * t + k] = m.normals[tri[k]];
-      if (face == glm::vec3(0.0f) || glm::dot(vn[k], face) >= kCornerNormalCos) continue;
-      // The other corners' mean keeps a cone's tip smooth; where it is far from the face
-      // (the rim of a flat cap with smooth side normals), the face itself.
-      glm::vec3 n = unit_or_zero(vn[(k + 1) % 3] + vn[(k + 2) % 3]);
-      if (glm::dot(n, face) < kMeanNormalCos) n = face;
-      c.normal[3 * t + k] = n;
-      c.changed[3 * t + k] = 1;
-    }
-  }
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    triangle_corner_normals(m, t, &c.normal[3 * t], &c.changed[3 * t]);
   return c;
 }
 
@@ -771,42 +789,99 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
 
 Mesh read_ply(const std::filesystem::path& path) { return read_ply_with_holders(path, nullptr); }
 
-RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
-  const bool uvs = !mesh.uvs.empty(), normals = !mesh.normals.empty();
-  const CornerUvs corner_uv = uvs ? corner_uvs(mesh, poles) : CornerUvs{};
-  const CornerNormals corner_n = normals ? corner_normals(mesh) : CornerNormals{};
-  RenderMesh out;
-  out.mesh = mesh;
-  out.source.resize(mesh.positions.size());
-  std::iota(out.source.begin(), out.source.end(), 0u);
+namespace detail {
+
+RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
+  RenderSplit plan;
+  plan.uvs = !mesh.uvs.empty();
+  plan.normals = !mesh.normals.empty();
+  const bool uvs = plan.uvs, normals = plan.normals;
+  const std::vector<char> is_pole = uvs ? pole_flags(mesh, poles) : std::vector<char>{};
+  const std::size_t nv = mesh.positions.size();
   // Each vertex keeps its index, with the UV and normal of its first corner; a later corner
   // that needs others gets a copy appended (one per distinct pair). So no vertex is left
   // unused where a triangle used it, and vertex i of the input is vertex i of the output.
-  std::vector<char> claimed(mesh.positions.size(), 0);
-  std::map<std::tuple<std::uint32_t, float, float, float, float, float>, std::uint32_t> copies;
-  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+  // The copies of a vertex are few (a seam, a cap rim): a list per vertex, searched whole.
+  constexpr std::uint32_t kNone = UINT32_MAX, kUnclaimed = UINT32_MAX - 1;
+  // Per input vertex: kUnclaimed, kNone (claimed, attributes as stored), or its entry in
+  // changed_vertices (claimed, attributes changed).
+  std::vector<std::uint32_t> claim(nv, kUnclaimed);
+  std::vector<std::uint32_t> first_copy(nv, kNone), next_copy;  // next_copy[copy - nv]
+  const auto uv_of = [&](std::uint32_t v) -> glm::vec2 {
+    if (v >= nv) return plan.copy_uvs[v - nv];
+    return claim[v] == kNone ? mesh.uvs[v] : plan.changed_uvs[claim[v]];
+  };
+  const auto normal_of = [&](std::uint32_t v) -> glm::vec3 {
+    if (v >= nv) return plan.copy_normals[v - nv];
+    return claim[v] == kNone ? mesh.normals[v] : plan.changed_normals[claim[v]];
+  };
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> changed;  // (vertex, entry), sorted at the end
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    glm::vec2 corner_uv[3]{};
+    glm::vec3 corner_n[3]{};
+    char flags[3];
+    if (uvs) triangle_corner_uvs(mesh, is_pole, t, corner_uv, flags);
+    if (normals) triangle_corner_normals(mesh, t, corner_n, flags);
     for (int k = 0; k < 3; ++k) {
-      const std::size_t c = 3 * t + k;
       const std::uint32_t v = mesh.triangles[t][k];
-      const glm::vec2 uv = uvs ? corner_uv.uv[c] : glm::vec2(0.0f);
-      const glm::vec3 n = normals ? corner_n.normal[c] : glm::vec3(0.0f);
-      if (!claimed[v]) {
-        claimed[v] = 1;
-        if (uvs) out.mesh.uvs[v] = uv;
-        if (normals) out.mesh.normals[v] = n;
+      const glm::vec2 uv = corner_uv[k];
+      const glm::vec3 n = corner_n[k];
+      const auto same = [&](std::uint32_t c) { return (!uvs || uv_of(c) == uv) && (!normals || normal_of(c) == n); };
+      if (claim[v] == kUnclaimed) {
+        claim[v] = kNone;
+        if (same(v)) continue;
+        claim[v] = static_cast<std::uint32_t>(changed.size());
+        changed.emplace_back(v, claim[v]);
+        if (uvs) plan.changed_uvs.push_back(uv);
+        if (normals) plan.changed_normals.push_back(n);
         continue;
       }
-      if ((!uvs || out.mesh.uvs[v] == uv) && (!normals || out.mesh.normals[v] == n)) continue;
-      auto [it, inserted] = copies.try_emplace({v, uv.x, uv.y, n.x, n.y, n.z}, 0u);
-      if (inserted) {
-        it->second = static_cast<std::uint32_t>(out.mesh.positions.size());
-        out.mesh.positions.push_back(mesh.positions[v]);
-        if (normals) out.mesh.normals.push_back(n);
-        if (uvs) out.mesh.uvs.push_back(uv);
-        out.source.push_back(v);
+      if (same(v)) continue;
+      std::uint32_t copy = first_copy[v];
+      while (copy != kNone && !same(copy)) copy = next_copy[copy - nv];
+      if (copy == kNone) {
+        copy = static_cast<std::uint32_t>(nv + plan.copy_source.size());
+        plan.copy_source.push_back(v);
+        if (uvs) plan.copy_uvs.push_back(uv);
+        if (normals) plan.copy_normals.push_back(n);
+        next_copy.push_back(first_copy[v]);
+        first_copy[v] = copy;
       }
-      out.mesh.triangles[t][k] = it->second;
+      plan.moved_corners.emplace_back(static_cast<std::uint32_t>(3 * t + k), copy);
     }
+  }
+  // Changed vertices in vertex order, their attributes with them.
+  std::sort(changed.begin(), changed.end());
+  std::vector<glm::vec2> sorted_uvs;
+  std::vector<glm::vec3> sorted_normals;
+  for (const auto& [v, entry] : changed) {
+    plan.changed_vertices.push_back(v);
+    if (uvs) sorted_uvs.push_back(plan.changed_uvs[entry]);
+    if (normals) sorted_normals.push_back(plan.changed_normals[entry]);
+  }
+  plan.changed_uvs = std::move(sorted_uvs);
+  plan.changed_normals = std::move(sorted_normals);
+  return plan;
+}
+
+}  // namespace detail
+
+RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
+  const detail::RenderSplit plan = detail::plan_render_split(mesh, poles);
+  RenderMesh out;
+  out.mesh = mesh;
+  const std::size_t nv = mesh.positions.size();
+  for (std::size_t i = 0; i < plan.changed_vertices.size(); ++i) {
+    if (plan.uvs) out.mesh.uvs[plan.changed_vertices[i]] = plan.changed_uvs[i];
+    if (plan.normals) out.mesh.normals[plan.changed_vertices[i]] = plan.changed_normals[i];
+  }
+  out.source.resize(nv + plan.copy_source.size());
+  std::iota(out.source.begin(), out.source.begin() + static_cast<std::ptrdiff_t>(nv), 0u);
+  std::copy(plan.copy_source.begin(), plan.copy_source.end(), out.source.begin() + static_cast<std::ptrdiff_t>(nv));
+  for (std::uint32_t v : plan.copy_source) out.mesh.positions.push_back(mesh.positions[v]);
+  out.mesh.uvs.insert(out.mesh.uvs.end(), plan.copy_uvs.begin(), plan.copy_uvs.end());
+  out.mesh.normals.insert(out.mesh.normals.end(), plan.copy_normals.begin(), plan.copy_normals.end());
+  for (const auto& [corner, v] : plan.moved_corners) out.mesh.triangles[corner / 3][corner % 3] = v;
   return out;
 }
 

@@ -284,6 +284,72 @@ struct ChainBuilder {
   }
 };
 
+// Squared distance between the segments [p0, p1] and [q0, q1] (closest points clamped to
+// both segments).
+float segment_distance2(glm::vec3 p0, glm::vec3 p1, glm::vec3 q0, glm::vec3 q1) {
+  const glm::vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
+  const float a = glm::dot(d1, d1), e = glm::dot(d2, d2), f = glm::dot(d2, r);
+  float s = 0.0f, t = 0.0f;
+  if (a <= 1e-20f && e <= 1e-20f) return glm::dot(r, r);
+  if (a <= 1e-20f) {
+    t = std::clamp(f / e, 0.0f, 1.0f);
+  } else {
+    const float c = glm::dot(d1, r);
+    if (e <= 1e-20f) {
+      s = std::clamp(-c / a, 0.0f, 1.0f);
+    } else {
+      const float b = glm::dot(d1, d2), denom = a * e - b * b;
+      s = denom > 0.0f ? std::clamp((b * f - c * e) / denom, 0.0f, 1.0f) : 0.0f;
+      t = (b * s + f) / e;
+      if (t < 0.0f) {
+        t = 0.0f;
+        s = std::clamp(-c / a, 0.0f, 1.0f);
+      } else if (t > 1.0f) {
+        t = 1.0f;
+        s = std::clamp((b - c) / a, 0.0f, 1.0f);
+      }
+    }
+  }
+  const glm::vec3 gap = (p0 + d1 * s) - (q0 + d2 * t);
+  return glm::dot(gap, gap);
+}
+
+// Whether the tube over `rings` might come back onto itself, tested conservatively in the
+// rings alone. The band between two rings lies inside the capsule around their centres of
+// the larger outer radius (the rounded tip: a capsule of the last ring's radius out to the
+// tip). Bands between which the axis turns by at most 90 degrees cannot meet (consecutive
+// rings never cross, each lies in front of the one before); any two others must have
+// capsules apart. What fails this is searched exactly (tube_check.h, mesh --verify).
+bool may_touch_itself(const std::vector<Ring>& rings, const TubeOptions& options) {
+  constexpr float kQuarterTurn = 1.5707964f;
+  struct Capsule {
+    glm::vec3 a, b;
+    float radius;
+    float turned;  // axis turning from the first ring to this capsule's start
+  };
+  std::vector<Capsule> capsules;
+  capsules.reserve(rings.size());
+  float turned = 0.0f;
+  for (std::size_t i = 1; i < rings.size(); ++i) {
+    capsules.push_back(
+        {rings[i - 1].centre, rings[i].centre, std::max(outer_radius(rings[i - 1]), outer_radius(rings[i])), turned});
+    turned += std::acos(std::clamp(glm::dot(rings[i - 1].tangent, rings[i].tangent), -1.0f, 1.0f));
+  }
+  if (turned <= kQuarterTurn) return false;
+  const Ring& last = rings.back();
+  if (options.tip_cap == TipCap::Rounded && !last.apex)
+    capsules.push_back({last.centre, last.centre + last.radius * last.tangent, outer_radius(last), turned});
+  // The turning up to the end of capsule k is that at the start of capsule k + 1.
+  const auto end_turned = [&](std::size_t k) { return k + 1 < capsules.size() ? capsules[k + 1].turned : turned; };
+  for (std::size_t k = 0; k < capsules.size(); ++k)
+    for (std::size_t l = k + 2; l < capsules.size(); ++l) {
+      if (end_turned(l) - capsules[k].turned <= kQuarterTurn) continue;
+      const float reach = capsules[k].radius + capsules[l].radius;
+      if (segment_distance2(capsules[k].a, capsules[k].b, capsules[l].a, capsules[l].b) <= reach * reach) return true;
+    }
+  return false;
+}
+
 TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain,
                      std::span<const glm::vec3> initial_normals, const TubeOptions& options) {
   std::vector<Ring> rings = chain_rings(tree, chain, initial_normals, options);
@@ -366,6 +432,7 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain,
   piece.branches = chain;
   for (std::size_t i = 1; i < rings.size(); ++i)
     piece.turning += std::acos(std::clamp(glm::dot(rings[i - 1].tangent, rings[i].tangent), -1.0f, 1.0f));
+  piece.may_touch_itself = may_touch_itself(rings, options);
   piece.vertex_count = static_cast<std::uint32_t>(result.mesh.positions.size());
   piece.triangle_count = static_cast<std::uint32_t>(result.mesh.triangles.size());
   result.pieces.push_back(std::move(piece));

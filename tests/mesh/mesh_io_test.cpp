@@ -16,6 +16,7 @@
 
 #include "../support/test_trees.h"
 #include "mesh_shapes.h"
+#include "treekit/mesh/gltf_builder.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/tubes.h"
 #include "treekit/meshops/mesh_check.h"
@@ -186,6 +187,10 @@ TEST_F(MeshIo, RenderSplitLeavesNoUnreferencedVertex) {
   EXPECT_EQ(std::count(used.begin(), used.end(), 0), 0);
 }
 
+// The most a corner's normal may lean from its face (70 degrees): a three-sided tube's vertex
+// normals lean 60 degrees and stay smooth; an apex's lean about 90.
+constexpr float kServesItsFace = 0.342f;
+
 // Regression: a tip cone's apex kept its normal along the branch axis, perpendicular to
 // every face around it (black slivers in renderers).
 TEST_F(MeshIo, RenderSplitGivesEveryCornerANormalThatServesItsFace) {
@@ -193,16 +198,35 @@ TEST_F(MeshIo, RenderSplitGivesEveryCornerANormalThatServesItsFace) {
   std::size_t bad_before = 0;
   for (std::size_t t = 0; t < tubes.mesh.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k)
-      bad_before +=
-          glm::dot(glm::normalize(tubes.mesh.normals[tubes.mesh.triangles[t][k]]), face_normal(tubes.mesh, t)) < 0.5f;
+      bad_before += glm::dot(glm::normalize(tubes.mesh.normals[tubes.mesh.triangles[t][k]]),
+                             face_normal(tubes.mesh, t)) < kServesItsFace;
   ASSERT_GT(bad_before, 0u) << "the fixture must have apices whose vertex normal cannot serve their faces";
   const RenderMesh split = split_for_render(tubes.mesh, tubes.poles);
   for (std::size_t t = 0; t < split.mesh.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k) {
       const glm::vec3 n = split.mesh.normals[split.mesh.triangles[t][k]];
       ASSERT_NEAR(glm::length(n), 1.0f, 1e-3f) << "triangle " << t;
-      EXPECT_GE(glm::dot(n, face_normal(split.mesh, t)), 0.5f) << "triangle " << t;
+      EXPECT_GE(glm::dot(n, face_normal(split.mesh, t)), kServesItsFace) << "triangle " << t;
     }
+}
+
+// Regression: at a 60-degree limit, rounding split about half the vertices of three-sided
+// twig tubes (their normals lean exactly 60 degrees from their faces): the black tupelo's
+// GLB had 387k bark vertices for 162k. A straight three-sided tube splits only where its UVs
+// and flat caps ask.
+TEST_F(MeshIo, RenderSplitKeepsThreeSidedTubesSmooth) {
+  Tree tree;
+  Branch& b = tree.branches.emplace_back();
+  b.cvs = {{{0, 0, 0}, 0.05f}, {{0, 0, 0.5f}, 0.03f}, {{0, 0.05f, 1}, 0.005f}};  // tapering: normals lean past 60
+  TubeOptions o;
+  o.max_sides = 3;
+  o.tip_cap = TipCap::Flat;
+  Mesh tube = make_tubes(tree, o).mesh;
+  tube.uvs.clear();  // normals alone
+  const RenderMesh split = split_for_render(tube);
+  // Only the two flat caps' rims get face normals: a copy per rim vertex and cap triangle
+  // (the two triangles' normals differ in their last bits), none along the sides.
+  EXPECT_LE(split.mesh.positions.size(), tube.positions.size() + 2 * 3 * 2) << "of " << tube.positions.size();
 }
 
 // OBJ keeps positions shared (watertight) and gives apex corners their own normals.
@@ -231,7 +255,7 @@ TEST_F(MeshIo, ObjGivesApexCornersTheirOwnNormals) {
       ni[k] = std::stoul(c[k].substr(c[k].rfind('/') + 1)) - 1;
     }
     const glm::vec3 f = glm::normalize(glm::cross(v[pi[1]] - v[pi[0]], v[pi[2]] - v[pi[0]]));
-    for (int k = 0; k < 3; ++k) bad += glm::dot(glm::normalize(vn[ni[k]]), f) < 0.5f;
+    for (int k = 0; k < 3; ++k) bad += glm::dot(glm::normalize(vn[ni[k]]), f) < kServesItsFace;
     ++faces;
   }
   EXPECT_EQ(faces, tubes.mesh.triangles.size());
@@ -502,6 +526,88 @@ TEST_F(MeshIo, GlbHoldsBarkAndInstancedLeavesInYUp) {
       model.accessors[static_cast<std::size_t>(model.meshes[0].primitives[0].attributes.at("POSITION"))];
   EXPECT_GT(positions.maxValues[1], 5.5);
   EXPECT_LT(positions.maxValues[2] - positions.minValues[2], 3.0);
+}
+
+// The GLB is written straight from the scene's arrays; tinygltf's own model and writer of
+// the same scene is the reference: the same model, view by view and byte by byte.
+TEST_F(MeshIo, StreamedGlbHoldsTheModelTinygltfWrites) {
+  const Tree tree = testing::make_test_tree(3, 2);
+  TubeOptions o;
+  o.tolerance = 0.01f;
+  const TubeMesh tubes = make_tubes(tree, o);
+  MeshScene scene;
+  scene.bark = tubes.mesh;
+  scene.bark_uv_poles = tubes.poles;
+  scene.leaf_prototype = make_blade_leaf();
+  scene.leaf_instances = leaf_instances(tree);
+  scene.merged_leaves = merge_leaves(make_quad_leaf(), scene.leaf_instances);
+  ASSERT_FALSE(scene.leaf_instances.empty());
+  write_scene(path("streamed.glb"), scene);
+  const std::vector<std::byte> reference = gltf::encode_glb_with_tinygltf(scene);
+  EXPECT_EQ(read_file_bytes(path("streamed.glb")), encode_glb(scene));
+
+  tinygltf::TinyGLTF loader;
+  tinygltf::Model got, want;
+  std::string err, warn;
+  ASSERT_TRUE(loader.LoadBinaryFromFile(&got, &err, &warn, path("streamed.glb").string())) << err;
+  ASSERT_TRUE(loader.LoadBinaryFromMemory(&want, &err, &warn, reinterpret_cast<const unsigned char*>(reference.data()),
+                                          static_cast<unsigned>(reference.size())))
+      << err;
+  EXPECT_EQ(got.asset.version, "2.0");
+  EXPECT_EQ(got.extensionsUsed, want.extensionsUsed);
+  EXPECT_TRUE(got.extensionsRequired.empty());
+  ASSERT_EQ(got.scenes.size(), 1u);
+  EXPECT_EQ(got.scenes[0].nodes, want.scenes[0].nodes);
+  ASSERT_EQ(got.nodes.size(), want.nodes.size());
+  for (std::size_t i = 0; i < got.nodes.size(); ++i) {
+    EXPECT_EQ(got.nodes[i].name, want.nodes[i].name);
+    EXPECT_EQ(got.nodes[i].mesh, want.nodes[i].mesh);
+    EXPECT_EQ(got.nodes[i].extensions.size(), want.nodes[i].extensions.size());
+    for (const auto& [name, value] : want.nodes[i].extensions)
+      for (const char* key : {"TRANSLATION", "ROTATION", "SCALE"})
+        EXPECT_EQ(got.nodes[i].extensions.at(name).Get("attributes").Get(key).GetNumberAsInt(),
+                  value.Get("attributes").Get(key).GetNumberAsInt());
+  }
+  ASSERT_EQ(got.meshes.size(), want.meshes.size());
+  for (std::size_t i = 0; i < got.meshes.size(); ++i) {
+    EXPECT_EQ(got.meshes[i].name, want.meshes[i].name);
+    ASSERT_EQ(got.meshes[i].primitives.size(), 1u);
+    const tinygltf::Primitive &g = got.meshes[i].primitives[0], &w = want.meshes[i].primitives[0];
+    EXPECT_EQ(g.attributes, w.attributes);
+    EXPECT_EQ(g.indices, w.indices);
+    EXPECT_EQ(g.material, w.material);
+    EXPECT_EQ(g.mode, w.mode);
+  }
+  ASSERT_EQ(got.materials.size(), want.materials.size());
+  for (std::size_t i = 0; i < got.materials.size(); ++i) {
+    EXPECT_EQ(got.materials[i].name, want.materials[i].name);
+    EXPECT_EQ(got.materials[i].doubleSided, want.materials[i].doubleSided);
+    EXPECT_EQ(got.materials[i].pbrMetallicRoughness.baseColorFactor,
+              want.materials[i].pbrMetallicRoughness.baseColorFactor);
+    EXPECT_EQ(got.materials[i].pbrMetallicRoughness.metallicFactor,
+              want.materials[i].pbrMetallicRoughness.metallicFactor);
+    EXPECT_EQ(got.materials[i].pbrMetallicRoughness.roughnessFactor,
+              want.materials[i].pbrMetallicRoughness.roughnessFactor);
+  }
+  ASSERT_EQ(got.accessors.size(), want.accessors.size());
+  for (std::size_t i = 0; i < got.accessors.size(); ++i) {
+    const tinygltf::Accessor &g = got.accessors[i], &w = want.accessors[i];
+    EXPECT_EQ(g.bufferView, w.bufferView) << "accessor " << i;
+    EXPECT_EQ(g.byteOffset, w.byteOffset) << "accessor " << i;
+    EXPECT_EQ(g.componentType, w.componentType) << "accessor " << i;
+    EXPECT_EQ(g.count, w.count) << "accessor " << i;
+    EXPECT_EQ(g.type, w.type) << "accessor " << i;
+    EXPECT_EQ(g.minValues, w.minValues) << "accessor " << i;
+    EXPECT_EQ(g.maxValues, w.maxValues) << "accessor " << i;
+  }
+  ASSERT_EQ(got.bufferViews.size(), want.bufferViews.size());
+  for (std::size_t i = 0; i < got.bufferViews.size(); ++i) {
+    EXPECT_EQ(got.bufferViews[i].byteOffset, want.bufferViews[i].byteOffset) << "view " << i;
+    EXPECT_EQ(got.bufferViews[i].byteLength, want.bufferViews[i].byteLength) << "view " << i;
+    EXPECT_EQ(got.bufferViews[i].target, want.bufferViews[i].target) << "view " << i;
+  }
+  ASSERT_EQ(got.buffers.size(), 1u);
+  EXPECT_TRUE(got.buffers[0].data == want.buffers[0].data) << "the binary chunks differ";
 }
 
 TEST_F(MeshIo, WritersLeaveNoPartialFileBehind) {

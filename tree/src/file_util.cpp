@@ -55,9 +55,10 @@ constexpr std::size_t kPathBytes = 4096;
 struct LiveSlot {
   std::atomic<int> state{0};  // 0 free, 1 being filled, 2 live
   bool folder = false;
-  char path[kPathBytes];
+  char path[kPathBytes]{};
 };
-LiveSlot g_live[kSlots];
+// constinit: zero pages of .bss, not a start-up loop that touched 256 kB in every command.
+constinit LiveSlot g_live[kSlots];
 
 int register_live(const fs::path& path, bool folder) {
   std::error_code ec;
@@ -220,17 +221,23 @@ std::string read_file_text(const fs::path& path, const ReadFileOptions& options)
   return std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size());
 }
 
-void write_file_atomically(const fs::path& path, std::span<const std::byte> bytes) {
+void write_file_atomically(const fs::path& path, const std::function<void(const ByteSink&)>& produce) {
   AtomicOutput out(path, true);
-  // In pieces, the cancel flag checked between them: a 70 MB write took 0.5 s on a loaded
-  // machine.
+  // In pieces of at most 8 MB, the cancel flag checked between them: a 70 MB write took
+  // 0.5 s on a loaded machine.
   constexpr std::size_t kPiece = std::size_t{8} << 20;
-  for (std::size_t at = 0; at < bytes.size(); at += kPiece) {
-    throw_if_output_cancelled();
-    if (!write_all(out.fd_, bytes.data() + at, std::min(kPiece, bytes.size() - at)))
-      throw FileError(path.string() + ": write failed (" + errno_text() + ")");
-  }
+  produce([&](std::span<const std::byte> bytes) {
+    for (std::size_t at = 0; at < bytes.size(); at += kPiece) {
+      throw_if_output_cancelled();
+      if (!write_all(out.fd_, bytes.data() + at, std::min(kPiece, bytes.size() - at)))
+        throw FileError(path.string() + ": write failed (" + errno_text() + ")");
+    }
+  });
   out.commit();
+}
+
+void write_file_atomically(const fs::path& path, std::span<const std::byte> bytes) {
+  write_file_atomically(path, [&](const ByteSink& write) { write(bytes); });
 }
 
 void write_file_atomically(const fs::path& path, std::string_view text) {

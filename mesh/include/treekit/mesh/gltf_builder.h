@@ -3,6 +3,8 @@
 // the static scene writer (mesh) and the skinned writer (skin) alike. tinygltf's types are
 // only declared here: a caller that touches the model includes <tiny_gltf.h> itself.
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <memory>
 #include <string>
@@ -14,6 +16,7 @@
 #include <glm/vec4.hpp>
 
 #include "treekit/mesh/mesh.h"
+#include "treekit/mesh/mesh_io.h"
 
 namespace tinygltf {
 class Model;
@@ -25,11 +28,20 @@ namespace treekit::gltf {
 // Z-up to glTF's Y-up: -90 degrees about x, (x, y, z) -> (x, z, -y).
 inline glm::vec3 to_y_up(glm::vec3 v) { return {v.x, v.z, -v.y}; }
 
-// glTF colour factors are linear; treekit's style colours are sRGB.
-double srgb_to_linear(float c);
+// glTF colour factors are linear; treekit's style colours are sRGB. (Inline: the streamed
+// writer uses it without pulling in tinygltf.)
+inline double srgb_to_linear(float c) {
+  const double x = std::clamp(static_cast<double>(c), 0.0, 1.0);
+  return x <= 0.04045 ? x / 12.92 : std::pow((x + 0.055) / 1.055, 2.4);
+}
 
 // Normals scaled to unit length; a zero or non-finite one becomes +Y.
 std::vector<glm::vec3> unit_normals(const std::vector<glm::vec3>& normals);
+
+// The bytes of write_glb's model built through tinygltf's Model and writer: the same
+// buffer views, accessors, materials and nodes in the same order (JSON spelt otherwise),
+// the reference the streamed writer is checked and timed against.
+std::vector<std::byte> encode_glb_with_tinygltf(const MeshScene& scene, const MeshWriteOptions& options = {});
 
 class Builder {
  public:

@@ -1,5 +1,5 @@
 #pragma once
-// Mesh files: OBJ and PLY (read and write), GLB (write, through tinygltf).
+// Mesh files: OBJ and PLY (read and write), GLB (write).
 //
 // Readers keep the vertices shared (no welding, no splitting), fan-triangulate polygons,
 // and throw FileError("<file>:<line>: <problem>") for anything they cannot trust:
@@ -103,7 +103,7 @@ std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions
 //  - UVs interpolate continuously: corners of triangles that span the u = 0 seam get u + 1,
 //    and each pole (a vertex with no angle around, e.g. a cap centre) gets, per triangle,
 //    the mean u of the triangle's other corners.
-//  - A corner whose vertex normal is missing, zero or more than 60 degrees off its face
+//  - A corner whose vertex normal is missing, zero or more than 70 degrees off its face
 //    (the apex of a tip cone: its normal along the axis is nearly perpendicular to every
 //    face around it) gets the normalised mean of the triangle's other two vertex normals,
 //    or the face normal where those do not serve either.

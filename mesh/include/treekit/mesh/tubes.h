@@ -77,6 +77,10 @@ struct TubePiece {
   // Total turning of the axis over the rings, radians. Neighbouring rings never cross, so
   // only a piece that turns far (more than 90 degrees) can come back onto itself.
   float turning = 0.0f;
+  // False when the piece provably keeps clear of itself: between any two of its bands the
+  // axis turns by at most 90 degrees, or their bounding capsules are apart. Only pieces
+  // where this is true need the exact self-intersection search (tube_check.h).
+  bool may_touch_itself = false;
 };
 
 struct TubeMesh {

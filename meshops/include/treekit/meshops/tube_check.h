@@ -1,8 +1,10 @@
 #pragma once
-// The proof a tube mesh owes before it is written: every piece a closed, outward-oriented
-// 2-manifold free of self-intersections. Neighbouring rings never cross by construction, so
-// only pieces whose axis turns by more than 90 degrees are searched for self-intersections,
-// unless every piece is asked for.
+// The whole proof of a tube mesh: the structure of every piece (mesh/tube_structure.h: a
+// closed, outward-oriented 2-manifold sphere) and the exact search for self-intersections
+// (CGAL). Neighbouring rings never cross by construction, so only the pieces that may touch
+// themselves (TubePiece::may_touch_itself: their axis turns by more than 90 degrees between
+// two bands whose bounding capsules meet) are searched, unless every piece is asked for
+// (`mesh --verify`).
 
 #include <string>
 
@@ -13,7 +15,7 @@
 namespace treekit {
 
 struct TubeCheckOptions {
-  bool search_every_piece = false;  // self-intersections in every piece, not only turning ones
+  bool search_every_piece = false;  // self-intersections in every piece, not only those that may touch themselves
   const Progress* progress = nullptr;
 };
 

@@ -13,6 +13,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -49,6 +50,10 @@ std::string read_file_text(const std::filesystem::path& path, const ReadFileOpti
 // OutputGroup, the rename waits for the group's commit). Throws FileError naming the path.
 void write_file_atomically(const std::filesystem::path& path, std::span<const std::byte> bytes);
 void write_file_atomically(const std::filesystem::path& path, std::string_view text);
+// A file made by `produce`, which hands its bytes to the sink piece by piece, in order: for
+// a writer that streams arrays it holds or converts on the way, with no copy of the file.
+using ByteSink = std::function<void(std::span<const std::byte>)>;
+void write_file_atomically(const std::filesystem::path& path, const std::function<void(const ByteSink&)>& produce);
 
 class OutputGroup;
 
@@ -70,7 +75,7 @@ class AtomicOutput {
   void commit();
 
  private:
-  friend void write_file_atomically(const std::filesystem::path&, std::span<const std::byte>);
+  friend void write_file_atomically(const std::filesystem::path&, const std::function<void(const ByteSink&)>&);
   AtomicOutput(std::filesystem::path final_path, bool keep_open);
   std::filesystem::path final_;
   std::filesystem::path temp_;
