@@ -14,6 +14,7 @@
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/mesh/tube_structure.h"
 #include "treekit/mesh/tubes.h"
+#include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/tree_io.h"
@@ -54,6 +55,9 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
   tube.junctions = args.junctions == "overlap" ? TubeOptions::Junctions::Overlap : TubeOptions::Junctions::Stitch;
   tube.tip_cap = args.tip == "flat" ? TipCap::Flat : TipCap::Rounded;
   tube.progress = bar.progress();
+  // One frame convention for tubes and leaves, computed once for both.
+  const std::vector<glm::vec3> initial_normals = branch_initial_normals(tree);
+  tube.initial_normals = initial_normals;
   TubeMesh tubes = make_tubes(tree, tube);
 
   // Nothing is written unless every tube piece is proven a closed, outward-oriented
@@ -97,7 +101,8 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
     } else {
       prototype = read_leaf_prototype(args.leaf_shape);
     }
-    std::vector<LeafInstance> instances = leaf_instances(tree, {.max_level = args.max_level});
+    std::vector<LeafInstance> instances =
+        leaf_instances(tree, {.max_level = args.max_level, .initial_normals = initial_normals});
     leaf_count = instances.size();
     if (args.leaves == "merged" || format != MeshFormat::Glb) {
       scene.merged_leaves = merge_leaves(prototype, instances);

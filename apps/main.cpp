@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <climits>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 
@@ -33,9 +34,21 @@ int hand_over(char** argv) {
   return 127;
 }
 
+// glibc reads its malloc tunables once, at start-up: a command that meshes (tens of MB of
+// fresh arrays) starts again once with transparent huge pages for malloc's chunks. Where a
+// page fault costs microseconds (virtual machines) that takes a third off `treekit mesh`;
+// with THP off it changes nothing. A GLIBC_TUNABLES of the user's own is left as it is.
+void restart_with_huge_pages(int argc, char** argv) {
+  if (argc < 2 || std::strcmp(argv[1], "mesh") != 0 || std::getenv("GLIBC_TUNABLES") != nullptr) return;
+  ::setenv("GLIBC_TUNABLES", "glibc.malloc.hugetlb=1", 1);
+  ::execv("/proc/self/exe", argv);
+  ::unsetenv("GLIBC_TUNABLES");  // could not restart: go on as we are
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  restart_with_huge_pages(argc, argv);
   if (!treekit::cli::runs_in_light_executable(argc, argv)) return hand_over(argv);
   CLI::App app;
   treekit::cli::configure_root(app);

@@ -10,11 +10,11 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <limits>
 #include <span>
 #include <stdexcept>
-#include <type_traits>
-#include <limits>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <glm/geometric.hpp>
@@ -199,13 +199,16 @@ GlbMesh add_mesh(GlbLayout& layout, const std::string& name, const Mesh& mesh, c
   const std::size_t nv = mesh.positions.size(), count = nv + split.copy_source.size();
   const auto axes = [y_up](glm::vec3 v) { return y_up ? to_y_up(v) : v; };
   GlbMesh out{name, material, "\"POSITION\":", -1};
-  const int positions = layout.view(count * sizeof(glm::vec3), kArrayBuffer, [&mesh, &split, axes, nv, count](const ByteSink& w) {
-    stream<glm::vec3>(w, count, [&](std::size_t i) { return axes(mesh.positions[i < nv ? i : split.copy_source[i - nv]]); });
-  });
+  const int positions =
+      layout.view(count * sizeof(glm::vec3), kArrayBuffer, [&mesh, &split, axes, nv, count](const ByteSink& w) {
+        stream<glm::vec3>(w, count,
+                          [&](std::size_t i) { return axes(mesh.positions[i < nv ? i : split.copy_source[i - nv]]); });
+      });
   append_number(out.attributes, static_cast<std::size_t>(layout.accessor(positions, count, kFloat, "VEC3",
-                                                                          position_bounds(mesh.positions, y_up))));
+                                                                         position_bounds(mesh.positions, y_up))));
   // The attribute of each output vertex, the changed ones (in vertex order) walked alongside.
-  const auto attribute = [&split, nv, count](const auto& stored, const auto& changed, const auto& copies, auto convert) {
+  const auto attribute = [&split, nv, count](const auto& stored, const auto& changed, const auto& copies,
+                                             auto convert) {
     return [&split, &stored, &changed, &copies, convert, nv, count](const ByteSink& w) {
       using T = std::decay_t<decltype(stored[0])>;
       std::size_t next = 0;
@@ -277,7 +280,8 @@ void compose(const MeshScene& scene, const MeshWriteOptions& options, GlbScene& 
   std::vector<GlbMesh> meshes;
   std::vector<GlbNode> nodes;
   if (bark) {
-    const detail::RenderSplit& split = out.splits.emplace_back(detail::plan_render_split(scene.bark, scene.bark_uv_poles));
+    const detail::RenderSplit& split =
+        out.splits.emplace_back(detail::plan_render_split(scene.bark, scene.bark_uv_poles));
     meshes.push_back(add_mesh(out.layout, "bark", scene.bark, split, true, kBarkMaterial, options));
     nodes.push_back({"bark", static_cast<int>(meshes.size() - 1), {}});
   }

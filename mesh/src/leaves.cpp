@@ -130,7 +130,13 @@ std::vector<LeafInstance> leaf_instances(const Tree& tree, const LeafInstanceOpt
   }
   std::vector<BranchCurve> curves(nb);
   tbb::parallel_for(std::size_t{0}, nb, [&](std::size_t b) { curves[b] = make_curve(tree.branches[b].cvs); });
-  const std::vector<glm::vec3> initial_normals = branch_initial_normals(tree, curves);
+  std::vector<glm::vec3> computed;
+  if (options.initial_normals.empty()) computed = branch_initial_normals(tree, curves);
+  const std::span<const glm::vec3> initial_normals =
+      options.initial_normals.empty() ? computed : options.initial_normals;
+  if (initial_normals.size() != nb)
+    throw InvalidParameter("leaves: initial_normals holds " + std::to_string(initial_normals.size()) + " normals for " +
+                           std::to_string(nb) + " branches");
   std::vector<LeafInstance> placed(tree.leaves.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 64), [&](const tbb::blocked_range<std::size_t>& r) {
     std::vector<float> us;

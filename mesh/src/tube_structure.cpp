@@ -6,10 +6,10 @@
 #include <optional>
 #include <vector>
 
-#include <glm/geometric.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <glm/geometric.hpp>
 
 namespace treekit {
 namespace {
@@ -44,8 +44,7 @@ std::optional<std::string> check_piece(const Mesh& mesh, const TubePiece& piece,
     const glm::uvec3 f = mesh.triangles[t];
     for (int k = 0; k < 3; ++k)
       if (f[k] < v0 || f[k] >= v0 + nv) return "triangle " + std::to_string(t) + " uses a vertex of another piece";
-    if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2])
-      return "triangle " + std::to_string(t) + " repeats a vertex";
+    if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2]) return "triangle " + std::to_string(t) + " repeats a vertex";
     const glm::dvec3 a = glm::dvec3(mesh.positions[f[0]]) - origin, b = glm::dvec3(mesh.positions[f[1]]) - origin,
                      c = glm::dvec3(mesh.positions[f[2]]) - origin;
     // Edges from the floats themselves: the differences and the products in the cross
@@ -132,7 +131,8 @@ std::optional<std::string> check_piece(const Mesh& mesh, const TubePiece& piece,
   if (s.queue.size() != used_vertices)
     return "not connected (" + std::to_string(used_vertices - s.queue.size()) + " vertices apart from the rest)";
   const std::int64_t euler = std::int64_t{used_vertices} - std::int64_t{3} * nt / 2 + nt;
-  if (euler != 2) return "genus " + std::to_string((2 - euler) / 2) + " (V - E + F = " + std::to_string(euler) + "), not a sphere";
+  if (euler != 2)
+    return "genus " + std::to_string((2 - euler) / 2) + " (V - E + F = " + std::to_string(euler) + "), not a sphere";
   if (!(volume > 0.0)) return "oriented inward (signed volume " + std::to_string(volume / 6.0) + ")";
   return std::nullopt;
 }

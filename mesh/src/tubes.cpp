@@ -546,7 +546,13 @@ TubeMesh make_chain_tube(const Tree& tree, const std::vector<std::uint32_t>& cha
 TubeMesh make_tubes(const Tree& tree, const TubeOptions& options) {
   check_options(options);
   const std::vector<std::vector<std::uint32_t>> chains = tube_chains(tree, options);
-  const std::vector<glm::vec3> initial_normals = branch_initial_normals(tree);
+  std::vector<glm::vec3> computed;
+  if (options.initial_normals.empty()) computed = branch_initial_normals(tree);
+  const std::span<const glm::vec3> initial_normals =
+      options.initial_normals.empty() ? computed : options.initial_normals;
+  if (initial_normals.size() != tree.branches.size())
+    throw InvalidParameter("tubes: initial_normals holds " + std::to_string(initial_normals.size()) + " normals for " +
+                           std::to_string(tree.branches.size()) + " branches");
   std::vector<TubeMesh> parts(chains.size());
   std::atomic<bool> cancelled{false};
   // Each chain is meshed into its own slot and the slots are concatenated in order, so

@@ -5,7 +5,9 @@
 
 #include "../support/test_trees.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/mesh/tubes.h"
 #include "treekit/tree/curve.h"
+#include "treekit/tree/errors.h"
 
 namespace treekit {
 namespace {
@@ -115,6 +117,33 @@ TEST(Leaves, UserPrototypeIsReadFromAFile) {
   std::filesystem::remove(file);
   std::filesystem::path mtl = file;
   std::filesystem::remove(mtl.replace_extension(".mtl"));
+}
+
+}  // namespace
+}  // namespace treekit
+
+namespace treekit {
+namespace {
+
+// The mesh command computes the frames' initial normals once for tubes and leaves: given
+// them, both make exactly what they make alone; given the wrong count, both refuse.
+TEST(Leaves, SharedInitialNormalsGiveTheSameTubesAndLeaves) {
+  const Tree tree = testing::make_test_tree(4, 3);
+  const std::vector<glm::vec3> normals = branch_initial_normals(tree);
+  const std::vector<LeafInstance> alone = leaf_instances(tree);
+  const std::vector<LeafInstance> shared = leaf_instances(tree, {.initial_normals = normals});
+  ASSERT_EQ(alone.size(), shared.size());
+  for (std::size_t i = 0; i < alone.size(); ++i) {
+    EXPECT_EQ(alone[i].position, shared[i].position);
+    EXPECT_EQ(alone[i].rotation, shared[i].rotation);
+  }
+  TubeOptions o;
+  o.initial_normals = normals;
+  EXPECT_EQ(make_tubes(tree).mesh, make_tubes(tree, o).mesh);
+  const std::vector<glm::vec3> short_by_one(normals.begin(), normals.end() - 1);
+  o.initial_normals = short_by_one;
+  EXPECT_THROW(make_tubes(tree, o), InvalidParameter);
+  EXPECT_THROW(leaf_instances(tree, {.initial_normals = short_by_one}), InvalidParameter);
 }
 
 }  // namespace

@@ -109,7 +109,7 @@ TEST(TubeStructure, RefusesWhatIsNotOneSphere) {
   Mesh touching = testing::make_sphere(1);
   Mesh second = testing::make_sphere(1);
   const glm::vec3 shift = touching.positions[0] - (-second.positions[0]);
-  for (glm::vec3& p : second.positions) p = -p + shift;  // point-mirrored: vertex 0 lands on vertex 0
+  for (glm::vec3& p : second.positions) p = -p + shift;          // point-mirrored: vertex 0 lands on vertex 0
   for (glm::uvec3& t : second.triangles) std::swap(t[1], t[2]);  // mirrored, so outward again
   const auto base = static_cast<std::uint32_t>(touching.positions.size());
   for (std::size_t v = 1; v < second.positions.size(); ++v) touching.positions.push_back(second.positions[v]);

@@ -12,6 +12,7 @@
 #include <utility>
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/random.h>
 #include <sys/stat.h>
 #include <sys/syscall.h>
@@ -158,10 +159,34 @@ bool write_all(int fd, const std::byte* data, std::size_t size) {
 }
 }  // namespace
 
-std::vector<std::byte> read_file_bytes(const fs::path& path, const ReadFileOptions& options) {
-  // Only regular files: a FIFO or a device would block or never end, a folder has no bytes.
-  // Checked by name first, then on the opened descriptor (the name may have been swapped).
-  const std::string name = path.string();
+namespace {
+
+// A regular file opened for reading after the checks every reader makes: only regular files
+// (a FIFO or a device would block or never end, a folder has no bytes), checked by name
+// first, then on the opened descriptor (the name may have been swapped); a foreign file
+// named as such before its size matters or a byte more is read; the size limit.
+struct CheckedFile {
+  int fd = -1;
+  std::uint64_t size = 0;
+  std::string name;
+  ~CheckedFile() {
+    if (fd >= 0) ::close(fd);
+  }
+  void read_exact(std::byte* out, std::size_t n, std::uint64_t at) const {
+    std::size_t done = 0;
+    while (done < n) {
+      const ssize_t got = ::pread(fd, out + done, n - done, static_cast<off_t>(at + done));
+      if (got < 0 && errno == EINTR) continue;
+      if (got < 0) throw FileError(name + ": read failed (" + errno_text() + ")");
+      if (got == 0) throw FileError(name + ": read failed (the file shrank while it was read)");
+      done += static_cast<std::size_t>(got);
+    }
+  }
+};
+
+void open_checked(const fs::path& path, const ReadFileOptions& options, CheckedFile& file) {
+  file.name = path.string();
+  const std::string& name = file.name;
   const auto kind_problem = [](mode_t mode) -> const char* {
     if (S_ISDIR(mode)) return "is a folder, not a file";
     if (S_ISFIFO(mode)) return "is a pipe (FIFO), not a regular file";
@@ -173,47 +198,55 @@ std::vector<std::byte> read_file_bytes(const fs::path& path, const ReadFileOptio
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) throw FileError(name + ": cannot open (" + errno_text() + ")");
   if (const char* problem = kind_problem(st.st_mode)) throw FileError(name + ": " + problem);
-  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
-  if (fd < 0) throw FileError(name + ": cannot open (" + errno_text() + ")");
-  struct Closer {
-    int fd;
-    ~Closer() { ::close(fd); }
-  } closer{fd};
-  if (::fstat(fd, &st) != 0) throw FileError(name + ": cannot determine the file size (" + errno_text() + ")");
+  file.fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (file.fd < 0) throw FileError(name + ": cannot open (" + errno_text() + ")");
+  if (::fstat(file.fd, &st) != 0) throw FileError(name + ": cannot determine the file size (" + errno_text() + ")");
   if (const char* problem = kind_problem(st.st_mode)) throw FileError(name + ": " + problem);
-  const auto size = static_cast<std::uint64_t>(st.st_size);
-  const auto read_exact = [&](std::byte* out, std::size_t n, std::uint64_t at) {
-    std::size_t done = 0;
-    while (done < n) {
-      const ssize_t got = ::pread(fd, out + done, n - done, static_cast<off_t>(at + done));
-      if (got < 0 && errno == EINTR) continue;
-      if (got < 0) throw FileError(name + ": read failed (" + errno_text() + ")");
-      if (got == 0) throw FileError(name + ": read failed (the file shrank while it was read)");
-      done += static_cast<std::size_t>(got);
-    }
-  };
-  // A foreign file is named as such before its size matters or a byte more is read.
+  file.size = static_cast<std::uint64_t>(st.st_size);
   if (!options.magic.empty()) {
     std::vector<std::byte> head(options.magic.size());
-    if (size < head.size()) throw FileError(name + ": " + options.magic_error);
-    read_exact(head.data(), head.size(), 0);
+    if (file.size < head.size()) throw FileError(name + ": " + options.magic_error);
+    file.read_exact(head.data(), head.size(), 0);
     if (std::memcmp(head.data(), options.magic.data(), head.size()) != 0)
       throw FileError(name + ": " + options.magic_error);
   }
-  if (size > options.max_bytes)
-    throw FileError(name + ": " + std::to_string(size) + " bytes is larger than the " +
+  if (file.size > options.max_bytes)
+    throw FileError(name + ": " + std::to_string(file.size) + " bytes is larger than the " +
                     std::to_string(options.max_bytes) + " bytes accepted");
+}
+
+}  // namespace
+
+std::vector<std::byte> read_file_bytes(const fs::path& path, const ReadFileOptions& options) {
+  CheckedFile file;
+  open_checked(path, options, file);
   // Each piece allocated as it is read, so that the pages are touched between checks.
   constexpr std::size_t kPiece = std::size_t{8} << 20;
   std::vector<std::byte> bytes;
-  bytes.reserve(static_cast<std::size_t>(size));
-  while (bytes.size() < size) {
+  bytes.reserve(static_cast<std::size_t>(file.size));
+  while (bytes.size() < file.size) {
     throw_if_cancelled(options.progress);
-    const std::size_t at = bytes.size(), n = static_cast<std::size_t>(std::min<std::uint64_t>(kPiece, size - at));
+    const std::size_t at = bytes.size(), n = static_cast<std::size_t>(std::min<std::uint64_t>(kPiece, file.size - at));
     bytes.resize(at + n);
-    read_exact(bytes.data() + at, n, at);
+    file.read_exact(bytes.data() + at, n, at);
   }
   return bytes;
+}
+
+MappedFile::MappedFile(const fs::path& path, const ReadFileOptions& options) {
+  CheckedFile file;
+  open_checked(path, options, file);
+  size_ = static_cast<std::size_t>(file.size);
+  if (size_ == 0) return;
+  // Populated at once: the pages are in the page cache, and mapping them in one call costs
+  // far less than a fault each (4 ms of the 8 that read_file_bytes took for a 1.8 MB tree).
+  void* p = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, file.fd, 0);
+  if (p == MAP_FAILED) throw FileError(file.name + ": cannot map the file (" + errno_text() + ")");
+  data_ = static_cast<const std::byte*>(p);
+}
+
+MappedFile::~MappedFile() {
+  if (data_) ::munmap(const_cast<std::byte*>(data_), size_);
 }
 
 std::string read_file_text(const fs::path& path, const ReadFileOptions& options) {

@@ -716,7 +716,7 @@ Tree read_tree(const std::filesystem::path& path) {
     ReadFileOptions options;  // a foreign file is named before it is read whole
     options.magic = std::string_view(reinterpret_cast<const char*>(kMagic.data()), kMagic.size());
     options.magic_error = "header: not a treekit .tree file (wrong magic number)";
-    tree = decode_tree(read_file_bytes(path, options), name);
+    tree = decode_tree(MappedFile(path, options).bytes(), name);
   }
   validate(tree, name);
   return tree;

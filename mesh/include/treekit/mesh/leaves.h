@@ -13,6 +13,7 @@
 // normal and tangent, and the leaves of a turned and moved tree are turned and moved.
 
 #include <filesystem>
+#include <span>
 #include <vector>
 
 #include <glm/gtc/quaternion.hpp>
@@ -52,6 +53,9 @@ Mesh read_leaf_prototype(const std::filesystem::path& path);
 
 struct LeafInstanceOptions {
   int max_level = -1;  // leaves on branches above this level are left out; -1: all
+  // branch_initial_normals(tree) when the caller has them (tubes use the same); empty:
+  // computed here. Kept by the caller for the call.
+  std::span<const glm::vec3> initial_normals;
 };
 
 // One instance per leaf whose branch exists (Tree::leaves order). Precondition: validate(tree).

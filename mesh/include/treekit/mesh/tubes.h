@@ -41,6 +41,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <vector>
 
 #include "treekit/mesh/mesh.h"
@@ -67,6 +68,9 @@ struct TubeOptions {
   // Branches whose largest radius is below this many metres are left out.
   float min_radius = 0.0f;
   const Progress* progress = nullptr;
+  // branch_initial_normals(tree) when the caller has them (leaves use the same); empty:
+  // computed here. Kept by the caller for the call.
+  std::span<const glm::vec3> initial_normals;
 };
 
 // One closed piece: a chain of branches stitched end to end (or a single branch).

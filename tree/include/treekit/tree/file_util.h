@@ -46,6 +46,23 @@ inline constexpr std::size_t kMaxSettingsFileBytes = std::size_t{64} << 20;  // 
 std::vector<std::byte> read_file_bytes(const std::filesystem::path& path, const ReadFileOptions& options = {});
 std::string read_file_text(const std::filesystem::path& path, const ReadFileOptions& options = {});
 
+// A file mapped read-only after the same checks (regular file, magic, size limit), for a
+// reader that decodes it at once (tree files): no copy, no page fault per page. The bytes
+// live as long as the object. Like any mapping, a file that another process truncates while
+// it is read ends the process with SIGBUS; read_file_bytes says "the file shrank" instead.
+class MappedFile {
+ public:
+  explicit MappedFile(const std::filesystem::path& path, const ReadFileOptions& options = {});
+  ~MappedFile();
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  std::span<const std::byte> bytes() const { return {data_, size_}; }
+
+ private:
+  const std::byte* data_ = nullptr;
+  std::size_t size_ = 0;
+};
+
 // Writes to a fresh temporary in the same folder, then renames over `path` (inside an
 // OutputGroup, the rename waits for the group's commit). Throws FileError naming the path.
 void write_file_atomically(const std::filesystem::path& path, std::span<const std::byte> bytes);
