@@ -24,14 +24,22 @@ void add_info_command(CLI::App& app) {
   cmd->add_flag("--json", args->json, "Print the figures as JSON");
   cmd->footer("Example:\n  treekit info tupelo.tree --json");
   cmd->callback([args] {
-    const Tree tree = read_tree(args->input);
-    const TreeStats s = compute_stats(tree);
+    // A .tree written by this treekit carries its figures: no need to decode 10k branches.
+    TreeSummary summary;
+    if (auto stored = read_tree_summary(args->input)) {
+      summary = std::move(*stored);
+    } else {
+      const Tree tree = read_tree(args->input);
+      summary = {tree.style, compute_stats(tree)};
+    }
+    const TreeStats& s = summary.stats;
+    const TreeStyle& style = summary.style;
     const auto file_bytes = std::filesystem::file_size(args->input);
     if (args->json) {
       nlohmann::ordered_json j;
       j["file"] = args->input;
       j["file_bytes"] = file_bytes;
-      j["species"] = tree.style.species;
+      j["species"] = style.species;
       j["branches"] = s.branches;
       j["cvs"] = s.cvs;
       j["leaves"] = s.leaves;
@@ -54,7 +62,7 @@ void add_info_command(CLI::App& app) {
     }
     // The name and the species come from outside: never raw to the terminal.
     std::printf("%s: %s\n", printable(args->input, 4096).c_str(),
-                tree.style.species.empty() ? "(no species)" : printable(tree.style.species).c_str());
+                style.species.empty() ? "(no species)" : printable(style.species).c_str());
     std::printf("  height %.3f m, trunk base radius %.4f m\n", double(s.height), double(s.trunk_base_radius));
     std::printf("  bounds [%.3f %.3f %.3f] .. [%.3f %.3f %.3f] m\n", double(s.bounds.min.x), double(s.bounds.min.y),
                 double(s.bounds.min.z), double(s.bounds.max.x), double(s.bounds.max.y), double(s.bounds.max.z));

@@ -85,7 +85,16 @@ TEST(TreeIo, DefaultLayoutIs16BytesPerCvAnd24PerBranch) {
     std::memcpy(&size, bytes.data() + section_data(bytes, "META") - 8, 8);
     return static_cast<std::size_t>(size) + 16;
   }();
-  const std::size_t fixed = kHeader + meta + 2 * 16;  // header, META, two section headers
+  const std::size_t summary = [&] {
+    std::uint64_t size;
+    std::memcpy(&size, bytes.data() + section_data(bytes, "SUMM") - 8, 8);
+    return static_cast<std::size_t>(size) + 16;
+  }();
+  // SUMM: 80 bytes, then 32 a level.
+  std::size_t levels = 0;
+  for (const Branch& b : tree.branches) levels = std::max<std::size_t>(levels, b.level + 1u);
+  EXPECT_EQ(summary, 16 + 80 + 32 * levels);
+  const std::size_t fixed = kHeader + meta + summary + 2 * 16;  // header, META, SUMM, two section headers
   EXPECT_EQ(bytes.size(), fixed + 16 * total_cvs(tree) + 24 * tree.branches.size());
 }
 
@@ -234,6 +243,52 @@ TEST_F(TempDir, ReadingAFileWithAnInvalidTreeNamesTheFile) {
   EXPECT_THAT(
       [&] { read_tree(dir_ / "d.tree.json"); },
       ::testing::ThrowsMessage<InvalidTree>(HasSubstr("d.tree.json: branch 1: cvs[0]: does not start on its parent")));
+}
+
+// `treekit info` reads the SUMM section instead of decoding the tree: it must say exactly
+// what compute_stats says of the tree read back, and be absent where it would not be true.
+TEST_F(TempDir, TheStoredSummaryIsTheStatsOfTheTreeReadBack) {
+  for (const Tree& tree :
+       {testing::make_test_tree(), grow_tree(bundled_species_params("black_tupelo"), {.seed = 13})}) {
+    write_tree(tree, dir_ / "s.tree");
+    const std::optional<TreeSummary> summary = read_tree_summary(dir_ / "s.tree");
+    ASSERT_TRUE(summary.has_value());
+    const Tree back = read_tree(dir_ / "s.tree");
+    const TreeStats want = compute_stats(back);
+    const TreeStats& got = summary->stats;
+    EXPECT_EQ(summary->style, back.style);
+    EXPECT_EQ(got.branches, want.branches);
+    EXPECT_EQ(got.cvs, want.cvs);
+    EXPECT_EQ(got.leaves, want.leaves);
+    EXPECT_EQ(got.height, want.height);
+    EXPECT_EQ(got.trunk_base_radius, want.trunk_base_radius);
+    EXPECT_EQ(got.bounds.min, want.bounds.min);
+    EXPECT_EQ(got.bounds.max, want.bounds.max);
+    EXPECT_EQ(got.binary_bytes, fs::file_size(dir_ / "s.tree"));
+    EXPECT_EQ(got.quantized_bytes, want.quantized_bytes);
+    ASSERT_EQ(got.levels.size(), want.levels.size());
+    for (std::size_t l = 0; l < got.levels.size(); ++l) {
+      EXPECT_EQ(got.levels[l].branches, want.levels[l].branches);
+      EXPECT_EQ(got.levels[l].cvs, want.levels[l].cvs);
+      EXPECT_EQ(got.levels[l].leaves, want.levels[l].leaves);
+      EXPECT_EQ(got.levels[l].total_length, want.levels[l].total_length);
+    }
+  }
+  // Quantised positions would make other lengths: no summary; nor in the text twin.
+  const Tree tree = testing::make_test_tree();
+  write_tree(tree, dir_ / "q.tree", {.quantize = true});
+  EXPECT_FALSE(read_tree_summary(dir_ / "q.tree").has_value());
+  write_tree(tree, dir_ / "t.tree.json");
+  EXPECT_FALSE(read_tree_summary(dir_ / "t.tree.json").has_value());
+  // The checksum still covers the whole file.
+  std::vector<std::byte> bytes = encode_tree(tree);
+  bytes.back() ^= std::byte{1};
+  write_file_atomically(dir_ / "c.tree", bytes);
+  EXPECT_THAT([&] { read_tree_summary(dir_ / "c.tree"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("c.tree: header.checksum: mismatch")));
+  write_file_atomically(dir_ / "f.tree", std::string_view("not a tree at all"));
+  EXPECT_THAT([&] { read_tree_summary(dir_ / "f.tree"); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr("f.tree: header: not a treekit .tree file")));
 }
 
 TEST_F(TempDir, MissingFileIsAClearError) {

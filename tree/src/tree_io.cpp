@@ -15,6 +15,7 @@
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
+#include "treekit/tree/tree_stats.h"
 #include "treekit/tree/validate.h"
 
 static_assert(std::endian::native == std::endian::little, ".tree I/O assumes a little-endian host");
@@ -44,7 +45,18 @@ constexpr std::uint32_t tag(const char (&s)[5]) {
          std::uint32_t(std::uint8_t(s[2])) << 16 | std::uint32_t(std::uint8_t(s[3])) << 24;
 }
 constexpr std::uint32_t kMeta = tag("META"), kBranches = tag("BRCH"), kCv32 = tag("CV32"), kCv16 = tag("CV16"),
-                        kLeaves = tag("LEAF"), kLeaves16 = tag("LF16");
+                        kLeaves = tag("LEAF"), kLeaves16 = tag("LF16"), kSummary = tag("SUMM");
+// SUMM: compute_stats of the tree, so `info` need not decode it. 5 u64 (branches, CVs,
+// leaves, binary and quantised bytes), 8 float32 (height, trunk base radius, bounds min and
+// max), u32 level count, u32 reserved, then per level 3 u64 (branches, CVs, leaves) and a
+// float64 (total length).
+constexpr std::size_t kSummaryFixedBytes = 5 * 8 + 8 * 4 + 8, kSummaryLevelBytes = 32;
+
+std::size_t level_count(const Tree& tree) {
+  std::size_t levels = 0;
+  for (const Branch& b : tree.branches) levels = std::max<std::size_t>(levels, b.level + 1u);
+  return levels;
+}
 
 std::string tag_name(std::uint32_t t) {
   std::string s(4, ' ');
@@ -335,6 +347,24 @@ std::vector<std::byte> encode_tree(const Tree& tree, const TreeWriteOptions& opt
     w.put_bytes(std::as_bytes(std::span(meta.data(), meta.size())));
     end_section();
   }
+  if (!options.quantize) {
+    const TreeStats stats = compute_stats(tree);
+    begin_section(kSummary, 0);
+    for (std::size_t v : {stats.branches, stats.cvs, stats.leaves, stats.binary_bytes, stats.quantized_bytes})
+      w.put<std::uint64_t>(v);
+    for (float v : {stats.height, stats.trunk_base_radius, stats.bounds.min.x, stats.bounds.min.y, stats.bounds.min.z,
+                    stats.bounds.max.x, stats.bounds.max.y, stats.bounds.max.z})
+      w.put<float>(v);
+    w.put<std::uint32_t>(static_cast<std::uint32_t>(stats.levels.size()));
+    w.put<std::uint32_t>(0);
+    for (const LevelStats& l : stats.levels) {
+      w.put<std::uint64_t>(l.branches);
+      w.put<std::uint64_t>(l.cvs);
+      w.put<std::uint64_t>(l.leaves);
+      w.put<double>(l.total_length);
+    }
+    end_section();
+  }
   {
     begin_section(kBranches, kSectionCritical);
     for (const Branch& b : tree.branches) {
@@ -418,6 +448,7 @@ std::size_t encoded_tree_size(const Tree& tree, const TreeWriteOptions& options)
     CvQuantiser(tree).for_each(tree, [](const std::array<std::uint16_t, 4>&) {});  // refuses what encode_tree refuses
     bytes += kSectionHeaderBytes + kCv16HeaderBytes + total_cvs(tree) * kCv16Bytes;
   } else {
+    bytes += kSectionHeaderBytes + kSummaryFixedBytes + level_count(tree) * kSummaryLevelBytes;
     bytes += kSectionHeaderBytes + total_cvs(tree) * kCv32Bytes;
   }
   if (!tree.leaves.empty())
@@ -452,7 +483,7 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
                     std::to_string(payload.size()) + " bytes");
 
   Tree tree;
-  std::span<const std::byte> branch_data, cv_data, leaf_data, meta_data;
+  std::span<const std::byte> branch_data, cv_data, leaf_data, meta_data, summary_data;
   std::uint32_t cv_tag = 0, leaf_tag = 0;
   ByteReader r(payload, source, "sections");
   for (std::uint32_t s = 0; s < section_count; ++s) {
@@ -469,6 +500,8 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
     };
     if (t == kMeta)
       once(meta_data);
+    else if (t == kSummary)
+      once(summary_data);  // what read_tree_summary reads; the tree itself is decoded
     else if (t == kBranches)
       once(branch_data);
     else if (t == kCv32 || t == kCv16) {
@@ -720,6 +753,69 @@ Tree read_tree(const std::filesystem::path& path) {
   }
   validate(tree, name);
   return tree;
+}
+
+std::optional<TreeSummary> read_tree_summary(const std::filesystem::path& path) {
+  if (tree_file_kind(path) != TreeFileKind::Binary) return std::nullopt;
+  const std::string name = path.string();
+  ReadFileOptions options;
+  options.magic = std::string_view(reinterpret_cast<const char*>(kMagic.data()), kMagic.size());
+  options.magic_error = "header: not a treekit .tree file (wrong magic number)";
+  const MappedFile file(path, options);
+  const std::span<const std::byte> bytes = file.bytes();
+  ByteReader header(bytes, name, "header");
+  header.take(kMagic.size());
+  const auto version = header.get<std::uint32_t>();
+  const auto section_count = header.get<std::uint32_t>();
+  const auto payload_size = header.get<std::uint64_t>();
+  const auto checksum = header.get<std::uint32_t>();
+  // Anything unusual is left to decode_tree, which names it.
+  if (version == 0 || version > kTreeFileVersion || payload_size != bytes.size() - kHeaderBytes) return std::nullopt;
+  const auto payload = bytes.subspan(kHeaderBytes);
+  if (crc32(payload) != checksum) throw FileError(name + ": header.checksum: mismatch, the file is corrupt");
+  std::span<const std::byte> meta, summary;
+  ByteReader r(payload, name, "sections");
+  for (std::uint32_t i = 0; i < section_count && r.remaining() >= kSectionHeaderBytes; ++i) {
+    const auto t = r.get<std::uint32_t>();
+    r.get<std::uint32_t>();
+    const auto size = r.get<std::uint64_t>();
+    if (size > r.remaining()) return std::nullopt;
+    const auto data = r.take(static_cast<std::size_t>(size));
+    if (t == kMeta && meta.empty()) meta = data;
+    if (t == kSummary && summary.empty()) summary = data;
+  }
+  if (summary.size() < kSummaryFixedBytes) return std::nullopt;
+  TreeSummary out;
+  if (!meta.empty())
+    out.style = style_from_json(
+        parse_json(std::string_view(reinterpret_cast<const char*>(meta.data()), meta.size()), name, "section META"),
+        name, "META");
+  ByteReader sr(summary, name, "section SUMM");
+  TreeStats& st = out.stats;
+  st.branches = sr.get<std::uint64_t>();
+  st.cvs = sr.get<std::uint64_t>();
+  st.leaves = sr.get<std::uint64_t>();
+  st.binary_bytes = sr.get<std::uint64_t>();
+  st.quantized_bytes = sr.get<std::uint64_t>();
+  st.height = sr.get<float>();
+  st.trunk_base_radius = sr.get<float>();
+  st.bounds.min.x = sr.get<float>();
+  st.bounds.min.y = sr.get<float>();
+  st.bounds.min.z = sr.get<float>();
+  st.bounds.max.x = sr.get<float>();
+  st.bounds.max.y = sr.get<float>();
+  st.bounds.max.z = sr.get<float>();
+  const auto levels = sr.get<std::uint32_t>();
+  sr.get<std::uint32_t>();
+  if (std::uint64_t{levels} * kSummaryLevelBytes != sr.remaining()) return std::nullopt;
+  st.levels.resize(levels);
+  for (LevelStats& l : st.levels) {
+    l.branches = sr.get<std::uint64_t>();
+    l.cvs = sr.get<std::uint64_t>();
+    l.leaves = sr.get<std::uint64_t>();
+    l.total_length = sr.get<double>();
+  }
+  return out;
 }
 
 void write_tree(const Tree& tree, const std::filesystem::path& path, const TreeWriteOptions& options) {

@@ -7,17 +7,21 @@
 //   payload  sections, each: tag (4 ASCII) · flags u32 · size u64 · data (size bytes)
 // Sections: META (JSON object: style and free-form metadata), BRCH (24 bytes a branch),
 // CV32 (16 bytes a CV: x y z r as float32) or CV16 (quantised: bounds, then 8 bytes a CV),
-// LEAF (28 bytes a leaf) or LF16 (quantised: 16 bytes a leaf). Readers skip sections whose
-// tag they do not know, unless the section's flags mark it as required.
+// LEAF (28 bytes a leaf) or LF16 (quantised: 16 bytes a leaf), and in full-float files SUMM
+// (compute_stats of the tree: counts per level, lengths, bounds, sizes; tree_io.cpp has its
+// layout). Readers skip sections whose tag they do not know, unless the section's flags mark
+// it as required.
 
 #include <cstddef>
 #include <filesystem>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "treekit/tree/tree.h"
+#include "treekit/tree/tree_stats.h"
 
 namespace treekit {
 
@@ -45,6 +49,17 @@ Tree tree_from_json(std::string_view text, std::string_view source = "<memory>")
 
 // Reads either kind and validates it; throws FileError or InvalidTree naming the file.
 Tree read_tree(const std::filesystem::path& path);
+
+// The style and figures a .tree file carries in its SUMM section, read without decoding the
+// tree (the header, the checksum over the whole payload, META and SUMM): what `treekit info`
+// prints. std::nullopt for a file without one (quantised or older files, .tree.json) or
+// anything unusual in the header; read_tree and compute_stats then. Throws FileError for a
+// file that is not a .tree or whose checksum does not match.
+struct TreeSummary {
+  TreeStyle style;
+  TreeStats stats;
+};
+std::optional<TreeSummary> read_tree_summary(const std::filesystem::path& path);
 // Validates, then writes atomically (temporary file + rename).
 void write_tree(const Tree& tree, const std::filesystem::path& path, const TreeWriteOptions& options = {});
 
