@@ -140,6 +140,26 @@ BENCHMARK_CAPTURE(commands, grow_xml_and_mesh_obj,
                    {"mesh", "OUTxml.tree", "-o", "OUTxml.obj"}});
 BENCHMARK(arbaro_to_obj)->Iterations(3)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(command, check_tubes_ply, {"check", "OUTtupelo.ply"});
+BENCHMARK_CAPTURE(command, animate_breeze_48_frames,
+                  {"animate", "TREE", "--forces", TREEKIT_DATA "/forces/breeze.json", "--frames", "0-47", "-o",
+                   "OUTtupelo.treeanim"});
+// The heavy commands, in the order a shot uses them (each reads what the one before wrote).
+BENCHMARK_CAPTURE(command, fillet_hero_default,
+                  {"fillet", "TREE", "-o", "OUThero.ply", "--no-twigs", "--leaves", "none"})
+    ->Iterations(2)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(command, check_hero_ply, {"check", "OUThero.ply"})->Iterations(2)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(command, bind_hero, {"bind", "OUThero.ply", "TREE", "-o", "OUThero.skin"})
+    ->Iterations(2)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(command, deform_hero_4_frames,
+                  {"deform", "OUThero.skin", "TREE", "--forces", TREEKIT_DATA "/forces/breeze.json", "--frames", "0-3",
+                   "-o", "OUThero_%04d.ply"})
+    ->Iterations(2)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(command, render_512, {"render", "TREE", "-o", "OUTtupelo.png", "--size", "512x512"})
+    ->Iterations(2)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(command, pose_breeze,
                   {"pose", "TREE", "--forces", TREEKIT_DATA "/forces/breeze.json", "--time", "1", "-o",
                    "OUTposed.tree"});
