@@ -81,12 +81,6 @@ class GlbLayout {
     return static_cast<int>(views_.size() - 1);
   }
 
-  // A view of an array kept by the caller until the file is written.
-  template <class T>
-  int view(const std::vector<T>& v, int target) {
-    return view(v.size() * sizeof(T), target, [&v](const ByteSink& write) { write(std::as_bytes(std::span(v))); });
-  }
-
   int accessor(int view, std::size_t count, int component, const char* type, const std::string& bounds = {}) {
     std::string& a = accessors_.emplace_back("{\"bufferView\":");
     append_number(a, static_cast<std::size_t>(view));
@@ -100,11 +94,6 @@ class GlbLayout {
     a += bounds;
     a += '}';
     return static_cast<int>(accessors_.size() - 1);
-  }
-
-  template <class T>
-  int data(const std::vector<T>& v, int component, const char* type, int target) {
-    return accessor(view(v, target), v.size(), component, type);
   }
 
   std::size_t binary_size() const { return (size_ + 3) / 4 * 4; }
