@@ -14,6 +14,7 @@ treekit_add_library(tree
     src/pose.cpp
     src/pose_rig.cpp
     src/prune.cpp
+    src/segment_distance.cpp
     src/species_params.cpp
     src/tree.cpp
     src/tree_io.cpp

@@ -1,4 +1,5 @@
 #include "treekit/fillet/branch_sdf.h"
+#include "treekit/tree/segment_distance.h"
 
 #include <algorithm>
 #include <atomic>
@@ -101,35 +102,6 @@ void split_span(const BranchCurve& curve, float u0, float u1, float tolerance, f
   for (int i = 1; i <= m; ++i) us.push_back(u0 + (u1 - u0) * float(i) / float(m));
 }
 
-float segment_segment_distance(glm::vec3 p0, glm::vec3 p1, glm::vec3 q0, glm::vec3 q1, float& s_out, float& t_out) {
-  const glm::vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
-  const float a = glm::dot(d1, d1), e = glm::dot(d2, d2), f = glm::dot(d2, r);
-  float s = 0.0f, t = 0.0f;
-  if (a <= 1e-20f && e <= 1e-20f) {
-  } else if (a <= 1e-20f) {
-    t = std::clamp(f / e, 0.0f, 1.0f);
-  } else {
-    const float c = glm::dot(d1, r);
-    if (e <= 1e-20f) {
-      s = std::clamp(-c / a, 0.0f, 1.0f);
-    } else {
-      const float b = glm::dot(d1, d2), denom = a * e - b * b;
-      s = denom > 1e-20f ? std::clamp((b * f - c * e) / denom, 0.0f, 1.0f) : 0.0f;
-      t = (b * s + f) / e;
-      if (t < 0.0f) {
-        t = 0.0f;
-        s = std::clamp(-c / a, 0.0f, 1.0f);
-      } else if (t > 1.0f) {
-        t = 1.0f;
-        s = std::clamp((b - c) / a, 0.0f, 1.0f);
-      }
-    }
-  }
-  s_out = s;
-  t_out = t;
-  return glm::length((p0 + s * d1) - (q0 + t * d2));
-}
-
 // Whether the new shape touches an accepted one anywhere but around its own base. Near
 // its base it meets its parent by design, and siblings attached next to it there too;
 // those contacts are joined through the parent and close no loop. Anywhere else a contact
@@ -172,8 +144,8 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
       for (std::uint32_t i = 0; i < shape.piece_count; ++i) {
         const ShapePiece& p = u.pieces[shape.first_piece + i];
         const float length = glm::length(p.b - p.a);
-        float s = 0.0f, t = 0.0f;
-        const float d = segment_segment_distance(p.a, p.b, q.a, q.b, s, t);
+        const SegmentClosestPoints c = segment_closest_points(p.a, p.b, q.a, q.b);
+        const float d = c.distance, s = c.s;
         const float rp = std::max(p.ra, p.rb) * (1.0f + shape.lobe_depth);
         if (d < rp + rq + min_gap) {
           const bool near_base = along + s * length <= junction;

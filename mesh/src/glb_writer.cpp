@@ -25,6 +25,7 @@
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 
+#include "append_number.h"
 #include "render_split.h"
 
 namespace treekit {
@@ -37,17 +38,7 @@ constexpr int kArrayBuffer = 34962, kElementArrayBuffer = 34963;
 
 const glm::quat kToYUp = glm::angleAxis(-0.5f * 3.14159265358979f, glm::vec3(1, 0, 0));
 
-void append_number(std::string& out, double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, r.ptr);
-}
-
-void append_number(std::string& out, std::size_t v) {
-  char buf[24];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, r.ptr);
-}
+using detail::append_number;
 
 // Names are ours ("bark", "leaves"): plain ASCII, nothing to escape.
 void append_string(std::string& out, const std::string& s) {

@@ -16,6 +16,7 @@
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 
+#include "append_number.h"
 #include "render_split.h"
 
 namespace treekit {
@@ -87,17 +88,7 @@ std::uint32_t obj_index(std::string_view s, std::size_t count, const char* what,
   return static_cast<std::uint32_t>(resolved);
 }
 
-void append_text(std::string& out, float v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, r.ptr);
-}
-
-void append_text(std::string& out, std::uint32_t v) {
-  char buf[16];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, r.ptr);
-}
+using detail::append_number;
 
 // ---------------------------------------------------------------- PLY
 
@@ -934,7 +925,7 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
       out += key;
       for (int k = 0; k < 3; ++k) {
         out += ' ';
-        append_text(out, w[k]);
+        append_number(out, w[k]);
       }
       out += '\n';
     };
@@ -961,9 +952,9 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
                               [](std::uint32_t v, glm::vec2 uv) { return std::tuple(v, uv.x, uv.y, 0.0f); });
       for (const glm::vec2& uv : vts) {
         out += "vt ";
-        append_text(out, uv.x);
+        append_number(out, uv.x);
         out += ' ';
-        append_text(out, uv.y);
+        append_number(out, uv.y);
         out += '\n';
       }
     }
@@ -971,13 +962,13 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
       out += 'f';
       for (int k = 0; k < 3; ++k) {
         out += ' ';
-        append_text(out, m.triangles[i][k] + v_base);
+        append_number(out, m.triangles[i][k] + v_base);
         if (uvs || normals) {
           out += '/';
-          if (uvs) append_text(out, tri_vt[i][k] + vt_base);
+          if (uvs) append_number(out, tri_vt[i][k] + vt_base);
           if (normals) {
             out += '/';
-            append_text(out, tri_vn[i][k] + vn_base);
+            append_number(out, tri_vn[i][k] + vn_base);
           }
         }
       }
@@ -995,11 +986,11 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
   }
   auto colour = [](const char* name, glm::vec3 c) {
     std::string s = std::string("newmtl ") + name + "\nKd ";
-    append_text(s, c.x);
+    append_number(s, c.x);
     s += ' ';
-    append_text(s, c.y);
+    append_number(s, c.y);
     s += ' ';
-    append_text(s, c.z);
+    append_number(s, c.z);
     return s + "\nKa 0 0 0\nKs 0 0 0\nillum 1\n";
   };
   // The material file first: a reader that finds the OBJ finds its materials.

@@ -13,6 +13,7 @@
 
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
+#include "treekit/tree/segment_distance.h"
 
 namespace treekit {
 namespace {
@@ -284,36 +285,6 @@ struct ChainBuilder {
   }
 };
 
-// Squared distance between the segments [p0, p1] and [q0, q1] (closest points clamped to
-// both segments).
-float segment_distance2(glm::vec3 p0, glm::vec3 p1, glm::vec3 q0, glm::vec3 q1) {
-  const glm::vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
-  const float a = glm::dot(d1, d1), e = glm::dot(d2, d2), f = glm::dot(d2, r);
-  float s = 0.0f, t = 0.0f;
-  if (a <= 1e-20f && e <= 1e-20f) return glm::dot(r, r);
-  if (a <= 1e-20f) {
-    t = std::clamp(f / e, 0.0f, 1.0f);
-  } else {
-    const float c = glm::dot(d1, r);
-    if (e <= 1e-20f) {
-      s = std::clamp(-c / a, 0.0f, 1.0f);
-    } else {
-      const float b = glm::dot(d1, d2), denom = a * e - b * b;
-      s = denom > 0.0f ? std::clamp((b * f - c * e) / denom, 0.0f, 1.0f) : 0.0f;
-      t = (b * s + f) / e;
-      if (t < 0.0f) {
-        t = 0.0f;
-        s = std::clamp(-c / a, 0.0f, 1.0f);
-      } else if (t > 1.0f) {
-        t = 1.0f;
-        s = std::clamp((b - c) / a, 0.0f, 1.0f);
-      }
-    }
-  }
-  const glm::vec3 gap = (p0 + d1 * s) - (q0 + d2 * t);
-  return glm::dot(gap, gap);
-}
-
 // Whether the tube over `rings` might come back onto itself, tested conservatively in the
 // rings alone. The band between two rings lies inside the capsule around their centres of
 // the larger outer radius (the rounded tip: a capsule of the last ring's radius out to the
@@ -345,7 +316,8 @@ bool may_touch_itself(const std::vector<Ring>& rings, const TubeOptions& options
     for (std::size_t l = k + 2; l < capsules.size(); ++l) {
       if (end_turned(l) - capsules[k].turned <= kQuarterTurn) continue;
       const float reach = capsules[k].radius + capsules[l].radius;
-      if (segment_distance2(capsules[k].a, capsules[k].b, capsules[l].a, capsules[l].b) <= reach * reach) return true;
+      if (segment_closest_points(capsules[k].a, capsules[k].b, capsules[l].a, capsules[l].b).distance <= reach)
+        return true;
     }
   return false;
 }

@@ -1,4 +1,5 @@
 #include "treekit/tree/curve.h"
+#include "treekit/tree/segment_distance.h"
 
 #include <cmath>
 #include <numbers>
@@ -251,6 +252,30 @@ TEST(Topology, OrdersParentsBeforeChildren) {
   for (std::size_t k = 0; k < topo.order.size(); ++k) position[topo.order[k]] = int(k);
   for (std::size_t i = 0; i < tree.branches.size(); ++i)
     if (topo.parent_index[i] >= 0) EXPECT_LT(position[topo.parent_index[i]], position[i]);
+}
+
+}  // namespace
+}  // namespace treekit
+
+namespace treekit {
+namespace {
+
+TEST(SegmentClosestPoints, CrossingParallelAndDegenerateSegments) {
+  // Crossing at right angles, one above the other.
+  SegmentClosestPoints c = segment_closest_points({-1, 0, 0}, {1, 0, 0}, {0, -1, 2}, {0, 1, 2});
+  EXPECT_FLOAT_EQ(c.distance, 2.0f);
+  EXPECT_FLOAT_EQ(c.s, 0.5f);
+  EXPECT_FLOAT_EQ(c.t, 0.5f);
+  // Beyond the ends: the closest points are clamped to both segments.
+  c = segment_closest_points({0, 0, 0}, {1, 0, 0}, {3, 1, 0}, {5, 1, 0});
+  EXPECT_FLOAT_EQ(c.distance, std::sqrt(5.0f));
+  EXPECT_FLOAT_EQ(c.s, 1.0f);
+  EXPECT_FLOAT_EQ(c.t, 0.0f);
+  // Parallel, overlapping: the distance between the lines.
+  EXPECT_FLOAT_EQ(segment_closest_points({0, 0, 0}, {2, 0, 0}, {1, 0.5f, 0}, {3, 0.5f, 0}).distance, 0.5f);
+  // A point against a segment, and two points.
+  EXPECT_FLOAT_EQ(segment_closest_points({1, 1, 0}, {1, 1, 0}, {0, 0, 0}, {2, 0, 0}).distance, 1.0f);
+  EXPECT_FLOAT_EQ(segment_closest_points({0, 0, 0}, {0, 0, 0}, {0, 3, 4}, {0, 3, 4}).distance, 5.0f);
 }
 
 }  // namespace
