@@ -15,8 +15,25 @@
 namespace treekit::cli {
 namespace {
 
-constexpr std::array<std::string_view, 7> kLightCommands{"grow", "info",    "convert", "species",
-                                                         "pose", "animate", "mesh"};
+// The commands `treekit` runs itself, and whether each builds large arrays (trees, meshes,
+// poses) and so gains from malloc in huge pages (main.cpp); info reads a .tree's summary.
+struct LightCommand {
+  std::string_view name;
+  bool allocates;
+};
+constexpr std::array<LightCommand, 7> kLightCommands{{{"grow", true},
+                                                      {"info", false},
+                                                      {"convert", true},
+                                                      {"species", false},
+                                                      {"pose", true},
+                                                      {"animate", true},
+                                                      {"mesh", true}}};
+
+const LightCommand* light_command(std::string_view name) {
+  for (const LightCommand& c : kLightCommands)
+    if (c.name == name) return &c;
+  return nullptr;
+}
 
 }  // namespace
 
@@ -53,15 +70,17 @@ void add_light_commands(CLI::App& app, TubeSearch mesh_verify) {
 }
 
 bool runs_in_light_executable(int argc, char** argv) {
-  if (argc < 2) return false;
-  const std::string_view name = argv[1];
-  bool light = false;
-  for (std::string_view c : kLightCommands) light = light || c == name;
+  if (argc < 2 || !light_command(argv[1])) return false;
   // The exact search of mesh --verify needs CGAL (CLI11 also takes --verify=VALUE).
-  if (light && name == "mesh")
+  if (std::string_view(argv[1]) == "mesh")
     for (int i = 2; i < argc; ++i)
       if (std::string_view(argv[i]).rfind("--verify", 0) == 0) return false;
-  return light;
+  return true;
+}
+
+bool allocates_large_arrays(std::string_view command) {
+  const LightCommand* c = light_command(command);
+  return c && c->allocates;
 }
 
 int run(CLI::App& app, int argc, char** argv) {

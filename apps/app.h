@@ -24,6 +24,8 @@ void configure_root(CLI::App& app);
 void add_light_commands(CLI::App& app, TubeSearch mesh_verify = {});
 // Whether `treekit` runs this command line itself.
 bool runs_in_light_executable(int argc, char** argv);
+// Whether a command `treekit` runs builds large arrays (trees, meshes, poses).
+bool allocates_large_arrays(std::string_view command);
 
 // Installs the signal handlers, refuses an unknown command, parses and runs; every error is
 // printed as one line and turned into the exit status. kHandOver: the command threw

@@ -40,15 +40,13 @@ int hand_over(char** argv) {
 // apart) so that whole huge pages fit. Where a first touch of a page costs microseconds
 // (virtual machines), that took `treekit mesh` of the black tupelo from 284 to 124 ms and
 // `grow` from 73 to 43; with THP off it changes little. A GLIBC_TUNABLES of the user's own is
-// left as it is. Not restarted: species and info, which read next to nothing (info reads a
-// .tree's SUMM section), and treekit-full's commands.
+// left as it is. Only the commands that build large arrays are restarted (app.cpp), not
+// species or info (which reads a .tree's summary), nor treekit-full's.
 constexpr const char* kMallocTunables =
     "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=33554432:glibc.malloc.top_pad=67108864";
 
 void restart_with_huge_pages(int argc, char** argv) {
-  if (argc < 2 || std::strcmp(argv[1], "species") == 0 || std::strcmp(argv[1], "info") == 0 ||
-      std::getenv("GLIBC_TUNABLES") != nullptr)
-    return;
+  if (argc < 2 || !treekit::cli::allocates_large_arrays(argv[1]) || std::getenv("GLIBC_TUNABLES") != nullptr) return;
   ::setenv("GLIBC_TUNABLES", kMallocTunables, 1);
   ::execv("/proc/self/exe", argv);
   ::unsetenv("GLIBC_TUNABLES");  // could not restart: go on as we are

@@ -138,6 +138,17 @@ add_test(NAME light_commands_load_no_heavy_library.mesh
   COMMAND sh -c "d=$(mktemp -d) || exit 1; \"$1\" grow --species quaking_aspen --seed 3 -o \"$d/t.tree\" >/dev/null && out=$(LD_DEBUG=files \"$1\" mesh \"$d/t.tree\" -o \"$d/t.glb\" 2>&1 >/dev/null); rc=$?; rm -rf \"$d\"; [ $rc -eq 0 ] || exit 1; if printf '%s' \"$out\" | grep -E 'treekit-full|libopenvdb|libembree|libgmp|libOpenMesh|libtinygltf'; then exit 1; fi; printf '%s' \"$out\" | grep -q 'libtbb'"
           sh "$<TARGET_FILE:treekit>")
 
+# treekit restarts the commands that build large arrays once, with malloc in huge pages
+# (apps/main.cpp): grow starts twice (libc initialised twice), info and a GLIBC_TUNABLES of the
+# user's own once, and the restart changes no byte of the output.
+add_test(NAME restart_with_huge_pages
+  COMMAND sh -c "d=$(mktemp -d) || exit 1; trap 'rm -rf \"$d\"' EXIT; inits() { grep -c 'calling init: .*libc\\.so'; }; \
+    a=$(env -u GLIBC_TUNABLES LD_DEBUG=libs \"$1\" grow --species quaking_aspen --seed 2 -o \"$d/a.tree\" 2>&1 >/dev/null | inits); \
+    b=$(GLIBC_TUNABLES=glibc.malloc.check=0 LD_DEBUG=libs \"$1\" grow --species quaking_aspen --seed 2 -o \"$d/b.tree\" 2>&1 >/dev/null | inits); \
+    i=$(env -u GLIBC_TUNABLES LD_DEBUG=libs \"$1\" info \"$d/a.tree\" 2>&1 >/dev/null | inits); \
+    echo \"grow $a, grow with the user's tunables $b, info $i\"; [ \"$a\" = 2 ] && [ \"$b\" = 1 ] && [ \"$i\" = 1 ] && cmp \"$d/a.tree\" \"$d/b.tree\""
+  sh "$<TARGET_FILE:treekit>")
+
 # Layers: no library includes a header of a library above it or of a third-party library
 # it does not link, and render and skin need neither OpenMesh nor CGAL's number types (the
 # probes link one library each, with every library of its link interface kept as needed).
