@@ -154,8 +154,8 @@ void add_mesh_command(CLI::App& app, TubeSearch verify) {
       ->default_str("rounded");
   add_obj_up_write_option(*cmd, args->up);
   cmd->add_flag("--verify", args->verify,
-                "Also search every tube for self-intersections (exact, CGAL) before writing; without it the tubes are "
-                "checked closed, manifold and outward in linear time");
+                "Search every tube for self-intersections (exact, CGAL) before writing; without it only tubes that "
+                "may touch themselves are searched, the others being proven clear by their rings");
   cmd->footer(
       "Examples:\n"
       "  treekit mesh tupelo.tree -o tupelo.glb\n"

@@ -457,14 +457,19 @@ std::size_t encoded_tree_size(const Tree& tree, const TreeWriteOptions& options)
   return bytes;
 }
 
-Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
+namespace {
+
+// The payload of a .tree after the header's checks (magic, version, size, checksum, a
+// section count that fits), and its section count; throws FileError naming what is wrong.
+std::span<const std::byte> checked_payload(std::span<const std::byte> bytes, std::string_view source,
+                                           std::uint32_t& section_count) {
   const std::string src(source);
   if (bytes.size() < kMagic.size() || std::memcmp(bytes.data(), kMagic.data(), kMagic.size()) != 0)
     throw FileError(src + ": header: not a treekit .tree file (wrong magic number)");
   ByteReader header(bytes, source, "header");
   header.take(kMagic.size());
   const auto version = header.get<std::uint32_t>();
-  const auto section_count = header.get<std::uint32_t>();
+  section_count = header.get<std::uint32_t>();
   const auto payload_size = header.get<std::uint64_t>();
   const auto checksum = header.get<std::uint32_t>();
   header.get<std::uint32_t>();
@@ -481,6 +486,15 @@ Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
   if (section_count > payload.size() / kSectionHeaderBytes)
     throw FileError(src + ": header.section_count: " + std::to_string(section_count) + " sections cannot fit in " +
                     std::to_string(payload.size()) + " bytes");
+  return payload;
+}
+
+}  // namespace
+
+Tree decode_tree(std::span<const std::byte> bytes, std::string_view source) {
+  const std::string src(source);
+  std::uint32_t section_count = 0;
+  const auto payload = checked_payload(bytes, source, section_count);
 
   Tree tree;
   std::span<const std::byte> branch_data, cv_data, leaf_data, meta_data, summary_data;
@@ -762,20 +776,11 @@ std::optional<TreeSummary> read_tree_summary(const std::filesystem::path& path) 
   options.magic = std::string_view(reinterpret_cast<const char*>(kMagic.data()), kMagic.size());
   options.magic_error = "header: not a treekit .tree file (wrong magic number)";
   const MappedFile file(path, options);
-  const std::span<const std::byte> bytes = file.bytes();
-  ByteReader header(bytes, name, "header");
-  header.take(kMagic.size());
-  const auto version = header.get<std::uint32_t>();
-  const auto section_count = header.get<std::uint32_t>();
-  const auto payload_size = header.get<std::uint64_t>();
-  const auto checksum = header.get<std::uint32_t>();
-  // Anything unusual is left to decode_tree, which names it.
-  if (version == 0 || version > kTreeFileVersion || payload_size != bytes.size() - kHeaderBytes) return std::nullopt;
-  const auto payload = bytes.subspan(kHeaderBytes);
-  if (crc32(payload) != checksum) throw FileError(name + ": header.checksum: mismatch, the file is corrupt");
+  std::uint32_t section_count = 0;
+  const auto payload = checked_payload(file.bytes(), name, section_count);
   std::span<const std::byte> meta, summary;
   ByteReader r(payload, name, "sections");
-  for (std::uint32_t i = 0; i < section_count && r.remaining() >= kSectionHeaderBytes; ++i) {
+  for (std::uint32_t i = 0; i < section_count; ++i) {
     const auto t = r.get<std::uint32_t>();
     r.get<std::uint32_t>();
     const auto size = r.get<std::uint64_t>();
