@@ -502,6 +502,25 @@ BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<Juncti
   return index;
 }
 
+BrickIndex keep_bricks(const BrickIndex& index,
+                       const std::function<bool(std::size_t brick, glm::vec3 lo, glm::vec3 hi)>& keep) {
+  BrickIndex kept;
+  kept.voxel = index.voxel;
+  kept.band = index.band;
+  const float size = float(kBrickSize) * index.voxel;
+  for (std::size_t b = 0; b < index.keys.size(); ++b) {
+    const glm::vec3 lo = glm::vec3(brick_of_key(index.keys[b])) * size;
+    if (!keep(b, lo, lo + glm::vec3(size))) continue;
+    kept.keys.push_back(index.keys[b]);
+    kept.offsets.push_back(static_cast<std::uint32_t>(kept.entries.size()));
+    kept.interior.push_back(index.interior[b]);
+    kept.entries.insert(kept.entries.end(), index.entries.begin() + index.offsets[b],
+                        index.entries.begin() + index.offsets[b + 1]);
+  }
+  kept.offsets.push_back(static_cast<std::uint32_t>(kept.entries.size()));
+  return kept;
+}
+
 namespace {
 
 float brick_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, const BrickIndex& index,

@@ -325,11 +325,11 @@ std::string stage_times(const HeroMeshSummary& s) {
 }
 
 std::string whole_tree_summary_line(const HeroMeshSummary& s) {
-  char head[320];
+  char head[384];
   std::snprintf(head, sizeof head,
-                "hero branches from %.3g m: %zu · junctions filleted %zu of %zu in %zu patches (voxel %.3g–%.3g m) · "
-                "faces %s (tubes %s) → %s",
-                double(s.hero_min_radius), s.shapes, s.junctions, s.eligible_junctions, s.patches,
+                "hero branches from %.3g m: %zu · junctions filleted %zu of %zu in %zu patches, %zu in windows of "
+                "their parent (voxel %.3g–%.3g m) · faces %s (tubes %s) → %s",
+                double(s.hero_min_radius), s.shapes, s.junctions, s.eligible_junctions, s.patches, s.window_junctions,
                 double(s.finest_voxel), double(s.coarsest_voxel), count(double(s.faces_before)).c_str(),
                 count(double(s.tube_faces)).c_str(), count(double(s.faces_after)).c_str());
   std::string line = head;

@@ -5,11 +5,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <numeric>
 #include <unordered_map>
 
 #include <tbb/parallel_for.h>
+#include <glm/common.hpp>
 #include <glm/geometric.hpp>
 
 #include "treekit/fillet/branch_sdf.h"
@@ -51,11 +53,75 @@ struct Chain {
 };
 
 // A span of a chain: from ring `lo` (kStart: the chain's base) to ring `hi` (rings.size():
-// the tip), both included.
+// the tip), both included. A window span covers only some quads of the bands between those
+// rings, `quads` (keys band · n + column, sorted; column k runs from side k to side k + 1
+// of rings with n sides each): the rectangle of bands lo .. hi - 1 and columns k0 .. k1 - 1
+// (k0 in [0, n), taken modulo n).
 struct Span {
   std::uint32_t chain = 0;
   int lo = 0, hi = 0;
+  bool window = false;
+  int k0 = 0, k1 = 0;
+  int n = 0;
+  std::vector<std::uint32_t> quads;
 };
+
+// Whole cross-sections of `chain` from ring lo to ring hi.
+Span ring_span(std::uint32_t chain, int lo, int hi) {
+  Span s;
+  s.chain = chain;
+  s.lo = lo;
+  s.hi = hi;
+  return s;
+}
+
+bool has_quad(const Span& w, int band, int column) {
+  if (band < w.lo || band >= w.hi) return false;
+  const std::uint32_t key = std::uint32_t(band) * std::uint32_t(w.n) + std::uint32_t(((column % w.n) + w.n) % w.n);
+  return std::binary_search(w.quads.begin(), w.quads.end(), key);
+}
+
+// Makes a window the rectangle of its quads (bands lo .. hi - 1, columns k0 .. k1 - 1 by
+// the shortest arc round the tube), so its border is one loop of tube edges with no
+// concave corner. False when it turns more than max_turn of the way round.
+bool shape_window(Span& w, float max_turn) {
+  if (w.quads.empty() || w.n < 3) return false;
+  const int n = w.n;
+  std::vector<char> used(std::size_t(n), 0);
+  int lo = std::numeric_limits<int>::max(), hi = std::numeric_limits<int>::min();
+  for (std::uint32_t q : w.quads) {
+    lo = std::min(lo, int(q) / n), hi = std::max(hi, int(q) / n + 1);
+    used[std::size_t(int(q) % n)] = 1;
+  }
+  int gap = 0, gap_end = 0;  // the longest run of unused columns, and the column after it
+  for (int start = 0; start < n; ++start) {
+    if (used[std::size_t(start)] || !used[std::size_t((start + n - 1) % n)]) continue;
+    int len = 0;
+    while (len < n && !used[std::size_t((start + len) % n)]) ++len;
+    if (len > gap) gap = len, gap_end = (start + len) % n;
+  }
+  if (gap < 2) return false;
+  w.lo = lo, w.hi = hi, w.k0 = gap_end, w.k1 = gap_end + (n - gap);
+  if (float(w.k1 - w.k0) > max_turn * float(n)) return false;
+  w.quads.clear();
+  for (int band = w.lo; band < w.hi; ++band)
+    for (int column = w.k0; column < w.k1; ++column) w.quads.push_back(std::uint32_t(band * n + column % n));
+  std::sort(w.quads.begin(), w.quads.end());
+  return true;
+}
+
+// Whether two windows of one chain share a tube vertex (a quad of one within one quad of
+// the other, corners included).
+bool windows_touch(const Span& a, const Span& b) {
+  if (a.lo > b.hi || b.lo > a.hi) return false;
+  for (std::uint32_t q : b.quads) {
+    const int band = int(q) / b.n, column = int(q) % b.n;
+    for (int db = -1; db <= 1; ++db)
+      for (int dc = -1; dc <= 1; ++dc)
+        if (has_quad(a, band + db, column + dc)) return true;
+  }
+  return false;
+}
 
 struct Junction {
   std::uint32_t child_shape = 0;
@@ -63,12 +129,15 @@ struct Junction {
   float child_radius = 0.0f;
   float voxel = 0.0f;
   Span child, partner;
+  Span partner_rings;     // whole cross-sections of the partner, if partner is a window
+  bool rings_ok = false;  // partner_rings was found
   enum class Status { Ok, Hugging, AtBase, Thin } status = Status::Ok;
+  Status rings_status = Status::Ok;  // why partner_rings was not found
 };
 
 struct Cluster {
   std::vector<std::uint32_t> junctions;
-  std::vector<Span> spans;  // one per chain
+  std::vector<Span> spans;  // disjoint: no two on one chain share a ring band
   float voxel = 0.0f;
 };
 
@@ -136,29 +205,10 @@ float ring_s(const Chain& chain, int index, bool low) {
   return chain.rings[static_cast<std::size_t>(index)].s;
 }
 
-// Finds the spans of one junction (see whole_tree_hero.h, step 3).
-void find_spans(const BranchUnion& u, const std::vector<Chain>& chains, const WholeTreeHeroOptions& options,
-                Junction& j) {
-  const Chain& child = chains[j.child_chain];
-  const Chain& partner = chains[j.partner_chain];
-  const float k = options.fillet.fillet * j.child_radius;
-  const float clear = options.fillet.falloff_outer * k + 4.0f * j.voxel;
-  const float hug_limit = 40.0f * j.child_radius;
-
-  // The child's end ring: out of the partner, its disk clear of it.
-  const glm::vec3 base = u.pieces[child.pieces.front()].a;
-  j.child = {j.child_chain, kStart, int(child.rings.size())};
-  for (std::size_t r = 1; r < child.rings.size(); ++r) {
-    const TubeRing& ring = child.rings[r];
-    if (glm::length(ring.centre - base) > hug_limit) {
-      j.status = Junction::Status::Hugging;
-      return;
-    }
-    if (pieces_distance(u, partner.pieces, ring.centre) - 1.25f * ring.radius >= clear) {
-      j.child.hi = int(r);
-      break;
-    }
-  }
+// The partner's span of whole cross-sections for a junction: end rings whose disks stand
+// clear of the whole child chain.
+bool find_ring_span(const BranchUnion& u, const Chain& child, const Chain& partner, std::size_t nearest, glm::vec3 base,
+                    float clear, float hug_limit, Junction& j) {
   // The partner's end rings: every point of their disks clear of the whole child chain.
   const auto disk_clear = [&](const TubeRing& ring) {
     if (pieces_distance(u, child.pieces, ring.centre) < clear) return false;
@@ -174,6 +224,147 @@ void find_spans(const BranchUnion& u, const std::vector<Chain>& chains, const Wh
       }
     return true;
   };
+  j.partner_rings = ring_span(j.partner_chain, int(nearest), int(partner.rings.size()));
+  int hi = int(nearest) + 1;
+  for (; hi < int(partner.rings.size()); ++hi) {
+    const TubeRing& ring = partner.rings[static_cast<std::size_t>(hi)];
+    if (glm::length(ring.centre - base) > hug_limit + 4.0f * ring.radius) {
+      j.rings_status = Junction::Status::Hugging;
+      return false;
+    }
+    if (disk_clear(ring)) break;
+  }
+  j.partner_rings.hi = hi;
+  int lo = int(nearest) - 1;
+  for (; lo >= 0; --lo) {
+    const TubeRing& ring = partner.rings[static_cast<std::size_t>(lo)];
+    if (glm::length(ring.centre - base) > hug_limit + 4.0f * ring.radius) {
+      j.rings_status = Junction::Status::Hugging;
+      return false;
+    }
+    if (disk_clear(ring)) break;
+  }
+  if (lo < 0) {
+    j.rings_status = Junction::Status::AtBase;
+    return false;
+  }
+  j.partner_rings.lo = lo;
+  return true;
+}
+
+// The partner's window for a junction: the quads of its tube that come within `margin` of
+// the child or of where its fillet changes the surface (sampled at margin / 2), so the
+// window's border runs where the filleted union is the partner's own surface. False when the rings there differ in
+// side count, the window would reach the chain's ends or run further than `reach` from the
+// child's base, or turn more than max_turn of the way round.
+bool find_window(const BranchUnion& u, const Chain& child, const Chain& partner, const TubeMesh& tubes,
+                 const JunctionFillet& fillet, std::size_t nearest, glm::vec3 base, float margin, float reach,
+                 float max_turn, Span& window) {
+  const int ring_count = int(partner.rings.size());
+  if (ring_count < 4 || max_turn <= 0.0f || margin <= 0.0f) return false;
+  const std::uint32_t n = partner.rings[nearest].count;
+  const std::vector<glm::vec3>& positions = tubes.mesh.positions;
+  std::vector<std::uint32_t> touched;  // quads: band · n + column
+  const float step = 0.5f * margin;
+  // The smooth minimum of the partner's distance (0 on its surface) and the child's changes
+  // nothing where the child is further than the fillet's size k: the partner's surface is
+  // the filleted union's there.
+  // The child's part buried in the partner does not count: a child nearly as thick as its
+  // partner starts on the partner's axis, as near the far side as the near one.
+  const float reach_of_child = fillet.size + margin;
+  std::vector<std::uint32_t> partner_near;
+  const auto is_touched = [&](const std::vector<std::uint32_t>& near, glm::vec3 q) {
+    for (std::uint32_t i : near) {
+      const ShapePiece& piece = u.pieces[i];
+      const BranchShape& shape = u.shapes[static_cast<std::size_t>(u.shape_of_branch[piece.branch])];
+      if (piece_distance(piece, shape, q) >= reach_of_child) continue;
+      const glm::vec3 ab = piece.b - piece.a;
+      const float len2 = glm::dot(ab, ab);
+      const float t = len2 > 0.0f ? std::clamp(glm::dot(q - piece.a, ab) / len2, 0.0f, 1.0f) : 0.0f;
+      const glm::vec3 axis = piece.a + t * ab;
+      const float radius = piece.ra + t * (piece.rb - piece.ra);
+      if (pieces_distance(u, partner_near, axis) + radius >= 0.0f) return true;
+    }
+    return false;
+  };
+  // Columns of band b (between rings b and b + 1) that are touched; -1 when the rings'
+  // side counts differ or the band is further than `reach` from the base.
+  const auto band_hits = [&](int b) {
+    const TubeRing& r0 = partner.rings[std::size_t(b)];
+    const TubeRing& r1 = partner.rings[std::size_t(b + 1)];
+    if (r0.count != n || r1.count != n) return -1;
+    const glm::vec3 centre = 0.5f * (r0.centre + r1.centre);
+    const float extent = 0.5f * glm::length(r1.centre - r0.centre) + std::max(r0.radius, r1.radius);
+    if (glm::length(centre - base) > reach + extent) return -1;
+    std::vector<std::uint32_t> near;
+    for (std::uint32_t i : child.pieces)
+      if (pieces_distance(u, {i}, centre) < extent + reach_of_child) near.push_back(i);
+    if (near.empty()) return 0;
+    partner_near.clear();
+    for (std::uint32_t i : partner.pieces)
+      if (pieces_distance(u, {i}, centre) < extent) partner_near.push_back(i);
+    int hits = 0;
+    for (std::uint32_t k = 0; k < n; ++k) {
+      const glm::vec3 c00 = positions[r0.first + k], c01 = positions[r0.first + (k + 1) % n];
+      const glm::vec3 c10 = positions[r1.first + k], c11 = positions[r1.first + (k + 1) % n];
+      const glm::vec3 mid = 0.25f * (c00 + c01 + c10 + c11);
+      float radius = 0.0f;
+      for (const glm::vec3& c : {c00, c01, c10, c11}) radius = std::max(radius, glm::length(c - mid));
+      if (pieces_distance(u, near, mid) >= radius + reach_of_child) continue;  // nothing near this quad
+      const int around = std::max(1, int(std::ceil(std::max(glm::length(c01 - c00), glm::length(c11 - c10)) / step)));
+      const int along = std::max(1, int(std::ceil(std::max(glm::length(c10 - c00), glm::length(c11 - c01)) / step)));
+      bool hit = false;
+      for (int i = 0; i <= along && !hit; ++i)
+        for (int j = 0; j <= around && !hit; ++j) {
+          const float s = float(i) / float(along), t = float(j) / float(around);
+          const glm::vec3 q = glm::mix(glm::mix(c00, c01, t), glm::mix(c10, c11, t), s);
+          hit = is_touched(near, q);
+        }
+      if (hit) touched.push_back(std::uint32_t(b) * n + k), ++hits;
+    }
+    return hits;
+  };
+  // Touched bands next to the nearest ring, and on down and up until one is not.
+  int first = std::numeric_limits<int>::max(), last = std::numeric_limits<int>::min();
+  for (int b = int(nearest) - 1;; --b) {
+    if (b < 0) return false;
+    const int hits = band_hits(b);
+    if (hits < 0) return false;
+    if (hits == 0) break;
+    first = std::min(first, b), last = std::max(last, b);
+  }
+  for (int b = int(nearest);; ++b) {
+    if (b + 1 >= ring_count) return false;
+    const int hits = band_hits(b);
+    if (hits < 0) return false;
+    if (hits == 0) break;
+    first = std::min(first, b), last = std::max(last, b);
+  }
+  if (first > last) return false;
+  window.chain = 0;
+  window.window = true;
+  window.n = int(n);
+  window.quads = std::move(touched);
+  if (!shape_window(window, max_turn)) return false;
+  // The cuts need the rings on either side of the window, with the same sides.
+  return window.lo >= 1 && window.hi + 1 < ring_count && partner.rings[std::size_t(window.lo - 1)].count == n &&
+         partner.rings[std::size_t(window.hi + 1)].count == n;
+}
+
+// Finds the spans of one junction (see whole_tree_hero.h, step 3).
+void find_spans(const BranchUnion& u, const std::vector<Chain>& chains, const TubeMesh& tubes,
+                const JunctionFillet* fillet, const WholeTreeHeroOptions& options, Junction& j) {
+  const Chain& child = chains[j.child_chain];
+  const Chain& partner = chains[j.partner_chain];
+  const float k = options.fillet.fillet * j.child_radius;
+  const float clear = options.fillet.falloff_outer * k + 4.0f * j.voxel;
+  const float hug_limit = 40.0f * j.child_radius;
+
+  const glm::vec3 base = u.pieces[child.pieces.front()].a;
+  if (partner.rings.empty()) {
+    j.status = Junction::Status::AtBase;
+    return;
+  }
   // Where the child leaves the partner chain, in its chain parameter: the ring nearest the base.
   std::size_t nearest = 0;
   float best = std::numeric_limits<float>::max();
@@ -181,125 +372,211 @@ void find_spans(const BranchUnion& u, const std::vector<Chain>& chains, const Wh
     const float d = glm::length(partner.rings[r].centre - base);
     if (d < best) best = d, nearest = r;
   }
-  j.partner = {j.partner_chain, int(nearest), int(partner.rings.size())};
-  int hi = int(nearest) + 1;
-  for (; hi < int(partner.rings.size()); ++hi) {
-    const TubeRing& ring = partner.rings[static_cast<std::size_t>(hi)];
-    if (glm::length(ring.centre - base) > hug_limit + 4.0f * ring.radius) {
+  // The child starts on the partner's axis: it runs the partner's radius inside it.
+  const float partner_radius = partner.rings[nearest].radius;
+  // The child's end ring: out of the partner, its disk clear of it.
+  j.child = ring_span(j.child_chain, kStart, int(child.rings.size()));
+  for (std::size_t r = 1; r < child.rings.size(); ++r) {
+    const TubeRing& ring = child.rings[r];
+    if (glm::length(ring.centre - base) > hug_limit + partner_radius) {
       j.status = Junction::Status::Hugging;
       return;
     }
-    if (disk_clear(ring)) break;
-  }
-  j.partner.hi = hi;
-  int lo = int(nearest) - 1;
-  for (; lo >= 0; --lo) {
-    const TubeRing& ring = partner.rings[static_cast<std::size_t>(lo)];
-    if (glm::length(ring.centre - base) > hug_limit + 4.0f * ring.radius) {
-      j.status = Junction::Status::Hugging;
-      return;
+    if (pieces_distance(u, partner.pieces, ring.centre) - 1.25f * ring.radius >= clear) {
+      j.child.hi = int(r);
+      break;
     }
-    if (disk_clear(ring)) break;
   }
-  if (lo < 0) {
-    j.status = Junction::Status::AtBase;
-    return;
+  j.rings_ok = find_ring_span(u, child, partner, nearest, base, clear, hug_limit, j);
+  Span window;
+  if (fillet && find_window(u, child, partner, tubes, *fillet, nearest, base, 4.0f * j.voxel, hug_limit,
+                            options.max_window_turn, window)) {
+    window.chain = j.partner_chain;
+    j.partner = window;
+  } else if (j.rings_ok) {
+    j.partner = j.partner_rings;
+  } else {
+    j.status = j.rings_status;
   }
-  j.partner.lo = lo;
 }
 
-std::vector<Cluster> make_clusters(const std::vector<Junction>& junctions, std::size_t chain_count) {
-  struct Entry {
-    int lo, hi;
-    std::uint32_t junction;
+struct Clustering {
+  std::vector<Cluster> clusters;
+  std::vector<std::uint32_t> demoted;  // junctions whose window had to become whole rings, which they lack
+};
+
+// Spans on one chain that share a tube vertex join: windows stay a
+// window while their union turns at most max_turn of the way round, and become the whole
+// cross-sections of their junctions' ring spans otherwise. Junctions that share a span
+// are one cluster.
+Clustering make_clusters(const std::vector<Junction>& junctions, const std::vector<Chain>& chains, float max_turn) {
+  struct Element {
+    Span span;
+    std::vector<std::uint32_t> junctions;
+    bool alive = true;
   };
-  std::vector<std::vector<Entry>> per_chain(chain_count);
+  Clustering result;
+  std::vector<std::vector<Element>> per_chain(chains.size());
   std::vector<std::uint32_t> ok;
   for (std::uint32_t i = 0; i < junctions.size(); ++i) {
     const Junction& j = junctions[i];
     if (j.status != Junction::Status::Ok) continue;
     ok.push_back(i);
-    per_chain[j.child.chain].push_back({j.child.lo, j.child.hi, i});
-    per_chain[j.partner.chain].push_back({j.partner.lo, j.partner.hi, i});
+    per_chain[j.child.chain].push_back({j.child, {i}});
+    per_chain[j.partner.chain].push_back({j.partner, {i}});
   }
+  const auto overlap = [](const Span& a, const Span& b) {
+    if (a.window && b.window) return windows_touch(a, b);
+    // Spans sharing a ring; a band of tube triangles between two end rings serves both
+    // (each of its triangles has an edge on one ring only).
+    return a.lo <= b.hi && b.lo <= a.hi;
+  };
   DisjointSets sets(junctions.size());
-  for (auto& entries : per_chain) {
-    std::sort(entries.begin(), entries.end(),
-              [](const Entry& a, const Entry& b) { return a.lo != b.lo ? a.lo < b.lo : a.junction < b.junction; });
-    int hi = std::numeric_limits<int>::min();
-    std::uint32_t head = 0;
-    for (const Entry& e : entries) {
-      // Spans that share a band of tube triangles (one ring apart or less) join.
-      if (hi != std::numeric_limits<int>::min() && e.lo <= hi + 1)
-        sets.unite(head, e.junction);
-      else
-        head = e.junction;
-      hi = std::max(hi, e.hi);
+  for (std::size_t c = 0; c < chains.size(); ++c) {
+    std::vector<Element>& elements = per_chain[c];
+    // Whole cross-sections for a window's junctions, from their ring spans.
+    const auto to_rings = [&](Element& e) {
+      if (!e.span.window) return true;
+      Span rings = ring_span(e.span.chain, std::numeric_limits<int>::max(), std::numeric_limits<int>::min());
+      for (std::uint32_t j : e.junctions) {
+        if (junctions[j].partner.chain != c || !junctions[j].partner.window) continue;
+        if (!junctions[j].rings_ok) {
+          result.demoted.push_back(j);
+          continue;
+        }
+        rings.lo = std::min(rings.lo, junctions[j].partner_rings.lo);
+        rings.hi = std::max(rings.hi, junctions[j].partner_rings.hi);
+      }
+      rings.lo = std::min(rings.lo, e.span.lo);
+      rings.hi = std::max(rings.hi, e.span.hi);
+      e.span = rings;
+      return result.demoted.empty();
+    };
+    for (bool merged = true; merged;) {
+      merged = false;
+      for (std::size_t a = 0; a < elements.size(); ++a)
+        for (std::size_t b = a + 1; b < elements.size() && elements[a].alive; ++b) {
+          Element &x = elements[a], &y = elements[b];
+          if (!y.alive) continue;
+          if (!overlap(x.span, y.span)) continue;
+          Span joined = x.span;
+          joined.lo = std::min(x.span.lo, y.span.lo);
+          joined.hi = std::max(x.span.hi, y.span.hi);
+          if (x.span.window && y.span.window) {
+            joined.quads.insert(joined.quads.end(), y.span.quads.begin(), y.span.quads.end());
+            if (!shape_window(joined, max_turn)) {
+              Element both{joined, x.junctions};
+              both.junctions.insert(both.junctions.end(), y.junctions.begin(), y.junctions.end());
+              if (!to_rings(both)) return result;
+              joined = both.span;
+            }
+          } else {
+            // A window joined with whole cross-sections becomes whole cross-sections.
+            joined.window = false;
+            joined.quads.clear();
+            for (const Element* w : {&x, &y}) {
+              if (!w->span.window) continue;
+              Element e = *w;
+              if (!to_rings(e)) return result;
+              joined.lo = std::min(joined.lo, e.span.lo);
+              joined.hi = std::max(joined.hi, e.span.hi);
+            }
+          }
+          x.junctions.insert(x.junctions.end(), y.junctions.begin(), y.junctions.end());
+          y.alive = false;
+          x.span = joined;
+          merged = true;
+        }
     }
+    for (const Element& e : elements)
+      if (e.alive)
+        for (std::uint32_t j : e.junctions) sets.unite(e.junctions.front(), j);
   }
   std::unordered_map<std::uint32_t, std::size_t> index;
-  std::vector<Cluster> clusters;
   for (std::uint32_t i : ok) {
     const std::uint32_t root = sets.find(i);
-    auto [it, fresh] = index.emplace(root, clusters.size());
-    if (fresh) clusters.emplace_back();
-    Cluster& c = clusters[it->second];
-    c.junctions.push_back(i);
-    c.voxel = c.voxel == 0.0f ? junctions[i].voxel : std::min(c.voxel, junctions[i].voxel);
-    for (const Span& s : {junctions[i].child, junctions[i].partner}) {
-      auto found = std::find_if(c.spans.begin(), c.spans.end(), [&](const Span& x) { return x.chain == s.chain; });
-      if (found == c.spans.end())
-        c.spans.push_back(s);
-      else
-        found->lo = std::min(found->lo, s.lo), found->hi = std::max(found->hi, s.hi);
-    }
+    auto [it, fresh] = index.emplace(root, result.clusters.size());
+    if (fresh) result.clusters.emplace_back();
+    Cluster& cl = result.clusters[it->second];
+    cl.junctions.push_back(i);
+    cl.voxel = cl.voxel == 0.0f ? junctions[i].voxel : std::min(cl.voxel, junctions[i].voxel);
   }
-  return clusters;
+  for (const std::vector<Element>& elements : per_chain)
+    for (const Element& e : elements)
+      if (e.alive) result.clusters[index.at(sets.find(e.junctions.front()))].spans.push_back(e.span);
+  return result;
 }
 
 // --- one patch ---------------------------------------------------------------------------
 
-struct CutRing {
-  glm::vec3 centre, normal;  // normal: away from the patch
-  float disk = 0.0f;         // radius of the cutting disk
-  std::uint32_t chain = 0;
-  int ring = 0;
-};
+float wrap(float a) {
+  while (a <= -kPi) a += 2.0f * kPi;
+  while (a > kPi) a -= 2.0f * kPi;
+  return a;
+}
 
 std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
   if (a > b) std::swap(a, b);
   return (std::uint64_t(a) << 32) | b;
 }
 
-// Splits `mesh` along the plane of `cut` inside its disk; vertices within `snap` of the
-// plane there are moved onto it first. Marks the vertices on the plane with `id`.
-void split_at_ring(Mesh& mesh, std::vector<int>& on_plane, const CutRing& cut, int id, float snap) {
+// Where the patch's vertices lie on its cuts: the boundary (a ring plane, or a window)
+// and which of its sides (a bit each: a window has four, a ring plane one).
+struct CutMarks {
+  std::vector<int> boundary;
+  std::vector<std::uint8_t> sides;
+  void add(std::size_t v, int b, std::uint8_t side) {
+    if (boundary[v] != b) boundary[v] = b, sides[v] = 0;
+    sides[v] |= side;
+  }
+  // Whether edge a-b runs along a cut.
+  bool along(std::uint32_t a, std::uint32_t b) const {
+    return boundary[a] >= 0 && boundary[a] == boundary[b] && (sides[a] & sides[b]) != 0;
+  }
+};
+
+// A cut: a signed distance h from a surface, and the direction that moves p off it (p - h ·
+// dir is on the surface, to first order). Returns kCutHere where the surface cuts,
+// kCutSign where h only tells the side (an edge from there may still be cut), 0 where h is
+// not defined.
+constexpr int kCutSign = 1, kCutHere = 2;
+using CutField = std::function<int(glm::vec3 p, float& h, glm::vec3& dir)>;
+
+// Splits `mesh` along the zero set of `field` where it is defined; vertices within `snap`
+// of it are moved onto it first. Marks the vertices on it with (boundary, side).
+void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, std::uint8_t side, float snap) {
   const std::size_t n0 = mesh.positions.size();
-  std::vector<float> h(n0);
-  const auto in_disk = [&](glm::vec3 p) {
-    const glm::vec3 d = p - cut.centre;
-    const glm::vec3 lateral = d - glm::dot(d, cut.normal) * cut.normal;
-    return glm::length(lateral) <= cut.disk;
-  };
+  std::vector<float> h(n0, 0.0f);
+  std::vector<char> defined(n0, 0);
   for (std::size_t v = 0; v < n0; ++v) {
     glm::vec3& p = mesh.positions[v];
-    h[v] = glm::dot(p - cut.centre, cut.normal);
-    if (std::abs(h[v]) < snap && in_disk(p)) {
-      p -= h[v] * cut.normal;
+    glm::vec3 dir;
+    const int where = field(p, h[v], dir);
+    if (!where) continue;
+    defined[v] = 1;
+    if (where == kCutHere && std::abs(h[v]) < snap) {
+      p -= h[v] * dir;
       h[v] = 0.0f;
-      on_plane[v] = id;
+      marks.add(v, boundary, side);
     }
   }
   std::unordered_map<std::uint64_t, std::uint32_t> cuts;
   const auto cut_vertex = [&](std::uint32_t a, std::uint32_t b) -> std::int64_t {
+    if (!defined[a] || !defined[b]) return -1;
     if (!((h[a] < 0.0f && h[b] > 0.0f) || (h[a] > 0.0f && h[b] < 0.0f))) return -1;
     const float t = h[a] / (h[a] - h[b]);
-    const glm::vec3 q = mesh.positions[a] + t * (mesh.positions[b] - mesh.positions[a]);
-    if (!in_disk(q)) return -1;
+    glm::vec3 q = mesh.positions[a] + t * (mesh.positions[b] - mesh.positions[a]);
+    float hq;
+    glm::vec3 dir;
+    if (field(q, hq, dir) != kCutHere) return -1;
     const auto [it, fresh] = cuts.emplace(edge_key(a, b), std::uint32_t(mesh.positions.size()));
     if (fresh) {
-      mesh.positions.push_back(q - glm::dot(q - cut.centre, cut.normal) * cut.normal);
-      on_plane.push_back(id);
+      mesh.positions.push_back(q - hq * dir);
+      // On the cuts both ends are on (a corner of a window).
+      const bool shared = marks.boundary[a] >= 0 && marks.boundary[a] == marks.boundary[b];
+      marks.boundary.push_back(shared ? marks.boundary[a] : -1);
+      marks.sides.push_back(shared ? std::uint8_t(marks.sides[a] & marks.sides[b]) : std::uint8_t(0));
+      marks.add(marks.boundary.size() - 1, boundary, side);
     }
     return it->second;
   };
@@ -324,16 +601,203 @@ void split_at_ring(Mesh& mesh, std::vector<int>& on_plane, const CutRing& cut, i
       continue;
     }
     // Two parts, each convex, split at the zero vertices.
-    for (const float side : {-1.0f, 1.0f}) {
+    for (const float part_side : {-1.0f, 1.0f}) {
       std::uint32_t part[6];
       int m = 0;
       for (int i = 0; i < n; ++i)
-        if (sign[i] == 0.0f || (sign[i] < 0.0f) == (side < 0.0f)) part[m++] = poly[i];
+        if (sign[i] == 0.0f || (sign[i] < 0.0f) == (part_side < 0.0f)) part[m++] = poly[i];
       for (int i = 1; i + 1 < m; ++i) out.emplace_back(part[0], part[i], part[i + 1]);
     }
   }
   mesh.triangles = std::move(out);
 }
+
+// A window of a chain's tube in the coordinates the cut uses: sigma, the ring index
+// (fractional between two ring planes), and phi, the side index (fractional, unwrapped
+// about the window's middle), with tube vertex k of ring i at exactly (i, k). The window's
+// border is the loop of tube edges round its quads, counter-clockwise in (phi, sigma);
+// the cut is the signed distance from it, measured along the surface (positive inside).
+class WindowFrame {
+ public:
+  WindowFrame(const Chain& chain, const TubeMesh& tubes, const Span& w) : span_(w) {
+    n_ = w.n;
+    first_ = std::max(w.lo - 2, 0);
+    const int last = std::min(w.hi + 2, int(chain.rings.size()) - 1);
+    float arc = 0.0f;
+    for (int i = first_; i <= last; ++i) {
+      const TubeRing& r = chain.rings[std::size_t(i)];
+      if (int(r.count) != n_) break;  // the frame ends where the sides change
+      Ring f;
+      f.centre = r.centre;
+      f.tangent = r.tangent;
+      const auto planar = [&](glm::vec3 d) { return d - glm::dot(d, r.tangent) * r.tangent; };
+      f.e1 = glm::normalize(planar(tubes.mesh.positions[r.first] - r.centre));
+      const glm::vec3 quarter =
+          glm::normalize(planar(tubes.mesh.positions[r.first + std::uint32_t(n_ / 4)] - r.centre));
+      f.sign = glm::dot(glm::cross(r.tangent, f.e1), quarter) >= 0.0f ? 1.0f : -1.0f;
+      float radius = 0.0f;
+      for (std::uint32_t k = 0; k < r.count; ++k)
+        radius += glm::length(planar(tubes.mesh.positions[r.first + k] - r.centre));
+      f.radius = radius / float(r.count);
+      if (!rings_.empty()) arc += glm::length(r.centre - rings_.back().centre);
+      f.arc = arc;
+      rings_.push_back(f);
+    }
+    // The border: directed edges with the window on their left, chained into one loop.
+    std::unordered_map<std::uint64_t, glm::ivec2> next;
+    const auto key = [](glm::ivec2 v) { return (std::uint64_t(std::uint32_t(v.x)) << 32) | std::uint32_t(v.y); };
+    const auto inside = [&](int column, int band) { return has_quad(span_, band, column); };
+    for (std::uint32_t q : span_.quads) {
+      const int band = int(q) / n_;
+      int x = int(q) % n_;
+      if (x < span_.k0) x += n_;  // unwrapped: k0 <= x < k1
+      const int y = band;
+      if (!inside(x, y - 1)) next.emplace(key({x, y}), glm::ivec2(x + 1, y));
+      if (!inside(x + 1, y)) next.emplace(key({x + 1, y}), glm::ivec2(x + 1, y + 1));
+      if (!inside(x, y + 1)) next.emplace(key({x + 1, y + 1}), glm::ivec2(x, y + 1));
+      if (!inside(x - 1, y)) next.emplace(key({x, y + 1}), glm::ivec2(x, y));
+      edges_ += 4;
+    }
+    // Start at the lowest corner of the lowest band, as the rectangle did (lo, k0).
+    glm::ivec2 start(std::numeric_limits<int>::max(), std::numeric_limits<int>::max());
+    for (const auto& [k, to] : next) {
+      (void)to;
+      const glm::ivec2 v(int(k >> 32), int(k & 0xFFFFFFFFu));
+      if (v.y < start.y || (v.y == start.y && v.x < start.x)) start = v;
+    }
+    for (glm::ivec2 v = start; border_.size() <= next.size();) {
+      border_.push_back(v);
+      const auto it = next.find(key(v));
+      if (it == next.end()) break;
+      v = it->second;
+      if (v == start) break;
+    }
+    closed_ = border_.size() == next.size();
+  }
+
+  struct Coords {
+    float sigma = 0.0f, phi = 0.0f;
+    float rho = 0.0f, radius = 0.0f;  // distance from the axis, and the tube's radius there
+    float arc = 0.0f;                 // along the chain's ring centres from the frame's first ring
+    glm::vec3 around{0.0f};           // unit direction of growing phi
+    glm::vec3 tangent{0.0f};          // unit direction of growing sigma
+  };
+  bool coords(glm::vec3 p, Coords& c) const {
+    float best = std::numeric_limits<float>::max();
+    bool found = false;
+    for (std::size_t i = 0; i + 1 < rings_.size(); ++i) {
+      const Ring &a = rings_[i], &b = rings_[i + 1];
+      const float ha = glm::dot(p - a.centre, a.tangent), hb = glm::dot(p - b.centre, b.tangent);
+      if (!(ha >= 0.0f && hb < 0.0f)) continue;
+      const float t = ha / (ha - hb);
+      const glm::vec3 centre = glm::mix(a.centre, b.centre, t);
+      const float d = glm::length(p - centre);
+      if (d >= best) continue;
+      best = d;
+      found = true;
+      const glm::vec3 tangent = glm::normalize(glm::mix(a.tangent, b.tangent, t));
+      glm::vec3 e1 = glm::mix(a.e1, b.e1, t);
+      e1 = glm::normalize(e1 - glm::dot(e1, tangent) * tangent);
+      const glm::vec3 e2 = a.sign * glm::cross(tangent, e1);
+      glm::vec3 r = p - centre;
+      r -= glm::dot(r, tangent) * tangent;
+      c.sigma = float(first_ + int(i)) + t;
+      c.rho = glm::length(r);
+      c.radius = glm::mix(a.radius, b.radius, t);
+      c.arc = glm::mix(a.arc, b.arc, t);
+      c.tangent = tangent;
+      const float angle = std::atan2(glm::dot(r, e2), glm::dot(r, e1));
+      const float middle = 0.5f * float(span_.k0 + span_.k1);
+      const float middle_angle = 2.0f * kPi * middle / float(n_);
+      c.phi = middle + wrap(angle - middle_angle) * float(n_) / (2.0f * kPi);
+      c.around = c.rho > 0.0f ? a.sign * glm::cross(tangent, r / c.rho) : glm::vec3(0.0f);
+    }
+    return found;
+  }
+
+  // The border edge nearest p (in metres along the surface), how far along it (0..1), the
+  // distance and the direction (around, along) from that point to p.
+  struct Nearest {
+    std::size_t edge = 0;
+    float t = 0.0f, distance = 0.0f;
+    glm::vec2 away{0.0f};
+  };
+  Nearest nearest(const Coords& c) const {
+    Nearest best;
+    best.distance = std::numeric_limits<float>::max();
+    const float per_side = 2.0f * kPi * c.radius / float(n_);
+    const auto metric = [&](glm::ivec2 v) { return glm::vec2((float(v.x) - c.phi) * per_side, ring_arc(v.y) - c.arc); };
+    for (std::size_t e = 0; e < border_.size(); ++e) {
+      const glm::vec2 a = metric(border_[e]), b = metric(border_[(e + 1) % border_.size()]);
+      const glm::vec2 ab = b - a;
+      const float len2 = glm::dot(ab, ab);
+      const float t = len2 > 0.0f ? std::clamp(-glm::dot(a, ab) / len2, 0.0f, 1.0f) : 0.0f;
+      const glm::vec2 q = a + t * ab;  // nearest point, relative to p
+      const float d = glm::length(q);
+      if (d < best.distance) {
+        best.edge = e, best.t = t, best.distance = d;
+        best.away = d > 0.0f ? -q / d : glm::normalize(glm::vec2(-ab.y, ab.x));
+      }
+    }
+    return best;
+  }
+
+  bool inside(const Coords& c) const { return has_quad(span_, int(std::floor(c.sigma)), int(std::floor(c.phi))); }
+
+  // The cut: defined near the tube's surface (within `reach` of its radius) round the
+  // window's rectangle and one quad beyond.
+  CutField field(float reach) const {
+    return [this, reach](glm::vec3 p, float& h, glm::vec3& dir) {
+      Coords c;
+      if (!coords(p, c) || std::abs(c.rho - c.radius) > reach) return 0;
+      if (c.sigma < float(span_.lo) - 1.0f || c.sigma > float(span_.hi) + 1.0f || c.phi < float(span_.k0) - 1.0f ||
+          c.phi > float(span_.k1) + 1.0f)
+        return 0;
+      const Nearest near = nearest(c);
+      const bool in = inside(c);
+      h = in ? near.distance : -near.distance;
+      // Towards growing h: away from the border inside, towards it outside.
+      const glm::vec2 g = in ? near.away : -near.away;
+      dir = g.x * c.around + g.y * c.tangent;
+      const float len = glm::length(dir);
+      dir = len > 0.0f ? dir / len : c.tangent;
+      return kCutHere;
+    };
+  }
+
+  // Position along the border, in edges from its first vertex.
+  float border_position(glm::vec3 p) const {
+    Coords c;
+    if (!coords(p, c)) return 0.0f;
+    const Nearest near = nearest(c);
+    return float(near.edge) + near.t;
+  }
+  std::size_t border_size() const { return border_.size(); }
+  glm::ivec2 border_vertex(std::size_t i) const { return border_[i]; }  // (side, ring)
+  // Whether the frame covers the window and one ring beyond each end, and the border closes.
+  bool complete() const {
+    return closed_ && border_.size() >= 4 && first_ <= std::max(span_.lo - 1, 0) &&
+           first_ + int(rings_.size()) - 1 >= span_.hi + 1;
+  }
+
+ private:
+  float ring_arc(int ring) const {
+    const int i = std::clamp(ring - first_, 0, int(rings_.size()) - 1);
+    return rings_[std::size_t(i)].arc;
+  }
+  struct Ring {
+    glm::vec3 centre, tangent, e1;
+    float sign = 1.0f;
+    float radius = 0.0f;
+    float arc = 0.0f;
+  };
+  Span span_;
+  int n_ = 0, first_ = 0;
+  std::vector<Ring> rings_;
+  std::vector<glm::ivec2> border_;
+  std::size_t edges_ = 0;
+  bool closed_ = false;
+};
 
 // Angle of p about the ring's axis, in the ring's plane basis.
 struct RingAngle {
@@ -343,12 +807,6 @@ struct RingAngle {
     return std::atan2(glm::dot(d, e2), glm::dot(d, e1));
   }
 };
-
-float wrap(float a) {
-  while (a <= -kPi) a += 2.0f * kPi;
-  while (a > kPi) a -= 2.0f * kPi;
-  return a;
-}
 
 // Replaces triangle (a, b, x), which has the boundary edge a -> b, by a fan through the
 // points `between` (ordered from a to b).
@@ -371,51 +829,98 @@ RingAngle ring_angle(const TubeRing& ring, glm::vec3 first_vertex) {
   return angle;
 }
 
-// The cut loop should turn monotonically around the ring's axis, but the fitted surface
+// One loop where a patch meets the tubes: a span's end ring, or a window's border. Both
+// sides of it are parametrised by one angle round it: about the ring's axis, or 2π times
+// the position along the window's border over its length.
+struct Boundary {
+  std::uint32_t chain = 0;
+  int ring = -1;    // an end ring: its index in the chain
+  RingAngle angle;  // an end ring: the angle about its axis
+  const WindowFrame* window = nullptr;
+  std::vector<std::uint32_t> cycle;  // tube vertices in order round the loop
+  std::vector<float> cycle_angle;    // their angles, non-decreasing from 0 for a window
+
+  float angle_of(glm::vec3 p, std::uint8_t sides) const {
+    (void)sides;
+    if (!window) return angle(p);
+    return wrap(2.0f * kPi * window->border_position(p) / float(window->border_size()));
+  }
+  // The point of the tube's border at angle a (a window: between its cycle vertices).
+  glm::vec3 border_at(const std::vector<glm::vec3>& tube_positions, float a) const {
+    float t = a < 0.0f ? a + 2.0f * kPi : a;
+    const std::size_t m = cycle.size();
+    std::size_t i = std::size_t(std::upper_bound(cycle_angle.begin(), cycle_angle.end(), t) - cycle_angle.begin());
+    i = i == 0 ? 0 : i - 1;
+    const float t0 = cycle_angle[i], t1 = i + 1 < m ? cycle_angle[i + 1] : 2.0f * kPi;
+    const float f = t1 > t0 ? std::clamp((t - t0) / (t1 - t0), 0.0f, 1.0f) : 0.0f;
+    return glm::mix(tube_positions[cycle[i]], tube_positions[cycle[(i + 1) % m]], f);
+  }
+};
+
+// The cut loop should turn monotonically round its boundary, but the fitted surface
 // wobbles by a few hundredths of a voxel along it, and two neighbouring points can come in
-// the wrong order. Such pairs are moved apart along the loop (within the cut plane, keeping
-// their distance from the axis), never by more than `max_move`; returns false if that is not
-// enough.
-bool make_loop_monotone(const RingAngle& angle, const std::vector<std::uint32_t>& loop, Mesh& mesh, float max_move) {
+// the wrong order. Such pairs are moved apart along the loop (an end ring's within its
+// plane, keeping their distance from the axis; a window's along its border), never by more
+// than `max_move`; returns false if that is not enough.
+bool make_loop_monotone(const Boundary& boundary, const std::vector<glm::vec3>& tube_positions,
+                        const std::vector<std::uint32_t>& loop, const CutMarks& marks, Mesh& mesh, float max_move) {
   const std::size_t n = loop.size();
   if (n < 3) return false;
   std::vector<float> theta(n);
-  for (std::size_t i = 0; i < n; ++i) theta[i] = angle(mesh.positions[loop[i]]);
+  for (std::size_t i = 0; i < n; ++i) theta[i] = boundary.angle_of(mesh.positions[loop[i]], marks.sides[loop[i]]);
   float total = 0.0f;
   for (std::size_t i = 0; i < n; ++i) total += wrap(theta[(i + 1) % n] - theta[i]);
   const float dir = total > 0.0f ? 1.0f : -1.0f;
-  // Unwrapped along the loop, in the direction it turns.
-  std::vector<float> t(n, 0.0f);
-  for (std::size_t i = 1; i < n; ++i) t[i] = t[i - 1] + dir * wrap(theta[i] - theta[i - 1]);
+  // Unwrapped along the loop, in the direction it turns, from just after its longest step
+  // (the place least likely to turn back).
+  std::size_t start = 0;
+  float longest = -std::numeric_limits<float>::max();
+  for (std::size_t i = 0; i < n; ++i) {
+    const float step = dir * wrap(theta[(i + 1) % n] - theta[i]);
+    if (step > longest) longest = step, start = (i + 1) % n;
+  }
+  const auto at = [&](std::size_t j) { return (start + j) % n; };
+  std::vector<float> t(n, 0.0f);  // t[j]: of loop vertex at(j)
+  for (std::size_t j = 1; j < n; ++j) t[j] = t[j - 1] + dir * wrap(theta[at(j)] - theta[at(j - 1)]);
   const float full = 2.0f * kPi;
   const std::vector<float> before = t;
+  // The nearest non-decreasing sequence (pool adjacent violators), then strictly increasing
+  // by a tiny step, and still short of a full turn.
   const float gap = 1e-4f;
-  bool changed = true;
-  for (int pass = 0; pass < 32 && changed; ++pass) {
-    changed = false;
-    for (std::size_t i = 0; i < n; ++i) {
-      const std::size_t j = (i + 1) % n;
-      const float tj = j == 0 ? t[0] + full : t[j];
-      if (tj - t[i] >= gap) continue;
-      const float mid = 0.5f * (t[i] + tj);
-      t[i] = mid - 0.5f * gap;
-      if (j == 0)
-        t[0] = mid + 0.5f * gap - full;
-      else
-        t[j] = mid + 0.5f * gap;
-      changed = true;
+  std::vector<float> value;
+  std::vector<std::size_t> weight;
+  for (std::size_t i = 0; i < n; ++i) {
+    value.push_back(t[i]);
+    weight.push_back(1);
+    while (value.size() > 1 && value[value.size() - 2] > value.back()) {
+      const std::size_t w = weight[weight.size() - 2] + weight.back();
+      const float v =
+          (value[value.size() - 2] * float(weight[weight.size() - 2]) + value.back() * float(weight.back())) / float(w);
+      value.pop_back(), weight.pop_back();
+      value.back() = v, weight.back() = w;
     }
   }
-  if (changed) return false;
+  for (std::size_t b = 0, i = 0; b < value.size(); ++b)
+    for (std::size_t k = 0; k < weight[b]; ++k) t[i++] = value[b];
+  for (std::size_t i = 1; i < n; ++i) t[i] = std::max(t[i], t[i - 1] + gap);
+  if (t[n - 1] >= t[0] + full - gap) return false;
   for (std::size_t i = 0; i < n; ++i) {
     if (t[i] == before[i]) continue;
-    glm::vec3& p = mesh.positions[loop[i]];
-    const glm::vec3 d = p - angle.centre;
-    const float x = glm::dot(d, angle.e1), y = glm::dot(d, angle.e2);
-    const float r = std::sqrt(x * x + y * y);
-    if (r * std::abs(t[i] - before[i]) > max_move) return false;
-    const float a = theta[0] + dir * t[i];
-    p += (r * std::cos(a) - x) * angle.e1 + (r * std::sin(a) - y) * angle.e2;
+    glm::vec3& p = mesh.positions[loop[at(i)]];
+    const float old_angle = theta[at(0)] + dir * before[i], new_angle = theta[at(0)] + dir * t[i];
+    glm::vec3 moved;
+    if (boundary.window) {
+      moved =
+          p + boundary.border_at(tube_positions, wrap(new_angle)) - boundary.border_at(tube_positions, wrap(old_angle));
+    } else {
+      const RingAngle& angle = boundary.angle;
+      const glm::vec3 d = p - angle.centre;
+      const float x = glm::dot(d, angle.e1), y = glm::dot(d, angle.e2);
+      const float r = std::sqrt(x * x + y * y);
+      moved = p + (r * std::cos(new_angle) - x) * angle.e1 + (r * std::sin(new_angle) - y) * angle.e2;
+    }
+    if (glm::length(moved - p) > max_move) return false;
+    p = moved;
   }
   return true;
 }
@@ -424,13 +929,14 @@ class PatchBuilder {
  public:
   PatchBuilder(const Tree& tree, const BranchUnion& global, const std::vector<Chain>& chains, const TubeMesh& tubes,
                const std::vector<float>& vertex_s, const std::vector<std::vector<std::uint32_t>>& tube_edge_triangles,
-               const WholeTreeHeroOptions& options)
+               const std::vector<std::uint32_t>& chain_of_branch, const WholeTreeHeroOptions& options)
       : tree_(tree),
         global_(global),
         chains_(chains),
         tubes_(tubes),
         vertex_s_(vertex_s),
         edge_triangles_(tube_edge_triangles),
+        chain_of_branch_(chain_of_branch),
         options_(options) {}
 
   Patch build(const Cluster& cluster, const std::vector<Junction>& junctions) const {
@@ -450,7 +956,15 @@ class PatchBuilder {
     RasterizeOptions raster;
     raster.band_voxels = options_.band_voxels;
     raster.max_voxels = std::numeric_limits<std::uint64_t>::max();
-    const BrickIndex index = build_brick_index(local, fillets, raster.band_voxels, nullptr);
+    std::vector<WindowFrame> frames;
+    frames.reserve(cluster.spans.size());
+    for (const Span& span : cluster.spans)
+      if (span.window) {
+        frames.emplace_back(chains_[span.chain], tubes_, span);
+        if (!frames.back().complete()) return failed("a window without the rings around it");
+      }
+    BrickIndex index = build_brick_index(local, fillets, raster.band_voxels, nullptr);
+    if (!frames.empty()) index = clip_to_windows(cluster, local, index, voxel);
     const SparseDistanceField field = rasterize(local, fillets, index, raster);
     patch.band_voxels = field.active_voxels();
     Mesh raw = extract_surface(field, nullptr);
@@ -468,30 +982,65 @@ class PatchBuilder {
     }
     Mesh mesh = to_mesh(cleaned.mesh);
 
-    // Cut at the spans' end rings.
-    std::vector<CutRing> cuts;
+    // Cut at the spans' end rings and round the windows.
+    std::vector<Boundary> boundaries;
+    CutMarks marks{std::vector<int>(mesh.positions.size(), -1), std::vector<std::uint8_t>(mesh.positions.size(), 0)};
+    const float snap = 0.2f * voxel;
+    std::size_t next_frame = 0;
     for (const Span& span : cluster.spans) {
       const Chain& chain = chains_[span.chain];
-      if (span.lo >= 0) {
-        const TubeRing& r = chain.rings[static_cast<std::size_t>(span.lo)];
-        cuts.push_back({r.centre, -r.tangent, 1.25f * r.radius, span.chain, span.lo});
+      if (span.window) {
+        const WindowFrame& frame = frames[next_frame++];
+        Boundary b;
+        b.chain = span.chain;
+        b.window = &frame;
+        for (std::size_t j = 0; j < frame.border_size(); ++j) {
+          const glm::ivec2 v = frame.border_vertex(j);
+          const TubeRing& r = chain.rings[std::size_t(v.y)];
+          b.cycle.push_back(r.first + std::uint32_t(((v.x % int(r.count)) + int(r.count)) % int(r.count)));
+          b.cycle_angle.push_back(2.0f * kPi * float(j) / float(frame.border_size()));
+        }
+        const int id = int(boundaries.size());
+        boundaries.push_back(std::move(b));
+        const float reach = 0.5f * chain.rings[std::size_t(span.lo)].radius;
+        split_at(mesh, marks, frame.field(reach), id, 1, snap);
+        continue;
       }
-      if (span.hi < int(chain.rings.size())) {
-        const TubeRing& r = chain.rings[static_cast<std::size_t>(span.hi)];
-        cuts.push_back({r.centre, r.tangent, 1.25f * r.radius, span.chain, span.hi});
+      for (const int ring_index : {span.lo, span.hi}) {
+        if (ring_index < 0 || ring_index >= int(chain.rings.size())) continue;
+        const TubeRing& r = chain.rings[std::size_t(ring_index)];
+        Boundary b;
+        b.chain = span.chain;
+        b.ring = ring_index;
+        b.angle = ring_angle(r, tubes_.mesh.positions[r.first]);
+        for (std::uint32_t k = 0; k < r.count; ++k) {
+          b.cycle.push_back(r.first + k);
+          b.cycle_angle.push_back(b.angle(tubes_.mesh.positions[r.first + k]));
+        }
+        const int id = int(boundaries.size());
+        boundaries.push_back(std::move(b));
+        // Away from the patch: back along the chain at its low end, on at its high end.
+        const glm::vec3 normal = ring_index == span.lo ? -r.tangent : r.tangent;
+        const glm::vec3 centre = r.centre;
+        const float disk = 1.25f * r.radius;
+        const CutField plane = [centre, normal, disk](glm::vec3 p, float& h, glm::vec3& dir) {
+          const glm::vec3 d = p - centre;
+          h = glm::dot(d, normal);
+          dir = normal;
+          return glm::length(d - h * normal) <= disk ? kCutHere : kCutSign;
+        };
+        split_at(mesh, marks, plane, id, 1, snap);
       }
     }
-    std::vector<int> on_plane(mesh.positions.size(), -1);
-    for (std::size_t c = 0; c < cuts.size(); ++c) split_at_ring(mesh, on_plane, cuts[c], int(c), 0.2f * voxel);
 
     // Keep what is reached from the first junction without crossing a cut loop.
-    std::vector<char> keep = reachable(mesh, on_plane, junctions[cluster.junctions.front()]);
+    std::vector<char> keep = reachable(mesh, marks, junctions[cluster.junctions.front()], voxel);
     std::vector<glm::uvec3> kept;
     for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
       if (keep[t]) kept.push_back(mesh.triangles[t]);
     mesh.triangles = std::move(kept);
 
-    // Boundary loops: one per cut, on its plane.
+    // Boundary loops: one per boundary, on its cuts.
     std::unordered_map<std::uint32_t, std::uint32_t> next;  // boundary edge a -> b
     std::unordered_map<std::uint64_t, int> directed;
     for (const glm::uvec3& t : mesh.triangles)
@@ -504,7 +1053,7 @@ class PatchBuilder {
           next.emplace(a, b);
         }
       }
-    std::vector<std::vector<std::uint32_t>> loop_of_cut(cuts.size());
+    std::vector<std::vector<std::uint32_t>> loop_of(boundaries.size());
     std::unordered_map<std::uint32_t, char> seen;
     for (const auto& [start, unused] : next) {
       (void)unused;
@@ -517,26 +1066,51 @@ class PatchBuilder {
         if (it == next.end()) return failed("an open boundary");
         v = it->second;
       }
-      const int id = on_plane[loop.front()];
-      if (id < 0) return failed("a boundary off the cut planes");
+      const int id = marks.boundary[loop.front()];
+      if (id < 0) return failed("a boundary off the cuts");
       for (std::uint32_t v : loop)
-        if (on_plane[v] != id) return failed("a loop on two planes");
-      if (!loop_of_cut[static_cast<std::size_t>(id)].empty()) return failed("two loops on one plane");
-      loop_of_cut[static_cast<std::size_t>(id)] = std::move(loop);
+        if (marks.boundary[v] != id) return failed("a loop on two cuts");
+      if (!loop_of[static_cast<std::size_t>(id)].empty()) return failed("two loops on one cut");
+      loop_of[static_cast<std::size_t>(id)] = std::move(loop);
     }
-    for (const auto& loop : loop_of_cut)
-      if (loop.size() < 3) return failed("a ring without its loop");
+    for (const auto& loop : loop_of)
+      if (loop.size() < 3) return failed("a cut without its loop");
 
     // Tube triangles inside the spans go.
     std::vector<char> removed_tube(tubes_.mesh.triangles.size(), 0);
     for (const Span& span : cluster.spans) {
       const Chain& chain = chains_[span.chain];
-      const float lo = ring_s(chain, span.lo, true), hi = ring_s(chain, span.hi, false);
       const TubePiece& piece = tubes_.pieces[span.chain];
+      const float lo = ring_s(chain, span.lo, true), hi = ring_s(chain, span.hi, false);
+      // A window's: the triangles of its quads. A tube vertex's ring and side.
+      const auto ring_side = [&](std::uint32_t v, int& ring, int& side) {
+        const auto it = std::upper_bound(chain.rings.begin(), chain.rings.end(), v,
+                                         [](std::uint32_t x, const TubeRing& r) { return x < r.first; });
+        if (it == chain.rings.begin()) return false;
+        const TubeRing& r = *(it - 1);
+        if (v >= r.first + r.count) return false;
+        ring = int(it - chain.rings.begin()) - 1;
+        side = int(v - r.first);
+        return true;
+      };
+      const auto in_window = [&](const glm::uvec3& tri) {
+        int rings[3], sides[3];
+        for (int c = 0; c < 3; ++c)
+          if (!ring_side(tri[c], rings[c], sides[c])) return false;
+        const int band = std::min({rings[0], rings[1], rings[2]});
+        if (std::max({rings[0], rings[1], rings[2]}) != band + 1) return false;
+        const int lo_side = std::min({sides[0], sides[1], sides[2]}),
+                  hi_side = std::max({sides[0], sides[1], sides[2]});
+        const int column = hi_side - lo_side > 1 ? hi_side : lo_side;  // across the seam: column n - 1
+        return has_quad(span, band, column);
+      };
       for (std::uint32_t t = piece.first_triangle; t < piece.first_triangle + piece.triangle_count; ++t) {
         const glm::uvec3& tri = tubes_.mesh.triangles[t];
         bool inside = true;
-        for (int c = 0; c < 3 && inside; ++c) inside = vertex_s_[tri[c]] >= lo && vertex_s_[tri[c]] <= hi;
+        if (span.window)
+          inside = in_window(tri);
+        else
+          for (int c = 0; c < 3 && inside; ++c) inside = vertex_s_[tri[c]] >= lo && vertex_s_[tri[c]] <= hi;
         if (inside) {
           removed_tube[t] = 1;
           patch.removed_tube_triangles.push_back(t);
@@ -544,16 +1118,15 @@ class PatchBuilder {
       }
     }
 
-    // Zip each loop with its ring.
+    // Zip each loop with its boundary's tube vertices.
     std::vector<std::uint32_t> replaced(mesh.positions.size(), UINT32_MAX);  // own vertex -> tube vertex
-    std::vector<std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>> patch_inserts(cuts.size());
-    for (std::size_t c = 0; c < cuts.size(); ++c) {
-      const TubeRing& ring = chains_[cuts[c].chain].rings[static_cast<std::size_t>(cuts[c].ring)];
-      if (!make_loop_monotone(ring_angle(ring, tubes_.mesh.positions[ring.first]), loop_of_cut[c], mesh, 0.5f * voxel))
+    std::vector<std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>> patch_inserts(boundaries.size());
+    for (std::size_t c = 0; c < boundaries.size(); ++c)
+      if (!make_loop_monotone(boundaries[c], tubes_.mesh.positions, loop_of[c], marks, mesh, 0.5f * voxel))
         return failed("a loop that turns back");
-    }
-    for (std::size_t c = 0; c < cuts.size(); ++c) {
-      if (const char* why = zip(cuts[c], loop_of_cut[c], mesh, removed_tube, replaced, patch, voxel, patch_inserts[c]))
+    for (std::size_t c = 0; c < boundaries.size(); ++c) {
+      if (const char* why =
+              zip(boundaries[c], loop_of[c], marks, mesh, removed_tube, replaced, patch, voxel, patch_inserts[c]))
         return failed(why);
     }
     // Patch triangles, with the loop edges fanned through the tube vertices inserted in them.
@@ -679,8 +1252,71 @@ class PatchBuilder {
     return sorted;
   }
 
-  std::vector<char> reachable(const Mesh& mesh, const std::vector<int>& on_plane, const Junction& seed_junction) const {
-    const glm::vec3 seed = global_.pieces[chains_[seed_junction.child_chain].pieces.front()].a;
+  // Which bricks a patch with windows needs: those of the pieces not on a windowed chain
+  // (the children, whole cross-sections), and those within reach of a window's quads and
+  // of the quads next to them.
+  BrickIndex clip_to_windows(const Cluster& cluster, const BranchUnion& local, const BrickIndex& index,
+                             float voxel) const {
+    std::vector<char> windowed(chains_.size(), 0);
+    std::vector<glm::vec3> samples;
+    const float spacing = 4.0f * voxel;
+    for (const Span& span : cluster.spans) {
+      if (!span.window) continue;
+      windowed[span.chain] = 1;
+      const Chain& chain = chains_[span.chain];
+      const auto vertex = [&](int ring, int side) {
+        const TubeRing& r = chain.rings[std::size_t(ring)];
+        const int n = int(r.count);
+        return tubes_.mesh.positions[r.first + std::uint32_t((side % n + n) % n)];
+      };
+      // The window's quads and those next to them (corners included).
+      std::vector<std::uint32_t> sampled;
+      for (std::uint32_t q : span.quads)
+        for (int db = -1; db <= 1; ++db)
+          for (int dc = -1; dc <= 1; ++dc) {
+            const int band = int(q) / span.n + db, column = ((int(q) % span.n + dc) % span.n + span.n) % span.n;
+            if (band >= 0 && band + 1 < int(chain.rings.size()))
+              sampled.push_back(std::uint32_t(band * span.n + column));
+          }
+      std::sort(sampled.begin(), sampled.end());
+      sampled.erase(std::unique(sampled.begin(), sampled.end()), sampled.end());
+      for (std::uint32_t q : sampled) {
+        const int i = int(q) / span.n, k = int(q) % span.n;
+        const glm::vec3 c00 = vertex(i, k), c01 = vertex(i, k + 1), c10 = vertex(i + 1, k), c11 = vertex(i + 1, k + 1);
+        const float around = std::max(glm::length(c01 - c00), glm::length(c11 - c10));
+        const float along = std::max(glm::length(c10 - c00), glm::length(c11 - c01));
+        const int na = std::max(1, int(std::ceil(around / spacing)));
+        const int nl = std::max(1, int(std::ceil(along / spacing)));
+        for (int a = 0; a <= nl; ++a)
+          for (int b = 0; b <= na; ++b) {
+            const float s = float(a) / float(nl), t = float(b) / float(na);
+            const glm::vec3 p = glm::mix(glm::mix(c00, c01, t), glm::mix(c10, c11, t), s);
+            samples.push_back(p);
+          }
+      }
+    }
+    const float reach = spacing + (options_.band_voxels + 2.0f) * voxel;
+    return keep_bricks(index, [&](std::size_t brick, glm::vec3 lo, glm::vec3 hi) {
+      for (std::uint32_t e = index.offsets[brick]; e < index.offsets[brick + 1]; ++e) {
+        const std::uint32_t entry = index.entries[e];
+        if (entry & BrickIndex::kFilletEntry) continue;
+        if (!windowed[chain_of_branch_[local.pieces[entry].branch]]) return true;
+      }
+      for (const glm::vec3& q : samples) {
+        const glm::vec3 outside = glm::max(glm::max(lo - q, q - hi), glm::vec3(0.0f));
+        if (glm::dot(outside, outside) <= reach * reach) return true;
+      }
+      return false;
+    });
+  }
+
+  // The triangles reached from just inside the first junction child's end ring without
+  // crossing a cut loop.
+  std::vector<char> reachable(const Mesh& mesh, const CutMarks& marks, const Junction& seed_junction,
+                              float voxel) const {
+    const Chain& child = chains_[seed_junction.child_chain];
+    const TubeRing& ring = child.rings[std::size_t(std::clamp(seed_junction.child.hi, 0, int(child.rings.size()) - 1))];
+    const glm::vec3 seed = tubes_.mesh.positions[ring.first] - 0.5f * voxel * ring.tangent;
     std::vector<char> keep(mesh.triangles.size(), 0);
     if (mesh.triangles.empty()) return keep;
     std::size_t start = 0;
@@ -702,7 +1338,7 @@ class PatchBuilder {
       stack.pop_back();
       for (int c = 0; c < 3; ++c) {
         const std::uint32_t a = mesh.triangles[t][c], b = mesh.triangles[t][(c + 1) % 3];
-        if (on_plane[a] >= 0 && on_plane[a] == on_plane[b]) continue;  // a cut loop
+        if (marks.along(a, b)) continue;  // a cut loop
         for (std::uint32_t o : by_edge[edge_key(a, b)])
           if (!keep[o]) keep[o] = 1, stack.push_back(o);
       }
@@ -710,18 +1346,19 @@ class PatchBuilder {
     return keep;
   }
 
-  // Merges a patch loop with its tube ring (see whole_tree_hero.h, step 5).
-  const char* zip(const CutRing& cut, const std::vector<std::uint32_t>& loop, const Mesh& mesh,
-                  const std::vector<char>& removed_tube, std::vector<std::uint32_t>& replaced, Patch& patch,
-                  float voxel, std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>& patch_inserts) const {
-    const TubeRing& ring = chains_[cut.chain].rings[static_cast<std::size_t>(cut.ring)];
-    const RingAngle angle = ring_angle(ring, tubes_.mesh.positions[ring.first]);
-    const std::uint32_t n = ring.count;
+  // Merges a patch loop with its boundary's tube vertices (see whole_tree_hero.h, step 5).
+  const char* zip(const Boundary& boundary, const std::vector<std::uint32_t>& loop, const CutMarks& marks,
+                  const Mesh& mesh, const std::vector<char>& removed_tube, std::vector<std::uint32_t>& replaced,
+                  Patch& patch, float voxel,
+                  std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>& patch_inserts) const {
+    const std::vector<std::uint32_t>& cycle = boundary.cycle;
+    const std::uint32_t n = std::uint32_t(cycle.size());
     std::vector<float> tube_angle(n);
-    for (std::uint32_t i = 0; i < n; ++i) tube_angle[i] = angle(tubes_.mesh.positions[ring.first + i]);
+    for (std::uint32_t i = 0; i < n; ++i) tube_angle[i] = wrap(boundary.cycle_angle[i]);
     std::vector<float> loop_angle(loop.size());
-    for (std::size_t i = 0; i < loop.size(); ++i) loop_angle[i] = angle(mesh.positions[loop[i]]);
-    // The loop must turn once around the axis, monotonically.
+    for (std::size_t i = 0; i < loop.size(); ++i)
+      loop_angle[i] = boundary.angle_of(mesh.positions[loop[i]], marks.sides[loop[i]]);
+    // The loop must turn once round the boundary, monotonically.
     float turned = 0.0f;
     for (std::size_t i = 0; i < loop.size(); ++i) {
       const float step = wrap(loop_angle[(i + 1) % loop.size()] - loop_angle[i]);
@@ -731,7 +1368,8 @@ class PatchBuilder {
     }
     if (std::abs(std::abs(turned) - 2.0f * kPi) > 0.1f) return "a loop that does not go once round";
 
-    // Loop vertices within a fraction of a voxel of a ring vertex become that vertex.
+    // Loop vertices within a fraction of a voxel of a tube vertex (and nearest it round the
+    // loop) become that vertex.
     std::vector<int> common_of_tube(n, -1);
     for (std::uint32_t i = 0; i < n; ++i) {
       std::size_t best = 0;
@@ -740,8 +1378,9 @@ class PatchBuilder {
         const float d = std::abs(wrap(loop_angle[k] - tube_angle[i]));
         if (d < best_d) best_d = d, best = k;
       }
-      if (best_d * ring.radius < 0.3f * voxel && replaced[loop[best]] == UINT32_MAX) {
-        replaced[loop[best]] = ring.first + i;
+      if (glm::length(mesh.positions[loop[best]] - tubes_.mesh.positions[cycle[i]]) < 0.3f * voxel &&
+          replaced[loop[best]] == UINT32_MAX) {
+        replaced[loop[best]] = cycle[i];
         common_of_tube[i] = int(best);
       }
     }
@@ -751,14 +1390,14 @@ class PatchBuilder {
       return at > 0.0f && at < span && span > 0.0f;
     };
     const float loop_dir = turned > 0.0f ? 1.0f : -1.0f;
-    // Tube ring vertices inserted into the loop's edges.
+    // Tube vertices inserted into the loop's edges.
     for (std::size_t k = 0; k < loop.size(); ++k) {
       const std::uint32_t a = loop[k], b = loop[(k + 1) % loop.size()];
       std::vector<std::pair<float, std::uint32_t>> points;
       for (std::uint32_t i = 0; i < n; ++i) {
         if (common_of_tube[i] >= 0) continue;
         if (between(loop_angle[k], loop_angle[(k + 1) % loop.size()], tube_angle[i], loop_dir))
-          points.emplace_back(wrap((tube_angle[i] - loop_angle[k]) * loop_dir), kTubeVertex | (ring.first + i));
+          points.emplace_back(wrap((tube_angle[i] - loop_angle[k]) * loop_dir), kTubeVertex | cycle[i]);
       }
       if (points.empty()) continue;
       std::sort(points.begin(), points.end());
@@ -766,12 +1405,17 @@ class PatchBuilder {
       for (const auto& p : points) ids.push_back(p.second);
       patch_inserts.emplace_back((std::uint64_t(a) << 32) | b, std::move(ids));
     }
-    // Loop vertices inserted into the ring's edges, in the tube triangle that stays.
+    // Loop vertices inserted into the border's edges, in the tube triangle that stays.
+    struct EdgeInsert {
+      std::uint32_t triangle, from, to;  // the edge from -> to as the triangle runs it
+      std::vector<std::uint32_t> ids;    // loop vertices on it, from `from` on
+    };
+    std::vector<EdgeInsert> inserts;
     std::vector<char> is_common(loop.size(), 0);
     for (int c : common_of_tube)
       if (c >= 0) is_common[static_cast<std::size_t>(c)] = 1;
     for (std::uint32_t i = 0; i < n; ++i) {
-      const std::uint32_t a = ring.first + i, b = ring.first + (i + 1) % n;
+      const std::uint32_t a = cycle[i], b = cycle[(i + 1) % n];
       // The kept triangle with this edge, and the direction it runs it.
       std::int64_t found = -1;
       bool forward = true;
@@ -783,13 +1427,10 @@ class PatchBuilder {
           if (tri[c] == b && tri[(c + 1) % 3] == a) found = t, forward = false;
         }
       }
-      if (found < 0) return "a ring edge without its tube triangle";
-      const glm::uvec3& tri = tubes_.mesh.triangles[static_cast<std::size_t>(found)];
-      std::uint32_t x = 0;
-      for (int c = 0; c < 3; ++c)
-        if (tri[c] != a && tri[c] != b) x = tri[c];
+      if (found < 0) return "a border edge without its tube triangle";
       const std::uint32_t from = forward ? a : b, to = forward ? b : a;
-      const float af = tube_angle[from - ring.first], at = tube_angle[to - ring.first];
+      const float af = forward ? tube_angle[i] : tube_angle[(i + 1) % n];
+      const float at = forward ? tube_angle[(i + 1) % n] : tube_angle[i];
       const float dir = wrap(at - af) > 0.0f ? 1.0f : -1.0f;
       std::vector<std::pair<float, std::uint32_t>> points;
       for (std::size_t k = 0; k < loop.size(); ++k) {
@@ -798,16 +1439,34 @@ class PatchBuilder {
       }
       if (points.empty()) continue;
       std::sort(points.begin(), points.end());
-      std::vector<std::uint32_t> ids;
-      for (const auto& p : points) ids.push_back(p.second);  // own vertices, made global later
-      patch.removed_tube_triangles.push_back(std::uint32_t(found));
-      // Own vertex ids here are patch-mesh ids, compacted with the patch's own below.
-      std::uint32_t prev = kTubeVertex | from;
-      for (std::uint32_t q : ids) {
-        patch.tube_fans.emplace_back(prev, q, kTubeVertex | x);
-        prev = q;
+      EdgeInsert insert{std::uint32_t(found), from, to, {}};
+      for (const auto& p : points) insert.ids.push_back(p.second);  // own vertices, made global later
+      inserts.push_back(std::move(insert));
+    }
+    // A kept triangle with a border edge becomes a fan from its third corner (a window is
+    // a rectangle: no triangle outside it has two).
+    std::sort(inserts.begin(), inserts.end(),
+              [](const EdgeInsert& a, const EdgeInsert& b) { return a.triangle < b.triangle; });
+    for (std::size_t i = 0; i < inserts.size();) {
+      std::size_t e = i + 1;
+      while (e < inserts.size() && inserts[e].triangle == inserts[i].triangle) ++e;
+      const glm::uvec3& tri = tubes_.mesh.triangles[inserts[i].triangle];
+      patch.removed_tube_triangles.push_back(inserts[i].triangle);
+      if (e - i == 1) {
+        const EdgeInsert& in = inserts[i];
+        std::uint32_t x = 0;
+        for (int c = 0; c < 3; ++c)
+          if (tri[c] != in.from && tri[c] != in.to) x = tri[c];
+        std::uint32_t prev = kTubeVertex | in.from;
+        for (std::uint32_t q : in.ids) {
+          patch.tube_fans.emplace_back(prev, q, kTubeVertex | x);
+          prev = q;
+        }
+        patch.tube_fans.emplace_back(prev, kTubeVertex | in.to, kTubeVertex | x);
+      } else {
+        return "a tube triangle with two border edges";
       }
-      patch.tube_fans.emplace_back(prev, kTubeVertex | to, kTubeVertex | x);
+      i = e;
     }
     return nullptr;
   }
@@ -818,6 +1477,7 @@ class PatchBuilder {
   const TubeMesh& tubes_;
   const std::vector<float>& vertex_s_;
   const std::vector<std::vector<std::uint32_t>>& edge_triangles_;
+  const std::vector<std::uint32_t>& chain_of_branch_;
   const WholeTreeHeroOptions& options_;
 };
 
@@ -877,6 +1537,7 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
   TubeOptions tube_options;
   tube_options.tolerance = options.tube_tolerance_fraction * r_hero;
   tube_options.min_sides = options.tube_sides;
+  tube_options.stepped_sides = true;
   tube_options.progress = progress;
   tube_options.branch_filter = [&](const Branch& branch) {
     const std::int32_t bi = find_branch(tree, branch.id);
@@ -930,25 +1591,41 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
     junctions.push_back(j);
   }
   summary.eligible_junctions = junctions.size();
+  // Where each junction's fillet changes the surface, on the whole union: what its window
+  // must hold.
+  FilletOptions global_fillet_options = options.fillet;
+  global_fillet_options.progress = progress;
+  const std::vector<JunctionFillet> global_fillets = options.max_window_turn > 0.0f
+                                                         ? make_junction_fillets(shapes, global_fillet_options)
+                                                         : std::vector<JunctionFillet>{};
+  std::vector<const JunctionFillet*> fillet_of(shapes.shapes.size(), nullptr);
+  for (const JunctionFillet& f : global_fillets)
+    if (!f.between_siblings) fillet_of[f.child_shape] = &f;
   tbb::parallel_for(std::size_t{0}, junctions.size(), [&](std::size_t i) {
     if (cancel_requested(progress)) return;
-    find_spans(shapes, chains, options, junctions[i]);
+    find_spans(shapes, chains, tubes, fillet_of[junctions[i].child_shape], options, junctions[i]);
   });
   throw_if_cancelled(progress);
   for (const Junction& j : junctions) {
     summary.hugging_junctions += j.status == Junction::Status::Hugging;
     summary.base_junctions += j.status == Junction::Status::AtBase;
   }
-  // A patch's voxel resolves its thinnest child, but no finer than its thickest branch
-  // allows (a patch holds whole cross-sections of its chains, so its cost grows with the
-  // square of that ratio); a child too thin for its patch's voxel stays a tube.
+  // A patch's voxel resolves its thinnest child. Where it holds whole cross-sections of a
+  // chain (not a window of it), no finer than that chain's thickest ring allows (its cost
+  // grows with the square of that ratio); a child too thin for its patch's voxel stays a tube.
   std::vector<Cluster> clusters;
-  for (int round = 0; round < 16; ++round) {
-    clusters = make_clusters(junctions, chains.size());
+  for (int round = 0; round < 64; ++round) {
+    Clustering clustering = make_clusters(junctions, chains, options.max_window_turn);
+    if (!clustering.demoted.empty()) {
+      for (std::uint32_t j : clustering.demoted) junctions[j].status = junctions[j].rings_status;
+      continue;
+    }
+    clusters = std::move(clustering.clusters);
     bool demoted = false;
     for (Cluster& c : clusters) {
       float widest = 0.0f;
       for (const Span& span : c.spans) {
+        if (span.window) continue;
         const Chain& chain = chains[span.chain];
         for (int r = std::max(span.lo, 0); r <= std::min(span.hi, int(chain.rings.size()) - 1); ++r)
           widest = std::max(widest, chain.rings[std::size_t(r)].radius);
@@ -971,12 +1648,17 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
     double area = 0.0;
     for (const Span& span : c.spans) {
       const Chain& chain = chains[span.chain];
-      const int lo = std::max(span.lo, 0), hi = std::min(span.hi, int(chain.rings.size()) - 1);
-      for (int r = lo; r < hi; ++r) {
+      const auto band_area = [&](int r) {
         const TubeRing& a = chain.rings[std::size_t(r)];
         const TubeRing& b = chain.rings[std::size_t(r + 1)];
-        area += double(kPi) * double(a.radius + b.radius) * double(glm::length(b.centre - a.centre));
+        return double(kPi) * double(a.radius + b.radius) * double(glm::length(b.centre - a.centre));
+      };
+      if (span.window) {
+        for (std::uint32_t q : span.quads) area += band_area(int(q) / span.n) / double(span.n);
+        continue;
       }
+      const int lo = std::max(span.lo, 0), hi = std::min(span.hi, int(chain.rings.size()) - 1);
+      for (int r = lo; r < hi; ++r) area += band_area(r);
       if (span.lo < 0 || span.hi >= int(chain.rings.size()))
         area += 4.0 * double(kPi) * double(chain.rings.empty() ? 0.0f : chain.rings.front().radius) *
                 double(chain.rings.empty() ? 0.0f : chain.rings.front().radius);
@@ -997,7 +1679,7 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
 
   // 4-5. Patches, in parallel, each on its own grid.
   report_progress(progress, "patches", 0.0);
-  PatchBuilder builder(tree, shapes, chains, tubes, vertex_s, edge_triangles, options);
+  PatchBuilder builder(tree, shapes, chains, tubes, vertex_s, edge_triangles, chain_of_branch, options);
   std::vector<Patch> patches(clusters.size());
   std::atomic<std::size_t> done{0};
   tbb::parallel_for(std::size_t{0}, clusters.size(), [&](std::size_t i) {
@@ -1017,6 +1699,11 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
     }
     ++summary.patches;
     summary.junctions += clusters[i].junctions.size();
+    for (std::uint32_t j : clusters[i].junctions)
+      for (const Span& span : clusters[i].spans)
+        summary.window_junctions += span.window && span.chain == junctions[j].partner_chain &&
+                                    junctions[j].partner.window && span.lo <= junctions[j].partner.lo &&
+                                    span.hi >= junctions[j].partner.hi;
     summary.active_voxels += patches[i].band_voxels;
     summary.finest_voxel = std::min(summary.finest_voxel, clusters[i].voxel);
     summary.coarsest_voxel = std::max(summary.coarsest_voxel, clusters[i].voxel);

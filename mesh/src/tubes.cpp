@@ -328,6 +328,24 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain,
   space_rings(rings, tree, options);
 
   ChainBuilder out;
+  int chain_sides = 0;
+  float chain_radius = 0.0f;
+  if (options.stepped_sides)
+    for (const Ring& r : rings)
+      if (!r.apex) {
+        chain_sides = std::max(chain_sides, ring_sides(r.radius, r.lobes, r.lobe_depth, options));
+        chain_radius = std::max(chain_radius, r.radius);
+      }
+  const auto sides_of = [&](const Ring& r) {
+    const int needed = ring_sides(r.radius, r.lobes, r.lobe_depth, options);
+    if (chain_sides == 0 || r.radius <= 0.0f) return needed;
+    // The sides a ring needs grow with the square root of its radius: halve them each time
+    // the radius falls by 4, never below what the ring needs.
+    int halvings = std::max(0, int(std::floor(std::log(chain_radius / r.radius) / std::log(4.0f))));
+    int sides = chain_sides >> std::min(halvings, 16);
+    while (sides < needed && halvings > 0) sides = chain_sides >> --halvings;
+    return std::max({sides, needed, options.min_sides});
+  };
   const Ring& first = rings.front();
   int prev_sides = 0;
   std::uint32_t prev_first = 0;
@@ -337,7 +355,7 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain,
     start_point = out.vertex(first.centre, -first.tangent, {0.0f, first.arc}, first.branch, first.u);
     out.poles.push_back(start_point);
   } else {
-    prev_sides = ring_sides(first.radius, first.lobes, first.lobe_depth, options);
+    prev_sides = sides_of(first);
     const std::uint32_t centre = out.vertex(first.centre, -first.tangent, {0.0f, first.arc}, first.branch, first.u);
     out.cap_centres.push_back(centre);
     out.poles.push_back(centre);
@@ -355,7 +373,7 @@ TubeMesh build_chain(const Tree& tree, const std::vector<std::uint32_t>& chain,
       out.fan_ahead(prev_first, prev_sides, tip, r.branch);
       break;
     }
-    const int sides = ring_sides(r.radius, r.lobes, r.lobe_depth, options);
+    const int sides = sides_of(r);
     const std::uint32_t ring_first = out.ring(r, sides, 0.0f, 1.0f, 0.0f, r.arc);
     if (i == 1 && start_is_apex)
       out.fan_behind(start_point, ring_first, sides, r.branch);

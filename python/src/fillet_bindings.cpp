@@ -85,6 +85,8 @@ void init_fillet(py::module_& m) {
                     "Whole-tree hero: children left as tubes because their patch did not close.")
       .def_readonly("unjoined_reasons", &HeroMeshSummary::unjoined_reasons, "Why those patches did not close.")
       .def_readonly("patches", &HeroMeshSummary::patches, "Whole-tree hero: junction patches meshed.")
+      .def_readonly("window_junctions", &HeroMeshSummary::window_junctions,
+                    "Whole-tree hero: junctions filleted in a window of their parent's tube.")
       .def_readonly("tube_faces", &HeroMeshSummary::tube_faces, "Whole-tree hero: faces of the tube spans.")
       .def_readonly("refined_splits", &HeroMeshSummary::refined_splits, "Edges split to fit the exact surface.")
       .def_readonly("refine_max_move", &HeroMeshSummary::refine_max_move, "Largest vertex projection, metres.")

@@ -23,6 +23,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include <glm/vec3.hpp>
@@ -165,6 +166,12 @@ struct BrickIndex {
 // Throws Cancelled when `progress` asks.
 BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
                              float band_voxels = 3.0f, const Progress* progress = nullptr);
+
+// The index without the bricks for which `keep(brick, lo, hi)` is false (lo, hi: the
+// brick's world box; brick: its position in `index`): a junction patch that needs only
+// the part of its shapes' band near the junction.
+BrickIndex keep_bricks(const BrickIndex& index,
+                       const std::function<bool(std::size_t brick, glm::vec3 lo, glm::vec3 hi)>& keep);
 
 // The filleted union's distance at p, exact within the band (clamped to ±band outside it;
 // +band where no brick is indexed).

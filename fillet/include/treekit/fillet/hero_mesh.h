@@ -81,6 +81,7 @@ struct HeroMeshSummary {
   std::string unjoined_reasons;  // why those patches did not close, "; "-separated  // their patch did not close onto
                                  // the tube rings
   std::size_t patches = 0;       // junction clusters meshed
+  std::size_t window_junctions = 0;  // of the junctions filleted, those meshed in a window of their parent
   float finest_voxel = 0.0f, coarsest_voxel = 0.0f;
   std::size_t tube_faces = 0;           // faces of the tube spans on the hero surface
   std::size_t detached_components = 0;  // closed pieces not joined to the trunk (with the twigs)

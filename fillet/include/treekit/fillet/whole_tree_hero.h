@@ -12,18 +12,28 @@
 //    shape) is swept whole as round cones (branch_sdf.h); one that would touch a branch
 //    other than its parent near its base (a handle) stays a tube, as in the uniform grid.
 // 2. Tubes. The shapes' chains are meshed as stitched tubes (tubes.h) with at least
-//    `tube_sides` sides: exact circles, flat at the trunk's base.
-// 3. Junction spans. Around every junction, a span of the parent chain and the start of the
-//    child chain are found whose end rings stand clear of the other branch and of the
-//    fillet's reach; spans that overlap or touch on a chain join one cluster.
-// 4. Patches. Each cluster's shapes (only the pieces near its spans) and fillets (fillet.h)
-//    are rasterized on a local grid whose voxel is the cluster's thinnest child radius over
+//    `tube_sides` sides, the same number on every ring of a chain: exact circles, flat at
+//    the trunk's base, with quads between the rings.
+// 3. Junction spans. Around every junction, the start of the child chain up to a ring that
+//    stands clear of the parent and of the fillet's reach, and on the parent a window: the
+//    quads of its tube whose corners the child or its fillet reach, grown by one quad all
+//    round. So a junction's cost follows its child, not its parent: a 1 cm limb on a 30 cm
+//    trunk is meshed over a patch a few limb radii wide. A window that would turn more than
+//    `max_window_turn` round its parent (a fork of near-equal branches) is replaced by a
+//    span of whole cross-sections whose end rings stand clear. Spans that overlap or touch
+//    on a chain join (windows into a wider window, or whole cross-sections), and their
+//    junctions one cluster.
+// 4. Patches. Each cluster's shapes (only the pieces near its spans, and of a windowed
+//    parent only the bricks near its window) and fillets (fillet.h) are rasterized on a
+//    local grid whose voxel is the cluster's thinnest child radius over
 //    `voxels_per_radius`, extracted (OpenVDB volumeToMesh), cleaned and fitted to the exact
-//    filleted union, then cut by the planes of the spans' end rings.
-// 5. Zips. The tube triangles inside the spans are dropped, and each cut loop is merged with
-//    its tube ring by angle around the ring's axis: every vertex of one side is inserted
-//    into the other side's boundary edge, so the two share one loop of vertices and the
-//    surface is closed without a gap or a T-junction.
+//    filleted union, then cut by the planes of the spans' end rings and, round a window, by
+//    its two ring planes and the two surfaces through its side edges.
+// 5. Zips. The tube triangles inside the spans and windows are dropped, and each cut loop
+//    is merged with the tube vertices of its ring or window border by their position round
+//    it: every vertex of one side is inserted into the other side's boundary edge, so the
+//    two share one loop of vertices and the surface is closed without a gap or a
+//    T-junction.
 //
 // A junction whose span cannot be found (the child hugs its parent, or the span would reach
 // the parent's base) or whose cluster does not close into matching loops keeps its child as
@@ -53,6 +63,11 @@ struct WholeTreeHeroOptions {
   // min_voxels_per_child_radius of those voxels stays a tube.
   float max_voxels_per_radius = 64.0f;
   float min_voxels_per_child_radius = 2.5f;
+  // A junction's patch replaces a window of its parent's tube (the quads its child and
+  // fillet reach, and one more all round) while the window turns at most this fraction of
+  // the way round the parent; wider, or joined with whole cross-sections, it replaces whole
+  // cross-sections. 0: always whole cross-sections.
+  float max_window_turn = 0.75f;
   FilletOptions fillet;
   // Tubes between the patches: at least this many sides (the dihedral angle around a tube
   // is 360° / sides), and within tube_tolerance_fraction × min_radius of the circle.

@@ -61,6 +61,11 @@ struct TubeOptions {
   enum class Junctions { Overlap, Stitch } junctions = Junctions::Stitch;
   int min_sides = 3;
   int max_sides = 96;
+  // The side count of a chain's rings (but a rounded tip's cap rings) changes only in
+  // steps: the sides of its widest ring, halved each time the radius falls by 4 (never
+  // below what the tolerance needs). So the bands between most rings are quads with vertex
+  // k above vertex k: the whole-tree hero cuts windows of whole quads out of them.
+  bool stepped_sides = false;
   TipCap tip_cap = TipCap::Rounded;
   // Branches for which this returns false are left out (a continuation of a left-out
   // branch then starts a chain of its own). Empty: every branch.
