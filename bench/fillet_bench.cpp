@@ -24,6 +24,7 @@
 #include <openvdb/tools/MeshToVolume.h>
 #include <openvdb/tools/VolumeToMesh.h>
 
+#include "test_trees.h"
 #include "treekit/fillet/hero_mesh.h"
 #include "treekit/fillet/whole_tree_hero.h"
 #include "treekit/mesh/tubes.h"
@@ -206,9 +207,39 @@ void whole_tree_hero(benchmark::State& state) {
         std::log(double(s.faces_before) / first.faces) / std::log(double(s.junctions) / first.junctions);
 }
 
+// Four limbs of 1.5 cm on a trunk of 30 or 60 cm (first argument, cm), each junction in a
+// window of the trunk's tube (second argument 1) or in whole cross-sections of it (0, what
+// the whole-tree hero did before windows): band voxels, faces and seconds. With windows the
+// cost follows the limbs, so doubling the trunk should change it little.
+void whole_tree_hero_windows(benchmark::State& state) {
+  const treekit::Tree tree = treekit::testing::make_thick_trunk_tree(float(state.range(0)) / 100.0f, 0.015f);
+  treekit::WholeTreeHeroOptions options;
+  options.min_radius = 0.01f;
+  options.max_window_turn = state.range(1) ? treekit::WholeTreeHeroOptions{}.max_window_turn : 0.0f;
+  options.max_faces = 40'000'000;
+  treekit::HeroMesh hero;
+  for (auto _ : state) {
+    hero = treekit::make_whole_tree_hero(tree, options);
+    benchmark::DoNotOptimize(hero.hero.triangles.data());
+  }
+  const treekit::HeroMeshSummary& s = hero.summary;
+  count_stages(state, s);
+  state.counters["trunk_radius_m"] = float(state.range(0)) / 100.0f;
+  state.counters["junctions_filleted"] = double(s.junctions);
+  state.counters["window_junctions"] = double(s.window_junctions);
+  state.counters["band_voxels"] = double(s.active_voxels);
+  state.counters["faces"] = double(s.faces_before);
+  count_check(state, hero.hero);
+}
+
 }  // namespace
 
 BENCHMARK(whole_tree_hero)->Arg(6)->Arg(5)->Arg(4)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(whole_tree_hero_windows)
+    ->ArgsProduct({{30, 60}, {1, 0}})
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 BENCHMARK(hero_mesh)->DenseRange(0, 3)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK(naive_pipeline)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK_MAIN();

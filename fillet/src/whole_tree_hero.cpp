@@ -970,6 +970,17 @@ class PatchBuilder {
     Mesh raw = extract_surface(field, nullptr);
     RepairOptions repair;
     repair.keep_largest_component = true;
+    if (!frames.empty()) {
+      // Where the bricks were left out the band ends in walls that are not the union's
+      // surface: they go before the fit (which would chase them), leaving an open surface
+      // whose winding volumeToMesh already made outward.
+      std::vector<char> on_surface(raw.positions.size());
+      for (std::size_t v = 0; v < raw.positions.size(); ++v)
+        on_surface[v] = std::abs(indexed_distance(local, fillets, index, raw.positions[v])) < voxel;
+      std::erase_if(raw.triangles,
+                    [&](const glm::uvec3& t) { return !on_surface[t.x] || !on_surface[t.y] || !on_surface[t.z]; });
+      repair.orient_outward = false;
+    }
     RepairResult cleaned = repair_mesh(raw, repair);
     if (options_.chord_tolerance_voxels > 0.0f) {
       RefineOptions refine;

@@ -178,32 +178,12 @@ TEST(WholeTreeHero, ALoopThatWobblesBackIsStillJoined) {
   EXPECT_TRUE(report.passed());
 }
 
-// A thick trunk with thin limbs spiralling up it, far apart: each limb of `limb_radius`
-// metres at its base.
-Tree thick_trunk_with_thin_limbs(float trunk_radius, float limb_radius) {
-  Tree tree;
-  Branch trunk;
-  trunk.id = 0;
-  trunk.cvs =
-      testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 8.0f, 9, trunk_radius, 0.3f * trunk_radius, {0.2f, 0.1f, 0});
-  tree.branches.push_back(trunk);
-  for (int i = 0; i < 4; ++i) {
-    const float u = 0.25f + 0.15f * float(i);
-    const float a = 2.4f * float(i);
-    const BranchCurve curve = make_curve(tree.branches[0].cvs);
-    const float fraction = limb_radius / evaluate(curve, u).radius;
-    tree.branches.push_back(testing::make_child(tree, 0, u, {std::cos(a), std::sin(a), 0.3f}, 1.5f, 5, fraction));
-  }
-  tree.style.species = "test";
-  return tree;
-}
-
 // The cost of a junction follows its child: a limb's patch covers a window of the trunk's
 // tube a few limb radii wide, not the trunk's whole cross-section, so doubling the trunk
 // leaves the patches' size nearly as it was (whole cross-sections doubled it).
 TEST(WholeTreeHero, AThinLimbOnAThickTrunkIsMeshedInAWindowOfTheTrunk) {
   const auto make = [](float trunk_radius) {
-    return make_whole_tree_hero(thick_trunk_with_thin_limbs(trunk_radius, 0.015f), options_at(0.01f));
+    return make_whole_tree_hero(testing::make_thick_trunk_tree(trunk_radius, 0.015f), options_at(0.01f));
   };
   const HeroMesh thin = make(0.3f), thick = make(0.6f);
   for (const HeroMesh* h : {&thin, &thick}) {

@@ -73,4 +73,23 @@ inline Tree make_test_tree(int branches = 6, int twigs = 3) {
   return tree;
 }
 
+// A straight-ish trunk of `trunk_radius` with four limbs of `limb_radius` at their base
+// spiralling up it, far apart (the whole-tree hero's windows).
+inline Tree make_thick_trunk_tree(float trunk_radius, float limb_radius) {
+  Tree tree;
+  Branch trunk;
+  trunk.id = 0;
+  trunk.cvs = make_curve_cvs({0, 0, 0}, {0, 0, 1}, 8.0f, 9, trunk_radius, 0.3f * trunk_radius, {0.2f, 0.1f, 0});
+  tree.branches.push_back(trunk);
+  for (int i = 0; i < 4; ++i) {
+    const float u = 0.25f + 0.15f * float(i);
+    const float a = 2.4f * float(i);
+    const BranchCurve curve = make_curve(tree.branches[0].cvs);
+    const float fraction = limb_radius / evaluate(curve, u).radius;
+    tree.branches.push_back(make_child(tree, 0, u, {std::cos(a), std::sin(a), 0.3f}, 1.5f, 5, fraction));
+  }
+  tree.style.species = "test";
+  return tree;
+}
+
 }  // namespace treekit::testing
