@@ -656,7 +656,6 @@ class WindowFrame {
       if (!inside(x + 1, y)) next.emplace(key({x + 1, y}), glm::ivec2(x + 1, y + 1));
       if (!inside(x, y + 1)) next.emplace(key({x + 1, y + 1}), glm::ivec2(x, y + 1));
       if (!inside(x - 1, y)) next.emplace(key({x, y + 1}), glm::ivec2(x, y));
-      edges_ += 4;
     }
     // Start at the lowest corner of the lowest band, as the rectangle did (lo, k0).
     glm::ivec2 start(std::numeric_limits<int>::max(), std::numeric_limits<int>::max());
@@ -795,7 +794,6 @@ class WindowFrame {
   int n_ = 0, first_ = 0;
   std::vector<Ring> rings_;
   std::vector<glm::ivec2> border_;
-  std::size_t edges_ = 0;
   bool closed_ = false;
 };
 
@@ -840,8 +838,7 @@ struct Boundary {
   std::vector<std::uint32_t> cycle;  // tube vertices in order round the loop
   std::vector<float> cycle_angle;    // their angles, non-decreasing from 0 for a window
 
-  float angle_of(glm::vec3 p, std::uint8_t sides) const {
-    (void)sides;
+  float angle_of(glm::vec3 p) const {
     if (!window) return angle(p);
     return wrap(2.0f * kPi * window->border_position(p) / float(window->border_size()));
   }
@@ -863,11 +860,11 @@ struct Boundary {
 // plane, keeping their distance from the axis; a window's along its border), never by more
 // than `max_move`; returns false if that is not enough.
 bool make_loop_monotone(const Boundary& boundary, const std::vector<glm::vec3>& tube_positions,
-                        const std::vector<std::uint32_t>& loop, const CutMarks& marks, Mesh& mesh, float max_move) {
+                        const std::vector<std::uint32_t>& loop, Mesh& mesh, float max_move) {
   const std::size_t n = loop.size();
   if (n < 3) return false;
   std::vector<float> theta(n);
-  for (std::size_t i = 0; i < n; ++i) theta[i] = boundary.angle_of(mesh.positions[loop[i]], marks.sides[loop[i]]);
+  for (std::size_t i = 0; i < n; ++i) theta[i] = boundary.angle_of(mesh.positions[loop[i]]);
   float total = 0.0f;
   for (std::size_t i = 0; i < n; ++i) total += wrap(theta[(i + 1) % n] - theta[i]);
   const float dir = total > 0.0f ? 1.0f : -1.0f;
@@ -1133,11 +1130,11 @@ class PatchBuilder {
     std::vector<std::uint32_t> replaced(mesh.positions.size(), UINT32_MAX);  // own vertex -> tube vertex
     std::vector<std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>> patch_inserts(boundaries.size());
     for (std::size_t c = 0; c < boundaries.size(); ++c)
-      if (!make_loop_monotone(boundaries[c], tubes_.mesh.positions, loop_of[c], marks, mesh, 0.5f * voxel))
+      if (!make_loop_monotone(boundaries[c], tubes_.mesh.positions, loop_of[c], mesh, 0.5f * voxel))
         return failed("a loop that turns back");
     for (std::size_t c = 0; c < boundaries.size(); ++c) {
       if (const char* why =
-              zip(boundaries[c], loop_of[c], marks, mesh, removed_tube, replaced, patch, voxel, patch_inserts[c]))
+              zip(boundaries[c], loop_of[c], mesh, removed_tube, replaced, patch, voxel, patch_inserts[c]))
         return failed(why);
     }
     // Patch triangles, with the loop edges fanned through the tube vertices inserted in them.
@@ -1358,17 +1355,15 @@ class PatchBuilder {
   }
 
   // Merges a patch loop with its boundary's tube vertices (see whole_tree_hero.h, step 5).
-  const char* zip(const Boundary& boundary, const std::vector<std::uint32_t>& loop, const CutMarks& marks,
-                  const Mesh& mesh, const std::vector<char>& removed_tube, std::vector<std::uint32_t>& replaced,
-                  Patch& patch, float voxel,
-                  std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>& patch_inserts) const {
+  const char* zip(const Boundary& boundary, const std::vector<std::uint32_t>& loop, const Mesh& mesh,
+                  const std::vector<char>& removed_tube, std::vector<std::uint32_t>& replaced, Patch& patch,
+                  float voxel, std::vector<std::pair<std::uint64_t, std::vector<std::uint32_t>>>& patch_inserts) const {
     const std::vector<std::uint32_t>& cycle = boundary.cycle;
     const std::uint32_t n = std::uint32_t(cycle.size());
     std::vector<float> tube_angle(n);
     for (std::uint32_t i = 0; i < n; ++i) tube_angle[i] = wrap(boundary.cycle_angle[i]);
     std::vector<float> loop_angle(loop.size());
-    for (std::size_t i = 0; i < loop.size(); ++i)
-      loop_angle[i] = boundary.angle_of(mesh.positions[loop[i]], marks.sides[loop[i]]);
+    for (std::size_t i = 0; i < loop.size(); ++i) loop_angle[i] = boundary.angle_of(mesh.positions[loop[i]]);
     // The loop must turn once round the boundary, monotonically.
     float turned = 0.0f;
     for (std::size_t i = 0; i < loop.size(); ++i) {
