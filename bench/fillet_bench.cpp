@@ -171,6 +171,18 @@ void naive_pipeline(benchmark::State& state) {
   state.counters["peak_rss_gib"] = peak_rss_gib();
 }
 
+// The timed loop of a whole-tree hero benchmark, with the stage counters.
+treekit::HeroMesh time_whole_tree_hero(benchmark::State& state, const treekit::Tree& tree,
+                                       const treekit::WholeTreeHeroOptions& options) {
+  treekit::HeroMesh hero;
+  for (auto _ : state) {
+    hero = treekit::make_whole_tree_hero(tree, options);
+    benchmark::DoNotOptimize(hero.hero.triangles.data());
+  }
+  count_stages(state, hero.summary);
+  return hero;
+}
+
 // The whole-tree hero of black tupelo at --hero-min-radius 6, 5 and 4 cm: faces, seconds
 // and peak RSS against the junctions filleted. `faces_per_junction_slope` (on the last
 // run) is the log-log slope of faces against filleted junctions from the first run.
@@ -184,13 +196,8 @@ void whole_tree_hero(benchmark::State& state) {
   treekit::WholeTreeHeroOptions options;
   options.min_radius = float(state.range(0)) / 100.0f;
   options.max_faces = 40'000'000;
-  treekit::HeroMesh hero;
-  for (auto _ : state) {
-    hero = treekit::make_whole_tree_hero(tree, options);
-    benchmark::DoNotOptimize(hero.hero.triangles.data());
-  }
+  const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
   const treekit::HeroMeshSummary& s = hero.summary;
-  count_stages(state, s);
   state.counters["hero_min_radius_m"] = options.min_radius;
   state.counters["hero_branches"] = double(s.shapes);
   state.counters["junctions_eligible"] = double(s.eligible_junctions);
@@ -217,13 +224,8 @@ void whole_tree_hero_windows(benchmark::State& state) {
   options.min_radius = 0.01f;
   options.max_window_turn = state.range(1) ? treekit::WholeTreeHeroOptions{}.max_window_turn : 0.0f;
   options.max_faces = 40'000'000;
-  treekit::HeroMesh hero;
-  for (auto _ : state) {
-    hero = treekit::make_whole_tree_hero(tree, options);
-    benchmark::DoNotOptimize(hero.hero.triangles.data());
-  }
+  const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
   const treekit::HeroMeshSummary& s = hero.summary;
-  count_stages(state, s);
   state.counters["trunk_radius_m"] = float(state.range(0)) / 100.0f;
   state.counters["junctions_filleted"] = double(s.junctions);
   state.counters["window_junctions"] = double(s.window_junctions);

@@ -44,6 +44,29 @@ TEST(BranchSdf, ExactDistanceToATaperedTrunk) {
   EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, -0.5f}), 0.5f - 0.2f / std::sqrt(1.0f + slope * slope), 1e-5f);
 }
 
+// keep_bricks: a patch's band limited to where it is needed gives the same distances
+// there and none elsewhere.
+TEST(BranchSdf, KeptBricksGiveTheSameDistancesAndTheOthersNone) {
+  const Tree tree = straight_trunk(0.2f, 0.1f);
+  BranchUnionOptions options;
+  options.voxel = 0.01f;
+  const BranchUnion u = make_branch_union(tree, options);
+  const BrickIndex all = build_brick_index(u, {}, 3.0f);
+  const BrickIndex upper =
+      keep_bricks(all, [](std::size_t, glm::vec3 lo, glm::vec3 hi) { return 0.5f * (lo.z + hi.z) > 1.0f; });
+  ASSERT_GT(upper.keys.size(), 0u);
+  ASSERT_LT(upper.keys.size(), all.keys.size());
+  EXPECT_EQ(upper.offsets.size(), upper.keys.size() + 1);
+  EXPECT_EQ(upper.interior.size(), upper.keys.size());
+  for (const float z : {1.2f, 1.5f, 1.8f}) {
+    const glm::vec3 p(0.15f - 0.025f * (z - 1.0f), 0.0f, z);  // near the surface
+    EXPECT_EQ(indexed_distance(u, {}, upper, p), indexed_distance(u, {}, all, p)) << "z = " << z;
+  }
+  const glm::vec3 below(0.18f, 0.0f, 0.4f);
+  EXPECT_LT(std::abs(indexed_distance(u, {}, all, below)), all.band);
+  EXPECT_EQ(indexed_distance(u, {}, upper, below), upper.band);
+}
+
 TEST(BranchSdf, LobesModulateTheRadius) {
   const Tree tree = straight_trunk(0.2f, 0.2f, 4, 0.1f);
   BranchUnionOptions options;

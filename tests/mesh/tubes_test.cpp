@@ -4,6 +4,8 @@
 #include <cmath>
 #include <set>
 #include <tuple>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -161,6 +163,55 @@ TEST(Tubes, ResolutionFollowsRadiusAndTolerance) {
   const TubeMesh trunk = make_tubes(tree, trunk_only);
   ASSERT_EQ(trunk.pieces.size(), 1u);
   for (std::uint32_t b : trunk.triangle_branch) EXPECT_EQ(b, 0u);
+}
+
+// Side counts of the rings along a one-branch tube, base to tip (caps and poles left out).
+std::vector<std::pair<float, int>> ring_counts(const TubeMesh& tubes) {
+  std::set<std::uint32_t> poles(tubes.poles.begin(), tubes.poles.end());
+  std::vector<std::pair<float, int>> rings;
+  for (std::uint32_t v = 0; v < tubes.mesh.positions.size(); ++v) {
+    if (poles.count(v)) continue;
+    if (!rings.empty() && v > 0 && !poles.count(v - 1) && tubes.vertex_u[v] == tubes.vertex_u[v - 1])
+      ++rings.back().second;
+    else
+      rings.emplace_back(tubes.vertex_u[v], 1);
+  }
+  return rings;
+}
+
+TEST(Tubes, SteppedSidesHalveOnlyInStepsAndStayWithinTheTolerance) {
+  const Tree tree = make_test_tree(3, 2);  // a lobed trunk tapering from 0.25 to 0.02 m
+  TubeOptions options = coarse(0.001f);
+  options.max_level = 0;
+  options.tip_cap = TipCap::Flat;
+  const TubeMesh free_sides = make_tubes(tree, options);
+  options.stepped_sides = true;
+  const TubeMesh stepped = make_tubes(tree, options);
+  expect_valid_pieces(stepped);
+  const std::vector<std::pair<float, int>> rings = ring_counts(stepped);
+  ASSERT_GT(rings.size(), 4u);
+  const int widest = rings.front().second;
+  const BranchCurve curve = make_curve(tree.branches[0].cvs);
+  std::set<int> counts;
+  for (std::size_t i = 0; i < rings.size(); ++i) {
+    const auto [u, count] = rings[i];
+    counts.insert(count);
+    if (i > 0) EXPECT_LE(count, rings[i - 1].second) << "at u = " << u;
+    EXPECT_GE(count,
+              ring_sides(evaluate(curve, u).radius, tree.branches[0].lobes, tree.branches[0].lobe_depth, options))
+        << "at u = " << u;
+    if (count != options.min_sides) {
+      int halved = widest;
+      while (halved > count) halved >>= 1;
+      EXPECT_EQ(halved, count) << "at u = " << u << ": not the widest ring's " << widest << " sides halved";
+    }
+  }
+  // A radius falling 12.5 times: at most two halvings (and the minimum), where the free
+  // count changes at many rings.
+  EXPECT_LE(counts.size(), 4u);
+  std::set<int> free_counts;
+  for (const auto& ring : ring_counts(free_sides)) free_counts.insert(ring.second);
+  EXPECT_GT(free_counts.size(), counts.size());
 }
 
 Tree transformed(Tree tree, const glm::quat& rotation, glm::vec3 translation) {
