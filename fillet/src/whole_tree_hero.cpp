@@ -1042,7 +1042,7 @@ class PatchBuilder {
     }
 
     // Keep what is reached from the first junction without crossing a cut loop.
-    std::vector<char> keep = reachable(mesh, marks, junctions[cluster.junctions.front()], voxel);
+    std::vector<char> keep = reachable(mesh, marks, junctions[cluster.junctions.front()], voxel, !frames.empty());
     std::vector<glm::uvec3> kept;
     for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
       if (keep[t]) kept.push_back(mesh.triangles[t]);
@@ -1320,11 +1320,22 @@ class PatchBuilder {
 
   // The triangles reached from just inside the first junction child's end ring without
   // crossing a cut loop.
-  std::vector<char> reachable(const Mesh& mesh, const CutMarks& marks, const Junction& seed_junction,
-                              float voxel) const {
+  std::vector<char> reachable(const Mesh& mesh, const CutMarks& marks, const Junction& seed_junction, float voxel,
+                              bool windowed) const {
+    // The child's base on its parent's axis: its nearest surface is the junction's, where
+    // the patch holds whole cross-sections. A windowed patch holds only a strip of the
+    // parent round the window, as near that point as the junction: there the seed is on
+    // the child's surface, two voxels (at most half a ring spacing) back from its end ring.
     const Chain& child = chains_[seed_junction.child_chain];
-    const TubeRing& ring = child.rings[std::size_t(std::clamp(seed_junction.child.hi, 0, int(child.rings.size()) - 1))];
-    const glm::vec3 seed = tubes_.mesh.positions[ring.first] - 0.5f * voxel * ring.tangent;
+    glm::vec3 seed = global_.pieces[child.pieces.front()].a;
+    if (windowed) {
+      const int end = std::clamp(seed_junction.child.hi, 1, int(child.rings.size()) - 1);
+      const TubeRing& ring = child.rings[std::size_t(end)];
+      const glm::vec3 back = ring.centre - child.rings[std::size_t(end - 1)].centre;
+      const float spacing = glm::length(back);
+      seed = tubes_.mesh.positions[ring.first] -
+             (spacing > 0.0f ? std::min(2.0f * voxel, 0.5f * spacing) / spacing : 0.0f) * back;
+    }
     std::vector<char> keep(mesh.triangles.size(), 0);
     if (mesh.triangles.empty()) return keep;
     std::size_t start = 0;

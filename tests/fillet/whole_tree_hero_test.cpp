@@ -199,6 +199,20 @@ TEST(WholeTreeHero, AThinLimbOnAThickTrunkIsMeshedInAWindowOfTheTrunk) {
       << thin.summary.active_voxels << " voxels on a 0.3 m trunk, " << thick.summary.active_voxels << " on 0.6 m";
 }
 
+// Regression: the weeping willow from the default limit, whose one junction's patch holds
+// whole cross-sections, lost its parent side when the flood that keeps a patch started on
+// the child's surface (191 boundary edges, 651 intersecting pairs); it starts at the
+// child's base again, as it did.
+TEST(WholeTreeHero, TheWeepingWillowFromTheDefaultLimitIsOneClosedSurface) {
+  const Tree tree = grow_tree(bundled_species_params("weeping_willow"));
+  const HeroMesh h = make_whole_tree_hero(tree);
+  EXPECT_GE(h.summary.eligible_junctions, 1u);
+  EXPECT_EQ(h.summary.junctions, h.summary.eligible_junctions) << summary_line(h.summary);
+  const MeshCheckReport report = check_mesh(h.hero);
+  ASSERT_EQ(report.components.size(), 1u);
+  EXPECT_TRUE(report.passed()) << summary_line(h.summary);
+}
+
 TEST(WholeTreeHero, RefusesABudgetUpFrontWithTheFigure) {
   WholeTreeHeroOptions options = options_at(kMinRadius);
   options.max_faces = 1000;
