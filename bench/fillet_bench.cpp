@@ -183,7 +183,7 @@ treekit::HeroMesh time_whole_tree_hero(benchmark::State& state, const treekit::T
   return hero;
 }
 
-// The whole-tree hero of black tupelo at --hero-min-radius 6, 5 and 4 cm: faces, seconds
+// The whole-tree hero of black tupelo at --hero-min-radius 6, 5, 4, 3 and 2 cm: faces, seconds
 // and peak RSS against the junctions filleted. `faces_per_junction_slope` (on the last
 // run) is the log-log slope of faces against filleted junctions from the first run.
 struct WholeTreeRun {
@@ -236,7 +236,15 @@ void whole_tree_hero_windows(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(whole_tree_hero)->Arg(6)->Arg(5)->Arg(4)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(whole_tree_hero)
+    ->Arg(6)
+    ->Arg(5)
+    ->Arg(4)
+    ->Arg(3)
+    ->Arg(2)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 BENCHMARK(whole_tree_hero_windows)
     ->ArgsProduct({{30, 60}, {1, 0}})
     ->Iterations(1)
