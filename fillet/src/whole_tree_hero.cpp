@@ -520,19 +520,12 @@ std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
   return (std::uint64_t(a) << 32) | b;
 }
 
-// Where the patch's vertices lie on its cuts: the boundary (a ring plane, or a window)
-// and which of its sides (a bit each: a window has four, a ring plane one).
+// Which boundary (a ring plane, or a window's border) each patch vertex lies on, -1 for
+// none. An edge whose two ends lie on one boundary runs along its cut: each cut is one zero
+// set, split edge by edge, so no other edge joins two of its vertices.
 struct CutMarks {
   std::vector<int> boundary;
-  std::vector<std::uint8_t> sides;
-  void add(std::size_t v, int b, std::uint8_t side) {
-    if (boundary[v] != b) boundary[v] = b, sides[v] = 0;
-    sides[v] |= side;
-  }
-  // Whether edge a-b runs along a cut.
-  bool along(std::uint32_t a, std::uint32_t b) const {
-    return boundary[a] >= 0 && boundary[a] == boundary[b] && (sides[a] & sides[b]) != 0;
-  }
+  bool along(std::uint32_t a, std::uint32_t b) const { return boundary[a] >= 0 && boundary[a] == boundary[b]; }
 };
 
 // A cut: a signed distance h from a surface, and the direction that moves p off it (p - h ·
@@ -543,8 +536,8 @@ constexpr int kCutSign = 1, kCutHere = 2;
 using CutField = std::function<int(glm::vec3 p, float& h, glm::vec3& dir)>;
 
 // Splits `mesh` along the zero set of `field` where it is defined; vertices within `snap`
-// of it are moved onto it first. Marks the vertices on it with (boundary, side).
-void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, std::uint8_t side, float snap) {
+// of it are moved onto it first. Marks the vertices on it with `boundary`.
+void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, float snap) {
   const std::size_t n0 = mesh.positions.size();
   std::vector<float> h(n0, 0.0f);
   std::vector<char> defined(n0, 0);
@@ -557,7 +550,7 @@ void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, 
     if (where == kCutHere && std::abs(h[v]) < snap) {
       p -= h[v] * dir;
       h[v] = 0.0f;
-      marks.add(v, boundary, side);
+      marks.boundary[v] = boundary;
     }
   }
   std::unordered_map<std::uint64_t, std::uint32_t> cuts;
@@ -573,10 +566,7 @@ void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, 
     if (fresh) {
       mesh.positions.push_back(q - hq * dir);
       // On the cuts both ends are on (a corner of a window).
-      const bool shared = marks.boundary[a] >= 0 && marks.boundary[a] == marks.boundary[b];
-      marks.boundary.push_back(shared ? marks.boundary[a] : -1);
-      marks.sides.push_back(shared ? std::uint8_t(marks.sides[a] & marks.sides[b]) : std::uint8_t(0));
-      marks.add(marks.boundary.size() - 1, boundary, side);
+      marks.boundary.push_back(boundary);
     }
     return it->second;
   };
@@ -832,7 +822,6 @@ RingAngle ring_angle(const TubeRing& ring, glm::vec3 first_vertex) {
 // the position along the window's border over its length.
 struct Boundary {
   std::uint32_t chain = 0;
-  int ring = -1;    // an end ring: its index in the chain
   RingAngle angle;  // an end ring: the angle about its axis
   const WindowFrame* window = nullptr;
   std::vector<std::uint32_t> cycle;  // tube vertices in order round the loop
@@ -992,7 +981,7 @@ class PatchBuilder {
 
     // Cut at the spans' end rings and round the windows.
     std::vector<Boundary> boundaries;
-    CutMarks marks{std::vector<int>(mesh.positions.size(), -1), std::vector<std::uint8_t>(mesh.positions.size(), 0)};
+    CutMarks marks{std::vector<int>(mesh.positions.size(), -1)};
     const float snap = 0.2f * voxel;
     std::size_t next_frame = 0;
     for (const Span& span : cluster.spans) {
@@ -1011,7 +1000,7 @@ class PatchBuilder {
         const int id = int(boundaries.size());
         boundaries.push_back(std::move(b));
         const float reach = 0.5f * chain.rings[std::size_t(span.lo)].radius;
-        split_at(mesh, marks, frame.field(reach), id, 1, snap);
+        split_at(mesh, marks, frame.field(reach), id, snap);
         continue;
       }
       for (const int ring_index : {span.lo, span.hi}) {
@@ -1019,7 +1008,6 @@ class PatchBuilder {
         const TubeRing& r = chain.rings[std::size_t(ring_index)];
         Boundary b;
         b.chain = span.chain;
-        b.ring = ring_index;
         b.angle = ring_angle(r, tubes_.mesh.positions[r.first]);
         for (std::uint32_t k = 0; k < r.count; ++k) {
           b.cycle.push_back(r.first + k);
@@ -1037,7 +1025,7 @@ class PatchBuilder {
           dir = normal;
           return glm::length(d - h * normal) <= disk ? kCutHere : kCutSign;
         };
-        split_at(mesh, marks, plane, id, 1, snap);
+        split_at(mesh, marks, plane, id, snap);
       }
     }
 
