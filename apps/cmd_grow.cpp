@@ -36,6 +36,7 @@ void add_grow_command(CLI::App& app) {
     bool no_leaves = false;
     bool no_prune = false;
     bool quantize = false;
+    bool lenient = false;
     std::string output;
   };
   auto args = std::make_shared<Args>();
@@ -55,6 +56,8 @@ void add_grow_command(CLI::App& app) {
   cmd->add_flag("--no-leaves", args->no_leaves, "Grow no leaves");
   cmd->add_flag("--no-prune", args->no_prune, "Ignore PruneRatio (no pruning to the envelope)");
   cmd->add_flag("--quantize", args->quantize, "Store CVs as 16-bit integers in a .tree file");
+  cmd->add_flag("--lenient", args->lenient,
+                "Skip unknown parameter names in --params with a warning (default: refuse the file)");
   cmd->add_option("-o,--output", args->output, "Output: .tree (binary) or .tree.json")->required();
   cmd->footer(
       "Examples:\n"
@@ -65,8 +68,13 @@ void add_grow_command(CLI::App& app) {
     if (args->species.empty() == args->params.empty())
       throw InvalidParameter("grow: give exactly one of --species NAME or --params FILE");
     refuse_output_over_input("grow", {{"--params", args->params}, {"--trunk", args->trunk}}, {{"-o", args->output}});
+    SpeciesReadOptions read;
+    read.lenient = args->lenient;
+    read.warn = [](const std::string& message) {
+      std::fprintf(stderr, "treekit grow: warning: %s\n", message.c_str());
+    };
     const WeberPennParams p =
-        args->species.empty() ? load_species_params(args->params) : bundled_species_params(args->species);
+        args->species.empty() ? load_species_params(args->params, read) : bundled_species_params(args->species);
     std::unique_ptr<Branch> trunk;
     if (!args->trunk.empty()) trunk = std::make_unique<Branch>(read_single_branch(args->trunk));
 
@@ -83,7 +91,11 @@ void add_grow_command(CLI::App& app) {
     TreeWriteOptions write;
     write.quantize = args->quantize;
     write_tree(tree, args->output, write);
-    std::printf("%s: %zu branches, %zu leaves\n", args->output.c_str(), tree.branches.size(), tree.leaves.size());
+    std::size_t stems = 0;
+    for (const Branch& b : tree.branches) stems += b.parent == kNoParent ? 1 : 0;
+    std::printf("%s: %s%zu branches, %zu leaves\n", args->output.c_str(),
+                stems > 1 ? (std::to_string(stems) + " stems, ").c_str() : "", tree.branches.size(),
+                tree.leaves.size());
   });
 }
 

@@ -43,6 +43,7 @@ void add_info_command(CLI::App& app) {
       j["branches"] = s.branches;
       j["cvs"] = s.cvs;
       j["leaves"] = s.leaves;
+      j["stems"] = s.stems.size();  // level-0 roots: 1 for a tree on one trunk, more for a clump
       j["height"] = s.height;
       j["trunk_base_radius"] = s.trunk_base_radius;
       j["bounds"] = {{"min", {s.bounds.min.x, s.bounds.min.y, s.bounds.min.z}},
@@ -57,6 +58,16 @@ void add_info_command(CLI::App& app) {
                           {"leaves", s.levels[l].leaves},
                           {"total_length", s.levels[l].total_length}});
       j["levels"] = levels;
+      nlohmann::ordered_json stems = nlohmann::ordered_json::array();
+      for (const StemStats& st : s.stems)
+        stems.push_back({{"root", st.root},
+                         {"branches", st.branches},
+                         {"cvs", st.cvs},
+                         {"leaves", st.leaves},
+                         {"height", st.height},
+                         {"base_radius", st.base_radius},
+                         {"base", {st.base.x, st.base.y, st.base.z}}});
+      j["per_stem"] = stems;
       std::printf("%s\n", j.dump(2).c_str());
       return;
     }
@@ -71,6 +82,15 @@ void add_info_command(CLI::App& app) {
       std::printf("  %-6zu %9zu %10zu %9zu %12.2f\n", l, s.levels[l].branches, s.levels[l].cvs, s.levels[l].leaves,
                   s.levels[l].total_length);
     std::printf("  total  %9zu %10zu %9zu\n", s.branches, s.cvs, s.leaves);
+    // A tree on one trunk prints as it always has; a clump lists its stems.
+    if (s.stems.size() > 1) {
+      std::printf("  %zu stems:\n", s.stems.size());
+      std::printf("  %-6s %9s %10s %9s %10s %10s  %s\n", "root", "branches", "cvs", "leaves", "height (m)",
+                  "radius (m)", "base (m)");
+      for (const StemStats& st : s.stems)
+        std::printf("  %-6u %9zu %10zu %9zu %10.3f %10.4f  [%.3f %.3f %.3f]\n", st.root, st.branches, st.cvs, st.leaves,
+                    double(st.height), double(st.base_radius), double(st.base.x), double(st.base.y), double(st.base.z));
+    }
     std::printf("  file %ju bytes; as .tree %zu bytes, quantised %zu bytes\n", static_cast<std::uintmax_t>(file_bytes),
                 s.binary_bytes, s.quantized_bytes);
   });

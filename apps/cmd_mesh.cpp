@@ -78,6 +78,7 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
 
   MeshScene scene;
   const std::size_t bark_triangles = tubes.mesh.triangles.size();
+  scene.bark_faceted = faceted_triangles(tree, tubes);
   scene.bark = std::move(tubes.mesh);  // proven: no copy from here on
   scene.bark_uv_poles = std::move(tubes.poles);
   // Each tube vertex is carried by its own branch when the mesh is bound (PLY keeps this).

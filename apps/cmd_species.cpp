@@ -1,6 +1,7 @@
 // treekit species: the bundled Weber–Penn presets.
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -19,14 +20,20 @@ void add_species_command(CLI::App& app) {
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("species", "List the bundled species presets");
   cmd->add_flag("--json", args->json, "Print the names as a JSON array");
-  cmd->add_option("--show", args->show, "Print one preset's parameters as JSON (a starting point for --params)");
+  cmd->add_option("--show", args->show,
+                  "Print every parameter treekit grows a preset or a species file (.json, Arbaro .xml) with, as "
+                  "JSON (a starting point for --params)");
   cmd->footer(
       "Examples:\n"
       "  treekit species\n"
-      "  treekit species --show weeping_willow > willow.json\n");
+      "  treekit species --show weeping_willow > willow.json\n"
+      "  treekit species --show my_arbaro_species.xml\n");
   cmd->callback([args] {
     if (!args->show.empty()) {
-      std::fputs(species_params_to_json(bundled_species_params(args->show)).c_str(), stdout);
+      const std::filesystem::path path(args->show);
+      const bool file = path.extension() == ".json" || path.extension() == ".xml" || std::filesystem::exists(path);
+      const WeberPennParams p = file ? load_species_params(path) : bundled_species_params(args->show);
+      std::fputs(species_params_to_json(p).c_str(), stdout);
       return;
     }
     const std::vector<std::string> names = bundled_species();

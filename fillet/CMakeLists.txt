@@ -3,6 +3,7 @@
 treekit_add_library(fillet
   SOURCES
     src/branch_sdf.cpp
+    src/clump_hero.cpp
     src/fillet.cpp
     src/hero_mesh.cpp
     src/whole_tree_hero.cpp

@@ -54,3 +54,11 @@ mkdir -p out/skinned
   -o "out/skinned/$species-%04d.ply"
 "$tk" check "out/skinned/$species-0002.ply"
 "$tk" deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" -o "out/$species-sway.glb"
+
+echo "== a clump from an Arbaro file: 19 stems from one root (data/examples/soft_rush.xml)"
+"$tk" grow --params data/examples/soft_rush.xml --seed "$seed" -o out/soft_rush.tree
+"$tk" info out/soft_rush.tree --json > out/soft_rush-info.json
+"$tk" mesh out/soft_rush.tree -o out/soft_rush.glb
+"$tk" render out/soft_rush.tree -o out/soft_rush.png --size 800x800
+"$tk" render out/soft_rush.tree -o out/soft_rush-breeze.png --forces data/forces/breeze.json \
+  --filmstrip 0:3:6 --size 320x420

@@ -32,6 +32,7 @@ treekit_add_test_suite(tree_tests
     tree/frame_pattern_test.cpp
     tree/pose_test.cpp
     tree/species_params_test.cpp
+    tree/stems_test.cpp
     tree/tree_io_test.cpp
     tree/validate_test.cpp
     tree/weber_penn_test.cpp
@@ -41,6 +42,7 @@ treekit_add_test_suite(tree_tests
 # The checks of meshops prove what the tubes make.
 treekit_add_test_suite(mesh_tests
   SOURCES
+    mesh/clump_tubes_test.cpp
     mesh/gltf_validator_test.cpp
     mesh/leaves_test.cpp
     mesh/mesh_io_test.cpp
@@ -69,6 +71,7 @@ treekit_add_test_suite(meshops_tests
 # skinning tests pose hero meshes, which the fillet library makes.
 treekit_add_test_suite(skin_tests
   SOURCES
+    skin/clump_skin_test.cpp
     skin/skin_bind_test.cpp
     skin/skin_deform_test.cpp
     skin/skin_gltf_test.cpp
@@ -80,6 +83,7 @@ target_compile_definitions(skin_tests PRIVATE ${_gltf_validator_definitions})
 treekit_add_test_suite(fillet_tests
   SOURCES
     fillet/branch_sdf_test.cpp
+    fillet/clump_hero_test.cpp
     fillet/fillet_test.cpp
     fillet/hero_mesh_test.cpp
     fillet/surface_refine_test.cpp
@@ -90,6 +94,7 @@ treekit_add_test_suite(fillet_tests
 # are linked only to read back and prove what the commands write.
 treekit_add_test_suite(cli_tests
   SOURCES cli/cli_test.cpp cli/hardening_test.cpp cli/interrupt_test.cpp cli/mesh_cli_test.cpp cli/safe_output_test.cpp
+          cli/stems_cli_test.cpp
   LIBS treekit::fillet treekit::meshops treekit::skin nlohmann_json::nlohmann_json
   SERIAL "Interrupt.*:SafeOutput.TheWatchdogEndsAStageThatDoesNotStop")
 add_dependencies(cli_tests treekit)
@@ -99,6 +104,7 @@ add_dependencies(cli_tests treekit)
 treekit_add_test_suite(render_tests
   SOURCES
     render/camera_test.cpp
+    render/clump_framing_test.cpp
     render/image_test.cpp
     render/render_cli_test.cpp
     render/render_input_test.cpp

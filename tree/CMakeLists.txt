@@ -16,6 +16,7 @@ treekit_add_library(tree
     src/prune.cpp
     src/segment_distance.cpp
     src/species_params.cpp
+    src/stems.cpp
     src/tree.cpp
     src/tree_io.cpp
     src/tree_stats.cpp

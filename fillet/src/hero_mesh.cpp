@@ -9,12 +9,14 @@
 
 #include <glm/geometric.hpp>
 
+#include "clump_hero.h"
 #include "treekit/fillet/surface_refine.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/tubes.h"
 #include "treekit/meshops/decimate.h"
 #include "treekit/meshops/mesh_check.h"
 #include "treekit/tree/budget.h"
+#include "treekit/tree/stems.h"
 
 namespace treekit {
 namespace {
@@ -151,7 +153,9 @@ double HeroMeshSummary::total_seconds() const {
   return t;
 }
 
-HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
+namespace detail {
+
+HeroMesh single_stem_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   HeroMesh result;
   HeroMeshSummary& summary = result.summary;
   StageClock clock(summary.stages);
@@ -310,6 +314,13 @@ HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   return result;
 }
 
+}  // namespace detail
+
+HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
+  return stem_roots(tree).size() > 1 ? detail::clump_hero_mesh(tree, options)
+                                     : detail::single_stem_hero_mesh(tree, options);
+}
+
 namespace {
 
 std::string stage_times(const HeroMeshSummary& s) {
@@ -322,6 +333,14 @@ std::string stage_times(const HeroMeshSummary& s) {
   char total[48];
   std::snprintf(total, sizeof total, " · total %.2f s", s.total_seconds());
   return line + total;
+}
+
+// Nothing for a tree on one trunk.
+std::string clump_part(const HeroMeshSummary& s) {
+  if (s.stems == 0) return "";
+  std::string part = " · clump of " + std::to_string(s.stems) + " stems, one surface each";
+  if (s.tube_stems) part += " (" + std::to_string(s.tube_stems) + " as tubes)";
+  return part;
 }
 
 std::string whole_tree_summary_line(const HeroMeshSummary& s) {
@@ -345,6 +364,7 @@ std::string whole_tree_summary_line(const HeroMeshSummary& s) {
   add(s.stub_branches, "stubs");
   if (!tubes.empty()) line += " · left as tubes: " + tubes;
   if (s.detached_components) line += " · " + std::to_string(s.detached_components) + " pieces apart";
+  line += clump_part(s);
   if (s.refine_smoothed) line += " · " + std::to_string(s.refine_smoothed) + " vertices relaxed to untangle";
   if (s.refine_rejected) line += " · self-intersections left";
   if (s.decimation_error > 0.0) {
@@ -365,6 +385,7 @@ std::string summary_line(const HeroMeshSummary& s) {
                 count(double(s.active_voxels)).c_str(), double(s.voxel), s.shapes, s.junctions,
                 count(double(s.faces_before)).c_str(), count(double(s.faces_after)).c_str(), s.decimation_error);
   std::string line = head;
+  line += clump_part(s);
   if (s.refine_smoothed) line += " · " + std::to_string(s.refine_smoothed) + " vertices relaxed to untangle the fit";
   if (s.refine_rejected)
     line += " · " + std::to_string(s.refine_rejected) + " refinements refused (self-intersections)";
@@ -390,17 +411,31 @@ VertexHolders hero_vertex_holders(const Tree& tree, const HeroMesh& hero) {
 std::function<bool(std::uint32_t vertex, std::uint32_t branch)> hero_surface_may_hold(const Tree& tree,
                                                                                       const Mesh& mesh,
                                                                                       const BranchUnionOptions& shape) {
-  std::vector<std::int32_t> shape_of_branch = make_branch_union(tree, shape).shape_of_branch;
+  // A clump has a hero surface per stem thick enough, each from its own stem's union: the
+  // largest components, as many as those stems (each stem's surface is far larger than any
+  // twig tube: it holds every junction of the stem at the voxel's resolution).
+  std::size_t hero_components = 1;
+  std::vector<std::int32_t> shape_of_branch = stem_roots(tree).size() > 1
+                                                  ? detail::clump_shape_of_branch(tree, shape, hero_components)
+                                                  : make_branch_union(tree, shape).shape_of_branch;
   MeshCheckOptions all_parts;
   all_parts.check_self_intersections = false;
   all_parts.max_components_listed = SIZE_MAX;
-  const MeshCheckReport pieces = check_mesh(mesh, all_parts);
-  const auto largest = std::max_element(pieces.components.begin(), pieces.components.end(),
-                                        [](const auto& a, const auto& b) { return a.triangles < b.triangles; });
+  MeshCheckReport pieces = check_mesh(mesh, all_parts);
   std::vector<char> on_hero(mesh.positions.size(), 0);
-  if (largest != pieces.components.end())
-    for (std::uint32_t t : largest->triangle_indices)
-      for (int c = 0; c < 3; ++c) on_hero[mesh.triangles[t][c]] = 1;
+  if (hero_components == 1) {
+    const auto largest = std::max_element(pieces.components.begin(), pieces.components.end(),
+                                          [](const auto& a, const auto& b) { return a.triangles < b.triangles; });
+    if (largest != pieces.components.end())
+      for (std::uint32_t t : largest->triangle_indices)
+        for (int c = 0; c < 3; ++c) on_hero[mesh.triangles[t][c]] = 1;
+  } else {
+    std::stable_sort(pieces.components.begin(), pieces.components.end(),
+                     [](const auto& a, const auto& b) { return a.triangles > b.triangles; });
+    for (std::size_t k = 0; k < std::min(hero_components, pieces.components.size()); ++k)
+      for (std::uint32_t t : pieces.components[k].triangle_indices)
+        for (int c = 0; c < 3; ++c) on_hero[mesh.triangles[t][c]] = 1;
+  }
   return [shape_of_branch = std::move(shape_of_branch), on_hero = std::move(on_hero)](
              std::uint32_t v, std::uint32_t b) { return !on_hero[v] || shape_of_branch[b] >= 0; };
 }

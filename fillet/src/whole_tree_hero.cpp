@@ -14,6 +14,7 @@
 #include <glm/common.hpp>
 #include <glm/geometric.hpp>
 
+#include "clump_hero.h"
 #include "treekit/fillet/branch_sdf.h"
 #include "treekit/fillet/surface_refine.h"
 #include "treekit/mesh/leaves.h"
@@ -22,6 +23,7 @@
 #include "treekit/meshops/disjoint_sets.h"
 #include "treekit/meshops/mesh_repair.h"
 #include "treekit/tree/errors.h"
+#include "treekit/tree/stems.h"
 
 namespace treekit {
 namespace {
@@ -1499,7 +1501,9 @@ float hero_min_radius(const Tree& tree, const WholeTreeHeroOptions& options) {
   return options.min_radius_fraction * thickest_trunk_radius(tree);
 }
 
-HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options) {
+namespace detail {
+
+HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options) {
   HeroMesh result;
   HeroMeshSummary& summary = result.summary;
   const Progress* progress = options.progress;
@@ -1820,6 +1824,13 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
   if (!result.twigs.triangles.empty()) result.twigs.normals = vertex_normals(result.twigs);
   summary.twig_faces = result.twigs.triangles.size();
   return result;
+}
+
+}  // namespace detail
+
+HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options) {
+  return stem_roots(tree).size() > 1 ? detail::clump_whole_tree_hero(tree, options)
+                                     : detail::single_stem_whole_tree_hero(tree, options);
 }
 
 }  // namespace treekit

@@ -261,7 +261,7 @@ void compose(const MeshScene& scene, const MeshWriteOptions& options, GlbScene& 
   std::vector<GlbNode> nodes;
   if (bark) {
     const detail::RenderSplit& split =
-        out.splits.emplace_back(detail::plan_render_split(scene.bark, scene.bark_uv_poles));
+        out.splits.emplace_back(detail::plan_render_split(scene.bark, scene.bark_uv_poles, scene.bark_faceted));
     meshes.push_back(add_mesh(out.layout, "bark", scene.bark, split, true, kBarkMaterial, options));
     nodes.push_back({"bark", static_cast<int>(meshes.size() - 1), {}});
   }

@@ -54,9 +54,10 @@ std::vector<std::byte> gltf::encode_glb_with_tinygltf(const MeshScene& scene, co
   const bool leaves = !scene.merged_leaves.empty() || (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty());
   const int leaf_material = leaves ? b.material("leaves", scene.leaf_color, 0.7, true) : -1;
   if (!scene.bark.empty())
-    add_scene_node(b, "bark",
-                   add_mesh(b, "bark", mesh_to_y_up(split_for_render(scene.bark, scene.bark_uv_poles).mesh),
-                            bark_material, options));
+    add_scene_node(
+        b, "bark",
+        add_mesh(b, "bark", mesh_to_y_up(split_for_render(scene.bark, scene.bark_uv_poles, scene.bark_faceted).mesh),
+                 bark_material, options));
   if (!scene.merged_leaves.empty())
     add_scene_node(b, "leaves", add_mesh(b, "leaves", mesh_to_y_up(scene.merged_leaves), leaf_material, options));
   if (!scene.leaf_instances.empty() && !scene.leaf_prototype.empty()) {

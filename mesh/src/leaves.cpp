@@ -152,8 +152,8 @@ std::vector<LeafInstance> leaf_instances(const Tree& tree, const LeafInstanceOpt
         const glm::quat frame = glm::quat_cast(glm::mat3(f.normal, f.binormal, f.tangent));
         LeafInstance& inst = placed[i];
         inst.leaf = i;
-        inst.position = f.position;
         inst.rotation = glm::normalize(frame * glm::normalize(leaf.orientation));
+        inst.position = leaf_origin(f.position, inst.rotation, leaf.scale, tree.style.leaf_stalk);
         inst.scale = leaf.scale;
       }
     }

@@ -300,10 +300,17 @@ glm::vec3 unit_or_zero(glm::vec3 v) {
 }
 
 // The corner normals of triangle `t` into normal[3], changed[3].
-void triangle_corner_normals(const Mesh& m, std::size_t t, glm::vec3* normal, char* changed) {
+void triangle_corner_normals(const Mesh& m, std::size_t t, glm::vec3* normal, char* changed, bool faceted = false) {
   const glm::uvec3 tri = m.triangles[t];
   const glm::vec3 face =
       unit_or_zero(glm::cross(m.positions[tri[1]] - m.positions[tri[0]], m.positions[tri[2]] - m.positions[tri[0]]));
+  if (faceted && face != glm::vec3(0.0f)) {  // flat shading: every corner takes the face's normal
+    for (int k = 0; k < 3; ++k) {
+      normal[k] = face;
+      changed[k] = m.normals[tri[k]] != face ? 1 : 0;
+    }
+    return;
+  }
   glm::vec3 vn[3];
   for (int k = 0; k < 3; ++k) vn[k] = unit_or_zero(m.normals[tri[k]]);
   for (int k = 0; k < 3; ++k) {
@@ -319,12 +326,14 @@ void triangle_corner_normals(const Mesh& m, std::size_t t, glm::vec3* normal, ch
   }
 }
 
-CornerNormals corner_normals(const Mesh& m) {
+bool is_faceted(const std::vector<char>& faceted, std::size_t t) { return t < faceted.size() && faceted[t] != 0; }
+
+CornerNormals corner_normals(const Mesh& m, const std::vector<char>& faceted = {}) {
   CornerNormals c;
   c.normal.resize(3 * m.triangles.size());
   c.changed.assign(3 * m.triangles.size(), 0);
   for (std::size_t t = 0; t < m.triangles.size(); ++t)
-    triangle_corner_normals(m, t, &c.normal[3 * t], &c.changed[3 * t]);
+    triangle_corner_normals(m, t, &c.normal[3 * t], &c.changed[3 * t], is_faceted(faceted, t));
   return c;
 }
 
@@ -782,7 +791,8 @@ Mesh read_ply(const std::filesystem::path& path) { return read_ply_with_holders(
 
 namespace detail {
 
-RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
+RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>& poles,
+                              const std::vector<char>& faceted) {
   RenderSplit plan;
   plan.uvs = !mesh.uvs.empty();
   plan.normals = !mesh.normals.empty();
@@ -812,7 +822,7 @@ RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>
     glm::vec3 corner_n[3]{};
     char flags[3];
     if (uvs) triangle_corner_uvs(mesh, is_pole, t, corner_uv, flags);
-    if (normals) triangle_corner_normals(mesh, t, corner_n, flags);
+    if (normals) triangle_corner_normals(mesh, t, corner_n, flags, is_faceted(faceted, t));
     for (int k = 0; k < 3; ++k) {
       const std::uint32_t v = mesh.triangles[t][k];
       const glm::vec2 uv = corner_uv[k];
@@ -857,8 +867,9 @@ RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>
 
 }  // namespace detail
 
-RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles) {
-  const detail::RenderSplit plan = detail::plan_render_split(mesh, poles);
+RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles,
+                            const std::vector<char>& faceted) {
+  const detail::RenderSplit plan = detail::plan_render_split(mesh, poles, faceted);
   RenderMesh out;
   out.mesh = mesh;
   const std::size_t nv = mesh.positions.size();
@@ -913,7 +924,8 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
   std::string out = "# treekit " + options.description + ", " + (z_up ? "Z" : "Y") + " up, metres\nmtllib " +
                     mtl.filename().string() + "\n";
   std::uint32_t v_base = 1, vt_base = 1, vn_base = 1;
-  auto emit = [&](const char* name, const Mesh& m, const std::vector<std::uint32_t>& poles) {
+  auto emit = [&](const char* name, const Mesh& m, const std::vector<std::uint32_t>& poles,
+                  const std::vector<char>& faceted) {
     if (m.empty()) return;
     const bool normals = options.normals && !m.normals.empty();
     const bool uvs = options.uvs && !m.uvs.empty();
@@ -936,7 +948,7 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
     std::vector<glm::uvec3> tri_vn;
     if (normals) {
       vns = m.normals;
-      const CornerNormals corners = corner_normals(m);
+      const CornerNormals corners = corner_normals(m, faceted);
       tri_vn = corner_indices(m, corners.changed, corners.normal, vns,
                               [](std::uint32_t, glm::vec3 n) { return std::tuple(0u, n.x, n.y, n.z); });
     }
@@ -978,11 +990,11 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
     if (normals) vn_base += static_cast<std::uint32_t>(vns.size());
     if (uvs) vt_base += static_cast<std::uint32_t>(vts.size());
   };
-  emit("bark", scene.bark, scene.bark_uv_poles);
+  emit("bark", scene.bark, scene.bark_uv_poles, scene.bark_faceted);
   if (leaves) {
     Mesh all_leaves = scene.merged_leaves;
     if (!instanced.empty()) append(all_leaves, instanced);
-    emit("leaves", all_leaves, {});
+    emit("leaves", all_leaves, {}, {});
   }
   auto colour = [](const char* name, glm::vec3 c) {
     std::string s = std::string("newmtl ") + name + "\nKd ";

@@ -30,6 +30,9 @@ struct RenderSplit {
   std::vector<std::pair<std::uint32_t, std::uint32_t>> moved_corners;
 };
 
-RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>& poles);
+// `faceted`: per triangle, nonzero for flat shading (its corners take the face's normal);
+// empty or short: smooth.
+RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>& poles,
+                              const std::vector<char>& faceted = {});
 
 }  // namespace treekit::detail

@@ -454,6 +454,14 @@ void check_options(const TubeOptions& options) {
 
 }  // namespace
 
+std::vector<char> faceted_triangles(const Tree& tree, const TubeMesh& tubes) {
+  if (tree.style.smooth_levels == 255) return {};
+  std::vector<char> faceted(tubes.triangle_branch.size(), 0);
+  for (std::size_t t = 0; t < faceted.size(); ++t)
+    faceted[t] = tree.branches[tubes.triangle_branch[t]].level >= tree.style.smooth_levels ? 1 : 0;
+  return faceted;
+}
+
 int ring_sides(float radius, int lobes, float lobe_depth, const TubeOptions& options) {
   const float outer = radius * lobe_scale(lobes, lobe_depth);
   int sides = options.min_sides;

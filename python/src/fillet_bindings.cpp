@@ -90,6 +90,10 @@ void init_fillet(py::module_& m) {
       .def_readonly("tube_faces", &HeroMeshSummary::tube_faces, "Whole-tree hero: faces of the tube spans.")
       .def_readonly("refined_splits", &HeroMeshSummary::refined_splits, "Edges split to fit the exact surface.")
       .def_readonly("refine_max_move", &HeroMeshSummary::refine_max_move, "Largest vertex projection, metres.")
+      .def_readonly("stems", &HeroMeshSummary::stems,
+                    "A clump's stems, each filleted on its own (0 for a tree on one trunk).")
+      .def_readonly("tube_stems", &HeroMeshSummary::tube_stems,
+                    "Of a clump's stems, those too thin for the hero surface: all tubes.")
       .def_readonly("stages", &HeroMeshSummary::stages, "A HeroStage per stage, in order.")
       .def("total_seconds", &HeroMeshSummary::total_seconds, "Sum of the stages' times, seconds.")
       .def("line", &summary_line, "The one-line summary `treekit fillet` prints.")

@@ -67,6 +67,7 @@ py::dict stats_dict(const TreeStats& s, const Tree* tree) {
   d["branches"] = s.branches;
   d["cvs"] = s.cvs;
   d["leaves"] = s.leaves;
+  d["stems"] = s.stems.size();
   d["height"] = s.height;
   d["trunk_base_radius"] = s.trunk_base_radius;
   py::dict bounds;
@@ -86,6 +87,19 @@ py::dict stats_dict(const TreeStats& s, const Tree* tree) {
     levels.append(level);
   }
   d["levels"] = levels;
+  py::list stems;
+  for (const StemStats& st : s.stems) {
+    py::dict stem;
+    stem["root"] = st.root;
+    stem["branches"] = st.branches;
+    stem["cvs"] = st.cvs;
+    stem["leaves"] = st.leaves;
+    stem["height"] = st.height;
+    stem["base_radius"] = st.base_radius;
+    stem["base"] = py::make_tuple(st.base.x, st.base.y, st.base.z);
+    stems.append(stem);
+  }
+  d["per_stem"] = stems;
   return d;
 }
 
@@ -113,8 +127,17 @@ void init_tree(py::module_& m) {
             return species_params_from_arbaro_xml(text, source);
           },
           py::arg("text"), py::arg("source") = "<memory>", "Parameters from Arbaro XML text (<species><param .../>).")
-      .def_static("load", &load_species_params, py::arg("path"),
-                  "Parameters from a .json or Arbaro .xml file (by extension); errors name the file.")
+      .def_static(
+          "load",
+          [](const std::filesystem::path& path, bool lenient) {
+            SpeciesReadOptions options;
+            options.lenient = lenient;
+            options.warn = [](const std::string& message) { PyErr_WarnEx(PyExc_UserWarning, message.c_str(), 1); };
+            return load_species_params(path, options);
+          },
+          py::arg("path"), py::arg("lenient") = false,
+          "Parameters from a .json or Arbaro .xml file (by extension); errors name the file. An unknown "
+          "parameter name is an error naming the closest valid one, or with lenient=True a UserWarning.")
       .def("to_json", &species_params_to_json, "Every parameter as JSON, in the layout from_json reads.")
       .def_readonly("name", &WeberPennParams::name, "Species name (informational).")
       .def_readonly("shape", &WeberPennParams::shape, "Shape 0..8.")
@@ -192,8 +215,21 @@ void init_tree(py::module_& m) {
       .def_readonly("leaves", &LevelStats::leaves, "Leaves whose branch is on this level.")
       .def_readonly("total_length", &LevelStats::total_length, "Sum of the curves' arc lengths, metres.");
 
+  py::class_<StemStats>(m, "StemStats", "Figures of one stem of a tree: a root and everything hanging from it.")
+      .def_readonly("root", &StemStats::root, "Id of the stem's root branch.")
+      .def_readonly("branches", &StemStats::branches, "Branches of the stem, its root included.")
+      .def_readonly("cvs", &StemStats::cvs, "Their control vertices.")
+      .def_readonly("leaves", &StemStats::leaves, "Leaves on the stem's branches.")
+      .def_readonly("height", &StemStats::height, "Highest CV of the stem above its root's first CV, metres.")
+      .def_readonly("base_radius", &StemStats::base_radius, "Radius of the root's first CV, metres.")
+      .def_property_readonly(
+          "base", [](const StemStats& s) { return vec3_tuple(s.base); }, "(x, y, z) of the root's first CV, metres.");
+
   py::class_<TreeStats>(m, "TreeStats", "Summary figures of a tree, as `treekit info` reports them.")
       .def_readonly("levels", &TreeStats::levels, "A LevelStats per level (index = level).")
+      .def_readonly("stems", &TreeStats::stems,
+                    "A StemStats per stem (level-0 root), roots in storage order: one for a tree on one trunk, "
+                    "several for a clump.")
       .def_readonly("branches", &TreeStats::branches, "Branch count.")
       .def_readonly("cvs", &TreeStats::cvs, "Control vertex count.")
       .def_readonly("leaves", &TreeStats::leaves, "Leaf count.")

@@ -191,6 +191,30 @@ def test_write_read_round_trip(tmp_path, small_tree, name):
     assert cli_json("info", path, "--json")["branches"] == small_tree.branch_count
 
 
+def test_info_reports_every_stem_of_a_clump(tmp_path, small_tree):
+    # Two stems side by side, the second with a branch: a clump, as the command line sees it.
+    clump = treekit.Tree.from_json(
+        '{"format":"treekit-tree","version":1,"branches":['
+        '{"id":0,"cvs":[[0,0,0,0.05],[0.1,0,1,0.02]]},'
+        '{"id":1,"cvs":[[0.05,0,0,0.04],[-0.2,0,1.5,0.01]]},'
+        '{"id":2,"parent":1,"parent_u":0.5,"level":1,"cvs":[[-0.075,0,0.75,0.01],[-0.5,0,1,0.005]]}]}')
+    stats = treekit.info(clump)
+    assert [(s.root, s.branches, s.cvs) for s in stats.stems] == [(0, 1, 2), (1, 2, 4)]
+    assert same_float32(stats.stems[0].height, 1.0) and same_float32(stats.stems[1].height, 1.5)
+    assert stats.stems[1].base == pytest.approx((0.05, 0.0, 0.0))
+    assert same_float32(stats.stems[1].base_radius, 0.04)
+    path = tmp_path / "clump.tree"
+    treekit.write_tree(clump, path)
+    info = cli_json("info", path, "--json")
+    d = stats.to_dict()
+    assert d["stems"] == info["stems"] == 2
+    assert [(e["root"], e["branches"], e["leaves"]) for e in d["per_stem"]] == [
+        (e["root"], e["branches"], e["leaves"]) for e in info["per_stem"]]
+    # A tree on one trunk is one stem holding the whole tree.
+    one = small_tree.info()
+    assert len(one.stems) == 1 and one.stems[0].branches == one.branches
+
+
 def test_json_text_and_quantized_files(tmp_path, small_tree):
     text = small_tree.to_json()
     assert treekit.Tree.from_json(text) == small_tree

@@ -17,6 +17,7 @@
 
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
+#include "treekit/tree/stems.h"
 
 namespace treekit {
 namespace {
@@ -126,6 +127,7 @@ float smoothstep01(float x) {
 struct BranchInfo {
   float max_radius = 0.0f;
   bool is_child = false;
+  std::uint32_t stem = 0;  // index of its stem (stems.h)
   glm::vec3 base{0.0f}, base_tangent{0.0f, 0.0f, 1.0f};
 };
 
@@ -193,6 +195,10 @@ struct BranchSampling {
   std::vector<glm::vec3> initial_normals;
   std::vector<CurvePiece> pieces;  // by branch, then u
   PieceTree piece_tree;
+  std::size_t stem_count = 1;
+  // Per vertex: the stem (BranchInfo::stem) its piece of the mesh belongs to, or -1 where
+  // any stem may hold it; empty: no vertex is restricted (a tree on one trunk).
+  std::vector<std::int32_t> vertex_stem;
 };
 
 // Each branch's curve, largest radius and base point and tangent.
@@ -205,8 +211,10 @@ void sample_curves(const Tree& rest, std::vector<BranchCurve>& curves, std::vect
     float rmax = 0.0f;
     for (const ControlVertex& cv : rest.branches[b].cvs) rmax = std::max(rmax, cv.radius);
     const CurvePoint base = evaluate(curves[b], 0.0f);
-    info[b] = {rmax, rest.branches[b].parent != kNoParent, base.position, base.tangent};
+    info[b] = {rmax, rest.branches[b].parent != kNoParent, 0, base.position, base.tangent};
   });
+  const std::vector<std::uint32_t> stem = stem_of_branch(rest, build_topology(rest));
+  for (std::size_t b = 0; b < branch_count; ++b) info[b].stem = stem[b];
 }
 
 // Pieces of every curve, each with the box a vertex it may hold can lie in.
@@ -248,6 +256,7 @@ std::vector<CurvePiece> curve_pieces(const std::vector<BranchCurve>& curves, con
 BranchSampling sample_branches(const Tree& rest, const BindOptions& options) {
   BranchSampling s;
   sample_curves(rest, s.curves, s.info);
+  s.stem_count = stem_roots(rest).size();
   s.initial_normals = branch_initial_normals(rest, s.curves);
   s.pieces = curve_pieces(s.curves, s.info, options);
   s.piece_tree = build_piece_tree(s.pieces);
@@ -263,8 +272,12 @@ float chord_distance2(const CurvePiece& piece, glm::vec3 x) {
   return glm::dot(d, d);
 }
 
-// Whether BindOptions::may_hold lets piece p's branch hold vertex v.
-bool allowed(const BranchSampling& s, const BindOptions& options, std::size_t v, std::uint32_t p) {
+// Whether BindOptions::may_hold lets piece p's branch hold vertex v, and (by_stem) the
+// branch is on the stem of v's piece of the mesh.
+bool allowed(const BranchSampling& s, const BindOptions& options, std::size_t v, std::uint32_t p, bool by_stem = true) {
+  if (by_stem && !s.vertex_stem.empty() && s.vertex_stem[v] >= 0 &&
+      s.info[s.pieces[p].branch].stem != static_cast<std::uint32_t>(s.vertex_stem[v]))
+    return false;
   return !options.may_hold || options.may_hold(static_cast<std::uint32_t>(v), s.pieces[p].branch);
 }
 
@@ -304,8 +317,10 @@ void reaching_candidates(const BranchSampling& s, const BindOptions& options, gl
   }
 }
 
-// Nothing reaches: the nearest tube surface over every branch (rare; brute force).
-void far_influence(const BranchSampling& s, const BindOptions& options, std::size_t v, glm::vec3 x, Influences& out) {
+// Nothing reaches: the nearest tube surface over every branch (rare; brute force); over
+// every stem if none of the vertex's own may hold it.
+void far_influence(const BranchSampling& s, const BindOptions& options, std::size_t v, glm::vec3 x, Influences& out,
+                   bool by_stem = true) {
   out.far = true;
   Candidate nearest;
   nearest.surface = std::numeric_limits<float>::max();
@@ -320,7 +335,7 @@ void far_influence(const BranchSampling& s, const BindOptions& options, std::siz
     if (branch_best.surface < nearest.surface) nearest = branch_best;
   };
   for (std::uint32_t p = 0; p < s.pieces.size(); ++p) {
-    if (!allowed(s, options, v, p)) continue;
+    if (!allowed(s, options, v, p, by_stem)) continue;
     const CurvePiece& piece = s.pieces[p];
     if (piece.branch != last_branch) {
       flush();
@@ -334,8 +349,10 @@ void far_influence(const BranchSampling& s, const BindOptions& options, std::siz
     }
   }
   flush();
-  if (!(nearest.surface < std::numeric_limits<float>::max()))
+  if (!(nearest.surface < std::numeric_limits<float>::max())) {
+    if (by_stem && !s.vertex_stem.empty() && s.vertex_stem[v] >= 0) return far_influence(s, options, v, x, out, false);
     throw InvalidParameter("bind: no branch may hold vertex " + std::to_string(v) + " (BindOptions::may_hold)");
+  }
   nearest.weight = 1.0f;
   out.items[0] = nearest;
   out.count = 1;
@@ -345,14 +362,20 @@ void far_influence(const BranchSampling& s, const BindOptions& options, std::siz
 // thinner branch) fully, the others fading over `blend` radii of surface distance, and a
 // child branch fading out below its base; the largest `max_influences` kept, normalised,
 // in branch order.
-void blend_candidates(const std::vector<BranchInfo>& info, const BindOptions& options, glm::vec3 x,
-                      std::vector<Candidate>& candidates, Influences& out) {
+// The candidate whose tube surface is nearest (ties: the thinner branch).
+std::size_t primary_candidate(const std::vector<Candidate>& candidates) {
   std::size_t primary = 0;
   for (std::size_t i = 1; i < candidates.size(); ++i) {
     const Candidate &c = candidates[i], &p = candidates[primary];
     const float tol = 1e-4f * std::min(c.radius, p.radius);
     if (c.surface < p.surface - tol || (c.surface <= p.surface + tol && c.radius < p.radius)) primary = i;
   }
+  return primary;
+}
+
+void blend_candidates(const std::vector<BranchInfo>& info, const BindOptions& options, glm::vec3 x,
+                      std::vector<Candidate>& candidates, Influences& out) {
+  const std::size_t primary = primary_candidate(candidates);
   const Candidate& prim = candidates[primary];
   for (Candidate& c : candidates) {
     const float width = options.blend * std::max(std::min(c.radius, prim.radius), 1e-6f);
@@ -390,6 +413,73 @@ void bind_vertex(const BranchSampling& s, const BindOptions& options, std::size_
     far_influence(s, options, v, x, out);
   else
     blend_candidates(s.info, options, x, candidates, out);
+}
+
+// Which stem each connected piece of the mesh belongs to, when its stem is clear. The bark
+// of a clump comes in pieces that each belong to one stem (a tube, a stem's hero surface),
+// and stems touch at the root or cross: a vertex of one stem's bark inside another's tube,
+// or within reach of it, would go with the other stem (nearest surface) or blend with it,
+// and the piece would fold or stretch where the two sway apart. So a piece is held only by
+// the branches of its stem: the stem of the tube surface its vertices lie on (the nearest
+// in absolute distance) at up to kVotes of them, spread over it, if more than three
+// quarters agree. A piece whose vertices do not agree (one mesh sculpted round several
+// stems) is left unrestricted.
+std::vector<std::int32_t> piece_stems(const Mesh& mesh, const BranchSampling& s, const BindOptions& options) {
+  constexpr std::uint32_t kVotes = 64;
+  const auto n = static_cast<std::uint32_t>(mesh.positions.size());
+  std::vector<std::uint32_t> up(n);
+  std::iota(up.begin(), up.end(), 0u);
+  const auto find = [&](std::uint32_t v) {
+    while (up[v] != v) v = up[v] = up[up[v]];
+    return v;
+  };
+  for (const glm::uvec3& t : mesh.triangles)
+    for (int c = 1; c < 3; ++c) {
+      const std::uint32_t a = find(t[0]), b = find(t[c]);
+      if (a != b) up[std::max(a, b)] = std::min(a, b);
+    }
+  // Pieces numbered in the order of their first vertex; order lists each one's vertices.
+  std::vector<std::uint32_t> piece_of(n), index_of_root(n, UINT32_MAX), first(n + 1, 0), order(n);
+  std::uint32_t pieces = 0;
+  for (std::uint32_t v = 0; v < n; ++v) {
+    const std::uint32_t r = find(v);
+    if (index_of_root[r] == UINT32_MAX) index_of_root[r] = pieces++;
+    piece_of[v] = index_of_root[r];
+    ++first[piece_of[v] + 1];
+  }
+  std::partial_sum(first.begin(), first.begin() + pieces + 1, first.begin());
+  {
+    std::vector<std::uint32_t> cursor(first.begin(), first.begin() + pieces);
+    for (std::uint32_t v = 0; v < n; ++v) order[cursor[piece_of[v]]++] = v;
+  }
+  std::vector<std::int32_t> piece_stem(pieces, -1);
+  tbb::parallel_for(std::uint32_t{0}, pieces, [&](std::uint32_t k) {
+    thread_local std::vector<std::pair<std::uint32_t, float>> best;
+    thread_local std::vector<Candidate> candidates;
+    const std::uint32_t begin = first[k], count = first[k + 1] - first[k];
+    const std::uint32_t votes = std::min(count, kVotes);
+    std::vector<std::uint32_t> tally(s.stem_count, 0);
+    std::uint32_t cast = 0;
+    for (std::uint32_t i = 0; i < votes; ++i) {
+      const std::uint32_t v = order[begin + static_cast<std::uint32_t>(std::uint64_t(i) * count / votes)];
+      nearest_piece_per_branch(s, options, v, mesh.positions[v], best);
+      reaching_candidates(s, options, mesh.positions[v], best, candidates);
+      if (candidates.empty()) continue;
+      // The tube whose surface the vertex lies on: nearest in absolute distance. (The
+      // primary, nearest signed, would be a tube the vertex is buried in.)
+      std::size_t on = 0;
+      for (std::size_t c = 1; c < candidates.size(); ++c)
+        if (std::abs(candidates[c].surface) < std::abs(candidates[on].surface)) on = c;
+      ++tally[s.info[candidates[on].branch].stem];
+      ++cast;
+    }
+    const auto top = std::max_element(tally.begin(), tally.end());
+    if (cast > 0 && 4 * std::uint64_t(*top) > 3 * std::uint64_t(cast))
+      piece_stem[k] = static_cast<std::int32_t>(top - tally.begin());
+  });
+  std::vector<std::int32_t> vertex_stem(n);
+  for (std::uint32_t v = 0; v < n; ++v) vertex_stem[v] = piece_stem[piece_of[v]];
+  return vertex_stem;
 }
 
 // Every vertex on its own, in chunks between progress reports.
@@ -505,7 +595,9 @@ std::uint32_t skin_tree_checksum(const Tree& rest) {
 
 BindResult bind_skin(Mesh mesh, const Tree& rest, const BindOptions& options) {
   check_inputs(mesh, rest, options);
-  const BranchSampling sampling = sample_branches(rest, options);
+  BranchSampling sampling = sample_branches(rest, options);
+  // A tree on one trunk: every vertex's stem is that one, nothing to restrict.
+  if (sampling.stem_count > 1) sampling.vertex_stem = piece_stems(mesh, sampling, options);
   const std::vector<Influences> chosen = bind_vertices(mesh, sampling, options);
   BindResult result;
   store_influences(chosen, result.skin);

@@ -487,7 +487,9 @@ std::vector<LeafInstance> posed_leaves(const SkinRig& rig, const SkinPose& pose,
       const CurveFrame& f = frames[k];
       const Leaf& leaf = rest.leaves[leaves[k]];
       const glm::quat frame = glm::quat_cast(glm::mat3(f.normal, f.binormal, f.tangent));
-      out[leaves[k]] = {leaves[k], f.position, glm::normalize(frame * leaf.orientation), leaf.scale};
+      const glm::quat rotation = glm::normalize(frame * leaf.orientation);
+      out[leaves[k]] = {leaves[k], leaf_origin(f.position, rotation, leaf.scale, rest.style.leaf_stalk), rotation,
+                        leaf.scale};
     }
   });
   return out;

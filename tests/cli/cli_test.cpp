@@ -125,6 +125,38 @@ TEST_F(Cli, OutOfRangeXmlParameterIsRefused) {
   expect_refused("grow --params " + arg("bad.xml") + " -o " + arg("x.tree"), "bad.xml: param Levels", "x.tree");
 }
 
+TEST_F(Cli, AMisspeltArbaroParameterIsRefusedNamingTheClosestValidName) {
+  write("typo.xml",
+        "<arbaro><species name='t'><param name='Levels' value='2'/>"
+        "<param name='1BranchDst' value='0'/></species></arbaro>");
+  expect_refused("grow --params " + arg("typo.xml") + " -o " + arg("x.tree"),
+                 "typo.xml: param 1BranchDst: unknown parameter name (did you mean 1BranchDist?)", "x.tree");
+  // --lenient: one warning naming it, and the tree.
+  const auto r = run_treekit("grow --lenient --params " + arg("typo.xml") + " -o " + arg("x.tree"));
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(line_count(r.err), 1) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("warning: "));
+  EXPECT_THAT(r.err, HasSubstr("param 1BranchDst: unknown parameter name (did you mean 1BranchDist?); skipped"));
+  EXPECT_TRUE(std::filesystem::exists(path("x.tree")));
+}
+
+TEST_F(Cli, SpeciesShowPrintsEveryValueAFileGrowsWith) {
+  write("few.xml",
+        "<arbaro><species name='few'><param name='Levels' value='2'/>"
+        "<param name='0Branches' value='3'/></species></arbaro>");
+  const auto shown = run_treekit("species --show " + arg("few.xml"));
+  ASSERT_EQ(shown.exit_code, 0) << shown.err;
+  for (const char* field : {"\"semantics\": \"arbaro\"", "\"0Branches\": 3", "\"Ratio\": 0.05", "\"LeafBend\": 0.3",
+                            "\"LeafStemLen\": 0.5", "\"Smooth\": 0.5", "\"2BranchDist\": 1"})
+    EXPECT_THAT(shown.out, HasSubstr(field));
+  write("few.json", shown.out);
+  ASSERT_EQ(run_treekit("grow --params " + arg("few.xml") + " -o " + arg("a.tree")).exit_code, 0);
+  const auto again = run_treekit("grow --params " + arg("few.json") + " -o " + arg("b.tree"));
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_THAT(again.out, HasSubstr("3 stems"));
+  EXPECT_EQ(slurp(path("a.tree")), slurp(path("b.tree")));
+}
+
 TEST_F(Cli, UnwritableOutputIsAClearError) {
   const auto r = run_treekit("grow --species quaking_aspen -o " + arg("no/such/folder/x.tree"));
   EXPECT_NE(r.exit_code, 0);

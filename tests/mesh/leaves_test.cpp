@@ -146,5 +146,23 @@ TEST(Leaves, SharedInitialNormalsGiveTheSameTubesAndLeaves) {
   EXPECT_THROW(leaf_instances(tree, {.initial_normals = short_by_one}), InvalidParameter);
 }
 
+// Arbaro's LeafStemLen: a virtual stalk between the branch's axis and the leaf.
+TEST(Leaves, ALeafStalkMovesEveryLeafAlongItselfByThatFractionOfItsLength) {
+  Tree tree = testing::make_test_tree(3, 2);
+  const std::vector<LeafInstance> on_axis = leaf_instances(tree);
+  for (const float stalk : {0.5f, -1.1f}) {
+    tree.style.leaf_stalk = stalk;
+    const std::vector<LeafInstance> moved = leaf_instances(tree);
+    ASSERT_EQ(moved.size(), on_axis.size());
+    for (std::size_t i = 0; i < moved.size(); ++i) {
+      EXPECT_EQ(moved[i].rotation, on_axis[i].rotation);
+      const glm::vec3 along = moved[i].rotation * glm::vec3(0, 0, 1);
+      const glm::vec3 shift = moved[i].position - on_axis[i].position;
+      EXPECT_NEAR(glm::dot(shift, along), stalk * moved[i].scale, 1e-5f);
+      EXPECT_NEAR(glm::length(shift), std::abs(stalk) * moved[i].scale, 1e-5f);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace treekit

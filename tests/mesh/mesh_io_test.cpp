@@ -616,5 +616,73 @@ TEST_F(MeshIo, WritersLeaveNoPartialFileBehind) {
   EXPECT_THROW(write_mesh(path("t.xyz"), test_tubes().mesh), FileError);
 }
 
+// Arbaro's Smooth: the levels it does not smooth are written flat-shaded.
+TEST_F(MeshIo, FacetedTrianglesAreFlatShadedAndTheRestKeepTheirNormals) {
+  Tree tree = testing::make_test_tree(3, 2);
+  tree.style.smooth_levels = 1;  // the trunk smooth, its branches faceted
+  const TubeMesh tubes = make_tubes(tree, {});
+  const std::vector<char> faceted = faceted_triangles(tree, tubes);
+  ASSERT_EQ(faceted.size(), tubes.mesh.triangles.size());
+  std::size_t flat = 0;
+  for (std::size_t t = 0; t < faceted.size(); ++t) {
+    EXPECT_EQ(faceted[t] != 0, tree.branches[tubes.triangle_branch[t]].level >= 1);
+    flat += faceted[t];
+  }
+  ASSERT_GT(flat, 0u);
+  ASSERT_LT(flat, faceted.size());
+  const RenderMesh smooth = split_for_render(tubes.mesh, tubes.poles);
+  const RenderMesh split = split_for_render(tubes.mesh, tubes.poles, faceted);
+  std::size_t smooth_corners_kept = 0, smooth_corners = 0;
+  for (std::size_t t = 0; t < split.mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const glm::vec3 n = split.mesh.normals[split.mesh.triangles[t][k]];
+      if (faceted[t]) {
+        EXPECT_LT(glm::distance(n, face_normal(split.mesh, t)), 1e-5f) << "triangle " << t;
+      } else {
+        ++smooth_corners;
+        smooth_corners_kept += n == smooth.mesh.normals[smooth.mesh.triangles[t][k]];
+      }
+    }
+  EXPECT_EQ(smooth_corners_kept, smooth_corners);
+  // Flat shading needs a vertex per face corner on the faceted tubes.
+  EXPECT_GT(split.mesh.positions.size(), smooth.mesh.positions.size() + flat);
+  // The same in OBJ: each faceted corner's vn is its face's normal.
+  MeshScene scene;
+  scene.bark = tubes.mesh;
+  scene.bark_uv_poles = tubes.poles;
+  scene.bark_faceted = faceted;
+  const auto path = dir_ / "faceted.obj";
+  MeshWriteOptions o;
+  o.obj_up = ObjUp::Z;
+  write_scene(path, scene, o);
+  std::ifstream in(path);
+  std::vector<glm::vec3> vn;
+  std::string line;
+  std::size_t face = 0, checked = 0;
+  while (std::getline(in, line)) {
+    std::istringstream ls(line);
+    std::string key;
+    ls >> key;
+    if (key == "vn") {
+      glm::vec3 n;
+      ls >> n.x >> n.y >> n.z;
+      vn.push_back(n);
+    } else if (key == "f") {
+      for (int k = 0; k < 3; ++k) {
+        std::string corner;
+        ls >> corner;
+        const std::size_t n_index = std::stoul(corner.substr(corner.rfind('/') + 1)) - 1;
+        if (faceted[face]) {
+          EXPECT_LT(glm::distance(vn[n_index], face_normal(tubes.mesh, face)), 1e-4f) << "face " << face;
+          ++checked;
+        }
+      }
+      ++face;
+    }
+  }
+  EXPECT_EQ(face, tubes.mesh.triangles.size());
+  EXPECT_EQ(checked, 3 * flat);
+}
+
 }  // namespace
 }  // namespace treekit

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
 
+#include "render_shapes.h"
 #include "test_trees.h"
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
@@ -14,18 +15,7 @@
 namespace treekit {
 namespace {
 
-// Screen position in [-1, 1]² of p for a perspective or orthographic camera.
-glm::vec2 project(const Camera& cam, float aspect, glm::vec3 p) {
-  const glm::vec3 f = glm::normalize(cam.target - cam.position);
-  const glm::vec3 r = glm::normalize(glm::cross(f, cam.up));
-  const glm::vec3 u = glm::cross(r, f);
-  const glm::vec3 d = p - cam.position;
-  if (cam.projection == Projection::Orthographic)
-    return {glm::dot(d, r) / (0.5f * cam.ortho_height * aspect), glm::dot(d, u) / (0.5f * cam.ortho_height)};
-  const float t = std::tan(glm::radians(0.5f * cam.vertical_fov_degrees));
-  const float z = glm::dot(d, f);
-  return {glm::dot(d, r) / (z * t * aspect), glm::dot(d, u) / (z * t)};
-}
+using testing::project;
 
 TEST(Camera, FramingFitsTheBoxTightlyInEveryView) {
   Box3 box;

@@ -5,6 +5,8 @@
 #include <cstddef>
 
 #include <glm/geometric.hpp>
+#include <glm/trigonometric.hpp>
+#include <glm/vec2.hpp>
 
 #include "treekit/mesh/tubes.h"
 #include "treekit/render/camera.h"
@@ -14,6 +16,19 @@
 #include "treekit/tree/tree.h"
 
 namespace treekit::testing {
+
+// Screen position in [-1, 1]² of p for a perspective or orthographic camera.
+inline glm::vec2 project(const Camera& cam, float aspect, glm::vec3 p) {
+  const glm::vec3 f = glm::normalize(cam.target - cam.position);
+  const glm::vec3 r = glm::normalize(glm::cross(f, cam.up));
+  const glm::vec3 u = glm::cross(r, f);
+  const glm::vec3 d = p - cam.position;
+  if (cam.projection == Projection::Orthographic)
+    return {glm::dot(d, r) / (0.5f * cam.ortho_height * aspect), glm::dot(d, u) / (0.5f * cam.ortho_height)};
+  const float t = std::tan(glm::radians(0.5f * cam.vertical_fov_degrees));
+  const float z = glm::dot(d, f);
+  return {glm::dot(d, r) / (z * t * aspect), glm::dot(d, u) / (z * t)};
+}
 
 // One straight branch along +Z from the origin: a cylinder of radius r and length L.
 inline Tree straight_tube_tree(float radius, float length) {

@@ -92,4 +92,56 @@ inline Tree make_thick_trunk_tree(float trunk_radius, float limb_radius) {
   return tree;
 }
 
+// A clump: several stems (level-0 roots) side by side, as rushes, grasses or a multi-stem
+// shrub grow. Stem k stands on a circle of `base_spread` about the origin at z = 0, tilted
+// outward by min_tilt..max_tilt degrees (spread over the stems) towards its own azimuth,
+// each a little shorter than the last, with 2 or 3 (alternately) level-1 children and a leaf
+// on every child. With the default spread the bases are closer than two base radii: the
+// stems touch and overlap at the root. Negative tilts lean the stems inward, so that they
+// cross each other above the root.
+struct ClumpOptions {
+  int stems = 5;
+  float base_spread = 0.03f;  // metres from the origin to each stem's base
+  float base_radius = 0.04f;  // every stem's base radius, metres
+  float length = 2.0f;        // the first stem's length, metres
+  float min_tilt_degrees = 10.0f;
+  float max_tilt_degrees = 30.0f;
+  bool leaves = true;
+};
+
+inline Tree make_clump_tree(const ClumpOptions& options = {}) {
+  Tree tree;
+  const float two_pi = 6.28318531f;
+  for (int k = 0; k < options.stems; ++k) {
+    const float azimuth = two_pi * float(k) / float(options.stems) + 0.2f;
+    const glm::vec3 out(std::cos(azimuth), std::sin(azimuth), 0.0f);
+    const float t = options.stems > 1 ? float(k) / float(options.stems - 1) : 0.0f;
+    const float tilt =
+        (options.min_tilt_degrees + t * (options.max_tilt_degrees - options.min_tilt_degrees)) * (two_pi / 360.0f);
+    const glm::vec3 direction = std::sin(tilt) * out + glm::vec3(0, 0, std::cos(tilt));
+    const float length = options.length * (1.0f - 0.08f * float(k));
+    Branch stem;
+    stem.id = static_cast<std::uint32_t>(tree.branches.size());
+    stem.cvs = make_curve_cvs(options.base_spread * out, direction, length, 7, options.base_radius,
+                              0.15f * options.base_radius, 0.08f * length * out);
+    tree.branches.push_back(stem);
+    const std::uint32_t si = stem.id;
+    const int children = 2 + k % 2;
+    for (int c = 0; c < children; ++c) {
+      const float u = 0.35f + 0.45f * float(c) / float(children - 1);
+      const float a = azimuth + 2.1f * float(c + 1);
+      tree.branches.push_back(make_child(tree, si, u, {std::cos(a), std::sin(a), 0.9f}, 0.35f * length, 5, 0.6f));
+      if (!options.leaves) continue;
+      Leaf leaf;
+      leaf.branch = static_cast<std::uint32_t>(tree.branches.size() - 1);
+      leaf.u = 0.8f;
+      leaf.orientation = glm::angleAxis(0.7f, glm::vec3(1, 0, 0));
+      leaf.scale = 0.08f;
+      tree.leaves.push_back(leaf);
+    }
+  }
+  tree.style.species = "test clump";
+  return tree;
+}
+
 }  // namespace treekit::testing

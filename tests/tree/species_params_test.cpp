@@ -15,6 +15,7 @@ namespace treekit {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 const std::string kReference = std::string(TREEKIT_REFERENCE_DIR) + "/weber-penn/";
 
@@ -86,13 +87,112 @@ TEST(SpeciesParams, PresetsUseThePapersValuesWhereSourcesDisagree) {
 
 TEST(SpeciesParams, PresetsMatchTheReferenceFilesElsewhere) {
   // Apart from the disputed cells, a preset and its Arbaro file describe the same species.
+  // The Arbaro file also means Arbaro's defaults for what it leaves out (LeafBend 0.3, ...)
+  // and Arbaro's semantics; the paper's parameters are the same.
+  const auto paper_part = [](WeberPennParams p, const WeberPennParams& preset) {
+    p.semantics = preset.semantics;
+    p.smooth = preset.smooth;
+    p.leaf.bend = preset.leaf.bend;
+    p.leaf.stem_length = preset.leaf.stem_length;
+    for (std::size_t n = 0; n < 4; ++n) {
+      p.level[n].branch_dist = preset.level[n].branch_dist;
+      if (int(n) >= p.levels) p.level[n] = preset.level[n];  // a level the species never grows
+    }
+    return p;
+  };
   WeberPennParams from_xml = load_species_params(kReference + "quaking_aspen.xml");
   const WeberPennParams preset = bundled_species_params("quaking_aspen");
-  EXPECT_EQ(from_xml, preset);
+  EXPECT_EQ(from_xml.semantics, SpeciesSemantics::Arbaro);
+  EXPECT_EQ(from_xml.leaf.bend, 0.3f);
+  EXPECT_EQ(from_xml.leaf.stem_length, 0.5f);
+  EXPECT_EQ(species_params_to_json(paper_part(from_xml, preset)), species_params_to_json(preset));
+  EXPECT_EQ(paper_part(from_xml, preset), preset);
   from_xml = load_species_params(kReference + "black_tupelo.xml");
   EXPECT_EQ(from_xml.level[0].taper, 1.1f);  // the file's own value is kept when loading it
   from_xml.level[0].taper = 1.0f;
-  EXPECT_EQ(from_xml, bundled_species_params("black_tupelo"));
+  EXPECT_EQ(paper_part(from_xml, bundled_species_params("black_tupelo")), bundled_species_params("black_tupelo"));
+}
+
+TEST(SpeciesParams, ArbaroXmlMeansArbarosDefaultsForWhatItLeavesOut) {
+  const WeberPennParams p = species_params_from_arbaro_xml(
+      "<arbaro><species name='bare'><param name='Levels' value='2'/></species></arbaro>", "bare.xml");
+  EXPECT_EQ(p.semantics, SpeciesSemantics::Arbaro);
+  EXPECT_EQ(p.levels, 2);
+  EXPECT_EQ(p.ratio, 0.05f);  // the paper's presets here default to 0.015
+  EXPECT_EQ(p.ratio_power, 1.0f);
+  EXPECT_EQ(p.base_size, 0.25f);
+  EXPECT_EQ(p.flare, 0.5f);
+  EXPECT_EQ(p.smooth, 0.5f);
+  EXPECT_EQ(p.leaf.bend, 0.3f);
+  EXPECT_EQ(p.leaf.stem_length, 0.5f);
+  EXPECT_EQ(p.level[0].branches, 1.0f);
+  EXPECT_EQ(p.level[1].branches, 10.0f);
+  EXPECT_EQ(p.level[2].branches, 5.0f);
+  EXPECT_EQ(p.level[0].branch_dist, 0.0f);
+  EXPECT_EQ(p.level[1].branch_dist, 1.0f);
+  EXPECT_EQ(p.level[1].down_angle, 30.0f);
+  EXPECT_EQ(p.level[1].rotate, 120.0f);
+  EXPECT_EQ(p.level[2].curve_res, 1);
+  // JSON keeps the paper's defaults unless it asks for Arbaro's.
+  const WeberPennParams paper = species_params_from_json(R"({"params": {"Levels": 2}})");
+  EXPECT_EQ(paper.semantics, SpeciesSemantics::WeberPenn);
+  EXPECT_EQ(paper.leaf.bend, 0.0f);
+  EXPECT_EQ(paper.ratio, 0.015f);
+  const WeberPennParams asked = species_params_from_json(R"({"semantics": "arbaro", "params": {"Levels": 2}})");
+  WeberPennParams expected = p;
+  expected.name = "";
+  EXPECT_EQ(asked, expected);
+  EXPECT_THROW(species_params_from_json(R"({"semantics": "povray", "params": {}})", "x.json"), FileError);
+}
+
+TEST(SpeciesParams, EveryParameterArbaroDefinesIsHonoured) {
+  // Arbaro 1.9's parameter table (Params.java): each name, set in a file to a value unlike
+  // its default, changes what is read. None is accepted and dropped.
+  std::vector<std::string> names = {
+      "Levels",     "Scale",      "ScaleV",         "0BaseSplits",   "Ratio",          "RatioPower", "Shape",
+      "BaseSize",   "Flare",      "Lobes",          "LobeDepth",     "Leaves",         "LeafShape",  "LeafScale",
+      "LeafScaleX", "LeafBend",   "LeafStemLen",    "LeafDistrib",   "LeafQuality",    "Smooth",     "AttractionUp",
+      "PruneRatio", "PruneWidth", "PruneWidthPeak", "PrunePowerLow", "PrunePowerHigh", "0Scale",     "0ScaleV"};
+  for (const char* level :
+       {"Length", "LengthV", "Taper", "SegSplits", "SplitAngle", "SplitAngleV", "CurveRes", "Curve", "CurveV",
+        "CurveBack", "DownAngle", "DownAngleV", "Rotate", "RotateV", "Branches", "BranchDist"})
+    for (int n = 0; n < 4; ++n) names.push_back(std::to_string(n) + level);
+  const WeberPennParams defaults = arbaro_default_params();
+  for (const std::string& name : names) {
+    // 0.75 is in range for every parameter, and not a default; integers take 2.
+    const bool integer = name == "Levels" || name == "0BaseSplits" || name == "Shape" || name == "Lobes" ||
+                         name == "LeafDistrib" || name.ends_with("CurveRes") || name.ends_with("Branches") ||
+                         name == "Leaves";
+    const std::string value = name == "LeafShape" ? "square" : (integer ? "2" : "0.75");
+    const std::string xml =
+        "<arbaro><species name='one'><param name='" + name + "' value='" + value + "'/></species></arbaro>";
+    WeberPennParams read = species_params_from_arbaro_xml(xml, name);
+    read.name = defaults.name;
+    EXPECT_NE(read, defaults) << name << " was read but not kept";
+  }
+  EXPECT_EQ(species_params_from_arbaro_xml(
+                "<arbaro><species name='a'><param name='Species' value='rush'/></species></arbaro>")
+                .name,
+            "rush");
+}
+
+TEST(SpeciesParams, ArbaroSemanticsRoundTripThroughJson) {
+  WeberPennParams p = species_params_from_arbaro_xml(
+      "<arbaro><species name='clump'><param name='0Branches' value='19'/>"
+      "<param name='0BranchDist' value='0.05'/><param name='LeafBend' value='0.6'/></species></arbaro>");
+  const std::string json = species_params_to_json(p);
+  EXPECT_THAT(json, HasSubstr("\"semantics\": \"arbaro\""));
+  EXPECT_EQ(species_params_from_json(json, "round trip"), p);
+  EXPECT_THAT(species_params_to_json(bundled_species_params("black_tupelo")), Not(HasSubstr("semantics")));
+}
+
+TEST(SpeciesParams, APlantNeedsOneStemAtLeast) {
+  try {
+    species_params_from_json(R"({"params": {"0Branches": 0}})", "none.json");
+    FAIL() << "no exception";
+  } catch (const InvalidParameter& e) {
+    EXPECT_STREQ(e.what(), "none.json: param 0Branches: value 0 is outside [1, 10000]");
+  }
 }
 
 TEST(SpeciesParams, ReferenceXmlLoadsWithBothQuoteStylesAndArbaroExtras) {
@@ -106,9 +206,11 @@ TEST(SpeciesParams, ReferenceXmlLoadsWithBothQuoteStylesAndArbaroExtras) {
   const WeberPennParams willow = load_species_params(kReference + "weeping_willow.xml");  // single quotes
   EXPECT_EQ(willow.name, "weeping_willow");
   EXPECT_FLOAT_EQ(willow.level[1].rotate, -120.0f);
-  EXPECT_EQ(willow.leaf_shape, 0);         // Arbaro's 'disc2'
-  EXPECT_EQ(willow.leaf.distribution, 3);  // LeafDistrib is used; Smooth, LeafBend are ignored
-  EXPECT_FLOAT_EQ(willow.leaves, 10.0f);   // the file's value, not the paper's
+  EXPECT_EQ(willow.leaf_shape, 0);  // Arbaro's 'disc2'
+  EXPECT_EQ(willow.leaf.distribution, 3);
+  EXPECT_EQ(willow.smooth, 0.0f);  // Smooth and LeafBend are read too
+  EXPECT_EQ(willow.leaf.bend, 0.3f);
+  EXPECT_FLOAT_EQ(willow.leaves, 10.0f);  // the file's value, not the paper's
 }
 
 TEST(SpeciesParams, JsonRoundTripsEveryParameter) {
@@ -159,14 +261,27 @@ TEST_F(SpeciesFile, MalformedInputsGiveTheirOwnMessages) {
   EXPECT_THAT(error_of<FileError>(dir_ / "missing.xml"), HasSubstr("missing.xml"));
 }
 
-TEST_F(SpeciesFile, UnknownXmlParamsAreAccepted) {
-  const auto extras = write("extras.xml", xml_with("<param name='Smooth' value='0.5'/>\n"
-                                                   "<param name='FancyNewThing' value='3'/>\n"
-                                                   "<param name='LeafStemLen' value='0.5'/>\n"
-                                                   "<param name='Levels' value='2'/>\n"));
-  const WeberPennParams p = load_species_params(extras);
+TEST_F(SpeciesFile, AMisspeltParameterIsRefusedNamingTheClosestValidName) {
+  const auto xml = write("typo.xml", xml_with("<param name='LeafStemLength' value='0.5'/>\n"
+                                              "<param name='Levels' value='2'/>\n"));
+  EXPECT_EQ(error_of<FileError>(xml),
+            xml.string() + ": param LeafStemLength: unknown parameter name (did you mean LeafStemLen?)");
+  const auto json = write("typo.json", R"({"params": {"1Brances": 3}})");
+  EXPECT_EQ(error_of<FileError>(json),
+            json.string() + ": param 1Brances: unknown parameter name (did you mean 1Branches?)");
+  EXPECT_EQ(closest_species_param_name("attractionup"), "AttractionUp");
+
+  // --lenient: a warning with the same words, the parameter skipped, the rest read.
+  std::vector<std::string> warnings;
+  SpeciesReadOptions lenient;
+  lenient.lenient = true;
+  lenient.warn = [&](const std::string& w) { warnings.push_back(w); };
+  const WeberPennParams p = load_species_params(xml, lenient);
   EXPECT_EQ(p.levels, 2);
-  EXPECT_EQ(p.name, "test");
+  EXPECT_EQ(p.leaf.stem_length, 0.5f);  // Arbaro's default: the misspelt value was not used
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_THAT(warnings[0],
+              HasSubstr("param LeafStemLength: unknown parameter name (did you mean LeafStemLen?); skipped"));
 }
 
 TEST(SpeciesParams, CheckRejectsWhatFilesCannotSay) {

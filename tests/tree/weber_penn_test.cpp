@@ -3,20 +3,26 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <numbers>
+#include <span>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 #include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <glm/mat3x3.hpp>
 
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/progress.h"
+#include "treekit/tree/prune.h"
 #include "treekit/tree/species_params.h"
+#include "treekit/tree/tree_io.h"
 #include "treekit/tree/validate.h"
 
 namespace treekit {
@@ -503,4 +509,305 @@ TEST(WeberPenn, ATreeThatCannotFitIsRefusedOnceItsTrunkChildrenAreCounted) {
   }
 }
 
+namespace {
+
+// ---- Arbaro's extensions ----------------------------------------------------------------------
+
+WeberPennParams arbaro(const std::string& params) {
+  return species_params_from_arbaro_xml("<arbaro><species name='test'>" + params + "</species></arbaro>", "test.xml");
+}
+
+std::string param(const std::string& name, double value) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.9g", value);
+  return "<param name='" + name + "' value='" + buf + "'/>";
+}
+
+// A clump of grass-like stems, each with a short node at its top that carries a head of
+// spikelets with leaves in fans at their tips.
+std::string clump_params(int stems) {
+  return param("Levels", 3) + param("Scale", 0.5) + param("BaseSize", 0.8) + param("Shape", 3) + param("Ratio", 0.006) +
+         param("RatioPower", 0.5) + param("Flare", 0) + param("Leaves", -3) + param("LeafDistrib", 3) +
+         param("LeafScale", 0.004) + param("0Branches", stems) + param("0BranchDist", 0.04) + param("0DownAngle", 8) +
+         param("0DownAngleV", 25) + param("0Rotate", 137) + param("0RotateV", 40) + param("0CurveRes", 6) +
+         param("0Curve", -4) + param("0CurveV", 20) + param("1Branches", 1) + param("1Length", 0.003) +
+         param("1CurveRes", 1) + param("1DownAngle", 15) + param("2Branches", 24) + param("2Length", 15) +
+         param("2LengthV", 5) + param("2CurveRes", 4) + param("2DownAngle", 35) + param("2DownAngleV", 20) +
+         param("2SegSplits", 0.3) + param("2SplitAngle", 8) + param("3Rotate", 60) + param("3DownAngle", 20);
+}
+
+TEST(WeberPenn, AClumpGrowsOneStemForEachLevelZeroBranch) {
+  const WeberPennParams p = arbaro(clump_params(19));
+  for (const std::uint64_t seed : {1u, 2u, 3u}) {
+    const Tree tree = grow_tree(p, {.seed = seed});
+    expect_well_formed(tree, "clump");
+    std::vector<std::size_t> roots;
+    for (std::size_t i = 0; i < tree.branches.size(); ++i)
+      if (tree.branches[i].parent == kNoParent) roots.push_back(i);
+    ASSERT_EQ(roots.size(), 19u) << "seed " << seed;
+    std::vector<int> children(tree.branches.size(), 0);
+    for (const Branch& b : tree.branches)
+      if (b.parent != kNoParent && !b.continues_parent) ++children[std::size_t(b.parent)];
+    std::vector<float> leans;
+    for (const std::size_t r : roots) {
+      const Branch& stem = tree.branches[r];
+      EXPECT_EQ(stem.level, 0);
+      const glm::vec3 base = stem.cvs.front().position;
+      EXPECT_EQ(base.z, 0.0f);
+      EXPECT_LE(std::hypot(base.x, base.y), 0.04f + 1e-6f) << "0BranchDist";
+      const float lean = degrees_between(stem.cvs[1].position - base, glm::vec3(0, 0, 1));
+      EXPECT_LE(lean, 8.0f + 25.0f + 0.01f) << "0DownAngle ± 0DownAngleV";
+      leans.push_back(lean);
+      EXPECT_EQ(children[r], 1) << "each stem carries its 1Branches node";
+    }
+    EXPECT_GT(*std::max_element(leans.begin(), leans.end()) - *std::min_element(leans.begin(), leans.end()), 5.0f);
+    const std::map<int, int> counts = count_per_level(tree);
+    EXPECT_EQ(counts.at(0), 19);
+    EXPECT_EQ(counts.at(1), 19);
+    EXPECT_GT(counts.at(2), 19 * 10);
+    ASSERT_FALSE(tree.leaves.empty());
+    for (const Leaf& leaf : tree.leaves) EXPECT_EQ(tree.branches[leaf.branch].level, 2);
+  }
+  // Deterministic whatever the threads.
+  Tree serial;
+  tbb::task_arena(1).execute([&] { serial = grow_tree(p, {.seed = 5}); });
+  EXPECT_TRUE(serial == grow_tree(p, {.seed = 5}));
+  // One stem is the plain tree: no lean, no offset.
+  const Tree one = grow_tree(arbaro(param("0Branches", 1) + param("Levels", 1)), {.seed = 5});
+  ASSERT_EQ(one.branches.size(), 1u);
+  EXPECT_EQ(one.branches[0].cvs.front().position, glm::vec3(0.0f));
+  EXPECT_EQ(one.branches[0].cvs[1].position.x, 0.0f);
+}
+
+TEST(WeberPenn, AHandModelledTrunkCannotStandForSeveralStems) {
+  Branch trunk;
+  trunk.cvs = {{{0, 0, 0}, 0.1f}, {{0, 0, 2}, 0.05f}};
+  try {
+    grow_tree(arbaro(clump_params(4)), {.trunk = &trunk});
+    FAIL() << "no exception";
+  } catch (const InvalidParameter& e) {
+    EXPECT_STREQ(e.what(), "grow: a hand-modelled trunk stands for the one stem, but 0Branches asks for 4 stems");
+  }
+}
+
+// The offsets along the trunk where its children start, from their parent_u.
+std::vector<float> trunk_child_offsets(const Tree& tree) {
+  const BranchCurve trunk = make_curve(tree.branches[0].cvs);
+  std::vector<float> offsets;
+  for (const Branch& b : tree.branches)
+    if (b.parent == 0 && !b.continues_parent) offsets.push_back(arc_length(trunk, 0.0f, b.parent_u));
+  std::sort(offsets.begin(), offsets.end());
+  return offsets;
+}
+
+TEST(WeberPenn, ABranchDistBelowOneGathersASegmentsChildrenTowardItsBase) {
+  const std::string base = param("Levels", 2) + param("BaseSize", 0) + param("Flare", 0) + param("Scale", 10) +
+                           param("0CurveRes", 5) + param("1Branches", 40) + param("1Length", 0.3);
+  const float segment = 10.0f / 5.0f;
+  for (const std::uint64_t seed : {1u, 2u}) {
+    const std::vector<float> spread =
+        trunk_child_offsets(grow_tree(arbaro(base + param("1BranchDist", 1)), {.seed = seed}));
+    const std::vector<float> whorls =
+        trunk_child_offsets(grow_tree(arbaro(base + param("1BranchDist", 0)), {.seed = seed}));
+    const std::vector<float> half =
+        trunk_child_offsets(grow_tree(arbaro(base + param("1BranchDist", 0.5)), {.seed = seed}));
+    ASSERT_EQ(spread.size(), 40u);
+    ASSERT_EQ(whorls.size(), 40u);
+    // 0: every child at the base of its segment, so five whorls.
+    for (const float o : whorls) EXPECT_NEAR(o, segment * std::round(o / segment), 1e-3f) << "seed " << seed;
+    std::vector<float> distinct = whorls;
+    distinct.erase(std::unique(distinct.begin(), distinct.end(), [](float a, float b) { return b - a < 1e-3f; }),
+                   distinct.end());
+    EXPECT_LE(distinct.size(), 5u);
+    // 1: spread over the whole segment; 0.5: within its first half.
+    float farthest_spread = 0.0f;
+    for (const float o : spread) farthest_spread = std::max(farthest_spread, std::fmod(o, segment));
+    EXPECT_GT(farthest_spread, 0.75f * segment);
+    for (const float o : half) EXPECT_LE(std::fmod(o + 1e-4f, segment), 0.5f * segment + 1e-3f);
+  }
+}
+
+float polyline_length(const Branch& b) {
+  float length = 0.0f;
+  for (std::size_t i = 1; i < b.cvs.size(); ++i) length += glm::length(b.cvs[i].position - b.cvs[i - 1].position);
+  return length;
+}
+
+TEST(WeberPenn, CountsPerLevelFollowTheDistributionFormulas) {
+  // Straight stems, no splits and no length variation, so every stem's length and offset
+  // can be read back and each formula evaluated for it.
+  const std::string params = param("Levels", 3) + param("Shape", 2) + param("BaseSize", 0.2) + param("Flare", 0) +
+                             param("Scale", 12) + param("Ratio", 0.02) + param("Leaves", 9) + param("LeafDistrib", 4) +
+                             param("LeafQuality", 0.8) + param("0CurveRes", 8) + param("1Branches", 30) +
+                             param("1Length", 0.4) + param("1CurveRes", 6) + param("1DownAngle", 50) +
+                             param("2Branches", 7) + param("2Length", 0.5) + param("2CurveRes", 3);
+  for (const SpeciesSemantics semantics : {SpeciesSemantics::Arbaro, SpeciesSemantics::WeberPenn}) {
+    WeberPennParams p = arbaro(params);
+    p.semantics = semantics;
+    double expected_children = 0.0, variance = 0.0, truncated_low = 0.0, truncated_high = 0.0;
+    double expected_leaves = 0.0, leaf_variance = 0.0;
+    int grown_children = 0, grown_leaves = 0;
+    for (const std::uint64_t seed : {1u, 2u, 3u, 4u, 5u, 6u}) {
+      const Tree tree = grow_tree(p, {.seed = seed});
+      const std::map<int, int> counts = count_per_level(tree);
+      EXPECT_EQ(counts.at(1), 30) << "the trunk carries 1Branches";
+      const float trunk_length = polyline_length(tree.branches[0]);
+      std::vector<BranchCurve> curves;
+      for (const Branch& b : tree.branches) curves.push_back(make_curve(b.cvs));
+      for (const Branch& b : tree.branches) {
+        if (b.level == 1) {
+          // Level 1 stems: 2Branches · (0.2 + 0.8 · (L / L_parent) / 1Length) children.
+          const double x = 7.0 * (0.2 + 0.8 * (polyline_length(b) / trunk_length) / 0.4);
+          expected_children += x;
+          variance += (x - std::floor(x)) * (1.0 - (x - std::floor(x)));
+          truncated_low += std::floor(x - 1e-3);
+          truncated_high += std::floor(x + 1e-3);
+        } else if (b.level == 2) {
+          // Leaves: Leaves · ShapeRatio(LeafDistrib 4, offset / L_parent) · LeafQuality.
+          const Branch& parent = tree.branches[std::size_t(b.parent)];
+          const double ratio = arc_length(curves[std::size_t(b.parent)], 0.0f, b.parent_u) / polyline_length(parent);
+          const double x = 9.0 * (0.5 + 0.5 * ratio) * 0.8;
+          expected_leaves += x;
+          leaf_variance += (x - std::floor(x)) * (1.0 - (x - std::floor(x)));
+        }
+      }
+      grown_children += counts.at(2);
+      grown_leaves += int(tree.leaves.size());
+    }
+    const char* name = species_semantics_name(semantics);
+    if (semantics == SpeciesSemantics::Arbaro) {
+      // Arbaro's integer count: the floor of the formula, stem by stem.
+      EXPECT_GE(grown_children, truncated_low) << name;
+      EXPECT_LE(grown_children, truncated_high) << name;
+    } else {
+      EXPECT_NEAR(grown_children, expected_children, 4.0 * std::sqrt(variance) + 1.0) << name;
+    }
+    EXPECT_NEAR(grown_leaves, expected_leaves, 4.0 * std::sqrt(leaf_variance) + 1.0) << name;
+  }
+}
+
+// World frame of each leaf: columns x (across the blade), y (its face), z (along it).
+std::vector<glm::mat3> leaf_frames(const Tree& tree) {
+  std::vector<BranchCurve> curves;
+  for (const Branch& b : tree.branches) curves.push_back(make_curve(b.cvs));
+  const std::vector<glm::vec3> initial = branch_initial_normals(tree, curves);
+  std::vector<glm::mat3> out;
+  for (const Leaf& leaf : tree.leaves) {
+    const float u = leaf.u;
+    const CurveFrame f = rotation_minimising_frames(curves[leaf.branch], std::span(&u, 1), initial[leaf.branch])[0];
+    out.push_back(glm::mat3(f.normal, f.binormal, f.tangent) * glm::mat3_cast(leaf.orientation));
+  }
+  return out;
+}
+
+TEST(WeberPenn, AFanPutsItsLeavesAtEveryTipInOnePlane) {
+  const std::string params = param("Levels", 2) + param("Leaves", -5) + param("LeafDistrib", 3) + param("LeafBend", 0) +
+                             param("1Branches", 12) + param("1SegSplits", 0.4) + param("1SplitAngle", 20) +
+                             param("1CurveRes", 5) + param("2Rotate", 80) + param("2RotateV", 0) +
+                             param("2DownAngle", 0) + param("2DownAngleV", 0);
+  const Tree tree = grow_tree(arbaro(params), {.seed = 3});
+  std::vector<int> continued(tree.branches.size(), 0), leaves(tree.branches.size(), 0);
+  for (const Branch& b : tree.branches)
+    if (b.continues_parent) ++continued[std::size_t(b.parent)];
+  for (const Leaf& leaf : tree.leaves) {
+    ++leaves[leaf.branch];
+    EXPECT_EQ(leaf.u, 1.0f);
+    // Fanned about the branch frame's y axis: the blade stays in the x-z plane, at 0, ±16
+    // and ±32 degrees (80 degrees shared by 5).
+    const glm::vec3 along = glm::mat3_cast(leaf.orientation)[2];
+    EXPECT_NEAR(along.y, 0.0f, 1e-5f);
+    const float angle = std::atan2(along.x, along.z) * 180.0f / kPi;
+    EXPECT_NEAR(std::abs(angle), 16.0f * std::round(std::abs(angle) / 16.0f), 1e-3f);
+    EXPECT_LE(std::abs(angle), 32.0f + 1e-3f);
+  }
+  int tips = 0, splits = 0;
+  for (std::size_t i = 0; i < tree.branches.size(); ++i) {
+    if (tree.branches[i].level != 1) continue;
+    if (continued[i] == 0) {
+      ++tips;
+      EXPECT_EQ(leaves[i], 5) << "every tip, clones too, carries round(|Leaves|) leaves";
+    } else {
+      ++splits;
+      EXPECT_EQ(leaves[i], 0);
+    }
+  }
+  EXPECT_GT(splits, 0);
+  EXPECT_EQ(int(tree.leaves.size()), 5 * tips);
+}
+
+TEST(WeberPenn, LeafBendTurnsLeavesOutwardAndTowardTheLight) {
+  const std::string params = param("Levels", 3) + param("Leaves", 12) + param("1Branches", 20) + param("2Branches", 8) +
+                             param("1DownAngle", 70) + param("2DownAngle", 50) + param("3DownAngle", 60) +
+                             param("3Rotate", 137);
+  const auto mean_up_and_out = [&](float bend) {
+    WeberPennParams p = arbaro(params);
+    p.leaf.bend = bend;
+    const Tree tree = grow_tree(p, {.seed = 4});
+    const std::vector<glm::mat3> frames = leaf_frames(tree);
+    std::vector<BranchCurve> curves;
+    for (const Branch& b : tree.branches) curves.push_back(make_curve(b.cvs));
+    double up = 0.0, out = 0.0;
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+      const glm::vec3 face = frames[k][1];
+      const glm::vec3 at = evaluate_position(curves[tree.leaves[k].branch], tree.leaves[k].u);
+      const glm::vec2 radial = glm::normalize(glm::vec2(at.x, at.y));
+      up += face.z;
+      out += face.x * radial.x + face.y * radial.y;
+    }
+    return std::pair(up / double(frames.size()), out / double(frames.size()));
+  };
+  const auto [up0, out0] = mean_up_and_out(0.0f);
+  const auto [up_half, out_half] = mean_up_and_out(0.5f);
+  const auto [up1, out1] = mean_up_and_out(1.0f);
+  EXPECT_LT(std::abs(up0), 0.15);  // stems alone leave the faces every way
+  EXPECT_GT(up_half, up0 + 0.1);
+  EXPECT_GT(up1, up_half);
+  EXPECT_GT(out_half, out0 + 0.1);
+  // Arbaro's second turn, about the blade's width, lifts the face further and takes back
+  // some of the first turn's outward heading: at 1 the faces point up, not out.
+  EXPECT_GT(up1, 0.4);
+  EXPECT_LT(std::abs(out1), out_half);
+}
+
+TEST(WeberPenn, LeafStemLenAndSmoothTravelWithTheTree) {
+  WeberPennParams p =
+      arbaro(param("Levels", 3) + param("Leaves", 4) + param("LeafStemLen", -0.4) + param("Smooth", 0.5));
+  Tree tree = grow_tree(p, {.seed = 1, .levels = 2});
+  EXPECT_EQ(tree.style.leaf_stalk, -0.4f);
+  // Arbaro smooths levels up to int(Levels · Smooth) = 1: levels 0 and 1 of the 3.
+  EXPECT_EQ(grow_tree(p, {.seed = 1}).style.smooth_levels, 2);
+  p.smooth = 0.2f;
+  EXPECT_EQ(grow_tree(p, {.seed = 1}).style.smooth_levels, 0);
+  p.smooth = 0.7f;  // int(2.1) = 2: every level of three
+  EXPECT_EQ(grow_tree(p, {.seed = 1}).style.smooth_levels, 255);
+  EXPECT_EQ(grow_tree(bundled_species_params("quaking_aspen"), {.seed = 1}).style.smooth_levels, 255);
+  EXPECT_EQ(grow_tree(bundled_species_params("quaking_aspen"), {.seed = 1}).style.leaf_stalk, 0.0f);
+}
+
+TEST(WeberPenn, ArbaroSemanticsMakeConicalAPoint) {
+  WeberPennParams p;
+  EXPECT_FLOAT_EQ(shape_ratio(0, 0.25f, p), 0.4f);  // the paper: 0.2 + 0.8 r
+  p.semantics = SpeciesSemantics::Arbaro;
+  EXPECT_FLOAT_EQ(shape_ratio(0, 0.25f, p), 0.25f);
+  EXPECT_FLOAT_EQ(shape_ratio(4, 0.25f, p), 0.625f);  // the other shapes are the same
+}
+
+std::uint64_t fnv1a(std::span<const std::byte> bytes) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (const std::byte b : bytes) h = (h ^ std::uint64_t(b)) * 0x100000001b3ull;
+  return h;
+}
+
+TEST(WeberPenn, ThePresetsGrowTheBytesTheyGrewBeforeArbarosExtensions) {
+  // Regression: the bundled species keep the paper's semantics and defaults, so adding
+  // Arbaro's parameters left every byte of their trees as it was (hashes of seed 1).
+  const std::pair<const char*, std::uint64_t> expected[] = {{"black_tupelo", 0x099f6e656c4936a3ull},
+                                                            {"ca_black_oak", 0xdb3d78f087c3b4f6ull},
+                                                            {"quaking_aspen", 0xd1963549633c429bull},
+                                                            {"weeping_willow", 0x2e82b8636d8f6cabull}};
+  for (const auto& [name, hash] : expected)
+    EXPECT_EQ(fnv1a(encode_tree(grow_tree(bundled_species_params(name), {.seed = 1}))), hash) << name;
+}
+
+}  // namespace
 }  // namespace treekit

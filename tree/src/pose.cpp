@@ -243,7 +243,8 @@ std::vector<LeafTransform> posed_leaf_transforms(const Tree& rest, const Tree& p
       const CurveFrame& fr = frames[k];
       const Leaf& leaf = posed.leaves[leaves[k]];
       const glm::quat frame_q = glm::quat_cast(glm::mat3(fr.normal, fr.binormal, fr.tangent));
-      out[leaves[k]] = {fr.position, glm::normalize(frame_q * leaf.orientation), leaf.scale};
+      const glm::quat rotation = glm::normalize(frame_q * leaf.orientation);
+      out[leaves[k]] = {leaf_origin(fr.position, rotation, leaf.scale, rest.style.leaf_stalk), rotation, leaf.scale};
     }
   });
   return out;

@@ -9,8 +9,8 @@ namespace treekit {
 float shape_ratio(int shape, float ratio, const WeberPennParams& params) {
   const float pi = std::numbers::pi_v<float>;
   switch (shape) {
-    case 0:
-      return 0.2f + 0.8f * ratio;  // conical
+    case 0:  // conical; Arbaro drops the paper's floor so that larches and firs come to a point
+      return params.semantics == SpeciesSemantics::Arbaro ? ratio : 0.2f + 0.8f * ratio;
     case 1:
       return 0.2f + 0.8f * std::sin(pi * ratio);  // spherical
     case 2:

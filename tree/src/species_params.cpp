@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <span>
 #include <utility>
 #include <variant>
@@ -77,6 +78,9 @@ std::vector<ParamSpec> make_param_table() {
       {"LeafScaleLengthPower", &L::scale_length_power, -1, 0, 8},
       {"LeafQuality", &L::quality, -1, 1e-3, 100},
       {"LeafDistrib", &L::distribution, -1, 0, 8},
+      {"LeafBend", &L::bend, -1, 0, 1},
+      {"LeafStemLen", &L::stem_length, -1, -100, 100},
+      {"Smooth", &P::smooth, -1, 0, 1},
   };
   const LevelSpec per_level[] = {
       {"Length", &LevelParams::length, 0, 100},
@@ -94,12 +98,16 @@ std::vector<ParamSpec> make_param_table() {
       {"Rotate", &LevelParams::rotate, -360, 360},
       {"RotateV", &LevelParams::rotate_v, -360, 360},
       {"Branches", &LevelParams::branches, 0, 1e5},
+      {"BranchDist", &LevelParams::branch_dist, 0, 1},
   };
   for (int n = 0; n < 4; ++n)
     for (const LevelSpec& s : per_level) {
       std::string name(1, static_cast<char>('0' + n));
       name.append(s.suffix);
-      t.push_back({std::move(name), s.field, n, s.min, s.max});
+      // Level 0's Branches is the number of stems: a plant has one at least (Arbaro grows
+      // nothing from 0), and each grows a whole tree.
+      const bool stems = n == 0 && s.suffix == "Branches";
+      t.push_back({std::move(name), s.field, n, stems ? 1.0 : s.min, stems ? 1e4 : s.max});
     }
   return t;
 }
@@ -113,6 +121,32 @@ const ParamSpec* find_param(std::string_view name) {
   for (const ParamSpec& s : param_table())
     if (s.name == name) return &s;
   return nullptr;
+}
+
+char lower(char c) { return c >= 'A' && c <= 'Z' ? char(c - 'A' + 'a') : c; }
+
+// Levenshtein distance, ignoring case.
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (lower(a[i - 1]) == lower(b[j - 1]) ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+// "unknown parameter name (did you mean X?)", as an error or, leniently, a warning.
+void unknown_param(std::string_view source, const std::string& name, const SpeciesReadOptions& options) {
+  const std::string message = std::string(source) + ": param " + name + ": unknown parameter name (did you mean " +
+                              closest_species_param_name(name) + "?)";
+  if (!options.lenient) throw FileError(message);
+  if (options.warn) options.warn(message + "; skipped");
 }
 
 bool is_integer_field(const Field& f) {
@@ -220,6 +254,76 @@ std::optional<double> parse_number(std::string_view text) {
 
 }  // namespace
 
+const char* species_semantics_name(SpeciesSemantics semantics) {
+  return semantics == SpeciesSemantics::Arbaro ? "arbaro" : "weber-penn";
+}
+
+std::string closest_species_param_name(std::string_view name) {
+  const std::string* best = nullptr;
+  std::size_t best_distance = std::numeric_limits<std::size_t>::max();
+  for (const ParamSpec& s : param_table()) {
+    const std::size_t d = edit_distance(name, s.name);
+    if (d < best_distance) {
+      best_distance = d;
+      best = &s.name;
+    }
+  }
+  return best ? *best : std::string();
+}
+
+WeberPennParams arbaro_default_params() {
+  WeberPennParams p;
+  p.semantics = SpeciesSemantics::Arbaro;
+  p.shape = 0;
+  p.base_size = 0.25f;
+  p.scale = 10.0f;
+  p.scale_v = 0.0f;
+  p.levels = 3;
+  p.ratio = 0.05f;
+  p.ratio_power = 1.0f;
+  p.lobes = 0;
+  p.lobe_depth = 0.0f;
+  p.flare = 0.5f;
+  p.base_splits = 0;
+  p.trunk_scale = 1.0f;
+  p.trunk_scale_v = 0.0f;
+  p.leaves = 0.0f;
+  p.leaf_shape = 0;
+  p.leaf_scale = 0.2f;
+  p.leaf_scale_x = 0.5f;
+  p.attraction_up = 0.0f;
+  p.prune_ratio = 0.0f;
+  p.prune_width = 0.5f;
+  p.prune_width_peak = 0.5f;
+  p.prune_power_low = 0.5f;
+  p.prune_power_high = 0.5f;
+  p.smooth = 0.5f;
+  p.leaf.quality = 1.0f;
+  p.leaf.distribution = 4;
+  p.leaf.bend = 0.3f;
+  p.leaf.stem_length = 0.5f;
+  // Params.java's dbl4Param/int4Param defaults, levels 0..3.
+  constexpr float length[] = {1.0f, 0.5f, 0.5f, 0.5f};
+  constexpr int curve_res[] = {3, 3, 1, 1};
+  constexpr float down_angle[] = {0.0f, 30.0f, 30.0f, 30.0f};
+  constexpr float rotate[] = {0.0f, 120.0f, 120.0f, 120.0f};
+  constexpr float branches[] = {1.0f, 10.0f, 5.0f, 5.0f};
+  constexpr float branch_dist[] = {0.0f, 1.0f, 1.0f, 1.0f};
+  for (std::size_t n = 0; n < 4; ++n) {
+    LevelParams& l = p.level[n];
+    l = LevelParams{};
+    l.length = length[n];
+    l.length_v = 0.0f;
+    l.taper = 1.0f;
+    l.curve_res = curve_res[n];
+    l.down_angle = down_angle[n];
+    l.rotate = rotate[n];
+    l.branches = branches[n];
+    l.branch_dist = branch_dist[n];
+  }
+  return p;
+}
+
 void check_species_params(const WeberPennParams& params, std::string_view source) {
   for (const ParamSpec& s : param_table()) {
     const std::optional<double> v = get_value(params, s);
@@ -228,7 +332,8 @@ void check_species_params(const WeberPennParams& params, std::string_view source
   }
 }
 
-WeberPennParams species_params_from_json(std::string_view text, std::string_view source) {
+WeberPennParams species_params_from_json(std::string_view text, std::string_view source,
+                                         const SpeciesReadOptions& options) {
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(text.begin(), text.end());
@@ -239,6 +344,13 @@ WeberPennParams species_params_from_json(std::string_view text, std::string_view
   }
   if (!j.is_object()) throw FileError(std::string(source) + ": expected a JSON object");
   WeberPennParams p;
+  if (auto it = j.find("semantics"); it != j.end()) {
+    const std::string name = it->is_string() ? it->get<std::string>() : "";
+    if (name == "arbaro")
+      p = arbaro_default_params();
+    else if (name != "weber-penn")
+      throw FileError(std::string(source) + ": semantics: expected \"weber-penn\" or \"arbaro\", got " + it->dump());
+  }
   if (auto it = j.find("name"); it != j.end()) {
     if (!it->is_string()) throw FileError(std::string(source) + ": name: expected a string");
     p.name = it->get<std::string>();
@@ -248,7 +360,10 @@ WeberPennParams species_params_from_json(std::string_view text, std::string_view
     throw FileError(std::string(source) + ": params: expected an object of Weber-Penn parameters");
   for (const auto& [key, value] : params->items()) {
     const ParamSpec* spec = find_param(key);
-    if (!spec) throw FileError(std::string(source) + ": param " + key + ": unknown parameter name");
+    if (!spec) {
+      unknown_param(source, key, options);
+      continue;
+    }
     if (key == "LeafShape" && value.is_string()) {
       p.leaf_shape = leaf_shape_from_name(value.get<std::string>());
       continue;
@@ -262,7 +377,10 @@ WeberPennParams species_params_from_json(std::string_view text, std::string_view
 }
 
 std::string species_params_to_json(const WeberPennParams& params) {
-  std::string out = "{\n  \"name\": " + nlohmann::json(params.name).dump() + ",\n  \"params\": {";
+  std::string out = "{\n  \"name\": " + nlohmann::json(params.name).dump() + ",\n";
+  if (params.semantics != SpeciesSemantics::WeberPenn)
+    out += "  \"semantics\": \"" + std::string(species_semantics_name(params.semantics)) + "\",\n";
+  out += "  \"params\": {";
   bool first = true;
   for (const ParamSpec& s : param_table()) {
     const std::optional<double> v = get_value(params, s);
@@ -276,7 +394,8 @@ std::string species_params_to_json(const WeberPennParams& params) {
   return out;
 }
 
-WeberPennParams species_params_from_arbaro_xml(std::string_view text, std::string_view source) {
+WeberPennParams species_params_from_arbaro_xml(std::string_view text, std::string_view source,
+                                               const SpeciesReadOptions& options) {
   pugi::xml_document doc;
   const pugi::xml_parse_result parsed = doc.load_buffer(text.data(), text.size());
   if (!parsed)
@@ -286,17 +405,22 @@ WeberPennParams species_params_from_arbaro_xml(std::string_view text, std::strin
   if (!species) species = doc.child("species");
   if (!species) throw FileError(std::string(source) + ": no <species> element (expected <arbaro><species ...>)");
 
-  WeberPennParams p;
+  WeberPennParams p = arbaro_default_params();
   p.name = species.attribute("name").as_string();
   for (const pugi::xml_node param : species.children("param")) {
     const std::string name = param.attribute("name").as_string();
     const pugi::xml_attribute value_attr = param.attribute("value");
     if (name.empty()) throw FileError(std::string(source) + ": <param> without a name attribute");
     if (!value_attr) throw FileError(std::string(source) + ": param " + name + ": missing value attribute");
+    if (name == "Species") {  // Arbaro's own name for the species, also written as an attribute
+      p.name = value_attr.as_string();
+      continue;
+    }
     const ParamSpec* spec = find_param(name);
-    // Names outside the table are Arbaro's extras (Smooth, LeafBend, LeafStemLen,
-    // nBranchDist, ...): accepted and ignored, as the geometry here does not use them.
-    if (!spec) continue;
+    if (!spec) {
+      unknown_param(source, name, options);
+      continue;
+    }
     const std::string_view value_text = value_attr.as_string();
     if (name == "LeafShape") {
       if (const auto v = parse_number(value_text))
@@ -314,7 +438,7 @@ WeberPennParams species_params_from_arbaro_xml(std::string_view text, std::strin
   return p;
 }
 
-WeberPennParams load_species_params(const std::filesystem::path& file) {
+WeberPennParams load_species_params(const std::filesystem::path& file, const SpeciesReadOptions& read_options) {
   const std::string source = file.string();
   std::string ext = file.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
@@ -323,7 +447,8 @@ WeberPennParams load_species_params(const std::filesystem::path& file) {
   ReadFileOptions options;
   options.max_bytes = kMaxSettingsFileBytes;
   const std::string text = read_file_text(file, options);
-  return ext == ".json" ? species_params_from_json(text, source) : species_params_from_arbaro_xml(text, source);
+  return ext == ".json" ? species_params_from_json(text, source, read_options)
+                        : species_params_from_arbaro_xml(text, source, read_options);
 }
 
 std::vector<std::string> bundled_species() {

@@ -183,6 +183,9 @@ std::string style_to_json(const TreeStyle& s) {
   append_vec3(out, s.bark_color);
   out += ",\"leaf_color\":";
   append_vec3(out, s.leaf_color);
+  // Written only when set, so that files of trees without them keep their bytes.
+  if (s.leaf_stalk != 0.0f) out += ",\"leaf_stalk\":" + format_float(s.leaf_stalk);
+  if (s.smooth_levels != 255) out += ",\"smooth_levels\":" + std::to_string(s.smooth_levels);
   out += '}';
   return out;
 }
@@ -226,6 +229,16 @@ TreeStyle style_from_json(const Json& j, std::string_view source, const std::str
   }
   if (auto it = j.find("bark_color"); it != j.end()) s.bark_color = get_vec3(*it, source, field + ".bark_color");
   if (auto it = j.find("leaf_color"); it != j.end()) s.leaf_color = get_vec3(*it, source, field + ".leaf_color");
+  if (auto it = j.find("leaf_stalk"); it != j.end()) {
+    s.leaf_stalk = get_float(*it, source, field + ".leaf_stalk");
+    if (std::abs(s.leaf_stalk) > 100.0f)
+      json_fail(source, field + ".leaf_stalk", "must be within [-100, 100] leaf lengths");
+  }
+  if (auto it = j.find("smooth_levels"); it != j.end()) {
+    if (!it->is_number_integer() || it->get<std::int64_t>() < 0 || it->get<std::int64_t>() > 255)
+      json_fail(source, field + ".smooth_levels", "expected an integer in [0, 255]");
+    s.smooth_levels = std::uint8_t(it->get<std::int64_t>());
+  }
   return s;
 }
 
@@ -778,7 +791,7 @@ std::optional<TreeSummary> read_tree_summary(const std::filesystem::path& path) 
   const MappedFile file(path, options);
   std::uint32_t section_count = 0;
   const auto payload = checked_payload(file.bytes(), name, section_count);
-  std::span<const std::byte> meta, summary;
+  std::span<const std::byte> meta, summary, branches, cvs;
   ByteReader r(payload, name, "sections");
   for (std::uint32_t i = 0; i < section_count; ++i) {
     const auto t = r.get<std::uint32_t>();
@@ -788,8 +801,40 @@ std::optional<TreeSummary> read_tree_summary(const std::filesystem::path& path) 
     const auto data = r.take(static_cast<std::size_t>(size));
     if (t == kMeta && meta.empty()) meta = data;
     if (t == kSummary && summary.empty()) summary = data;
+    if (t == kBranches && branches.empty()) branches = data;
+    if (t == kCv32 && cvs.empty()) cvs = data;
   }
   if (summary.size() < kSummaryFixedBytes) return std::nullopt;
+  // SUMM holds no figures per stem. A tree with one root has them all (the stem is the
+  // tree); its root's id and first CV are read from BRCH and CV32. With several roots (a
+  // clump) or anything unusual, the tree is decoded instead.
+  if (branches.empty() || branches.size() % kBranchRecordBytes != 0) return std::nullopt;
+  StemStats stem;
+  std::size_t roots = 0;
+  std::uint64_t root_first_cv = 0, root_cvs = 0, cv_total = 0;
+  ByteReader brr(branches, name, "section BRCH");
+  for (std::size_t i = 0; i < branches.size() / kBranchRecordBytes; ++i) {
+    const auto id = brr.get<std::uint32_t>();
+    const auto parent = brr.get<std::int32_t>();
+    brr.get<float>();
+    const auto count = brr.get<std::uint32_t>();
+    brr.take(8);
+    if (parent == kNoParent) {
+      if (++roots > 1) return std::nullopt;
+      stem.root = id;
+      root_first_cv = cv_total;
+      root_cvs = count;
+    }
+    cv_total += count;
+  }
+  if (roots != 1 || cvs.size() % kCv32Bytes != 0 || cv_total != cvs.size() / kCv32Bytes) return std::nullopt;
+  if (root_cvs > 0) {
+    ByteReader cr(cvs.subspan(static_cast<std::size_t>(root_first_cv * kCv32Bytes), kCv32Bytes), name, "section CV32");
+    stem.base.x = cr.get<float>();
+    stem.base.y = cr.get<float>();
+    stem.base.z = cr.get<float>();
+    stem.base_radius = cr.get<float>();
+  }
   TreeSummary out;
   if (!meta.empty())
     out.style = style_from_json(
@@ -820,6 +865,12 @@ std::optional<TreeSummary> read_tree_summary(const std::filesystem::path& path) 
     l.leaves = sr.get<std::uint64_t>();
     l.total_length = sr.get<double>();
   }
+  // The one stem is the whole tree: compute_stats gives it these very figures.
+  stem.branches = st.branches;
+  stem.cvs = st.cvs;
+  stem.leaves = st.leaves;
+  stem.height = st.height;
+  st.stems.push_back(stem);
   return out;
 }
 

@@ -22,9 +22,11 @@ namespace treekit {
 namespace {
 
 constexpr float kPi = std::numbers::pi_v<float>;
-// Stems shorter than this (metres) are not grown: they would be invisible, and their CVs
-// would crowd into float rounding.
+// Stems shorter than this (metres), or than this fraction of the plant's Scale, are not
+// grown: they would be invisible, and their CVs would crowd into float rounding. The
+// fraction keeps the knots small plants grow their heads from (a rush's 0.8 mm node).
 constexpr float kMinStemLength = 1e-3f;
+constexpr float kMinStemLengthOfScale = 1e-3f;
 // Interior CVs keep at least this fraction of the stem's radius (periodic-sphere taper
 // reaches zero between spheres; a tube needs a positive radius there).
 constexpr float kMinRadiusFraction = 1e-3f;
@@ -224,8 +226,22 @@ std::vector<TracedPiece> trace_stem(const WeberPennParams& p, const StemSpec& sp
   pieces.push_back({-1, 0, {spec.origin}});
   // The split error starts at a random phase so that stems do not all split in step.
   states.push_back({spec.turtle, 0, 0.0f, stem_rng.variation(0.5f)});
-  for (std::size_t piece = 0; piece < pieces.size(); ++piece) {
+  // Arbaro grows a clone, and everything it splits into, before the stem it split from
+  // goes on, carrying one split error through all of them: the same order here (a stack)
+  // and one error per stem. Otherwise pieces are traced in the order they were made, each
+  // carrying the error of the piece it continues.
+  const bool depth_first = p.semantics == SpeciesSemantics::Arbaro;
+  float shared_error = states[0].split_error;
+  std::vector<std::size_t> stack{0};
+  std::size_t next_index = 0;
+  while (depth_first ? !stack.empty() : next_index < pieces.size()) {
+    std::size_t piece = next_index++;
+    if (depth_first) {
+      piece = stack.back();
+      stack.pop_back();
+    }
     TraceState state = states[piece];
+    float& split_error = depth_first ? shared_error : state.split_error;
     Random rng(mix_seed(spec.seed, kPieceStream + piece));
     glm::vec3 point = pieces[piece].points.back();
     for (int segment = state.segment; segment < n; ++segment) {
@@ -233,15 +249,20 @@ std::vector<TracedPiece> trace_stem(const WeberPennParams& p, const StemSpec& sp
       point += segment_length * (is_helix ? helix_heading(state.turtle, helix, segment) : state.turtle.heading);
       pieces[piece].points.push_back(point);
       if (segment + 1 >= n) break;
-      const int clones = clone_count(p, lp, spec.level, segment, state.split_error);
+      const int clones = clone_count(p, lp, spec.level, segment, split_error);
       if (clones == 0 || pieces.size() + std::size_t(clones) + 1 > kMaxPiecesPerStem) continue;
       // The piece ends at the split; the stem goes on as clones + 1 continuations.
+      const std::size_t first_continuation = pieces.size();
       for (int index = 0; index <= clones; ++index) {
         TraceState next = state;
         next.segment = segment + 1;
         split_turtle(p, lp, spec.level, segment, index, clones, rng, next);
         pieces.push_back({int(piece), segment + 1, {point}});
         states.push_back(next);
+      }
+      if (depth_first) {  // the stem's own continuation last, the first clone next
+        stack.push_back(first_continuation);
+        for (int index = clones; index >= 1; --index) stack.push_back(first_continuation + std::size_t(index));
       }
       break;
     }
@@ -385,6 +406,7 @@ struct GrowContext {
   std::size_t max_branches = 0;
   std::atomic<std::size_t>* branches_grown = nullptr;  // across threads, for the budget
   const Progress* progress = nullptr;
+  float min_stem_length = kMinStemLength;
 };
 
 // Every CV but the stem's first (which lies on its parent) is inside the envelope.
@@ -401,7 +423,7 @@ bool fits_envelope(const GrowContext& ctx, const GrownStem& stem) {
 float stem_length(const GrowContext& ctx, const StemSpec& spec) {
   if (!ctx.prune || ctx.params.prune_ratio <= 0.0f || spec.level == 0) return spec.length;
   return pruned_length(spec.length, ctx.params.prune_ratio, [&](float length) {
-    return length >= kMinStemLength && fits_envelope(ctx, grow_cvs(ctx.params, spec, length));
+    return length >= ctx.min_stem_length && fits_envelope(ctx, grow_cvs(ctx.params, spec, length));
   });
 }
 
@@ -502,6 +524,16 @@ float bare_base_length(const GrowContext& ctx, const StemSpec& spec, float lengt
   return spec.level == 0 ? std::min(ctx.params.base_size * ctx.tree_scale, length) : 0.0f;
 }
 
+// nBranchDist < 1: a child moves toward the start of its parent's segment (the part of it
+// children may grow from), by 1 − nBranchDist of the way: 0 gathers a segment's children
+// into a whorl at its base, as Arbaro does for conifers.
+float gathered_offset(float offset, float start, float length, int segments, float branch_dist) {
+  const float segment_length = length / float(segments);
+  const float k = std::min(float(segments - 1), std::floor(offset / segment_length));
+  const float segment_start = std::max(k * segment_length, start);
+  return segment_start + std::max(0.0f, offset - segment_start) * branch_dist;
+}
+
 // The paper's number of children of a stem.
 float expected_children(const WeberPennParams& p, const StemSpec& spec, float length) {
   const float branches = p.at_level(spec.level + 1).branches;
@@ -518,14 +550,19 @@ std::vector<StemSpec> place_children(const GrowContext& ctx, const StemSpec& spe
   const float length = stem.length;
   const float base = bare_base_length(ctx, spec, length);
   Random rng(mix_seed(spec.seed, kChildStream));
-  const int count = rng.stochastic_round(expected_children(p, spec, length));
+  const float expected = expected_children(p, spec, length);
+  // Arbaro counts the children of a stem below the trunk as an integer, truncating.
+  const int count = p.semantics == SpeciesSemantics::Arbaro && spec.level >= 1 ? static_cast<int>(expected)
+                                                                               : rng.stochastic_round(expected);
   if (count <= 0 || length - base <= 0.0f) return {};
   // Children of a branch start outside its parent's tube.
   const float start = spec.level == 0 ? base : std::min(spec.radius_cap, 0.5f * length);
 
   std::vector<Attachment> attachments(static_cast<std::size_t>(count));
   for (int i = 0; i < count; ++i) {
-    const float offset = start + (length - start) * (float(i) + 0.5f + rng.variation(0.25f)) / float(count);
+    float offset = start + (length - start) * (float(i) + 0.5f + rng.variation(0.25f)) / float(count);
+    if (cp.branch_dist < 1.0f)
+      offset = gathered_offset(offset, start, length, p.at_level(spec.level).curve_res, cp.branch_dist);
     attachments[std::size_t(i)] = attach_at(stem, offset, rng);
   }
   const std::vector<CurveFrame> frames = frames_at(stem, attachments);
@@ -542,7 +579,7 @@ std::vector<StemSpec> place_children(const GrowContext& ctx, const StemSpec& spe
     const float length_max = cp.length + rng.variation(cp.length_v);
     const float child_length = child_level == 1 ? length * length_max * shape_ratio(p.shape, along, p)
                                                 : length_max * (length - 0.6f * a.offset);
-    if (!(child_length >= kMinStemLength)) continue;
+    if (!(child_length >= ctx.min_stem_length)) continue;
     StemSpec c;
     c.level = child_level;
     c.origin = evaluate_position(stem.pieces[std::size_t(a.piece)].curve, a.u);
@@ -572,44 +609,77 @@ void place_leaves(const GrowContext& ctx, const StemSpec& spec, const GrownStem&
   const LevelParams& below = p.at_level(spec.level + 1);
   Random rng(mix_seed(spec.seed, kLeafStream));
   const float ratio = spec.parent_length > 0.0f ? spec.offset / spec.parent_length : 0.0f;
-  const int count = rng.stochastic_round(std::abs(p.leaves) * shape_ratio(li.distribution, ratio, p) * li.quality);
-  if (count <= 0) return;
-  const bool fan = p.leaves < 0.0f;
-
-  std::vector<Attachment> attachments(static_cast<std::size_t>(count));
-  std::vector<int> tips;
-  for (std::size_t k = 0; k < stem.pieces.size(); ++k)
-    if (stem.pieces[k].z.back() >= 1.0f) tips.push_back(int(k));
-  for (int i = 0; i < count; ++i) {
-    if (fan) {
-      const int tip = tips[std::min(tips.size() - 1, std::size_t(rng.uniform() * float(tips.size())))];
-      attachments[std::size_t(i)] = {stem.length, tip, 1.0f};
-    } else {
-      const float offset = stem.length * (float(i) + 0.5f + rng.variation(0.25f)) / float(count);
-      attachments[std::size_t(i)] = attach_at(stem, offset, rng);
-    }
-  }
-  // Orientations are relative to the branch's rotation-minimising frame at u in the
-  // finished tree (branch_initial_normals), so the frames themselves are not needed here.
-  RotationSequence rotation(li.rotate.value_or(below.rotate), li.rotate_v.value_or(below.rotate_v), rng);
+  const float per_stem = std::abs(p.leaves) * shape_ratio(li.distribution, ratio, p) * li.quality;
+  const bool arbaro = p.semantics == SpeciesSemantics::Arbaro;
+  const float rotate_mean = li.rotate.value_or(below.rotate), rotate_v = li.rotate_v.value_or(below.rotate_v);
   const float down = li.down_angle.value_or(below.down_angle);
   const float down_v = li.down_angle_v.value_or(below.down_angle_v);
   const float relative_length =
       spec.parent_length > 0.0f ? std::clamp(stem.length / (spec.length_max * spec.parent_length), 1e-3f, 1.0f) : 1.0f;
   const float size = p.leaf_scale / std::sqrt(li.quality) * std::pow(relative_length, li.scale_length_power);
-  for (int i = 0; i < count; ++i) {
-    const Attachment& a = attachments[std::size_t(i)];
-    const float rotate = fan ? 360.0f * float(i) / float(count) + rng.variation(rotation.rotate_v) : rotation.next(rng);
-    const float along = std::clamp(1.0f - a.offset / stem.length, 0.0f, 1.0f);
-    const float tilt = down_angle(down, down_v, rng.variation(1.0f), along);
+  const auto emit = [&](int piece, float u, glm::quat orientation) {
     Leaf leaf;
-    leaf.branch = first_branch + std::uint32_t(a.piece);
-    leaf.u = a.u;
-    // In the branch frame (x normal, y binormal, z tangent): turn about z, then tilt z toward x.
-    leaf.orientation = glm::normalize(glm::angleAxis(radians(rotate), glm::vec3(0, 0, 1)) *
-                                      glm::angleAxis(radians(tilt), glm::vec3(0, 1, 0)));
+    leaf.branch = first_branch + std::uint32_t(piece);
+    leaf.u = u;
+    leaf.orientation = glm::normalize(orientation);
     leaf.scale = size * (1.0f + rng.variation(li.scale_v));
     out.push_back(leaf);
+  };
+
+  if (p.leaves < 0.0f) {
+    // A fan at each tip, as Arbaro makes it: in one plane through the stem's tangent,
+    // spread over nRotate of the level below (an odd count puts one leaf straight ahead),
+    // each leaf then tilted out of the plane by nDownAngle.
+    std::vector<int> tips;
+    for (std::size_t k = 0; k < stem.pieces.size(); ++k)
+      if (stem.pieces[k].z.back() >= 1.0f) tips.push_back(int(k));
+    const int total = arbaro ? 0 : rng.stochastic_round(per_stem);
+    for (std::size_t t = 0; t < tips.size(); ++t) {
+      // Arbaro gives every tip its own fan of round(count); otherwise the count is shared.
+      const int count = arbaro ? static_cast<int>(per_stem + 0.5f)
+                               : total / int(tips.size()) + (int(t) < total % int(tips.size()) ? 1 : 0);
+      if (count <= 0) continue;
+      const float spread = rotate_mean / float(count), spread_v = rotate_v / float(count);
+      if (count % 2 == 1) emit(tips[t], 1.0f, glm::quat(1.0f, 0.0f, 0.0f, 0.0f));
+      const float first = count % 2 == 1 ? spread : 0.5f * spread;
+      for (int k = 0; k < count / 2; ++k)
+        for (const float side : {1.0f, -1.0f}) {
+          // In the branch frame (x normal, y binormal, z tangent): fan about y, then tilt about x.
+          const float fan_angle = side * (first + float(k) * spread + rng.variation(spread_v));
+          const float tilt = down + rng.variation(down_v);
+          emit(tips[t], 1.0f,
+               glm::angleAxis(radians(fan_angle), glm::vec3(0, 1, 0)) *
+                   glm::angleAxis(radians(tilt), glm::vec3(1, 0, 0)));
+        }
+    }
+    return;
+  }
+
+  // Arbaro makes leaves segment by segment on every clone of a split stem, so a stem bears
+  // its count once for each stem length its pieces add up to.
+  float coverage = 1.0f;
+  if (arbaro) {
+    coverage = 0.0f;
+    for (const GrownPiece& piece : stem.pieces) coverage += piece.z.back() - piece.z.front();
+  }
+  const int count = rng.stochastic_round(per_stem * coverage);
+  if (count <= 0) return;
+  std::vector<Attachment> attachments(static_cast<std::size_t>(count));
+  for (int i = 0; i < count; ++i) {
+    const float offset = stem.length * (float(i) + 0.5f + rng.variation(0.25f)) / float(count);
+    attachments[std::size_t(i)] = attach_at(stem, offset, rng);
+  }
+  // Orientations are relative to the branch's rotation-minimising frame at u in the
+  // finished tree (branch_initial_normals), so the frames themselves are not needed here.
+  RotationSequence rotation(rotate_mean, rotate_v, rng);
+  for (int i = 0; i < count; ++i) {
+    const Attachment& a = attachments[std::size_t(i)];
+    const float rotate = rotation.next(rng);
+    const float along = std::clamp(1.0f - a.offset / stem.length, 0.0f, 1.0f);
+    const float tilt = down_angle(down, down_v, rng.variation(1.0f), along);
+    // In the branch frame (x normal, y binormal, z tangent): turn about z, then tilt z toward x.
+    emit(a.piece, a.u,
+         glm::angleAxis(radians(rotate), glm::vec3(0, 0, 1)) * glm::angleAxis(radians(tilt), glm::vec3(0, 1, 0)));
   }
 }
 
@@ -645,7 +715,7 @@ void grow_children(const GrowContext& ctx, const StemSpec& spec, const GrownStem
 // Grows one stem and, recursively, everything on it, appending to `tree`.
 void grow_stem(const GrowContext& ctx, const StemSpec& spec, Tree& tree) {
   const float length = stem_length(ctx, spec);
-  if (!(length >= kMinStemLength)) return;
+  if (!(length >= ctx.min_stem_length)) return;
   GrownStem stem = grow_cvs(ctx.params, spec, length);
   if (stem.pieces.empty()) return;
   throw_if_cancelled(ctx.progress);
@@ -687,9 +757,11 @@ void append_subtree(Tree& subtree, Tree& tree) {
 // The trunk's children: their subtrees are independent (each has its own seeds), so they
 // grow in parallel, into separate trees appended in order: the result does not depend on
 // the number of threads.
-void grow_trunk_children(const GrowContext& ctx, const StemSpec& trunk, const GrownStem& stem, Tree& tree,
-                         const Progress* progress) {
+void grow_trunk_children(const GrowContext& ctx, const StemSpec& trunk, const GrownStem& stem,
+                         std::uint32_t first_branch, Tree& tree, const Progress* progress, double progress_begin,
+                         double progress_end) {
   std::vector<StemSpec> children = place_children(ctx, trunk, stem);
+  for (StemSpec& child : children) child.parent_branch += std::int32_t(first_branch);
   {
     // The trunk's children are now known exactly; below them the same lower estimate as
     // before growing (half of nBranches a stem), so a tree that cannot fit is refused here,
@@ -711,7 +783,8 @@ void grow_trunk_children(const GrowContext& ctx, const StemSpec& trunk, const Gr
   std::vector<Tree> subtrees;
   for (std::size_t begin = 0; begin < children.size(); begin += kBatch) {
     throw_if_cancelled(progress);
-    report_progress(progress, "grow", double(begin) / double(children.size()));
+    report_progress(progress, "grow",
+                    progress_begin + (progress_end - progress_begin) * double(begin) / double(children.size()));
     const std::size_t end = std::min(children.size(), begin + kBatch);
     subtrees.assign(end - begin, Tree{});
     tbb::parallel_for(begin, end, [&](std::size_t i) { grow_stem(ctx, children[i], subtrees[i - begin]); });
@@ -726,7 +799,7 @@ void grow_trunk_children(const GrowContext& ctx, const StemSpec& trunk, const Gr
     if (leaves > tree.leaves.capacity()) tree.leaves.reserve(std::max(leaves, 2 * tree.leaves.capacity()));
     for (Tree& subtree : subtrees) append_subtree(subtree, tree);
   }
-  report_progress(progress, "grow", 1.0);
+  report_progress(progress, "grow", progress_end);
 }
 
 GrownStem stem_from_trunk(const Branch& trunk) {
@@ -774,6 +847,85 @@ void apply_vertical_scale(Tree& tree, glm::vec3 base, float z_scale) {
   }
 }
 
+// Arbaro's LeafBend, applied to the finished tree: each leaf is turned about the vertical by
+// `bend` of the angle between its face's heading and the heading from the plant's axis to
+// the leaf, then about its own width axis by `bend` of its face's angle from the vertical.
+void bend_leaves_toward_light(Tree& tree, glm::vec3 origin, float bend) {
+  std::vector<BranchCurve> curves(tree.branches.size());
+  for (std::size_t i = 0; i < tree.branches.size(); ++i) curves[i] = make_curve(tree.branches[i].cvs);
+  const std::vector<glm::vec3> initial = branch_initial_normals(tree, curves);
+  std::vector<std::vector<std::size_t>> by_branch(tree.branches.size());
+  for (std::size_t k = 0; k < tree.leaves.size(); ++k) by_branch[tree.leaves[k].branch].push_back(k);
+  const auto heading = [](glm::vec3 v) { return degrees(std::atan2(v.y, v.x)); };
+  std::vector<float> us;
+  for (std::size_t b = 0; b < tree.branches.size(); ++b) {
+    if (by_branch[b].empty()) continue;
+    us.clear();
+    for (const std::size_t k : by_branch[b]) us.push_back(tree.leaves[k].u);
+    const std::vector<CurveFrame> frames = rotation_minimising_frames(curves[b], us, initial[b]);
+    for (std::size_t q = 0; q < us.size(); ++q) {
+      const CurveFrame& f = frames[q];
+      Leaf& leaf = tree.leaves[by_branch[b][q]];
+      const glm::mat3 frame(f.normal, f.binormal, f.tangent);
+      glm::mat3 world = frame * glm::mat3_cast(leaf.orientation);
+      float turn = heading(f.position - origin) - heading(world[1]);
+      turn = std::remainder(turn, 360.0f);  // the short way round
+      world = glm::mat3_cast(glm::angleAxis(radians(bend * turn), glm::vec3(0, 0, 1))) * world;
+      const glm::vec3 n = world[1];
+      const float from_vertical = degrees(std::atan2(std::sqrt(n.x * n.x + n.y * n.y), n.z));
+      world = world * glm::mat3_cast(glm::angleAxis(radians(bend * from_vertical), glm::vec3(1, 0, 0)));
+      leaf.orientation = glm::normalize(glm::quat_cast(glm::transpose(frame) * world));
+    }
+  }
+}
+
+// Where stem `index` of a plant stands and which way it leans (Arbaro's trunk placement):
+// turned about the vertical by 0Rotate ± 0RotateV from the stem before (a negative
+// 0Rotate alternates sides), leaning 0DownAngle ± 0DownAngleV, at up to 0BranchDist from
+// the origin in a random direction. One generator serves all stems, in order.
+struct StemPlacement {
+  glm::vec3 offset{0.0f};
+  float rotate = 0.0f, down = 0.0f;  // degrees
+};
+
+std::vector<StemPlacement> place_stems(const LevelParams& lp, int stems, std::uint64_t seed) {
+  Random rng(mix_seed(seed, 2));
+  std::vector<StemPlacement> out(static_cast<std::size_t>(stems));
+  float angle = 0.0f, side = 1.0f;
+  for (StemPlacement& s : out) {
+    const float v = rng.variation(lp.rotate_v);
+    if (lp.rotate >= 0.0f) {
+      angle = std::fmod(angle + lp.rotate + v + 360.0f, 360.0f);
+      s.rotate = angle;
+    } else {
+      side = -side;
+      s.rotate = side * (180.0f + lp.rotate + v);
+    }
+    s.down = lp.down_angle + rng.variation(lp.down_angle_v);
+    const float distance = rng.variation(lp.branch_dist);
+    const float around = rng.uniform() * 2.0f * kPi;
+    s.offset = glm::vec3(distance * std::sin(around), distance * std::cos(around), 0.0f);
+  }
+  return out;
+}
+
+// Arbaro's rotxz(down, rotate) of an upright turtle: heading leaning `down` from the
+// vertical, toward the side `rotate` turns to.
+Turtle leaning_turtle(float rotate, float down) {
+  const float r = radians(rotate), d = radians(down);
+  Turtle t;
+  t.heading = glm::normalize(glm::vec3(std::sin(r) * std::sin(d), -std::cos(r) * std::sin(d), std::cos(d)));
+  t.bend_axis = glm::vec3(std::cos(r), std::sin(r), 0.0f);
+  return t;
+}
+
+// Arbaro's Smooth as the number of levels, from the trunk, that are smooth-shaded (255: all).
+std::uint8_t smooth_levels(float smooth, int levels) {
+  if (smooth <= 0.2f) return 0;
+  const int smooth_up_to = static_cast<int>(float(levels) * smooth);
+  return smooth_up_to >= levels - 1 ? std::uint8_t(255) : std::uint8_t(smooth_up_to + 1);
+}
+
 LeafShape leaf_style(int leaf_shape) {
   return leaf_shape == 0 ? LeafShape::Blade : (leaf_shape == 1 ? LeafShape::Quad : LeafShape::Custom);
 }
@@ -786,15 +938,20 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
   if (levels < 1 || levels > 9)
     throw InvalidParameter("grow: levels: value " + std::to_string(levels) + " is outside [1, 9]");
   if (options.trunk) check_trunk(*options.trunk);
+  const int stems = static_cast<int>(params.level[0].branches);
+  if (options.trunk && stems > 1)
+    throw InvalidParameter("grow: a hand-modelled trunk stands for the one stem, but 0Branches asks for " +
+                           std::to_string(stems) + " stems");
   {
     // Up front, before any growing: each stem of level n carries up to nBranches children and
     // at least about half as many (Weber-Penn's count falls with the offset along the parent
     // to a half of it), so a tree whose lower estimate already exceeds the limit is refused.
-    double stems = 1.0, total = 1.0 + double(std::max(0, params.base_splits));
+    double per_level = 1.0, total = 1.0 + double(std::max(0, params.base_splits));
     for (int n = 1; n < levels; ++n) {
-      stems *= 0.5 * double(params.at_level(n).branches);
-      total += stems;
+      per_level *= 0.5 * double(params.at_level(n).branches);
+      total += per_level;
     }
+    total *= double(stems);
     if (total > double(options.max_branches)) {
       char figure[32];
       std::snprintf(figure, sizeof figure, "%.3g", total);
@@ -814,6 +971,7 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
   std::atomic<std::size_t> branches_grown{0};
   GrowContext ctx{params,          levels,          options.leaves, options.prune, tree_scale, {}, options.max_branches,
                   &branches_grown, options.progress};
+  ctx.min_stem_length = std::min(kMinStemLength, kMinStemLengthOfScale * tree_scale);
   const float z_scale = vary_size(params.z_scale, params.z_scale_v);
   const LevelParams& trunk_params = params.level[0];
   const float trunk_length =
@@ -827,12 +985,20 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
   trunk.seed = mix_seed(options.seed, 1);
   if (options.trunk) trunk.origin = options.trunk->cvs.front().position;
   ctx.envelope = {trunk.origin, ctx.tree_scale};
+  const glm::vec3 plant_origin = trunk.origin;  // the trunk's own may move off it (0BranchDist)
 
   Tree tree;
   tree.style.species = params.name;
   tree.style.leaf_shape = leaf_style(params.leaf_shape);
   tree.style.leaf_aspect = params.leaf_scale_x;
+  tree.style.leaf_stalk = params.leaf.stem_length;
+  tree.style.smooth_levels = smooth_levels(params.smooth, levels);
 
+  const std::vector<StemPlacement> placements = place_stems(trunk_params, stems, options.seed);
+  const auto place = [&](StemSpec& spec, const StemPlacement& at) {
+    spec.origin += at.offset;
+    if (at.rotate != 0.0f || at.down != 0.0f) spec.turtle = leaning_turtle(at.rotate, at.down);
+  };
   GrownStem stem;
   if (options.trunk) {
     stem = stem_from_trunk(*options.trunk);
@@ -850,13 +1016,37 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
     }
     tree.branches.push_back(std::move(b));
   } else {
+    place(trunk, placements[0]);
     stem = grow_cvs(params, trunk, trunk_length);
     emit_branches(params, trunk, stem, tree);
   }
+  const double share = 1.0 / double(stems);
   place_leaves(ctx, trunk, stem, 0, tree.leaves);
-  grow_trunk_children(ctx, trunk, stem, tree, options.progress);
+  grow_trunk_children(ctx, trunk, stem, 0, tree, options.progress, 0.0, share);
 
-  if (z_scale != 1.0f) apply_vertical_scale(tree, trunk.origin, z_scale);
+  // The other stems of a clump: each with its own size draws and seeds.
+  for (int i = 1; i < stems; ++i) {
+    Random stem_rng(mix_seed(mix_seed(options.seed, 3), std::uint64_t(i)));
+    const auto vary = [&](float nominal, float variation) {
+      return std::max(0.1f * nominal, nominal + stem_rng.variation(variation));
+    };
+    StemSpec other;
+    other.level = 0;
+    other.origin = plant_origin;
+    other.length = std::max(kMinStemLength, vary(trunk_params.length, trunk_params.length_v) * ctx.tree_scale);
+    other.trunk_radius = other.length * params.ratio * vary(params.trunk_scale, params.trunk_scale_v);
+    other.seed = mix_seed(mix_seed(options.seed, 4), std::uint64_t(i));
+    place(other, placements[std::size_t(i)]);
+    GrownStem grown = grow_cvs(params, other, other.length);
+    if (grown.pieces.empty()) continue;
+    const std::uint32_t first = std::uint32_t(tree.branches.size());
+    emit_branches(params, other, grown, tree);
+    place_leaves(ctx, other, grown, first, tree.leaves);
+    grow_trunk_children(ctx, other, grown, first, tree, options.progress, double(i) * share, double(i + 1) * share);
+  }
+
+  if (z_scale != 1.0f) apply_vertical_scale(tree, plant_origin, z_scale);
+  if (params.leaf.bend > 0.0f && !tree.leaves.empty()) bend_leaves_toward_light(tree, plant_origin, params.leaf.bend);
   return tree;
 }
 

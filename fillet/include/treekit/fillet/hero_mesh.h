@@ -86,12 +86,18 @@ struct HeroMeshSummary {
   std::size_t tube_faces = 0;           // faces of the tube spans on the hero surface
   std::size_t detached_components = 0;  // closed pieces not joined to the trunk (with the twigs)
   std::size_t peak_patch_voxels = 0;    // largest local grid, voxels in its band
+  // A clump (several stems, stems.h) is filleted stem by stem, one closed hero surface per
+  // stem (clump_hero.h in the sources says why); 0 for a tree on one trunk.
+  std::size_t stems = 0;       // stems of the clump
+  std::size_t tube_stems = 0;  // of those, too thin for the voxels (or the limit): all tubes
   std::vector<HeroStage> stages;
   double total_seconds() const;
 };
 
 struct HeroMesh {
-  Mesh hero;   // one closed component (positions, triangles; normals from the surface)
+  // One closed component (positions, triangles; normals from the surface); for a clump, one
+  // per stem that has a hero surface.
+  Mesh hero;
   Mesh twigs;  // closed tube pieces; where one continues a voxelized branch, its rim is capped inside the hero surface
   std::vector<std::uint32_t> twig_branch;  // per twig vertex: the branch index of its tube
   HeroMeshSummary summary;
@@ -101,7 +107,9 @@ struct HeroMesh {
 };
 
 // Throws InvalidParameter (voxel size, max_voxels), InvalidTree (nothing thick enough),
-// Cancelled.
+// Cancelled. A tree with several stems (a clump) is filleted stem by stem on one grid, the
+// voxel from the thickest stem: HeroMesh::hero then holds one closed surface per stem thick
+// enough, and the other stems are tubes among the twigs.
 HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options = {});
 
 // "voxels 1.2M (voxel 0.0125 m) · faces 2.41M → 241k · error 0.004 m · shapes 0.1 s …"
@@ -114,9 +122,11 @@ VertexHolders hero_vertex_holders(const Tree& tree, const HeroMesh& hero);
 
 // For a hero mesh from a file that does not say who carries its vertices (OBJ): the
 // branches a fillet with `shape` (the options it was made with) voxelizes may carry the
-// hero surface, taken to be the mesh's largest component; a thinner branch, left as a tube,
-// passes through that surface without a collar and must not. Every other vertex (the
-// twigs' tubes) may be carried by any branch. For BindOptions::may_hold.
+// hero surface, taken to be the mesh's largest component (a clump's: its largest ones, one
+// per stem thick enough, each stem's union made on its own as make_hero_mesh makes it); a
+// thinner branch, left as a tube, passes through that surface without a collar and must
+// not. Every other vertex (the twigs' tubes) may be carried by any branch. For
+// BindOptions::may_hold.
 std::function<bool(std::uint32_t vertex, std::uint32_t branch)> hero_surface_may_hold(
     const Tree& tree, const Mesh& mesh, const BranchUnionOptions& shape = {});
 

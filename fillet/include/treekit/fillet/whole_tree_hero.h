@@ -95,6 +95,9 @@ float hero_min_radius(const Tree& tree, const WholeTreeHeroOptions& options = {}
 
 // Throws InvalidParameter (limits, budget, with the figure), InvalidTree (no branch at or
 // above the limit), Cancelled. HeroMesh::summary counts junctions filleted and eligible.
+// A tree with several stems (a clump) is built stem by stem, the limit from the thickest
+// stem (min_radius_fraction) and max_faces shared by all: one closed surface per stem whose
+// root reaches the limit, the other stems tubes among the twigs.
 HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options = {});
 
 }  // namespace treekit

@@ -5,7 +5,8 @@
 // width along x (the tree style's leaf_aspect times the length), facing +y. A leaf
 // instance maps it by
 //   world = position + rotation * (scale * p),
-// with position the branch curve point at the leaf's u, and rotation the branch's
+// with position the branch curve point at the leaf's u (moved style.leaf_stalk × scale along
+// the leaf: Arbaro's LeafStemLen, see leaf_origin in tree.h), and rotation the branch's
 // rotation-minimising frame at u (columns normal, binormal, tangent; the frame starts from
 // the branch's initial normal in branch_initial_normals, curve.h, as tubes, skinning and
 // posing do) composed with the leaf's own orientation: rotation = frame * leaf.orientation.

@@ -69,6 +69,9 @@ struct MeshScene {
   Mesh bark;
   std::vector<std::uint32_t> bark_uv_poles;  // bark vertices with no angle around (TubeMesh::poles)
   VertexHolders bark_holders;                // empty, or one per bark vertex (written to PLY)
+  // Per bark triangle, nonzero where it is flat-shaded in OBJ and GLB (Arbaro's Smooth:
+  // faceted_triangles in tubes.h); empty: smooth everywhere. PLY keeps vertex normals.
+  std::vector<char> bark_faceted;
   Mesh merged_leaves;
   Mesh leaf_prototype;
   std::vector<LeafInstance> leaf_instances;
@@ -113,6 +116,8 @@ struct RenderMesh {
   Mesh mesh;
   std::vector<std::uint32_t> source;
 };
-RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles = {});
+// `faceted`: per triangle, nonzero for flat shading (every corner takes the face's normal).
+RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles = {},
+                            const std::vector<char>& faceted = {});
 
 }  // namespace treekit

@@ -112,6 +112,11 @@ TubeMesh make_tubes(const Tree& tree, const TubeOptions& options = {});
 // frames' initial normals are computed for the whole tree on each call).
 TubeMesh make_chain_tube(const Tree& tree, const std::vector<std::uint32_t>& chain, const TubeOptions& options = {});
 
+// Per triangle of `tubes` (made from `tree`), 1 where its branch's level is at least the
+// tree style's smooth_levels, so that it is flat-shaded (MeshScene::bark_faceted); empty
+// when every level is smooth.
+std::vector<char> faceted_triangles(const Tree& tree, const TubeMesh& tubes);
+
 // Sides a ring of radius `radius` needs (with `lobes` lobes of relative depth `lobe_depth`).
 int ring_sides(float radius, int lobes, float lobe_depth, const TubeOptions& options = {});
 

@@ -20,6 +20,14 @@
 // the plane of its base (it fades out over the same width). At most `max_influences`
 // weights are kept (the largest; ties by branch index) and normalised.
 //
+// Clumps (several stems, stems.h). Stems sway apart, and they touch at the root or cross: a
+// vertex of one stem's bark within reach of another (or inside it) would blend with it, or
+// go with it, and the bark would stretch or fold between the two. Each connected piece of
+// the mesh (a tube, a stem's hero surface) is held only by the branches of its stem: the
+// stem of the tube surface its vertices lie on (nearest in absolute distance, so not a tube
+// they are buried in) at a sample of them, when more than three quarters agree; a piece that spans stems (one mesh
+// sculpted round the clump) is bound vertex by vertex as above. With one stem nothing changes.
+//
 // A vertex no candidate reaches (a sculpted part far from every curve) binds to the branch
 // whose tube surface is nearest and is counted in BindReport::far_vertices.
 //

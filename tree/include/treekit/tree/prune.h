@@ -12,7 +12,8 @@
 namespace treekit {
 
 // The paper's ShapeRatio(shape, ratio) for shapes 0..8, ratio in [0, 1] (8 is the pruning
-// envelope, shaped by PruneWidthPeak, PrunePowerLow and PrunePowerHigh).
+// envelope, shaped by PruneWidthPeak, PrunePowerLow and PrunePowerHigh). Shape 0 is r under
+// Arbaro semantics (params.semantics).
 float shape_ratio(int shape, float ratio, const WeberPennParams& params);
 
 struct PruningEnvelope {

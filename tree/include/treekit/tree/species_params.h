@@ -1,14 +1,18 @@
 #pragma once
 // Weber & Penn (SIGGRAPH 95) species parameters: the paper's complete set, per-level
-// parameters for levels 0..3 (level 3 serves every deeper level), and the leaf-instancing
-// parameters of the "Animating Trees" notes. Read from the project's JSON presets or from
-// Arbaro-style XML (`<species name=…><param name='X' value='…'/>…`).
+// parameters for levels 0..3 (level 3 serves every deeper level), Arbaro's extensions
+// (several stems, nBranchDist, LeafBend, LeafStemLen, LeafDistrib, LeafQuality, Smooth), and
+// the leaf-instancing parameters of the "Animating Trees" notes. Read from the project's
+// JSON presets or from Arbaro XML (`<species name=…><param name='X' value='…'/>…`).
 //
-// Parameter names in both files are the paper's: "Shape", "BaseSize", …, and per level
-// "<n>Length", "<n>DownAngle", … with n = 0..3. Angles are in degrees, lengths in metres.
+// Parameter names in both files are the paper's and Arbaro's: "Shape", "BaseSize", …, and
+// per level "<n>Length", "<n>DownAngle", … with n = 0..3. Angles are in degrees, lengths in
+// metres. A name outside the table is an error naming the closest valid name.
 
 #include <array>
+#include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -32,7 +36,10 @@ struct LevelParams {
   float down_angle_v = 0.0f;   // nDownAngleV; negative: varies along the parent
   float rotate = 0.0f;         // nRotate: rotation about the parent; negative: alternate sides
   float rotate_v = 0.0f;       // nRotateV
-  float branches = 0.0f;       // nBranches: maximum number of children (unused at level 0)
+  float branches = 0.0f;       // nBranches: maximum number of children; level 0: the number of stems
+  // nBranchDist (Arbaro): 1 spreads a segment's children evenly over it, 0 gathers them at
+  // its base (whorls). Level 0: the stems stand at up to this distance (metres) from the origin.
+  float branch_dist = 1.0f;
 
   friend bool operator==(const LevelParams&, const LevelParams&) = default;
 };
@@ -52,12 +59,42 @@ struct LeafInstancing {
   float scale_length_power = 0.0f;
   float quality = 1.0f;  // LeafQuality (Arbaro): count × q, size / sqrt(q)
   int distribution = 4;  // LeafDistrib (Arbaro): shape ratio used for the leaf count
+  // LeafBend (Arbaro): 0 leaves keep the orientation their stem gives them; 1 turns their
+  // faces fully outward from the trunk's axis and up toward the light.
+  float bend = 0.0f;
+  // LeafStemLen (Arbaro): a virtual stalk, in leaf lengths, between the stem's axis and the
+  // leaf's base (negative: the leaf reaches back past the axis).
+  float stem_length = 0.0f;
 
   friend bool operator==(const LeafInstancing&, const LeafInstancing&) = default;
 };
 
+// Where the paper and Arbaro 1.9 read the same parameters differently, which one growth follows.
+enum class SpeciesSemantics : std::uint8_t {
+  // The paper: Shape 0 (conical) is 0.2 + 0.8 r; a stem's expected number of children and
+  // leaves is rounded stochastically, so counts average the formulas.
+  WeberPenn,
+  // Arbaro: Shape 0 is r; below the trunk a stem's number of children is truncated, as
+  // Arbaro's integer count is; every clone of a split stem bears the leaves of its segments,
+  // and a leaf fan puts its leaves on every tip. Arbaro XML is read with these semantics.
+  Arbaro,
+};
+
+// "weber-penn" or "arbaro", as species JSON names them.
+const char* species_semantics_name(SpeciesSemantics semantics);
+
+// Levels 0..3 as the paper leaves them by default, except that there is one stem and it
+// stands at the origin.
+constexpr std::array<LevelParams, 4> default_level_params() {
+  std::array<LevelParams, 4> levels{};
+  levels[0].branches = 1.0f;
+  levels[0].branch_dist = 0.0f;
+  return levels;
+}
+
 struct WeberPennParams {
   std::string name;  // species name (informational)
+  SpeciesSemantics semantics = SpeciesSemantics::WeberPenn;
 
   int shape = 0;               // Shape 0..8 (8: the pruning envelope)
   float base_size = 0.3f;      // BaseSize: bare fraction of the trunk
@@ -86,8 +123,11 @@ struct WeberPennParams {
   float prune_width_peak = 0.5f;  // PruneWidthPeak
   float prune_power_low = 0.5f;   // PrunePowerLow
   float prune_power_high = 0.5f;  // PrunePowerHigh
+  // Smooth (Arbaro): stems of level <= Levels · Smooth are smooth-shaded, the rest faceted;
+  // at 0.2 or less every level is faceted. 1 (the default here) shades every level smoothly.
+  float smooth = 1.0f;
 
-  std::array<LevelParams, 4> level{};  // levels 0..3
+  std::array<LevelParams, 4> level = default_level_params();  // levels 0..3
   LeafInstancing leaf{};
 
   // Parameters of recursion level n; level 3 serves every deeper level.
@@ -100,19 +140,39 @@ struct WeberPennParams {
 // first parameter out of its range (NaN included), or a non-integer where one is needed.
 void check_species_params(const WeberPennParams& params, std::string_view source = "params");
 
-// {"name": "...", "params": {"Shape": 4, "0Length": 1, ...}}; absent params keep their
-// defaults, unknown names are errors (they are typos in a project file). `source` names the
-// text in messages. Throws FileError for bad JSON or a non-number, InvalidParameter for ranges.
-WeberPennParams species_params_from_json(std::string_view text, std::string_view source = "<memory>");
+// Arbaro 1.9's defaults for every parameter it defines (its Params.java), with Arbaro
+// semantics: what an Arbaro file leaves out means these. The parameters Arbaro does not have
+// (ZScale, the Leaf* instancing extras) keep the defaults above.
+WeberPennParams arbaro_default_params();
+
+struct SpeciesReadOptions {
+  // An unknown parameter name is a warning (through `warn`, with the closest valid name)
+  // instead of an error, and the parameter is skipped.
+  bool lenient = false;
+  std::function<void(const std::string&)> warn;
+};
+
+// {"name": "...", "semantics": "arbaro", "params": {"Shape": 4, "0Length": 1, ...}}; absent
+// params keep their defaults (semantics: "weber-penn" and the defaults above; "arbaro" and
+// Arbaro's). `source` names the text in messages. Throws FileError for bad JSON, a
+// non-number or an unknown name (naming the closest valid one), InvalidParameter for ranges.
+WeberPennParams species_params_from_json(std::string_view text, std::string_view source = "<memory>",
+                                         const SpeciesReadOptions& options = {});
 // Every parameter, in the layout species_params_from_json reads.
 std::string species_params_to_json(const WeberPennParams& params);
 
-// Arbaro XML. Unknown param names are accepted (Arbaro extras such as Smooth, LeafBend or
-// nBranchDist); malformed XML, a missing <species> and non-numeric values are FileErrors.
-WeberPennParams species_params_from_arbaro_xml(std::string_view text, std::string_view source = "<memory>");
+// Arbaro XML, with Arbaro's defaults and semantics. Arbaro refuses a name it does not
+// define, and so does this (naming the closest valid name), except with options.lenient;
+// treekit's own extras (ZScale, LeafDownAngle, ...) are accepted. Malformed XML, a missing
+// <species> and non-numeric values are FileErrors.
+WeberPennParams species_params_from_arbaro_xml(std::string_view text, std::string_view source = "<memory>",
+                                               const SpeciesReadOptions& options = {});
 
 // .json or Arbaro .xml by extension; errors name the file.
-WeberPennParams load_species_params(const std::filesystem::path& file);
+WeberPennParams load_species_params(const std::filesystem::path& file, const SpeciesReadOptions& options = {});
+
+// The valid parameter name nearest to `name` by edit distance (ignoring case), for messages.
+std::string closest_species_param_name(std::string_view name);
 
 // Presets compiled into the library (data/species/*.json), sorted by name.
 std::vector<std::string> bundled_species();

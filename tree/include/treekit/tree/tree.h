@@ -50,6 +50,12 @@ struct Leaf {
   friend bool operator==(const Leaf&, const Leaf&) = default;
 };
 
+// Where a leaf's prototype origin goes: on its branch's axis, moved `stalk` leaf lengths
+// along the leaf (TreeStyle::leaf_stalk). `rotation` is the leaf's world rotation.
+inline glm::vec3 leaf_origin(glm::vec3 on_axis, const glm::quat& rotation, float scale, float stalk) {
+  return stalk == 0.0f ? on_axis : on_axis + rotation * glm::vec3(0.0f, 0.0f, stalk * scale);
+}
+
 enum class LeafShape : std::uint8_t { Quad = 0, Blade = 1, Custom = 2 };
 
 // "quad", "blade" or "custom", as tree files and the command line name them.
@@ -60,6 +66,11 @@ struct TreeStyle {
   std::string species;  // preset or params name, informational
   LeafShape leaf_shape = LeafShape::Blade;
   float leaf_aspect = 0.5f;  // leaf width / length (Weber–Penn LeafScaleX)
+  // A virtual stalk between the branch's axis and each leaf's base, in leaf lengths
+  // (Arbaro's LeafStemLen): the leaf prototype is moved this far along its own length.
+  float leaf_stalk = 0.0f;
+  // Stems of level < smooth_levels are smooth-shaded, deeper ones faceted (Arbaro's Smooth).
+  std::uint8_t smooth_levels = 255;
   glm::vec3 bark_color{0.36f, 0.27f, 0.20f};
   glm::vec3 leaf_color{0.26f, 0.45f, 0.16f};
 

@@ -52,8 +52,10 @@ Tree read_tree(const std::filesystem::path& path);
 
 // The style and figures a .tree file carries in its SUMM section, read without decoding the
 // tree (the header, the checksum over the whole payload, META and SUMM): what `treekit info`
-// prints. std::nullopt for a file without one (quantised or older files, .tree.json) or
-// anything unusual in the header; read_tree and compute_stats then. Throws FileError for a
+// prints; its one stem's figures (TreeStats::stems) are the whole tree's, with the root's id
+// and first CV read from BRCH and CV32. std::nullopt for a file without one (quantised or
+// older files, .tree.json), for a tree with several stems (SUMM holds no figures per stem)
+// or anything unusual in the header; read_tree and compute_stats then. Throws FileError for a
 // file that is not a .tree or whose checksum does not match.
 struct TreeSummary {
   TreeStyle style;
