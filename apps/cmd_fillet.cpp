@@ -60,7 +60,9 @@ void add_fillet_command(CLI::App& app) {
   cmd->add_option("--hero-min-radius", args->hero_min_radius,
                   "Whole-tree hero: fillet every junction of the branches with at least this base radius, in "
                   "metres or as a percentage of the trunk's base radius (6%)");
-  cmd->add_option("--max-faces", args->max_faces, "Refuse a hero surface estimated above this many faces");
+  cmd->add_option("--max-faces", args->max_faces,
+                  "Faces the hero surface may have before decimation, estimated up front (default 8M): a voxel "
+                  "from the trunk is coarsened to fit, a --voxel or whole-tree hero over it is refused");
   auto* vdb = cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
   cmd->add_option("--leaves", args->leaves,
                   "Leaves as GLB instances, merged geometry, or none (OBJ merges them into its object \"leaves\"; "
@@ -105,6 +107,7 @@ void add_fillet_command(CLI::App& app) {
     options.target_faces = args->target_faces;
     options.max_error = args->max_error;
     options.max_voxels = args->max_voxels;
+    options.max_faces = args->max_faces;
     options.twigs = !args->no_twigs;
     options.keep_field = !args->vdb.empty();
     options.progress = bar.progress();

@@ -316,9 +316,53 @@ HeroMesh single_stem_hero_mesh(const Tree& tree, const HeroMeshOptions& options)
 
 }  // namespace detail
 
+namespace {
+
+std::uint64_t estimated_hero_faces(std::uint64_t band_voxels) {
+  return std::uint64_t(kHeroFacesPerBandVoxel * double(band_voxels));
+}
+
+std::string face_count(double n) {
+  char buf[32];
+  if (n >= 1e9)
+    std::snprintf(buf, sizeof buf, "%.3g billion", n / 1e9);
+  else
+    std::snprintf(buf, sizeof buf, "%.3gM", n / 1e6);
+  return buf;
+}
+
+}  // namespace
+
 HeroMesh make_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
-  return stem_roots(tree).size() > 1 ? detail::clump_hero_mesh(tree, options)
-                                     : detail::single_stem_hero_mesh(tree, options);
+  // The face budget, before anything is built. Faces fall with the square of the voxel (and
+  // faster, as branches drop below its limit), so a few steps of the square-root rule fit.
+  HeroMeshOptions o = options;
+  const std::uint64_t max_faces = options.max_faces ? options.max_faces : kDefaultHeroFaceBudget;
+  const std::uint64_t band = estimate_band_voxels(tree, options.shape, options.band_voxels);
+  const std::uint64_t estimate = estimated_hero_faces(band);
+  float coarsened_from = 0.0f;
+  std::uint64_t fitted = estimate;
+  if (estimate > max_faces) {
+    const float voxel = resolve_voxel(tree, options.shape);
+    if (options.shape.voxel > 0.0f) {
+      check_voxel_budget(band, voxel, options.max_voxels);  // memory first: the harder limit
+      throw InvalidParameter("fillet: the hero surface would have about " + face_count(double(estimate)) +
+                             " faces at the voxel of " + std::to_string(voxel) + " m, more than the " +
+                             face_count(double(max_faces)) +
+                             " allowed; give a coarser --voxel or a higher --max-faces");
+    }
+    coarsened_from = voxel;
+    o.shape.voxel = voxel;
+    for (int step = 0; step < 8 && fitted > max_faces; ++step) {
+      o.shape.voxel *= 1.02f * std::sqrt(float(double(fitted) / double(max_faces)));
+      fitted = estimated_hero_faces(estimate_band_voxels(tree, o.shape, options.band_voxels));
+    }
+  }
+  HeroMesh hero =
+      stem_roots(tree).size() > 1 ? detail::clump_hero_mesh(tree, o) : detail::single_stem_hero_mesh(tree, o);
+  hero.summary.estimated_faces = fitted;
+  hero.summary.coarsened_from_voxel = coarsened_from;
+  return hero;
 }
 
 namespace {
@@ -385,6 +429,12 @@ std::string summary_line(const HeroMeshSummary& s) {
                 count(double(s.active_voxels)).c_str(), double(s.voxel), s.shapes, s.junctions,
                 count(double(s.faces_before)).c_str(), count(double(s.faces_after)).c_str(), s.decimation_error);
   std::string line = head;
+  if (s.coarsened_from_voxel > 0.0f) {
+    char part[160];
+    std::snprintf(part, sizeof part, " · voxel coarsened from %.4g m to keep within the face budget (about %s faces)",
+                  double(s.coarsened_from_voxel), count(double(s.estimated_faces)).c_str());
+    line += part;
+  }
   line += clump_part(s);
   if (s.refine_smoothed) line += " · " + std::to_string(s.refine_smoothed) + " vertices relaxed to untangle the fit";
   if (s.refine_rejected)

@@ -64,6 +64,9 @@ void init_fillet(py::module_& m) {
       .def_readonly("limited_fillets", &HeroMeshSummary::limited_fillets,
                     "Fillets reduced to keep clear of a neighbour.")
       .def_readonly("estimated_voxels", &HeroMeshSummary::estimated_voxels, "Narrow-band voxels estimated up front.")
+      .def_readonly("estimated_faces", &HeroMeshSummary::estimated_faces, "Faces estimated up front (the budget's).")
+      .def_readonly("coarsened_from_voxel", &HeroMeshSummary::coarsened_from_voxel,
+                    "The trunk's voxel before it was coarsened to the face budget (0: not coarsened).")
       .def_readonly("active_voxels", &HeroMeshSummary::active_voxels, "Narrow-band voxels made.")
       .def_readonly("bricks", &HeroMeshSummary::bricks, "8^3 bricks made.")
       .def_readonly("extracted_faces", &HeroMeshSummary::extracted_faces, "Triangles extracted.")
@@ -180,8 +183,8 @@ void init_fillet(py::module_& m) {
   m.def(
       "make_hero_mesh",
       [](const Tree& tree, float voxel, float voxels_per_trunk_radius, float fillet, float min_radius_voxels,
-         std::size_t target_faces, double max_error, std::uint64_t max_voxels, bool twigs, float chord_tolerance_voxels,
-         float band_voxels, float tube_tolerance, py::object progress) {
+         std::size_t target_faces, double max_error, std::uint64_t max_voxels, std::size_t max_faces, bool twigs,
+         float chord_tolerance_voxels, float band_voxels, float tube_tolerance, py::object progress) {
         // The command line's checks of the same options.
         require(std::isfinite(voxel) && voxel >= 0.0f, "voxel",
                 "is not a positive number of metres (0: from the trunk)", voxel);
@@ -204,6 +207,7 @@ void init_fillet(py::module_& m) {
         options.target_faces = target_faces;
         options.max_error = max_error;
         options.max_voxels = max_voxels;
+        options.max_faces = max_faces;
         options.twigs = twigs;
         options.chord_tolerance_voxels = chord_tolerance_voxels;
         options.band_voxels = band_voxels;
@@ -215,8 +219,8 @@ void init_fillet(py::module_& m) {
       py::arg("voxels_per_trunk_radius") = defaults.shape.voxels_per_trunk_radius,
       py::arg("fillet") = defaults.fillet.fillet, py::arg("min_radius_voxels") = defaults.shape.min_radius_voxels,
       py::arg("target_faces") = defaults.target_faces, py::arg("max_error") = defaults.max_error,
-      py::arg("max_voxels") = defaults.max_voxels, py::arg("twigs") = defaults.twigs,
-      py::arg("chord_tolerance_voxels") = defaults.chord_tolerance_voxels,
+      py::arg("max_voxels") = defaults.max_voxels, py::arg("max_faces") = defaults.max_faces,
+      py::arg("twigs") = defaults.twigs, py::arg("chord_tolerance_voxels") = defaults.chord_tolerance_voxels,
       py::arg("band_voxels") = defaults.band_voxels, py::arg("tube_tolerance") = defaults.tube_tolerance,
       py::arg("progress") = py::none(),
       "The hero mesh of a tree (HeroMesh), as `treekit fillet` makes it: the union of the branch shapes "
@@ -224,6 +228,7 @@ void init_fillet(py::module_& m) {
       "the exact surface and optionally decimated; branches thinner than min_radius_voxels stay tubes (twigs=False "
       "drops them). voxel: size in metres (0: trunk base radius / voxels_per_trunk_radius). target_faces or "
       "max_error (metres) decimate. max_voxels: refuse voxel sizes needing more (0: from the memory budget). "
+      "max_faces: the face budget before decimation (0: 8M); a voxel from the trunk is coarsened to fit it. "
       "progress: None or a callable (stage, fraction). Runs without the GIL; Ctrl-C raises treekit.Cancelled.");
 }
 

@@ -257,5 +257,35 @@ TEST(HeroMesh, SpeciesTreeAtCoarseVoxelsIsOneGenusZeroComponent) {
   EXPECT_EQ(only_component(r).genus, 0);
 }
 
+// Budgets, not surprises: the voxel a slender plant's trunk gives would make millions of
+// faces; it is coarsened to the face budget, said in the summary, and the surface fits it.
+TEST(HeroMesh, AVoxelFromTheTrunkIsCoarsenedToTheFaceBudget) {
+  const Tree tree = test_tree();
+  HeroMeshOptions options;
+  options.shape.voxels_per_trunk_radius = 24.0f;
+  const HeroMesh free = make_hero_mesh(tree, options);
+  EXPECT_EQ(free.summary.coarsened_from_voxel, 0.0f);
+  ASSERT_GT(free.summary.faces_before, 40'000u);
+  options.max_faces = free.summary.faces_before / 4;
+  const HeroMesh fitted = make_hero_mesh(tree, options);
+  EXPECT_EQ(fitted.summary.coarsened_from_voxel, free.summary.voxel);
+  EXPECT_GT(fitted.summary.voxel, 1.5f * free.summary.voxel);  // faces go with 1 / voxel²
+  EXPECT_LE(fitted.summary.estimated_faces, options.max_faces);
+  EXPECT_LE(fitted.summary.faces_before, options.max_faces);
+  EXPECT_GT(fitted.summary.faces_before, options.max_faces / 4);  // not coarser than it needs
+  EXPECT_TRUE(check_mesh(fitted.hero).passed());
+  EXPECT_NE(summary_line(fitted.summary).find("voxel coarsened from"), std::string::npos);
+  // A voxel the user chose is not overridden: refused, with the figure.
+  options.shape.voxel = free.summary.voxel;
+  try {
+    make_hero_mesh(tree, options);
+    FAIL() << "no exception";
+  } catch (const InvalidParameter& e) {
+    EXPECT_NE(std::string_view(e.what()).find("faces at the voxel of"), std::string_view::npos) << e.what();
+    EXPECT_NE(std::string_view(e.what()).find("give a coarser --voxel or a higher --max-faces"),
+              std::string_view::npos);
+  }
+}
+
 }  // namespace
 }  // namespace treekit

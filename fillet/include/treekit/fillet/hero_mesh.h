@@ -22,11 +22,22 @@
 
 namespace treekit {
 
+// Default of HeroMeshOptions::max_faces (the whole-tree hero's too).
+inline constexpr std::size_t kDefaultHeroFaceBudget = 8'000'000;
+// Faces a surface extracted and fitted from a narrow band has per estimated band voxel (at
+// most: measured 1.0-1.4 on the reference species and a slender clump).
+inline constexpr double kHeroFacesPerBandVoxel = 1.4;
+
 struct HeroMeshOptions {
   BranchUnionOptions shape;  // voxel size, min_radius_voxels
   FilletOptions fillet;      // fillet size (× child radius)
   float band_voxels = 3.0f;
   std::uint64_t max_voxels = 0;  // 0: bounded by physical memory
+  // Faces the surface may have before decimation, estimated up front from the narrow band
+  // (0: kDefaultHeroFaceBudget). Over it, a voxel that comes from the trunk
+  // (shape.voxel 0) is coarsened until the estimate fits, and the summary says so; a voxel
+  // given in shape.voxel is refused with the figure instead.
+  std::size_t max_faces = 0;
   // Decimation: stop at target_faces and/or keep the error within max_error (metres);
   // both 0: no decimation.
   std::size_t target_faces = 0;
@@ -90,6 +101,10 @@ struct HeroMeshSummary {
   // stem (clump_hero.h in the sources says why); 0 for a tree on one trunk.
   std::size_t stems = 0;       // stems of the clump
   std::size_t tube_stems = 0;  // of those, too thin for the voxels (or the limit): all tubes
+  // The face budget (HeroMeshOptions::max_faces): the estimate up front, and the voxel the
+  // trunk gave before it was coarsened to fit (0: not coarsened).
+  std::uint64_t estimated_faces = 0;
+  float coarsened_from_voxel = 0.0f;
   std::vector<HeroStage> stages;
   double total_seconds() const;
 };
