@@ -85,6 +85,17 @@ def test_grow_from_params_file_text_and_object(tmp_path):
     assert treekit.SpeciesParams.load(own) == willow
 
 
+def test_a_misspelt_arbaro_parameter_is_refused_or_with_lenient_a_warning(tmp_path):
+    xml = tmp_path / "typo.xml"
+    xml.write_text("<arbaro><species name='t'><param name='Levels' value='2'/>"
+                   "<param name='LeafBnd' value='0.4'/></species></arbaro>")
+    with pytest.raises(treekit.FileError, match=r"param LeafBnd: unknown parameter name \(did you mean LeafBend\?\)"):
+        treekit.SpeciesParams.load(xml)
+    with pytest.warns(UserWarning, match="did you mean LeafBend"):
+        params = treekit.SpeciesParams.load(xml, lenient=True)
+    assert params.levels == 2
+
+
 def test_grow_on_a_hand_modelled_trunk(tmp_path):
     trunk_file = tmp_path / "my_trunk.tree.json"
     trunk_file.write_text('{"format":"treekit-tree","version":1,'
