@@ -11,6 +11,7 @@ treekit_set_warnings(tree_io_bench)
 add_executable(fillet_bench fillet_bench.cpp)
 target_link_libraries(fillet_bench PRIVATE treekit::fillet treekit::meshops OpenMeshCore OpenVDB::openvdb benchmark::benchmark)
 target_include_directories(fillet_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)  # the code-made test trees
+target_compile_definitions(fillet_bench PRIVATE TREEKIT_DATA="${PROJECT_SOURCE_DIR}/data")  # the example clump
 treekit_set_warnings(fillet_bench)
 
 add_executable(pose_bench pose_bench.cpp)

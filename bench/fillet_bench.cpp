@@ -99,6 +99,29 @@ void hero_mesh(benchmark::State& state) {
   state.SetLabel(species + ": " + treekit::summary_line(s));
 }
 
+// A slender plant: the 19 stems of the example soft rush, 3.4 mm at the base. Arg 1: the face
+// budget (the default), so the trunk's voxel is coarsened to fit it; arg 0: no budget, the
+// trunk's voxel as it is (what the fillet did before the budget).
+void hero_mesh_slender_clump(benchmark::State& state) {
+  static const treekit::Tree tree =
+      treekit::grow_tree(treekit::load_species_params(std::string(TREEKIT_DATA) + "/examples/soft_rush.xml"), {});
+  treekit::HeroMeshOptions options;
+  if (state.range(0) == 0) options.max_faces = std::size_t(1) << 40;
+  treekit::HeroMesh hero;
+  for (auto _ : state) {
+    hero = treekit::make_hero_mesh(tree, options);
+    benchmark::DoNotOptimize(hero.hero.triangles.data());
+  }
+  const treekit::HeroMeshSummary& s = hero.summary;
+  count_stages(state, s);
+  state.counters["voxel_m"] = s.voxel;
+  state.counters["coarsened_from_voxel_m"] = s.coarsened_from_voxel;
+  state.counters["estimated_faces"] = double(s.estimated_faces);
+  state.counters["faces"] = double(s.faces_before);
+  count_check(state, hero.hero);
+  state.SetLabel(std::string(state.range(0) ? "face budget: " : "no budget: ") + treekit::summary_line(s));
+}
+
 void naive_pipeline(benchmark::State& state) {
   using clock = std::chrono::steady_clock;
   const treekit::Tree& tree = species_tree("black_tupelo");
@@ -251,5 +274,6 @@ BENCHMARK(whole_tree_hero_windows)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
 BENCHMARK(hero_mesh)->DenseRange(0, 3)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(hero_mesh_slender_clump)->Arg(1)->Arg(0)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK(naive_pipeline)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK_MAIN();
