@@ -10,6 +10,8 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/mesh/tubes.h"
 #include "treekit/tree/curve.h"
 
 namespace treekit {
@@ -55,6 +57,10 @@ std::vector<LeafTransform> rest_leaf_transforms(const Tree& tree) {
 void add_tree(RenderScene& scene, const Tree& tree, std::span<const LeafTransform> leaves, const glm::mat4& placement,
               const TreeSceneOptions& options) {
   TubeMesh tubes = make_tubes(tree, options.tubes);
+  // Levels the tree's style does not smooth (Arbaro's Smooth) are shaded flat, as the mesh
+  // files write them: each faceted triangle's corners get their own vertex and its normal.
+  if (const std::vector<char> faceted = faceted_triangles(tree, tubes); !faceted.empty())
+    tubes.mesh = split_for_render(tubes.mesh, tubes.poles, faceted).mesh;
   SceneMesh bark;
   bark.mesh = is_identity(placement) ? std::move(tubes.mesh) : transformed(std::move(tubes.mesh), placement);
   bark.material.color = srgb_to_linear(tree.style.bark_color);

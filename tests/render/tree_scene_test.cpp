@@ -9,6 +9,8 @@
 
 #include "render_shapes.h"
 #include "test_trees.h"
+#include "treekit/mesh/mesh_io.h"
+#include "treekit/mesh/tubes.h"
 #include "treekit/render/render.h"
 #include "treekit/tree/pose.h"
 #include "treekit/tree/pose_rig.h"
@@ -60,6 +62,38 @@ TEST(TreeScene, BarkAndLeavesTakeTheStyleColours) {
   TreeSceneOptions bare;
   bare.leaves = false;
   EXPECT_TRUE(tree_scene(tree, bare).instanced.empty());
+}
+
+// Arbaro's Smooth: the levels the style does not smooth are shaded flat in pictures too.
+TEST(TreeScene, FacetedLevelsAreShadedFlat) {
+  Tree tree = testing::make_test_tree(3, 2);
+  const TubeMesh tubes = make_tubes(tree, {});
+  const RenderScene smooth = tree_scene(tree, {});
+  ASSERT_EQ(smooth.meshes[0].mesh.positions.size(), tubes.mesh.positions.size());
+  tree.style.smooth_levels = 1;
+  const RenderScene faceted_scene = tree_scene(tree, {});
+  const RenderMesh corner_rule = split_for_render(tubes.mesh, tubes.poles);
+  const Mesh& bark = faceted_scene.meshes[0].mesh;
+  ASSERT_EQ(bark.triangles.size(), tubes.mesh.triangles.size());
+  EXPECT_GT(bark.positions.size(), tubes.mesh.positions.size());
+  std::size_t flat = 0, kept = 0;
+  for (std::size_t t = 0; t < bark.triangles.size(); ++t) {
+    const glm::uvec3 f = bark.triangles[t];
+    const glm::vec3 face = glm::normalize(
+        glm::cross(bark.positions[f[1]] - bark.positions[f[0]], bark.positions[f[2]] - bark.positions[f[0]]));
+    const bool faceted = tree.branches[tubes.triangle_branch[t]].level >= 1;
+    for (int k = 0; k < 3; ++k) {
+      if (faceted) {
+        EXPECT_LT(glm::distance(bark.normals[f[k]], face), 1e-5f) << "triangle " << t;
+        ++flat;
+      } else {
+        // As the mesh files shade it: the corner rule of split_for_render, nothing flattened.
+        kept += bark.normals[f[k]] == corner_rule.mesh.normals[corner_rule.mesh.triangles[t][k]];
+      }
+    }
+  }
+  EXPECT_GT(flat, 0u);
+  EXPECT_EQ(kept, 3 * bark.triangles.size() - flat);
 }
 
 TEST(TreeScene, LeafInstancesCostATransformEach) {
