@@ -44,6 +44,16 @@ inline Branch make_child(const Tree& tree, std::uint32_t parent_index, float u, 
 
 // Trunk (level 0) with `branches` level-1 children spiralling up it, each with `twigs`
 // level-2 children, and a leaf on every twig.
+// A leaf at u = 0.8 on the branch added last, tilted 0.7 rad about its frame's normal.
+inline void add_leaf_near_tip(Tree& tree, float scale) {
+  Leaf leaf;
+  leaf.branch = static_cast<std::uint32_t>(tree.branches.size() - 1);
+  leaf.u = 0.8f;
+  leaf.orientation = glm::angleAxis(0.7f, glm::vec3(1, 0, 0));
+  leaf.scale = scale;
+  tree.leaves.push_back(leaf);
+}
+
 inline Tree make_test_tree(int branches = 6, int twigs = 3) {
   Tree tree;
   Branch trunk;
@@ -61,12 +71,7 @@ inline Tree make_test_tree(int branches = 6, int twigs = 3) {
       const float v = 0.35f + 0.5f * float(k) / float(std::max(1, twigs - 1));
       const float b = a + 1.3f * float(k + 1);
       tree.branches.push_back(make_child(tree, bi, v, {std::cos(b), std::sin(b), 0.8f}, 0.5f, 4, 0.6f));
-      Leaf leaf;
-      leaf.branch = static_cast<std::uint32_t>(tree.branches.size() - 1);
-      leaf.u = 0.8f;
-      leaf.orientation = glm::angleAxis(0.7f, glm::vec3(1, 0, 0));
-      leaf.scale = 0.1f;
-      tree.leaves.push_back(leaf);
+      add_leaf_near_tip(tree, 0.1f);
     }
   }
   tree.style.species = "test";
@@ -131,13 +136,7 @@ inline Tree make_clump_tree(const ClumpOptions& options = {}) {
       const float u = 0.35f + 0.45f * float(c) / float(children - 1);
       const float a = azimuth + 2.1f * float(c + 1);
       tree.branches.push_back(make_child(tree, si, u, {std::cos(a), std::sin(a), 0.9f}, 0.35f * length, 5, 0.6f));
-      if (!options.leaves) continue;
-      Leaf leaf;
-      leaf.branch = static_cast<std::uint32_t>(tree.branches.size() - 1);
-      leaf.u = 0.8f;
-      leaf.orientation = glm::angleAxis(0.7f, glm::vec3(1, 0, 0));
-      leaf.scale = 0.08f;
-      tree.leaves.push_back(leaf);
+      if (options.leaves) add_leaf_near_tip(tree, 0.08f);
     }
   }
   tree.style.species = "test clump";

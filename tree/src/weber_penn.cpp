@@ -919,6 +919,12 @@ Turtle leaning_turtle(float rotate, float down) {
   return t;
 }
 
+// "X ± XV" for a size. It may reach zero (the paper's oak has Scale 10 ± 10), so a size keeps at
+// least a tenth of its nominal value.
+float varied_size(Random& rng, float nominal, float variation) {
+  return std::max(0.1f * nominal, nominal + rng.variation(variation));
+}
+
 // Arbaro's Smooth as the number of levels, from the trunk, that are smooth-shaded (255: all).
 std::uint8_t smooth_levels(float smooth, int levels) {
   if (smooth <= 0.2f) return 0;
@@ -962,11 +968,7 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
   }
 
   Random tree_rng(mix_seed(options.seed, 0));
-  // "X ± XV" for sizes may reach zero (the paper's oak has Scale 10 ± 10): a tree keeps at
-  // least a tenth of each nominal size.
-  auto vary_size = [&](float nominal, float variation) {
-    return std::max(0.1f * nominal, nominal + tree_rng.variation(variation));
-  };
+  const auto vary_size = [&](float nominal, float variation) { return varied_size(tree_rng, nominal, variation); };
   const float tree_scale = vary_size(params.scale, params.scale_v);
   std::atomic<std::size_t> branches_grown{0};
   GrowContext ctx{params,          levels,          options.leaves, options.prune, tree_scale, {}, options.max_branches,
@@ -1027,9 +1029,7 @@ Tree grow_tree(const WeberPennParams& params, const GrowOptions& options) {
   // The other stems of a clump: each with its own size draws and seeds.
   for (int i = 1; i < stems; ++i) {
     Random stem_rng(mix_seed(mix_seed(options.seed, 3), std::uint64_t(i)));
-    const auto vary = [&](float nominal, float variation) {
-      return std::max(0.1f * nominal, nominal + stem_rng.variation(variation));
-    };
+    const auto vary = [&](float nominal, float variation) { return varied_size(stem_rng, nominal, variation); };
     StemSpec other;
     other.level = 0;
     other.origin = plant_origin;
