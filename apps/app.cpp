@@ -21,13 +21,14 @@ struct LightCommand {
   std::string_view name;
   bool allocates;
 };
-constexpr std::array<LightCommand, 7> kLightCommands{{{"grow", true},
+constexpr std::array<LightCommand, 8> kLightCommands{{{"grow", true},
                                                       {"info", false},
                                                       {"convert", true},
                                                       {"species", false},
                                                       {"pose", true},
                                                       {"animate", true},
-                                                      {"mesh", true}}};
+                                                      {"mesh", true},
+                                                      {"forest", true}}};
 
 const LightCommand* light_command(std::string_view name) {
   for (const LightCommand& c : kLightCommands)
@@ -53,6 +54,7 @@ void configure_root(CLI::App& app) {
       "  treekit mesh tupelo.tree -o tupelo.glb\n"
       "  treekit fillet tupelo.tree -o tupelo_hero.ply --no-twigs --leaves none\n"
       "  treekit check tupelo_hero.ply --json\n"
+      "  treekit forest --species black_tupelo --species quaking_aspen --variants 3 --area 60,40 -o grove.forest.json\n"
       "  treekit pose tupelo.tree --forces data/forces/breeze.json --time 2.5 -o posed.tree\n"
       "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
       "  treekit deform tupelo.skin tupelo.tree --forces data/forces/breeze.json --frames 0-47 -o sway.glb\n"
@@ -67,6 +69,7 @@ void add_light_commands(CLI::App& app, TubeSearch mesh_verify) {
   add_pose_command(app);
   add_animate_command(app);
   add_mesh_command(app, std::move(mesh_verify));
+  add_forest_command(app);
 }
 
 bool runs_in_light_executable(int argc, char** argv) {

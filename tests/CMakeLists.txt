@@ -28,6 +28,7 @@ treekit_add_test_suite(tree_tests
     tree/curve_test.cpp
     tree/forces_test.cpp
     tree/file_util_test.cpp
+    tree/forest_scatter_test.cpp
     tree/forest_test.cpp
     tree/frame_pattern_test.cpp
     tree/pose_test.cpp

@@ -10,6 +10,7 @@ treekit_add_library(tree
     src/forces.cpp
     src/forces_json.cpp
     src/forest.cpp
+    src/forest_scatter.cpp
     src/frame_pattern.cpp
     src/pose.cpp
     src/pose_rig.cpp

@@ -461,9 +461,20 @@ std::vector<std::string> bundled_species() {
 WeberPennParams bundled_species_params(std::string_view name) {
   for (const auto& [preset, json] : bundled_species_texts())
     if (preset == name) return species_params_from_json(json, "bundled species '" + std::string(name) + "'");
-  std::string known;
-  for (const std::string& n : bundled_species()) known += (known.empty() ? "" : ", ") + n;
-  throw InvalidParameter("unknown species '" + std::string(name) + "' (known: " + known + ")");
+  std::string known, closest;
+  std::size_t closest_distance = std::numeric_limits<std::size_t>::max();
+  for (const std::string& n : bundled_species()) {
+    known += (known.empty() ? "" : ", ") + n;
+    const std::size_t d = edit_distance(name, n);
+    if (d < closest_distance) {
+      closest_distance = d;
+      closest = n;
+    }
+  }
+  // Only a near miss is a typo worth naming; "baobab" is nothing like a tupelo.
+  const bool typo = closest_distance <= std::max<std::size_t>(2, name.size() / 4);
+  throw InvalidParameter("unknown species '" + printable(name, 80) + "' (known: " + known +
+                         (typo ? "; did you mean " + closest + "?" : std::string()) + ")");
 }
 
 }  // namespace treekit
