@@ -94,8 +94,8 @@ treekit_add_test_suite(fillet_tests
 # The command line end to end: needs the treekit executable built first. The libraries
 # are linked only to read back and prove what the commands write.
 treekit_add_test_suite(cli_tests
-  SOURCES cli/cli_test.cpp cli/hardening_test.cpp cli/interrupt_test.cpp cli/mesh_cli_test.cpp cli/safe_output_test.cpp
-          cli/stems_cli_test.cpp
+  SOURCES cli/cli_test.cpp cli/forest_cli_test.cpp cli/hardening_test.cpp cli/interrupt_test.cpp cli/mesh_cli_test.cpp
+          cli/safe_output_test.cpp cli/stems_cli_test.cpp
   LIBS treekit::fillet treekit::meshops treekit::skin nlohmann_json::nlohmann_json
   SERIAL "Interrupt.*:SafeOutput.TheWatchdogEndsAStageThatDoesNotStop")
 add_dependencies(cli_tests treekit)
