@@ -216,11 +216,16 @@ void add_forest_command(CLI::App& app) {
                (args->trees.size() == 1 ? " tree file" : " tree files");
     char closest[48] = "no pair";
     if (std::isfinite(s.min_distance)) std::snprintf(closest, sizeof closest, "closest pair %.3f m", s.min_distance);
+    char asked[96];
+    std::snprintf(asked, sizeof asked, "%.4g asked", s.expected / s.area_m2 * 1e4);
+    if (map)
+      std::snprintf(asked, sizeof asked, "%.4g asked, %.4g where the map is white", s.expected / s.area_m2 * 1e4,
+                    args->density);
     std::printf(
-        "%s: %zu instances of %s in %zu tree files (%zu grown), %.6g m2, %.4g trees/ha (%.4g asked), "
-        "%s (spacing %.3g m)\n",
-        printable(args->output).c_str(), s.trees.size(), kinds.c_str(), build.sources.size(), build.grown, s.area_m2,
-        s.achieved_density_per_hectare(), s.expected / s.area_m2 * 1e4, closest, s.min_spacing);
+        "%s: %zu instances of %s in %zu tree file%s (%zu grown), %.6g m2, %.4g trees/ha (%s), %s (spacing %.3g m)\n",
+        printable(args->output).c_str(), s.trees.size(), kinds.c_str(), build.sources.size(),
+        build.sources.size() == 1 ? "" : "s", build.grown, s.area_m2, s.achieved_density_per_hectare(), asked, closest,
+        s.min_spacing);
   });
 }
 

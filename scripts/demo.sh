@@ -62,3 +62,10 @@ echo "== a clump from an Arbaro file: 19 stems from one root (data/examples/soft
 "$tk" render out/soft_rush.tree -o out/soft_rush.png --size 800x800
 "$tk" render out/soft_rush.tree -o out/soft_rush-breeze.png --forces data/forces/breeze.json \
   --filmstrip 0:3:6 --size 320x420
+
+echo "== a grove: 3 species in 2 variants each scattered over 60 x 40 m, posed in the breeze, rendered"
+"$tk" forest --species black_tupelo --species quaking_aspen --species ca_black_oak --variants 2 \
+  --area 60,40 --density 200 --scale-jitter 0.15 --seed "$seed" -o out/grove.forest.json
+mkdir -p out/posed/grove
+"$tk" pose out/grove.forest.json --forces data/forces/breeze.json --time 1.5 -o out/posed/grove/grove.forest.json
+"$tk" render out/posed/grove/grove.forest.json -o out/grove.png --size 960x540

@@ -101,7 +101,8 @@ TEST_F(ForestCli, TreeFilesAreReferencedFromTheForestFolderAndADensityMapIsHonou
                               "-o out/f.forest.json";
   const auto r = testing::run_program("/bin/sh", "-c " + shell_quote(command));
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_THAT(r.out, HasSubstr("75 instances of 1 tree file in 1 tree files (0 grown)"));
+  EXPECT_THAT(r.out, HasSubstr("75 instances of 1 tree file in 1 tree file (0 grown), 5000 m2, 150 trees/ha (150 "
+                               "asked, 300 where the map is white)"));
   const Forest f = read_forest(dir_ / "out/f.forest.json");
   ASSERT_EQ(f.instances.size(), 75u);
   for (const ForestInstance& i : f.instances) {
