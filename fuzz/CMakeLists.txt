@@ -31,7 +31,8 @@ function(treekit_add_fuzzer name source)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
 endfunction()
 
-foreach(reader IN ITEMS tree_binary tree_json species_json species_xml forces_json treeanim forest_json)
+foreach(reader IN ITEMS tree_binary tree_json species_json species_xml forces_json treeanim forest_json
+                       density_pgm)
   treekit_add_fuzzer(fuzz_${reader} ${reader}_fuzz.cpp)
 endforeach()
 # The mesh and skin readers; GLB has no reader (treekit only writes it), so no fuzzer.
