@@ -518,8 +518,7 @@ ScatterResult scatter_trees(const ScatterArea& area, std::span<const double> wei
   // each block ends with its share.
   Blocks blocks;
   blocks.lo = lo;
-  blocks.size = std::max({std::sqrt(16.0 * bbox_area / result.expected) * std::sqrt(integral / bbox_area),
-                          std::sqrt(bbox_area / double(4 * n + 1024)), 2.0 * spacing});
+  blocks.size = std::max({std::sqrt(16.0 / per_m2), std::sqrt(bbox_area / double(4 * n + 1024)), 2.0 * spacing});
   blocks.nx = static_cast<std::size_t>(std::max(1.0, std::ceil(size.x / blocks.size)));
   blocks.ny = static_cast<std::size_t>(std::max(1.0, std::ceil(size.y / blocks.size)));
   std::vector<double> share = integrate_blocks(blocks, hi, polygon.get(), lookup);
@@ -572,8 +571,10 @@ ScatterResult scatter_trees(const ScatterArea& area, std::span<const double> wei
   for (std::size_t b = 0; b < quota.size(); ++b)
     if (quota[b] > 0) active.push_back({static_cast<std::uint32_t>(b)});
   Rng rng(options.seed ^ 0x5ca77e2f0e57ull);
+  // And all darts together: a polygon that is slivers of blocks everywhere stops in seconds.
+  constexpr std::uint64_t kMaxDrawnInAll = 200'000'000;
   std::uint64_t drawn_total = 0;
-  while (!active.empty()) {
+  while (!active.empty() && drawn_total < kMaxDrawnInAll) {
     throw_if_cancelled(options.progress);
     for (std::size_t k = active.size(); k > 1; --k) std::swap(active[k - 1], active[rng.next() % k]);
     for (Active& a : active) {

@@ -117,7 +117,7 @@ struct ForestInput {
 struct ForestSource {
   std::size_t input = 0;            // index into the inputs
   std::filesystem::path file;       // where the tree is read (an input) or written (a variant)
-  std::filesystem::path reference;  // as the forest file names it: relative to its folder
+  std::filesystem::path reference;  // as the forest file names it: relative to its folder (absolute if given so)
   std::uint64_t seed = 0;           // a variant's growth seed (1..variants)
   double weight = 1.0;              // the input's weight shared among its variants
 };
