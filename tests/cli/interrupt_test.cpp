@@ -1,8 +1,9 @@
-// Ctrl-C at any point of a long command: fillet, a turntable render, animate, deform and a
-// forest pose are each signalled at seeded pseudo-random times across their run. A signal
-// that lands while the command runs ends it with status 130 within a second, with nothing
-// added to the output folder and the earlier output kept byte for byte; one that lands
-// after the last check lets it finish, and then the output is the complete one.
+// Ctrl-C at any point of a long command: fillet, a turntable render, animate, deform, a
+// forest pose and a forest scatter growing variants are each signalled at seeded
+// pseudo-random times across their run. A signal that lands while the command runs ends it
+// with status 130 within a second, with nothing added to the output folder and the earlier
+// output kept byte for byte; one that lands after the last check lets it finish, and then
+// the output is the complete one.
 
 #include <algorithm>
 #include <chrono>
@@ -221,6 +222,14 @@ TEST_F(Interrupt, ForestPose) {
       "pose (forest)",
       {"pose", in("grove.forest.json"), "--forces", in("f.json"), "--time", "1", "-o", out("p.forest.json")},
       "p.forest.json", 5);
+}
+
+// The variants are staged with the forest file: a stopped run leaves no variant folder.
+TEST_F(Interrupt, ForestVariants) {
+  interrupt_at_random_points(
+      "forest",
+      {"forest", "--species", "black_tupelo", "--variants", "12", "--area", "100,100", "-o", out("w.forest.json")},
+      "w.forest.json", 6);
 }
 
 }  // namespace
