@@ -77,6 +77,7 @@ void add_deform_command(CLI::App& app) {
     bool no_leaves = false;
     int cvs_per_joint = 1;
     ObjUp up = ObjUp::Y;
+    bool obj_relative = true;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -93,6 +94,7 @@ void add_deform_command(CLI::App& app) {
       "--no-leaves", args->no_leaves,
       "Leave the leaves out (otherwise the tree's leaves on the bark the skin carries; PLY frames have none)");
   add_obj_up_write_option(*cmd, args->up);
+  add_obj_indices_option(*cmd, args->obj_relative);
   cmd->add_option("--cvs-per-joint", args->cvs_per_joint, "GLB: a joint every this many CVs along a branch")
       ->capture_default_str();
   cmd->add_option("-o,--output", args->output,
@@ -217,6 +219,7 @@ void add_deform_command(CLI::App& app) {
     MeshWriteOptions write;
     write.description = "deformed mesh";
     write.obj_up = args->up;
+    write.obj_relative_indices = args->obj_relative;
     for (std::size_t i = 0; i < frames.size(); ++i) {
       throw_if_cancelled(bar.progress());
       report_progress(bar.progress(), "deform", double(i) / double(frames.size()));

@@ -35,6 +35,7 @@ void add_fillet_command(CLI::App& app) {
     std::size_t max_faces = 0;
     bool leaves_given = false;
     ObjUp up = ObjUp::Y;
+    bool obj_relative = true;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -70,6 +71,7 @@ void add_fillet_command(CLI::App& app) {
       ->check(CLI::IsMember({"instanced", "merged", "none"}))
       ->each([args](const std::string&) { args->leaves_given = true; });
   add_obj_up_write_option(*cmd, args->up);
+  add_obj_indices_option(*cmd, args->obj_relative);
   cmd->add_flag("--no-twigs", args->no_twigs, "Leave out the branches too thin for the voxels");
   auto* max_voxels =
       cmd->add_option("--max-voxels", args->max_voxels,
@@ -168,6 +170,7 @@ void add_fillet_command(CLI::App& app) {
     MeshWriteOptions write;
     write.description = hero.twigs.empty() ? "hero mesh" : "hero mesh with twig tubes";
     write.obj_up = args->up;
+    write.obj_relative_indices = args->obj_relative;
     // Every file (mesh, .mtl, .vdb) is staged first and all are renamed together: a failure
     // of one leaves the earlier files of every name as they were.
     OutputGroup files;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "commands.h"
@@ -22,6 +23,10 @@
 namespace treekit::cli {
 namespace {
 
+// OBJ numbers are rounded to a tenth of the tube tolerance: the rounding adds at most that
+// to the tubes' own error, and keeps 4 decimals at the default 2 mm.
+constexpr float kObjPrecisionOfTolerance = 0.1f;
+
 struct MeshArgs {
   std::string input;
   std::string output;
@@ -34,6 +39,11 @@ struct MeshArgs {
   bool verify = false;
   bool leaves_given = false;  // --leaves on the command line (PLY refuses leaves then)
   ObjUp up = ObjUp::Y;
+  std::optional<float> obj_precision;  // default: a tenth of the tolerance
+  bool obj_relative = true;
+  int blade_rows = LeafPrototypeOptions{}.blade_segments;
+  bool no_normals = false;
+  bool no_uvs = false;
 };
 
 void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
@@ -92,13 +102,14 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
   std::size_t leaf_count = 0;
   if (args.leaves != "none" && !ply_drops_leaves && !tree.leaves.empty()) {
     Mesh prototype;
+    const LeafPrototypeOptions leaf{.aspect = tree.style.leaf_aspect, .blade_segments = args.blade_rows};
     if (args.leaf_shape.empty()) {
       const LeafShape shape = tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade : tree.style.leaf_shape;
-      prototype = make_leaf_prototype(shape, {.aspect = tree.style.leaf_aspect});
+      prototype = make_leaf_prototype(shape, leaf);
     } else if (args.leaf_shape == "quad") {
-      prototype = make_quad_leaf({.aspect = tree.style.leaf_aspect});
+      prototype = make_quad_leaf(leaf);
     } else if (args.leaf_shape == "blade") {
-      prototype = make_blade_leaf({.aspect = tree.style.leaf_aspect});
+      prototype = make_blade_leaf(leaf);
     } else {
       prototype = read_leaf_prototype(args.leaf_shape);
     }
@@ -116,6 +127,10 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
   MeshWriteOptions write;
   write.description = "tube mesh";
   write.obj_up = args.up;
+  write.obj_precision = args.obj_precision.value_or(kObjPrecisionOfTolerance * args.tolerance);
+  write.obj_relative_indices = args.obj_relative;
+  write.normals = !args.no_normals;
+  write.uvs = !args.no_uvs;
   OutputGroup files;  // an OBJ and its .mtl together
   write_scene(args.output, scene, write);
   files.commit();
@@ -142,6 +157,11 @@ void add_mesh_command(CLI::App& app, TubeSearch verify) {
       ->each([args](const std::string&) { args->leaves_given = true; });
   cmd->add_option("--leaf-shape", args->leaf_shape,
                   "Leaf prototype: quad, blade, or an OBJ/PLY file (default: the tree's style)");
+  cmd->add_option("--blade-rows", args->blade_rows,
+                  "Rows of the blade leaf's outline between stalk and tip: 6 gives 17 vertices, 3 gives 8 (as "
+                  "Arbaro's default disc leaf)")
+      ->check(CLI::Range(2, 64))
+      ->default_str(std::to_string(args->blade_rows));
   cmd->add_option("--max-level", args->max_level, "Leave out branches above this level (-1: all)")->default_str("-1");
   cmd->add_option("--tolerance", args->tolerance, "Largest distance from the mesh to the ideal tube, metres")
       ->check(finite_in(1e-4, 1e3))
@@ -154,6 +174,13 @@ void add_mesh_command(CLI::App& app, TubeSearch verify) {
       ->check(CLI::IsMember({"rounded", "flat"}))
       ->default_str("rounded");
   add_obj_up_write_option(*cmd, args->up);
+  cmd->add_option("--obj-precision", args->obj_precision,
+                  "OBJ only: largest distance, metres, from a written vertex to the mesh's own (0: exact numbers; "
+                  "default: a tenth of --tolerance)")
+      ->check(finite_in(0.0, 1.0));
+  add_obj_indices_option(*cmd, args->obj_relative);
+  cmd->add_flag("--no-normals", args->no_normals, "Write no normals (readers compute them from the faces)");
+  cmd->add_flag("--no-uvs", args->no_uvs, "Write no texture coordinates");
   cmd->add_flag("--verify", args->verify,
                 "Search every tube for self-intersections (exact, CGAL) before writing; without it only tubes that "
                 "may touch themselves are searched, the others being proven clear by their rings");

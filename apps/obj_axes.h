@@ -1,5 +1,5 @@
 #pragma once
-// The --up option of the commands that write or read OBJ files.
+// The --up and --obj-indices options of the commands that write or read OBJ files.
 
 #include <map>
 #include <string>
@@ -25,6 +25,16 @@ inline CLI::Option* add_obj_up_read_option(CLI::App& cmd, ObjUp& up) {
       .add_option("--up", up, "Axes of an OBJ input: auto (treekit's Z-up files as they are, others Y up), y or z")
       ->transform(CLI::CheckedTransformer(names, CLI::ignore_case))
       ->default_str("auto");
+}
+
+// Writers: relative indices (the default: shorter) or absolute, for readers that need them.
+inline CLI::Option* add_obj_indices_option(CLI::App& cmd, bool& relative) {
+  static const std::map<std::string, bool> names{{"relative", true}, {"absolute", false}};
+  return cmd
+      .add_option("--obj-indices", relative,
+                  "OBJ face indices: relative (negative, into each piece's own vertices: shorter) or absolute")
+      ->transform(CLI::CheckedTransformer(names, CLI::ignore_case))
+      ->default_str("relative");
 }
 
 }  // namespace treekit::cli

@@ -1,6 +1,7 @@
 // Tube meshing speed (triangles per second), the checks (the linear structural proof beside
 // check_mesh), the GLB encoders (streamed beside tinygltf), and `treekit mesh` of black
-// tupelo with leaves to GLB (tree read, tubes, proof, leaf instances, GLB written). Run
+// tupelo with leaves to GLB (tree read, tubes, proof, leaf instances, GLB written), and the
+// bytes of its OBJ with merged leaves. Run
 // with --benchmark_format=json.
 
 #include <unistd.h>
@@ -122,6 +123,37 @@ void BM_MeshTupeloToGlb(benchmark::State& state) {
   fs::remove_all(dir);
 }
 
+// `treekit mesh tupelo.tree -o tupelo.obj --leaves merged`'s writing: the file's bytes by
+// leaf prototype (argument leaf_rows: 6, the default blade of 17 vertices, or 3, a blade of
+// 8 vertices as Arbaro's default disc leaf), content (with_attributes: normals and UVs, or
+// positions and faces only, as Arbaro writes) and precision (rounded: the mesh command's
+// default, a tenth of its 2 mm tolerance; 0: every number exact).
+void BM_WriteTupeloObj(benchmark::State& state) {
+  const fs::path dir = fs::temp_directory_path() / ("treekit_tubes_bench_obj_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const treekit::Tree& tree = tupelo();
+  treekit::TubeMesh tubes = treekit::make_tubes(tree);
+  treekit::MeshScene scene;
+  scene.bark = std::move(tubes.mesh);
+  scene.bark_uv_poles = std::move(tubes.poles);
+  const treekit::Mesh leaf =
+      treekit::make_blade_leaf({.aspect = tree.style.leaf_aspect, .blade_segments = static_cast<int>(state.range(0))});
+  scene.merged_leaves = treekit::merge_leaves(leaf, treekit::leaf_instances(tree));
+  treekit::MeshWriteOptions options;
+  options.normals = options.uvs = state.range(1) != 0;
+  options.obj_precision = state.range(2) != 0 ? 2e-4f : 0.0f;
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    treekit::write_scene(dir / "tupelo.obj", scene, options);
+    bytes = fs::file_size(dir / "tupelo.obj");
+  }
+  state.counters["obj_bytes"] = static_cast<double>(bytes);
+  state.counters["vertices"] = static_cast<double>(scene.bark.positions.size() + scene.merged_leaves.positions.size());
+  state.counters["triangles"] = static_cast<double>(scene.bark.triangles.size() + scene.merged_leaves.triangles.size());
+  state.counters["leaf_vertices"] = static_cast<double>(leaf.positions.size());
+  fs::remove_all(dir);
+}
+
 BENCHMARK_CAPTURE(BM_Tubes, black_tupelo, std::string("black_tupelo"))
     ->Arg(2)
     ->Arg(5)
@@ -135,6 +167,14 @@ BENCHMARK(BM_Check)->ArgName("intersections")->Arg(0)->Arg(1)->Unit(benchmark::k
 BENCHMARK(BM_TubeStructure)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_EncodeGlb)->ArgName("tinygltf")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_MeshTupeloToGlb)->ArgName("verify_all")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_WriteTupeloObj)
+    ->ArgNames({"leaf_rows", "with_attributes", "rounded"})
+    ->Args({6, 1, 1})
+    ->Args({6, 1, 0})
+    ->Args({3, 1, 1})
+    ->Args({3, 0, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

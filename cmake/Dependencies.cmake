@@ -50,6 +50,8 @@ endif()
 
 if(TREEKIT_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
+  # An independent OBJ reader: the tests check what other importers build from our files.
+  find_package(tinyobjloader CONFIG REQUIRED)
 endif()
 if(TREEKIT_BUILD_BENCH)
   find_package(benchmark CONFIG REQUIRED)

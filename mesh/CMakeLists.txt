@@ -10,6 +10,7 @@ treekit_add_library(mesh
     src/leaves.cpp
     src/mesh.cpp
     src/mesh_io.cpp
+    src/obj_encoder.cpp
     src/tube_structure.cpp
     src/tubes.cpp
   PUBLIC treekit::tree

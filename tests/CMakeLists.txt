@@ -47,10 +47,11 @@ treekit_add_test_suite(mesh_tests
     mesh/gltf_validator_test.cpp
     mesh/leaves_test.cpp
     mesh/mesh_io_test.cpp
+    mesh/obj_compact_test.cpp
     mesh/species_tubes_test.cpp
     mesh/tube_structure_test.cpp
     mesh/tubes_test.cpp
-  LIBS treekit::mesh treekit::meshops TBB::tbb)
+  LIBS treekit::mesh treekit::meshops TBB::tbb tinyobjloader::tinyobjloader)
 find_program(TREEKIT_NODE_EXECUTABLE node)
 find_program(TREEKIT_NPM_EXECUTABLE npm)
 set(_gltf_validator_definitions

@@ -17,6 +17,7 @@
 #include "treekit/tree/file_util.h"
 
 #include "append_number.h"
+#include "obj_encoder.h"
 #include "render_split.h"
 
 namespace treekit {
@@ -360,8 +361,7 @@ std::vector<glm::uvec3> corner_indices(const Mesh& m, const std::vector<char>& c
   return out;
 }
 
-// Z up (treekit) to Y up (OBJ's convention) and back: -90 and +90 degrees about x.
-glm::vec3 z_up_to_y_up(glm::vec3 v) { return {v.x, v.z, -v.y}; }
+// Y up (OBJ's convention) to Z up (treekit): +90 degrees about x (obj_encoder.cpp goes the other way).
 glm::vec3 y_up_to_z_up(glm::vec3 v) { return {v.x, -v.z, v.y}; }
 
 bool is_leaf_name(std::string_view name) {
@@ -525,9 +525,12 @@ Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions
     for (glm::vec3& n : normals) n = y_up_to_z_up(n);
   }
   if (any_normal) {
-    mesh.normals.resize(mesh.positions.size(), glm::vec3(0, 0, 1));
+    // A vertex no corner gives a normal (a flat leaf card written without them) takes the
+    // area-weighted normal of its faces, as a reader without normals would compute.
+    const std::vector<glm::vec3> computed = vertex_normals(mesh);
+    mesh.normals.resize(mesh.positions.size());
     for (std::size_t v = 0; v < mesh.positions.size(); ++v)
-      if (normal_of[v] >= 0) mesh.normals[v] = normals[static_cast<std::size_t>(normal_of[v])];
+      mesh.normals[v] = normal_of[v] >= 0 ? normals[static_cast<std::size_t>(normal_of[v])] : computed[v];
   }
   return mesh;
 }
@@ -923,79 +926,43 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
   const bool z_up = options.obj_up == ObjUp::Z;
   std::string out = "# treekit " + options.description + ", " + (z_up ? "Z" : "Y") + " up, metres\nmtllib " +
                     mtl.filename().string() + "\n";
-  std::uint32_t v_base = 1, vt_base = 1, vn_base = 1;
-  auto emit = [&](const char* name, const Mesh& m, const std::vector<std::uint32_t>& poles,
-                  const std::vector<char>& faceted) {
-    if (m.empty()) return;
-    const bool normals = options.normals && !m.normals.empty();
-    const bool uvs = options.uvs && !m.uvs.empty();
-    out += std::string("o ") + name + "\nusemtl " + name + "\n";
-    auto axes = [z_up](glm::vec3 v) { return z_up ? v : z_up_to_y_up(v); };
-    // "v x y z" or "vn x y z" in the file's axes.
-    const auto append_line = [&](const char* key, glm::vec3 v) {
-      const glm::vec3 w = axes(v);
-      out += key;
-      for (int k = 0; k < 3; ++k) {
-        out += ' ';
-        append_number(out, w[k]);
-      }
-      out += '\n';
-    };
-    for (const glm::vec3& position : m.positions) append_line("v", position);
-    // Normals: one per vertex, plus one for each corner whose vertex normal cannot serve its
-    // face (a tip cone's apex), so positions stay shared and shading is right.
-    std::vector<glm::vec3> vns;
-    std::vector<glm::uvec3> tri_vn;
-    if (normals) {
-      vns = m.normals;
+  // Corner attributes per object: one normal and one UV per vertex, plus one for each corner
+  // that needs its own (a tip cone's apex, a flat-shaded face; the u = 0 seam), so positions
+  // stay shared, shading is right and UVs are continuous.
+  auto object = [&](const char* name, const Mesh& m, const std::vector<std::uint32_t>& poles,
+                    const std::vector<char>& faceted) {
+    detail::ObjObject o;
+    o.name = name;
+    o.mesh = &m;
+    if (options.normals && !m.normals.empty()) {
+      o.normals = m.normals;
       const CornerNormals corners = corner_normals(m, faceted);
-      tri_vn = corner_indices(m, corners.changed, corners.normal, vns,
-                              [](std::uint32_t, glm::vec3 n) { return std::tuple(0u, n.x, n.y, n.z); });
+      o.triangle_normals = corner_indices(m, corners.changed, corners.normal, o.normals,
+                                          [](std::uint32_t, glm::vec3 n) { return std::tuple(0u, n.x, n.y, n.z); });
     }
-    for (const glm::vec3& normal : vns) append_line("vn", normal);
-    // Texture coordinates: one per vertex, plus one at u + 1 for each vertex used by a
-    // triangle that spans the seam, so positions stay shared and UVs continuous.
-    std::vector<glm::vec2> vts;
-    std::vector<glm::uvec3> tri_vt;
-    if (uvs) {
-      vts = m.uvs;
+    if (options.uvs && !m.uvs.empty()) {
+      o.uvs = m.uvs;
       const CornerUvs corners = corner_uvs(m, poles);
-      tri_vt = corner_indices(m, corners.changed, corners.uv, vts,
-                              [](std::uint32_t v, glm::vec2 uv) { return std::tuple(v, uv.x, uv.y, 0.0f); });
-      for (const glm::vec2& uv : vts) {
-        out += "vt ";
-        append_number(out, uv.x);
-        out += ' ';
-        append_number(out, uv.y);
-        out += '\n';
-      }
+      o.triangle_uvs = corner_indices(m, corners.changed, corners.uv, o.uvs,
+                                      [](std::uint32_t v, glm::vec2 uv) { return std::tuple(v, uv.x, uv.y, 0.0f); });
     }
-    for (std::size_t i = 0; i < m.triangles.size(); ++i) {
-      out += 'f';
-      for (int k = 0; k < 3; ++k) {
-        out += ' ';
-        append_number(out, m.triangles[i][k] + v_base);
-        if (uvs || normals) {
-          out += '/';
-          if (uvs) append_number(out, tri_vt[i][k] + vt_base);
-          if (normals) {
-            out += '/';
-            append_number(out, tri_vn[i][k] + vn_base);
-          }
-        }
-      }
-      out += '\n';
-    }
-    v_base += static_cast<std::uint32_t>(m.positions.size());
-    if (normals) vn_base += static_cast<std::uint32_t>(vns.size());
-    if (uvs) vt_base += static_cast<std::uint32_t>(vts.size());
+    return o;
   };
-  emit("bark", scene.bark, scene.bark_uv_poles, scene.bark_faceted);
+  Mesh all_leaves;
+  std::vector<detail::ObjObject> objects;
+  objects.push_back(object("bark", scene.bark, scene.bark_uv_poles, scene.bark_faceted));
   if (leaves) {
-    Mesh all_leaves = scene.merged_leaves;
+    all_leaves = scene.merged_leaves;
     if (!instanced.empty()) append(all_leaves, instanced);
-    emit("leaves", all_leaves, {}, {});
+    objects.push_back(object("leaves", all_leaves, {}, {}));
   }
+  // About what the compact form takes a vertex and a triangle, so the text grows in place.
+  std::size_t expected = out.size();
+  for (const detail::ObjObject& o : objects) expected += 28 * o.mesh->positions.size() + 24 * o.mesh->triangles.size();
+  out.reserve(expected);
+  detail::append_obj_objects(
+      out, objects,
+      {.z_up = z_up, .precision = options.obj_precision, .relative_indices = options.obj_relative_indices});
   auto colour = [](const char* name, glm::vec3 c) {
     std::string s = std::string("newmtl ") + name + "\nKd ";
     append_number(s, c.x);

@@ -1,5 +1,6 @@
 // treekit::mesh: meshes as NumPy views, tube meshes, leaves, mesh files.
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -353,8 +354,11 @@ void init_mesh(py::module_& m) {
       "write_mesh",
       [](const std::filesystem::path& path, const py::object& mesh, const py::object& leaves, bool normals, bool uvs,
          const std::string& up, const std::optional<std::string>& description, const std::optional<Color>& bark_color,
-         const std::optional<Color>& leaf_color) {
+         const std::optional<Color>& leaf_color, float obj_precision, bool obj_relative_indices) {
         const MeshSource source = mesh_source(mesh, "write_mesh: mesh");
+        if (!std::isfinite(obj_precision) || obj_precision < 0.0f)
+          throw InvalidParameter("write_mesh: obj_precision: must be a finite distance >= 0 (metres), got " +
+                                 std::to_string(obj_precision));
         const MeshFormat format = mesh_format(path);
         if (!leaves.is_none() && !py::isinstance<LeavesObject>(leaves))
           throw py::type_error("write_mesh: leaves: expected treekit.Leaves or None");
@@ -367,6 +371,8 @@ void init_mesh(py::module_& m) {
         options.normals = normals;
         options.uvs = uvs;
         options.obj_up = parse_up(up, false, "write_mesh");
+        options.obj_precision = obj_precision;
+        options.obj_relative_indices = obj_relative_indices;
         options.description = description.value_or(source.description);
         // A MeshScene owns its meshes: the bark is copied into it (and the leaves merged or
         // copied), so the file is written without the GIL from data no other thread touches.
@@ -392,11 +398,15 @@ void init_mesh(py::module_& m) {
       py::arg("path"), py::arg("mesh"), py::arg("leaves") = py::none(), py::kw_only(),
       py::arg("normals") = MeshWriteOptions{}.normals, py::arg("uvs") = MeshWriteOptions{}.uvs, py::arg("up") = "y",
       py::arg("description") = py::none(), py::arg("bark_color") = py::none(), py::arg("leaf_color") = py::none(),
+      py::arg("obj_precision") = MeshWriteOptions{}.obj_precision,
+      py::arg("obj_relative_indices") = MeshWriteOptions{}.obj_relative_indices,
       "Write a mesh (Mesh, TubeMesh, HeroMesh or MeshParts) and optionally Leaves to OBJ, PLY or GLB, by "
       "extension, atomically (an OBJ and its .mtl appear together; an OBJ never replaces a .mtl treekit did not "
       "write). GLB: Y up, bark and leaf materials, leaves instanced unless merged. OBJ: Y up (up='z' keeps "
       "treekit's axes), leaves as the object \"leaves\". PLY: bark only (raises treekit.InvalidParameter with "
       "leaves), with each vertex's branch for a TubeMesh or HeroMesh. normals/uvs=False leave them out. "
+      "obj_precision (metres, 0: exact) rounds OBJ numbers to the fewest decimals that keep every vertex within it; "
+      "obj_relative_indices=False writes absolute OBJ indices. "
       "Colours default to the tree's style (bark_color, leaf_color: (r, g, b) sRGB 0..1).");
 }
 

@@ -175,7 +175,8 @@ def test_glb_and_obj_are_the_command_lines_bytes(tmp_path, small_tree, small_tre
     leaves = treekit.leaves(small_tree)
     for name in ("tree.glb", "tree.obj"):
         run_cli("mesh", small_tree_file, "-o", tmp_path / "cli" / name)
-        treekit.write_mesh(tmp_path / "py" / name, small_tubes, leaves)
+        # The mesh command rounds OBJ numbers to a tenth of its tolerance (2 mm by default).
+        treekit.write_mesh(tmp_path / "py" / name, small_tubes, leaves, obj_precision=2e-4)
     for name in ("tree.glb", "tree.obj", "tree.mtl"):
         assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
 
@@ -196,8 +197,29 @@ def test_write_read_round_trip(tmp_path, small_tubes, name, up):
     back = treekit.read_mesh(path)
     mesh = small_tubes.mesh
     np.testing.assert_array_equal(back.positions, mesh.positions)
-    np.testing.assert_array_equal(back.triangles, mesh.triangles)
+    # OBJ writes flat pairs as quads, whose fans start at a shared corner: the same faces.
+    np.testing.assert_array_equal(lowest_first(back.triangles), lowest_first(mesh.triangles))
     assert b"tube mesh" in path.read_bytes()[:200]  # the header says what the file holds
+
+
+def lowest_first(triangles):
+    """Each triangle turned to start at its lowest index (the same face)."""
+    t = np.asarray(triangles)
+    shift = np.argmin(t, axis=1)
+    return np.stack([t[np.arange(len(t)), (shift + k) % 3] for k in range(3)], axis=1)
+
+
+def test_obj_precision_rounds_within_it_and_is_checked(tmp_path, small_tubes):
+    exact, rounded = tmp_path / "exact.obj", tmp_path / "rounded.obj"
+    treekit.write_mesh(exact, small_tubes)
+    treekit.write_mesh(rounded, small_tubes, obj_precision=1e-3, obj_relative_indices=False)
+    back = treekit.read_mesh(rounded)
+    error = np.linalg.norm(back.positions - small_tubes.mesh.positions, axis=1)
+    assert error.max() <= 1e-3 and error.max() > 1e-4
+    assert rounded.stat().st_size < exact.stat().st_size
+    assert b" -" not in b"".join(l for l in rounded.read_bytes().splitlines() if l.startswith(b"f "))
+    with pytest.raises(treekit.InvalidParameter, match="obj_precision"):
+        treekit.write_mesh(tmp_path / "bad.obj", small_tubes, obj_precision=-1.0)
 
 
 def test_obj_keeps_leaves_apart(tmp_path, small_tree, small_tubes):

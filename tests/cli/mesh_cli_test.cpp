@@ -270,11 +270,14 @@ TEST_F(MeshCli, DeformWritesOnlyLeavesOnBarkTheSkinCarries) {
   const std::size_t cards = frame.leaves.triangles.size() / 2;
   EXPECT_GT(cards, 0u);
   EXPECT_LE(cards, tree.leaves.size() - twig_leaves);
-  // Every leaf written touches bark: its nearest bark vertex is within a leaf's length.
+  // Every leaf written touches bark: a bark vertex is within a leaf's length of its card.
   for (std::size_t c = 0; c < cards; ++c) {
-    const glm::vec3 stalk = frame.leaves.positions[frame.leaves.triangles[2 * c][0]];
     float nearest = 1e9f;
-    for (const glm::vec3& p : frame.bark.positions) nearest = std::min(nearest, glm::distance(p, stalk));
+    for (std::size_t t = 2 * c; t < 2 * c + 2; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const glm::vec3 corner = frame.leaves.positions[frame.leaves.triangles[t][k]];
+        for (const glm::vec3& p : frame.bark.positions) nearest = std::min(nearest, glm::distance(p, corner));
+      }
     EXPECT_LT(nearest, 0.1f) << "leaf " << c;
   }
   EXPECT_NE(deform.out.find(std::to_string(cards) + " leaves (of " + std::to_string(tree.leaves.size())),

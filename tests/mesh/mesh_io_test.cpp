@@ -16,6 +16,7 @@
 
 #include "../support/test_trees.h"
 #include "mesh_shapes.h"
+#include "obj_reference.h"
 #include "treekit/mesh/gltf_builder.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/tubes.h"
@@ -51,6 +52,17 @@ class MeshIo : public ::testing::Test {
   fs::path dir_;
 };
 
+// A triangle turned to start at its lowest index: the same face, however a file's polygon
+// starts (an OBJ quad's fan gives its two triangles back starting at a shared corner).
+glm::uvec3 lowest_first(glm::uvec3 t) {
+  while (t[0] > t[1] || t[0] > t[2]) t = glm::uvec3(t[1], t[2], t[0]);
+  return t;
+}
+std::vector<glm::uvec3> lowest_first(std::vector<glm::uvec3> triangles) {
+  for (glm::uvec3& t : triangles) t = lowest_first(t);
+  return triangles;
+}
+
 TubeMesh test_tubes() {
   TubeOptions o;
   o.tolerance = 0.01f;
@@ -62,7 +74,7 @@ TEST_F(MeshIo, ObjRoundTripKeepsTheWatertightMeshExactly) {
   write_mesh(path("t.obj"), tubes.mesh);
   const Mesh back = read_mesh(path("t.obj"));
   EXPECT_EQ(back.positions, tubes.mesh.positions);
-  EXPECT_EQ(back.triangles, tubes.mesh.triangles);
+  EXPECT_EQ(lowest_first(back.triangles), lowest_first(tubes.mesh.triangles));
   // Normals come back exactly wherever the vertex normal serves every face around it; the
   // other corners are written with normals of their own (ObjGivesApexCornersTheirOwnNormals).
   ASSERT_EQ(back.normals.size(), tubes.mesh.normals.size());
@@ -235,29 +247,16 @@ TEST_F(MeshIo, ObjGivesApexCornersTheirOwnNormals) {
   MeshWriteOptions z_up;
   z_up.obj_up = ObjUp::Z;
   write_mesh(path("t.obj"), tubes.mesh, z_up);
-  std::ifstream in(path("t.obj"));
-  std::vector<glm::vec3> v, vn;
-  std::string line;
+  // As another importer reads it: every corner's normal serves its face.
+  const testing::ReferenceObj obj = testing::read_reference_obj(path("t.obj"));
   std::size_t faces = 0, bad = 0;
-  while (std::getline(in, line)) {
-    std::istringstream ls(line);
-    std::string key;
-    ls >> key;
-    glm::vec3 x;
-    if (key == "v" && ls >> x.x >> x.y >> x.z) v.push_back(x);
-    if (key == "vn" && ls >> x.x >> x.y >> x.z) vn.push_back(x);
-    if (key != "f") continue;
-    std::string c[3];
-    ls >> c[0] >> c[1] >> c[2];
-    std::uint32_t pi[3], ni[3];
-    for (int k = 0; k < 3; ++k) {
-      pi[k] = std::stoul(c[k].substr(0, c[k].find('/'))) - 1;
-      ni[k] = std::stoul(c[k].substr(c[k].rfind('/') + 1)) - 1;
-    }
-    const glm::vec3 f = glm::normalize(glm::cross(v[pi[1]] - v[pi[0]], v[pi[2]] - v[pi[0]]));
-    for (int k = 0; k < 3; ++k) bad += glm::dot(glm::normalize(vn[ni[k]]), f) < kServesItsFace;
+  for (const auto& c : obj.fan_triangles()) {
+    const glm::vec3 f = glm::normalize(
+        glm::cross(obj.positions[c[1].v] - obj.positions[c[0].v], obj.positions[c[2].v] - obj.positions[c[0].v]));
+    for (int k = 0; k < 3; ++k) bad += glm::dot(glm::normalize(obj.normals[c[k].vn]), f) < kServesItsFace;
     ++faces;
   }
+  const std::vector<glm::vec3>& v = obj.positions;
   EXPECT_EQ(faces, tubes.mesh.triangles.size());
   EXPECT_EQ(v.size(), tubes.mesh.positions.size());
   EXPECT_EQ(bad, 0u);
@@ -309,7 +308,7 @@ TEST_F(MeshIo, ObjLeavesAreReadApartAndCountedAsCards) {
   EXPECT_FALSE(check_mesh(read_mesh(path("t.obj")), {.check_self_intersections = false}).passed());
   const MeshParts parts = read_mesh_parts(path("t.obj"));
   EXPECT_EQ(parts.bark.positions, scene.bark.positions);
-  EXPECT_EQ(parts.bark.triangles, scene.bark.triangles);
+  EXPECT_EQ(lowest_first(parts.bark.triangles), lowest_first(scene.bark.triangles));
   EXPECT_EQ(parts.leaves.triangles.size(), 2 * scene.leaf_instances.size());
   const MeshCheckReport report = check_mesh_parts(parts);
   EXPECT_TRUE(report.passed());
@@ -655,30 +654,15 @@ TEST_F(MeshIo, FacetedTrianglesAreFlatShadedAndTheRestKeepTheirNormals) {
   MeshWriteOptions o;
   o.obj_up = ObjUp::Z;
   write_scene(path, scene, o);
-  std::ifstream in(path);
-  std::vector<glm::vec3> vn;
-  std::string line;
+  const testing::ReferenceObj obj = testing::read_reference_obj(path);
   std::size_t face = 0, checked = 0;
-  while (std::getline(in, line)) {
-    std::istringstream ls(line);
-    std::string key;
-    ls >> key;
-    if (key == "vn") {
-      glm::vec3 n;
-      ls >> n.x >> n.y >> n.z;
-      vn.push_back(n);
-    } else if (key == "f") {
-      for (int k = 0; k < 3; ++k) {
-        std::string corner;
-        ls >> corner;
-        const std::size_t n_index = std::stoul(corner.substr(corner.rfind('/') + 1)) - 1;
-        if (faceted[face]) {
-          EXPECT_LT(glm::distance(vn[n_index], face_normal(tubes.mesh, face)), 1e-4f) << "face " << face;
-          ++checked;
-        }
+  for (const auto& c : obj.fan_triangles()) {
+    for (int k = 0; k < 3; ++k)
+      if (faceted[face]) {
+        EXPECT_LT(glm::distance(obj.normals[c[k].vn], face_normal(tubes.mesh, face)), 1e-4f) << "face " << face;
+        ++checked;
       }
-      ++face;
-    }
+    ++face;
   }
   EXPECT_EQ(face, tubes.mesh.triangles.size());
   EXPECT_EQ(checked, 3 * flat);

@@ -24,7 +24,13 @@
 // Writers are atomic (temporary file, then rename). OBJ keeps positions shared and gives
 // corners their own texture coordinates across a UV seam (the tube seam at u = 0) and
 // their own normals where the vertex normal cannot serve the face (split_for_render), so
-// the file stays watertight; PLY is binary little-endian with float x y z nx ny nz s t per
+// the file stays watertight. It is written compactly: each connected piece (a tube, a leaf)
+// writes its vertices and normals and then its faces, which name them by relative indices;
+// the texture coordinates are one pool at the top (each value once, the most used first, so
+// merged leaves share their prototype's few); a piece writes each distinct normal once (a
+// flat leaf one); two triangles that make a flat convex quad are one face whose fan from its
+// first corner gives them back; numbers are as short as MeshWriteOptions::obj_precision
+// allows. PLY is binary little-endian with float x y z nx ny nz s t per
 // vertex plus each face's corner UVs as a `texcoord` list (continuous across the seam, read
 // by MeshLab and Blender), and, when the scene has them, the vertex holders (mesh.h) as a
 // vertex property `int branch` and an element `hero_branch` (`uint id`) that other readers
@@ -54,6 +60,13 @@ struct MeshWriteOptions {
   bool normals = true;      // write normals when the mesh has them
   bool uvs = true;          // write UVs when the mesh has them
   ObjUp obj_up = ObjUp::Y;  // OBJ only: Y (the format's convention; Auto means Y) or Z (treekit's axes)
+  // OBJ only: the largest distance, metres, from a written vertex to its position. Each
+  // coordinate gets the fewest decimals that keep it (more in a piece where rounding would
+  // turn a triangle over), normals 3 and UVs 4. 0: every number in its shortest exact form.
+  float obj_precision = 0.0f;
+  // OBJ only: faces name their piece's vertices and normals by negative indices (-1 the last
+  // written), as the format allows; false: absolute indices, for readers that need them.
+  bool obj_relative_indices = true;
   // What the file holds, for the OBJ and PLY header comment (e.g. "tube mesh", "hero mesh").
   std::string description = "mesh";
 };
