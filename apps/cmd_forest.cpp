@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "option_checks.h"
 #include "output_guard.h"
 #include "terminal.h"
 #include "treekit/tree/errors.h"
@@ -144,7 +145,9 @@ void add_forest_command(CLI::App& app) {
                   "PGM greymap (P2/P5) over the area's bounding box, row 0 at max y: black none, white full density");
   cmd->add_option("--scale-jitter", args->scale_jitter, "Instance scale uniform in [1-J, 1+J], J in [0, 0.9]")
       ->capture_default_str();
-  cmd->add_option("--seed", args->seed, "Random seed (same seed, same bytes)")->capture_default_str();
+  cmd->add_option("--seed", args->seed, "Random seed (same seed, same bytes)")
+      ->check(unsigned_in(UINT64_MAX))  // "-1" would wrap to 2^64 - 1
+      ->capture_default_str();
   cmd->add_option("--levels", args->levels, "Recursion levels of the grown variants (default: the species')");
   cmd->add_flag("--no-leaves", args->no_leaves, "Grow the variants without leaves");
   cmd->add_option("-o,--output", args->output, "Output .forest.json")->required();

@@ -1,7 +1,7 @@
 #include "treekit/tree/forest_scatter.h"
 
 #include <algorithm>
-#include <array>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -14,6 +14,8 @@
 
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
+#include <glm/common.hpp>
+#include <glm/geometric.hpp>
 #include <glm/gtc/quaternion.hpp>
 
 #include "treekit/tree/errors.h"
