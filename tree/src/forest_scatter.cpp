@@ -71,7 +71,8 @@ class Rng {
 
 // Positions snap to 1/128 m: every such value within the accepted coordinates is a float,
 // so the spacing holds for the floats the forest file stores. Snapping, not a cast to float
-// and back: GCC 12's SLP vectoriser drops that round trip on a pair of coordinates at -O2.
+// and back: GCC 12 compiles C++ with -fexcess-precision=fast only, and at -O2 its
+// vectoriser drops that round trip on a pair of coordinates.
 constexpr double kGrid = 128.0;
 static_assert(kMaxCoordinate * kGrid < double(1 << 24));
 double on_float_grid(double v) { return std::round(v * kGrid) / kGrid; }
