@@ -2,7 +2,9 @@
 // compact animation cache of bend vectors.
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -12,6 +14,7 @@
 #include "output_guard.h"
 #include "terminal.h"
 #include "treekit/tree/animation.h"
+#include "treekit/tree/animation_quantize.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/forces.h"
 #include "treekit/tree/forest.h"
@@ -24,6 +27,7 @@ void add_animate_command(CLI::App& app) {
     double fps = 24.0;
     bool no_accumulate = false;
     bool half = false;
+    std::optional<double> max_error;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -34,11 +38,18 @@ void add_animate_command(CLI::App& app) {
   cmd->add_option("--fps", args->fps, "Frames per second")->check(finite_in(0.0, 1e4, true))->capture_default_str();
   cmd->add_flag("--no-accumulate", args->no_accumulate, "Bake for posing without accumulated rotations");
   cmd->add_flag("--half", args->half, "Store bends as 16-bit half floats (6 bytes a branch instead of 12)");
+  cmd->add_option("--max-error", args->max_error,
+                  "Quantise the bends (a far smaller cache) keeping every posed CV of every frame within this many "
+                  "metres of the float cache's pose")
+      ->check(finite_in(1e-7, 1e3))
+      ->excludes("--half");
   cmd->add_option("-o,--output", args->output, "Animation cache to write (.treeanim)")->required();
   cmd->footer(
       "Examples:\n"
       "  treekit animate tupelo.tree --forces data/forces/breeze.json --frames 0-239 -o tupelo.treeanim\n"
       "  treekit animate grove.forest.json --forces breeze.json --frames 0-95 --fps 30 --half -o grove.treeanim\n"
+      "  treekit animate tupelo.tree --forces data/forces/breeze.json --frames 0-239 --max-error 0.001 -o "
+      "small.treeanim\n"
       "  treekit pose tupelo.tree --anim tupelo.treeanim --frame 120 -o frame120.tree");
   cmd->callback([args] {
     std::vector<NamedPath> inputs{{"input", args->input}, {"--forces", args->forces}};
@@ -63,7 +74,11 @@ void add_animate_command(CLI::App& app) {
     options.half_floats = args->half;
     options.pose.accumulate = !args->no_accumulate;
     options.progress = bar.progress();
-    const TreeAnimation animation = bake_animation(trees, field, options);
+    TreeAnimation animation = bake_animation(trees, field, options);
+    std::optional<QuantizeReport> quantised;
+    if (args->max_error)
+      quantised = quantize_animation(animation, trees,
+                                     {.max_error = *args->max_error, .pose = options.pose, .progress = bar.progress()});
     bar.finish();
     write_animation(animation, args->output);
 
@@ -75,6 +90,16 @@ void add_animate_command(CLI::App& app) {
       mesh += f.baked_mesh_bytes;
     }
     const double n = double(trees.size());
+    if (quantised) {
+      const double bytes = double(std::filesystem::file_size(args->output)) / double(animation.frame_count) / n;
+      std::printf(
+          "%s: %u frames of %zu tree(s), quantised: per tree per frame %.0f bytes, against %.0f bytes of float bends "
+          "(%.0fx) and about %.0f bytes of baked tube mesh positions (%.0fx); posing error at most %.3g m (mean %.2g "
+          "m), within --max-error %.3g m\n",
+          args->output.c_str(), animation.frame_count, trees.size(), bytes, cache / n, cache / n / bytes, mesh / n,
+          mesh / n / bytes, quantised->max_error, quantised->mean_error, *args->max_error);
+      return;
+    }
     std::printf(
         "%s: %u frames of %zu tree(s); per tree per frame %.0f bytes of bends, against %.0f bytes of baked CVs "
         "(%.0fx) and about %.0f bytes of baked tube mesh positions (%.0fx)\n",

@@ -15,6 +15,8 @@
 #include <glm/geometric.hpp>
 #include <glm/gtx/quaternion.hpp>
 
+#include "treekit/tree/animation.h"
+#include "treekit/tree/animation_quantize.h"
 #include "treekit/tree/bend.h"
 #include "treekit/tree/curve.h"
 #include "treekit/tree/forces.h"
@@ -287,6 +289,44 @@ void BM_ForestPoseFromBendsTwoCores(benchmark::State& state) {
   forest_counters(state, per_frame, copy_baseline_seconds(frames, 5));
 }
 BENCHMARK(BM_ForestPoseFromBendsTwoCores)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+
+// The black tupelo's cache of 240 frames (10 s) of data/forces/breeze.json (gusts and
+// turbulence), quantised within `max_error_mm` (argument): quantising and encoding timed,
+// the file's bytes per frame against float bends and against baking tube mesh positions
+// (animation_footprint's estimate, the figure `treekit animate` prints), and the error measured.
+void BM_QuantisedBreezeCache(benchmark::State& state) {
+  const ForceField field = forces_from_json(R"({"seed": 1, "wind": {"direction": [1.0, 0.35, 0.0], "speed": 5.0,
+    "gust_strength": 0.4, "gust_length": 25.0, "gust_width": 40.0, "gust_time": 8.0, "turbulence": 0.25,
+    "turbulence_length": 3.0, "turbulence_time": 1.5, "sway": 0.35, "damping_ratio": 0.15}})");
+  const AnimatedTree tree{&tupelo_rig(), tree_signature(tupelo()), {}};
+  BakeOptions bake;
+  bake.last_frame = 239;
+  const TreeAnimation floats = bake_animation(std::span(&tree, 1), field, bake);
+  QuantizeOptions options;
+  options.max_error = double(state.range(0)) * 1e-3;
+  QuantizeReport report;
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    TreeAnimation q = floats;
+    report = quantize_animation(q, std::span(&tree, 1), options);
+    bytes = encode_animation(q).size();
+  }
+  const double frames = double(floats.frame_count);
+  const double float_bytes = double(encode_animation(floats).size()) / frames;
+  const AnimationFootprint footprint = animation_footprint(tupelo(), false);
+  state.counters["bytes_per_frame"] = double(bytes) / frames;
+  state.counters["float_bytes_per_frame"] = float_bytes;
+  state.counters["smaller_than_floats"] = float_bytes * frames / double(bytes);
+  state.counters["smaller_than_baked_tube_positions"] = footprint.baked_mesh_bytes * frames / double(bytes);
+  state.counters["max_error_m"] = report.max_error;
+  state.counters["mean_error_m"] = report.mean_error;
+}
+BENCHMARK(BM_QuantisedBreezeCache)
+    ->ArgName("max_error_mm")
+    ->Arg(1)
+    ->Arg(5)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

@@ -6,6 +6,7 @@ find_package(nlohmann_json 3.10 CONFIG REQUIRED)
 find_package(pugixml CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)  # quantised animation caches are deflated
 
 # CGAL brings its own FindOpenMesh.cmake: ask for OpenMesh's config file instead.
 find_package(OpenMesh CONFIG REQUIRED)

@@ -23,6 +23,7 @@ endfunction()
 
 treekit_add_test_suite(tree_tests
   SOURCES
+    tree/animation_quantize_test.cpp
     tree/animation_test.cpp
     tree/bend_test.cpp
     tree/curve_test.cpp

@@ -2,6 +2,7 @@
 treekit_add_library(tree
   SOURCES
     src/animation.cpp
+    src/animation_quantize.cpp
     src/budget.cpp
     src/bend.cpp
     src/collider.cpp
@@ -26,7 +27,7 @@ treekit_add_library(tree
     src/weber_penn.cpp
     ${CMAKE_CURRENT_BINARY_DIR}/bundled_species.cpp
   PUBLIC glm::glm
-  PRIVATE nlohmann_json::nlohmann_json pugixml::pugixml TBB::tbb)
+  PRIVATE nlohmann_json::nlohmann_json pugixml::pugixml TBB::tbb ZLIB::ZLIB)
 
 # The bundled species presets are compiled in, so the library needs no data folder at run time.
 set(TREEKIT_SPECIES_FILES)

@@ -1,13 +1,16 @@
 // End-to-end checks of the treekit command line: determinism, lossless conversion, and bad
 // input refused with a one-line message, a non-zero exit and no output file.
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 #include "run_cli.h"
+#include "treekit/tree/tree_io.h"
 
 namespace treekit {
 namespace {
@@ -206,6 +209,40 @@ TEST_F(Cli, PathsWithSpacesWorkThroughThePipeline) {
   ASSERT_EQ(info.exit_code, 0) << info.err;
   EXPECT_THAT(info.out, HasSubstr("\"level\": 1"));
   EXPECT_THAT(info.out, Not(HasSubstr("\"level\": 2")));
+}
+
+// A quantised cache: far smaller, posed frames within the stated error of the float cache's.
+TEST_F(Cli, AQuantisedAnimationStaysWithinItsMaxErrorAndSaysSo) {
+  ASSERT_EQ(run_treekit("grow --species quaking_aspen --seed 1 -o " + arg("a.tree")).exit_code, 0);
+  write("breeze.json", R"({"wind": {"direction": [1, 0.3, 0], "speed": 5, "turbulence": 0.25}})");
+  const std::string bake = "animate " + arg("a.tree") + " --forces " + arg("breeze.json") + " --frames 0-23 -o ";
+  ASSERT_EQ(run_treekit(bake + arg("f.treeanim")).exit_code, 0);
+  const auto q = run_treekit(bake + arg("q.treeanim") + " --max-error 0.002");
+  ASSERT_EQ(q.exit_code, 0) << q.err;
+  EXPECT_THAT(q.out, HasSubstr("quantised"));
+  EXPECT_THAT(q.out, HasSubstr("within --max-error 0.002 m"));
+  EXPECT_LT(fs::file_size(path("q.treeanim")) * 3, fs::file_size(path("f.treeanim")));
+  ASSERT_EQ(run_treekit("pose " + arg("a.tree") + " --anim " + arg("f.treeanim") + " --frame 17 -o " + arg("f.tree"))
+                .exit_code,
+            0);
+  ASSERT_EQ(run_treekit("pose " + arg("a.tree") + " --anim " + arg("q.treeanim") + " --frame 17 -o " + arg("q.tree"))
+                .exit_code,
+            0);
+  const Tree exact = read_tree(path("f.tree")), quantised = read_tree(path("q.tree"));
+  ASSERT_EQ(exact.branches.size(), quantised.branches.size());
+  float worst = 0.0f;
+  for (std::size_t b = 0; b < exact.branches.size(); ++b)
+    for (std::size_t i = 0; i < exact.branches[b].cvs.size(); ++i)
+      worst = std::max(worst, glm::distance(exact.branches[b].cvs[i].position, quantised.branches[b].cvs[i].position));
+  EXPECT_LE(worst, 0.002f);
+  EXPECT_GT(worst, 0.0f);
+  for (const auto& [options, out] :
+       {std::pair{" --max-error 0.002 --half", "h.treeanim"}, std::pair{" --max-error -1", "n.treeanim"}}) {
+    const auto r = run_treekit(bake + arg(out) + options);
+    EXPECT_NE(r.exit_code, 0) << options;
+    EXPECT_THAT(r.err, HasSubstr("--max-error")) << options;
+    EXPECT_FALSE(fs::exists(path(out)));
+  }
 }
 
 TEST_F(Cli, HelpListsTheCommandsWithExamples) {

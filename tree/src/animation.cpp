@@ -10,6 +10,7 @@
 #include <string>
 
 #include <tbb/parallel_for.h>
+#include <zlib.h>
 #include <glm/gtc/packing.hpp>
 
 #include "treekit/tree/budget.h"
@@ -23,7 +24,8 @@ namespace {
 
 constexpr std::array<unsigned char, 8> kMagic = {0x89, 'T', 'K', 'A', '\r', '\n', 0x1a, '\n'};
 constexpr std::size_t kHeaderBytes = 56;
-constexpr std::uint32_t kFlagHalf = 1u, kFlagNoAccumulate = 2u;
+constexpr std::uint32_t kFlagHalf = 1u, kFlagNoAccumulate = 2u, kFlagQuantized = 4u;
+
 constexpr float kHalfMax = 65504.0f;
 
 template <class T>
@@ -45,6 +47,72 @@ glm::vec3 through_half(glm::vec3 v) {
   return {glm::unpackHalf1x16(to_half(v.x)), glm::unpackHalf1x16(to_half(v.y)), glm::unpackHalf1x16(to_half(v.z))};
 }
 
+std::uint64_t zigzag(std::int64_t v) {
+  return (static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63);
+}
+std::int64_t unzigzag(std::uint64_t v) { return static_cast<std::int64_t>(v >> 1) ^ -static_cast<std::int64_t>(v & 1); }
+
+void put_varint(std::vector<unsigned char>& out, std::uint64_t v) {
+  while (v >= 0x80) {
+    out.push_back(static_cast<unsigned char>(v | 0x80));
+    v >>= 7;
+  }
+  out.push_back(static_cast<unsigned char>(v));
+}
+
+// The whole number of steps a quantised component is.
+std::int64_t steps_of(float value, float step) { return std::llround(double(value) / double(step)); }
+float from_steps(std::int64_t k, float step) { return static_cast<float>(double(k) * double(step)); }
+
+std::int64_t predicted(int order, std::int64_t k1, std::int64_t k2) {
+  return order == 2 ? 2 * k1 - k2 : order == 1 ? k1 : 0;
+}
+
+// The steps of every component of every frame, frame-major.
+std::vector<std::int64_t> whole_steps(const TreeAnimation& a) {
+  const std::size_t per_frame = a.total_branches();
+  std::vector<std::int64_t> k(a.bends.size() * 3);
+  for (std::size_t i = 0; i < a.bends.size(); ++i)
+    for (int c = 0; c < 3; ++c) k[3 * i + std::size_t(c)] = steps_of(a.bends[i][c], a.steps[i % per_frame]);
+  return k;
+}
+
+// Per branch, the prediction order (0: none, 1: the last frame, 2: the line through the last
+// two) whose residuals are smallest: a fluttering twig is best predicted by its last frame,
+// a swaying limb by its last two.
+std::vector<std::uint8_t> prediction_orders(const TreeAnimation& a, const std::vector<std::int64_t>& k) {
+  const std::size_t per_frame = a.total_branches();
+  std::vector<std::uint8_t> orders(per_frame, 0);
+  for (std::size_t b = 0; b < per_frame; ++b) {
+    double cost[3] = {0.0, 0.0, 0.0};
+    for (std::uint32_t f = 0; f < a.frame_count; ++f)
+      for (int c = 0; c < 3; ++c) {
+        const std::size_t i = (std::size_t(f) * per_frame + b) * 3 + std::size_t(c);
+        const std::int64_t k1 = f >= 1 ? k[i - 3 * per_frame] : 0, k2 = f >= 2 ? k[i - 6 * per_frame] : 0;
+        for (int order = 0; order < 3; ++order)
+          cost[order] += std::log2(1.0 + std::abs(double(k[i] - predicted(std::min<int>(order, int(f)), k1, k2))));
+      }
+    orders[b] = static_cast<std::uint8_t>(std::min_element(cost, cost + 3) - cost);
+  }
+  return orders;
+}
+
+// Per frame, branch and component: k minus its prediction (of its branch's order, lowered
+// for the first frames) from the frames before, zigzag varints.
+std::vector<unsigned char> quantized_residuals(const TreeAnimation& a, const std::vector<std::int64_t>& k,
+                                               const std::vector<std::uint8_t>& orders) {
+  const std::size_t per_frame = a.total_branches();
+  std::vector<unsigned char> out;
+  out.reserve(k.size());
+  for (std::uint32_t f = 0; f < a.frame_count; ++f)
+    for (std::size_t b = 0; b < per_frame; ++b)
+      for (int c = 0; c < 3; ++c) {
+        const std::size_t i = (std::size_t(f) * per_frame + b) * 3 + std::size_t(c);
+        const std::int64_t k1 = f >= 1 ? k[i - 3 * per_frame] : 0, k2 = f >= 2 ? k[i - 6 * per_frame] : 0;
+        put_varint(out, zigzag(k[i] - predicted(std::min<int>(orders[b], int(f)), k1, k2)));
+      }
+  return out;
+}
 }  // namespace
 
 TreeSignature tree_signature(const Tree& tree) {
@@ -163,7 +231,55 @@ TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceFie
   return anim;
 }
 
+namespace {
+
+std::vector<std::byte> encode_quantized(const TreeAnimation& a) {
+  if (a.half_floats) throw InvalidParameter("animation: a quantised cache cannot also be half floats");
+  if (a.steps.size() != a.total_branches())
+    throw InvalidParameter("animation: " + std::to_string(a.steps.size()) + " quantisation steps for " +
+                           std::to_string(a.total_branches()) + " branches");
+  const std::vector<std::int64_t> k = whole_steps(a);
+  const std::vector<std::uint8_t> orders = prediction_orders(a, k);
+  const std::vector<unsigned char> raw = quantized_residuals(a, k, orders);
+  uLongf packed_size = compressBound(static_cast<uLong>(raw.size()));
+  std::vector<unsigned char> packed(packed_size);
+  if (compress2(packed.data(), &packed_size, raw.data(), static_cast<uLong>(raw.size()), Z_BEST_COMPRESSION) != Z_OK)
+    throw InvalidParameter("animation: the bend stream could not be deflated");
+  packed.resize(packed_size);
+  std::vector<std::byte> out;
+  for (unsigned char c : kMagic) out.push_back(std::byte{c});
+  put(out, kQuantizedAnimationFileVersion);
+  put(out, kFlagQuantized | (a.accumulate ? 0u : kFlagNoAccumulate));
+  put(out, a.fps);
+  put(out, a.first_frame);
+  put(out, a.frame_count);
+  put(out, static_cast<std::uint32_t>(a.trees.size()));
+  put(out, std::uint32_t{0});
+  const std::size_t size_at = out.size();
+  put(out, std::uint64_t{0});
+  put(out, std::uint32_t{0});
+  put(out, std::uint32_t{0});
+  for (const TreeSignature& sig : a.trees) {
+    put(out, sig.branch_count);
+    put(out, sig.checksum);
+  }
+  for (float step : a.steps) put(out, step);
+  for (std::uint8_t order : orders) put(out, order);
+  put(out, static_cast<std::uint64_t>(raw.size()));
+  const auto* p = reinterpret_cast<const std::byte*>(packed.data());
+  out.insert(out.end(), p, p + packed.size());
+  const auto payload = std::span<const std::byte>(out).subspan(kHeaderBytes);
+  const auto size = static_cast<std::uint64_t>(payload.size());
+  const std::uint32_t crc = crc32(payload);
+  std::memcpy(out.data() + size_at, &size, sizeof size);
+  std::memcpy(out.data() + size_at + sizeof size, &crc, sizeof crc);
+  return out;
+}
+
+}  // namespace
+
 std::vector<std::byte> encode_animation(const TreeAnimation& a) {
+  if (!a.steps.empty()) return encode_quantized(a);
   // One buffer of the final size, the payload size and checksum filled in last: 600 frames
   // of a 10,000-branch tree are 71 MB, and growing a separate payload four bytes at a time
   // and copying it behind the header took 1.7 s that could not be interrupted.
@@ -201,6 +317,71 @@ std::vector<std::byte> encode_animation(const TreeAnimation& a) {
   return out;
 }
 
+namespace {
+
+// The quantised payload after the tree table at `at`: steps, the residual stream, bends.
+template <class Fail>
+void decode_quantized(TreeAnimation& a, std::span<const std::byte> payload, std::size_t at, std::uint64_t total,
+                      const Fail& fail, const Progress* progress) {
+  std::uint64_t step_bytes = 0;
+  if (__builtin_mul_overflow(total, std::uint64_t{5}, &step_bytes) || at + step_bytes + 8 > payload.size())
+    fail("steps: " + std::to_string(total) + " branches need more than the " + std::to_string(payload.size()) +
+         " payload bytes");
+  a.steps.resize(total);
+  for (float& step : a.steps) {
+    step = get<float>(payload, at);
+    at += 4;
+    if (!(step > 0.0f) || !std::isfinite(step)) fail("steps: not a positive number");
+  }
+  std::vector<std::uint8_t> orders(total);
+  for (std::uint8_t& order : orders) {
+    order = get<std::uint8_t>(payload, at++);
+    if (order > 2) fail("prediction orders: " + std::to_string(order) + " is not 0, 1 or 2");
+  }
+  const auto raw_size = get<std::uint64_t>(payload, at);
+  at += 8;
+  // Every component takes one to ten bytes of the stream.
+  std::uint64_t components = 0;
+  if (__builtin_mul_overflow(total, 3 * std::uint64_t(a.frame_count), &components) || raw_size < components ||
+      raw_size / 10 > components)
+    fail("bends: a stream of " + std::to_string(raw_size) + " bytes cannot hold " + std::to_string(a.frame_count) +
+         " frames of " + std::to_string(total) + " branches");
+  check_memory_budget(double(raw_size) + double(components) * 4.0 + double(total) * 48.0,
+                      "animation: " + std::to_string(components) + " bend components");
+  std::vector<unsigned char> raw(raw_size);
+  uLongf inflated = static_cast<uLongf>(raw_size);
+  const auto* packed = reinterpret_cast<const Bytef*>(payload.data() + at);
+  if (uncompress(raw.data(), &inflated, packed, static_cast<uLong>(payload.size() - at)) != Z_OK ||
+      inflated != raw_size)
+    fail("bends: the deflated stream is damaged or truncated");
+  throw_if_cancelled(progress);
+  a.bends.resize(total * a.frame_count);
+  std::vector<std::int64_t> k1(total * 3, 0), k2(total * 3, 0);
+  std::size_t r = 0;
+  for (std::uint32_t f = 0; f < a.frame_count; ++f) {
+    if ((f & 63) == 0) throw_if_cancelled(progress);
+    for (std::size_t b = 0; b < total; ++b)
+      for (int c = 0; c < 3; ++c) {
+        std::uint64_t v = 0;
+        for (int shift = 0;; shift += 7) {
+          if (r >= raw.size() || shift > 63) fail("bends: a residual runs past the stream");
+          const unsigned char byte = raw[r++];
+          v |= std::uint64_t(byte & 0x7f) << shift;
+          if (!(byte & 0x80)) break;
+        }
+        const std::size_t i = 3 * b + std::size_t(c);
+        const std::int64_t k = predicted(std::min<int>(orders[b], int(f)), k1[i], k2[i]) + unzigzag(v);
+        if (std::abs(double(k)) > 2.0 * kMaxBendSteps) fail("bends: a bend beyond its branch's range");
+        a.bends[std::size_t(f) * total + b][c] = from_steps(k, a.steps[b]);
+        k2[i] = k1[i];
+        k1[i] = k;
+      }
+  }
+  if (r != raw.size()) fail("bends: " + std::to_string(raw.size() - r) + " bytes left after the last frame");
+}
+
+}  // namespace
+
 TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_view source, const Progress* progress) {
   const std::string src(source);
   auto fail = [&](const std::string& what) { throw FileError(src + ": " + what); };
@@ -212,11 +393,15 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
         "version 1: written by an older build, whose tree checksum leaves out the leaves, so it cannot be "
         "checked against a tree; bake the cache again (this build reads version " +
         std::to_string(kAnimationFileVersion) + ")");
-  if (version != kAnimationFileVersion)
+  if (version != kAnimationFileVersion && version != kQuantizedAnimationFileVersion)
     fail("version: " + std::to_string(version) + " not supported (this build reads " +
-         std::to_string(kAnimationFileVersion) + ")");
+         std::to_string(kAnimationFileVersion) + " and " + std::to_string(kQuantizedAnimationFileVersion) + ")");
   const auto flags = get<std::uint32_t>(bytes, 12);
-  if (flags & ~(kFlagHalf | kFlagNoAccumulate)) fail("flags: unknown bits set");
+  if (flags & ~(kFlagHalf | kFlagNoAccumulate | kFlagQuantized)) fail("flags: unknown bits set");
+  const bool quantized = (flags & kFlagQuantized) != 0;
+  if (quantized != (version == kQuantizedAnimationFileVersion))
+    fail("flags: version " + std::to_string(version) + (quantized ? " cannot be" : " must be") + " quantised");
+  if (quantized && (flags & kFlagHalf)) fail("flags: quantised and half floats at once");
   TreeAnimation a;
   a.half_floats = (flags & kFlagHalf) != 0;
   a.accumulate = (flags & kFlagNoAccumulate) == 0;
@@ -244,6 +429,10 @@ TreeAnimation decode_animation(std::span<const std::byte> bytes, std::string_vie
                     get<std::uint32_t>(payload, std::size_t(k) * 8 + 4)};
     total += s.branch_count;
     a.trees.push_back(s);
+  }
+  if (quantized) {
+    decode_quantized(a, payload, std::size_t(tree_count) * 8, total, fail, progress);
+    return a;
   }
   // total < 2^64 / 2^32 and frame_count < 2^32, but their product with the record size can
   // wrap: compute it with overflow checks so a forged header cannot pass the size test.

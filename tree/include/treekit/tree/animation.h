@@ -20,6 +20,14 @@
 //           orientation w x y z (4 × f32) · scale f32
 //   Version 2 added the leaves to the tree checksum; version 1 files are refused (bake
 //   them again), since their checksums cannot be checked against a tree.
+//
+// Quantised caches (animation_quantize.h) are version 3, flag 4: after the tree table, one
+// step f32 per branch (storage order, every tree), one prediction order u8 per branch, the
+// byte count u64 of the residual stream, and the stream deflated (zlib). Each bend component
+// is a whole number k of its branch's steps (the bend is float(k · step)); the stream holds,
+// per frame, per branch, per component, k minus its prediction from the frames before
+// (order 0: 0, 1: k[f-1], 2: 2 k[f-1] - k[f-2]; the order drops to f in frame f), zigzag-coded
+// as a LEB128 varint. Float caches are still written as version 2, byte for byte as before.
 
 #include <cstdint>
 #include <filesystem>
@@ -38,6 +46,10 @@
 namespace treekit {
 
 inline constexpr std::uint32_t kAnimationFileVersion = 2;
+inline constexpr std::uint32_t kQuantizedAnimationFileVersion = 3;
+// A quantisation step holds its branch's largest bend within this many steps, so k · step
+// comes back through a float exactly (|k| < 2^23).
+inline constexpr double kMaxBendSteps = 4194304.0;  // 2^22
 // Frame numbers are int32; the last frame of an animation is below this, so a loop can
 // always count one past it.
 inline constexpr std::int32_t kMaxAnimationFrameNumber = 2147483647;
@@ -56,6 +68,9 @@ struct TreeAnimation {
   std::uint32_t frame_count = 0;
   bool half_floats = false;  // how it is (to be) stored
   bool accumulate = true;    // the pose mode it was baked for
+  // Quantised (animation_quantize.h): one step per branch (all trees, storage order), every
+  // bend component a whole number of its branch's step. Empty: bends stored as floats.
+  std::vector<float> steps;
   std::vector<TreeSignature> trees;
   // bends[(frame - first_frame) * total_branches + tree_offset(k) + branch]
   std::vector<glm::vec3> bends;
