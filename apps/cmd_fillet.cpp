@@ -24,7 +24,7 @@ namespace treekit::cli {
 
 void add_fillet_command(CLI::App& app) {
   struct Args {
-    std::string input, output, vdb, leaves = "instanced";
+    std::string input, output, vdb, leaves = "both";
     BranchUnionOptions shape;  // voxel, voxels_per_trunk_radius, min_radius_voxels
     float fillet = 1.0f;
     std::size_t target_faces = 0;
@@ -66,9 +66,11 @@ void add_fillet_command(CLI::App& app) {
                   "from the trunk is coarsened to fit, a --voxel or whole-tree hero over it is refused");
   auto* vdb = cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
   cmd->add_option("--leaves", args->leaves,
-                  "Leaves as GLB instances, merged geometry, or none (OBJ merges them into its object \"leaves\"; "
-                  "PLY cannot mark them and leaves them out)")
-      ->check(CLI::IsMember({"instanced", "merged", "none"}))
+                  "GLB leaves: both (merged in the default scene, which every importer shows, instanced in a "
+                  "second), instanced, merged, or none (OBJ merges them into its object \"leaves\"; PLY cannot mark "
+                  "them and leaves them out)")
+      ->check(CLI::IsMember({"both", "instanced", "merged", "none"}))
+      ->default_str("both")
       ->each([args](const std::string&) { args->leaves_given = true; });
   add_obj_up_write_option(*cmd, args->up);
   add_obj_indices_option(*cmd, args->obj_relative);
@@ -155,16 +157,15 @@ void add_fillet_command(CLI::App& app) {
     }
     scene.bark_color = tree.style.bark_color;
     scene.leaf_color = tree.style.leaf_color;
+    std::size_t leaf_count = 0;
     if (args->leaves != "none" && !ply_drops_leaves && !tree.leaves.empty()) {
       LeafPrototypeOptions prototype;
       prototype.aspect = tree.style.leaf_aspect;
       const LeafShape shape = tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade : tree.style.leaf_shape;
-      scene.leaf_prototype = make_leaf_prototype(shape, prototype);
-      scene.leaf_instances = leaf_instances(tree);
-      if (args->leaves == "merged") {
-        scene.merged_leaves = merge_leaves(scene.leaf_prototype, scene.leaf_instances);
-        scene.leaf_instances.clear();
-      }
+      std::vector<LeafInstance> instances = leaf_instances(tree);
+      leaf_count = instances.size();
+      set_scene_leaves(scene, make_leaf_prototype(shape, prototype), std::move(instances),
+                       leaf_layout_from_name(args->leaves), mesh_format(args->output));
     }
     throw_if_cancelled(bar.progress());
     MeshWriteOptions write;
@@ -178,16 +179,14 @@ void add_fillet_command(CLI::App& app) {
     if (!args->vdb.empty()) write_level_set(hero.field, args->vdb);
     files.commit();
     bar.finish();
-    const std::size_t leaves_written =
-        scene.leaf_instances.empty() && scene.merged_leaves.empty()
-            ? 0
-            : (scene.leaf_instances.empty() ? tree.leaves.size() : scene.leaf_instances.size());
+    const std::size_t leaves_written = leaf_count;
     std::string leaves = " · " + std::to_string(leaves_written) + " leaves";
     if (ply_drops_leaves && !tree.leaves.empty())
       leaves += " (PLY cannot mark leaves: write .obj or .glb for them)";
     else if (leaves_written)
-      leaves +=
-          scene.leaf_instances.empty() || mesh_format(args->output) != MeshFormat::Glb ? " (merged)" : " (instanced)";
+      leaves += scene.leaf_instances.empty()  ? " (merged)"
+                : scene.merged_leaves.empty() ? " (instanced)"
+                                              : " (merged in the default scene, instanced in a second)";
     std::printf("%s: %s%s\n", args->output.c_str(), summary_line(hero.summary).c_str(), leaves.c_str());
   });
 }

@@ -30,7 +30,7 @@ constexpr float kObjPrecisionOfTolerance = 0.1f;
 struct MeshArgs {
   std::string input;
   std::string output;
-  std::string leaves = "instanced";
+  std::string leaves = "both";
   std::string leaf_shape;
   int max_level = -1;
   float tolerance = TubeOptions{}.tolerance;
@@ -116,12 +116,7 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
     std::vector<LeafInstance> instances =
         leaf_instances(tree, {.max_level = args.max_level, .initial_normals = initial_normals});
     leaf_count = instances.size();
-    if (args.leaves == "merged" || format != MeshFormat::Glb) {
-      scene.merged_leaves = merge_leaves(prototype, instances);
-    } else {
-      scene.leaf_prototype = std::move(prototype);
-      scene.leaf_instances = std::move(instances);
-    }
+    set_scene_leaves(scene, std::move(prototype), std::move(instances), leaf_layout_from_name(args.leaves), format);
   }
   throw_if_cancelled(bar.progress());
   MeshWriteOptions write;
@@ -135,9 +130,12 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
   write_scene(args.output, scene, write);
   files.commit();
   bar.finish();
+  const char* leaf_form = leaf_count == 0                ? ""
+                          : scene.leaf_instances.empty() ? " (merged)"
+                          : scene.merged_leaves.empty()  ? " (instanced)"
+                                                         : " (merged in the default scene, instanced in a second)";
   std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s%s\n", args.output.c_str(), bark_triangles,
-              tubes.pieces.size(), leaf_count,
-              leaf_count == 0 ? "" : (scene.leaf_instances.empty() ? " (merged)" : " (instanced)"),
+              tubes.pieces.size(), leaf_count, leaf_form,
               ply_drops_leaves && !tree.leaves.empty() ? " (PLY cannot mark leaves: write .obj or .glb for them)" : "");
 }
 
@@ -150,10 +148,12 @@ void add_mesh_command(CLI::App& app, TubeSearch verify) {
   cmd->add_option("-o,--output", args->output, "Mesh file: .obj (materials in NAME.mtl beside it), .ply or .glb")
       ->required();
   cmd->add_option("--leaves", args->leaves,
-                  "Leaves as GLB instances, merged geometry, or none (OBJ merges them into its object \"leaves\"; "
-                  "PLY cannot mark them and leaves them out)")
-      ->check(CLI::IsMember({"instanced", "merged", "none"}))
-      ->default_str("instanced")
+                  "GLB leaves: both (merged geometry in the default scene, which every importer shows, and "
+                  "EXT_mesh_gpu_instancing instances in a second scene), instanced (small; importers without the "
+                  "extension show one leaf), merged, or none. OBJ merges them into its object \"leaves\"; PLY cannot "
+                  "mark them and leaves them out")
+      ->check(CLI::IsMember({"both", "instanced", "merged", "none"}))
+      ->default_str("both")
       ->each([args](const std::string&) { args->leaves_given = true; });
   cmd->add_option("--leaf-shape", args->leaf_shape,
                   "Leaf prototype: quad, blade, or an OBJ/PLY file (default: the tree's style)");

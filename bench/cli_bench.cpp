@@ -128,8 +128,10 @@ BENCHMARK_CAPTURE(command, info, {"info", "TREE"});
 BENCHMARK_CAPTURE(command, grow, {"grow", "--species", "black_tupelo", "--seed", "13", "-o", "OUTgrown.tree"});
 BENCHMARK_CAPTURE(command, convert_to_json, {"convert", "TREE", "OUTtupelo.tree.json"});
 BENCHMARK_CAPTURE(command, mesh_ply_no_leaves, {"mesh", "TREE", "--leaves", "none", "-o", "OUTtupelo.ply"});
-BENCHMARK_CAPTURE(command, mesh_glb_instanced_leaves, {"mesh", "TREE", "-o", "OUTtupelo.glb"});
-BENCHMARK_CAPTURE(command, mesh_glb_verify, {"mesh", "TREE", "-o", "OUTverified.glb", "--verify"});
+BENCHMARK_CAPTURE(command, mesh_glb_instanced_leaves, {"mesh", "TREE", "-o", "OUTtupelo.glb", "--leaves", "instanced"});
+BENCHMARK_CAPTURE(command, mesh_glb_default_leaves, {"mesh", "TREE", "-o", "OUTboth.glb"});
+BENCHMARK_CAPTURE(command, mesh_glb_verify,
+                  {"mesh", "TREE", "-o", "OUTverified.glb", "--verify", "--leaves", "instanced"});
 BENCHMARK_CAPTURE(command, mesh_obj, {"mesh", "TREE", "-o", "OUTtupelo.obj"});
 // Against Arbaro: its own parameter file, grown and meshed.
 BENCHMARK_CAPTURE(commands, grow_xml_and_mesh_glb,

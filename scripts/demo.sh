@@ -25,7 +25,7 @@ echo "== whole-tree hero: a fillet at every junction of the branches from 6% of 
 "$tk" render "out/$species-whole-hero.ply" --tree "out/$species.tree" --focus-branch 1 --size 800x600 \
   -o "out/$species-whole-hero-junction.png"
 
-echo "== mesh $species: tubes stitched along chains, leaves instanced"
+echo "== mesh $species: tubes stitched along chains, leaves merged (every importer) and instanced (engines)"
 "$tk" mesh "out/$species.tree" -o "out/$species.glb"
 "$tk" mesh "out/$species.tree" -o "out/$species-bark.obj" --leaves none
 "$tk" check "out/$species-bark.obj"

@@ -45,6 +45,7 @@ treekit_add_test_suite(tree_tests
 treekit_add_test_suite(mesh_tests
   SOURCES
     mesh/clump_tubes_test.cpp
+    mesh/glb_leaves_test.cpp
     mesh/gltf_validator_test.cpp
     mesh/leaves_test.cpp
     mesh/mesh_io_test.cpp

@@ -299,14 +299,42 @@ void compose(const MeshScene& scene, const MeshWriteOptions& options, GlbScene& 
     nodes.push_back({"leaves", static_cast<int>(meshes.size() - 1), std::move(ext)});
   }
 
+  // With leaves both merged and instanced, the default scene shows the merged leaves (every
+  // importer draws them) and a second scene the instances (for an engine that asks for it),
+  // each with its own bark node over the one bark mesh.
+  std::vector<std::vector<std::size_t>> scenes(1);
+  std::vector<std::string> scene_names;
+  if (merged && instanced) {
+    scene_names = {"leaves merged", "leaves instanced"};
+    const std::size_t instances = nodes.size() - 1;  // the instanced leaves come last
+    for (std::size_t i = 0; i < instances; ++i) scenes[0].push_back(i);
+    scenes.emplace_back();
+    if (bark) {
+      nodes.push_back(nodes[0]);
+      scenes[1].push_back(nodes.size() - 1);
+    }
+    scenes[1].push_back(instances);
+  } else {
+    for (std::size_t i = 0; i < nodes.size(); ++i) scenes[0].push_back(i);
+  }
   std::string json = "{\"asset\":{\"generator\":\"treekit\",\"version\":\"2.0\"}";
   if (instanced) json += ",\"extensionsUsed\":[\"EXT_mesh_gpu_instancing\"]";
-  json += ",\"scene\":0,\"scenes\":[{\"nodes\":[";
-  for (std::size_t i = 0; i < nodes.size(); ++i) {
-    if (i) json += ',';
-    append_number(json, i);
+  json += ",\"scene\":0,\"scenes\":[";
+  for (std::size_t k = 0; k < scenes.size(); ++k) {
+    json += k ? ",{" : "{";
+    if (!scene_names.empty()) {
+      json += "\"name\":";
+      append_string(json, scene_names[k]);
+      json += ',';
+    }
+    json += "\"nodes\":[";
+    for (std::size_t i = 0; i < scenes[k].size(); ++i) {
+      if (i) json += ',';
+      append_number(json, scenes[k][i]);
+    }
+    json += "]}";
   }
-  json += "]}],\"nodes\":[";
+  json += "],\"nodes\":[";
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     json += i ? ",{\"mesh\":" : "{\"mesh\":";
     append_number(json, static_cast<std::size_t>(nodes[i].mesh));

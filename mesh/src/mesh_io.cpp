@@ -895,6 +895,38 @@ void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, c
                           const VertexHolders& holders, const MeshWriteOptions& options);
 }  // namespace
 
+const char* leaf_layout_name(LeafLayout layout) {
+  switch (layout) {
+    case LeafLayout::Both:
+      return "both";
+    case LeafLayout::Instanced:
+      return "instanced";
+    case LeafLayout::Merged:
+      return "merged";
+  }
+  return "both";
+}
+
+LeafLayout leaf_layout_from_name(std::string_view name) {
+  for (LeafLayout layout : {LeafLayout::Both, LeafLayout::Instanced, LeafLayout::Merged})
+    if (name == leaf_layout_name(layout)) return layout;
+  throw InvalidParameter("leaves: '" + std::string(name) + "' is not both, instanced or merged");
+}
+
+void set_scene_leaves(MeshScene& scene, Mesh prototype, std::vector<LeafInstance> instances, LeafLayout layout,
+                      MeshFormat format) {
+  scene.merged_leaves = {};
+  scene.leaf_prototype = {};
+  scene.leaf_instances.clear();
+  if (instances.empty()) return;
+  const bool glb = format == MeshFormat::Glb;
+  if (!glb || layout != LeafLayout::Instanced) scene.merged_leaves = merge_leaves(prototype, instances);
+  if (glb && layout != LeafLayout::Merged) {
+    scene.leaf_prototype = std::move(prototype);
+    scene.leaf_instances = std::move(instances);
+  }
+}
+
 void write_mesh(const std::filesystem::path& path, const Mesh& bark, const MeshWriteOptions& options) {
   MeshScene scene;
   scene.bark = bark;

@@ -20,6 +20,7 @@
 #include "treekit/fillet/hero_mesh.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh.h"
+#include "treekit/mesh/mesh_io.h"
 #include "treekit/mesh/tubes.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/progress.h"
@@ -114,7 +115,7 @@ struct TubeMeshObject {
 struct LeavesObject {
   Mesh prototype;
   std::vector<LeafInstance> instances;
-  bool merged = false;  // written as one merged mesh even to GLB
+  LeafLayout glb = LeafLayout::Both;  // how a GLB holds them (mesh_io.h)
   glm::vec3 leaf_color{0.26f, 0.45f, 0.16f};
 };
 

@@ -84,7 +84,8 @@ void refuse_foreign_materials(const std::filesystem::path& obj) {
                            obj.filename().string() + " would replace it");
 }
 
-std::shared_ptr<LeavesObject> make_leaves(const Tree& tree, const py::object& shape, int max_level, bool merged) {
+std::shared_ptr<LeavesObject> make_leaves(const Tree& tree, const py::object& shape, int max_level, bool merged,
+                                          const std::string& glb) {
   auto out = std::make_shared<LeavesObject>();
   LeafPrototypeOptions prototype;
   prototype.aspect = tree.style.leaf_aspect;
@@ -103,7 +104,7 @@ std::shared_ptr<LeavesObject> make_leaves(const Tree& tree, const py::object& sh
   LeafInstanceOptions options;
   options.max_level = max_level;
   out->instances = leaf_instances(tree, options);
-  out->merged = merged;
+  out->glb = merged ? LeafLayout::Merged : leaf_layout_from_name(glb);
   out->leaf_color = tree.style.leaf_color;
   return out;
 }
@@ -250,7 +251,8 @@ void init_mesh(py::module_& m) {
   py::class_<LeavesObject, std::shared_ptr<LeavesObject>>(
       m, "Leaves",
       "A tree's leaves as instances of one prototype mesh (leaves()): position, rotation and scale per leaf. "
-      "write_mesh writes them as GLB instances (EXT_mesh_gpu_instancing) or, for OBJ or when merged, as geometry.")
+      "write_mesh writes them to GLB as its glb says (merged, instanced with EXT_mesh_gpu_instancing, or both) and to "
+      "OBJ as geometry.")
       .def_property_readonly(
           "prototype", [](const std::shared_ptr<LeavesObject>& self) { return member_ptr(self, self->prototype); },
           "The prototype Mesh, in prototype space (stalk at the origin, tip at z = 1).")
@@ -285,7 +287,12 @@ void init_mesh(py::module_& m) {
             return column_view<float>(self, v.empty() ? nullptr : &v.front().scale, v.size(), sizeof(LeafInstance));
           },
           "Per instance: the blade length in metres, a read-only float32 (n,) view.")
-      .def_readonly("merged", &LeavesObject::merged, "True when written as one merged mesh even to GLB.")
+      .def_property_readonly(
+          "merged", [](const LeavesObject& l) { return l.glb == LeafLayout::Merged; },
+          "True when written as one merged mesh only, even to GLB.")
+      .def_property_readonly(
+          "glb", [](const LeavesObject& l) { return std::string(leaf_layout_name(l.glb)); },
+          "How a GLB holds them: 'both', 'instanced' or 'merged'.")
       .def_property_readonly(
           "leaf_color", [](const LeavesObject& l) { return color_tuple(l.leaf_color); },
           "The tree's leaf colour, written with the leaves.")
@@ -295,15 +302,16 @@ void init_mesh(py::module_& m) {
 
   m.def(
       "leaves",
-      [](const Tree& tree, const py::object& shape, int max_level, bool merged) {
-        return make_leaves(tree, shape, max_level, merged);
+      [](const Tree& tree, const py::object& shape, int max_level, bool merged, const std::string& glb) {
+        return make_leaves(tree, shape, max_level, merged, glb);
       },
       py::arg("tree"), py::kw_only(), py::arg("shape") = py::none(), py::arg("max_level") = -1,
-      py::arg("merged") = false,
+      py::arg("merged") = false, py::arg("glb") = "both",
       "The tree's leaves (Leaves), as `treekit mesh` places them. shape: None for the tree's style ('custom' "
       "falls back to 'blade'), 'quad', 'blade', a Mesh in prototype space, or an OBJ/PLY prototype file. "
-      "max_level: leave out leaves on branches above this level (-1: all). merged=True writes them as merged "
-      "geometry even to GLB (`--leaves merged`).");
+      "max_level: leave out leaves on branches above this level (-1: all). glb: how a GLB holds them, as `treekit "
+      "mesh --leaves`: 'both' (merged in the default scene, which every importer shows, and instanced in a second), "
+      "'instanced' or 'merged'; merged=True is glb='merged'.");
 
   // ---- files --------------------------------------------------------------------------------
   py::class_<MeshPartsObject, std::shared_ptr<MeshPartsObject>>(
@@ -383,14 +391,8 @@ void init_mesh(py::module_& m) {
         scene.bark_color = bark_color ? to_vec3(*bark_color) : source.bark_color;
         scene.leaf_color = leaf_color ? to_vec3(*leaf_color) : leaf_object ? leaf_object->leaf_color : scene.leaf_color;
         py::gil_scoped_release release;
-        if (leaf_object && !leaf_object->instances.empty()) {
-          if (leaf_object->merged || format != MeshFormat::Glb) {
-            scene.merged_leaves = merge_leaves(leaf_object->prototype, leaf_object->instances);
-          } else {
-            scene.leaf_prototype = leaf_object->prototype;
-            scene.leaf_instances = leaf_object->instances;
-          }
-        }
+        if (leaf_object && !leaf_object->instances.empty())
+          set_scene_leaves(scene, leaf_object->prototype, leaf_object->instances, leaf_object->glb, format);
         OutputGroup files;  // an OBJ and its .mtl appear together
         write_scene(path, scene, options);
         files.commit();
@@ -402,7 +404,7 @@ void init_mesh(py::module_& m) {
       py::arg("obj_relative_indices") = MeshWriteOptions{}.obj_relative_indices,
       "Write a mesh (Mesh, TubeMesh, HeroMesh or MeshParts) and optionally Leaves to OBJ, PLY or GLB, by "
       "extension, atomically (an OBJ and its .mtl appear together; an OBJ never replaces a .mtl treekit did not "
-      "write). GLB: Y up, bark and leaf materials, leaves instanced unless merged. OBJ: Y up (up='z' keeps "
+      "write). GLB: Y up, bark and leaf materials, leaves as Leaves.glb says. OBJ: Y up (up='z' keeps "
       "treekit's axes), leaves as the object \"leaves\". PLY: bark only (raises treekit.InvalidParameter with "
       "leaves), with each vertex's branch for a TubeMesh or HeroMesh. normals/uvs=False leave them out. "
       "obj_precision (metres, 0: exact) rounds OBJ numbers to the fewest decimals that keep every vertex within it; "

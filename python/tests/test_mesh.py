@@ -180,9 +180,18 @@ def test_glb_and_obj_are_the_command_lines_bytes(tmp_path, small_tree, small_tre
     for name in ("tree.glb", "tree.obj", "tree.mtl"):
         assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
 
+    # By default the leaves are merged in the default scene and instanced in a second one.
     gltf = glb_json(tmp_path / "py" / "tree.glb")
     assert "EXT_mesh_gpu_instancing" in gltf["extensionsUsed"]
+    assert "extensionsRequired" not in gltf
     assert {m["name"] for m in gltf["meshes"]} == {"bark", "leaves"}
+    assert [s["name"] for s in gltf["scenes"]] == ["leaves merged", "leaves instanced"] and gltf["scene"] == 0
+    default_nodes = [gltf["nodes"][n] for n in gltf["scenes"][0]["nodes"]]
+    assert not any("extensions" in n for n in default_nodes)
+    treekit.write_mesh(tmp_path / "instanced.glb", small_tubes, treekit.leaves(small_tree, glb="instanced"))
+    assert len(glb_json(tmp_path / "instanced.glb")["scenes"]) == 1
+    with pytest.raises(treekit.InvalidParameter, match="leaves: 'all'"):
+        treekit.leaves(small_tree, glb="all")
 
     treekit.write_mesh(tmp_path / "merged.glb", small_tubes, treekit.leaves(small_tree, merged=True))
     assert "EXT_mesh_gpu_instancing" not in glb_json(tmp_path / "merged.glb").get("extensionsUsed", [])

@@ -555,8 +555,13 @@ TEST_F(MeshIo, StreamedGlbHoldsTheModelTinygltfWrites) {
   EXPECT_EQ(got.asset.version, "2.0");
   EXPECT_EQ(got.extensionsUsed, want.extensionsUsed);
   EXPECT_TRUE(got.extensionsRequired.empty());
-  ASSERT_EQ(got.scenes.size(), 1u);
-  EXPECT_EQ(got.scenes[0].nodes, want.scenes[0].nodes);
+  // Merged and instanced leaves: the default scene shows the merged, a second the instances.
+  ASSERT_EQ(got.scenes.size(), 2u);
+  ASSERT_EQ(want.scenes.size(), 2u);
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(got.scenes[k].nodes, want.scenes[k].nodes);
+    EXPECT_EQ(got.scenes[k].name, want.scenes[k].name);
+  }
   ASSERT_EQ(got.nodes.size(), want.nodes.size());
   for (std::size_t i = 0; i < got.nodes.size(); ++i) {
     EXPECT_EQ(got.nodes[i].name, want.nodes[i].name);

@@ -40,6 +40,7 @@
 
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <glm/vec3.hpp>
@@ -85,12 +86,26 @@ struct MeshScene {
   // Per bark triangle, nonzero where it is flat-shaded in OBJ and GLB (Arbaro's Smooth:
   // faceted_triangles in tubes.h); empty: smooth everywhere. PLY keeps vertex normals.
   std::vector<char> bark_faceted;
+  // Leaves merged, as instances of a prototype, or both (GLB: see LeafLayout).
   Mesh merged_leaves;
   Mesh leaf_prototype;
   std::vector<LeafInstance> leaf_instances;
   glm::vec3 bark_color{0.36f, 0.27f, 0.20f};  // sRGB
   glm::vec3 leaf_color{0.26f, 0.45f, 0.16f};  // sRGB
 };
+
+// How a GLB holds the leaves. Both: merged geometry in the default scene ("leaves merged"),
+// which every importer shows, and the instances (EXT_mesh_gpu_instancing, used, not
+// required) in a second scene ("leaves instanced") for an engine that asks for it; Instanced:
+// the instances only (small, but an importer without the extension shows one leaf); Merged:
+// the geometry only. OBJ always merges them; PLY cannot hold them.
+enum class LeafLayout { Both, Instanced, Merged };
+// "both", "instanced", "merged"; leaf_layout_from_name throws InvalidParameter for others.
+const char* leaf_layout_name(LeafLayout layout);
+LeafLayout leaf_layout_from_name(std::string_view name);
+// Puts the leaves into `scene` as `layout` asks for a file of `format` (merged but for GLB).
+void set_scene_leaves(MeshScene& scene, Mesh prototype, std::vector<LeafInstance> instances, LeafLayout layout,
+                      MeshFormat format);
 
 // OBJ or PLY by extension, in treekit's axes: every triangle of the file, bark and leaves.
 Mesh read_mesh(const std::filesystem::path& path, const MeshReadOptions& options = {});
