@@ -75,6 +75,7 @@ void add_deform_command(CLI::App& app) {
     std::string skin, tree, forces, anim, frames, output;
     double fps = 24.0;
     bool no_leaves = false;
+    bool instanced_leaves = false;
     int cvs_per_joint = 1;
     ObjUp up = ObjUp::Y;
     bool obj_relative = true;
@@ -90,6 +91,9 @@ void add_deform_command(CLI::App& app) {
   auto* fps_option = cmd->add_option("--fps", args->fps, "Frames per second (with --forces)")
                          ->check(finite_in(0.0, 1e4, true))
                          ->capture_default_str();
+  cmd->add_flag("--instanced-leaves", args->instanced_leaves,
+                "GLB: leaves as EXT_mesh_gpu_instancing instances under their joints (smaller; an importer without the "
+                "extension draws one leaf a joint) instead of skinned geometry every importer plays");
   cmd->add_flag(
       "--no-leaves", args->no_leaves,
       "Leave the leaves out (otherwise the tree's leaves on the bark the skin carries; PLY frames have none)");
@@ -191,6 +195,7 @@ void add_deform_command(CLI::App& app) {
       options.bark_color = tree.style.bark_color;
       options.leaf_color = tree.style.leaf_color;
       options.leaves_kept = kept_leaves;
+      options.instanced_leaves = args->instanced_leaves;
       options.progress = bar.progress();
       const auto bytes = encode_skinned_glb(skin, rig, {poses, times}, leaf, options);
       bar.finish();

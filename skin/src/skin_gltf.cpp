@@ -458,6 +458,63 @@ void add_animation(Builder& b, const SkinnedAnimation& animation, const JointTra
   b.model().animations.push_back(anim);
 }
 
+// Per joint, the leaves it carries: those of its branch at or above its u.
+std::vector<std::vector<std::uint32_t>> leaves_by_joint(const Tree& rest, const std::vector<std::int32_t>& leaf_branch,
+                                                        const Skeleton& s) {
+  std::vector<std::vector<std::uint32_t>> by_joint(s.size());
+  for (std::uint32_t i = 0; i < rest.leaves.size(); ++i) {
+    if (leaf_branch[i] < 0) continue;
+    by_joint[s.span(static_cast<std::size_t>(leaf_branch[i]), rest.leaves[i].u).lo].push_back(i);
+  }
+  return by_joint;
+}
+
+// The leaves as a second primitive of the skinned mesh, at rest, every vertex of a leaf
+// held by its joint alone (weight 1): plain skinning, which every importer plays, moves each
+// leaf rigidly with its joint, as the instances under the joints do.
+void add_skinned_leaves(Builder& b, const SkinRig& rig, const Mesh& leaf_prototype,
+                        const std::vector<std::int32_t>& leaf_branch, const Skeleton& s,
+                        const SkinnedGltfOptions& options) {
+  const Tree& rest = rig.rest;
+  const SkinPose rest_pose = make_skin_pose(rig, rest, options.deform);
+  const std::vector<LeafInstance> placed = posed_leaves(rig, rest_pose, options.deform);
+  const std::vector<std::vector<std::uint32_t>> by_joint = leaves_by_joint(rest, leaf_branch, s);
+  std::vector<glm::vec3> positions, normals;
+  std::vector<glm::vec2> uvs;
+  std::vector<std::array<std::uint16_t, 4>> joints;
+  std::vector<std::array<std::uint8_t, 4>> weights;  // normalised: 255 is a weight of 1
+  std::vector<glm::uvec3> triangles;
+  const bool has_normals = !leaf_prototype.normals.empty(), has_uvs = !leaf_prototype.uvs.empty();
+  for (std::size_t j = 0; j < s.size(); ++j)
+    for (std::uint32_t i : by_joint[j]) {
+      const LeafInstance& leaf = placed[i];
+      const auto first = static_cast<std::uint32_t>(positions.size());
+      for (std::size_t v = 0; v < leaf_prototype.positions.size(); ++v) {
+        positions.push_back(to_y_up(leaf.apply(leaf_prototype.positions[v])));
+        if (has_normals) normals.push_back(to_y_up(leaf.rotation * leaf_prototype.normals[v]));
+        if (has_uvs) uvs.push_back(leaf_prototype.uvs[v]);
+        joints.push_back({static_cast<std::uint16_t>(j), 0, 0, 0});
+        weights.push_back({255, 0, 0, 0});
+      }
+      for (const glm::uvec3& t : leaf_prototype.triangles) triangles.push_back(t + glm::uvec3(first));
+    }
+  if (triangles.empty()) return;
+  tinygltf::Primitive prim;
+  prim.mode = TINYGLTF_MODE_TRIANGLES;
+  prim.material = b.material("leaves", options.leaf_color, 0.7, true);
+  prim.attributes["POSITION"] = b.vec3(positions, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+  if (has_normals) prim.attributes["NORMAL"] = b.vec3(gltf::unit_normals(normals), TINYGLTF_TARGET_ARRAY_BUFFER, false);
+  if (has_uvs) prim.attributes["TEXCOORD_0"] = b.uvs(uvs);
+  prim.attributes["JOINTS_0"] =
+      b.data(joints, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER);
+  const int weight_accessor =
+      b.data(weights, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER);
+  b.model().accessors[static_cast<std::size_t>(weight_accessor)].normalized = true;
+  prim.attributes["WEIGHTS_0"] = weight_accessor;
+  prim.indices = b.indices(triangles);
+  b.model().meshes[0].primitives.push_back(prim);
+}
+
 // Leaves grouped under the joint at or below their u; instance transforms in its space.
 void add_leaves(Builder& b, const SkinRig& rig, const Mesh& leaf_prototype,
                 const std::vector<std::int32_t>& leaf_branch, const Skeleton& s, const RestTransforms& at_rest,
@@ -465,11 +522,7 @@ void add_leaves(Builder& b, const SkinRig& rig, const Mesh& leaf_prototype,
   const Tree& rest = rig.rest;
   const SkinPose rest_pose = make_skin_pose(rig, rest, options.deform);
   const std::vector<LeafInstance> placed = posed_leaves(rig, rest_pose, options.deform);
-  std::vector<std::vector<std::uint32_t>> by_joint(s.size());
-  for (std::uint32_t i = 0; i < rest.leaves.size(); ++i) {
-    if (leaf_branch[i] < 0) continue;
-    by_joint[s.span(static_cast<std::size_t>(leaf_branch[i]), rest.leaves[i].u).lo].push_back(i);
-  }
+  const std::vector<std::vector<std::uint32_t>> by_joint = leaves_by_joint(rest, leaf_branch, s);
   const int leaf_mesh_index = b.mesh("leaves", leaf_prototype, b.material("leaves", options.leaf_color, 0.7, true));
 
   for (std::size_t j = 0; j < s.size(); ++j) {
@@ -521,7 +574,10 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
   const SkeletonNodes nodes = add_skeleton_nodes(b, rest, skeleton, at_rest);
   add_skin(b, nodes, at_rest);
   add_animation(b, animation, tracks, skeleton.size(), nodes);
-  if (with_leaves) add_leaves(b, rig, leaf_prototype, leaf_branch, skeleton, at_rest, nodes, options);
+  if (with_leaves && options.instanced_leaves)
+    add_leaves(b, rig, leaf_prototype, leaf_branch, skeleton, at_rest, nodes, options);
+  else if (with_leaves)
+    add_skinned_leaves(b, rig, leaf_prototype, leaf_branch, skeleton, options);
   report_progress(options.progress, "glb", 1.0);
   return b.encode_glb("skinned scene");
 }

@@ -57,7 +57,8 @@ const T* accessor_data(const tinygltf::Model& m, int index, std::size_t& count) 
 // Skinned positions of the GLB's mesh at keyframe `frame` of its first animation,
 // evaluated from the file alone: joint globals from the animated TRS, times the inverse
 // bind matrices, blended by the weights.
-std::vector<glm::vec3> evaluate_glb_skin(const tinygltf::Model& m, std::size_t frame) {
+// Every node's global transform at an animation frame.
+std::vector<glm::dmat4> node_globals(const tinygltf::Model& m, std::size_t frame) {
   std::vector<glm::dvec3> t(m.nodes.size(), glm::dvec3(0.0));
   std::vector<glm::dquat> r(m.nodes.size(), glm::dquat(1, 0, 0, 0));
   std::vector<int> parent(m.nodes.size(), -1);
@@ -90,22 +91,36 @@ std::vector<glm::vec3> evaluate_glb_skin(const tinygltf::Model& m, std::size_t f
     }
     return global[n];
   };
+  for (std::size_t n = 0; n < m.nodes.size(); ++n) g(n);
+  return global;
+}
+
+std::vector<glm::vec3> evaluate_glb_skin(const tinygltf::Model& m, std::size_t frame, std::size_t primitive = 0) {
+  const std::vector<glm::dmat4> global = node_globals(m, frame);
   const tinygltf::Skin& skin = m.skins.at(0);
   std::size_t count = 0;
   const glm::mat4* ibm = accessor_data<glm::mat4>(m, skin.inverseBindMatrices, count);
   std::vector<glm::dmat4> joint(skin.joints.size());
   for (std::size_t j = 0; j < joint.size(); ++j)
-    joint[j] = g(static_cast<std::size_t>(skin.joints[j])) * glm::dmat4(ibm[j]);
+    joint[j] = global[static_cast<std::size_t>(skin.joints[j])] * glm::dmat4(ibm[j]);
 
-  const auto& prim = m.meshes.at(0).primitives.at(0);
+  const auto& prim = m.meshes.at(0).primitives.at(primitive);
   std::size_t vertices = 0;
   const glm::vec3* pos = accessor_data<glm::vec3>(m, prim.attributes.at("POSITION"), vertices);
   const std::uint16_t* jnt = accessor_data<std::uint16_t>(m, prim.attributes.at("JOINTS_0"), count);
-  const float* wts = accessor_data<float>(m, prim.attributes.at("WEIGHTS_0"), count);
+  // Weights as floats, or normalised unsigned bytes.
+  const int weight_accessor = prim.attributes.at("WEIGHTS_0");
+  const bool byte_weights =
+      m.accessors.at(static_cast<std::size_t>(weight_accessor)).componentType == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;
+  const float* float_weights = byte_weights ? nullptr : accessor_data<float>(m, weight_accessor, count);
+  const std::uint8_t* byte_weight = byte_weights ? accessor_data<std::uint8_t>(m, weight_accessor, count) : nullptr;
   std::vector<glm::vec3> out(vertices);
   for (std::size_t v = 0; v < vertices; ++v) {
     glm::dmat4 blend(0.0);
-    for (int k = 0; k < 4; ++k) blend += double(wts[4 * v + k]) * joint[jnt[4 * v + k]];
+    for (int k = 0; k < 4; ++k) {
+      const double w = byte_weights ? byte_weight[4 * v + k] / 255.0 : double(float_weights[4 * v + k]);
+      blend += w * joint[jnt[4 * v + k]];
+    }
     out[v] = glm::vec3(blend * glm::dvec4(glm::dvec3(pos[v]), 1.0));
   }
   return out;
@@ -159,9 +174,63 @@ TEST(SkinGltf, WeightsAreNormalisedAndJointsBounded) {
   EXPECT_TRUE(model.extensionsUsed.empty()) << "no leaves, no instancing";
 }
 
-TEST(SkinGltf, LeavesAreInstancedUnderJoints) {
+// Regression: the skinned GLB carried its leaves only as EXT_mesh_gpu_instancing instances,
+// so an importer without the extension (Blender 3.4) drew one leaf a joint. By default they
+// are skinned geometry, each leaf held by its joint, and follow the deformation's leaves.
+TEST(SkinGltf, LeavesAreSkinnedGeometryEveryImporterPlays) {
   const Scene s = make_scene();
-  const tinygltf::Model model = load(encode_skinned_glb(s.skin, s.rig, {s.poses, s.times}, make_blade_leaf()));
+  const Mesh blade = make_blade_leaf();
+  const tinygltf::Model model = load(encode_skinned_glb(s.skin, s.rig, {s.poses, s.times}, blade));
+  EXPECT_TRUE(model.extensionsUsed.empty());
+  ASSERT_EQ(model.meshes.at(0).primitives.size(), 2u);
+  const auto& leaves = model.meshes[0].primitives[1];
+  EXPECT_EQ(model.materials.at(static_cast<std::size_t>(leaves.material)).name, "leaves");
+  EXPECT_EQ(model.accessors.at(static_cast<std::size_t>(leaves.indices)).count,
+            3 * s.tree.leaves.size() * blade.triangles.size());
+  std::size_t count = 0;
+  const int weights = leaves.attributes.at("WEIGHTS_0");
+  EXPECT_TRUE(model.accessors.at(static_cast<std::size_t>(weights)).normalized);
+  const std::uint8_t* w = accessor_data<std::uint8_t>(model, weights, count);
+  for (std::size_t v = 0; v < count; ++v) ASSERT_EQ(w[4 * v], 255) << "each leaf vertex held by one joint";
+  // Frame by frame, where the instanced leaves under the joints are: the same joint carries
+  // each leaf either way.
+  SkinnedGltfOptions o;
+  o.instanced_leaves = true;
+  const tinygltf::Model instanced = load(encode_skinned_glb(s.skin, s.rig, {s.poses, s.times}, blade, o));
+  const float diagonal = bbox_diagonal(s.skin.mesh);
+  for (std::size_t f = 0; f < s.poses.size(); ++f) {
+    const std::vector<glm::vec3> got = evaluate_glb_skin(model, f, 1);
+    const std::vector<glm::dmat4> global = node_globals(instanced, f);
+    std::vector<glm::vec3> want;
+    for (std::size_t n = 0; n < instanced.nodes.size(); ++n) {
+      const auto it = instanced.nodes[n].extensions.find("EXT_mesh_gpu_instancing");
+      if (it == instanced.nodes[n].extensions.end()) continue;
+      const auto& attributes = it->second.Get("attributes");
+      std::size_t k = 0;
+      const glm::vec3* t = accessor_data<glm::vec3>(instanced, attributes.Get("TRANSLATION").GetNumberAsInt(), k);
+      const glm::vec4* r = accessor_data<glm::vec4>(instanced, attributes.Get("ROTATION").GetNumberAsInt(), k);
+      const glm::vec3* sc = accessor_data<glm::vec3>(instanced, attributes.Get("SCALE").GetNumberAsInt(), k);
+      for (std::size_t i = 0; i < k; ++i) {
+        const glm::dmat4 local = glm::translate(glm::dmat4(1.0), glm::dvec3(t[i])) *
+                                 glm::mat4_cast(glm::dquat(r[i].w, r[i].x, r[i].y, r[i].z)) *
+                                 glm::scale(glm::dmat4(1.0), glm::dvec3(sc[i]));
+        for (const glm::vec3& p : blade.positions)
+          want.emplace_back(global[n] * local * glm::dvec4(glm::dvec3(p), 1.0));
+      }
+    }
+    ASSERT_EQ(want.size(), got.size());
+    float worst = 0.0f;
+    for (std::size_t v = 0; v < got.size(); ++v) worst = std::max(worst, glm::distance(got[v], want[v]));
+    EXPECT_LT(worst, 1e-5f * diagonal) << "frame " << f;
+  }
+}
+
+TEST(SkinGltf, LeavesCanBeInstancedUnderJoints) {
+  const Scene s = make_scene();
+  SkinnedGltfOptions o;
+  o.instanced_leaves = true;
+  const tinygltf::Model model = load(encode_skinned_glb(s.skin, s.rig, {s.poses, s.times}, make_blade_leaf(), o));
+  EXPECT_EQ(model.meshes.at(0).primitives.size(), 1u);
   std::size_t instances = 0;
   std::set<int> joints(model.skins[0].joints.begin(), model.skins[0].joints.end());
   std::map<int, int> parent;

@@ -19,9 +19,10 @@
 // the given times from the posed frames; glTF's linear blend of the joints reproduces the
 // deformation of skin_deform.h closely where joints are dense compared with the bending.
 //
-// Leaves. Instances of one prototype (leaves.h prototype space) with
-// EXT_mesh_gpu_instancing, on a node under the joint at or below each leaf's u, so they
-// ride with their branch.
+// Leaves. Each rides with the joint at or below its u: by default as a copy of the
+// prototype in a second primitive of the skinned mesh, its vertices held by that joint alone
+// (every importer plays it), or (instanced_leaves) as EXT_mesh_gpu_instancing instances of
+// one prototype (leaves.h prototype space) on a node under that joint.
 
 #include <cstddef>
 #include <filesystem>
@@ -45,6 +46,11 @@ struct SkinnedGltfOptions {
   glm::vec3 leaf_color{0.26f, 0.45f, 0.16f};  // sRGB
   // Per leaf of the rest tree, whether to write it (e.g. carried_leaves()); empty: all.
   std::vector<char> leaves_kept;
+  // false: the leaves are a second primitive of the skinned mesh, each leaf's vertices held
+  // by its joint alone, which every importer draws and plays. true: EXT_mesh_gpu_instancing
+  // nodes under the joints (smaller; an importer without the extension draws one leaf a
+  // joint).
+  bool instanced_leaves = false;
   SkinDeformOptions deform;
   const Progress* progress = nullptr;
 };
