@@ -31,6 +31,7 @@
 #include "treekit/tree/pose.h"
 #include "treekit/tree/pose_rig.h"
 #include "treekit/tree/tree_io.h"
+#include "treekit/tree/tree_stats.h"
 
 namespace treekit::cli {
 namespace {
@@ -77,6 +78,7 @@ void add_deform_command(CLI::App& app) {
     bool no_leaves = false;
     bool instanced_leaves = false;
     int cvs_per_joint = 1;
+    std::size_t max_joints = SkinnedGltfOptions{}.max_joints;
     ObjUp up = ObjUp::Y;
     bool obj_relative = true;
   };
@@ -99,6 +101,12 @@ void add_deform_command(CLI::App& app) {
       "Leave the leaves out (otherwise the tree's leaves on the bark the skin carries; PLY frames have none)");
   add_obj_up_write_option(*cmd, args->up);
   add_obj_indices_option(*cmd, args->obj_relative);
+  cmd->add_option("--max-joints", args->max_joints,
+                  "GLB: at most this many joints (engines budget tens to hundreds a mesh): the thinnest branches get "
+                  "one joint at their base, then ride on their parent's; the joints written and the error this costs "
+                  "against the deformation are printed")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{65535}))
+      ->capture_default_str();
   cmd->add_option("--cvs-per-joint", args->cvs_per_joint, "GLB: a joint every this many CVs along a branch")
       ->capture_default_str();
   cmd->add_option("-o,--output", args->output,
@@ -192,17 +200,29 @@ void add_deform_command(CLI::App& app) {
       }
       SkinnedGltfOptions options;
       options.cvs_per_joint = args->cvs_per_joint;
+      options.max_joints = args->max_joints;
       options.bark_color = tree.style.bark_color;
       options.leaf_color = tree.style.leaf_color;
       options.leaves_kept = kept_leaves;
       options.instanced_leaves = args->instanced_leaves;
       options.progress = bar.progress();
-      const auto bytes = encode_skinned_glb(skin, rig, {poses, times}, leaf, options);
+      const SkinnedGlb glb = make_skinned_glb(skin, rig, {poses, times}, leaf, options);
       bar.finish();
       throw_if_cancelled(bar.progress());
-      write_file_atomically(args->output, bytes);
-      std::printf("%s: %zu frames at %g fps; %zu bark triangles, %s\n", args->output.c_str(), frames.size(), fps,
-                  skin.mesh.triangles.size(), leaf_note.c_str());
+      write_file_atomically(args->output, glb.bytes);
+      const SkinnedGlbReport& r = glb.report;
+      const double height = compute_stats(tree).height;
+      std::string joints = std::to_string(r.joints) + " joints";
+      if (r.joints < r.joints_uncapped)
+        joints += " (of " + std::to_string(r.joints_uncapped) + " uncapped, --max-joints " +
+                  std::to_string(args->max_joints) + ": " + std::to_string(r.rigid_branches) + " branches rigid, " +
+                  std::to_string(r.branches_on_parent) + " on their parent's joints)";
+      char error[160];
+      std::snprintf(error, sizeof error,
+                    "player error against the deformation: max %.3g m (%.2g%% of the height), mean %.2g m", r.max_error,
+                    height > 0.0 ? 100.0 * r.max_error / height : 0.0, r.mean_error);
+      std::printf("%s: %zu frames at %g fps; %zu bark triangles, %s; %s; %s\n", args->output.c_str(), frames.size(),
+                  fps, skin.mesh.triangles.size(), leaf_note.c_str(), joints.c_str(), error);
       return;
     }
 

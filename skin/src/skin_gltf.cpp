@@ -552,9 +552,56 @@ void add_leaves(Builder& b, const SkinRig& rig, const Mesh& leaf_prototype,
 
 }  // namespace
 
-std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig,
-                                          const SkinnedAnimation& animation, const Mesh& leaf_prototype,
-                                          const SkinnedGltfOptions& options) {
+// The bark as a player shows each frame (its joints' keyed local transforms composed down
+// the hierarchy, times the inverse bind matrices, blended by the weights; floats as
+// written) against the deformation of the same pose.
+void measure_player_error(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
+                          const Skeleton& s, const RestTransforms& at_rest, const JointTracks& tracks,
+                          const VertexJoints& skinning, const SkinnedGltfOptions& options, SkinnedGlbReport& report) {
+  const std::size_t joint_count = s.size(), frames = tracks.frames;
+  std::vector<glm::mat4> inverse_bind(joint_count);
+  for (std::size_t j = 0; j < joint_count; ++j) inverse_bind[j] = glm::mat4(rigid_inverse(at_rest.global[j]));
+  const std::size_t vertex_count = skin.vertex_count();
+  std::vector<double> frame_max(frames, 0.0), frame_sum(frames, 0.0);
+  std::vector<glm::mat4> global(joint_count), joint(joint_count);
+  for (std::size_t f = 0; f < frames; ++f) {
+    throw_if_cancelled(options.progress);
+    for (std::size_t j = 0; j < joint_count; ++j) {
+      const glm::vec3 t = tracks.translations[j * frames + f];
+      const glm::vec4 q = tracks.rotations[j * frames + f];
+      const glm::mat4 local = glm::translate(glm::mat4(1.0f), t) * glm::mat4_cast(glm::quat(q.w, q.x, q.y, q.z));
+      const int parent = s.joints[j].parent;  // joints come after their parents
+      global[j] = parent < 0 ? local : global[static_cast<std::size_t>(parent)] * local;
+      joint[j] = global[j] * inverse_bind[j];
+    }
+    const Mesh expected =
+        deformed_mesh(skin, rig, make_skin_pose(rig, animation.poses[f], options.deform), options.deform);
+    // In fixed blocks, so the sum does not depend on how threads split the range.
+    constexpr std::size_t kBlock = 4096;
+    std::vector<double> block_sum((vertex_count + kBlock - 1) / kBlock, 0.0), block_max(block_sum.size(), 0.0);
+    tbb::parallel_for(std::size_t{0}, block_sum.size(), [&](std::size_t blk) {
+      for (std::size_t v = blk * kBlock; v < std::min(vertex_count, (blk + 1) * kBlock); ++v) {
+        glm::mat4 blend(0.0f);
+        for (int k = 0; k < 4; ++k) blend += skinning.weights[v][k] * joint[skinning.joints[v][k]];
+        const glm::vec3 shown(blend * glm::vec4(to_y_up(skin.mesh.positions[v]), 1.0f));
+        const double d = glm::distance(shown, to_y_up(expected.positions[v]));
+        block_sum[blk] += d;
+        block_max[blk] = std::max(block_max[blk], d);
+      }
+    });
+    for (double b : block_max) frame_max[f] = std::max(frame_max[f], b);
+    for (double b : block_sum) frame_sum[f] += b;
+  }
+  double sum = 0.0;
+  for (std::size_t f = 0; f < frames; ++f) {
+    report.max_error = std::max(report.max_error, frame_max[f]);
+    sum += frame_sum[f];
+  }
+  report.mean_error = frames * vertex_count > 0 ? sum / double(frames * vertex_count) : 0.0;
+}
+
+SkinnedGlb make_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
+                            const Mesh& leaf_prototype, const SkinnedGltfOptions& options) {
   const Tree& rest = rig.rest;
   check_inputs(rest, animation, options);
   const bool with_leaves = !leaf_prototype.empty() && !rest.leaves.empty();
@@ -562,7 +609,16 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
       with_leaves ? leaf_branches(rest, options) : std::vector<std::int32_t>(rest.leaves.size(), -1);
 
   const TreeTopology topo = build_topology(rest);
-  std::vector<Joints> mode = joint_modes(rest, topo, jointed_branches(skin, topo, leaf_branch), options);
+  const std::vector<std::uint8_t> jointed = jointed_branches(skin, topo, leaf_branch);
+  std::vector<Joints> mode = joint_modes(rest, topo, jointed, options);
+  SkinnedGlbReport report;
+  for (std::size_t b = 0; b < mode.size(); ++b) {
+    if (!jointed[b]) continue;
+    const std::size_t n = rest.branches[b].cvs.size();
+    report.joints_uncapped += (n - 2) / static_cast<std::size_t>(options.cvs_per_joint) + 2;
+    report.rigid_branches += mode[b] == Joints::Base;
+    report.branches_on_parent += mode[b] == Joints::None;
+  }
   const Skeleton skeleton =
       build_skeleton(rest, rig.rest_skeleton.curves, topo, std::move(mode), options.cvs_per_joint);
   const RestTransforms at_rest = rest_transforms(skeleton, rig, options);
@@ -578,8 +634,16 @@ std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig
     add_leaves(b, rig, leaf_prototype, leaf_branch, skeleton, at_rest, nodes, options);
   else if (with_leaves)
     add_skinned_leaves(b, rig, leaf_prototype, leaf_branch, skeleton, options);
+  report.joints = skeleton.size();
+  measure_player_error(skin, rig, animation, skeleton, at_rest, tracks, skinning, options, report);
   report_progress(options.progress, "glb", 1.0);
-  return b.encode_glb("skinned scene");
+  return {b.encode_glb("skinned scene"), report};
+}
+
+std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig,
+                                          const SkinnedAnimation& animation, const Mesh& leaf_prototype,
+                                          const SkinnedGltfOptions& options) {
+  return make_skinned_glb(skin, rig, animation, leaf_prototype, options).bytes;
 }
 
 void write_skinned_glb(const std::filesystem::path& path, const SkinBinding& skin, const SkinRig& rig,

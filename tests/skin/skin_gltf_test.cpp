@@ -246,6 +246,41 @@ TEST(SkinGltf, LeavesCanBeInstancedUnderJoints) {
   EXPECT_EQ(instances, s.tree.leaves.size());
 }
 
+// Regression: past the joint cap the thinnest branches were made rigid silently. The cap is
+// kept, the report says what it did, and its error is what a player shows against the
+// deformation, measured here independently.
+TEST(SkinGltf, AJointBudgetIsKeptAndWhatItCostsIsReported) {
+  const Scene s = make_scene();
+  SkinnedGltfOptions uncapped;
+  const SkinnedGlb full = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, uncapped);
+  EXPECT_EQ(full.report.joints, full.report.joints_uncapped);
+  EXPECT_EQ(full.report.rigid_branches + full.report.branches_on_parent, 0u);
+  SkinnedGltfOptions capped;
+  capped.max_joints = full.report.joints / 4;
+  const SkinnedGlb glb = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, capped);
+  const tinygltf::Model model = load(glb.bytes);
+  EXPECT_LE(glb.report.joints, capped.max_joints);
+  EXPECT_EQ(model.skins.at(0).joints.size(), glb.report.joints);
+  EXPECT_EQ(glb.report.joints_uncapped, full.report.joints);
+  EXPECT_GT(glb.report.rigid_branches + glb.report.branches_on_parent, 0u);
+  double worst = 0.0, sum = 0.0;
+  std::size_t count = 0;
+  for (std::size_t f = 0; f < s.poses.size(); ++f) {
+    const Mesh expected = deformed_mesh(s.skin, s.rig, make_skin_pose(s.rig, s.poses[f]));
+    const std::vector<glm::vec3> shown = evaluate_glb_skin(model, f);
+    for (std::size_t v = 0; v < expected.positions.size(); ++v) {
+      const glm::vec3 e = expected.positions[v];
+      const double d = glm::distance(shown[v], glm::vec3(e.x, e.z, -e.y));
+      worst = std::max(worst, d);
+      sum += d;
+      ++count;
+    }
+  }
+  EXPECT_NEAR(glb.report.max_error, worst, 1e-4 * worst + 1e-6);
+  EXPECT_NEAR(glb.report.mean_error, sum / double(count), 1e-3 * sum / double(count) + 1e-7);
+  EXPECT_GT(glb.report.max_error, full.report.max_error) << "fewer joints cost something";
+}
+
 TEST(SkinGltf, MismatchedPosesAndTimesAreRefused) {
   const Scene s = make_scene();
   const std::vector<double> times = {0.0, 0.1};

@@ -4,10 +4,11 @@
 //
 // Joints. One joint at every `cvs_per_joint`-th CV (and the last CV) of every branch that
 // holds vertices or leaves, and of their ancestors. Where that exceeds `max_joints` (glTF
-// readers take 16-bit joint indices, and baked animation grows with joints × frames), the
-// thinnest branches first get a single joint at their base (they move rigidly with it),
-// then none (they ride on their parent's joints at parent_u), until the count fits. A joint's global transform is the
-// branch's rotation-minimising frame at the CV's parameter (curve_frames.h: the same frames the deformation uses)
+// readers take 16-bit joint indices, engines budget tens to hundreds a mesh, and baked
+// animation grows with joints × frames), the thinnest branches first get a single joint at
+// their base (they move rigidly with it), then none (they ride on their parent's joints at
+// parent_u), until the count fits; SkinnedGlbReport says what was done and what it costs. A joint's global transform is
+// the branch's rotation-minimising frame at the CV's parameter (curve_frames.h: the same frames the deformation uses)
 // turned from treekit's Z-up to glTF's Y-up; joints are chained along each branch and a branch's first joint hangs from
 // the parent's joint at or below parent_u, so the hierarchy is the tree's.
 //
@@ -61,9 +62,30 @@ struct SkinnedAnimation {
   std::span<const double> times;
 };
 
+// What the joint budget did, and what it costs a player of the file.
+struct SkinnedGlbReport {
+  std::size_t joints = 0;              // written
+  std::size_t joints_uncapped = 0;     // with no budget: every jointed branch along its CVs
+  std::size_t rigid_branches = 0;      // one joint at their base
+  std::size_t branches_on_parent = 0;  // no joint: they ride on their parent's joints at parent_u
+  // The bark as a glTF player shows it (linear blend of the joints' keyed transforms, as
+  // written, in floats) against the deformation (skin_deform.h) of the same poses, over
+  // every frame and vertex, metres.
+  double max_error = 0.0;
+  double mean_error = 0.0;
+};
+
+struct SkinnedGlb {
+  std::vector<std::byte> bytes;
+  SkinnedGlbReport report;
+};
+
 // `leaf_prototype` may be empty (no leaves). Throws InvalidParameter for mismatched poses
 // and times, non-increasing times, or a tree needing more joints than allowed even with
 // one joint a trunk.
+SkinnedGlb make_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const SkinnedAnimation& animation,
+                            const Mesh& leaf_prototype, const SkinnedGltfOptions& options = {});
+// make_skinned_glb's bytes.
 std::vector<std::byte> encode_skinned_glb(const SkinBinding& skin, const SkinRig& rig,
                                           const SkinnedAnimation& animation, const Mesh& leaf_prototype,
                                           const SkinnedGltfOptions& options = {});
