@@ -138,11 +138,70 @@ std::vector<std::uint8_t> jointed_branches(const SkinBinding& skin, const TreeTo
   return jointed;
 }
 
+// Per branch, what a cap costs it over the shot: the largest distance of its posed CVs
+// from where its base's frame would carry them rigidly (base), and where its parent's frame
+// at parent_u would (on_parent).
+struct CapCosts {
+  std::vector<double> base, on_parent;
+};
+
+glm::dmat4 frame_matrix(const CurveFrame& f) {
+  glm::dmat4 m(1.0);
+  m[0] = glm::dvec4(glm::dvec3(f.normal), 0.0);
+  m[1] = glm::dvec4(glm::dvec3(f.binormal), 0.0);
+  m[2] = glm::dvec4(glm::dvec3(f.tangent), 0.0);
+  m[3] = glm::dvec4(glm::dvec3(f.position), 1.0);
+  return m;
+}
+
+CapCosts cap_costs(const SkinRig& rig, const TreeTopology& topo, const SkinnedAnimation& animation,
+                   const SkinnedGltfOptions& options) {
+  const Tree& rest = rig.rest;
+  const std::size_t n = rest.branches.size();
+  CapCosts costs{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
+  // The frame at each branch's base and at its attachment on its parent.
+  auto frames = [&](const SkeletonCurves& curves, std::vector<glm::dmat4>& base, std::vector<glm::dmat4>& attach) {
+    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t b) {
+      const float zero = 0.0f;
+      base[b] = frame_matrix(
+          branch_frames(curves, static_cast<std::uint32_t>(b), std::span(&zero, 1), options.deform.frames)[0]);
+      attach[b] = base[b];
+      if (topo.parent_index[b] >= 0) {
+        const float u = rest.branches[b].parent_u;
+        attach[b] = frame_matrix(branch_frames(curves, static_cast<std::uint32_t>(topo.parent_index[b]),
+                                               std::span(&u, 1), options.deform.frames)[0]);
+      }
+    });
+  };
+  std::vector<glm::dmat4> rest_base(n, glm::dmat4(1.0)), rest_attach(n, glm::dmat4(1.0)), base(n, glm::dmat4(1.0)),
+      attach(n, glm::dmat4(1.0));
+  frames(rig.rest_skeleton, rest_base, rest_attach);
+  for (glm::dmat4& m : rest_base) m = rigid_inverse(m);
+  for (glm::dmat4& m : rest_attach) m = rigid_inverse(m);
+  for (const Tree& posed : animation.poses) {
+    throw_if_cancelled(options.progress);
+    frames(posed_skeleton(rest, rig.rest_skeleton, posed, options.deform.frames), base, attach);
+    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t b) {
+      const glm::dmat4 rigid = base[b] * rest_base[b], riding = attach[b] * rest_attach[b];
+      const auto& rest_cvs = rest.branches[b].cvs;
+      const auto& posed_cvs = posed.branches[b].cvs;
+      for (std::size_t i = 0; i < rest_cvs.size(); ++i) {
+        const glm::dvec4 r(glm::dvec3(rest_cvs[i].position), 1.0);
+        const glm::dvec3 q(posed_cvs[i].position);
+        costs.base[b] = std::max(costs.base[b], glm::distance(q, glm::dvec3(rigid * r)));
+        costs.on_parent[b] = std::max(costs.on_parent[b], glm::distance(q, glm::dvec3(riding * r)));
+      }
+    });
+  }
+  return costs;
+}
+
 // Joints per branch: every stride-th CV and the last; where that is too many, the
-// thinnest branches first get one joint (at their base: they move rigidly), then none
-// (they ride on their parent's joints at parent_u), until the count fits.
+// branches a cap costs least over the shot first get one joint (at their base: they move
+// rigidly), then none (they ride on their parent's joints at parent_u), until the count
+// fits.
 std::vector<Joints> joint_modes(const Tree& rest, const TreeTopology& topo, const std::vector<std::uint8_t>& jointed,
-                                const SkinnedGltfOptions& options) {
+                                const CapCosts& costs, const SkinnedGltfOptions& options) {
   const std::size_t branch_count = rest.branches.size();
   const std::size_t limit = std::min<std::size_t>(options.max_joints, 65535);
   const int stride = options.cvs_per_joint;
@@ -159,15 +218,21 @@ std::vector<Joints> joint_modes(const Tree& rest, const TreeTopology& topo, cons
       total += along_count(b);
       thinnest_first.push_back(b);
     }
-  std::stable_sort(thinnest_first.begin(), thinnest_first.end(), [&](std::uint32_t x, std::uint32_t y) {
-    return rest.branches[x].cvs.front().radius < rest.branches[y].cvs.front().radius;
-  });
-  for (std::uint32_t b : thinnest_first) {
+  // Cheapest first; at equal cost (e.g. a still shot), the thinnest.
+  const auto cheapest_first = [&](const std::vector<double>& cost) {
+    std::vector<std::uint32_t> order = thinnest_first;
+    std::stable_sort(order.begin(), order.end(), [&](std::uint32_t x, std::uint32_t y) {
+      if (cost[x] != cost[y]) return cost[x] < cost[y];
+      return rest.branches[x].cvs.front().radius < rest.branches[y].cvs.front().radius;
+    });
+    return order;
+  };
+  for (std::uint32_t b : cheapest_first(costs.base)) {
     if (total <= limit) break;
     total -= along_count(b) - 1;
     mode[b] = Joints::Base;
   }
-  for (std::uint32_t b : thinnest_first) {
+  for (std::uint32_t b : cheapest_first(costs.on_parent)) {
     if (total <= limit) break;
     if (topo.parent_index[b] < 0) continue;
     total -= 1;
@@ -610,7 +675,14 @@ SkinnedGlb make_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const S
 
   const TreeTopology topo = build_topology(rest);
   const std::vector<std::uint8_t> jointed = jointed_branches(skin, topo, leaf_branch);
-  std::vector<Joints> mode = joint_modes(rest, topo, jointed, options);
+  std::size_t uncapped = 0;
+  for (std::size_t b = 0; b < jointed.size(); ++b)
+    if (jointed[b]) uncapped += (rest.branches[b].cvs.size() - 2) / static_cast<std::size_t>(options.cvs_per_joint) + 2;
+  // The costs are only needed, and only worth the posing, when the cap bites.
+  const CapCosts costs = uncapped > options.max_joints ? cap_costs(rig, topo, animation, options)
+                                                       : CapCosts{std::vector<double>(rest.branches.size(), 0.0),
+                                                                  std::vector<double>(rest.branches.size(), 0.0)};
+  std::vector<Joints> mode = joint_modes(rest, topo, jointed, costs, options);
   SkinnedGlbReport report;
   for (std::size_t b = 0; b < mode.size(); ++b) {
     if (!jointed[b]) continue;

@@ -281,6 +281,54 @@ TEST(SkinGltf, AJointBudgetIsKeptAndWhatItCostsIsReported) {
   EXPECT_GT(glb.report.max_error, full.report.max_error) << "fewer joints cost something";
 }
 
+// Regression: the cap made the thinnest branches rigid first, whatever they did in the shot,
+// and the tupelo's hero with twigs was up to 2.66 m off in a player. It now takes the
+// branches the shot moves least: here the thinnest branch bends and nothing else moves, and
+// the one joint the cap takes is someone else's.
+TEST(SkinGltf, TheCapTakesTheJointsTheShotNeedsLeast) {
+  Scene s;
+  s.tree = skin_test_tree();
+  std::vector<int> children(s.tree.branches.size(), 0);
+  for (const Branch& b : s.tree.branches)
+    if (b.parent >= 0)
+      for (std::size_t k = 0; k < s.tree.branches.size(); ++k)
+        if (s.tree.branches[k].id == std::uint32_t(b.parent)) ++children[k];
+  std::size_t thinnest = s.tree.branches.size();
+  for (std::size_t b = 0; b < s.tree.branches.size(); ++b)
+    if (children[b] == 0 && s.tree.branches[b].cvs.size() >= 4 &&
+        (thinnest == s.tree.branches.size() ||
+         s.tree.branches[b].cvs.front().radius < s.tree.branches[thinnest].cvs.front().radius))
+      thinnest = b;
+  ASSERT_LT(thinnest, s.tree.branches.size());
+  // Made the thinnest of all, then bound.
+  float thinnest_radius = 1e30f;
+  for (const Branch& b : s.tree.branches) thinnest_radius = std::min(thinnest_radius, b.cvs.front().radius);
+  for (ControlVertex& cv : s.tree.branches[thinnest].cvs) cv.radius = 0.5f * thinnest_radius;
+  s.skin = bind_skin(skin_test_tubes(s.tree), s.tree).skin;
+  s.rig = make_skin_rig(s.skin, s.tree);
+  // It bends from its middle CV on; everything else stays at rest.
+  for (int f = 0; f < 4; ++f) {
+    s.poses.push_back(s.tree);
+    s.times.push_back(f / 24.0);
+  }
+  for (std::size_t f = 0; f < s.poses.size(); ++f) {
+    Tree pose = s.tree;
+    auto& cvs = pose.branches[thinnest].cvs;
+    const std::size_t mid = cvs.size() / 2;
+    const glm::vec3 pivot = cvs[mid].position;
+    const glm::mat3 turn(glm::rotate(glm::mat4(1.0f), 0.3f * float(f), glm::vec3(1, 0, 0)));
+    for (std::size_t i = mid + 1; i < cvs.size(); ++i) cvs[i].position = pivot + turn * (cvs[i].position - pivot);
+    s.poses[f] = pose;
+  }
+  const SkinnedGlb full = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{});
+  SkinnedGltfOptions capped;
+  capped.max_joints = full.report.joints - 1;
+  const SkinnedGlb glb = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, capped);
+  EXPECT_EQ(glb.report.rigid_branches, 1u);
+  const float diagonal = bbox_diagonal(s.skin.mesh);
+  EXPECT_LT(glb.report.max_error, full.report.max_error + 1e-5 * diagonal);
+}
+
 TEST(SkinGltf, MismatchedPosesAndTimesAreRefused) {
   const Scene s = make_scene();
   const std::vector<double> times = {0.0, 0.1};

@@ -5,9 +5,11 @@
 // Joints. One joint at every `cvs_per_joint`-th CV (and the last CV) of every branch that
 // holds vertices or leaves, and of their ancestors. Where that exceeds `max_joints` (glTF
 // readers take 16-bit joint indices, engines budget tens to hundreds a mesh, and baked
-// animation grows with joints × frames), the thinnest branches first get a single joint at
-// their base (they move rigidly with it), then none (they ride on their parent's joints at
-// parent_u), until the count fits; SkinnedGlbReport says what was done and what it costs. A joint's global transform is
+// animation grows with joints × frames), branches get a single joint at their base (they
+// move rigidly with it), then none (they ride on their parent's joints at parent_u), until
+// the count fits: first those it costs least over the shot (the largest distance of their
+// posed CVs from where the base's, or the parent's, frame would carry them; at equal cost
+// the thinnest). SkinnedGlbReport says what was done and what it costs. A joint's global transform is
 // the branch's rotation-minimising frame at the CV's parameter (curve_frames.h: the same frames the deformation uses)
 // turned from treekit's Z-up to glTF's Y-up; joints are chained along each branch and a branch's first joint hangs from
 // the parent's joint at or below parent_u, so the hierarchy is the tree's.
