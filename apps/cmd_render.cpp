@@ -136,16 +136,14 @@ void refuse_overwriting_inputs(const Args& a) {
   refuse_output_over_input("render", inputs, outputs);
 }
 
-// Embree's share of a scene, refused before the BVH is built: every triangle (each instance
-// counted with all of its triangles, bark and leaves) costs about 128 bytes between the
-// vertex and index buffers and the BVH nodes and primitive references.
-constexpr double kEmbreeBytesPerTriangle = 128.0;
+// Embree's share of a scene is refused before the BVH is built (ray_tracer_bytes in
+// render_scene.h: stored triangles and instances).
 
 RenderScene within_budget(RenderScene scene, const std::string& input) {
   const double triangles = double(triangle_count(scene));
-  check_memory_budget(triangles * kEmbreeBytesPerTriangle,
-                      "render " + input + ": " + std::to_string(instance_count(scene)) + " instances, " +
-                          std::to_string(std::size_t(triangles)) + " triangles for the ray tracer");
+  check_memory_budget(ray_tracer_bytes(scene), "render " + input + ": " + std::to_string(instance_count(scene)) +
+                                                   " instances, " + std::to_string(std::size_t(triangles)) +
+                                                   " triangles for the ray tracer");
   return scene;
 }
 
@@ -221,7 +219,7 @@ void run(const Args& a) {
   // 1.3 GB before the count after meshing refused it.
   const std::size_t estimate = estimated_triangles(input, scene_options);
   const std::size_t trees = input.kind == RenderInputKind::Mesh ? 0 : input.trees.forest.instances.size();
-  check_memory_budget(double(estimate) * kEmbreeBytesPerTriangle,
+  check_memory_budget(estimated_ray_tracer_bytes(input, field != nullptr, scene_options),
                       "render " + a.input + ": " +
                           (trees ? std::to_string(trees) + (trees == 1 ? " tree, " : " trees, ") : std::string()) +
                           "an estimated " + std::to_string(estimate) + " triangles for the ray tracer");
@@ -278,8 +276,9 @@ void run(const Args& a) {
   const Image image = render(scene, camera, render_options);
   bar.finish();
   write_png(image, output);
-  std::printf("%s: %dx%d, %zu triangles, %zu leaf instances\n", output.string().c_str(), size.width, size.height,
-              triangle_count(scene.scene()), instance_count(scene.scene()));
+  std::printf("%s: %dx%d, %zu triangles drawn (%zu stored), %zu instances\n", output.string().c_str(), size.width,
+              size.height, triangle_count(scene.scene()), stored_triangle_count(scene.scene()),
+              instance_count(scene.scene()));
 }
 
 }  // namespace

@@ -278,7 +278,10 @@ class Tracer {
     hit.albedo = material->color;
     hit.translucency = material->translucency;
     if (ref.instanced && material->instance_variation > 0.0f) {
-      const std::uint32_t h = mix32(ref.instance * 0x9e3779b9U + ref.group);
+      // Per instance, and per part of a merged prototype (each leaf of a shared tree).
+      const std::uint32_t parts = s_.scene.instanced[ref.group].triangles_per_part;
+      std::uint32_t h = mix32(ref.instance * 0x9e3779b9U + ref.group);
+      if (parts > 0) h = mix32(h + (rh.hit.primID / parts) * 0x85ebca6bU);
       const float v = material->instance_variation;
       const float brightness = 1.0f + v * (float(h & 0xFFFF) / 65535.0f * 2.0f - 1.0f);
       const float warmth = v * (float(h >> 16) / 65535.0f);

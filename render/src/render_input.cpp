@@ -88,9 +88,40 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
   cancel_only.cancel = options.progress ? options.progress->cancel : nullptr;
   TreeSceneOptions tree_options = options.tree;
   tree_options.tubes.progress = &cancel_only;
+  // At rest, the instances of one tree file are the same geometry: it is meshed once, in
+  // the tree's frame, with its leaves merged, and drawn at every placement.
+  std::vector<std::vector<glm::mat4>> placements(forest.trees.size());
+  for (std::size_t i = 0; i < n; ++i)
+    placements[forest.instance_tree[i]].push_back(placement_matrix(forest.forest.instances[i].placement));
+  const auto shared = [&](std::size_t tree) { return !forces && placements[tree].size() > 1; };
+  for (std::size_t k = 0; k < forest.trees.size(); ++k) {
+    if (!shared(k)) continue;
+    throw_if_cancelled(options.progress);
+    const Tree& rest = forest.trees[k];
+    const std::vector<LeafTransform> leaves =
+        options.tree.leaves ? rest_leaf_transforms(rest) : std::vector<LeafTransform>{};
+    RenderScene one;
+    add_tree(one, rest, leaves, glm::mat4(1.0f), tree_options);
+    for (SceneMesh& m : one.meshes) scene.instanced.push_back({std::move(m.mesh), placements[k], m.material, 0});
+    for (InstancedMesh& group : one.instanced) {
+      InstancedMesh merged{
+          {}, placements[k], group.material, static_cast<std::uint32_t>(group.prototype.triangles.size())};
+      for (const glm::mat4& t : group.transforms) {
+        const auto first = static_cast<std::uint32_t>(merged.prototype.positions.size());
+        const glm::mat3 normal_matrix = glm::transpose(glm::inverse(glm::mat3(t)));
+        for (const glm::vec3& p : group.prototype.positions)
+          merged.prototype.positions.emplace_back(t * glm::vec4(p, 1));
+        for (const glm::vec3& nrm : group.prototype.normals)
+          merged.prototype.normals.push_back(glm::normalize(normal_matrix * nrm));
+        for (const glm::uvec3& tri : group.prototype.triangles) merged.prototype.triangles.push_back(tri + first);
+      }
+      scene.instanced.push_back(std::move(merged));
+    }
+  }
   for (std::size_t i = 0; i < n; ++i) {
     throw_if_cancelled(options.progress);
     report_progress(options.progress, "meshing", double(i) / double(n));
+    if (shared(forest.instance_tree[i])) continue;
     const Tree& rest = forest.trees[forest.instance_tree[i]];
     const glm::mat4 placement = placement_matrix(forest.forest.instances[i].placement);
     if (forces) {
@@ -123,6 +154,23 @@ std::size_t estimated_triangles(const RenderInput& input, const InputSceneOption
     triangles += per_tree[k];
   }
   return triangles;
+}
+
+double estimated_ray_tracer_bytes(const RenderInput& input, bool posed, const InputSceneOptions& options) {
+  if (input.kind == RenderInputKind::Mesh) return double(input.mesh.triangles.size()) * kRayTracerBytesPerTriangle;
+  const LoadedForest& forest = input.trees;
+  std::vector<std::size_t> instances(forest.trees.size(), 0);
+  for (const std::uint32_t k : forest.instance_tree) ++instances[k];
+  double bytes = 0.0;
+  for (std::size_t k = 0; k < forest.trees.size(); ++k) {
+    if (instances[k] == 0) continue;
+    const double triangles = double(estimated_triangles(forest.trees[k], options.tree));
+    // Shared at rest (input_scene): one copy and an instance each of its bark and leaves.
+    bytes += !posed && instances[k] > 1
+                 ? triangles * kRayTracerBytesPerTriangle + 2.0 * double(instances[k]) * kRayTracerBytesPerInstance
+                 : double(instances[k]) * triangles * kRayTracerBytesPerTriangle;
+  }
+  return bytes;
 }
 
 Box3 input_bounds(const RenderInput& input, const ForceField* forces, double time) {

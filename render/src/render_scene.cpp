@@ -42,6 +42,22 @@ std::size_t triangle_count(const RenderScene& scene) {
   return n;
 }
 
+std::size_t stored_triangle_count(const RenderScene& scene) {
+  std::size_t n = 0;
+  for (const SceneMesh& m : scene.meshes) n += m.mesh.triangles.size();
+  for (const InstancedMesh& g : scene.instanced) n += g.prototype.triangles.size();
+  return n;
+}
+
+double ray_tracer_bytes(const RenderScene& scene) {
+  double bytes = 0.0;
+  for (const SceneMesh& m : scene.meshes) bytes += double(m.mesh.triangles.size()) * kRayTracerBytesPerTriangle;
+  for (const InstancedMesh& g : scene.instanced)
+    bytes += double(g.prototype.triangles.size()) * kRayTracerBytesPerTriangle +
+             double(g.transforms.size()) * kRayTracerBytesPerInstance;
+  return bytes;
+}
+
 std::size_t instance_count(const RenderScene& scene) {
   std::size_t n = 0;
   for (const InstancedMesh& g : scene.instanced) n += g.transforms.size();

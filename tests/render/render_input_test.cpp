@@ -1,6 +1,7 @@
 #include "treekit/render/render_input.h"
 
 #include <atomic>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 
@@ -64,8 +65,9 @@ TEST(RenderInput, ReadsTreesMeshesAndForests) {
   const RenderScene fs = input_scene(f, nullptr, 0.0, options);
   EXPECT_EQ(ts.meshes.size(), 1u);
   EXPECT_EQ(ms.meshes.size(), 1u);
-  EXPECT_EQ(fs.meshes.size(), 2u);
-  EXPECT_EQ(instance_count(fs), 2 * instance_count(ts));
+  // Two rest instances of one file share one copy (IdenticalRestTreesShareOneCopy...).
+  EXPECT_EQ(fs.meshes.size(), 0u);
+  EXPECT_EQ(triangle_count(fs), 2 * triangle_count(ts));
   // Mesh-free bounds hold what is drawn.
   for (const auto* pair : {&t, &f}) {
     const Box3 drawn = scene_bounds(input_scene(*pair, nullptr, 0.0, options));
@@ -77,6 +79,54 @@ TEST(RenderInput, ReadsTreesMeshesAndForests) {
   }
   EXPECT_THROW(input_tree(m, nullptr, 0.0), InvalidParameter);
   EXPECT_EQ(input_tree(t, nullptr, 0.0), tree);
+  std::filesystem::remove_all(dir);
+}
+
+// Regression: a forest of 200 black tupelos at rest ran out of memory at 3.7 GiB after 66 s:
+// every instance was meshed in place and every leaf was an instance of its own. At rest the
+// instances of one file now share one copy of its bark and merged leaves, and draw the same.
+TEST(RenderInput, IdenticalRestTreesShareOneCopyAndDrawTheSame) {
+  const auto dir = temp_folder("shared");
+  write_tree(testing::make_test_tree(), dir / "t.tree");
+  write_file_atomically(dir / "f.forest.json",
+                        std::string(R"({"format": "treekit-forest", "version": 1, "instances": [)"
+                                    R"({"tree": "t.tree", "translation": [0, 0, 0]},)"
+                                    R"({"tree": "t.tree", "translation": [9, 0, 0], "heading_degrees": 90},)"
+                                    R"({"tree": "t.tree", "translation": [0, 9, 0], "scale": 0.8}]})"));
+  const RenderInput one = read_render_input(dir / "t.tree");
+  const RenderInput forest = read_render_input(dir / "f.forest.json");
+  InputSceneOptions options;
+  options.tree.tubes.tolerance = 0.01f;
+  options.tree.leaf_variation = 0.0f;  // the merged leaves vary per leaf, the instanced per instance
+  const RenderScene single = input_scene(one, nullptr, 0.0, options);
+  const RenderScene shared = input_scene(forest, nullptr, 0.0, options);
+  ASSERT_EQ(shared.instanced.size(), 2u);  // the bark, the merged leaves
+  for (const InstancedMesh& group : shared.instanced) EXPECT_EQ(group.transforms.size(), 3u);
+  EXPECT_EQ(shared.instanced[1].triangles_per_part, single.instanced.at(0).prototype.triangles.size());
+  EXPECT_EQ(stored_triangle_count(shared), triangle_count(single)) << "one copy of the tree";
+  EXPECT_EQ(triangle_count(shared), 3 * triangle_count(single));
+  // Thirty instances hold what three do, plus their instances.
+  std::string thirty = R"({"format": "treekit-forest", "version": 1, "instances": [)";
+  for (int i = 0; i < 30; ++i)
+    thirty += std::string(i ? "," : "") + R"({"tree": "t.tree", "translation": [)" + std::to_string(9 * (i % 6)) +
+              ", " + std::to_string(9 * (i / 6)) + ", 0]}";
+  write_file_atomically(dir / "thirty.forest.json", thirty + "]}");
+  const RenderScene many = input_scene(read_render_input(dir / "thirty.forest.json"), nullptr, 0.0, options);
+  EXPECT_DOUBLE_EQ(ray_tracer_bytes(many) - ray_tracer_bytes(shared), 27.0 * 2.0 * kRayTracerBytesPerInstance);
+  EXPECT_LT(estimated_ray_tracer_bytes(forest, false, options), estimated_ray_tracer_bytes(forest, true, options));
+  // A calm field poses every instance in place: the same picture, up to rounding.
+  const ForceField calm;
+  const RenderScene in_place = input_scene(forest, &calm, 0.0, options);
+  EXPECT_EQ(in_place.meshes.size(), 3u);
+  RenderOptions r;
+  r.width = r.height = 96;
+  r.samples = 2;
+  const Camera camera = frame_box(input_bounds(forest, nullptr, 0.0), 1.0f);
+  const Image a = render(RayScene(shared), camera, r), b = render(RayScene(in_place), camera, r);
+  ASSERT_EQ(a.pixels.size(), b.pixels.size());
+  double difference = 0.0;
+  for (std::size_t i = 0; i < a.pixels.size(); ++i) difference += std::abs(int(a.pixels[i]) - int(b.pixels[i]));
+  EXPECT_LT(difference / double(a.pixels.size()), 0.5) << "mean difference in 8-bit levels";
   std::filesystem::remove_all(dir);
 }
 

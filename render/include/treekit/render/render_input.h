@@ -39,7 +39,11 @@ struct InputSceneOptions {
 };
 
 // The scene of `input`: trees at rest, or posed by `forces` at `time` when given (mesh
-// inputs do not move). Pure: the same input, field and time give the same scene.
+// inputs do not move). Pure: the same input, field and time give the same scene. At rest,
+// a tree file with several instances is meshed once, in its own frame, its leaves merged
+// (InstancedMesh::triangles_per_part keeps their colour variation per leaf), and drawn as
+// instances at every placement; posed instances, and a file's only instance, are meshed in
+// place.
 RenderScene input_scene(const RenderInput& input, const ForceField* forces, double time,
                         const InputSceneOptions& options = {});
 
@@ -47,6 +51,11 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
 // meshing: each tree of a forest estimated once (estimated_triangles in tree_scene.h, at
 // rest) and counted for every instance of it; a mesh input as it is.
 std::size_t estimated_triangles(const RenderInput& input, const InputSceneOptions& options = {});
+
+// What the ray tracer would hold for input_scene (ray_tracer_bytes in render_scene.h),
+// found without meshing from the estimated triangles; `posed` when a force field is given
+// (posed instances are meshed one by one, rest instances of a tree file share one copy).
+double estimated_ray_tracer_bytes(const RenderInput& input, bool posed, const InputSceneOptions& options = {});
 
 // Bounds of what input_scene would draw, found without meshing: CVs inflated by their
 // radius and by the longest leaf (for trees), placed instances (forests), vertices (meshes).

@@ -38,6 +38,9 @@ struct InstancedMesh {
   Mesh prototype;                     // in its own frame
   std::vector<glm::mat4> transforms;  // prototype frame to world, affine
   Material material;
+  // >0: the prototype is many parts merged, each this many consecutive triangles (a tree's
+  // leaves in one mesh), and instance_variation varies per part of every instance.
+  std::uint32_t triangles_per_part = 0;
 };
 
 struct RenderScene {
@@ -59,7 +62,16 @@ struct Box3 {
 // Bounds of every triangle vertex of the scene, instances transformed.
 Box3 scene_bounds(const RenderScene& scene);
 
-std::size_t triangle_count(const RenderScene& scene);  // instances counted once each
+std::size_t triangle_count(const RenderScene& scene);         // every instance's triangles counted
+std::size_t stored_triangle_count(const RenderScene& scene);  // each prototype's counted once
 std::size_t instance_count(const RenderScene& scene);
+
+// What the ray tracer holds for the scene, measured on Embree 3 here: about 128 bytes a
+// stored triangle (vertex and index buffers, BVH nodes, primitive references), the
+// prototypes counted once, and about 640 bytes an instance (its geometry object, its
+// transform and its place in the top-level BVH).
+inline constexpr double kRayTracerBytesPerTriangle = 128.0;
+inline constexpr double kRayTracerBytesPerInstance = 640.0;
+double ray_tracer_bytes(const RenderScene& scene);
 
 }  // namespace treekit
