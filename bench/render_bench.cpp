@@ -1,12 +1,18 @@
 // treekit render speed: black tupelo (Weber-Penn, seed 1, with leaves), three-quarter view,
-// 1024x1024 at the default quality of `treekit render`.
+// 1024x1024 at the default quality of `treekit render`; and a forest of 200 of them at rest,
+// whose instances share one copy (run it alone for its peak memory:
+// --benchmark_filter=RestForest).
+
+#include <sys/resource.h>
 
 #include <benchmark/benchmark.h>
+#include <glm/gtc/quaternion.hpp>
 
 #include "treekit/render/camera.h"
 #include "treekit/render/render.h"
 #include "treekit/render/render_input.h"
 #include "treekit/render/tree_scene.h"
+#include "treekit/tree/pose_rig.h"
 #include "treekit/tree/species_params.h"
 #include "treekit/tree/weber_penn.h"
 
@@ -62,9 +68,51 @@ void BM_TupeloEndToEnd1024(benchmark::State& state) {
   }
 }
 
+double peak_rss_gib() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return double(usage.ru_maxrss) / (1024.0 * 1024.0);  // ru_maxrss is in KiB
+}
+
+// 200 black tupelos at rest on a 12 m grid, each turned, to a 1024x1024 picture: meshing
+// the shared copy, the BVH of instances, ray tracing. Before the copies were shared this
+// forest ran out of memory at 3.7 GiB.
+void BM_RestForestOf200Tupelos1024(benchmark::State& state) {
+  RenderInput input{RenderInputKind::Forest, "grid.forest.json", {}, {}};
+  LoadedForest& forest = input.trees;
+  forest.trees = {tupelo()};
+  forest.rigs = {make_pose_rig(tupelo())};
+  forest.tree_paths = {"tupelo.tree"};
+  for (int i = 0; i < 200; ++i) {
+    ForestInstance instance;
+    instance.tree = "tupelo.tree";
+    instance.placement.translation = glm::vec3(12.0f * float(i % 20), 12.0f * float(i / 20), 0.0f);
+    instance.placement.rotation = glm::angleAxis(0.7f * float(i), glm::vec3(0, 0, 1));
+    forest.forest.instances.push_back(instance);
+    forest.instance_tree.push_back(0);
+  }
+  const RenderOptions render_options;
+  const Camera camera = frame_box(input_bounds(input, nullptr, 0.0), 1.0f, FramingOptions{});
+  InputSceneOptions options;
+  options.tree.tubes.tolerance = preview_tube_tolerance(camera, render_options.height);
+  double drawn = 0.0, stored = 0.0, bytes = 0.0;
+  for (auto _ : state) {
+    const RayScene scene(input_scene(input, nullptr, 0.0, options));
+    drawn = double(triangle_count(scene.scene()));
+    stored = double(stored_triangle_count(scene.scene()));
+    bytes = ray_tracer_bytes(scene.scene());
+    benchmark::DoNotOptimize(render(scene, camera, render_options));
+  }
+  state.counters["triangles_drawn"] = drawn;
+  state.counters["triangles_stored"] = stored;
+  state.counters["ray_tracer_gib"] = bytes / double(1u << 30);
+  state.counters["peak_rss_gib"] = peak_rss_gib();
+}
+
 BENCHMARK(BM_TupeloScene)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 BENCHMARK(BM_TupeloRender1024)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 BENCHMARK(BM_TupeloEndToEnd1024)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
+BENCHMARK(BM_RestForestOf200Tupelos1024)->Unit(benchmark::kMillisecond)->Iterations(2)->UseRealTime();
 
 }  // namespace
 
