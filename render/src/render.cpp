@@ -288,8 +288,9 @@ class Tracer {
       hit.albedo = glm::clamp(material->color * brightness + glm::vec3(0.6f, 0.35f, -0.2f) * warmth * material->color.y,
                               0.0f, 1.0f);
     }
-    if (o_.wireframe && material->wireframe && !ref.instanced) {
-      // Distance to the edge opposite vertex i = barycentric_i × the triangle's height there.
+    if (o_.wireframe && material->wireframe) {
+      // Distance to the edge opposite vertex i = barycentric_i × the triangle's height there,
+      // in the prototype's frame for an instance (a shared tree: placements scale uniformly).
       const float twice_area = glm::length(glm::cross(p1 - p0, p2 - p0));
       const float e0 = glm::length(p2 - p1), e1 = glm::length(p0 - p2), e2 = glm::length(p1 - p0);
       hit.triangle_height = twice_area / std::max({e0, e1, e2, 1e-30f});
@@ -298,6 +299,11 @@ class Tracer {
                                       bv * twice_area / std::max(e2, 1e-30f)});
       else
         hit.edge_distance = 0.0f;
+      if (transform) {
+        const float scale = std::cbrt(std::abs(glm::determinant(glm::mat3(*transform))));
+        hit.triangle_height *= scale;
+        hit.edge_distance *= scale;
+      }
     }
     return hit;
   }

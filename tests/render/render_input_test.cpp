@@ -127,6 +127,23 @@ TEST(RenderInput, IdenticalRestTreesShareOneCopyAndDrawTheSame) {
   double difference = 0.0;
   for (std::size_t i = 0; i < a.pixels.size(); ++i) difference += std::abs(int(a.pixels[i]) - int(b.pixels[i]));
   EXPECT_LT(difference / double(a.pixels.size()), 0.5) << "mean difference in 8-bit levels";
+  // The wireframe too: the shared bark's edges are drawn, at the same width (coarse tubes
+  // and no leaves, so the edges are wider apart than the pixels).
+  options.tree.tubes.tolerance = 0.2f;
+  options.tree.leaves = false;
+  const RenderScene coarse_shared = input_scene(forest, nullptr, 0.0, options);
+  const RenderScene coarse_in_place = input_scene(forest, &calm, 0.0, options);
+  r.width = r.height = 256;
+  const Image plain = render(RayScene(coarse_shared), camera, r);
+  r.wireframe = true;
+  const Image wa = render(RayScene(coarse_shared), camera, r), wb = render(RayScene(coarse_in_place), camera, r);
+  double wire_difference = 0.0, wire_change = 0.0;
+  for (std::size_t i = 0; i < wa.pixels.size(); ++i) {
+    wire_difference += std::abs(int(wa.pixels[i]) - int(wb.pixels[i]));
+    wire_change += std::abs(int(wa.pixels[i]) - int(plain.pixels[i]));
+  }
+  EXPECT_LT(wire_difference / double(wa.pixels.size()), 0.5);
+  EXPECT_GT(wire_change / double(wa.pixels.size()), 0.02) << "the wireframe shows on the shared bark";
   std::filesystem::remove_all(dir);
 }
 
