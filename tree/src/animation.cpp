@@ -233,6 +233,37 @@ TreeAnimation bake_animation(std::span<const AnimatedTree> trees, const ForceFie
 
 namespace {
 
+constexpr std::size_t kPayloadSizeAt = 40;  // then its CRC-32 at 48
+
+// The header, its payload size and checksum left for seal_payload, and the tree table.
+void put_header_and_trees(std::vector<std::byte>& out, const TreeAnimation& a, std::uint32_t version,
+                          std::uint32_t flags) {
+  for (unsigned char c : kMagic) out.push_back(std::byte{c});
+  put(out, version);
+  put(out, flags);
+  put(out, a.fps);
+  put(out, a.first_frame);
+  put(out, a.frame_count);
+  put(out, static_cast<std::uint32_t>(a.trees.size()));
+  put(out, std::uint32_t{0});
+  put(out, std::uint64_t{0});  // payload size
+  put(out, std::uint32_t{0});  // payload checksum
+  put(out, std::uint32_t{0});
+  for (const TreeSignature& s : a.trees) {
+    put(out, s.branch_count);
+    put(out, s.checksum);
+  }
+}
+
+// Fills in the payload's size and checksum.
+void seal_payload(std::vector<std::byte>& out) {
+  const auto payload = std::span<const std::byte>(out).subspan(kHeaderBytes);
+  const auto size = static_cast<std::uint64_t>(payload.size());
+  const std::uint32_t crc = crc32(payload);
+  std::memcpy(out.data() + kPayloadSizeAt, &size, sizeof size);
+  std::memcpy(out.data() + kPayloadSizeAt + sizeof size, &crc, sizeof crc);
+}
+
 std::vector<std::byte> encode_quantized(const TreeAnimation& a) {
   if (a.half_floats) throw InvalidParameter("animation: a quantised cache cannot also be half floats");
   if (a.steps.size() != a.total_branches())
@@ -247,32 +278,14 @@ std::vector<std::byte> encode_quantized(const TreeAnimation& a) {
     throw InvalidParameter("animation: the bend stream could not be deflated");
   packed.resize(packed_size);
   std::vector<std::byte> out;
-  for (unsigned char c : kMagic) out.push_back(std::byte{c});
-  put(out, kQuantizedAnimationFileVersion);
-  put(out, kFlagQuantized | (a.accumulate ? 0u : kFlagNoAccumulate));
-  put(out, a.fps);
-  put(out, a.first_frame);
-  put(out, a.frame_count);
-  put(out, static_cast<std::uint32_t>(a.trees.size()));
-  put(out, std::uint32_t{0});
-  const std::size_t size_at = out.size();
-  put(out, std::uint64_t{0});
-  put(out, std::uint32_t{0});
-  put(out, std::uint32_t{0});
-  for (const TreeSignature& sig : a.trees) {
-    put(out, sig.branch_count);
-    put(out, sig.checksum);
-  }
+  put_header_and_trees(out, a, kQuantizedAnimationFileVersion,
+                       kFlagQuantized | (a.accumulate ? 0u : kFlagNoAccumulate));
   for (float step : a.steps) put(out, step);
   for (std::uint8_t order : orders) put(out, order);
   put(out, static_cast<std::uint64_t>(raw.size()));
   const auto* p = reinterpret_cast<const std::byte*>(packed.data());
   out.insert(out.end(), p, p + packed.size());
-  const auto payload = std::span<const std::byte>(out).subspan(kHeaderBytes);
-  const auto size = static_cast<std::uint64_t>(payload.size());
-  const std::uint32_t crc = crc32(payload);
-  std::memcpy(out.data() + size_at, &size, sizeof size);
-  std::memcpy(out.data() + size_at + sizeof size, &crc, sizeof crc);
+  seal_payload(out);
   return out;
 }
 
@@ -286,22 +299,8 @@ std::vector<std::byte> encode_animation(const TreeAnimation& a) {
   const std::size_t payload_bytes = a.trees.size() * 8 + a.bends.size() * 3 * (a.half_floats ? 2 : 4);
   std::vector<std::byte> out;
   out.reserve(kHeaderBytes + payload_bytes);
-  for (unsigned char c : kMagic) out.push_back(std::byte{c});
-  put(out, kAnimationFileVersion);
-  put(out, (a.half_floats ? kFlagHalf : 0u) | (a.accumulate ? 0u : kFlagNoAccumulate));
-  put(out, a.fps);
-  put(out, a.first_frame);
-  put(out, a.frame_count);
-  put(out, static_cast<std::uint32_t>(a.trees.size()));
-  put(out, std::uint32_t{0});
-  const std::size_t size_at = out.size();
-  put(out, std::uint64_t{0});  // payload size
-  put(out, std::uint32_t{0});  // payload checksum
-  put(out, std::uint32_t{0});
-  for (const TreeSignature& s : a.trees) {
-    put(out, s.branch_count);
-    put(out, s.checksum);
-  }
+  put_header_and_trees(out, a, kAnimationFileVersion,
+                       (a.half_floats ? kFlagHalf : 0u) | (a.accumulate ? 0u : kFlagNoAccumulate));
   for (const glm::vec3& b : a.bends)
     for (int k = 0; k < 3; ++k) {
       if (a.half_floats)
@@ -309,11 +308,7 @@ std::vector<std::byte> encode_animation(const TreeAnimation& a) {
       else
         put(out, b[k]);
     }
-  const auto payload = std::span<const std::byte>(out).subspan(kHeaderBytes);
-  const auto size = static_cast<std::uint64_t>(payload.size());
-  const std::uint32_t crc = crc32(payload);
-  std::memcpy(out.data() + size_at, &size, sizeof size);
-  std::memcpy(out.data() + size_at + sizeof size, &crc, sizeof crc);
+  seal_payload(out);
   return out;
 }
 
