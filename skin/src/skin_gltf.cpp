@@ -30,14 +30,16 @@ const glm::dmat4 kToYUp = glm::rotate(glm::dmat4(1.0), -0.5 * 3.1415926535897932
 using gltf::to_y_up;
 using Builder = gltf::Builder;
 
-glm::dmat4 frame_transform(const CurveFrame& f) {
+// A frame as a matrix in treekit's axes (Z up), and in glTF's (Y up).
+glm::dmat4 frame_matrix(const CurveFrame& f) {
   glm::dmat4 m(1.0);
   m[0] = glm::dvec4(glm::dvec3(f.normal), 0.0);
   m[1] = glm::dvec4(glm::dvec3(f.binormal), 0.0);
   m[2] = glm::dvec4(glm::dvec3(f.tangent), 0.0);
   m[3] = glm::dvec4(glm::dvec3(f.position), 1.0);
-  return kToYUp * m;
+  return m;
 }
+glm::dmat4 frame_transform(const CurveFrame& f) { return kToYUp * frame_matrix(f); }
 
 // Inverse of a rigid transform.
 glm::dmat4 rigid_inverse(const glm::dmat4& m) {
@@ -144,15 +146,6 @@ std::vector<std::uint8_t> jointed_branches(const SkinBinding& skin, const TreeTo
 struct CapCosts {
   std::vector<double> base, on_parent;
 };
-
-glm::dmat4 frame_matrix(const CurveFrame& f) {
-  glm::dmat4 m(1.0);
-  m[0] = glm::dvec4(glm::dvec3(f.normal), 0.0);
-  m[1] = glm::dvec4(glm::dvec3(f.binormal), 0.0);
-  m[2] = glm::dvec4(glm::dvec3(f.tangent), 0.0);
-  m[3] = glm::dvec4(glm::dvec3(f.position), 1.0);
-  return m;
-}
 
 CapCosts cap_costs(const SkinRig& rig, const TreeTopology& topo, const SkinnedAnimation& animation,
                    const SkinnedGltfOptions& options) {
