@@ -146,16 +146,6 @@ SparseDistanceField merge_fields(std::vector<SparseDistanceField>& fields) {
   return out;
 }
 
-TriMesh to_trimesh(const Mesh& mesh) {
-  TriMesh m;
-  m.reserve(mesh.positions.size(), 3 * mesh.triangles.size() / 2, mesh.triangles.size());
-  std::vector<TriMesh::VertexHandle> v;
-  v.reserve(mesh.positions.size());
-  for (const glm::vec3& p : mesh.positions) v.push_back(m.add_vertex(TriMesh::Point(p.x, p.y, p.z)));
-  for (const glm::uvec3& t : mesh.triangles) m.add_face(v[t.x], v[t.y], v[t.z]);
-  return m;
-}
-
 // Decimation once over every stem's surface, so target_faces is the clump's and the faces
 // go where the error is least, whichever stem that is.
 void decimate_clump(HeroMesh& all, std::size_t target_faces, double max_error, const Progress* progress) {
@@ -164,13 +154,7 @@ void decimate_clump(HeroMesh& all, std::size_t target_faces, double max_error, c
   if (target_faces == 0 && max_error == 0.0) return;
   const auto start = std::chrono::steady_clock::now();
   TriMesh mesh = to_trimesh(all.hero);
-  DecimateOptions d;
-  d.target_faces = target_faces;
-  d.max_error = max_error;
-  d.progress = progress;
-  const DecimateReport report = decimate(mesh, d);
-  summary.faces_after = report.faces_after;
-  summary.decimation_error = report.max_error;
+  decimate_hero(mesh, target_faces, max_error, progress, summary);
   all.hero = to_mesh(mesh);
   all.hero.normals = vertex_normals(all.hero);
   add_stage(summary.stages,

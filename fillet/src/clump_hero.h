@@ -24,9 +24,16 @@
 #include "treekit/fillet/branch_sdf.h"
 #include "treekit/fillet/hero_mesh.h"
 #include "treekit/fillet/whole_tree_hero.h"
+#include "treekit/meshops/mesh_repair.h"
+#include "treekit/tree/progress.h"
 #include "treekit/tree/tree.h"
 
 namespace treekit::detail {
+
+// Decimates a hero surface to `target_faces` and `max_error` (0: no limit), recording the
+// faces left and the error in `summary` (hero_mesh.cpp).
+void decimate_hero(TriMesh& mesh, std::size_t target_faces, double max_error, const Progress* progress,
+                   HeroMeshSummary& summary);
 
 // The hero of a tree with one stem (hero_mesh.cpp, whole_tree_hero.cpp).
 HeroMesh single_stem_hero_mesh(const Tree& tree, const HeroMeshOptions& options);

@@ -155,6 +155,17 @@ double HeroMeshSummary::total_seconds() const {
 
 namespace detail {
 
+void decimate_hero(TriMesh& mesh, std::size_t target_faces, double max_error, const Progress* progress,
+                   HeroMeshSummary& summary) {
+  DecimateOptions d;
+  d.target_faces = target_faces;
+  d.max_error = max_error;
+  d.progress = progress;
+  const DecimateReport report = decimate(mesh, d);
+  summary.faces_after = report.faces_after;
+  summary.decimation_error = report.max_error;
+}
+
 HeroMesh single_stem_hero_mesh(const Tree& tree, const HeroMeshOptions& options) {
   HeroMesh result;
   HeroMeshSummary& summary = result.summary;
@@ -294,15 +305,7 @@ HeroMesh single_stem_hero_mesh(const Tree& tree, const HeroMeshOptions& options)
   summary.faces_before = mesh.n_faces();
   throw_if_cancelled(progress);
 
-  clock.run("decimate", [&] {
-    DecimateOptions d;
-    d.target_faces = options.target_faces;
-    d.max_error = options.max_error;
-    d.progress = progress;
-    const DecimateReport report = decimate(mesh, d);
-    summary.faces_after = report.faces_after;
-    summary.decimation_error = report.max_error;
-  });
+  clock.run("decimate", [&] { decimate_hero(mesh, options.target_faces, options.max_error, progress, summary); });
   result.hero = to_mesh(mesh);
   result.hero.normals = vertex_normals(result.hero);
   throw_if_cancelled(progress);

@@ -142,6 +142,16 @@ double signed_volume(const Mesh& mesh) {
   return v;
 }
 
+TriMesh to_trimesh(const Mesh& mesh) {
+  TriMesh m;
+  m.reserve(mesh.positions.size(), 3 * mesh.triangles.size() / 2, mesh.triangles.size());
+  std::vector<TriMesh::VertexHandle> v;
+  v.reserve(mesh.positions.size());
+  for (const glm::vec3& p : mesh.positions) v.push_back(m.add_vertex(TriMesh::Point(p.x, p.y, p.z)));
+  for (const glm::uvec3& t : mesh.triangles) m.add_face(v[t.x], v[t.y], v[t.z]);
+  return m;
+}
+
 Mesh to_mesh(const TriMesh& mesh) {
   Mesh out;
   out.positions.reserve(mesh.n_vertices());

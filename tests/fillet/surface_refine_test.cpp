@@ -15,8 +15,6 @@ namespace {
 
 using testing::make_sphere;
 
-TriMesh to_trimesh(const Mesh& m) { return repair_mesh(m, {}).mesh; }
-
 TEST(SurfaceRefine, ProjectsOntoTheSurfaceAndSplitsUntilChordsAreClose) {
   TriMesh mesh = to_trimesh(make_sphere(1));  // 32 coarse faces
   const float radius = 1.0f;

@@ -57,6 +57,8 @@ RepairResult repair_mesh(const Mesh& mesh, const RepairOptions& options = {});
 
 // Positions and triangles of a TriMesh (no garbage: call garbage_collection first).
 Mesh to_mesh(const TriMesh& mesh);
+// A TriMesh of the positions and triangles, as they are (repair_mesh cleans on the way in).
+TriMesh to_trimesh(const Mesh& mesh);
 
 // Signed volume enclosed by the triangles (positive when wound outward); any mesh.
 double signed_volume(const Mesh& mesh);
