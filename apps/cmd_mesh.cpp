@@ -15,9 +15,11 @@
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/mesh/tube_structure.h"
 #include "treekit/mesh/tubes.h"
+#include "treekit/mesh/wind_data.h"
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
+#include "treekit/tree/forces.h"
 #include "treekit/tree/tree_io.h"
 
 namespace treekit::cli {
@@ -44,7 +46,15 @@ struct MeshArgs {
   int blade_rows = LeafPrototypeOptions{}.blade_segments;
   bool no_normals = false;
   bool no_uvs = false;
+  bool wind_data = false;
+  std::string wind_textures;  // prefix of the Pivot Painter textures
+  std::string wind_space = "gltf";
+  std::string forces;  // the breeze whose response the wind data follows
 };
+
+// The Pivot Painter textures `--wind-textures PREFIX` writes.
+std::string pivot_texture_path(const std::string& prefix) { return prefix + "-pivot-parent.exr"; }
+std::string axis_texture_path(const std::string& prefix) { return prefix + "-axis-extent.exr"; }
 
 void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
   const bool leaf_file = !args.leaf_shape.empty() && args.leaf_shape != "quad" && args.leaf_shape != "blade";
@@ -52,6 +62,19 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
                            mesh_outputs("-o", args.output));
   refuse_foreign_materials("mesh", args.output);
   const MeshFormat format = mesh_format(args.output);
+  const bool wind = args.wind_data || !args.wind_textures.empty();
+  if (wind && format != MeshFormat::Glb)
+    throw InvalidParameter(
+        "mesh: " + args.output +
+        ": shader-wind data (--wind-data, --wind-textures) is written to GLB only (vertex attributes "
+        "OBJ and PLY cannot hold)");
+  if (!args.wind_textures.empty())
+    refuse_output_over_input("mesh", {{"input", args.input}, {"--forces", args.forces}},
+                             {{"-o", args.output},
+                              {"--wind-textures", pivot_texture_path(args.wind_textures)},
+                              {"--wind-textures", axis_texture_path(args.wind_textures)}});
+  WindDataOptions wind_options;
+  if (!args.forces.empty()) wind_options.field = read_forces(args.forces);
   const bool ply_drops_leaves = format == MeshFormat::Ply && args.leaves != "none";
   if (ply_drops_leaves && args.leaves_given)
     throw InvalidParameter("mesh: " + args.output +
@@ -92,6 +115,10 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
   scene.bark = std::move(tubes.mesh);  // proven: no copy from here on
   scene.bark_uv_poles = std::move(tubes.poles);
   // Each tube vertex is carried by its own branch when the mesh is bound (PLY keeps this).
+  if (wind) {
+    scene.wind.elements = wind_elements(tree, wind_options);
+    scene.wind.bark = tubes.vertex_branch;
+  }
   if (format == MeshFormat::Ply) {
     scene.bark_holders.branch.reserve(tubes.vertex_branch.size());
     for (std::uint32_t b : tubes.vertex_branch)
@@ -116,7 +143,14 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
     std::vector<LeafInstance> instances =
         leaf_instances(tree, {.max_level = args.max_level, .initial_normals = initial_normals});
     leaf_count = instances.size();
+    const std::size_t prototype_vertices = prototype.positions.size();
+    if (wind) scene.wind.instances = leaf_instance_elements(tree, instances);
     set_scene_leaves(scene, std::move(prototype), std::move(instances), leaf_layout_from_name(args.leaves), format);
+    if (wind) {
+      if (!scene.merged_leaves.empty())
+        scene.wind.leaves = merged_leaf_elements(scene.wind.instances, prototype_vertices);
+      if (scene.leaf_instances.empty()) scene.wind.instances.clear();
+    }
   }
   throw_if_cancelled(bar.progress());
   MeshWriteOptions write;
@@ -128,15 +162,29 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
   write.uvs = !args.no_uvs;
   OutputGroup files;  // an OBJ and its .mtl together
   write_scene(args.output, scene, write);
+  if (!args.wind_textures.empty()) {
+    const PivotPainterTextures textures = pivot_painter_textures(
+        scene.wind.elements,
+        {.space = args.wind_space == "unreal" ? WindTextureSpace::Unreal : WindTextureSpace::Gltf});
+    write_exr(textures.pivot_parent, pivot_texture_path(args.wind_textures));
+    write_exr(textures.axis_extent, axis_texture_path(args.wind_textures));
+  }
   files.commit();
   bar.finish();
   const char* leaf_form = leaf_count == 0                ? ""
                           : scene.leaf_instances.empty() ? " (merged)"
                           : scene.merged_leaves.empty()  ? " (instanced)"
                                                          : " (merged in the default scene, instanced in a second)";
-  std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s%s\n", args.output.c_str(), bark_triangles,
+  std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s%s%s\n", args.output.c_str(), bark_triangles,
               tubes.pieces.size(), leaf_count, leaf_form,
-              ply_drops_leaves && !tree.leaves.empty() ? " (PLY cannot mark leaves: write .obj or .glb for them)" : "");
+              ply_drops_leaves && !tree.leaves.empty() ? " (PLY cannot mark leaves: write .obj or .glb for them)" : "",
+              wind ? ", shader-wind data" : "");
+  if (!args.wind_textures.empty()) {
+    const glm::ivec2 size = pivot_painter_size(scene.wind.elements.size());
+    std::printf("%s, %s: Pivot Painter textures, %dx%d texels for %zu branches (%s space)\n",
+                pivot_texture_path(args.wind_textures).c_str(), axis_texture_path(args.wind_textures).c_str(), size.x,
+                size.y, scene.wind.elements.size(), args.wind_space.c_str());
+  }
 }
 
 }  // namespace
@@ -181,13 +229,28 @@ void add_mesh_command(CLI::App& app, TubeSearch verify) {
   add_obj_indices_option(*cmd, args->obj_relative);
   cmd->add_flag("--no-normals", args->no_normals, "Write no normals (readers compute them from the faces)");
   cmd->add_flag("--no-uvs", args->no_uvs, "Write no texture coordinates");
+  cmd->add_flag("--wind-data", args->wind_data,
+                "GLB only: per vertex, the data shader wind reads (_PIVOT, _AXIS, _WIND and the Pivot Painter texel in "
+                "TEXCOORD_1; see the README)");
+  cmd->add_option("--wind-textures", args->wind_textures,
+                  "GLB only: also write Pivot Painter 2 textures PREFIX-pivot-parent.exr and PREFIX-axis-extent.exr "
+                  "(half float, one texel per branch); implies --wind-data");
+  cmd->add_option("--wind-space", args->wind_space,
+                  "Coordinates of the wind textures: gltf (the GLB's: Y up, metres) or unreal (Z up, left-handed, "
+                  "centimetres)")
+      ->check(CLI::IsMember({"gltf", "unreal"}))
+      ->default_str("gltf");
+  cmd->add_option("--forces", args->forces,
+                  "The breeze (JSON) whose branch response and seed the wind data's flexibility, frequency and phase "
+                  "follow (default: treekit's default field)");
   cmd->add_flag("--verify", args->verify,
                 "Search every tube for self-intersections (exact, CGAL) before writing; without it only tubes that "
                 "may touch themselves are searched, the others being proven clear by their rings");
   cmd->footer(
       "Examples:\n"
       "  treekit mesh tupelo.tree -o tupelo.glb\n"
-      "  treekit mesh tupelo.tree -o tupelo.obj --leaves none --max-level 2 --tolerance 0.005");
+      "  treekit mesh tupelo.tree -o tupelo.obj --leaves none --max-level 2 --tolerance 0.005\n"
+      "  treekit mesh tupelo.tree -o tupelo.glb --wind-textures tupelo-wind --wind-space unreal");
   cmd->callback([args, verify = std::move(verify)] { run_mesh(*args, verify); });
 }
 

@@ -53,6 +53,8 @@ if(TREEKIT_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
   # An independent OBJ reader: the tests check what other importers build from our files.
   find_package(tinyobjloader CONFIG REQUIRED)
+  # An independent EXR reader: the tests read the wind textures back with OpenEXR itself.
+  find_package(OpenEXR CONFIG REQUIRED)
 endif()
 if(TREEKIT_BUILD_BENCH)
   find_package(benchmark CONFIG REQUIRED)

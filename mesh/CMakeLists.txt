@@ -4,6 +4,7 @@
 treekit_add_library(mesh
   SOURCES
     src/curve_frames.cpp
+    src/exr_image.cpp
     src/glb_writer.cpp
     src/gltf_builder.cpp
     src/gltf_writer.cpp
@@ -13,5 +14,6 @@ treekit_add_library(mesh
     src/obj_encoder.cpp
     src/tube_structure.cpp
     src/tubes.cpp
+    src/wind_data.cpp
   PUBLIC treekit::tree
   PRIVATE TBB::tbb TinyGLTF::TinyGLTF)

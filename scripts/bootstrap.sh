@@ -15,6 +15,7 @@ packages=(
   libembree-dev                     # treekit render (Embree 3 ray tracing)
   libgtest-dev libgmock-dev libbenchmark-dev
   libtinyobjloader-dev              # the tests read OBJ files as another importer would
+  libopenexr-dev                    # the tests read the wind textures (EXR) with OpenEXR itself
   pybind11-dev python3-dev python3-numpy python3-pytest   # the Python module and its tests
   strace                            # the reads_inside tests: no test reads outside the tree
   clang-format                      # the style test (scripts/format.sh --check)

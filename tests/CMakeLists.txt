@@ -53,7 +53,8 @@ treekit_add_test_suite(mesh_tests
     mesh/species_tubes_test.cpp
     mesh/tube_structure_test.cpp
     mesh/tubes_test.cpp
-  LIBS treekit::mesh treekit::meshops TBB::tbb tinyobjloader::tinyobjloader)
+    mesh/wind_data_test.cpp
+  LIBS treekit::mesh treekit::meshops TBB::tbb tinyobjloader::tinyobjloader OpenEXR::OpenEXR)
 find_program(TREEKIT_NODE_EXECUTABLE node)
 find_program(TREEKIT_NPM_EXECUTABLE npm)
 set(_gltf_validator_definitions
@@ -81,6 +82,7 @@ treekit_add_test_suite(skin_tests
     skin/skin_gltf_test.cpp
     skin/skin_hero_test.cpp
     skin/skin_io_test.cpp
+    skin/wind_pose_test.cpp
   LIBS treekit::skin treekit::meshops treekit::fillet TinyGLTF::TinyGLTF TBB::tbb)
 target_compile_definitions(skin_tests PRIVATE ${_gltf_validator_definitions})
 

@@ -174,8 +174,43 @@ struct GlbMesh {
 // A mesh as the file holds it: positions and normals in glTF's axes when `y_up`, unit
 // normals, v flipped (glTF's image rows run downwards), and the render split applied, all
 // on the way to the file. `mesh` and `split` are kept by the caller until it is written.
+// The shader-wind attributes (wind_data.h) of `count` vertices, element(i) the element of
+// vertex i, in glTF's axes: _PIVOT (pivot, parent element or -1), _AXIS (unit axis,
+// length), _WIND (level, flexibility, frequency, phase) and TEXCOORD_1 (the element's texel
+// in the Pivot Painter textures). Appended to `attributes` (after another attribute) or, for
+// EXT_mesh_gpu_instancing, without the texel.
+template <class ElementOf>
+void add_wind_attributes(GlbLayout& layout, std::string& attributes, const WindVertexData& wind, std::size_t count,
+                         ElementOf element, bool texel) {
+  const std::vector<WindElement>& elements = wind.elements;
+  const auto add = [&](const char* name, const char* type, std::size_t bytes, auto value) {
+    attributes += name;
+    const int view =
+        layout.view(count * bytes, texel ? kArrayBuffer : 0, [&elements, element, value, count](const ByteSink& w) {
+          stream<decltype(value(elements[0], 0u))>(w, count, [&](std::size_t i) {
+            const std::uint32_t e = element(i);
+            return value(elements[e], e);
+          });
+        });
+    append_number(attributes, static_cast<std::size_t>(layout.accessor(view, count, kFloat, type)));
+  };
+  add(",\"_PIVOT\":", "VEC4", sizeof(glm::vec4),
+      [](const WindElement& e, std::uint32_t) { return glm::vec4(to_y_up(e.pivot), static_cast<float>(e.parent)); });
+  add(",\"_AXIS\":", "VEC4", sizeof(glm::vec4),
+      [](const WindElement& e, std::uint32_t) { return glm::vec4(to_y_up(e.axis), e.length); });
+  add(",\"_WIND\":", "VEC4", sizeof(glm::vec4), [](const WindElement& e, std::uint32_t) {
+    return glm::vec4(static_cast<float>(e.level), e.flexibility, e.frequency, e.phase);
+  });
+  if (texel) {
+    const glm::ivec2 size = pivot_painter_size(elements.size());
+    add(",\"TEXCOORD_1\":", "VEC2", sizeof(glm::vec2),
+        [size](const WindElement&, std::uint32_t e) { return pivot_painter_uv(e, size); });
+  }
+}
+
 GlbMesh add_mesh(GlbLayout& layout, const std::string& name, const Mesh& mesh, const detail::RenderSplit& split,
-                 bool y_up, int material, const MeshWriteOptions& options) {
+                 bool y_up, int material, const MeshWriteOptions& options, const WindVertexData* wind = nullptr,
+                 const std::vector<std::uint32_t>* vertex_elements = nullptr) {
   const std::size_t nv = mesh.positions.size(), count = nv + split.copy_source.size();
   const auto axes = [y_up](glm::vec3 v) { return y_up ? to_y_up(v) : v; };
   GlbMesh out{name, material, "\"POSITION\":", -1};
@@ -213,6 +248,12 @@ GlbMesh add_mesh(GlbLayout& layout, const std::string& name, const Mesh& mesh, c
                                            [](glm::vec2 uv) { return glm::vec2(uv.x, 1.0f - uv.y); }));
     append_number(out.attributes, static_cast<std::size_t>(layout.accessor(view, count, kFloat, "VEC2")));
   }
+  if (wind && vertex_elements) {
+    const std::vector<std::uint32_t>& of = *vertex_elements;
+    add_wind_attributes(
+        layout, out.attributes, *wind, count,
+        [&of, &split, nv](std::size_t i) { return of[i < nv ? i : split.copy_source[i - nv]]; }, true);
+  }
   const std::size_t corners = 3 * mesh.triangles.size();
   const int indices =
       layout.view(corners * sizeof(std::uint32_t), kElementArrayBuffer, [&mesh, &split, corners](const ByteSink& w) {
@@ -247,6 +288,24 @@ struct GlbScene {
   std::string header;  // the GLB header, the JSON chunk and the BIN chunk's header
 };
 
+// Every vertex and instance names an element the scene has.
+void check_wind_data(const MeshScene& scene) {
+  const WindVertexData& wind = scene.wind;
+  const auto check = [&wind](const std::vector<std::uint32_t>& of, std::size_t count, const char* what) {
+    if (count == 0) return;
+    if (of.size() != count)
+      throw InvalidParameter(std::string("glb: wind data for ") + std::to_string(of.size()) + " " + what +
+                             ", the scene has " + std::to_string(count));
+    for (const std::uint32_t e : of)
+      if (e >= wind.elements.size())
+        throw InvalidParameter(std::string("glb: wind data: a ") + what + " names element " + std::to_string(e) +
+                               " of " + std::to_string(wind.elements.size()));
+  };
+  check(wind.bark, scene.bark.positions.size(), "bark vertices");
+  check(wind.leaves, scene.merged_leaves.positions.size(), "merged-leaf vertices");
+  check(wind.instances, scene.leaf_prototype.empty() ? 0 : scene.leaf_instances.size(), "leaf instances");
+}
+
 void compose(const MeshScene& scene, const MeshWriteOptions& options, GlbScene& out) {
   const bool bark = !scene.bark.empty();
   const bool merged = !scene.merged_leaves.empty();
@@ -255,6 +314,8 @@ void compose(const MeshScene& scene, const MeshWriteOptions& options, GlbScene& 
   if (merged || instanced) materials.push_back({"leaves", scene.leaf_color, 0.7, true});
   constexpr int kBarkMaterial = 0, kLeafMaterial = 1;
 
+  const WindVertexData* wind = scene.wind.empty() ? nullptr : &scene.wind;
+  if (wind) check_wind_data(scene);
   // Reserved up front: the layout points into these.
   out.splits.reserve(3);
   std::vector<GlbMesh> meshes;
@@ -262,12 +323,14 @@ void compose(const MeshScene& scene, const MeshWriteOptions& options, GlbScene& 
   if (bark) {
     const detail::RenderSplit& split =
         out.splits.emplace_back(detail::plan_render_split(scene.bark, scene.bark_uv_poles, scene.bark_faceted));
-    meshes.push_back(add_mesh(out.layout, "bark", scene.bark, split, true, kBarkMaterial, options));
+    meshes.push_back(
+        add_mesh(out.layout, "bark", scene.bark, split, true, kBarkMaterial, options, wind, &scene.wind.bark));
     nodes.push_back({"bark", static_cast<int>(meshes.size() - 1), {}});
   }
   if (merged) {
     const detail::RenderSplit& none = out.splits.emplace_back();
-    meshes.push_back(add_mesh(out.layout, "leaves", scene.merged_leaves, none, true, kLeafMaterial, options));
+    meshes.push_back(add_mesh(out.layout, "leaves", scene.merged_leaves, none, true, kLeafMaterial, options, wind,
+                              &scene.wind.leaves));
     nodes.push_back({"leaves", static_cast<int>(meshes.size() - 1), {}});
   }
   if (instanced) {
@@ -295,6 +358,11 @@ void compose(const MeshScene& scene, const MeshWriteOptions& options, GlbScene& 
     append_number(ext, static_cast<std::size_t>(s));
     ext += ",\"TRANSLATION\":";
     append_number(ext, static_cast<std::size_t>(t));
+    if (wind) {
+      const std::vector<std::uint32_t>& of = scene.wind.instances;
+      add_wind_attributes(
+          out.layout, ext, *wind, n, [&of](std::size_t i) { return of[i]; }, false);
+    }
     ext += "}}}";
     nodes.push_back({"leaves", static_cast<int>(meshes.size() - 1), std::move(ext)});
   }

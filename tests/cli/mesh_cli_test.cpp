@@ -81,6 +81,39 @@ TEST_F(MeshCli, GlbWithInstancedAndMergedLeaves) {
   }
 }
 
+TEST_F(MeshCli, WindTexturesAreWrittenWithTheGlbAndRefusedWhereTheyCannotGo) {
+  write_tree(testing::make_test_tree(3, 2), path("t.tree"));
+  const CommandResult r = treekit("mesh " + path("t.tree") + " -o " + path("t.glb") + " --wind-textures " +
+                                  path("wind") + " --wind-space unreal");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("shader-wind data"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("Pivot Painter textures, 4x3 texels for 10 branches (unreal space)"), std::string::npos)
+      << r.out;
+  for (const char* name : {"wind-pivot-parent.exr", "wind-axis-extent.exr"}) {
+    std::ifstream in(path(name), std::ios::binary);
+    char magic[4] = {};
+    in.read(magic, 4);
+    EXPECT_EQ(std::string(magic, 4), std::string("\x76\x2f\x31\x01", 4)) << name;
+  }
+  std::ifstream glb(path("t.glb"), std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(glb)), std::istreambuf_iterator<char>());
+  EXPECT_NE(bytes.find("\"_WIND\""), std::string::npos);
+
+  // OBJ and PLY cannot hold the attributes; a texture may not replace the input.
+  const CommandResult obj = treekit("mesh " + path("t.tree") + " -o " + path("t.obj") + " --wind-data");
+  EXPECT_EQ(obj.status, 1);
+  EXPECT_NE(obj.out.find("t.obj: shader-wind data (--wind-data, --wind-textures) is written to GLB only"),
+            std::string::npos)
+      << obj.out;
+  EXPECT_FALSE(fs::exists(path("t.obj")));
+  fs::copy_file(path("t.tree"), path("in-pivot-parent.exr"));
+  const CommandResult over =
+      treekit("mesh " + path("in-pivot-parent.exr") + " -o " + path("u.glb") + " --wind-textures " + path("in"));
+  EXPECT_EQ(over.status, 1);
+  EXPECT_NE(over.out.find("--wind-textures"), std::string::npos) << over.out;
+  EXPECT_FALSE(fs::exists(path("u.glb")));
+}
+
 TEST_F(MeshCli, CheckFailsOnABrokenMeshAndSaysWhy) {
   Mesh m = testing::make_grid_cube(2);
   m.triangles.pop_back();

@@ -13,6 +13,7 @@
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/mesh/tubes.h"
+#include "treekit/mesh/wind_data.h"
 
 namespace treekit {
 namespace {
@@ -35,18 +36,29 @@ std::string run(const std::string& command, int& status) {
   return out;
 }
 
-TEST(GltfValidator, GlbWithInstancedAndMergedLeavesHasNoErrors) {
+// The validator's report on `scene` written as GLB; empty (and the test skipped) when the
+// validator cannot run here.
+std::string validate(const MeshScene& scene, const std::string& name) {
   const std::string node = TREEKIT_NODE, npm = TREEKIT_NPM;
   const fs::path dir = TREEKIT_GLTF_VALIDATOR_DIR;
-  if (!found(node)) GTEST_SKIP() << "node not found";
+  if (!found(node)) return {};
   if (!fs::exists(dir / "node_modules" / "gltf-validator")) {
-    if (!found(npm)) GTEST_SKIP() << "npm not found and gltf-validator not installed";
+    if (!found(npm)) return {};
     int status = 0;
     const std::string log = run("cd '" + dir.string() + "' && '" + npm + "' install --no-audit --no-fund 2>&1", status);
-    if (status != 0) GTEST_SKIP() << "could not install gltf-validator: " << log;
+    if (status != 0) return {};
   }
+  const fs::path file = fs::temp_directory_path() / ("treekit_validate_" + name + std::to_string(::getpid()) + ".glb");
+  write_scene(file, scene);
+  int status = 0;
+  const std::string report =
+      run("'" + node + "' '" + (dir / "validate.js").string() + "' '" + file.string() + "' 2>&1", status);
+  fs::remove(file);
+  EXPECT_EQ(status, 0) << report;
+  return report;
+}
 
-  const Tree tree = testing::make_test_tree(4, 3);
+MeshScene scene_with_leaves(const Tree& tree) {
   TubeOptions options;
   options.tolerance = 0.01f;
   MeshScene scene;
@@ -56,15 +68,31 @@ TEST(GltfValidator, GlbWithInstancedAndMergedLeavesHasNoErrors) {
   scene.leaf_prototype = make_blade_leaf();
   scene.leaf_instances = leaf_instances(tree);
   scene.merged_leaves = merge_leaves(make_quad_leaf(), scene.leaf_instances);
-  const fs::path file = fs::temp_directory_path() / ("treekit_validate_" + std::to_string(::getpid()) + ".glb");
-  write_scene(file, scene);
+  return scene;
+}
 
-  int status = 0;
-  const std::string report =
-      run("'" + node + "' '" + (dir / "validate.js").string() + "' '" + file.string() + "' 2>&1", status);
-  fs::remove(file);
-  EXPECT_EQ(status, 0) << report;
+TEST(GltfValidator, GlbWithInstancedAndMergedLeavesHasNoErrors) {
+  const std::string report = validate(scene_with_leaves(testing::make_test_tree(4, 3)), "leaves");
+  if (report.empty()) GTEST_SKIP() << "node, npm or gltf-validator not available";
   EXPECT_NE(report.find("\"errors\": 0"), std::string::npos) << report;
+}
+
+TEST(GltfValidator, GlbWithShaderWindDataHasNoErrorsOrWarnings) {
+  const Tree tree = testing::make_test_tree(4, 3);
+  MeshScene scene = scene_with_leaves(tree);
+  TubeOptions options;
+  options.tolerance = 0.01f;
+  scene.wind.elements = wind_elements(tree);
+  scene.wind.bark = make_tubes(tree, options).vertex_branch;
+  scene.wind.instances = leaf_instance_elements(tree, scene.leaf_instances);
+  scene.wind.leaves = merged_leaf_elements(scene.wind.instances, make_quad_leaf().positions.size());
+  const std::string report = validate(scene, "wind");
+  if (report.empty()) GTEST_SKIP() << "node, npm or gltf-validator not available";
+  EXPECT_NE(report.find("\"errors\": 0"), std::string::npos) << report;
+  EXPECT_NE(report.find("\"warnings\": 0"), std::string::npos) << report;
+  const std::vector<std::byte> glb = encode_glb(scene);
+  const std::string bytes(reinterpret_cast<const char*>(glb.data()), glb.size());
+  EXPECT_NE(bytes.find("\"_PIVOT\""), std::string::npos) << "the wind attributes were not written";
 }
 
 }  // namespace

@@ -78,6 +78,35 @@ inline Tree make_test_tree(int branches = 6, int twigs = 3) {
   return tree;
 }
 
+// A tree of straight branches (two CVs each): a 2 m trunk, `limbs` limbs spiralling up it,
+// two twigs on each. Posed, every branch moves rigidly (the shader-wind model, wind_data.h).
+inline Tree make_straight_tree(int limbs = 4) {
+  Tree tree;
+  Branch trunk;
+  trunk.id = 0;
+  trunk.cvs = make_curve_cvs({0, 0, 0}, {0.05f, 0.0f, 1.0f}, 2.0f, 2, 0.08f, 0.03f);
+  tree.branches.push_back(trunk);
+  for (int i = 0; i < limbs; ++i) {
+    const float u = 0.35f + 0.55f * float(i) / float(std::max(1, limbs - 1));
+    const float a = 2.4f * float(i);
+    Branch limb = make_child(tree, 0, u, {std::cos(a), std::sin(a), 0.5f}, 0.8f, 2, 0.5f);
+    limb.cvs.back().position =
+        limb.cvs.front().position + 0.8f * glm::normalize(glm::vec3(std::cos(a), std::sin(a), 0.5f));
+    tree.branches.push_back(limb);
+    const std::uint32_t li = static_cast<std::uint32_t>(tree.branches.size() - 1);
+    for (int k = 0; k < 2; ++k) {
+      const float b = a + 1.1f * float(2 * k - 1);
+      Branch twig = make_child(tree, li, 0.5f + 0.3f * float(k), {std::cos(b), std::sin(b), 0.9f}, 0.3f, 2, 0.5f);
+      twig.cvs.back().position =
+          twig.cvs.front().position + 0.3f * glm::normalize(glm::vec3(std::cos(b), std::sin(b), 0.9f));
+      tree.branches.push_back(twig);
+      add_leaf_near_tip(tree, 0.06f);
+    }
+  }
+  tree.style.species = "test";
+  return tree;
+}
+
 // A straight-ish trunk of `trunk_radius` with four limbs of `limb_radius` at their base
 // spiralling up it, far apart (the whole-tree hero's windows).
 inline Tree make_thick_trunk_tree(float trunk_radius, float limb_radius) {

@@ -149,6 +149,30 @@ float natural_frequency(const BranchRig& b, const BranchResponse& r, float scale
   return std::clamp(r.frequency_scale / length, r.min_frequency, r.max_frequency);
 }
 
+namespace {
+
+// The sway's random numbers: per tree (field and placement seeds), per branch (its id),
+// per partial.
+std::uint64_t sway_tree_seed(const ForceField& field, const SampleOptions& options) {
+  return mix64((std::uint64_t(field.seed) << 32) ^ options.seed);
+}
+std::uint64_t branch_sway_hash(std::uint64_t tree_seed, std::uint32_t id) {
+  return mix64(tree_seed ^ (std::uint64_t(id) * 0x100000001B3ull));
+}
+float sway_base_frequency(const BranchRig& b, const BranchResponse& r, float scale, std::uint64_t h) {
+  return natural_frequency(b, r, scale) * (0.9f + 0.2f * unit_from(h));
+}
+float partial_phase(std::uint64_t h, int k) { return unit_from(mix64(h + std::uint64_t(k) + 1)); }
+
+}  // namespace
+
+SwayPartial main_sway(const BranchRig& branch, const ForceField& field, const SampleOptions& options) {
+  const std::uint64_t h = branch_sway_hash(sway_tree_seed(field, options), branch.id);
+  double f = sway_base_frequency(branch, field.response, options.placement.scale, h);
+  if (field.loop_period > 0.0) f = std::max(1.0, std::round(f * field.loop_period)) / field.loop_period;
+  return {static_cast<float>(f), partial_phase(h, 0)};
+}
+
 void sample_bends(const PoseRig& rig, const ForceField& field, double time, std::span<glm::vec3> bends,
                   const SampleOptions& options) {
   const std::size_t nb = rig.branches.size();
@@ -156,7 +180,7 @@ void sample_bends(const PoseRig& rig, const ForceField& field, double time, std:
   const double t = wrap_time(time, field.loop_period);
   const Placement& pl = options.placement;
   const glm::quat to_local = glm::conjugate(pl.rotation);
-  const std::uint64_t tree_seed = mix64((std::uint64_t(field.seed) << 32) ^ options.seed);
+  const std::uint64_t tree_seed = sway_tree_seed(field, options);
 
   // Keyed forces are the same for every branch at t: evaluate them once.
   std::vector<glm::vec3> key_forces(field.keyed.size());
@@ -184,8 +208,8 @@ void sample_bends(const PoseRig& rig, const ForceField& field, double time, std:
       const float flex = wind_flexibility(b, field.response, pl.scale);
       bend += flex * speed * v;
       if (w.sway > 0.0f) {
-        const std::uint64_t h = mix64(tree_seed ^ (std::uint64_t(b.id) * 0x100000001B3ull));
-        float f0 = natural_frequency(b, field.response, pl.scale) * (0.9f + 0.2f * unit_from(h));
+        const std::uint64_t h = branch_sway_hash(tree_seed, b.id);
+        const float f0 = sway_base_frequency(b, field.response, pl.scale, h);
         const glm::vec3 dirs[3] = {wind.frame.along, wind.frame.across, wind.frame.up};
         glm::vec3 sway(0.0f);
         for (int k = 0; k < 3; ++k) {
@@ -193,7 +217,7 @@ void sample_bends(const PoseRig& rig, const ForceField& field, double time, std:
           if (field.loop_period > 0.0) f = std::max(1.0, std::round(f * field.loop_period)) / field.loop_period;
           // The cycle count f t is reduced to its fraction in double, so long times keep
           // their precision; the sine itself is float.
-          const double cycles = f * t + double(unit_from(mix64(h + std::uint64_t(k) + 1)));
+          const double cycles = f * t + double(partial_phase(h, k));
           const float s = std::sin(static_cast<float>(kTwoPi * (cycles - std::floor(cycles))));
           sway += (gain[k] * s) * dirs[k];
         }

@@ -47,6 +47,7 @@
 
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh.h"
+#include "treekit/mesh/wind_data.h"
 
 namespace treekit {
 
@@ -90,6 +91,9 @@ struct MeshScene {
   Mesh merged_leaves;
   Mesh leaf_prototype;
   std::vector<LeafInstance> leaf_instances;
+  // Shader-wind data (wind_data.h), GLB only: with elements, per bark vertex, per merged-leaf
+  // vertex and per leaf instance its element (each list empty only where the scene has none).
+  WindVertexData wind;
   glm::vec3 bark_color{0.36f, 0.27f, 0.20f};  // sRGB
   glm::vec3 leaf_color{0.26f, 0.45f, 0.16f};  // sRGB
 };

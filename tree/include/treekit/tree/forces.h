@@ -141,6 +141,16 @@ float wind_flexibility(const BranchRig& branch, const BranchResponse& response, 
 float point_flexibility(const BranchRig& branch, const BranchResponse& response, float scale = 1.0f);
 float natural_frequency(const BranchRig& branch, const BranchResponse& response, float scale = 1.0f);
 
+// The along-wind partial of a branch's resonant sway in sample_bends: its bend along the
+// wind is the steady flex |v| v plus a term proportional to
+// sin(2π (frequency t + phase)). What a wind shader needs to sway a branch in step with
+// treekit's own breeze (wind_data.h exports it per branch).
+struct SwayPartial {
+  float frequency = 0.0f;  // Hz
+  float phase = 0.0f;      // cycles, in [0, 1)
+};
+SwayPartial main_sway(const BranchRig& branch, const ForceField& field, const SampleOptions& options = {});
+
 // One bend vector per branch (storage order), in the tree's own frame, from the field
 // sampled at each branch's rest tip. Colliders are not included: see colliders_at.
 void sample_bends(const PoseRig& rig, const ForceField& field, double time, std::span<glm::vec3> bends,
