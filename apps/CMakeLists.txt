@@ -4,6 +4,7 @@ add_library(treekit_cli_light OBJECT
   app.cpp
   cmd_animate.cpp
   cmd_convert.cpp
+  cmd_farm.cpp
   cmd_forest.cpp
   cmd_grow.cpp
   cmd_info.cpp

@@ -21,14 +21,15 @@ struct LightCommand {
   std::string_view name;
   bool allocates;
 };
-constexpr std::array<LightCommand, 8> kLightCommands{{{"grow", true},
+constexpr std::array<LightCommand, 9> kLightCommands{{{"grow", true},
                                                       {"info", false},
                                                       {"convert", true},
                                                       {"species", false},
                                                       {"pose", true},
                                                       {"animate", true},
                                                       {"mesh", true},
-                                                      {"forest", true}}};
+                                                      {"forest", true},
+                                                      {"farm", false}}};
 
 const LightCommand* light_command(std::string_view name) {
   for (const LightCommand& c : kLightCommands)
@@ -70,6 +71,7 @@ void add_light_commands(CLI::App& app, TubeSearch mesh_verify) {
   add_animate_command(app);
   add_mesh_command(app, std::move(mesh_verify));
   add_forest_command(app);
+  add_farm_command(app);
 }
 
 bool runs_in_light_executable(int argc, char** argv) {

@@ -17,6 +17,7 @@ packages=(
   libtinyobjloader-dev              # the tests read OBJ files as another importer would
   libopenexr-dev                    # the tests read the wind textures (EXR) with OpenEXR itself
   pybind11-dev python3-dev python3-numpy python3-pytest   # the Python module and its tests
+  slurm-wlm munge                   # treekit farm's test: a Slurm cluster of one on loopback
   strace                            # the reads_inside tests: no test reads outside the tree
   clang-format                      # the style test (scripts/format.sh --check)
 )

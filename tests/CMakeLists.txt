@@ -28,6 +28,7 @@ treekit_add_test_suite(tree_tests
     tree/bend_test.cpp
     tree/curve_test.cpp
     tree/forces_test.cpp
+    tree/farm_shot_test.cpp
     tree/file_util_test.cpp
     tree/forest_scatter_test.cpp
     tree/forest_test.cpp
@@ -99,7 +100,7 @@ treekit_add_test_suite(fillet_tests
 # The command line end to end: needs the treekit executable built first. The libraries
 # are linked only to read back and prove what the commands write.
 treekit_add_test_suite(cli_tests
-  SOURCES cli/cli_test.cpp cli/forest_cli_test.cpp cli/hardening_test.cpp cli/interrupt_test.cpp cli/mesh_cli_test.cpp
+  SOURCES cli/cli_test.cpp cli/farm_cli_test.cpp cli/forest_cli_test.cpp cli/hardening_test.cpp cli/interrupt_test.cpp cli/mesh_cli_test.cpp
           cli/safe_output_test.cpp cli/stems_cli_test.cpp
   LIBS treekit::fillet treekit::meshops treekit::skin nlohmann_json::nlohmann_json
   SERIAL "Interrupt.*:SafeOutput.TheWatchdogEndsAStageThatDoesNotStop")
@@ -132,6 +133,12 @@ endforeach()
 
 # Every sh block of README.md, in order and as written, in a fresh folder with a copy of
 # data/ and treekit on PATH; traced like the suites above when strace can trace.
+# A Slurm cluster of one on loopback runs a shot through `treekit farm` (skipped, exit 77,
+# when Slurm or munge is not installed). Serial: it cancels a task midway by timing.
+add_test(NAME farm.slurm_one_node COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/farm/slurm_one_node.sh"
+                                          "$<TARGET_FILE:treekit>")
+set_tests_properties(farm.slurm_one_node PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+
 add_test(NAME readme
   COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/reads_inside.sh" --untraced-ok
           --allow "${PROJECT_SOURCE_DIR}" --allow "${PROJECT_BINARY_DIR}" --

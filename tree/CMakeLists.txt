@@ -11,6 +11,7 @@ treekit_add_library(tree
     src/forces.cpp
     src/forces_json.cpp
     src/forest.cpp
+    src/farm_shot.cpp
     src/forest_scatter.cpp
     src/frame_pattern.cpp
     src/pose.cpp
