@@ -48,6 +48,7 @@ struct Args {
   std::string tree;  // with a mesh input: the tree it was made from (for --focus-branch)
   bool no_leaves = false;
   bool no_ground = false;
+  bool full_detail = false;
   bool transparent = false;
   bool ortho = false;
   float fov = 30.0f;
@@ -215,6 +216,13 @@ void run(const Args& a) {
   InputSceneOptions scene_options;
   scene_options.tree.leaves = !a.no_leaves;
   scene_options.tree.tubes.tolerance = a.tolerance > 0.0f ? a.tolerance : preview_tube_tolerance(camera, size.height);
+  // A forest's trees get the detail their size on screen needs; a turntable moves the camera,
+  // so it keeps full detail.
+  if (input.kind == RenderInputKind::Forest && input.trees.forest.instances.size() > 1 && !a.full_detail &&
+      a.turntable == 0) {
+    scene_options.screen.camera = camera;
+    scene_options.screen.image_height = size.height;
+  }
   // Refused before a mesh is built: a forest of 200 black tupelos meshed for 22 s and took
   // 1.3 GB before the count after meshing refused it.
   const std::size_t estimate = estimated_triangles(input, scene_options);
@@ -308,6 +316,9 @@ void add_render_command(CLI::App& app) {
   cmd->add_option("--tree", args->tree, "With a mesh input and --focus-branch: the tree the mesh was made from");
   cmd->add_flag("--no-leaves", args->no_leaves, "Leave the leaves out");
   cmd->add_flag("--no-ground", args->no_ground, "No ground plane (and no shadow on it)");
+  cmd->add_flag("--full-detail", args->full_detail,
+                "Forests: mesh every tree in full (by default each gets the detail its size on screen needs: "
+                "coarser tubes, no branches under half a pixel, fewer and larger leaves under a pixel)");
   cmd->add_flag("--transparent", args->transparent, "RGBA with a transparent background, no ground");
   cmd->add_flag("--ortho", args->ortho, "Orthographic instead of perspective projection");
   cmd->add_option("--fov", args->fov, "Vertical field of view, degrees")

@@ -1,9 +1,12 @@
 // treekit render speed: black tupelo (Weber-Penn, seed 1, with leaves), three-quarter view,
 // 1024x1024 at the default quality of `treekit render`; and a forest of 200 of them at rest,
 // whose instances share one copy (run it alone for its peak memory:
-// --benchmark_filter=RestForest).
+// --benchmark_filter=RestForest); and a posed forest of 1,024 trees of three species.
 
 #include <sys/resource.h>
+
+#include <string>
+#include <unordered_map>
 
 #include <benchmark/benchmark.h>
 #include <glm/gtc/quaternion.hpp>
@@ -109,10 +112,75 @@ void BM_RestForestOf200Tupelos1024(benchmark::State& state) {
   state.counters["peak_rss_gib"] = peak_rss_gib();
 }
 
+const Tree& species_tree(const char* name) {
+  static std::unordered_map<std::string, Tree> trees;
+  auto it = trees.find(name);
+  if (it == trees.end()) it = trees.emplace(name, grow_tree(bundled_species_params(name), GrowOptions{})).first;
+  return it->second;
+}
+
+// 1,024 trees of three species (black tupelo, quaking aspen, California black oak, seed 1)
+// on a 7 m grid, each turned, to a 1024x1024 picture framed as `treekit render` frames it,
+// at rest (argument 0: each species meshed once and instanced) and posed in a 6 m/s breeze
+// (1: every tree posed and meshed at the detail its size on screen needs; in full they
+// would need about 116 GiB). Time: posing, meshing, the BVH and ray tracing. Run alone for
+// the peak memory: --benchmark_filter=ForestOf1024.
+void BM_ForestOf1024Trees3Species1024(benchmark::State& state) {
+  const bool posed = state.range(0) != 0;
+  RenderInput input{RenderInputKind::Forest, "grid.forest.json", {}, {}};
+  LoadedForest& forest = input.trees;
+  for (const char* name : {"black_tupelo", "quaking_aspen", "ca_black_oak"}) {
+    forest.trees.push_back(species_tree(name));
+    forest.rigs.push_back(make_pose_rig(forest.trees.back()));
+    forest.tree_paths.push_back(std::string(name) + ".tree");
+  }
+  for (int i = 0; i < 1024; ++i) {
+    ForestInstance instance;
+    instance.tree = forest.tree_paths[std::size_t(i % 3)];
+    instance.placement.translation = glm::vec3(7.0f * float(i % 32), 7.0f * float(i / 32), 0.0f);
+    instance.placement.rotation = glm::angleAxis(0.7f * float(i), glm::vec3(0, 0, 1));
+    instance.seed = static_cast<std::uint32_t>(i);
+    forest.forest.instances.push_back(instance);
+    forest.instance_tree.push_back(static_cast<std::uint32_t>(i % 3));
+  }
+  ForceField breeze;
+  breeze.wind.speed = 6.0f;
+  const ForceField* field = posed ? &breeze : nullptr;
+  const RenderOptions render_options;
+  const Camera camera = frame_box(input_bounds(input, field, 1.5), 1.0f, FramingOptions{});
+  InputSceneOptions options;
+  options.tree.tubes.tolerance = preview_tube_tolerance(camera, render_options.height);
+  options.screen.camera = camera;
+  options.screen.image_height = render_options.height;
+  double drawn = 0.0, stored = 0.0, bytes = 0.0;
+  for (auto _ : state) {
+    const RayScene scene(input_scene(input, field, 1.5, options));
+    drawn = double(triangle_count(scene.scene()));
+    stored = double(stored_triangle_count(scene.scene()));
+    bytes = ray_tracer_bytes(scene.scene());
+    benchmark::DoNotOptimize(render(scene, camera, render_options));
+  }
+  state.counters["triangles_drawn"] = drawn;
+  state.counters["triangles_stored"] = stored;
+  state.counters["ray_tracer_gib"] = bytes / double(1u << 30);
+  state.counters["full_detail_estimate_gib"] = [&] {
+    InputSceneOptions full = options;
+    full.screen.image_height = 0;
+    return estimated_ray_tracer_bytes(input, posed, full) / double(1u << 30);
+  }();
+  state.counters["peak_rss_gib"] = peak_rss_gib();
+}
+
 BENCHMARK(BM_TupeloScene)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 BENCHMARK(BM_TupeloRender1024)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 BENCHMARK(BM_TupeloEndToEnd1024)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 BENCHMARK(BM_RestForestOf200Tupelos1024)->Unit(benchmark::kMillisecond)->Iterations(2)->UseRealTime();
+BENCHMARK(BM_ForestOf1024Trees3Species1024)
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->UseRealTime();
 
 }  // namespace
 

@@ -7,6 +7,7 @@ treekit_add_library(render
     src/render.cpp
     src/render_input.cpp
     src/render_scene.cpp
+    src/screen_detail.cpp
     src/tree_scene.cpp
   PUBLIC treekit::tree treekit::mesh
   PRIVATE embree TBB::tbb $<BUILD_INTERFACE:treekit_stb>)

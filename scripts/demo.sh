@@ -69,3 +69,8 @@ echo "== a grove: 3 species in 2 variants each scattered over 60 x 40 m, posed i
 mkdir -p out/posed/grove
 "$tk" pose out/grove.forest.json --forces data/forces/breeze.json --time 1.5 -o out/posed/grove/grove.forest.json
 "$tk" render out/posed/grove/grove.forest.json -o out/grove.png --size 960x540
+
+echo "== a forest: 1,000 trees of the 3 species over 220 x 220 m, posed in the breeze and rendered at the detail each tree's size on screen needs"
+"$tk" forest --species black_tupelo --species quaking_aspen --species ca_black_oak --variants 2 \
+  --area 220,220 --density 207 --scale-jitter 0.15 --seed "$seed" -o out/forest.forest.json
+"$tk" render out/forest.forest.json --forces data/forces/breeze.json --time 1.5 -o out/forest.png --size 1024x1024

@@ -115,6 +115,7 @@ treekit_add_test_suite(render_tests
     render/image_test.cpp
     render/render_cli_test.cpp
     render/render_input_test.cpp
+    render/screen_detail_test.cpp
     render/render_test.cpp
     render/tree_scene_test.cpp
   LIBS treekit::render treekit_stb TBB::tbb)

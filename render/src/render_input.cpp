@@ -10,6 +10,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 
+#include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/pose.h"
@@ -27,6 +28,91 @@ std::string lower_extension(const std::filesystem::path& path) {
 glm::mat4 placement_matrix(const Placement& p) {
   return glm::translate(glm::mat4(1.0f), p.translation) * glm::mat4_cast(p.rotation) *
          glm::scale(glm::mat4(1.0f), glm::vec3(p.scale));
+}
+
+// The scene options of one tree at `detail`: its tolerance, and quads for leaves too small
+// on screen for their outline.
+TreeSceneOptions detail_scene_options(const Tree& tree, const TreeDetail& detail, const TreeSceneOptions& base) {
+  TreeSceneOptions o = base;
+  o.tubes.tolerance = detail.tolerance;
+  if (detail.quad_leaves) o.leaf_prototype = make_quad_leaf({.aspect = tree.style.leaf_aspect});
+  return o;
+}
+
+// Leaves of few triangles cost less merged (128 bytes a triangle) than instanced (640 an
+// instance).
+bool merges_leaves(const TreeSceneOptions& o, const Tree& tree) {
+  const std::size_t per_leaf =
+      o.leaf_prototype.empty()
+          ? make_leaf_prototype(tree.style.leaf_shape, {.aspect = tree.style.leaf_aspect}).triangles.size()
+          : o.leaf_prototype.triangles.size();
+  return double(per_leaf) * kRayTracerBytesPerTriangle < kRayTracerBytesPerInstance;
+}
+
+// Triangles and ray-tracer bytes of one tree meshed on its own at its screen detail.
+struct InstanceCost {
+  double triangles = 0.0;
+  double bytes = 0.0;
+};
+InstanceCost detail_cost(const Tree& rest, const glm::mat4& placement, const InputSceneOptions& options) {
+  const TreeDetail detail = tree_detail(rest, placement, options.tree.tubes.tolerance, options.screen);
+  TreeSceneOptions o = detail_scene_options(rest, detail, options.tree);
+  const bool leaves = o.leaves;
+  o.leaves = false;
+  InstanceCost cost;
+  cost.triangles = double(estimated_triangles(detail_bark(rest, detail), o));
+  cost.bytes = cost.triangles * kRayTracerBytesPerTriangle;
+  if (leaves && !rest.leaves.empty()) {
+    const double kept = std::ceil(double(rest.leaves.size()) / double(detail.leaf_stride)) + 16.0;
+    const double per_leaf =
+        double(o.leaf_prototype.empty()
+                   ? make_leaf_prototype(rest.style.leaf_shape, {.aspect = rest.style.leaf_aspect}).triangles.size()
+                   : o.leaf_prototype.triangles.size());
+    cost.triangles += kept * per_leaf;
+    cost.bytes += merges_leaves(o, rest) ? kept * per_leaf * kRayTracerBytesPerTriangle + kRayTracerBytesPerInstance
+                                         : kept * kRayTracerBytesPerInstance + per_leaf * kRayTracerBytesPerTriangle;
+  }
+  return cost;
+}
+
+// What input_scene builds, estimated without meshing: each tree at full detail once (at
+// rest, where its instances share it), or each instance meshed alone at its screen detail.
+InstanceCost estimated_scene_cost(const RenderInput& input, bool posed, const InputSceneOptions& options) {
+  InstanceCost total;
+  if (input.kind == RenderInputKind::Mesh) {
+    total.triangles = double(input.mesh.triangles.size());
+    total.bytes = total.triangles * kRayTracerBytesPerTriangle;
+    return total;
+  }
+  const LoadedForest& forest = input.trees;
+  std::vector<std::size_t> instances(forest.trees.size(), 0);
+  for (const std::uint32_t k : forest.instance_tree) ++instances[k];
+  std::vector<double> full(forest.trees.size(), -1.0);
+  const auto full_triangles = [&](std::uint32_t k) {
+    if (full[k] < 0.0) full[k] = double(estimated_triangles(forest.trees[k], options.tree));
+    return full[k];
+  };
+  std::vector<char> shared_counted(forest.trees.size(), 0);
+  for (std::size_t i = 0; i < forest.instance_tree.size(); ++i) {
+    const std::uint32_t k = forest.instance_tree[i];
+    const bool shared = !posed && instances[k] > 1;
+    if (shared) {
+      // One copy, and an instance each of its bark and leaves.
+      if (!shared_counted[k]) total.bytes += full_triangles(k) * kRayTracerBytesPerTriangle;
+      shared_counted[k] = 1;
+      total.triangles += full_triangles(k);
+      total.bytes += 2.0 * kRayTracerBytesPerInstance;
+    } else if (options.screen.image_height > 0) {
+      const InstanceCost c =
+          detail_cost(forest.trees[k], placement_matrix(forest.forest.instances[i].placement), options);
+      total.triangles += c.triangles;
+      total.bytes += c.bytes;
+    } else {
+      total.triangles += full_triangles(k);
+      total.bytes += full_triangles(k) * kRayTracerBytesPerTriangle;
+    }
+  }
+  return total;
 }
 
 }  // namespace
@@ -103,20 +189,7 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
     RenderScene one;
     add_tree(one, rest, leaves, glm::mat4(1.0f), tree_options);
     for (SceneMesh& m : one.meshes) scene.instanced.push_back({std::move(m.mesh), placements[k], m.material, 0});
-    for (InstancedMesh& group : one.instanced) {
-      InstancedMesh merged{
-          {}, placements[k], group.material, static_cast<std::uint32_t>(group.prototype.triangles.size())};
-      for (const glm::mat4& t : group.transforms) {
-        const auto first = static_cast<std::uint32_t>(merged.prototype.positions.size());
-        const glm::mat3 normal_matrix = glm::transpose(glm::inverse(glm::mat3(t)));
-        for (const glm::vec3& p : group.prototype.positions)
-          merged.prototype.positions.emplace_back(t * glm::vec4(p, 1));
-        for (const glm::vec3& nrm : group.prototype.normals)
-          merged.prototype.normals.push_back(glm::normalize(normal_matrix * nrm));
-        for (const glm::uvec3& tri : group.prototype.triangles) merged.prototype.triangles.push_back(tri + first);
-      }
-      scene.instanced.push_back(std::move(merged));
-    }
+    for (const InstancedMesh& group : one.instanced) scene.instanced.push_back(merge_instances(group, placements[k]));
   }
   for (std::size_t i = 0; i < n; ++i) {
     throw_if_cancelled(options.progress);
@@ -124,16 +197,22 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
     if (shared(forest.instance_tree[i])) continue;
     const Tree& rest = forest.trees[forest.instance_tree[i]];
     const glm::mat4 placement = placement_matrix(forest.forest.instances[i].placement);
-    if (forces) {
-      const Tree posed = posed_tree(rest, forest.rigs[forest.instance_tree[i]], frames[i]);
-      const std::vector<LeafTransform> leaves = options.tree.leaves
-                                                    ? posed_leaf_transforms(rest, posed, orientations(frames[i]))
-                                                    : std::vector<LeafTransform>{};
-      add_tree(scene, posed, leaves, placement, tree_options);
-    } else {
-      const std::vector<LeafTransform> leaves =
-          options.tree.leaves ? rest_leaf_transforms(rest) : std::vector<LeafTransform>{};
-      add_tree(scene, rest, leaves, placement, tree_options);
+    Tree posed;
+    if (forces) posed = posed_tree(rest, forest.rigs[forest.instance_tree[i]], frames[i]);
+    const Tree& shape = forces ? posed : rest;
+    std::vector<LeafTransform> leaves;
+    if (options.tree.leaves)
+      leaves = forces ? posed_leaf_transforms(rest, posed, orientations(frames[i])) : rest_leaf_transforms(rest);
+    if (options.screen.image_height <= 0) {
+      add_tree(scene, shape, leaves, placement, tree_options);
+      continue;
+    }
+    const TreeDetail detail = tree_detail(rest, placement, tree_options.tubes.tolerance, options.screen);
+    const TreeSceneOptions detail_options = detail_scene_options(rest, detail, tree_options);
+    add_tree(scene, detail_bark(shape, detail), detail_leaves(leaves, detail), placement, detail_options);
+    if (merges_leaves(detail_options, rest) && !scene.instanced.empty()) {
+      // add_tree placed the leaves already: merged, they are drawn once where they are.
+      scene.instanced.back() = merge_instances(scene.instanced.back(), {glm::mat4(1.0f)});
     }
   }
   report_progress(options.progress, "meshing", 1.0);
@@ -141,36 +220,11 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
 }
 
 std::size_t estimated_triangles(const RenderInput& input, const InputSceneOptions& options) {
-  if (input.kind == RenderInputKind::Mesh) return input.mesh.triangles.size();
-  const LoadedForest& forest = input.trees;
-  std::vector<std::size_t> per_tree(forest.trees.size(), 0);
-  std::vector<char> estimated(forest.trees.size(), 0);
-  std::size_t triangles = 0;
-  for (const std::uint32_t k : forest.instance_tree) {
-    if (!estimated[k]) {
-      per_tree[k] = estimated_triangles(forest.trees[k], options.tree);
-      estimated[k] = 1;
-    }
-    triangles += per_tree[k];
-  }
-  return triangles;
+  return static_cast<std::size_t>(estimated_scene_cost(input, false, options).triangles);
 }
 
 double estimated_ray_tracer_bytes(const RenderInput& input, bool posed, const InputSceneOptions& options) {
-  if (input.kind == RenderInputKind::Mesh) return double(input.mesh.triangles.size()) * kRayTracerBytesPerTriangle;
-  const LoadedForest& forest = input.trees;
-  std::vector<std::size_t> instances(forest.trees.size(), 0);
-  for (const std::uint32_t k : forest.instance_tree) ++instances[k];
-  double bytes = 0.0;
-  for (std::size_t k = 0; k < forest.trees.size(); ++k) {
-    if (instances[k] == 0) continue;
-    const double triangles = double(estimated_triangles(forest.trees[k], options.tree));
-    // Shared at rest (input_scene): one copy and an instance each of its bark and leaves.
-    bytes += !posed && instances[k] > 1
-                 ? triangles * kRayTracerBytesPerTriangle + 2.0 * double(instances[k]) * kRayTracerBytesPerInstance
-                 : double(instances[k]) * triangles * kRayTracerBytesPerTriangle;
-  }
-  return bytes;
+  return estimated_scene_cost(input, posed, options).bytes;
 }
 
 Box3 input_bounds(const RenderInput& input, const ForceField* forces, double time) {

@@ -52,6 +52,30 @@ TEST_F(RenderCli, WritesAPictureOfTheRequestedSize) {
   EXPECT_EQ(slurp(path("t.png")), slurp(path("u.png")));
 }
 
+// A posed forest is meshed at screen detail unless --full-detail asks for every tree in
+// full; both pictures are drawn, the first from fewer triangles.
+TEST_F(RenderCli, APosedForestIsDrawnAtScreenDetailUnlessFullDetailIsAsked) {
+  std::string forest = R"({"format": "treekit-forest", "version": 1, "instances": [)";
+  for (int i = 0; i < 12; ++i)
+    forest += std::string(i ? "," : "") + R"({"tree": "t.tree", "translation": [)" + std::to_string(8 * (i % 4)) +
+              ", " + std::to_string(30 * (i / 4)) + ", 0]}";
+  write_file_atomically(dir_ / "f.forest.json", forest + "]}");
+  const auto stored = [](const std::string& out) {
+    const std::size_t at = out.find(" stored)");
+    const std::size_t open = out.rfind('(', at);
+    return at == std::string::npos ? 0ul : std::stoul(out.substr(open + 1, at - open - 1));
+  };
+  const auto detail = run_treekit("render " + path("f.forest.json") + " --forces " + path("wind.json") +
+                                  " --time 1 -o " + path("d.png") + " --size 96x64 --samples 1");
+  ASSERT_EQ(detail.exit_code, 0) << detail.err;
+  const auto full = run_treekit("render " + path("f.forest.json") + " --forces " + path("wind.json") + " --time 1 -o " +
+                                path("f.png") + " --size 96x64 --samples 1 --full-detail");
+  ASSERT_EQ(full.exit_code, 0) << full.err;
+  EXPECT_GT(stored(detail.out), 0u) << detail.out;
+  EXPECT_LT(stored(detail.out), stored(full.out)) << detail.out << full.out;
+  EXPECT_EQ(png_size(slurp(path("d.png"))), std::make_pair(96u, 64u));
+}
+
 TEST_F(RenderCli, MissingInputIsOneLineAndNoOutput) {
   const auto r = run_treekit("render " + path("absent.tree") + " -o " + path("x.png") + " --size 32x32");
   EXPECT_EQ(r.exit_code, 1);

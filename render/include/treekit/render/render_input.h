@@ -7,6 +7,7 @@
 
 #include "treekit/mesh/mesh.h"
 #include "treekit/render/render_scene.h"
+#include "treekit/render/screen_detail.h"
 #include "treekit/render/tree_scene.h"
 #include "treekit/tree/forces.h"
 #include "treekit/tree/forest.h"
@@ -34,6 +35,10 @@ RenderInput read_render_input(const std::filesystem::path& path, const Progress*
 
 struct InputSceneOptions {
   TreeSceneOptions tree;
+  // With an image height: every tree meshed on its own (posed, or a file's only instance)
+  // gets the detail its size on screen needs (screen_detail.h); tree.tubes.tolerance is the
+  // finest it gets. Shared rest geometry keeps full detail (it is stored once).
+  ScreenDetailOptions screen;
   Material mesh_material{glm::vec3(0.40f, 0.37f, 0.33f)};  // mesh inputs: a clay grey
   const Progress* progress = nullptr;
 };
