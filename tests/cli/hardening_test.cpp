@@ -364,11 +364,11 @@ TEST_F(Hardening, ForestRenderOverTheTriangleBudgetIsRefusedBeforeMeshing) {
               std::to_string(20 * (i / 15)) + ",0]}";
   write("grove.forest.json", forest + "]}\n");
   write("breeze.json", R"({"wind": {"direction": [1, 0, 0], "speed": 4}})");
-  // A fixed budget (3.73 GiB) that the posed forest (each tree meshed in place: about 22
-  // GiB) exceeds on any machine.
+  // A fixed budget (3.73 GiB) that the posed forest in full detail (each tree meshed in
+  // place: about 22 GiB) exceeds on any machine.
   const std::string render = "env TREEKIT_MEMORY_BUDGET=4000000000 " + shell_quote(TREEKIT_CLI) + " render " +
                              arg("grove.forest.json") + " -o " + arg("x.png") + " --size 64x64 --samples 1 --forces " +
-                             arg("breeze.json");
+                             arg("breeze.json") + " --full-detail";
   const CliResult r = run_program("/usr/bin/timeout", "60 " + render);
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_EQ(line_count(r.err), 1) << r.err;
@@ -384,6 +384,13 @@ TEST_F(Hardening, ForestRenderOverTheTriangleBudgetIsRefusedBeforeMeshing) {
     EXPECT_THAT(tty.out, HasSubstr("an estimated ")) << tty.out;
     EXPECT_THAT(tty.out, Not(HasSubstr("meshing"))) << tty.out;
   }
+  // At the detail each tree's size on screen needs (the default), the posed forest fits.
+  const CliResult detail =
+      run_program("/usr/bin/timeout", "120 env TREEKIT_MEMORY_BUDGET=4000000000 " + shell_quote(TREEKIT_CLI) +
+                                          " render " + arg("grove.forest.json") + " -o " + arg("posed.png") +
+                                          " --size 64x64 --samples 1 --forces " + arg("breeze.json"));
+  EXPECT_EQ(detail.exit_code, 0) << detail.err;
+  EXPECT_TRUE(fs::exists(path("posed.png")));
   // At rest the 200 instances share one copy of the tree, and fit the same budget.
   const CliResult rest = run_program(
       "/usr/bin/timeout", "120 env TREEKIT_MEMORY_BUDGET=4000000000 " + shell_quote(TREEKIT_CLI) + " render " +
