@@ -170,16 +170,6 @@ void run_task(const std::string& shot_path, std::int32_t index) {
 
 // --- farm status ----------------------------------------------------------------------------
 
-std::string frame_list(std::span<const std::int32_t> frames) {
-  std::string out;
-  for (const FrameSpan& r : frame_runs(frames)) {
-    if (!out.empty()) out += ", ";
-    out += std::to_string(r.first);
-    if (r.last != r.first) out += "-" + std::to_string(r.last);
-  }
-  return out;
-}
-
 void print_status(const std::string& shot_path) {
   const fs::path folder = shot_folder_of(shot_path);
   const FarmShot shot = read_farm_shot(shot_file(folder));
@@ -190,8 +180,8 @@ void print_status(const std::string& shot_path) {
               static_cast<long long>(total - std::int64_t(missing.size())), static_cast<long long>(total),
               shot.command.front().c_str(), shot.first_frame, shot.last_frame, farm_task_count(shot), shot.chunk);
   if (!missing.empty())
-    std::printf("missing frames %s; tasks to run: %s (farm submit --resume --shot %s)\n", frame_list(missing).c_str(),
-                slurm_array_list(tasks).c_str(), folder.string().c_str());
+    std::printf("missing frames %s; tasks to run: %s (farm submit --resume --shot %s)\n",
+                slurm_array_list(missing, ", ").c_str(), slurm_array_list(tasks).c_str(), folder.string().c_str());
 }
 
 // --- farm submit ----------------------------------------------------------------------------
@@ -283,8 +273,8 @@ std::vector<std::pair<std::string, std::string>> command_inputs(const std::vecto
     } else if (w.rfind("--", 0) == 0 || w.rfind("-", 0) == 0) {
       // An option of the frame command; its value, if any, follows and is not a file we know.
       if (w.find('=') == std::string::npos && i + 1 < command.size() && command[i + 1].rfind("-", 0) != 0 &&
-          w != "--no-leaves" && w != "--no-ground" && w != "--transparent" && w != "--ortho" && w != "--wireframe" &&
-          w != "--no-accumulate" && w != "--instanced-leaves")
+          w != "--no-leaves" && w != "--full-detail" && w != "--no-ground" && w != "--transparent" && w != "--ortho" &&
+          w != "--wireframe" && w != "--no-accumulate" && w != "--instanced-leaves")
         ++i;
     } else if (seen < positional) {
       inputs.emplace_back(command.front() == "deform" && seen == 0 ? "skin" : "input", w);

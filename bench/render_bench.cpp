@@ -77,6 +77,23 @@ double peak_rss_gib() {
   return double(usage.ru_maxrss) / (1024.0 * 1024.0);  // ru_maxrss is in KiB
 }
 
+// Times the forest's scene, BVH and picture per iteration; counts what the ray tracer holds.
+void render_forest(benchmark::State& state, const RenderInput& input, const ForceField* field, double time,
+                   const Camera& camera, const InputSceneOptions& options, const RenderOptions& render_options) {
+  double drawn = 0.0, stored = 0.0, bytes = 0.0;
+  for (auto _ : state) {
+    const RayScene scene(input_scene(input, field, time, options));
+    drawn = double(triangle_count(scene.scene()));
+    stored = double(stored_triangle_count(scene.scene()));
+    bytes = ray_tracer_bytes(scene.scene());
+    benchmark::DoNotOptimize(render(scene, camera, render_options));
+  }
+  state.counters["triangles_drawn"] = drawn;
+  state.counters["triangles_stored"] = stored;
+  state.counters["ray_tracer_gib"] = bytes / double(1u << 30);
+  state.counters["peak_rss_gib"] = peak_rss_gib();
+}
+
 // 200 black tupelos at rest on a 12 m grid, each turned, to a 1024x1024 picture: meshing
 // the shared copy, the BVH of instances, ray tracing. Before the copies were shared this
 // forest ran out of memory at 3.7 GiB.
@@ -98,18 +115,7 @@ void BM_RestForestOf200Tupelos1024(benchmark::State& state) {
   const Camera camera = frame_box(input_bounds(input, nullptr, 0.0), 1.0f, FramingOptions{});
   InputSceneOptions options;
   options.tree.tubes.tolerance = preview_tube_tolerance(camera, render_options.height);
-  double drawn = 0.0, stored = 0.0, bytes = 0.0;
-  for (auto _ : state) {
-    const RayScene scene(input_scene(input, nullptr, 0.0, options));
-    drawn = double(triangle_count(scene.scene()));
-    stored = double(stored_triangle_count(scene.scene()));
-    bytes = ray_tracer_bytes(scene.scene());
-    benchmark::DoNotOptimize(render(scene, camera, render_options));
-  }
-  state.counters["triangles_drawn"] = drawn;
-  state.counters["triangles_stored"] = stored;
-  state.counters["ray_tracer_gib"] = bytes / double(1u << 30);
-  state.counters["peak_rss_gib"] = peak_rss_gib();
+  render_forest(state, input, nullptr, 0.0, camera, options, render_options);
 }
 
 const Tree& species_tree(const char* name) {
@@ -152,23 +158,10 @@ void BM_ForestOf1024Trees3Species1024(benchmark::State& state) {
   options.tree.tubes.tolerance = preview_tube_tolerance(camera, render_options.height);
   options.screen.camera = camera;
   options.screen.image_height = render_options.height;
-  double drawn = 0.0, stored = 0.0, bytes = 0.0;
-  for (auto _ : state) {
-    const RayScene scene(input_scene(input, field, 1.5, options));
-    drawn = double(triangle_count(scene.scene()));
-    stored = double(stored_triangle_count(scene.scene()));
-    bytes = ray_tracer_bytes(scene.scene());
-    benchmark::DoNotOptimize(render(scene, camera, render_options));
-  }
-  state.counters["triangles_drawn"] = drawn;
-  state.counters["triangles_stored"] = stored;
-  state.counters["ray_tracer_gib"] = bytes / double(1u << 30);
-  state.counters["full_detail_estimate_gib"] = [&] {
-    InputSceneOptions full = options;
-    full.screen.image_height = 0;
-    return estimated_ray_tracer_bytes(input, posed, full) / double(1u << 30);
-  }();
-  state.counters["peak_rss_gib"] = peak_rss_gib();
+  render_forest(state, input, field, 1.5, camera, options, render_options);
+  InputSceneOptions full = options;
+  full.screen.image_height = 0;
+  state.counters["full_detail_estimate_gib"] = estimated_ray_tracer_bytes(input, posed, full) / double(1u << 30);
 }
 
 BENCHMARK(BM_TupeloScene)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <tiny_gltf.h>
 
+#include "../support/glb_model.h"
 #include "../support/test_trees.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
@@ -32,15 +33,7 @@ MeshScene scene_with(const Leaves& l, LeafLayout layout) {
   return scene;
 }
 
-tinygltf::Model load(const std::vector<std::byte>& glb) {
-  tinygltf::TinyGLTF loader;
-  tinygltf::Model model;
-  std::string err, warn;
-  EXPECT_TRUE(loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(glb.data()),
-                                          static_cast<unsigned>(glb.size())))
-      << err;
-  return model;
-}
+tinygltf::Model load(const std::vector<std::byte>& glb) { return testing::load_glb(glb); }
 
 // The leaf triangles an importer that does not know EXT_mesh_gpu_instancing draws: the
 // extension stripped (it is not required), each node of the default scene drawn once.

@@ -19,6 +19,7 @@
 #include <glm/geometric.hpp>
 #include <glm/gtc/packing.hpp>
 
+#include "../support/glb_model.h"
 #include "../support/test_trees.h"
 #include "treekit/mesh/gltf_builder.h"
 #include "treekit/mesh/leaves.h"
@@ -207,31 +208,6 @@ WindScene wind_scene(LeafLayout layout) {
   return w;
 }
 
-tinygltf::Model load(const std::vector<std::byte>& glb) {
-  tinygltf::TinyGLTF loader;
-  tinygltf::Model model;
-  std::string err, warn;
-  EXPECT_TRUE(loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(glb.data()),
-                                          static_cast<unsigned>(glb.size())))
-      << err;
-  return model;
-}
-
-template <class T>
-std::vector<T> floats_of(const tinygltf::Model& model, int accessor_index) {
-  const tinygltf::Accessor& a = model.accessors.at(static_cast<std::size_t>(accessor_index));
-  const tinygltf::BufferView& v = model.bufferViews.at(static_cast<std::size_t>(a.bufferView));
-  EXPECT_EQ(a.componentType, TINYGLTF_COMPONENT_TYPE_FLOAT);
-  std::vector<T> out(a.count);
-  std::memcpy(out.data(), model.buffers[0].data.data() + v.byteOffset + a.byteOffset, a.count * sizeof(T));
-  return out;
-}
-
-int attribute(const tinygltf::Primitive& p, const std::string& name) {
-  const auto it = p.attributes.find(name);
-  return it == p.attributes.end() ? -1 : it->second;
-}
-
 // The position's bits, for finding the mesh vertex a GLB vertex copies.
 std::uint64_t key(glm::vec3 p) {
   std::uint32_t b[3];
@@ -241,7 +217,7 @@ std::uint64_t key(glm::vec3 p) {
 
 TEST(WindData, EveryGlbVertexCarriesItsBranchsElement) {
   const WindScene w = wind_scene(LeafLayout::Both);
-  const tinygltf::Model model = load(encode_glb(w.scene));
+  const tinygltf::Model model = testing::load_glb(encode_glb(w.scene));
   const std::vector<WindElement>& elements = w.scene.wind.elements;
   const glm::ivec2 size = pivot_painter_size(elements.size());
   // Bark vertices by position (the render split's copies share their source's position).
@@ -251,13 +227,18 @@ TEST(WindData, EveryGlbVertexCarriesItsBranchsElement) {
   int checked_meshes = 0;
   for (const tinygltf::Mesh& mesh : model.meshes) {
     const tinygltf::Primitive& p = mesh.primitives.at(0);
-    if (mesh.name == "leaves" && attribute(p, "TEXCOORD_1") < 0) continue;  // the instanced prototype
+    if (mesh.name == "leaves" && testing::attribute_accessor(p, "TEXCOORD_1") < 0) continue;  // the instanced prototype
     ++checked_meshes;
-    const std::vector<glm::vec3> position = floats_of<glm::vec3>(model, attribute(p, "POSITION"));
-    const std::vector<glm::vec4> pivot = floats_of<glm::vec4>(model, attribute(p, "_PIVOT"));
-    const std::vector<glm::vec4> axis = floats_of<glm::vec4>(model, attribute(p, "_AXIS"));
-    const std::vector<glm::vec4> wind = floats_of<glm::vec4>(model, attribute(p, "_WIND"));
-    const std::vector<glm::vec2> texel = floats_of<glm::vec2>(model, attribute(p, "TEXCOORD_1"));
+    const std::vector<glm::vec3> position =
+        testing::accessor_floats<glm::vec3>(model, testing::attribute_accessor(p, "POSITION"));
+    const std::vector<glm::vec4> pivot =
+        testing::accessor_floats<glm::vec4>(model, testing::attribute_accessor(p, "_PIVOT"));
+    const std::vector<glm::vec4> axis =
+        testing::accessor_floats<glm::vec4>(model, testing::attribute_accessor(p, "_AXIS"));
+    const std::vector<glm::vec4> wind =
+        testing::accessor_floats<glm::vec4>(model, testing::attribute_accessor(p, "_WIND"));
+    const std::vector<glm::vec2> texel =
+        testing::accessor_floats<glm::vec2>(model, testing::attribute_accessor(p, "TEXCOORD_1"));
     ASSERT_EQ(pivot.size(), position.size());
     ASSERT_EQ(texel.size(), position.size());
     for (std::size_t v = 0; v < position.size(); ++v) {
@@ -294,7 +275,8 @@ TEST(WindData, EveryGlbVertexCarriesItsBranchsElement) {
     instanced = true;
     const tinygltf::Value& attributes = ext->second.Get("attributes");
     ASSERT_TRUE(attributes.Has("_PIVOT"));
-    const std::vector<glm::vec4> pivot = floats_of<glm::vec4>(model, attributes.Get("_PIVOT").GetNumberAsInt());
+    const std::vector<glm::vec4> pivot =
+        testing::accessor_floats<glm::vec4>(model, attributes.Get("_PIVOT").GetNumberAsInt());
     ASSERT_EQ(pivot.size(), w.scene.leaf_instances.size());
     for (std::size_t i = 0; i < pivot.size(); ++i)
       EXPECT_EQ(glm::vec3(pivot[i]), gltf::to_y_up(elements[w.scene.wind.instances[i]].pivot));
@@ -312,10 +294,10 @@ TEST(WindData, WindDataThatDoesNotFitTheSceneIsRefused) {
   // Without wind data the GLB has none of the attributes.
   w = wind_scene(LeafLayout::Merged);
   w.scene.wind = {};
-  const tinygltf::Model model = load(encode_glb(w.scene));
+  const tinygltf::Model model = testing::load_glb(encode_glb(w.scene));
   for (const tinygltf::Mesh& mesh : model.meshes) {
-    EXPECT_EQ(attribute(mesh.primitives[0], "_PIVOT"), -1);
-    EXPECT_EQ(attribute(mesh.primitives[0], "TEXCOORD_1"), -1);
+    EXPECT_EQ(testing::attribute_accessor(mesh.primitives[0], "_PIVOT"), -1);
+    EXPECT_EQ(testing::attribute_accessor(mesh.primitives[0], "TEXCOORD_1"), -1);
   }
 }
 

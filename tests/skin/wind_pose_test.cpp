@@ -16,6 +16,7 @@
 #include <glm/gtc/packing.hpp>
 #include <glm/gtc/quaternion.hpp>
 
+#include "glb_model.h"
 #include "skin_fixtures.h"
 #include "treekit/mesh/gltf_builder.h"
 #include "treekit/mesh/mesh_io.h"
@@ -28,15 +29,6 @@
 
 namespace treekit {
 namespace {
-
-template <class T>
-std::vector<T> floats_of(const tinygltf::Model& model, int accessor_index) {
-  const tinygltf::Accessor& a = model.accessors.at(static_cast<std::size_t>(accessor_index));
-  const tinygltf::BufferView& v = model.bufferViews.at(static_cast<std::size_t>(a.bufferView));
-  std::vector<T> out(a.count);
-  std::memcpy(out.data(), model.buffers[0].data.data() + v.byteOffset + a.byteOffset, a.count * sizeof(T));
-  return out;
-}
 
 std::uint64_t key(glm::vec3 p) {
   std::uint32_t b[3];
@@ -139,19 +131,12 @@ TEST(WindPose, AShaderPosedFromTheWindDataMatchesDeformForRigidBranches) {
   scene.bark_uv_poles = tubes.poles;
   scene.wind.elements = wind_elements(tree);
   scene.wind.bark = tubes.vertex_branch;
-  const std::vector<std::byte> glb = encode_glb(scene);
-  tinygltf::TinyGLTF loader;
-  tinygltf::Model model;
-  std::string load_error, warn;
-  ASSERT_TRUE(loader.LoadBinaryFromMemory(&model, &load_error, &warn,
-                                          reinterpret_cast<const unsigned char*>(glb.data()),
-                                          static_cast<unsigned>(glb.size())))
-      << load_error;
+  const tinygltf::Model model = testing::load_glb(encode_glb(scene));
   const tinygltf::Primitive& bark = model.meshes.at(0).primitives.at(0);
-  const std::vector<glm::vec3> position = floats_of<glm::vec3>(model, bark.attributes.at("POSITION"));
-  const std::vector<glm::vec4> pivot = floats_of<glm::vec4>(model, bark.attributes.at("_PIVOT"));
-  const std::vector<glm::vec4> axis = floats_of<glm::vec4>(model, bark.attributes.at("_AXIS"));
-  const std::vector<glm::vec2> texel = floats_of<glm::vec2>(model, bark.attributes.at("TEXCOORD_1"));
+  const std::vector<glm::vec3> position = testing::accessor_floats<glm::vec3>(model, bark.attributes.at("POSITION"));
+  const std::vector<glm::vec4> pivot = testing::accessor_floats<glm::vec4>(model, bark.attributes.at("_PIVOT"));
+  const std::vector<glm::vec4> axis = testing::accessor_floats<glm::vec4>(model, bark.attributes.at("_AXIS"));
+  const std::vector<glm::vec2> texel = testing::accessor_floats<glm::vec2>(model, bark.attributes.at("TEXCOORD_1"));
   const std::size_t count = scene.wind.elements.size();
   const glm::ivec2 size = pivot_painter_size(count);
   std::vector<glm::vec3> shader_bends(count);  // the engine's bends are in the file's axes

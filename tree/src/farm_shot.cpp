@@ -137,10 +137,10 @@ std::vector<std::string> farm_frame_arguments(const FarmShot& shot, FrameSpan ru
   return args;
 }
 
-std::string slurm_array_list(std::span<const std::int32_t> indices) {
+std::string slurm_array_list(std::span<const std::int32_t> indices, std::string_view separator) {
   std::string out;
   for (const FrameSpan& run : frame_runs(indices)) {
-    if (!out.empty()) out += ',';
+    if (!out.empty()) out += separator;
     out += std::to_string(run.first);
     if (run.last != run.first) out += '-' + std::to_string(run.last);
   }

@@ -68,8 +68,9 @@ std::vector<FrameSpan> frame_runs(std::span<const std::int32_t> frames);
 // pose and render, any run for deform.
 std::vector<std::string> farm_frame_arguments(const FarmShot& shot, FrameSpan run);
 
-// "0-3,5,7-8": Slurm's --array list of sorted indices.
-std::string slurm_array_list(std::span<const std::int32_t> indices);
+// "0-3,5,7-8": sorted numbers as runs, Slurm's --array list (another separator for people:
+// "0-3, 5, 7-8").
+std::string slurm_array_list(std::span<const std::int32_t> indices, std::string_view separator = ",");
 
 struct SbatchOptions {
   std::string job_name = "treekit";
