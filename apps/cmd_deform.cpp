@@ -96,9 +96,8 @@ void add_deform_command(CLI::App& app) {
   cmd->add_flag("--instanced-leaves", args->instanced_leaves,
                 "GLB: leaves as EXT_mesh_gpu_instancing instances under their joints (smaller; an importer without the "
                 "extension draws one leaf a joint) instead of skinned geometry every importer plays");
-  cmd->add_flag(
-      "--no-leaves", args->no_leaves,
-      "Leave the leaves out (otherwise the tree's leaves on the bark the skin carries; PLY frames have none)");
+  cmd->add_flag("--no-leaves", args->no_leaves,
+                "Leave the leaves out (otherwise the tree's leaves on the bark the skin carries)");
   add_obj_up_write_option(*cmd, args->up);
   add_obj_indices_option(*cmd, args->obj_relative);
   cmd->add_option("--max-joints", args->max_joints,
@@ -168,20 +167,17 @@ void add_deform_command(CLI::App& app) {
     };
 
     // The tree's leaves, but only on bark the skin carries (a hero without its twigs would
-    // otherwise get leaves in the air); PLY cannot mark leaves, so its frames have none.
-    const bool ply = format == MeshFormat::Ply;
+    // otherwise get leaves in the air).
     std::vector<char> kept_leaves;
     std::size_t leaf_count = 0;
-    if (!args->no_leaves && !ply && !tree.leaves.empty()) {
+    if (!args->no_leaves && !tree.leaves.empty()) {
       kept_leaves = carried_leaves(skin, tree);
       leaf_count = static_cast<std::size_t>(std::count(kept_leaves.begin(), kept_leaves.end(), 1));
     }
     const bool leaves = leaf_count > 0;
     std::string leaf_note = std::to_string(leaf_count) + " leaves";
-    if (!args->no_leaves && !ply && leaf_count < tree.leaves.size())
+    if (!args->no_leaves && leaf_count < tree.leaves.size())
       leaf_note += " (of " + std::to_string(tree.leaves.size()) + "; the rest sit on branches the skin does not carry)";
-    if (ply && !args->no_leaves && !tree.leaves.empty())
-      leaf_note += " (PLY cannot mark leaves: write .obj or .glb for them)";
     LeafPrototypeOptions leaf_options;
     leaf_options.aspect = tree.style.leaf_aspect;
     const Mesh leaf = leaves ? make_leaf_prototype(tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade

@@ -33,7 +33,6 @@ void add_fillet_command(CLI::App& app) {
     bool no_twigs = false;
     std::string hero_min_radius;
     std::size_t max_faces = 0;
-    bool leaves_given = false;
     ObjUp up = ObjUp::Y;
     bool obj_relative = true;
   };
@@ -67,11 +66,10 @@ void add_fillet_command(CLI::App& app) {
   auto* vdb = cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
   cmd->add_option("--leaves", args->leaves,
                   "GLB leaves: both (merged in the default scene, which every importer shows, instanced in a "
-                  "second), instanced, merged, or none (OBJ merges them into its object \"leaves\"; PLY cannot mark "
-                  "them and leaves them out)")
+                  "second), instanced, merged, or none (OBJ merges them into its object \"leaves\", PLY into faces "
+                  "marked leaf 1 after the bark's)")
       ->check(CLI::IsMember({"both", "instanced", "merged", "none"}))
-      ->default_str("both")
-      ->each([args](const std::string&) { args->leaves_given = true; });
+      ->default_str("both");
   add_obj_up_write_option(*cmd, args->up);
   add_obj_indices_option(*cmd, args->obj_relative);
   cmd->add_flag("--no-twigs", args->no_twigs, "Leave out the branches too thin for the voxels");
@@ -97,12 +95,8 @@ void add_fillet_command(CLI::App& app) {
     outputs.push_back({"--vdb", args->vdb});
     refuse_output_over_input("fillet", {{"input", args->input}}, outputs);
     refuse_foreign_materials("fillet", args->output);
-    // Refuse an unknown extension, or leaves PLY cannot hold, before any work.
-    const bool ply = mesh_format(args->output) == MeshFormat::Ply;
-    const bool ply_drops_leaves = ply && args->leaves != "none";
-    if (ply_drops_leaves && args->leaves_given)
-      throw InvalidParameter("fillet: " + args->output +
-                             ": PLY cannot mark leaves apart from bark (write .obj or .glb, or --leaves none)");
+    // Refuse an unknown extension before any work.
+    (void)mesh_format(args->output);
     const Tree tree = read_tree(args->input);
     ProgressBar bar;
     HeroMeshOptions options;
@@ -158,7 +152,7 @@ void add_fillet_command(CLI::App& app) {
     scene.bark_color = tree.style.bark_color;
     scene.leaf_color = tree.style.leaf_color;
     std::size_t leaf_count = 0;
-    if (args->leaves != "none" && !ply_drops_leaves && !tree.leaves.empty()) {
+    if (args->leaves != "none" && !tree.leaves.empty()) {
       LeafPrototypeOptions prototype;
       prototype.aspect = tree.style.leaf_aspect;
       const LeafShape shape = tree.style.leaf_shape == LeafShape::Custom ? LeafShape::Blade : tree.style.leaf_shape;
@@ -181,9 +175,7 @@ void add_fillet_command(CLI::App& app) {
     bar.finish();
     const std::size_t leaves_written = leaf_count;
     std::string leaves = " · " + std::to_string(leaves_written) + " leaves";
-    if (ply_drops_leaves && !tree.leaves.empty())
-      leaves += " (PLY cannot mark leaves: write .obj or .glb for them)";
-    else if (leaves_written)
+    if (leaves_written)
       leaves += scene.leaf_instances.empty()  ? " (merged)"
                 : scene.merged_leaves.empty() ? " (instanced)"
                                               : " (merged in the default scene, instanced in a second)";

@@ -39,7 +39,6 @@ struct MeshArgs {
   std::string junctions = "stitch";
   std::string tip = "rounded";
   bool verify = false;
-  bool leaves_given = false;  // --leaves on the command line (PLY refuses leaves then)
   ObjUp up = ObjUp::Y;
   std::optional<float> obj_precision;  // default: a tenth of the tolerance
   bool obj_relative = true;
@@ -75,10 +74,6 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
                               {"--wind-textures", axis_texture_path(args.wind_textures)}});
   WindDataOptions wind_options;
   if (!args.forces.empty()) wind_options.field = read_forces(args.forces);
-  const bool ply_drops_leaves = format == MeshFormat::Ply && args.leaves != "none";
-  if (ply_drops_leaves && args.leaves_given)
-    throw InvalidParameter("mesh: " + args.output +
-                           ": PLY cannot mark leaves apart from bark (write .obj or .glb, or --leaves none)");
   const Tree tree = read_tree(args.input);
   ProgressBar bar;
 
@@ -127,7 +122,7 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
   scene.bark_color = tree.style.bark_color;
   scene.leaf_color = tree.style.leaf_color;
   std::size_t leaf_count = 0;
-  if (args.leaves != "none" && !ply_drops_leaves && !tree.leaves.empty()) {
+  if (args.leaves != "none" && !tree.leaves.empty()) {
     Mesh prototype;
     const LeafPrototypeOptions leaf{.aspect = tree.style.leaf_aspect, .blade_segments = args.blade_rows};
     if (args.leaf_shape.empty()) {
@@ -175,10 +170,8 @@ void run_mesh(const MeshArgs& args, const TubeSearch& verify) {
                           : scene.leaf_instances.empty() ? " (merged)"
                           : scene.merged_leaves.empty()  ? " (instanced)"
                                                          : " (merged in the default scene, instanced in a second)";
-  std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s%s%s\n", args.output.c_str(), bark_triangles,
-              tubes.pieces.size(), leaf_count, leaf_form,
-              ply_drops_leaves && !tree.leaves.empty() ? " (PLY cannot mark leaves: write .obj or .glb for them)" : "",
-              wind ? ", shader-wind data" : "");
+  std::printf("%s: %zu bark triangles in %zu closed pieces, %zu leaves%s%s\n", args.output.c_str(), bark_triangles,
+              tubes.pieces.size(), leaf_count, leaf_form, wind ? ", shader-wind data" : "");
   if (!args.wind_textures.empty()) {
     const glm::ivec2 size = pivot_painter_size(scene.wind.elements.size());
     std::printf("%s, %s: Pivot Painter textures, %dx%d texels for %zu branches (%s space)\n",
@@ -198,11 +191,10 @@ void add_mesh_command(CLI::App& app, TubeSearch verify) {
   cmd->add_option("--leaves", args->leaves,
                   "GLB leaves: both (merged geometry in the default scene, which every importer shows, and "
                   "EXT_mesh_gpu_instancing instances in a second scene), instanced (small; importers without the "
-                  "extension show one leaf), merged, or none. OBJ merges them into its object \"leaves\"; PLY cannot "
-                  "mark them and leaves them out")
+                  "extension show one leaf), merged, or none. OBJ merges them into its object \"leaves\", PLY into "
+                  "faces marked leaf 1 after the bark's")
       ->check(CLI::IsMember({"both", "instanced", "merged", "none"}))
-      ->default_str("both")
-      ->each([args](const std::string&) { args->leaves_given = true; });
+      ->default_str("both");
   cmd->add_option("--leaf-shape", args->leaf_shape,
                   "Leaf prototype: quad, blade, or an OBJ/PLY file (default: the tree's style)");
   cmd->add_option("--blade-rows", args->blade_rows,

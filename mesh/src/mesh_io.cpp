@@ -554,13 +554,37 @@ Mesh read_obj(const std::filesystem::path& path, const MeshReadOptions& options)
 }
 
 namespace {
-Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* holders);
+Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* holders, std::vector<char>* leaf);
+
+// The holders of the vertices `keep` selects (select_triangles keeps vertices in order).
+VertexHolders select_holders(const Mesh& m, const VertexHolders& holders, const std::vector<char>& keep, bool value) {
+  VertexHolders out;
+  out.hero_branches = holders.hero_branches;
+  if (holders.empty()) return out;
+  std::vector<char> used(m.positions.size(), 0);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    if (bool(keep[t]) == value)
+      for (int k = 0; k < 3; ++k) used[m.triangles[t][k]] = 1;
+  for (std::size_t v = 0; v < used.size(); ++v)
+    if (used[v]) out.branch.push_back(holders.branch[v]);
+  return out;
+}
 }  // namespace
 
 MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptions& options) {
   MeshParts parts;
   if (mesh_format(path) == MeshFormat::Ply) {
-    parts.bark = read_ply_with_holders(path, &parts.bark_holders);
+    VertexHolders holders;
+    std::vector<char> leaf;
+    Mesh all = read_ply_with_holders(path, &holders, &leaf);
+    if (std::find(leaf.begin(), leaf.end(), 1) == leaf.end()) {
+      parts.bark = std::move(all);
+      parts.bark_holders = std::move(holders);
+      return parts;
+    }
+    parts.bark = select_triangles(all, leaf, false);
+    parts.leaves = select_triangles(all, leaf, true);
+    parts.bark_holders = select_holders(all, holders, leaf, false);
     return parts;
   }
   if (mesh_format(path) != MeshFormat::Obj) {
@@ -580,7 +604,7 @@ MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptio
 
 namespace {
 
-Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* holders) {
+Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* holders, std::vector<char>* leaf) {
   ReadFileOptions options;  // a foreign file is named before it is read whole
   options.magic = "ply";
   options.magic_error = "not a PLY file (no 'ply' magic line)";
@@ -724,9 +748,10 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
         if (uvs) mesh.uvs[v] = glm::vec2(values[s], values[tt]);
         if (holders && holder >= 0) {
           const double b = values[holder];
-          if (b != std::floor(b) || b < -1.0 || b > 2147483647.0)
+          if (b != std::floor(b) || b < double(VertexHolders::kLeaf) || b > 2147483647.0)
             fail(path, body.line(),
-                 "vertex " + std::to_string(v) + " has branch " + std::to_string(b) + " (a branch id or -1 expected)");
+                 "vertex " + std::to_string(v) + " has branch " + std::to_string(b) +
+                     " (a branch id, -1 for the hero surface or -2 for a leaf expected)");
           holders->branch[v] = static_cast<std::int32_t>(b);
         }
       }
@@ -739,13 +764,19 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
             (e.properties[k].name == "vertex_indices" || e.properties[k].name == "vertex_index"))
           list = static_cast<int>(k);
       if (list < 0) fail(path, 0, "face element has no vertex_indices list");
+      int leaf_property = -1;  // treekit's mark of a leaf face
+      for (std::size_t k = 0; k < e.properties.size(); ++k)
+        if (!e.properties[k].is_list && e.properties[k].name == "leaf") leaf_property = static_cast<int>(k);
       mesh.triangles.reserve(e.count);
       std::vector<std::uint32_t> corners;
       for (std::size_t f = 0; f < e.count; ++f) {
+        const std::size_t first_triangle = mesh.triangles.size();
+        bool is_leaf = false;
         for (std::size_t k = 0; k < e.properties.size(); ++k) {
           const PlyProperty& p = e.properties[k];
           if (!p.is_list) {
-            body.read(p.type);
+            const double value = body.read(p.type);
+            if (static_cast<int>(k) == leaf_property) is_leaf = value != 0.0;
             continue;
           }
           const double n = body.read(p.count_type);
@@ -768,6 +799,8 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
           for (std::size_t j = 1; j + 1 < corners.size(); ++j)
             mesh.triangles.emplace_back(corners[0], corners[j], corners[j + 1]);
         }
+        if (leaf) leaf->resize(mesh.triangles.size(), 0);
+        if (leaf && is_leaf) std::fill(leaf->begin() + std::ptrdiff_t(first_triangle), leaf->end(), 1);
       }
     } else if (e.name == "hero_branch" && holders && e.properties.size() == 1 && !e.properties[0].is_list) {
       for (std::size_t i = 0; i < e.count; ++i) {
@@ -790,7 +823,7 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
 
 }  // namespace
 
-Mesh read_ply(const std::filesystem::path& path) { return read_ply_with_holders(path, nullptr); }
+Mesh read_ply(const std::filesystem::path& path) { return read_ply_with_holders(path, nullptr, nullptr); }
 
 namespace detail {
 
@@ -892,7 +925,7 @@ RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& 
 
 namespace {
 void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, const std::vector<std::uint32_t>& poles,
-                          const VertexHolders& holders, const MeshWriteOptions& options);
+                          const VertexHolders& holders, const MeshWriteOptions& options, const Mesh& leaves);
 }  // namespace
 
 const char* leaf_layout_name(LeafLayout layout) {
@@ -941,12 +974,12 @@ void write_scene(const std::filesystem::path& path, const MeshScene& scene, cons
     case MeshFormat::Glb:
       write_glb(path, scene, options);
       return;
-    case MeshFormat::Ply:
-      if (!scene.merged_leaves.empty() || !scene.leaf_instances.empty())
-        throw InvalidParameter(
-            path.string() + ": PLY cannot mark leaves apart from bark (write .obj or .glb, or leave the leaves out)");
-      write_ply_with_poles(path, scene.bark, scene.bark_uv_poles, scene.bark_holders, options);
+    case MeshFormat::Ply: {
+      Mesh leaves = scene.merged_leaves;
+      if (!scene.leaf_instances.empty()) append(leaves, merge_leaves(scene.leaf_prototype, scene.leaf_instances));
+      write_ply_with_poles(path, scene.bark, scene.bark_uv_poles, scene.bark_holders, options, leaves);
       return;
+    }
   }
 }
 
@@ -1012,44 +1045,70 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
 
 namespace {
 
+// Bark, then the leaves (when given) after it: their vertices follow the bark's, and their
+// faces carry `leaf` 1 (a property other readers skip; treekit reads the leaves apart, as
+// OBJ's object "leaves").
 void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, const std::vector<std::uint32_t>& poles,
-                          const VertexHolders& holders, const MeshWriteOptions& options) {
+                          const VertexHolders& holders, const MeshWriteOptions& options, const Mesh& leaves) {
   if (!holders.empty() && holders.branch.size() != mesh.positions.size())
     throw InvalidParameter(path.string() + ": " + std::to_string(holders.branch.size()) + " vertex holders for " +
                            std::to_string(mesh.positions.size()) + " vertices");
-  const bool normals = options.normals && !mesh.normals.empty();
-  const bool uvs = options.uvs && !mesh.uvs.empty();
+  const bool has_leaves = !leaves.empty();
+  const bool normals = options.normals && !mesh.normals.empty() && (!has_leaves || !leaves.normals.empty());
+  const bool uvs = options.uvs && !mesh.uvs.empty() && (!has_leaves || !leaves.uvs.empty());
+  const std::size_t vertices = mesh.positions.size() + (has_leaves ? leaves.positions.size() : 0);
+  const std::size_t faces = mesh.triangles.size() + (has_leaves ? leaves.triangles.size() : 0);
   std::string out = "ply\nformat binary_little_endian 1.0\ncomment treekit " + options.description +
-                    ", Z up, metres\nelement vertex " + std::to_string(mesh.positions.size()) +
-                    "\nproperty float x\nproperty float y\nproperty float z\n";
+                    (has_leaves ? " with leaves (faces with leaf 1)" : "") + ", Z up, metres\nelement vertex " +
+                    std::to_string(vertices) + "\nproperty float x\nproperty float y\nproperty float z\n";
   if (normals) out += "property float nx\nproperty float ny\nproperty float nz\n";
   if (uvs) out += "property float s\nproperty float t\n";
   if (!holders.empty()) out += "property int branch\n";
-  out += "element face " + std::to_string(mesh.triangles.size()) + "\nproperty list uchar int vertex_indices\n";
+  out += "element face " + std::to_string(faces) + "\nproperty list uchar int vertex_indices\n";
   // Per-vertex UVs jump at the tube seam; each face's corner UVs are continuous.
   if (uvs) out += "property list uchar float texcoord\n";
+  if (has_leaves) out += "property uchar leaf\n";
   if (!holders.empty())
     out += "element hero_branch " + std::to_string(holders.hero_branches.size()) + "\nproperty uint id\n";
   out += "end_header\n";
   const CornerUvs corners = uvs ? corner_uvs(mesh, poles) : CornerUvs{};
-  out.reserve(out.size() + mesh.positions.size() * 32 + mesh.triangles.size() * (uvs ? 38 : 13));
-  for (std::size_t v = 0; v < mesh.positions.size(); ++v) {
-    for (int k = 0; k < 3; ++k) put(out, mesh.positions[v][k]);
-    if (normals)
-      for (int k = 0; k < 3; ++k) put(out, mesh.normals[v][k]);
-    if (uvs)
-      for (int k = 0; k < 2; ++k) put(out, mesh.uvs[v][k]);
-    if (!holders.empty()) put(out, holders.branch[v]);
-  }
+  out.reserve(out.size() + vertices * 32 + faces * (uvs ? 39 : 14));
+  const auto put_vertices = [&](const Mesh& m, bool leaf_part) {
+    for (std::size_t v = 0; v < m.positions.size(); ++v) {
+      for (int k = 0; k < 3; ++k) put(out, m.positions[v][k]);
+      if (normals)
+        for (int k = 0; k < 3; ++k) put(out, m.normals[v][k]);
+      if (uvs)
+        for (int k = 0; k < 2; ++k) put(out, m.uvs[v][k]);
+      if (!holders.empty()) put(out, leaf_part ? VertexHolders::kLeaf : holders.branch[v]);
+    }
+  };
+  put_vertices(mesh, false);
+  if (has_leaves) put_vertices(leaves, true);
   for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
     put(out, std::uint8_t{3});
     for (int k = 0; k < 3; ++k) put(out, static_cast<std::int32_t>(mesh.triangles[f][k]));
-    if (!uvs) continue;
-    put(out, std::uint8_t{6});
-    for (int k = 0; k < 3; ++k) {
-      put(out, corners.uv[3 * f + k].x);
-      put(out, corners.uv[3 * f + k].y);
+    if (uvs) {
+      put(out, std::uint8_t{6});
+      for (int k = 0; k < 3; ++k) {
+        put(out, corners.uv[3 * f + k].x);
+        put(out, corners.uv[3 * f + k].y);
+      }
     }
+    if (has_leaves) put(out, std::uint8_t{0});
+  }
+  const auto first_leaf = static_cast<std::uint32_t>(mesh.positions.size());
+  for (std::size_t f = 0; has_leaves && f < leaves.triangles.size(); ++f) {
+    put(out, std::uint8_t{3});
+    for (int k = 0; k < 3; ++k) put(out, static_cast<std::int32_t>(first_leaf + leaves.triangles[f][k]));
+    if (uvs) {
+      put(out, std::uint8_t{6});
+      for (int k = 0; k < 3; ++k) {
+        put(out, leaves.uvs[leaves.triangles[f][k]].x);
+        put(out, leaves.uvs[leaves.triangles[f][k]].y);
+      }
+    }
+    put(out, std::uint8_t{1});
   }
   if (!holders.empty())
     for (std::uint32_t id : holders.hero_branches) put(out, id);
@@ -1059,7 +1118,7 @@ void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, c
 }  // namespace
 
 void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& options) {
-  write_ply_with_poles(path, mesh, {}, {}, options);
+  write_ply_with_poles(path, mesh, {}, {}, options, Mesh{});
 }
 
 }  // namespace treekit

@@ -371,9 +371,6 @@ void init_mesh(py::module_& m) {
         if (!leaves.is_none() && !py::isinstance<LeavesObject>(leaves))
           throw py::type_error("write_mesh: leaves: expected treekit.Leaves or None");
         const LeavesObject* leaf_object = leaves.is_none() ? nullptr : leaves.cast<const LeavesObject*>();
-        if (format == MeshFormat::Ply && leaf_object && !leaf_object->instances.empty())
-          throw InvalidParameter("write_mesh: " + path.string() +
-                                 ": PLY cannot mark leaves apart from bark (write .obj or .glb, or leave leaves out)");
         if (format == MeshFormat::Obj) refuse_foreign_materials(path);
         MeshWriteOptions options;
         options.normals = normals;
@@ -405,8 +402,8 @@ void init_mesh(py::module_& m) {
       "Write a mesh (Mesh, TubeMesh, HeroMesh or MeshParts) and optionally Leaves to OBJ, PLY or GLB, by "
       "extension, atomically (an OBJ and its .mtl appear together; an OBJ never replaces a .mtl treekit did not "
       "write). GLB: Y up, bark and leaf materials, leaves as Leaves.glb says. OBJ: Y up (up='z' keeps "
-      "treekit's axes), leaves as the object \"leaves\". PLY: bark only (raises treekit.InvalidParameter with "
-      "leaves), with each vertex's branch for a TubeMesh or HeroMesh. normals/uvs=False leave them out. "
+      "treekit's axes), leaves as the object \"leaves\". PLY: Z up, leaves after the bark as faces "
+      "marked leaf 1, with each bark vertex's branch for a TubeMesh or HeroMesh. normals/uvs=False leave them out. "
       "obj_precision (metres, 0: exact) rounds OBJ numbers to the fewest decimals that keep every vertex within it; "
       "obj_relative_indices=False writes absolute OBJ indices. "
       "Colours default to the tree's style (bark_color, leaf_color: (r, g, b) sRGB 0..1).");

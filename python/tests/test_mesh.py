@@ -255,10 +255,19 @@ def test_ply_carries_the_vertex_branches(tmp_path, small_tree, small_tubes):
     assert treekit.read_mesh_parts(plain).holders is None
 
 
+def test_ply_keeps_leaves_apart(tmp_path, small_tree, small_tubes):
+    path = tmp_path / "with_leaves.ply"
+    leaves = treekit.leaves(small_tree)
+    treekit.write_mesh(path, small_tubes, leaves)
+    parts = treekit.read_mesh_parts(path)
+    assert parts.bark.triangle_count == small_tubes.mesh.triangle_count
+    assert parts.leaves.triangle_count == leaves.count * leaves.prototype.triangle_count
+    # The holders are the bark's: the leaf vertices after it are not among them.
+    ids = np.array([b.id for b in small_tree.branches], np.int32)
+    np.testing.assert_array_equal(parts.holders, ids[small_tubes.vertex_branch])
+
+
 def test_write_mesh_refusals(tmp_path, small_tree, small_tubes):
-    with pytest.raises(treekit.InvalidParameter, match=r"bark.ply: PLY cannot mark leaves"):
-        treekit.write_mesh(tmp_path / "bark.ply", small_tubes, treekit.leaves(small_tree))
-    assert not (tmp_path / "bark.ply").exists()
     with pytest.raises(treekit.FileError, match=r"x.stl: unknown mesh format '.stl'"):
         treekit.write_mesh(tmp_path / "x.stl", small_tubes)
     foreign = tmp_path / "scene.mtl"

@@ -79,7 +79,7 @@ def test_skin_file_round_trip(tmp_path, skin):
 def test_deform_is_treekit_deform(cli_files, small_tree, breeze, skin):
     posed = treekit.pose(small_tree, breeze, 3 / 24)
     mesh = treekit.deform(skin, small_tree, posed)
-    cli = treekit.read_mesh(cli_files / "frame_0003.ply")
+    cli = treekit.read_mesh_parts(cli_files / "frame_0003.ply").bark  # the frame's leaves are apart
     np.testing.assert_array_equal(mesh.positions, cli.positions)
     np.testing.assert_array_equal(mesh.triangles, skin.mesh.triangles)
     assert np.abs(mesh.positions - skin.mesh.positions).max() > 0.01

@@ -195,18 +195,30 @@ TEST_F(MeshCli, FilletWithDefaultOptionsWritesWhatCheckPasses) {
     EXPECT_EQ(check.status, 0) << name << ": " << check.out.substr(0, 2000);
     const nlohmann::json j = nlohmann::json::parse(check.out);
     EXPECT_TRUE(j["passed"].get<bool>());
-    // OBJ keeps the leaves as its object "leaves", counted apart; PLY cannot mark them.
-    EXPECT_EQ(j["leaves"]["cards"].get<std::size_t>(), std::string(name) == "hero.obj" ? tree.leaves.size() : 0u)
-        << name;
+    // OBJ keeps the leaves as its object "leaves", PLY as faces marked leaf: counted apart.
+    EXPECT_EQ(j["leaves"]["cards"].get<std::size_t>(), tree.leaves.size()) << name;
   }
-  // Asking PLY for leaves it cannot mark is refused before any work.
-  const CommandResult merged = treekit("fillet " + path("t.tree") + " -o " + path("m.ply") + " --leaves merged");
-  EXPECT_EQ(merged.status, 1);
-  EXPECT_NE(merged.out.find("PLY cannot mark leaves"), std::string::npos) << merged.out;
-  EXPECT_FALSE(fs::exists(path("m.ply")));
-  // `mesh` to PLY likewise: bark only by default, and check passes it.
+  // `mesh` to PLY likewise, and bind carries the bark alone, with the holders the file names.
   ASSERT_EQ(treekit("mesh " + path("t.tree") + " -o " + path("tubes.ply")).status, 0);
   EXPECT_EQ(treekit("check " + path("tubes.ply")).status, 0);
+  const MeshParts parts = read_mesh_parts(path("tubes.ply"));
+  EXPECT_GT(parts.leaves.triangles.size(), 0u);
+  EXPECT_EQ(parts.bark_holders.branch.size(), parts.bark.positions.size());
+  for (const std::int32_t b : parts.bark_holders.branch) EXPECT_GE(b, 0);
+  const CommandResult bind = treekit("bind " + path("tubes.ply") + " " + path("t.tree") + " -o " + path("t.skin"));
+  EXPECT_EQ(bind.status, 0) << bind.out;
+  // PLY frames of deform carry the leaves the skin carries, apart from the bark.
+  std::ofstream(path("breeze.json")) << R"({"wind": {"direction": [1, 0, 0], "speed": 6}})";
+  const CommandResult deform = treekit("deform " + path("t.skin") + " " + path("t.tree") + " --forces " +
+                                       path("breeze.json") + " --frames 0-1 -o " + path("f_%04d.ply"));
+  ASSERT_EQ(deform.status, 0) << deform.out;
+  const MeshParts frame = read_mesh_parts(path("f_0001.ply"));
+  EXPECT_EQ(frame.leaves.triangles.size(), parts.leaves.triangles.size());
+  EXPECT_EQ(frame.bark.triangles.size(), parts.bark.triangles.size());
+  const CommandResult none = treekit("mesh " + path("t.tree") + " -o " + path("bare.ply") + " --leaves none");
+  ASSERT_EQ(none.status, 0) << none.out;
+  EXPECT_TRUE(read_mesh_parts(path("bare.ply")).leaves.empty());
+  EXPECT_LT(fs::file_size(path("bare.ply")), fs::file_size(path("tubes.ply")));
 }
 
 // The whole-tree hero end to end: every junction from 3 cm up filleted into one surface

@@ -329,12 +329,36 @@ TEST_F(MeshIo, ObjGroupsAndMaterialsNamedLeavesMarkLeaves) {
 }
 
 // Regression: PLY merged leaf cards into the bark, and `treekit check` then failed the file.
-TEST_F(MeshIo, PlyRefusesLeavesItCannotMark) {
+// PLY holds the leaves after the bark, their faces marked `leaf`: read apart, each part is
+// what was written (instances expanded after the merged leaves), and the bark keeps its
+// holders; every triangle together is what another reader sees.
+TEST_F(MeshIo, PlyKeepsLeavesApartAfterTheBark) {
+  const Tree tree = testing::make_test_tree(3, 2);
+  const TubeMesh tubes = test_tubes();
   MeshScene scene;
-  scene.bark = test_tubes().mesh;
-  scene.merged_leaves = merge_leaves(make_quad_leaf(), leaf_instances(testing::make_test_tree(3, 2)));
-  EXPECT_THROW(write_scene(path("t.ply"), scene), InvalidParameter);
-  EXPECT_FALSE(fs::exists(path("t.ply")));
+  scene.bark = tubes.mesh;
+  for (const std::uint32_t b : tubes.vertex_branch)
+    scene.bark_holders.branch.push_back(static_cast<std::int32_t>(tree.branches[b].id));
+  const std::vector<LeafInstance> instances = leaf_instances(tree);
+  scene.merged_leaves = merge_leaves(make_quad_leaf(), instances);
+  scene.leaf_prototype = make_blade_leaf();
+  scene.leaf_instances = instances;
+  write_scene(path("t.ply"), scene);
+  const MeshParts parts = read_mesh_parts(path("t.ply"));
+  EXPECT_EQ(parts.bark, tubes.mesh);
+  EXPECT_EQ(parts.bark_holders.branch, scene.bark_holders.branch);
+  Mesh leaves = scene.merged_leaves;
+  append(leaves, merge_leaves(scene.leaf_prototype, instances));
+  EXPECT_EQ(parts.leaves.positions, leaves.positions);
+  EXPECT_EQ(parts.leaves.triangles, leaves.triangles);
+  EXPECT_EQ(read_mesh(path("t.ply")).triangles.size(), tubes.mesh.triangles.size() + leaves.triangles.size());
+  EXPECT_NE(read_file_text(path("t.ply")).find("property uchar leaf\n"), std::string::npos);
+  // Without leaves the file has no such property, and reads as bark alone.
+  scene.merged_leaves = {};
+  scene.leaf_instances.clear();
+  write_scene(path("bare.ply"), scene);
+  EXPECT_EQ(read_file_text(path("bare.ply")).find("property uchar leaf"), std::string::npos);
+  EXPECT_TRUE(read_mesh_parts(path("bare.ply")).leaves.empty());
 }
 
 // Regression: PLY stored one UV per vertex, so the tube seam showed; each face now carries

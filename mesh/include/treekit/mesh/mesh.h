@@ -25,6 +25,7 @@ struct Mesh {
 // where tubes cross or a child engulfs its parent's thin tip.
 struct VertexHolders {
   static constexpr std::int32_t kHeroSurface = -1;
+  static constexpr std::int32_t kLeaf = -2;  // a leaf vertex in a file (read apart from the bark)
   std::vector<std::int32_t> branch;          // per vertex: a branch id, or kHeroSurface
   std::vector<std::uint32_t> hero_branches;  // ids of the branches that carry the hero surface
   bool empty() const { return branch.empty(); }

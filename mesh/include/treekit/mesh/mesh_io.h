@@ -17,9 +17,9 @@
 //
 // Leaves. Leaf cards are open surfaces by design, so a file keeps them apart from the bark:
 // OBJ as the object "leaves" with the material "leaves", GLB as the mesh, node and material
-// "leaves"; PLY cannot mark them and refuses a scene with leaves (write OBJ or GLB, or leave
-// them out). read_mesh_parts() tells the two apart again: OBJ triangles under an object,
-// group or material named "leaves" or "leaf" (any case) are leaves.
+// "leaves", PLY as faces whose property `leaf` is 1, written after the bark's (other readers
+// skip the property). read_mesh_parts() tells the two apart again: OBJ triangles under an
+// object, group or material named "leaves" or "leaf" (any case), PLY faces with leaf ≠ 0.
 //
 // Writers are atomic (temporary file, then rename). OBJ keeps positions shared and gives
 // corners their own texture coordinates across a UV seam (the tube seam at u = 0) and
@@ -102,7 +102,7 @@ struct MeshScene {
 // which every importer shows, and the instances (EXT_mesh_gpu_instancing, used, not
 // required) in a second scene ("leaves instanced") for an engine that asks for it; Instanced:
 // the instances only (small, but an importer without the extension shows one leaf); Merged:
-// the geometry only. OBJ always merges them; PLY cannot hold them.
+// the geometry only. OBJ and PLY always merge them.
 enum class LeafLayout { Both, Instanced, Merged };
 // "both", "instanced", "merged"; leaf_layout_from_name throws InvalidParameter for others.
 const char* leaf_layout_name(LeafLayout layout);
@@ -122,8 +122,8 @@ MeshParts read_mesh_parts(const std::filesystem::path& path, const MeshReadOptio
 // OBJ, PLY or GLB by extension.
 void write_mesh(const std::filesystem::path& path, const Mesh& bark, const MeshWriteOptions& options = {});
 // OBJ gets the instances expanded into geometry after the merged leaves, as separate objects
-// "bark" and "leaves" with materials in a sibling .mtl file. PLY throws InvalidParameter for
-// a scene with leaves (it cannot mark them).
+// "bark" and "leaves" with materials in a sibling .mtl file; PLY gets them after the bark,
+// their faces marked `leaf` (their holders, when the bark has them, are VertexHolders::kLeaf).
 void write_scene(const std::filesystem::path& path, const MeshScene& scene, const MeshWriteOptions& options = {});
 
 // The individual writers, for callers that already know the format.
