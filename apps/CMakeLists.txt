@@ -22,6 +22,7 @@ add_library(treekit_cli_heavy OBJECT
   cmd_check.cpp
   cmd_deform.cpp
   cmd_fillet.cpp
+  cmd_lod.cpp
   cmd_render.cpp
   tube_search.cpp
 )

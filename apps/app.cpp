@@ -58,7 +58,8 @@ void configure_root(CLI::App& app) {
       "  treekit pose tupelo.tree --forces data/forces/breeze.json --time 2.5 -o posed.tree\n"
       "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
       "  treekit deform tupelo.skin tupelo.tree --forces data/forces/breeze.json --frames 0-47 -o sway.glb\n"
-      "  treekit render tupelo.tree -o tupelo.png");
+      "  treekit render tupelo.tree -o tupelo.png\n"
+      "  treekit lod tupelo.tree -o tupelo-lod.glb");
 }
 
 void add_light_commands(CLI::App& app, TubeSearch mesh_verify) {

@@ -37,5 +37,6 @@ void add_render_command(CLI::App& app);
 void add_bind_command(CLI::App& app);
 void add_deform_command(CLI::App& app);
 void add_forest_command(CLI::App& app);
+void add_lod_command(CLI::App& app);
 
 }  // namespace treekit::cli

@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   treekit::cli::add_check_command(app);
   treekit::cli::add_fillet_command(app);
   treekit::cli::add_render_command(app);
+  treekit::cli::add_lod_command(app);
   treekit::cli::add_bind_command(app);
   treekit::cli::add_deform_command(app);
   return treekit::cli::run(app, argc, argv);

@@ -9,6 +9,7 @@ treekit_add_library(mesh
     src/gltf_builder.cpp
     src/gltf_writer.cpp
     src/leaves.cpp
+    src/lod_glb.cpp
     src/mesh.cpp
     src/mesh_io.cpp
     src/obj_encoder.cpp

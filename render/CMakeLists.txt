@@ -3,6 +3,7 @@ treekit_add_library(render
   SOURCES
     src/camera.cpp
     src/image.cpp
+    src/lod.cpp
     src/ray_scene.cpp
     src/render.cpp
     src/render_input.cpp

@@ -367,6 +367,19 @@ class Tracer {
   RTCIntersectContext context_;
 };
 
+// A data pass's value at `hit`, seen along `d` (shading normal towards the viewer).
+glm::vec3 pass_value(const CameraRays& rays, const RenderOptions& options, const Hit& hit, glm::vec3 d) {
+  if (options.pass == RenderPass::Normal) {
+    glm::vec3 n = hit.ns;
+    if (glm::dot(n, d) > 0.0f) n = -n;
+    const glm::vec3 view(glm::dot(n, rays.right), glm::dot(n, rays.up), -glm::dot(n, rays.forward));
+    return 0.5f + 0.5f * view;
+  }
+  const float along = hit.t * glm::dot(d, rays.forward);
+  const float span = std::max(options.depth_far - options.depth_near, 1e-12f);
+  return glm::vec3(std::clamp((along - options.depth_near) / span, 0.0f, 1.0f));
+}
+
 Lighting make_lighting(const RayScene::Impl& scene, const RenderOptions& options) {
   Lighting l{};
   const float az = glm::radians(options.sun_azimuth_degrees), el = glm::radians(options.sun_elevation_degrees);
@@ -438,7 +451,11 @@ Image render(const RayScene& ray_scene, const Camera& camera, const RenderOption
                 Hit hit = tracer.intersect(o, d, tnear);
                 if (hit.found && hit.ground && transparent) hit.found = false;
                 glm::vec3 radiance;
-                if (!hit.found) {
+                if (hit.found && options.pass != RenderPass::Shaded) {
+                  radiance = pass_value(rays, options, hit, d);
+                  ++hits;
+                  hit_sum += radiance;
+                } else if (!hit.found) {
                   radiance = options.unlit ? options.sky_horizon : tracer.sky(d);
                 } else {
                   radiance = tracer.shade(hit, o, d, sun_u, ao_u);
@@ -456,6 +473,10 @@ Image render(const RayScene& ray_scene, const Camera& camera, const RenderOption
               const glm::vec3 mean =
                   transparent ? (hits > 0 ? hit_sum / float(hits) : glm::vec3(0.0f)) : sum / float(options.samples);
               for (int c = 0; c < 3; ++c) {
+                if (options.pass != RenderPass::Shaded) {
+                  px[c] = to_byte(mean[c]);
+                  continue;
+                }
                 const float v = options.unlit ? mean[c] : tone_map(mean[c] * options.exposure);
                 px[c] = to_byte(srgb_encode(v));
               }

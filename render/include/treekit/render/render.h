@@ -28,6 +28,13 @@ namespace treekit {
 
 class RayScene;
 
+// What a pixel holds. Normal: the surface normal nearest the camera in the camera's frame
+// (x right, y up, z towards the camera), as 0.5 + 0.5 n a channel, the way a normal map
+// stores it; Depth: the distance along the view axis from depth_near (0) to depth_far (1),
+// grey. Both are averaged over the camera rays that hit, with no lighting, tone mapping or
+// sRGB encoding, and take alpha from transparent_background like a shaded picture.
+enum class RenderPass : std::uint8_t { Shaded, Normal, Depth };
+
 struct RenderOptions {
   int width = 1024;
   int height = 1024;
@@ -53,6 +60,9 @@ struct RenderOptions {
   bool transparent_background = false;
   // Unlit: every surface shows its albedo, with no shadows or occlusion (masks, diffs).
   bool unlit = false;
+  RenderPass pass = RenderPass::Shaded;
+  float depth_near = 0.0f;  // RenderPass::Depth: metres along the view axis from the camera
+  float depth_far = 1.0f;
 
   // Triangle edges, about `wire_width_pixels` wide, over surfaces whose material allows it,
   // on triangles at least four line widths across (smaller ones would be all edge).
