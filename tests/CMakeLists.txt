@@ -106,17 +106,21 @@ treekit_add_test_suite(cli_tests
 add_dependencies(cli_tests treekit)
 
 # The renderer: determinism, silhouettes against analytic areas, posed against rest, and
-# the render command end to end.
+# the render command end to end; levels of detail and their impostor (the GLBs checked by
+# the validator too).
 treekit_add_test_suite(render_tests
   SOURCES
     render/camera_test.cpp
     render/clump_framing_test.cpp
     render/image_test.cpp
+    render/lod_cli_test.cpp
+    render/lod_test.cpp
     render/render_cli_test.cpp
     render/render_input_test.cpp
     render/render_test.cpp
     render/tree_scene_test.cpp
-  LIBS treekit::render treekit_stb TBB::tbb)
+  LIBS treekit::render treekit_stb TBB::tbb TinyGLTF::TinyGLTF)
+target_compile_definitions(render_tests PRIVATE ${_gltf_validator_definitions})
 add_dependencies(render_tests treekit)
 
 # Nothing a test reads or writes lies outside the source, build, system and temporary
