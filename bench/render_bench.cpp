@@ -1,14 +1,20 @@
 // treekit render speed: black tupelo (Weber-Penn, seed 1, with leaves), three-quarter view,
 // 1024x1024 at the default quality of `treekit render`; and a forest of 200 of them at rest,
 // whose instances share one copy (run it alone for its peak memory:
-// --benchmark_filter=RestForest).
+// --benchmark_filter=RestForest); and the tupelo's level-of-detail chain as `treekit lod`
+// makes it by default, with each level's triangles, error (metres) and GLB size as counters
+// (L<i>_triangles, L<i>_error_m, L<i>_glb_bytes, and the level's settings; README "Levels
+// of detail").
 
 #include <sys/resource.h>
 
 #include <benchmark/benchmark.h>
 #include <glm/gtc/quaternion.hpp>
 
+#include "treekit/mesh/lod_glb.h"
 #include "treekit/render/camera.h"
+#include "treekit/render/image.h"
+#include "treekit/render/lod.h"
 #include "treekit/render/render.h"
 #include "treekit/render/render_input.h"
 #include "treekit/render/tree_scene.h"
@@ -109,9 +115,32 @@ void BM_RestForestOf200Tupelos1024(benchmark::State& state) {
   state.counters["peak_rss_gib"] = peak_rss_gib();
 }
 
+// The chain, its GLB and each level's GLB, as `treekit lod tupelo.tree -o t.glb --separate`.
+void BM_TupeloLod(benchmark::State& state) {
+  LodChain chain;
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    chain = make_lod_chain(tupelo());
+    bytes = encode_lod_glb(chain.scene).size() + encode_png(chain.atlas.color).size() +
+            encode_png(chain.atlas.normal).size() + encode_png(chain.atlas.depth).size();
+  }
+  state.counters["chain_glb_and_atlases_bytes"] = double(bytes);
+  for (std::size_t i = 0; i < chain.levels.size(); ++i) {
+    const std::string level = "L" + std::to_string(i) + "_";
+    state.counters[level + "triangles"] = double(chain.levels[i].triangles());
+    state.counters[level + "error_m"] = chain.levels[i].error;
+    state.counters[level + "tolerance_m"] = chain.levels[i].tolerance;
+    state.counters[level + "min_radius_m"] = chain.levels[i].min_radius;
+    state.counters[level + "leaf_cell_m"] = chain.levels[i].leaf_cell;
+    state.counters[level + "branches"] = double(chain.levels[i].branches);
+    state.counters[level + "glb_bytes"] = double(encode_lod_glb(lod_level_scene(chain.scene, i)).size());
+  }
+}
+
 BENCHMARK(BM_TupeloScene)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 BENCHMARK(BM_TupeloRender1024)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 BENCHMARK(BM_TupeloEndToEnd1024)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
+BENCHMARK(BM_TupeloLod)->Unit(benchmark::kMillisecond)->Iterations(2)->UseRealTime();
 BENCHMARK(BM_RestForestOf200Tupelos1024)->Unit(benchmark::kMillisecond)->Iterations(2)->UseRealTime();
 
 }  // namespace
