@@ -82,10 +82,6 @@ void run(const Args& a) {
   options.impostor_views = a.views;
   options.impostor_tile = a.tile;
   options.impostor_samples = a.samples;
-  if (!options.triangle_budgets.empty() && options.triangle_budgets.size() != std::size_t(options.levels - 2))
-    throw InvalidParameter("--triangles: " + std::to_string(options.triangle_budgets.size()) + " budgets for the " +
-                           std::to_string(options.levels - 2) + " reduced levels of --levels " +
-                           std::to_string(options.levels));
 
   const std::vector<std::filesystem::path> atlases{
       beside(output, "atlas-color.png"), beside(output, "atlas-normal.png"), beside(output, "atlas-depth.png")};

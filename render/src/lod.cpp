@@ -140,6 +140,12 @@ Mesh combined(const LodLevelMesh& level) {
   return out;
 }
 
+glm::vec3 vertex_centroid(const Mesh& m) {
+  glm::vec3 sum(0.0f);
+  for (const glm::vec3& p : m.positions) sum += p;
+  return sum / float(std::max<std::size_t>(1, m.positions.size()));
+}
+
 float triangle_area_sum(const Mesh& m) {
   float area = 0.0f;
   for (const glm::uvec3& t : m.triangles)
@@ -166,9 +172,7 @@ LeafCards leaf_cards(const std::vector<LeafInstance>& instances, const Mesh& pro
     float area = 0.0f;
     std::vector<std::uint32_t> members;
   };
-  glm::vec3 proto_centre(0.0f);
-  for (const glm::vec3& p : prototype.positions) proto_centre += p;
-  proto_centre /= float(std::max<std::size_t>(1, prototype.positions.size()));
+  const glm::vec3 proto_centre = vertex_centroid(prototype);
   const float proto_area = triangle_area_sum(prototype);
 
   std::unordered_map<glm::i64vec3, std::uint32_t, CellHash> index;
@@ -230,12 +234,20 @@ LeafCards leaf_cards(const std::vector<LeafInstance>& instances, const Mesh& pro
 
 // The triangles leaf_cards would make, from the cells' occupancy alone.
 std::size_t leaf_card_triangles(const std::vector<LeafInstance>& instances, const Mesh& prototype, float cell) {
-  glm::vec3 proto_centre(0.0f);
-  for (const glm::vec3& p : prototype.positions) proto_centre += p;
-  proto_centre /= float(std::max<std::size_t>(1, prototype.positions.size()));
+  const glm::vec3 proto_centre = vertex_centroid(prototype);
   std::unordered_map<glm::i64vec3, std::uint32_t, CellHash> members;
   for (const LeafInstance& leaf : instances) ++members[glm::i64vec3(glm::floor(leaf.apply(proto_centre) / cell))];
   return 2 * members.size();
+}
+
+// Moves the tubes' bark into `level`; returns how many branches have a tube.
+std::size_t take_bark(LodLevelMesh& level, const Tree& tree, TubeMesh& tubes) {
+  level.bark_faceted = faceted_triangles(tree, tubes);
+  std::vector<char> has(tree.branches.size(), 0);
+  for (const std::uint32_t b : tubes.triangle_branch) has[b] = 1;
+  level.bark = std::move(tubes.mesh);
+  level.bark_uv_poles = std::move(tubes.poles);
+  return std::size_t(std::count(has.begin(), has.end(), 1));
 }
 
 struct ReducedParams {
@@ -353,7 +365,7 @@ void check(const LodOptions& o) {
     throw InvalidParameter("--impostor-tile " + std::to_string(o.impostor_tile) + ": must be 8 .. 4096");
   if (o.impostor_samples < 1 || o.impostor_samples > 4096)
     throw InvalidParameter("--impostor-samples " + std::to_string(o.impostor_samples) + ": must be 1 .. 4096");
-  if (o.screen_height < 1) throw InvalidParameter("--screen-height must be at least 1 pixel");
+  if (o.screen_height < 1) throw InvalidParameter("screen_height must be at least 1 pixel");
 }
 
 }  // namespace
@@ -384,23 +396,17 @@ LodChain make_lod_chain(const Tree& tree, const LodOptions& options) {
     TubeMesh tubes = make_tubes(tree, t);
     LodLevelMesh level;
     level.name = "LOD 0";
-    level.bark_faceted = faceted_triangles(tree, tubes);
-    level.bark = std::move(tubes.mesh);
-    level.bark_uv_poles = std::move(tubes.poles);
-    if (!instances.empty()) level.leaves = merge_leaves(prototype, instances);
     LodLevelReport r;
     r.kind = LodKind::Tubes;
     r.tolerance = options.tolerance;
+    r.branches = take_bark(level, tree, tubes);
+    if (!instances.empty()) level.leaves = merge_leaves(prototype, instances);
     r.bark_triangles = level.bark.triangles.size();
     r.leaf_triangles = level.leaves.triangles.size();
-    std::vector<char> has(tree.branches.size(), 0);
-    for (const std::uint32_t b : tubes.triangle_branch) has[b] = 1;
-    r.branches = std::size_t(std::count(has.begin(), has.end(), 1));
     chain.scene.levels.push_back(std::move(level));
     chain.levels.push_back(r);
   }
   const Mesh lod0 = combined(chain.scene.levels[0]);
-  const std::vector<glm::vec3>& lod0_points = lod0.positions;
   const NearestTriangle to_lod0(lod0);
   Box3 bounds;
   for (const glm::vec3& p : lod0.positions) bounds.extend(p);
@@ -455,10 +461,8 @@ LodChain make_lod_chain(const Tree& tree, const LodOptions& options) {
       if (level.leaves.triangles.size() > leaf_budget) leaf_cell *= 1.25f;
     }
     level.name = "LOD " + std::to_string(i);
-    level.bark_faceted = faceted_triangles(tree, tubes);
-    level.bark = std::move(tubes.mesh);
-    level.bark_uv_poles = std::move(tubes.poles);
     LodLevelReport r;
+    r.branches = take_bark(level, tree, tubes);
     r.kind = LodKind::Reduced;
     r.detail = bark_detail;
     r.leaf_cell = leaf_cell;
@@ -469,11 +473,8 @@ LodChain make_lod_chain(const Tree& tree, const LodOptions& options) {
     r.bark_triangles = level.bark.triangles.size();
     r.leaf_triangles = level.leaves.triangles.size();
     r.leaf_cards = leaf_card_count;
-    std::vector<char> has(tree.branches.size(), 0);
-    for (const std::uint32_t b : tubes.triangle_branch) has[b] = 1;
-    r.branches = std::size_t(std::count(has.begin(), has.end(), 1));
     const Mesh surface = combined(level);
-    r.error = std::max(NearestTriangle(surface).largest(lod0_points), to_lod0.largest(surface.positions));
+    r.error = std::max(NearestTriangle(surface).largest(lod0.positions), to_lod0.largest(surface.positions));
     chain.scene.levels.push_back(std::move(level));
     chain.levels.push_back(r);
   }
@@ -505,7 +506,7 @@ LodChain make_lod_chain(const Tree& tree, const LodOptions& options) {
     r.kind = LodKind::Impostor;
     r.card_triangles = level.cards.triangles.size();
     r.budget = r.card_triangles;
-    r.error = NearestTriangle(level.cards).largest(lod0_points);
+    r.error = NearestTriangle(level.cards).largest(lod0.positions);
     chain.scene.levels.push_back(std::move(level));
     chain.levels.push_back(r);
   }

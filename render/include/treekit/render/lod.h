@@ -1,19 +1,21 @@
 #pragma once
 // Levels of detail of a tree, each with its triangles and its geometric error measured.
 //
-// LOD 0 is the tube mesh at `tolerance` with every leaf (the style's leaf shape). Each
-// reduced level after it is fixed by one detail size h, metres: tubes at a tolerance of
-// h / 4, branches whose largest radius is under h / 16 left out
-// (with what hangs from them), and the leaves merged into one card per cubic cell of side h
-// (centred on the cell's leaves, facing their mean normal, of their total area). h is the
-// smallest (by bisection on a log scale) whose level fits the level's triangle budget, and at
-// least twice the previous level's (LOD 0 counting as h = 4 × tolerance), so every level's
-// tubes are coarser than the last. The
-// last level is an impostor: the tree rendered by this library from `impostor_views`
-// directions round the vertical axis (orthographic, level, one scale for every view) into
-// atlases of colour (unlit albedo, alpha the coverage), normal and depth tiles, and, as
-// geometry, two crossed cards through the vertical axis showing the tiles of views 0 and
-// a quarter turn.
+// LOD 0 is the tube mesh at `tolerance` with every leaf (the style's leaf shape). A reduced
+// level's bark is fixed by a detail size h, metres: tubes at a tolerance of h / 4, branches
+// whose largest radius is under h / 16 left out (with what hangs from them); its leaves by a
+// cell size c: one card per occupied cubic cell of side c (at the area-weighted centre of
+// the cell's leaves, facing their mean normal, along their mean blade, shrunk from their
+// extent to their total area). The level's triangle budget is shared as the previous level
+// shared its triangles: c is the finest (bisection on a log scale, never finer than the
+// previous level's nor than a thousandth of the tree's diagonal) whose cards fit the
+// leaves' share, and h the finest whose tubes fit what the cards leave, at least 1.5 times
+// the previous level's (LOD 0 counting as h = 4 × tolerance), so every level's tubes are
+// coarser than the last. The last level is an impostor: the tree rendered by this library
+// from `impostor_views` directions round the vertical axis (orthographic, level, one scale
+// for every view) into atlases of colour (unlit albedo, alpha the coverage), normal and
+// depth tiles, and, as geometry, two crossed cards through the vertical axis showing the
+// tiles of views 0 and a quarter turn.
 //
 // Error: the largest distance between the level's surface and LOD 0's, the larger of two
 // one-sided distances measured on vertices: every LOD 0 vertex (bark and leaves) to the
