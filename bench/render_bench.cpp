@@ -126,7 +126,9 @@ void BM_TupeloLod(benchmark::State& state) {
   }
   state.counters["chain_glb_and_atlases_bytes"] = double(bytes);
   for (std::size_t i = 0; i < chain.levels.size(); ++i) {
-    const std::string level = "L" + std::to_string(i) + "_";
+    std::string level = "L";
+    level += std::to_string(i);
+    level += '_';
     state.counters[level + "triangles"] = double(chain.levels[i].triangles());
     state.counters[level + "error_m"] = chain.levels[i].error;
     state.counters[level + "tolerance_m"] = chain.levels[i].tolerance;
