@@ -33,6 +33,7 @@ struct Args {
   int views = LodOptions{}.impostor_views;
   int tile = LodOptions{}.impostor_tile;
   int samples = LodOptions{}.impostor_samples;
+  int screen_height = LodOptions{}.screen_height;
   bool separate = false;
 };
 
@@ -82,6 +83,7 @@ void run(const Args& a) {
   options.impostor_views = a.views;
   options.impostor_tile = a.tile;
   options.impostor_samples = a.samples;
+  options.screen_height = a.screen_height;
 
   const std::vector<std::filesystem::path> atlases{
       beside(output, "atlas-color.png"), beside(output, "atlas-normal.png"), beside(output, "atlas-depth.png")};
@@ -153,6 +155,11 @@ void add_lod_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--impostor-samples", args->samples, "Camera rays a pixel of the impostor")
       ->check(integer_in(1, 4096))
+      ->capture_default_str();
+  cmd->add_option("--screen-height", args->screen_height,
+                  "Screen height in pixels for the MSFT_screencoverage hints (a level gives way when the next "
+                  "one's error is under a pixel)")
+      ->check(integer_in(1, 1000000))
       ->capture_default_str();
   cmd->add_flag("--separate", args->separate, "Also write each level alone, as OUT-lod0.glb, OUT-lod1.glb, ...");
   cmd->footer(

@@ -365,7 +365,7 @@ void check(const LodOptions& o) {
     throw InvalidParameter("--impostor-tile " + std::to_string(o.impostor_tile) + ": must be 8 .. 4096");
   if (o.impostor_samples < 1 || o.impostor_samples > 4096)
     throw InvalidParameter("--impostor-samples " + std::to_string(o.impostor_samples) + ": must be 1 .. 4096");
-  if (o.screen_height < 1) throw InvalidParameter("screen_height must be at least 1 pixel");
+  if (o.screen_height < 1) throw InvalidParameter("--screen-height must be at least 1 pixel");
 }
 
 }  // namespace

@@ -82,6 +82,28 @@ TEST(Lod, EachReducedLevelKeepsItsBudget) {
   }
 }
 
+TEST(Lod, ScreenCoverageIsWhereTheNextLevelsErrorIsOnePixel) {
+  const LodChain& chain = test_chain();
+  Box3 box;
+  for (const glm::vec3& p : chain.scene.levels[0].bark.positions) box.extend(p);
+  for (const glm::vec3& p : chain.scene.levels[0].leaves.positions) box.extend(p);
+  const float extent = std::max({box.size().x, box.size().y, box.size().z});
+  const LodOptions defaults;
+  for (std::size_t i = 0; i + 1 < chain.levels.size(); ++i) {
+    const double expected = std::min(1.0, extent / (chain.levels[i + 1].error * defaults.screen_height));
+    EXPECT_NEAR(chain.scene.levels[i].screen_coverage,
+                std::min(expected, i ? double(chain.scene.levels[i - 1].screen_coverage) : 1.0), 1e-4)
+        << i;
+  }
+  // A screen twice as high resolves twice the detail: each hint below 1 halves.
+  LodOptions o = small_options();
+  o.screen_height = 2 * defaults.screen_height;
+  const LodChain fine = make_lod_chain(testing::make_test_tree(8, 4), o);
+  for (std::size_t i = 0; i + 1 < chain.levels.size(); ++i)
+    if (chain.scene.levels[i].screen_coverage < 1.0f)
+      EXPECT_NEAR(fine.scene.levels[i].screen_coverage, 0.5f * chain.scene.levels[i].screen_coverage, 1e-5f) << i;
+}
+
 TEST(Lod, LargestDistanceIsThePointToTriangleDistance) {
   Mesh triangle;
   triangle.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
@@ -177,7 +199,8 @@ TEST(Lod, CardsStandInTheViewPlanesAndShowTheirTiles) {
   ASSERT_EQ(impostor.cards.positions.size(), 8u);
   ASSERT_EQ(impostor.card_tangents.size(), 8u);
   const ImpostorAtlas& atlas = chain.atlas;
-  const int views[2] = {0, chain.atlas.columns == 0 ? 0 : std::max(1, (int(atlas.cameras.size()) + 2) / 4)};
+  // Views 0 and a quarter turn (rounded), as the cards are made.
+  const int views[2] = {0, std::max(1, (int(atlas.cameras.size()) + 2) / 4)};
   for (int card = 0; card < 2; ++card) {
     const Camera& camera = atlas.cameras[std::size_t(views[card])];
     const glm::vec3 forward = glm::normalize(camera.target - camera.position);
