@@ -11,6 +11,7 @@
 #include <tiny_gltf.h>
 #include <unistd.h>
 
+#include "glb_model.h"
 #include "test_trees.h"
 #include "treekit/mesh/lod_glb.h"
 #include "treekit/render/lod.h"
@@ -226,15 +227,7 @@ TEST(Lod, CardsStandInTheViewPlanesAndShowTheirTiles) {
   }
 }
 
-tinygltf::Model load(const std::vector<std::byte>& bytes) {
-  tinygltf::TinyGLTF loader;
-  tinygltf::Model model;
-  std::string err, warn;
-  const bool ok = loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(bytes.data()),
-                                              static_cast<unsigned int>(bytes.size()));
-  EXPECT_TRUE(ok) << err;
-  return model;
-}
+tinygltf::Model load(const std::vector<std::byte>& bytes) { return testing::load_glb(bytes); }
 
 std::size_t mesh_triangles(const tinygltf::Model& model, int mesh) {
   std::size_t n = 0;

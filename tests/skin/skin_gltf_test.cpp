@@ -1,4 +1,5 @@
 #include "treekit/skin/skin_gltf.h"
+#include "glb_model.h"
 
 #include <gtest/gtest.h>
 #include <tiny_gltf.h>
@@ -126,15 +127,7 @@ std::vector<glm::vec3> evaluate_glb_skin(const tinygltf::Model& m, std::size_t f
   return out;
 }
 
-tinygltf::Model load(const std::vector<std::byte>& bytes) {
-  tinygltf::TinyGLTF loader;
-  tinygltf::Model model;
-  std::string err, warn;
-  const bool ok = loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(bytes.data()),
-                                              static_cast<unsigned int>(bytes.size()));
-  EXPECT_TRUE(ok) << err;
-  return model;
-}
+tinygltf::Model load(const std::vector<std::byte>& bytes) { return testing::load_glb(bytes); }
 
 TEST(SkinGltf, JointAnimationReproducesTheDeformationAtTheSampleTimes) {
   const Scene s = make_scene();
