@@ -354,6 +354,8 @@ std::string submit_slurm(const FarmShot& shot, const fs::path& folder, const std
         "farm: sbatch not found: install Slurm's client (Debian: slurm-client) or run the tasks "
         "here with --local; nothing submitted");
   const fs::path out = folder / ".sbatch-output";
+  std::error_code stale;
+  fs::remove(out, stale);  // the output of an sbatch that was interrupted
   std::vector<pid_t> child{
       spawn(*sbatch, {"--parsable", "--array=" + slurm_array_list(tasks), script_file(folder).string()}, {}, out)};
   int result = 0;
