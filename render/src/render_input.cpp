@@ -7,6 +7,7 @@
 #include <string>
 #include <system_error>
 
+#include <tbb/parallel_for.h>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 
@@ -92,8 +93,17 @@ InstanceCost estimated_scene_cost(const RenderInput& input, bool posed, const In
     if (full[k] < 0.0) full[k] = double(estimated_triangles(forest.trees[k], options.tree));
     return full[k];
   };
+  // The trees at screen detail are costed on every core (each needs its own pruned copy),
+  // and summed in instance order below.
+  const std::size_t n = forest.instance_tree.size();
+  std::vector<InstanceCost> at_detail(options.screen.image_height > 0 ? n : 0);
+  tbb::parallel_for(std::size_t{0}, at_detail.size(), [&](std::size_t i) {
+    const std::uint32_t k = forest.instance_tree[i];
+    if (posed || instances[k] <= 1)
+      at_detail[i] = detail_cost(forest.trees[k], placement_matrix(forest.forest.instances[i].placement), options);
+  });
   std::vector<char> shared_counted(forest.trees.size(), 0);
-  for (std::size_t i = 0; i < forest.instance_tree.size(); ++i) {
+  for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t k = forest.instance_tree[i];
     const bool shared = !posed && instances[k] > 1;
     if (shared) {
@@ -103,10 +113,8 @@ InstanceCost estimated_scene_cost(const RenderInput& input, bool posed, const In
       total.triangles += full_triangles(k);
       total.bytes += 2.0 * kRayTracerBytesPerInstance;
     } else if (options.screen.image_height > 0) {
-      const InstanceCost c =
-          detail_cost(forest.trees[k], placement_matrix(forest.forest.instances[i].placement), options);
-      total.triangles += c.triangles;
-      total.bytes += c.bytes;
+      total.triangles += at_detail[i].triangles;
+      total.bytes += at_detail[i].bytes;
     } else {
       total.triangles += full_triangles(k);
       total.bytes += full_triangles(k) * kRayTracerBytesPerTriangle;
@@ -191,10 +199,8 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
     for (SceneMesh& m : one.meshes) scene.instanced.push_back({std::move(m.mesh), placements[k], m.material, 0});
     for (const InstancedMesh& group : one.instanced) scene.instanced.push_back(merge_instances(group, placements[k]));
   }
-  for (std::size_t i = 0; i < n; ++i) {
-    throw_if_cancelled(options.progress);
-    report_progress(options.progress, "meshing", double(i) / double(n));
-    if (shared(forest.instance_tree[i])) continue;
+  // One tree meshed on its own into `part`: posed or not, at its screen detail or in full.
+  const auto mesh_instance = [&](std::size_t i, RenderScene& part) {
     const Tree& rest = forest.trees[forest.instance_tree[i]];
     const glm::mat4 placement = placement_matrix(forest.forest.instances[i].placement);
     Tree posed;
@@ -204,15 +210,32 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
     if (options.tree.leaves)
       leaves = forces ? posed_leaf_transforms(rest, posed, orientations(frames[i])) : rest_leaf_transforms(rest);
     if (options.screen.image_height <= 0) {
-      add_tree(scene, shape, leaves, placement, tree_options);
-      continue;
+      add_tree(part, shape, leaves, placement, tree_options);
+      return;
     }
     const TreeDetail detail = tree_detail(rest, placement, tree_options.tubes.tolerance, options.screen);
     const TreeSceneOptions detail_options = detail_scene_options(rest, detail, tree_options);
-    add_tree(scene, detail_bark(shape, detail), detail_leaves(leaves, detail), placement, detail_options);
-    if (merges_leaves(detail_options, rest) && !scene.instanced.empty()) {
-      // add_tree placed the leaves already: merged, they are drawn once where they are.
-      scene.instanced.back() = merge_instances(scene.instanced.back(), {glm::mat4(1.0f)});
+    add_tree(part, detail_bark(shape, detail), detail_leaves(leaves, detail), placement, detail_options);
+    // add_tree placed the leaves already: merged, they are drawn once where they are.
+    if (merges_leaves(detail_options, rest))
+      for (InstancedMesh& group : part.instanced) group = merge_instances(group, {glm::mat4(1.0f)});
+  };
+  // The trees are meshed a batch at a time on every core, each into its own part, and the
+  // parts joined in instance order: the scene is the same for any number of threads.
+  // Between batches the work reports its progress and stops on Ctrl-C.
+  constexpr std::size_t kBatch = 64;
+  std::vector<RenderScene> parts;
+  for (std::size_t first = 0; first < n; first += kBatch) {
+    throw_if_cancelled(options.progress);
+    report_progress(options.progress, "meshing", double(first) / double(n));
+    const std::size_t count = std::min(kBatch, n - first);
+    parts.assign(count, RenderScene{});
+    tbb::parallel_for(std::size_t{0}, count, [&](std::size_t k) {
+      if (!shared(forest.instance_tree[first + k])) mesh_instance(first + k, parts[k]);
+    });
+    for (RenderScene& part : parts) {
+      for (SceneMesh& m : part.meshes) scene.meshes.push_back(std::move(m));
+      for (InstancedMesh& g : part.instanced) scene.instanced.push_back(std::move(g));
     }
   }
   report_progress(options.progress, "meshing", 1.0);

@@ -10,6 +10,7 @@
 #include <unordered_map>
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -113,6 +114,19 @@ TEST(ScreenDetail, AForestAtScreenDetailKeepsItsSilhouetteForFewerTriangles) {
   EXPECT_GE(estimated_ray_tracer_bytes(input, true, detail), ray_tracer_bytes(detail_scene));
   EXPECT_LT(estimated_ray_tracer_bytes(input, true, detail), 2.0 * ray_tracer_bytes(detail_scene));
 
+  // The trees are meshed on every core: the scene is the one a single thread builds.
+  {
+    tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+    const RenderScene serial = input_scene(input, &breeze, 1.0, detail);
+    ASSERT_EQ(serial.meshes.size(), detail_scene.meshes.size());
+    ASSERT_EQ(serial.instanced.size(), detail_scene.instanced.size());
+    for (std::size_t i = 0; i < serial.meshes.size(); ++i)
+      EXPECT_EQ(serial.meshes[i].mesh, detail_scene.meshes[i].mesh) << "mesh " << i;
+    for (std::size_t i = 0; i < serial.instanced.size(); ++i) {
+      EXPECT_EQ(serial.instanced[i].prototype, detail_scene.instanced[i].prototype) << "group " << i;
+      EXPECT_EQ(serial.instanced[i].transforms, detail_scene.instanced[i].transforms) << "group " << i;
+    }
+  }
   const Image a = render(RayScene(full_scene), camera, r), b = render(RayScene(detail_scene), camera, r);
   std::size_t both = 0, either = 0;
   for (int y = 0; y < r.height; ++y)
