@@ -15,6 +15,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "../support/test_trees.h"
+#include "treekit/mesh/leaves.h"
 #include "treekit/render/camera.h"
 #include "treekit/render/render.h"
 #include "treekit/render/render_input.h"
@@ -137,6 +138,31 @@ TEST(ScreenDetail, AForestAtScreenDetailKeepsItsSilhouetteForFewerTriangles) {
     }
   ASSERT_GT(either, 2000u);
   EXPECT_GE(double(both) / double(either), 0.9) << both << " of " << either << " pixels";
+  std::filesystem::remove_all(dir);
+}
+
+// Regression: merging a tree's leaves took the scene's last leaf group, so a leafless tree
+// after a leafy one merged the leafy one's leaves a second time (one part of all of them).
+TEST(ScreenDetail, ALeaflessTreeLeavesTheLeavesOfTheTreeBeforeItAlone) {
+  const auto dir = std::filesystem::temp_directory_path() / ("treekit_leafless_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  Tree leafy = testing::make_test_tree(4, 2);
+  Tree bare = leafy;
+  bare.leaves.clear();
+  write_tree(leafy, dir / "leafy.tree");
+  write_tree(bare, dir / "bare.tree");
+  write_file_atomically(dir / "two.forest.json",
+                        std::string(R"({"format": "treekit-forest", "version": 1, "instances": [)"
+                                    R"({"tree": "leafy.tree"}, {"tree": "bare.tree", "translation": [9, 0, 0]}]})"));
+  const RenderInput input = read_render_input(dir / "two.forest.json");
+  InputSceneOptions options;
+  options.tree.tubes.tolerance = 0.01f;
+  options.screen = screen({0, -400, 3}, 200);  // far: the leaves become merged quads
+  const ForceField calm;
+  const RenderScene scene = input_scene(input, &calm, 0.0, options);
+  ASSERT_EQ(scene.instanced.size(), 1u);
+  EXPECT_EQ(scene.instanced[0].triangles_per_part, make_quad_leaf().triangles.size());
+  EXPECT_EQ(scene.instanced[0].transforms.size(), 1u);
   std::filesystem::remove_all(dir);
 }
 
