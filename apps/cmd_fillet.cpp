@@ -95,7 +95,7 @@ void add_fillet_command(CLI::App& app) {
     outputs.push_back({"--vdb", args->vdb});
     refuse_output_over_input("fillet", {{"input", args->input}}, outputs);
     refuse_foreign_materials("fillet", args->output);
-    // Refuse an unknown extension before any work.
+    // An output extension treekit cannot write is refused (FileError) before any work.
     (void)mesh_format(args->output);
     const Tree tree = read_tree(args->input);
     ProgressBar bar;

@@ -17,6 +17,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../support/run_cli.h"
 #include "../support/test_trees.h"
 #include "treekit/tree/farm_shot.h"
 #include "treekit/tree/tree_io.h"
@@ -42,17 +43,13 @@ class FarmCli : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  // Runs treekit in the test's folder (farm paths are relative to where it runs).
+  // Runs treekit in the test's folder (farm paths are relative to where it runs); out holds
+  // stdout then stderr.
   CommandResult treekit(const std::string& args) const {
-    CommandResult r;
-    const std::string command = "cd '" + dir_.string() + "' && '" + TREEKIT_CLI + "' " + args + " 2>&1";
-    FILE* pipe = ::popen(command.c_str(), "r");
-    if (!pipe) return r;
-    char buf[4096];
-    while (std::size_t n = std::fread(buf, 1, sizeof buf, pipe)) r.out.append(buf, n);
-    const int rc = ::pclose(pipe);
-    r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-    return r;
+    const testing::CliResult r =
+        testing::run_program("/usr/bin/env", "-C " + testing::shell_quote(dir_.string()) + " " +
+                                                 testing::shell_quote(TREEKIT_CLI) + " " + args);
+    return {r.exit_code, r.out + r.err};
   }
   std::string bytes(const std::string& name) const {
     std::ifstream in(dir_ / name, std::ios::binary);
