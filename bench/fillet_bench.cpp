@@ -257,6 +257,29 @@ void whole_tree_hero_windows(benchmark::State& state) {
   count_check(state, hero.hero);
 }
 
+// Black tupelo at --hero-min-radius 4 cm with the rings the tolerance places (second
+// argument 0) or window rings every half child radius round each child's base (1), and
+// from 1 cm with window rings (without them it is refused over the 8M budget: its limbs'
+// windows join all round the trunk into one patch of whole cross-sections).
+void whole_tree_hero_window_rings(benchmark::State& state) {
+  const treekit::Tree& tree = species_tree("black_tupelo");
+  treekit::WholeTreeHeroOptions options;
+  options.min_radius = float(state.range(0)) / 100.0f;
+  options.window_ring_spacing = state.range(1) ? 0.5f : 0.0f;
+  options.max_faces = 40'000'000;
+  const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
+  const treekit::HeroMeshSummary& s = hero.summary;
+  state.counters["hero_min_radius_m"] = options.min_radius;
+  state.counters["window_ring_spacing"] = options.window_ring_spacing;
+  state.counters["junctions_eligible"] = double(s.eligible_junctions);
+  state.counters["junctions_filleted"] = double(s.junctions);
+  state.counters["window_junctions"] = double(s.window_junctions);
+  state.counters["patches"] = double(s.patches);
+  state.counters["faces"] = double(s.faces_before);
+  state.counters["tube_faces"] = double(s.tube_faces);
+  count_check(state, hero.hero);
+}
+
 }  // namespace
 
 BENCHMARK(whole_tree_hero)
@@ -265,6 +288,13 @@ BENCHMARK(whole_tree_hero)
     ->Arg(4)
     ->Arg(3)
     ->Arg(2)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK(whole_tree_hero_window_rings)
+    ->Args({4, 0})
+    ->Args({4, 1})
+    ->Args({1, 1})
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();

@@ -1507,6 +1507,9 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   HeroMesh result;
   HeroMeshSummary& summary = result.summary;
   const Progress* progress = options.progress;
+  if (!(options.window_ring_spacing >= 0.0f) || !std::isfinite(options.window_ring_spacing) ||
+      !(options.window_ring_reach >= 0.0f) || !std::isfinite(options.window_ring_reach))
+    throw InvalidParameter("fillet: the window ring spacing and reach must be non-negative numbers of child radii");
   if (!(options.voxels_per_radius >= 1.0f) || !std::isfinite(options.voxels_per_radius))
     throw InvalidParameter("fillet: voxels per child radius must be at least 1, got " +
                            std::to_string(options.voxels_per_radius));
@@ -1547,6 +1550,28 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   tube_options.tolerance = options.tube_tolerance_fraction * r_hero;
   tube_options.min_sides = options.tube_sides;
   tube_options.stepped_sides = true;
+  // Rings close together round each child's base: a window is whole quads, so on a
+  // straight parent, whose rings the tolerance alone puts far apart, every window would be
+  // several of them tall and touch the windows of the limbs above and below.
+  struct ChildBase {
+    glm::vec3 position;
+    float radius;
+  };
+  std::vector<std::vector<ChildBase>> child_bases(tree.branches.size());
+  for (const BranchShape& shape : shapes.shapes) {
+    if (shape.parent_shape < 0) continue;
+    const Branch& child = tree.branches[shape.branch];
+    child_bases[shapes.shapes[static_cast<std::size_t>(shape.parent_shape)].branch].push_back(
+        {child.cvs.front().position, child.cvs.front().radius});
+  }
+  if (options.window_ring_spacing > 0.0f)
+    tube_options.max_ring_spacing = [&](std::uint32_t branch, glm::vec3 p, float radius) {
+      float spacing = std::numeric_limits<float>::infinity();
+      for (const ChildBase& c : child_bases[branch])
+        if (glm::length(p - c.position) < radius + options.window_ring_reach * c.radius)
+          spacing = std::min(spacing, options.window_ring_spacing * c.radius);
+      return spacing;
+    };
   tube_options.progress = progress;
   tube_options.branch_filter = [&](const Branch& branch) {
     const std::int32_t bi = find_branch(tree, branch.id);

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cassert>
 #include <cmath>
+#include <functional>
 #include <numbers>
 #include <span>
 #include <string>
@@ -56,30 +57,33 @@ float segment_parameter(const BranchCurve& curve, std::size_t s, int n) {
 }
 
 // Splits the fractions [n0, n1] of segment s until the outer fibre of the tube deviates
-// from its chord by at most `tolerance`: the curve's own sagitta plus the radius's share
-// of the bend.
+// from its chord by at most `tolerance` (the curve's own sagitta plus the radius's share
+// of the bend) and the chord is no longer than `spacing` asks at its middle.
 void refine(const BranchCurve& curve, std::size_t s, int n0, int n1, const CurvePoint& p0, const CurvePoint& p1,
-            float radius_scale, float tolerance, std::vector<float>& out) {
+            float radius_scale, float tolerance, const std::function<float(glm::vec3, float)>& spacing,
+            std::vector<float>& out) {
   const int nm = (n0 + n1) / 2;
   const CurvePoint pm = evaluate(curve, segment_parameter(curve, s, nm));
   const float sagitta = glm::length(pm.position - 0.5f * (p0.position + p1.position));
   const float half_bend = 0.5f * std::acos(std::clamp(glm::dot(p0.tangent, p1.tangent), -1.0f, 1.0f));
   const float radius = std::max({p0.radius, pm.radius, p1.radius}) * radius_scale;
   const float deviation = sagitta + radius * (1.0f - std::cos(half_bend));
-  if (n1 - n0 > 1 && deviation > tolerance) {
-    refine(curve, s, n0, nm, p0, pm, radius_scale, tolerance, out);
-    refine(curve, s, nm, n1, pm, p1, radius_scale, tolerance, out);
+  const bool too_long = spacing && glm::length(p1.position - p0.position) > spacing(pm.position, pm.radius);
+  if (n1 - n0 > 1 && (deviation > tolerance || too_long)) {
+    refine(curve, s, n0, nm, p0, pm, radius_scale, tolerance, spacing, out);
+    refine(curve, s, nm, n1, pm, p1, radius_scale, tolerance, spacing, out);
   } else {
     out.push_back(segment_parameter(curve, s, n1));
   }
 }
 
-std::vector<float> ring_parameters(const BranchCurve& curve, float radius_scale, float tolerance) {
+std::vector<float> ring_parameters(const BranchCurve& curve, float radius_scale, float tolerance,
+                                   const std::function<float(glm::vec3, float)>& spacing) {
   std::vector<float> us{0.0f};
   constexpr int kFull = 1 << kMaxRefinement;
   for (std::size_t s = 0; s + 1 < curve.knots.size(); ++s)
     refine(curve, s, 0, kFull, evaluate(curve, curve.knots[s]), evaluate(curve, curve.knots[s + 1]), radius_scale,
-           tolerance, us);
+           tolerance, spacing, us);
   return us;
 }
 
@@ -95,8 +99,11 @@ std::vector<Ring> chain_rings(const Tree& tree, const std::vector<std::uint32_t>
   for (std::size_t k = 0; k < chain.size(); ++k) {
     const Branch& branch = tree.branches[chain[k]];
     const BranchCurve curve = make_curve(branch.cvs);
+    std::function<float(glm::vec3, float)> spacing;
+    if (options.max_ring_spacing)
+      spacing = [&, index = chain[k]](glm::vec3 p, float radius) { return options.max_ring_spacing(index, p, radius); };
     const std::vector<float> us =
-        ring_parameters(curve, lobe_scale(branch.lobes, branch.lobe_depth), options.tolerance);
+        ring_parameters(curve, lobe_scale(branch.lobes, branch.lobe_depth), options.tolerance, spacing);
     const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial_normals[chain[k]]);
     const float base_arc = rings.empty() ? 0.0f : rings.back().arc;
     for (std::size_t q = 0; q < frames.size(); ++q) {

@@ -264,6 +264,26 @@ TEST_F(MeshCli, WholeTreeHeroBindsAndDeformsInABreeze) {
   EXPECT_FALSE(fs::exists(path("b.ply")));
 }
 
+// --window-rings keeps limbs one above the other in windows of their own (six patches where
+// the default joins them), and means nothing without --hero-min-radius.
+TEST_F(MeshCli, WindowRingsKeepStackedLimbsApart) {
+  write_tree(testing::make_stacked_limbs_tree(0.28f, 0.04f, 6, 0.2f), path("s.tree"));
+  const CommandResult rings = treekit("fillet " + path("s.tree") + " -o " + path("rings.ply") +
+                                      " --hero-min-radius 0.03 --window-rings 0.5 --leaves none");
+  ASSERT_EQ(rings.status, 0) << rings.out;
+  EXPECT_NE(rings.out.find("6 of 6 in 6 patches, 6 in windows"), std::string::npos) << rings.out;
+  EXPECT_EQ(treekit("check " + path("rings.ply")).status, 0);
+  const CommandResult plain =
+      treekit("fillet " + path("s.tree") + " -o " + path("plain.ply") + " --hero-min-radius 0.03 --leaves none");
+  ASSERT_EQ(plain.status, 0) << plain.out;
+  EXPECT_EQ(plain.out.find("in 6 patches"), std::string::npos) << plain.out;
+  const CommandResult alone =
+      treekit("fillet " + path("s.tree") + " -o " + path("alone.ply") + " --window-rings 0.5 --leaves none");
+  EXPECT_NE(alone.status, 0);
+  EXPECT_NE(alone.out.find("--hero-min-radius"), std::string::npos) << alone.out;
+  EXPECT_FALSE(fs::exists(path("alone.ply")));
+}
+
 // Regression: `bind` bound leaf cards as bark ("vertices lie beyond every branch's reach"),
 // and `deform` then added the tree's leaves again: every leaf twice.
 TEST_F(MeshCli, BindLeavesOutLeafCardsAndDeformNeverDoublesLeaves) {

@@ -199,6 +199,29 @@ TEST(WholeTreeHero, AThinLimbOnAThickTrunkIsMeshedInAWindowOfTheTrunk) {
       << thin.summary.active_voxels << " voxels on a 0.3 m trunk, " << thick.summary.active_voxels << " on 0.6 m";
 }
 
+// Regression: the black tupelo's limbs, 3 to 7 cm one above the other on a trunk of 10 to
+// 28 cm, joined their windows all round it into one patch of whole cross-sections (324
+// junctions at a 4.6 mm voxel from 1 cm), because the trunk's rings, placed only by the
+// tolerance on a straight trunk, stood so far apart that every window was several of them
+// tall and touched its neighbours'. Rings close together round each child's base keep
+// every limb in a window of its own.
+TEST(WholeTreeHero, LimbsOneAboveTheOtherOnAStraightTrunkKeepWindowsOfTheirOwn) {
+  const Tree tree = testing::make_stacked_limbs_tree(0.28f, 0.04f, 6, 0.2f);
+  WholeTreeHeroOptions dense_rings = options_at(0.03f);
+  dense_rings.window_ring_spacing = 0.5f;
+  const HeroMesh h = make_whole_tree_hero(tree, dense_rings);
+  EXPECT_EQ(h.summary.junctions, 6u) << summary_line(h.summary);
+  EXPECT_EQ(h.summary.patches, 6u) << summary_line(h.summary);
+  EXPECT_EQ(h.summary.window_junctions, 6u) << summary_line(h.summary);
+  const MeshCheckReport report = check_mesh(h.hero);
+  ASSERT_EQ(report.components.size(), 1u);
+  EXPECT_TRUE(report.passed()) << summary_line(h.summary);
+  EXPECT_EQ(report.components[0].genus, 0);
+  // With the rings the tolerance alone places (the default), the windows touch and join.
+  const HeroMesh joined = make_whole_tree_hero(tree, options_at(0.03f));
+  EXPECT_LT(joined.summary.patches, 6u) << summary_line(joined.summary);
+}
+
 // Regression: the weeping willow from the default limit, whose one junction's patch holds
 // whole cross-sections, lost its parent side when the flood that keeps a patch started on
 // the child's surface (191 boundary edges, 651 intersecting pairs); it starts at the

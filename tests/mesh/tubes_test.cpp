@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
 #include <tuple>
 #include <utility>
@@ -212,6 +213,40 @@ TEST(Tubes, SteppedSidesHalveOnlyInStepsAndStayWithinTheTolerance) {
   std::set<int> free_counts;
   for (const auto& ring : ring_counts(free_sides)) free_counts.insert(ring.second);
   EXPECT_GT(free_counts.size(), counts.size());
+}
+
+TEST(Tubes, RingSpacingIsKeptWhereAskedAndNowhereElse) {
+  const Tree tree = make_chain_tree(1);  // one straight branch
+  TubeOptions options = coarse(0.001f);
+  options.max_level = 0;
+  options.tip_cap = TipCap::Flat;
+  const TubeMesh plain = make_tubes(tree, options);
+  const BranchCurve curve = make_curve(tree.branches[0].cvs);
+  const glm::vec3 centre = evaluate(curve, 0.5f).position;
+  constexpr float kNear = 0.2f, kSpacing = 0.01f;
+  options.max_ring_spacing = [&](std::uint32_t branch, glm::vec3 p, float) {
+    EXPECT_EQ(branch, 0u);
+    return glm::length(p - centre) < kNear ? kSpacing : std::numeric_limits<float>::infinity();
+  };
+  const TubeMesh dense = make_tubes(tree, options);
+  expect_valid_pieces(dense);
+  std::vector<glm::vec3> centres;
+  for (const auto& [u, count] : ring_counts(dense)) {
+    (void)count;
+    centres.push_back(evaluate(curve, u).position);
+  }
+  int near_rings = 0;
+  for (std::size_t i = 0; i + 1 < centres.size(); ++i) {
+    const glm::vec3 middle = 0.5f * (centres[i] + centres[i + 1]);
+    if (glm::length(middle - centre) > 0.5f * kNear) continue;
+    ++near_rings;
+    EXPECT_LE(glm::length(centres[i + 1] - centres[i]), kSpacing * 1.001f);
+  }
+  EXPECT_GE(near_rings, int(kNear / kSpacing));
+  // Away from the centre the rings are the tolerance's: the same count as without the limit
+  // plus those near it.
+  EXPECT_LT(ring_counts(plain).size() + 0, ring_counts(dense).size());
+  EXPECT_LE(ring_counts(dense).size(), ring_counts(plain).size() + std::size_t(2.0f * kNear / kSpacing) * 2 + 4);
 }
 
 Tree transformed(Tree tree, const glm::quat& rotation, glm::vec3 translation) {

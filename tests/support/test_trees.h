@@ -126,6 +126,26 @@ inline Tree make_thick_trunk_tree(float trunk_radius, float limb_radius) {
   return tree;
 }
 
+// A straight-ish trunk of `trunk_radius` with `count` limbs of `limb_radius` at their base,
+// one above the other at the golden angle and `gap` metres apart up the trunk, as the
+// limbs of a Weber-Penn tree sit.
+inline Tree make_stacked_limbs_tree(float trunk_radius, float limb_radius, int count, float gap) {
+  Tree tree;
+  Branch trunk;
+  trunk.id = 0;
+  trunk.cvs = make_curve_cvs({0, 0, 0}, {0, 0, 1}, 8.0f, 9, trunk_radius, 0.3f * trunk_radius, {0.2f, 0.1f, 0});
+  tree.branches.push_back(trunk);
+  for (int i = 0; i < count; ++i) {
+    const float u = 0.25f + gap / 8.0f * float(i);
+    const float a = 2.39996f * float(i);
+    const BranchCurve curve = make_curve(tree.branches[0].cvs);
+    const float fraction = limb_radius / evaluate(curve, u).radius;
+    tree.branches.push_back(make_child(tree, 0, u, {std::cos(a), std::sin(a), 0.3f}, 1.5f, 5, fraction));
+  }
+  tree.style.species = "test";
+  return tree;
+}
+
 // A clump: several stems (level-0 roots) side by side, as rushes, grasses or a multi-stem
 // shrub grow. Stem k stands on a circle of `base_spread` about the origin at z = 0, tilted
 // outward by min_tilt..max_tilt degrees (spread over the stems) towards its own azimuth,

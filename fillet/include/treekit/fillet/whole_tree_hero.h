@@ -68,6 +68,16 @@ struct WholeTreeHeroOptions {
   // the way round the parent; wider, or joined with whole cross-sections, it replaces whole
   // cross-sections. 0: always whole cross-sections.
   float max_window_turn = 0.75f;
+  // A parent's tube has rings at most window_ring_spacing × the child's radius apart where
+  // its axis is within its own radius + window_ring_reach × the child's radius of a child's
+  // base. A window is whole quads: on a straight trunk the tolerance alone puts the rings so
+  // far apart that the windows of limbs one above the other touch, join all round it and
+  // become whole cross-sections at the voxel of the thinnest limb. 0.5 keeps the black
+  // tupelo's limbs in windows of their own from 1 cm. 0 (the default): the tolerance alone
+  // places the rings; short quads still fail to zip round some thin limbs on much thicker
+  // trunks.
+  float window_ring_spacing = 0.0f;
+  float window_ring_reach = 4.0f;
   FilletOptions fillet;
   // Tubes between the patches: at least this many sides (the dihedral angle around a tube
   // is 360° / sides), and within tube_tolerance_fraction × min_radius of the circle.

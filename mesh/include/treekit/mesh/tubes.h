@@ -66,6 +66,12 @@ struct TubeOptions {
   // below what the tolerance needs). So the bands between most rings are quads with vertex
   // k above vertex k: the whole-tree hero cuts windows of whole quads out of them.
   bool stepped_sides = false;
+  // When set, neighbouring rings of branch `branch` (an index) are at most this many
+  // metres apart around the point `position` of its axis, where its radius is `radius`
+  // (a number that is not positive, or infinite: only the tolerance places them). The
+  // whole-tree hero's windows are whole quads: short ones round each child's base keep the
+  // windows of limbs one above the other apart on a straight trunk.
+  std::function<float(std::uint32_t branch, glm::vec3 position, float radius)> max_ring_spacing;
   TipCap tip_cap = TipCap::Rounded;
   // Branches for which this returns false are left out (a continuation of a left-out
   // branch then starts a chain of its own). Empty: every branch.
