@@ -206,6 +206,16 @@ treekit::HeroMesh time_whole_tree_hero(benchmark::State& state, const treekit::T
   return hero;
 }
 
+// The counters every whole-tree hero benchmark of a species shows.
+void count_whole_tree(benchmark::State& state, const treekit::HeroMeshSummary& s) {
+  state.counters["hero_min_radius_m"] = s.hero_min_radius;
+  state.counters["junctions_eligible"] = double(s.eligible_junctions);
+  state.counters["junctions_filleted"] = double(s.junctions);
+  state.counters["patches"] = double(s.patches);
+  state.counters["faces"] = double(s.faces_before);
+  state.counters["tube_faces"] = double(s.tube_faces);
+}
+
 // The whole-tree hero of black tupelo at --hero-min-radius 6, 5, 4, 3 and 2 cm: faces, seconds
 // and peak RSS against the junctions filleted. `faces_per_junction_slope` (on the last
 // run) is the log-log slope of faces against filleted junctions from the first run.
@@ -221,14 +231,9 @@ void whole_tree_hero(benchmark::State& state) {
   options.max_faces = 40'000'000;
   const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
   const treekit::HeroMeshSummary& s = hero.summary;
-  state.counters["hero_min_radius_m"] = options.min_radius;
+  count_whole_tree(state, s);
   state.counters["hero_branches"] = double(s.shapes);
-  state.counters["junctions_eligible"] = double(s.eligible_junctions);
-  state.counters["junctions_filleted"] = double(s.junctions);
-  state.counters["patches"] = double(s.patches);
   state.counters["finest_voxel_m"] = s.finest_voxel;
-  state.counters["faces"] = double(s.faces_before);
-  state.counters["tube_faces"] = double(s.tube_faces);
   count_check(state, hero.hero);
   g_whole_tree_runs.push_back({double(s.junctions), double(s.faces_before)});
   const WholeTreeRun& first = g_whole_tree_runs.front();
@@ -269,14 +274,9 @@ void whole_tree_hero_window_rings(benchmark::State& state) {
   options.max_faces = 40'000'000;
   const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
   const treekit::HeroMeshSummary& s = hero.summary;
-  state.counters["hero_min_radius_m"] = options.min_radius;
+  count_whole_tree(state, s);
   state.counters["window_ring_spacing"] = options.window_ring_spacing;
-  state.counters["junctions_eligible"] = double(s.eligible_junctions);
-  state.counters["junctions_filleted"] = double(s.junctions);
   state.counters["window_junctions"] = double(s.window_junctions);
-  state.counters["patches"] = double(s.patches);
-  state.counters["faces"] = double(s.faces_before);
-  state.counters["tube_faces"] = double(s.tube_faces);
   count_check(state, hero.hero);
 }
 

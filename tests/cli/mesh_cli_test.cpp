@@ -267,7 +267,7 @@ TEST_F(MeshCli, WholeTreeHeroBindsAndDeformsInABreeze) {
 // --window-rings keeps limbs one above the other in windows of their own (six patches where
 // the default joins them), and means nothing without --hero-min-radius.
 TEST_F(MeshCli, WindowRingsKeepStackedLimbsApart) {
-  write_tree(testing::make_stacked_limbs_tree(0.28f, 0.04f, 6, 0.2f), path("s.tree"));
+  write_tree(testing::make_stacked_limbs_tree(0.28f, 0.04f, 6, 0.025f), path("s.tree"));
   const CommandResult rings = treekit("fillet " + path("s.tree") + " -o " + path("rings.ply") +
                                       " --hero-min-radius 0.03 --window-rings 0.5 --leaves none");
   ASSERT_EQ(rings.status, 0) << rings.out;

@@ -206,7 +206,7 @@ TEST(WholeTreeHero, AThinLimbOnAThickTrunkIsMeshedInAWindowOfTheTrunk) {
 // tall and touched its neighbours'. Rings close together round each child's base keep
 // every limb in a window of its own.
 TEST(WholeTreeHero, LimbsOneAboveTheOtherOnAStraightTrunkKeepWindowsOfTheirOwn) {
-  const Tree tree = testing::make_stacked_limbs_tree(0.28f, 0.04f, 6, 0.2f);
+  const Tree tree = testing::make_stacked_limbs_tree(0.28f, 0.04f, 6, 0.025f);
   WholeTreeHeroOptions dense_rings = options_at(0.03f);
   dense_rings.window_ring_spacing = 0.5f;
   const HeroMesh h = make_whole_tree_hero(tree, dense_rings);

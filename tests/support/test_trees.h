@@ -107,17 +107,20 @@ inline Tree make_straight_tree(int limbs = 4) {
   return tree;
 }
 
-// A straight-ish trunk of `trunk_radius` with four limbs of `limb_radius` at their base
-// spiralling up it, far apart (the whole-tree hero's windows).
-inline Tree make_thick_trunk_tree(float trunk_radius, float limb_radius) {
+// A straight-ish trunk of `trunk_radius` with `count` limbs of `limb_radius` at their base,
+// one above the other `u_step` apart in the trunk's curve parameter (the trunk is 8 m
+// long), each turned `turn` radians round it from the last (by default the golden angle,
+// as the limbs of a Weber-Penn tree sit).
+inline Tree make_stacked_limbs_tree(float trunk_radius, float limb_radius, int count, float u_step,
+                                    float turn = 2.39996f) {
   Tree tree;
   Branch trunk;
   trunk.id = 0;
   trunk.cvs = make_curve_cvs({0, 0, 0}, {0, 0, 1}, 8.0f, 9, trunk_radius, 0.3f * trunk_radius, {0.2f, 0.1f, 0});
   tree.branches.push_back(trunk);
-  for (int i = 0; i < 4; ++i) {
-    const float u = 0.25f + 0.15f * float(i);
-    const float a = 2.4f * float(i);
+  for (int i = 0; i < count; ++i) {
+    const float u = 0.25f + u_step * float(i);
+    const float a = turn * float(i);
     const BranchCurve curve = make_curve(tree.branches[0].cvs);
     const float fraction = limb_radius / evaluate(curve, u).radius;
     tree.branches.push_back(make_child(tree, 0, u, {std::cos(a), std::sin(a), 0.3f}, 1.5f, 5, fraction));
@@ -126,24 +129,10 @@ inline Tree make_thick_trunk_tree(float trunk_radius, float limb_radius) {
   return tree;
 }
 
-// A straight-ish trunk of `trunk_radius` with `count` limbs of `limb_radius` at their base,
-// one above the other at the golden angle and `gap` metres apart up the trunk, as the
-// limbs of a Weber-Penn tree sit.
-inline Tree make_stacked_limbs_tree(float trunk_radius, float limb_radius, int count, float gap) {
-  Tree tree;
-  Branch trunk;
-  trunk.id = 0;
-  trunk.cvs = make_curve_cvs({0, 0, 0}, {0, 0, 1}, 8.0f, 9, trunk_radius, 0.3f * trunk_radius, {0.2f, 0.1f, 0});
-  tree.branches.push_back(trunk);
-  for (int i = 0; i < count; ++i) {
-    const float u = 0.25f + gap / 8.0f * float(i);
-    const float a = 2.39996f * float(i);
-    const BranchCurve curve = make_curve(tree.branches[0].cvs);
-    const float fraction = limb_radius / evaluate(curve, u).radius;
-    tree.branches.push_back(make_child(tree, 0, u, {std::cos(a), std::sin(a), 0.3f}, 1.5f, 5, fraction));
-  }
-  tree.style.species = "test";
-  return tree;
+// Four limbs of `limb_radius` spiralling far apart up a trunk of `trunk_radius` (the
+// whole-tree hero's windows).
+inline Tree make_thick_trunk_tree(float trunk_radius, float limb_radius) {
+  return make_stacked_limbs_tree(trunk_radius, limb_radius, 4, 0.15f, 2.4f);
 }
 
 // A clump: several stems (level-0 roots) side by side, as rushes, grasses or a multi-stem

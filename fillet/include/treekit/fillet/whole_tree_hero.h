@@ -13,7 +13,8 @@
 //    other than its parent near its base (a handle) stays a tube, as in the uniform grid.
 // 2. Tubes. The shapes' chains are meshed as stitched tubes (tubes.h) with at least
 //    `tube_sides` sides, the same number on every ring of a chain: exact circles, flat at
-//    the trunk's base, with quads between the rings.
+//    the trunk's base, with quads between the rings (with window_ring_spacing, close
+//    together round each child's base).
 // 3. Junction spans. Around every junction, the start of the child chain up to a ring that
 //    stands clear of the parent and of the fillet's reach, and on the parent a window: the
 //    quads of its tube whose corners the child or its fillet reach, grown by one quad all
