@@ -32,7 +32,7 @@ void add_fillet_command(CLI::App& app) {
     std::uint64_t max_voxels = 0;
     bool no_twigs = false;
     std::string hero_min_radius;
-    float window_rings = 0.0f;
+    float window_rings = WholeTreeHeroOptions{}.window_ring_spacing;
     std::size_t max_faces = 0;
     ObjUp up = ObjUp::Y;
     bool obj_relative = true;
@@ -62,11 +62,12 @@ void add_fillet_command(CLI::App& app) {
                   "Whole-tree hero: fillet every junction of the branches with at least this base radius, in "
                   "metres or as a percentage of the trunk's base radius (6%)");
   cmd->add_option("--window-rings", args->window_rings,
-                  "Whole-tree hero: rings of a parent's tube at most this many child radii apart round each "
-                  "child's base, so the windows of limbs one above the other stay apart (0.5 fillets the "
-                  "black tupelo from 1 cm; default 0: the tolerance alone places the rings)")
+                  "Whole-tree hero: rings of the tubes at most this many child radii apart round each junction, "
+                  "so a window of a parent is about as tall as its child needs and the windows of limbs one above "
+                  "the other stay apart (0: the tolerance alone places the rings)")
       ->check(CLI::NonNegativeNumber)
-      ->needs("--hero-min-radius");
+      ->needs("--hero-min-radius")
+      ->capture_default_str();
   cmd->add_option("--max-faces", args->max_faces,
                   "Faces the hero surface may have before decimation, estimated up front (default 8M): a voxel "
                   "from the trunk is coarsened to fit, a --voxel or whole-tree hero over it is refused");
@@ -96,8 +97,7 @@ void add_fillet_command(CLI::App& app) {
       "  treekit fillet tupelo.tree -o tupelo_hero.glb\n"
       "  treekit fillet tupelo.tree -o hero.ply --target-faces 200000 --no-twigs --leaves none\n"
       "  treekit fillet tupelo.tree -o hero.obj --voxel 0.01 --fillet 1.5 --vdb hero.vdb\n"
-      "  treekit fillet tupelo.tree -o whole.ply --hero-min-radius 6% --leaves none   # every junction from 6%\n"
-      "  treekit fillet tupelo.tree -o whole.ply --hero-min-radius 0.01 --window-rings 0.5 --max-faces 16000000");
+      "  treekit fillet tupelo.tree -o whole.ply --hero-min-radius 6% --leaves none   # every junction from 6%");
   cmd->callback([args] {
     std::vector<NamedPath> outputs = mesh_outputs("-o", args->output);
     outputs.push_back({"--vdb", args->vdb});

@@ -216,7 +216,7 @@ void count_whole_tree(benchmark::State& state, const treekit::HeroMeshSummary& s
   state.counters["tube_faces"] = double(s.tube_faces);
 }
 
-// The whole-tree hero of black tupelo at --hero-min-radius 6, 5, 4, 3 and 2 cm: faces, seconds
+// The whole-tree hero of black tupelo at --hero-min-radius 6, 4, 3, 2 and 1 cm (the default): faces, seconds
 // and peak RSS against the junctions filleted. `faces_per_junction_slope` (on the last
 // run) is the log-log slope of faces against filleted junctions from the first run.
 struct WholeTreeRun {
@@ -263,14 +263,13 @@ void whole_tree_hero_windows(benchmark::State& state) {
 }
 
 // Black tupelo at --hero-min-radius 4 cm with the rings the tolerance places (second
-// argument 0) or window rings every half child radius round each child's base (1), and
-// from 1 cm with window rings (without them it is refused over the 8M budget: its limbs'
-// windows join all round the trunk into one patch of whole cross-sections).
+// argument 0, what the whole-tree hero did before) or the default window rings, half a
+// child radius apart round each junction (1).
 void whole_tree_hero_window_rings(benchmark::State& state) {
   const treekit::Tree& tree = species_tree("black_tupelo");
   treekit::WholeTreeHeroOptions options;
   options.min_radius = float(state.range(0)) / 100.0f;
-  options.window_ring_spacing = state.range(1) ? 0.5f : 0.0f;
+  options.window_ring_spacing = state.range(1) ? treekit::WholeTreeHeroOptions{}.window_ring_spacing : 0.0f;
   options.max_faces = 40'000'000;
   const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
   const treekit::HeroMeshSummary& s = hero.summary;
@@ -284,17 +283,16 @@ void whole_tree_hero_window_rings(benchmark::State& state) {
 
 BENCHMARK(whole_tree_hero)
     ->Arg(6)
-    ->Arg(5)
     ->Arg(4)
     ->Arg(3)
     ->Arg(2)
+    ->Arg(1)
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
 BENCHMARK(whole_tree_hero_window_rings)
     ->Args({4, 0})
     ->Args({4, 1})
-    ->Args({1, 1})
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();

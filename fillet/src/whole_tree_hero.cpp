@@ -32,6 +32,8 @@ constexpr float kPi = 3.14159265358979f;
 // A patch triangle's corner that is a vertex of the tube mesh, not of the patch.
 constexpr std::uint32_t kTubeVertex = 0x80000000u;
 constexpr int kStart = -1;  // a span that starts at its chain's base
+// How far from a parent's tube (lobes aside) a window's cut is made, in voxels.
+constexpr float kWindowCutReachVoxels = 3.0f;
 
 double seconds_since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
@@ -127,6 +129,7 @@ bool windows_touch(const Span& a, const Span& b) {
 
 struct Junction {
   std::uint32_t child_shape = 0;
+  glm::vec3 exit{0.0f};  // where the child's axis leaves its partner (exit_point)
   std::uint32_t child_chain = 0, partner_chain = 0;
   float child_radius = 0.0f;
   float voxel = 0.0f;
@@ -162,6 +165,27 @@ float pieces_distance(const BranchUnion& u, const std::vector<std::uint32_t>& pi
     d = std::min(d, piece_distance(piece, shape, p));
   }
   return d;
+}
+
+// Where a child's axis leaves its parent's surface: the first point of it outside every
+// piece of the parent. A window is centred there, not at the child's base on the parent's
+// axis (a limb rising at 20 degrees from a 30 cm trunk leaves it 10 cm above its base).
+glm::vec3 exit_point(const BranchUnion& u, const BranchShape& child, const BranchShape& parent) {
+  glm::vec3 last = u.pieces[child.first_piece].a;
+  for (std::uint32_t i = 0; i < child.piece_count; ++i) {
+    const ShapePiece& piece = u.pieces[child.first_piece + i];
+    const float step = 0.25f * std::max(std::min(piece.ra, piece.rb), 1e-6f);
+    const int steps = std::max(1, int(std::ceil(glm::length(piece.b - piece.a) / step)));
+    for (int k = i == 0 ? 0 : 1; k <= steps; ++k) {
+      const glm::vec3 p = glm::mix(piece.a, piece.b, float(k) / float(steps));
+      float d = std::numeric_limits<float>::max();
+      for (std::uint32_t j = 0; j < parent.piece_count && d >= 0.0f; ++j)
+        d = std::min(d, piece_distance(u.pieces[parent.first_piece + j], parent, p));
+      if (d >= 0.0f) return p;
+      last = p;
+    }
+  }
+  return last;
 }
 
 // Rings of one tube piece: blocks of consecutive vertices on one (branch, u), poles left
@@ -367,11 +391,12 @@ void find_spans(const BranchUnion& u, const std::vector<Chain>& chains, const Tu
     j.status = Junction::Status::AtBase;
     return;
   }
-  // Where the child leaves the partner chain, in its chain parameter: the ring nearest the base.
+  // Where the child leaves the partner chain, in its chain parameter: the ring nearest the
+  // point where its axis leaves the partner's surface.
   std::size_t nearest = 0;
   float best = std::numeric_limits<float>::max();
   for (std::size_t r = 0; r < partner.rings.size(); ++r) {
-    const float d = glm::length(partner.rings[r].centre - base);
+    const float d = glm::length(partner.rings[r].centre - j.exit);
     if (d < best) best = d, nearest = r;
   }
   // The child starts on the partner's axis: it runs the partner's radius inside it.
@@ -631,6 +656,9 @@ class WindowFrame {
       for (std::uint32_t k = 0; k < r.count; ++k)
         radius += glm::length(planar(tubes.mesh.positions[r.first + k] - r.centre));
       f.radius = radius / float(r.count);
+      for (std::uint32_t k = 0; k < r.count; ++k)
+        spread_ =
+            std::max(spread_, std::abs(glm::length(planar(tubes.mesh.positions[r.first + k] - r.centre)) - f.radius));
       if (!rings_.empty()) arc += glm::length(r.centre - rings_.back().centre);
       f.arc = arc;
       rings_.push_back(f);
@@ -735,12 +763,14 @@ class WindowFrame {
 
   bool inside(const Coords& c) const { return has_quad(span_, int(std::floor(c.sigma)), int(std::floor(c.phi))); }
 
-  // The cut: defined near the tube's surface (within `reach` of its radius) round the
-  // window's rectangle and one quad beyond.
+  // The cut: defined near the tube's surface (within `reach` of it, lobes aside) round the
+  // window's rectangle and one quad beyond. Only there: further out, a child rising from the
+  // window would be cut where it passes over the border (a window only a little taller than
+  // its child, between rings close together, has its border right under the child).
   CutField field(float reach) const {
     return [this, reach](glm::vec3 p, float& h, glm::vec3& dir) {
       Coords c;
-      if (!coords(p, c) || std::abs(c.rho - c.radius) > reach) return 0;
+      if (!coords(p, c) || std::abs(c.rho - c.radius) > reach + spread_) return 0;
       if (c.sigma < float(span_.lo) - 1.0f || c.sigma > float(span_.hi) + 1.0f || c.phi < float(span_.k0) - 1.0f ||
           c.phi > float(span_.k1) + 1.0f)
         return 0;
@@ -784,6 +814,7 @@ class WindowFrame {
   };
   Span span_;
   int n_ = 0, first_ = 0;
+  float spread_ = 0.0f;  // largest distance of a ring vertex from its ring's mean radius (lobes)
   std::vector<Ring> rings_;
   std::vector<glm::ivec2> border_;
   bool closed_ = false;
@@ -1001,8 +1032,7 @@ class PatchBuilder {
         }
         const int id = int(boundaries.size());
         boundaries.push_back(std::move(b));
-        const float reach = 0.5f * chain.rings[std::size_t(span.lo)].radius;
-        split_at(mesh, marks, frame.field(reach), id, snap);
+        split_at(mesh, marks, frame.field(kWindowCutReachVoxels * voxel), id, snap);
         continue;
       }
       for (const int ring_index : {span.lo, span.hi}) {
@@ -1550,26 +1580,38 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   tube_options.tolerance = options.tube_tolerance_fraction * r_hero;
   tube_options.min_sides = options.tube_sides;
   tube_options.stepped_sides = true;
-  // Rings close together round each child's base: a window is whole quads, so on a
-  // straight parent, whose rings the tolerance alone puts far apart, every window would be
-  // several of them tall and touch the windows of the limbs above and below.
-  struct ChildBase {
-    glm::vec3 position;
-    float radius;
+  // Rings close together round each junction (window_ring_spacing). A window is whole
+  // quads, so on a straight parent, whose rings the tolerance alone puts far apart, every
+  // window would be several of them tall and touch the windows of the limbs above and
+  // below; and a child's span ends at its first ring clear of the fillet, which on a
+  // straight child can be far out (a whole twig, tip and all, in the patch).
+  struct DenseRings {
+    glm::vec3 centre;
+    float child_radius;
+    float reach;  // in child radii, beyond the branch's own radius
   };
-  std::vector<std::vector<ChildBase>> child_bases(tree.branches.size());
-  for (const BranchShape& shape : shapes.shapes) {
+  std::vector<glm::vec3> exits(shapes.shapes.size(), glm::vec3(0.0f));
+  tbb::parallel_for(std::size_t{0}, shapes.shapes.size(), [&](std::size_t s) {
+    const BranchShape& shape = shapes.shapes[s];
+    if (shape.parent_shape >= 0)
+      exits[s] = exit_point(shapes, shape, shapes.shapes[static_cast<std::size_t>(shape.parent_shape)]);
+  });
+  std::vector<std::vector<DenseRings>> dense_rings(tree.branches.size());
+  for (std::size_t s = 0; s < shapes.shapes.size(); ++s) {
+    const BranchShape& shape = shapes.shapes[s];
     if (shape.parent_shape < 0) continue;
-    const Branch& child = tree.branches[shape.branch];
-    child_bases[shapes.shapes[static_cast<std::size_t>(shape.parent_shape)].branch].push_back(
-        {child.cvs.front().position, child.cvs.front().radius});
+    const float r = tree.branches[shape.branch].cvs.front().radius;
+    dense_rings[shapes.shapes[static_cast<std::size_t>(shape.parent_shape)].branch].push_back(
+        {tree.branches[shape.branch].cvs.front().position, r, options.window_ring_reach});
+    // And on the child, from where it leaves the parent to past where its span may end.
+    dense_rings[shape.branch].push_back({exits[s], r, 2.0f * options.window_ring_reach});
   }
   if (options.window_ring_spacing > 0.0f)
     tube_options.max_ring_spacing = [&](std::uint32_t branch, glm::vec3 p, float radius) {
       float spacing = std::numeric_limits<float>::infinity();
-      for (const ChildBase& c : child_bases[branch])
-        if (glm::length(p - c.position) < radius + options.window_ring_reach * c.radius)
-          spacing = std::min(spacing, options.window_ring_spacing * c.radius);
+      for (const DenseRings& zone : dense_rings[branch])
+        if (glm::length(p - zone.centre) < radius + zone.reach * zone.child_radius)
+          spacing = std::min(spacing, options.window_ring_spacing * zone.child_radius);
       return spacing;
     };
   tube_options.progress = progress;
@@ -1618,6 +1660,7 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
     if (position[shape.branch] != 0) continue;
     Junction j;
     j.child_shape = s;
+    j.exit = exits[s];
     j.child_chain = chain;
     j.partner_chain = chain_of_branch[parent_branch];
     j.child_radius = tree.branches[shape.branch].cvs.front().radius;

@@ -264,19 +264,20 @@ TEST_F(MeshCli, WholeTreeHeroBindsAndDeformsInABreeze) {
   EXPECT_FALSE(fs::exists(path("b.ply")));
 }
 
-// --window-rings keeps limbs one above the other in windows of their own (six patches where
-// the default joins them), and means nothing without --hero-min-radius.
+// Limbs one above the other keep windows of their own (six patches, where --window-rings 0,
+// the rings the tolerance alone places, joins them), and --window-rings means nothing
+// without --hero-min-radius.
 TEST_F(MeshCli, WindowRingsKeepStackedLimbsApart) {
   write_tree(testing::make_stacked_limbs_tree(0.28f, 0.04f, 6, 0.025f), path("s.tree"));
-  const CommandResult rings = treekit("fillet " + path("s.tree") + " -o " + path("rings.ply") +
-                                      " --hero-min-radius 0.03 --window-rings 0.5 --leaves none");
+  const CommandResult rings =
+      treekit("fillet " + path("s.tree") + " -o " + path("rings.ply") + " --hero-min-radius 0.03 --leaves none");
   ASSERT_EQ(rings.status, 0) << rings.out;
   EXPECT_NE(rings.out.find("6 of 6 in 6 patches, 6 in windows"), std::string::npos) << rings.out;
   EXPECT_EQ(treekit("check " + path("rings.ply")).status, 0);
-  const CommandResult plain =
-      treekit("fillet " + path("s.tree") + " -o " + path("plain.ply") + " --hero-min-radius 0.03 --leaves none");
-  ASSERT_EQ(plain.status, 0) << plain.out;
-  EXPECT_EQ(plain.out.find("in 6 patches"), std::string::npos) << plain.out;
+  const CommandResult sparse = treekit("fillet " + path("s.tree") + " -o " + path("sparse.ply") +
+                                       " --hero-min-radius 0.03 --window-rings 0 --leaves none");
+  ASSERT_EQ(sparse.status, 0) << sparse.out;
+  EXPECT_EQ(sparse.out.find("in 6 patches"), std::string::npos) << sparse.out;
   const CommandResult alone =
       treekit("fillet " + path("s.tree") + " -o " + path("alone.ply") + " --window-rings 0.5 --leaves none");
   EXPECT_NE(alone.status, 0);

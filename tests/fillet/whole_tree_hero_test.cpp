@@ -38,6 +38,8 @@ const HeroMesh& unfilleted_hero() {
   static const HeroMesh h = [] {
     WholeTreeHeroOptions options = options_at(kMinRadius);
     options.fillet.fillet = 0.0f;
+    // Fine enough that the sharp crease is not rounded as far as the probes.
+    options.voxels_per_radius = 12.0f;
     return make_whole_tree_hero(testing::make_test_tree(6, 3), options);
   }();
   return h;
@@ -73,7 +75,7 @@ TEST(WholeTreeHero, IsOneClosedManifoldGenusZeroSurfaceWithoutSelfIntersections)
   EXPECT_TRUE(c.closed && c.edge_manifold && c.vertex_manifold && c.outward_oriented);
   EXPECT_EQ(c.self_intersections, 0u);
   EXPECT_EQ(c.genus, 0);
-  EXPECT_LT(report.dihedral_p99, 20.0);
+  EXPECT_LT(report.dihedral_p99, 20.0) << summary_line(h.summary);
 }
 
 TEST(WholeTreeHero, FilletsEveryJunctionOfTheBranchesAboveTheLimit) {
@@ -207,9 +209,7 @@ TEST(WholeTreeHero, AThinLimbOnAThickTrunkIsMeshedInAWindowOfTheTrunk) {
 // every limb in a window of its own.
 TEST(WholeTreeHero, LimbsOneAboveTheOtherOnAStraightTrunkKeepWindowsOfTheirOwn) {
   const Tree tree = testing::make_stacked_limbs_tree(0.28f, 0.04f, 6, 0.025f);
-  WholeTreeHeroOptions dense_rings = options_at(0.03f);
-  dense_rings.window_ring_spacing = 0.5f;
-  const HeroMesh h = make_whole_tree_hero(tree, dense_rings);
+  const HeroMesh h = make_whole_tree_hero(tree, options_at(0.03f));
   EXPECT_EQ(h.summary.junctions, 6u) << summary_line(h.summary);
   EXPECT_EQ(h.summary.patches, 6u) << summary_line(h.summary);
   EXPECT_EQ(h.summary.window_junctions, 6u) << summary_line(h.summary);
@@ -217,8 +217,10 @@ TEST(WholeTreeHero, LimbsOneAboveTheOtherOnAStraightTrunkKeepWindowsOfTheirOwn) 
   ASSERT_EQ(report.components.size(), 1u);
   EXPECT_TRUE(report.passed()) << summary_line(h.summary);
   EXPECT_EQ(report.components[0].genus, 0);
-  // With the rings the tolerance alone places (the default), the windows touch and join.
-  const HeroMesh joined = make_whole_tree_hero(tree, options_at(0.03f));
+  // With the rings the tolerance alone places, the windows touch and join.
+  WholeTreeHeroOptions sparse_rings = options_at(0.03f);
+  sparse_rings.window_ring_spacing = 0.0f;
+  const HeroMesh joined = make_whole_tree_hero(tree, sparse_rings);
   EXPECT_LT(joined.summary.patches, 6u) << summary_line(joined.summary);
 }
 

@@ -13,13 +13,14 @@
 //    other than its parent near its base (a handle) stays a tube, as in the uniform grid.
 // 2. Tubes. The shapes' chains are meshed as stitched tubes (tubes.h) with at least
 //    `tube_sides` sides, the same number on every ring of a chain: exact circles, flat at
-//    the trunk's base, with quads between the rings (with window_ring_spacing, close
-//    together round each child's base).
+//    the trunk's base, with quads between the rings, which stand close together round
+//    every junction (window_ring_spacing).
 // 3. Junction spans. Around every junction, the start of the child chain up to a ring that
-//    stands clear of the parent and of the fillet's reach, and on the parent a window: the
-//    quads of its tube whose corners the child or its fillet reach, grown by one quad all
-//    round. So a junction's cost follows its child, not its parent: a 1 cm limb on a 30 cm
-//    trunk is meshed over a patch a few limb radii wide. A window that would turn more than
+//    stands clear of the parent and of the fillet's reach, and on the parent a window
+//    round where the child's axis leaves it: the quads of its tube whose corners the child
+//    or its fillet reach, grown by one quad all round. So a junction's cost follows its
+//    child, not its parent: a 1 cm limb on a 30 cm trunk is meshed over a patch a few limb
+//    radii wide. A window that would turn more than
 //    `max_window_turn` round its parent (a fork of near-equal branches) is replaced by a
 //    span of whole cross-sections whose end rings stand clear. Spans that overlap or touch
 //    on a chain join (windows into a wider window, or whole cross-sections), and their
@@ -69,15 +70,16 @@ struct WholeTreeHeroOptions {
   // the way round the parent; wider, or joined with whole cross-sections, it replaces whole
   // cross-sections. 0: always whole cross-sections.
   float max_window_turn = 0.75f;
-  // A parent's tube has rings at most window_ring_spacing × the child's radius apart where
-  // its axis is within its own radius + window_ring_reach × the child's radius of a child's
-  // base. A window is whole quads: on a straight trunk the tolerance alone puts the rings so
-  // far apart that the windows of limbs one above the other touch, join all round it and
-  // become whole cross-sections at the voxel of the thinnest limb. 0.5 keeps the black
-  // tupelo's limbs in windows of their own from 1 cm. 0 (the default): the tolerance alone
-  // places the rings; short quads still fail to zip round some thin limbs on much thicker
-  // trunks.
-  float window_ring_spacing = 0.0f;
+  // Tubes have rings at most window_ring_spacing × the child's radius apart round each
+  // junction: on the parent where its axis is within its own radius + window_ring_reach ×
+  // the child's radius of the child's base, on the child within twice that of where it
+  // leaves the parent. A window is whole quads: on a straight trunk the tolerance alone
+  // puts the rings so far apart that the windows of limbs one above the other touch, join
+  // all round it and become whole cross-sections at the voxel of the thinnest limb (324 of
+  // the black tupelo's junctions in one patch from 1 cm); and a child's span ends at its
+  // first ring clear of the fillet, which on a straight child may be its tip. 0: the
+  // tolerance alone places the rings.
+  float window_ring_spacing = 0.5f;
   float window_ring_reach = 4.0f;
   FilletOptions fillet;
   // Tubes between the patches: at least this many sides (the dihedral angle around a tube
