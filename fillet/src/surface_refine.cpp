@@ -1,8 +1,10 @@
 #include "treekit/fillet/surface_refine.h"
 
+#include "treekit/meshops/disjoint_sets.h"
 #include "treekit/meshops/mesh_check.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -118,6 +120,60 @@ std::size_t improve_by_flips(TriMesh& mesh, const RefineOptions& options) {
   return flips;
 }
 
+// The intersecting pairs that involve a triangle with a vertex in `moved`, when the mesh had
+// none before they moved: only triangles whose box overlaps the box of a connected region
+// of moved triangles can be in one, so only those are searched (a hero surface is millions
+// of triangles; a relaxed region, a few dozen).
+std::vector<std::array<std::uint32_t, 2>> pairs_near(const Mesh& flat, const std::vector<char>& moved,
+                                                     const Progress* progress) {
+  std::vector<std::uint32_t> moved_triangles;
+  for (std::uint32_t t = 0; t < flat.triangles.size(); ++t) {
+    const glm::uvec3& tri = flat.triangles[t];
+    if (moved[tri.x] || moved[tri.y] || moved[tri.z]) moved_triangles.push_back(t);
+  }
+  if (moved_triangles.empty()) return {};
+  DisjointSets sets(flat.positions.size());
+  for (std::uint32_t t : moved_triangles) {
+    const glm::uvec3& tri = flat.triangles[t];
+    sets.unite(tri.x, tri.y), sets.unite(tri.y, tri.z);
+  }
+  struct Box {
+    glm::vec3 lo{std::numeric_limits<float>::max()}, hi{std::numeric_limits<float>::lowest()};
+  };
+  std::vector<Box> regions;
+  std::vector<std::int64_t> region_of(flat.positions.size(), -1);
+  for (std::uint32_t t : moved_triangles) {
+    const glm::uvec3& tri = flat.triangles[t];
+    std::int64_t& r = region_of[sets.find(tri.x)];
+    if (r < 0) r = std::int64_t(regions.size()), regions.emplace_back();
+    Box& box = regions[std::size_t(r)];
+    for (int c = 0; c < 3; ++c) {
+      box.lo = glm::min(box.lo, flat.positions[tri[c]]);
+      box.hi = glm::max(box.hi, flat.positions[tri[c]]);
+    }
+  }
+  Mesh near;
+  near.positions = flat.positions;
+  std::vector<std::uint32_t> original;
+  for (std::uint32_t t = 0; t < flat.triangles.size(); ++t) {
+    const glm::uvec3& tri = flat.triangles[t];
+    const glm::vec3 lo = glm::min(glm::min(flat.positions[tri.x], flat.positions[tri.y]), flat.positions[tri.z]);
+    const glm::vec3 hi = glm::max(glm::max(flat.positions[tri.x], flat.positions[tri.y]), flat.positions[tri.z]);
+    for (const Box& box : regions)
+      if (glm::all(glm::lessThanEqual(lo, box.hi)) && glm::all(glm::lessThanEqual(box.lo, hi))) {
+        near.triangles.push_back(tri);
+        original.push_back(t);
+        break;
+      }
+  }
+  std::vector<std::array<std::uint32_t, 2>> pairs = self_intersecting_pairs(near, SIZE_MAX, progress);
+  for (auto& pair : pairs) {
+    pair = {original[pair[0]], original[pair[1]]};
+    if (pair[0] > pair[1]) std::swap(pair[0], pair[1]);
+  }
+  return pairs;
+}
+
 }  // namespace
 
 RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec3)>& distance,
@@ -195,9 +251,12 @@ std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const Untangle
   std::size_t smoothed = 0;
   *clean = false;
   std::vector<char> touched(mesh.n_vertices(), 0);
+  // The whole surface is searched once; after that only round what the last round moved.
+  std::vector<char> moved;
   for (int round = 0; round < options.max_rounds; ++round) {
     const Mesh flat = to_mesh(mesh);
-    const auto pairs = self_intersecting_pairs(flat, SIZE_MAX, options.progress);
+    const auto pairs = round == 0 ? self_intersecting_pairs(flat, SIZE_MAX, options.progress)
+                                  : pairs_near(flat, moved, options.progress);
     throw_if_cancelled(options.progress);
     if (pairs.empty()) {
       *clean = true;
@@ -240,13 +299,16 @@ std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const Untangle
       }
       for (std::size_t r = 0; r < region.size(); ++r) mesh.set_point(region[r], next[r]);
     }
-    for (auto v : region)
+    moved.assign(mesh.n_vertices(), 0);
+    for (auto v : region) {
+      moved[static_cast<std::size_t>(v.idx())] = 1;
       if (!touched[static_cast<std::size_t>(v.idx())]) {
         touched[static_cast<std::size_t>(v.idx())] = 1;
         ++smoothed;
       }
+    }
   }
-  *clean = self_intersecting_pairs(to_mesh(mesh), 1, options.progress).empty();
+  *clean = pairs_near(to_mesh(mesh), moved, options.progress).empty();
   return smoothed;
 }
 

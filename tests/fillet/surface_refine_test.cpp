@@ -66,5 +66,24 @@ TEST(SurfaceRefine, UntanglingRelaxesOnlyWhereTheSurfaceCrossesItself) {
   EXPECT_EQ(unchanged, mesh.n_vertices() - moved);
 }
 
+// After the first search only the triangles round what moved are searched again: what it
+// says of the result must be what a search of the whole surface says, here where the
+// relaxing cannot undo the crossing (two spheres through each other).
+TEST(SurfaceRefine, UntanglingTellsCleanAsASearchOfTheWholeSurfaceDoes) {
+  Mesh two = make_sphere(3);
+  const Mesh other = make_sphere(3);
+  const auto offset = std::uint32_t(two.positions.size());
+  for (const glm::vec3& p : other.positions) two.positions.push_back(p + glm::vec3(1.2f, 0.0f, 0.0f));
+  for (const glm::uvec3& t : other.triangles) two.triangles.push_back(t + glm::uvec3(offset));
+  TriMesh mesh = to_trimesh(two);
+  ASSERT_FALSE(self_intersecting_pairs(to_mesh(mesh)).empty());
+  bool clean = true;
+  UntangleOptions options;
+  options.max_rounds = 2;
+  EXPECT_GT(smooth_where_intersecting(mesh, &clean, options), 0u);
+  EXPECT_EQ(clean, self_intersecting_pairs(to_mesh(mesh)).empty());
+  EXPECT_FALSE(clean);
+}
+
 }  // namespace
 }  // namespace treekit
