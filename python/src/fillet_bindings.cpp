@@ -147,13 +147,14 @@ void init_fillet(py::module_& m) {
   const WholeTreeHeroOptions whole;
   m.def(
       "make_whole_tree_hero",
-      [](const Tree& tree, float min_radius, float min_radius_fraction, float fillet, std::size_t max_faces,
-         std::size_t target_faces, double max_error, bool twigs, py::object progress) {
+      [](const Tree& tree, float min_radius, float min_radius_fraction, float fillet, float window_rings,
+         std::size_t max_faces, std::size_t target_faces, double max_error, bool twigs, py::object progress) {
         require(std::isfinite(min_radius) && min_radius >= 0.0f, "min_radius",
                 "is not a non-negative number of metres (0: from min_radius_fraction)", min_radius);
         require(min_radius_fraction > 0.0f && min_radius_fraction <= 1.0f, "min_radius_fraction", "is outside (0, 1]",
                 min_radius_fraction);
         require(std::isfinite(fillet) && fillet >= 0.0f, "fillet", "is negative", fillet);
+        require(std::isfinite(window_rings) && window_rings >= 0.0f, "window_rings", "is negative", window_rings);
         require(std::isfinite(max_error) && max_error >= 0.0, "max_error", "is negative", max_error);
         if (target_faces > 0 && max_error > 0.0)
           throw InvalidParameter("make_whole_tree_hero: give target_faces or max_error, not both");
@@ -162,6 +163,7 @@ void init_fillet(py::module_& m) {
         options.min_radius = min_radius;
         options.min_radius_fraction = min_radius_fraction;
         options.fillet.fillet = fillet;
+        options.window_ring_spacing = window_rings;
         options.max_faces = max_faces;
         options.target_faces = target_faces;
         options.max_error = max_error;
@@ -171,12 +173,15 @@ void init_fillet(py::module_& m) {
       },
       py::arg("tree"), py::kw_only(), py::arg("min_radius") = whole.min_radius,
       py::arg("min_radius_fraction") = whole.min_radius_fraction, py::arg("fillet") = whole.fillet.fillet,
-      py::arg("max_faces") = whole.max_faces, py::arg("target_faces") = whole.target_faces,
-      py::arg("max_error") = whole.max_error, py::arg("twigs") = whole.twigs, py::arg("progress") = py::none(),
+      py::arg("window_rings") = whole.window_ring_spacing, py::arg("max_faces") = whole.max_faces,
+      py::arg("target_faces") = whole.target_faces, py::arg("max_error") = whole.max_error,
+      py::arg("twigs") = whole.twigs, py::arg("progress") = py::none(),
       "The whole-tree hero (HeroMesh), as `treekit fillet --hero-min-radius` makes it: every branch whose base "
       "radius is at least min_radius metres (0: min_radius_fraction of the trunk's base radius) is on one closed "
       "surface, each junction filleted on a grid of its own and zipped to swept tubes; the summary counts the "
-      "junctions filleted and those left as tubes, with why. max_faces: refuse an estimate above it (0: 8M). "
+      "junctions filleted and those left as tubes, with why. window_rings: the tubes' rings at most this many "
+      "child radii apart round each junction (0: the tolerance alone places them), as --window-rings. "
+      "max_faces: refuse an estimate above it (0: 8M). "
       "Runs without the GIL; Ctrl-C raises treekit.Cancelled.");
 
   const HeroMeshOptions defaults;

@@ -116,3 +116,14 @@ def test_whole_tree_hero_is_what_treekit_fillet_writes(tmp_path, small_tree, sma
         treekit.make_whole_tree_hero(small_tree, min_radius_fraction=2.0)
     with pytest.raises(treekit.Error, match="hero-min-radius"):
         treekit.make_whole_tree_hero(small_tree, min_radius=100.0)
+    # The rings the tolerance alone places, as --window-rings 0 writes them.
+    sparse = treekit.make_whole_tree_hero(small_tree, min_radius_fraction=0.1, window_rings=0.0)
+    sparse_cli = tmp_path / "sparse.ply"
+    run_cli("fillet", small_tree_file, "-o", sparse_cli, "--leaves", "none", "--hero-min-radius", "10%",
+            "--window-rings", "0")
+    sparse_mine = tmp_path / "sparse_py.ply"
+    treekit.write_mesh(sparse_mine, sparse)
+    assert sparse_mine.read_bytes() == sparse_cli.read_bytes()
+    assert sparse_mine.read_bytes() != mine.read_bytes()
+    with pytest.raises(treekit.Error, match="window_rings"):
+        treekit.make_whole_tree_hero(small_tree, min_radius_fraction=0.1, window_rings=-1.0)
