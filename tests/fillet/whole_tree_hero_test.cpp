@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -248,6 +249,17 @@ TEST(WholeTreeHero, RefusesABudgetUpFrontWithTheFigure) {
     const std::string what = e.what();
     EXPECT_NE(what.find("faces"), std::string::npos) << what;
     EXPECT_NE(what.find("--max-faces"), std::string::npos) << what;
+  }
+}
+
+TEST(WholeTreeHero, RefusesAWindowRingSpacingThatIsNotANonNegativeNumber) {
+  for (const float bad : {-0.5f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    WholeTreeHeroOptions options = options_at(kMinRadius);
+    options.window_ring_spacing = bad;
+    EXPECT_THROW(make_whole_tree_hero(testing::make_test_tree(6, 3), options), InvalidParameter) << bad;
+    options = options_at(kMinRadius);
+    options.window_ring_reach = bad;
+    EXPECT_THROW(make_whole_tree_hero(testing::make_test_tree(6, 3), options), InvalidParameter) << bad;
   }
 }
 
