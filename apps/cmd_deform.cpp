@@ -211,7 +211,8 @@ void add_deform_command(CLI::App& app) {
       std::string joints = std::to_string(r.joints) + " joints";
       if (r.joints < r.joints_uncapped)
         joints += " (of " + std::to_string(r.joints_uncapped) + " uncapped, --max-joints " +
-                  std::to_string(args->max_joints) + ": " + std::to_string(r.rigid_branches) + " branches rigid, " +
+                  std::to_string(args->max_joints) + ": " + std::to_string(r.thinned_branches) +
+                  " branches with fewer joints, " + std::to_string(r.rigid_branches) + " rigid, " +
                   std::to_string(r.branches_on_parent) + " on their parent's joints)";
       char error[160];
       std::snprintf(error, sizeof error,

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <queue>
 #include <sstream>
 #include <string>
 #include <unordered_map>
@@ -61,22 +62,18 @@ struct Joint {
   int parent = -1;  // joint index, -1: hangs from the skeleton root
 };
 
-// How a branch is jointed: at every stride-th CV and the last, once at its base (it moves
-// rigidly), or not at all (it rides on its parent's joints at parent_u).
-enum class Joints : std::uint8_t { None, Base, Along };
-
 // The joints around u on a branch (lo, hi, fraction).
 struct JointSpan {
   std::uint32_t lo = 0, hi = 0;
   float fraction = 0.0f;
 };
 
-// The joint table and, per branch, how it is jointed and where its joints sit.
+// The joint table and, per branch, the CVs its joints sit at (none: the branch rides on
+// its parent's joints at parent_u; one, its base: it moves rigidly).
 struct Skeleton {
   std::vector<Joint> joints;
-  std::vector<Joints> mode;                  // per branch
   std::vector<std::uint32_t> first_joint;    // per branch: index of its first joint
-  std::vector<std::vector<float>> joint_us;  // per branch, increasing
+  std::vector<std::vector<float>> joint_us;  // per branch, increasing; empty: no joint
   std::vector<std::int32_t> parent;          // per branch: parent branch index, -1 for trunks
   std::vector<float> parent_u;               // per branch
 
@@ -85,7 +82,7 @@ struct Skeleton {
   // The joints around u on `branch`; a branch without joints resolves to its parent's
   // joints at parent_u.
   JointSpan span(std::size_t branch, float u) const {
-    while (mode[branch] == Joints::None) {
+    while (joint_us[branch].empty()) {
       u = parent_u[branch];
       branch = static_cast<std::size_t>(parent[branch]);
     }
@@ -98,7 +95,6 @@ struct Skeleton {
             std::clamp((u - us[lo]) / (us[lo + 1] - us[lo]), 0.0f, 1.0f)};
   }
 };
-
 void check_inputs(const Tree& rest, const SkinnedAnimation& animation, const SkinnedGltfOptions& options) {
   if (animation.poses.size() != animation.times.size())
     throw InvalidParameter("glb: " + std::to_string(animation.poses.size()) + " poses but " +
@@ -140,131 +136,180 @@ std::vector<std::uint8_t> jointed_branches(const SkinBinding& skin, const TreeTo
   return jointed;
 }
 
-// Per branch, what a cap costs it over the shot: the largest distance of its posed CVs
-// from where its base's frame would carry them rigidly (base), and where its parent's frame
-// at parent_u would (on_parent).
-struct CapCosts {
-  std::vector<double> base, on_parent;
-};
-
-CapCosts cap_costs(const SkinRig& rig, const TreeTopology& topo, const SkinnedAnimation& animation,
-                   const SkinnedGltfOptions& options) {
-  const Tree& rest = rig.rest;
-  const std::size_t n = rest.branches.size();
-  CapCosts costs{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
-  // The frame at each branch's base and at its attachment on its parent.
-  auto frames = [&](const SkeletonCurves& curves, std::vector<glm::dmat4>& base, std::vector<glm::dmat4>& attach) {
-    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t b) {
-      const float zero = 0.0f;
-      base[b] = frame_matrix(
-          branch_frames(curves, static_cast<std::uint32_t>(b), std::span(&zero, 1), options.deform.frames)[0]);
-      attach[b] = base[b];
-      if (topo.parent_index[b] >= 0) {
-        const float u = rest.branches[b].parent_u;
-        attach[b] = frame_matrix(branch_frames(curves, static_cast<std::uint32_t>(topo.parent_index[b]),
-                                               std::span(&u, 1), options.deform.frames)[0]);
-      }
-    });
-  };
-  std::vector<glm::dmat4> rest_base(n, glm::dmat4(1.0)), rest_attach(n, glm::dmat4(1.0)), base(n, glm::dmat4(1.0)),
-      attach(n, glm::dmat4(1.0));
-  frames(rig.rest_skeleton, rest_base, rest_attach);
-  for (glm::dmat4& m : rest_base) m = rigid_inverse(m);
-  for (glm::dmat4& m : rest_attach) m = rigid_inverse(m);
-  for (const Tree& posed : animation.poses) {
-    throw_if_cancelled(options.progress);
-    frames(posed_skeleton(rest, rig.rest_skeleton, posed, options.deform.frames), base, attach);
-    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t b) {
-      const glm::dmat4 rigid = base[b] * rest_base[b], riding = attach[b] * rest_attach[b];
-      const auto& rest_cvs = rest.branches[b].cvs;
-      const auto& posed_cvs = posed.branches[b].cvs;
-      for (std::size_t i = 0; i < rest_cvs.size(); ++i) {
-        const glm::dvec4 r(glm::dvec3(rest_cvs[i].position), 1.0);
-        const glm::dvec3 q(posed_cvs[i].position);
-        costs.base[b] = std::max(costs.base[b], glm::distance(q, glm::dvec3(rigid * r)));
-        costs.on_parent[b] = std::max(costs.on_parent[b], glm::distance(q, glm::dvec3(riding * r)));
-      }
-    });
-  }
-  return costs;
+// Joints of a branch of `cv_count` CVs with no budget: every stride-th CV and the last.
+std::size_t uncapped_joint_count(std::size_t cv_count, int stride) {
+  return (cv_count - 2) / static_cast<std::size_t>(stride) + 2;
 }
 
-// Joints per branch: every stride-th CV and the last; where that is too many, the
-// branches a cap costs least over the shot first get one joint (at their base: they move
-// rigidly), then none (they ride on their parent's joints at parent_u), until the count
-// fits.
-std::vector<Joints> joint_modes(const Tree& rest, const TreeTopology& topo, const std::vector<std::uint8_t>& jointed,
-                                const CapCosts& costs, const SkinnedGltfOptions& options) {
+// The CVs `count` joints of a branch sit at: with the uncapped count, every stride-th CV
+// and the last; with fewer, spread evenly from the base to the tip (one: the base alone,
+// so the branch moves rigidly); none: it rides on its parent's joints.
+std::vector<std::uint32_t> joint_cvs(std::size_t cv_count, std::size_t count, int stride) {
+  std::vector<std::uint32_t> cvs;
+  if (count == 0) return cvs;
+  if (count == uncapped_joint_count(cv_count, stride)) {
+    for (std::size_t i = 0; i + 1 < cv_count; i += static_cast<std::size_t>(stride))
+      cvs.push_back(static_cast<std::uint32_t>(i));
+    cvs.push_back(static_cast<std::uint32_t>(cv_count - 1));
+    return cvs;
+  }
+  if (count == 1) return {0};
+  // count ≤ cv_count, so the steps are at least one CV and the rounded CVs distinct.
+  for (std::size_t j = 0; j < count; ++j)
+    cvs.push_back(static_cast<std::uint32_t>(std::lround(double(j) * double(cv_count - 1) / double(count - 1))));
+  return cvs;
+}
+
+// Per jointed branch, what each joint count costs it over the shot: cost[b][k], for k from
+// 0 to its uncapped count, is the largest distance over the frames of its posed CVs from
+// where k joints carry them, as a glTF player blends them (linearly between the two joints
+// around each CV; one joint: rigidly; none: with its parent's frame at parent_u).
+std::vector<std::vector<double>> joint_count_costs(const SkinRig& rig, const TreeTopology& topo,
+                                                   const std::vector<std::uint8_t>& jointed,
+                                                   const SkinnedAnimation& animation,
+                                                   const SkinnedGltfOptions& options) {
+  const Tree& rest = rig.rest;
+  const std::vector<BranchCurve>& curves = rig.rest_skeleton.curves;
+  const std::size_t n = rest.branches.size();
+  std::vector<std::vector<double>> cost(n);
+  // Per branch, the inverse rest frames at its CVs and at its attachment on its parent.
+  std::vector<std::vector<glm::dmat4>> rest_inverse(n);
+  std::vector<glm::dmat4> rest_attach_inverse(n, glm::dmat4(1.0));
+  tbb::parallel_for(std::size_t{0}, n, [&](std::size_t b) {
+    if (!jointed[b]) return;
+    cost[b].assign(uncapped_joint_count(rest.branches[b].cvs.size(), options.cvs_per_joint) + 1, 0.0);
+    const auto frames =
+        branch_frames(rig.rest_skeleton, static_cast<std::uint32_t>(b), curves[b].knots, options.deform.frames);
+    for (const CurveFrame& f : frames) rest_inverse[b].push_back(rigid_inverse(frame_matrix(f)));
+    if (topo.parent_index[b] >= 0) {
+      const float u = rest.branches[b].parent_u;
+      rest_attach_inverse[b] =
+          rigid_inverse(frame_matrix(branch_frames(rig.rest_skeleton, static_cast<std::uint32_t>(topo.parent_index[b]),
+                                                   std::span(&u, 1), options.deform.frames)[0]));
+    }
+  });
+  for (const Tree& posed : animation.poses) {
+    throw_if_cancelled(options.progress);
+    const SkeletonCurves skeleton = posed_skeleton(rest, rig.rest_skeleton, posed, options.deform.frames);
+    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t b) {
+      if (!jointed[b]) return;
+      const auto& rest_cvs = rest.branches[b].cvs;
+      const auto& posed_cvs = posed.branches[b].cvs;
+      const std::vector<float>& knots = curves[b].knots;
+      const std::size_t cv_count = rest_cvs.size();
+      const auto frames = branch_frames(skeleton, static_cast<std::uint32_t>(b), knots, options.deform.frames);
+      std::vector<glm::dmat4> carry(cv_count);  // rest to posed, by the frame at each CV
+      for (std::size_t i = 0; i < cv_count; ++i) carry[i] = frame_matrix(frames[i]) * rest_inverse[b][i];
+      auto rest_at = [&](std::size_t i) { return glm::dvec4(glm::dvec3(rest_cvs[i].position), 1.0); };
+      auto posed_at = [&](std::size_t i) { return glm::dvec3(posed_cvs[i].position); };
+      std::vector<double>& c = cost[b];
+      if (topo.parent_index[b] >= 0) {
+        const float u = rest.branches[b].parent_u;
+        const glm::dmat4 riding = frame_matrix(branch_frames(skeleton, static_cast<std::uint32_t>(topo.parent_index[b]),
+                                                             std::span(&u, 1), options.deform.frames)[0]) *
+                                  rest_attach_inverse[b];
+        for (std::size_t i = 0; i < cv_count; ++i)
+          c[0] = std::max(c[0], glm::distance(posed_at(i), glm::dvec3(riding * rest_at(i))));
+      }
+      for (std::size_t k = 1; k < c.size(); ++k) {
+        const std::vector<std::uint32_t> at = joint_cvs(cv_count, k, options.cvs_per_joint);
+        std::size_t seg = 0;
+        for (std::size_t i = 0; i < cv_count; ++i) {
+          while (seg + 1 < at.size() && at[seg + 1] <= i && seg + 2 < at.size()) ++seg;
+          glm::dvec3 shown;
+          if (seg + 1 >= at.size()) {
+            shown = glm::dvec3(carry[at[seg]] * rest_at(i));
+          } else {
+            const std::size_t lo = at[seg], hi = at[seg + 1];
+            const double t = std::clamp(double(knots[i] - knots[lo]) / double(knots[hi] - knots[lo]), 0.0, 1.0);
+            shown = glm::dvec3((1.0 - t) * (carry[lo] * rest_at(i)) + t * (carry[hi] * rest_at(i)));
+          }
+          c[k] = std::max(c[k], glm::distance(posed_at(i), shown));
+        }
+      }
+    });
+  }
+  return cost;
+}
+
+// Joints per branch within the budget. Every branch that holds vertices or leaves (or
+// whose descendants do) starts with its uncapped count; while that is too many, the step
+// (one joint fewer on one branch) that costs least over the shot is taken. A step costs the
+// branch's cost at its new count, or at a count it already had if that was higher; at equal
+// cost the thinner branch goes first (a still shot: the twigs), then the lower index.
+// Trunks keep one joint. Joints along a branch thin out before the branch goes rigid, and
+// go rigid before it rides on its parent, only as far as the shot allows.
+std::vector<std::size_t> joint_counts(const Tree& rest, const TreeTopology& topo,
+                                      const std::vector<std::uint8_t>& jointed,
+                                      const std::vector<std::vector<double>>& costs,
+                                      const SkinnedGltfOptions& options) {
   const std::size_t branch_count = rest.branches.size();
   const std::size_t limit = std::min<std::size_t>(options.max_joints, 65535);
-  const int stride = options.cvs_per_joint;
-  std::vector<Joints> mode(branch_count, Joints::None);
-  auto along_count = [&](std::size_t b) {
-    const std::size_t n = rest.branches[b].cvs.size();
-    return (n - 2) / static_cast<std::size_t>(stride) + 2;
+  std::vector<std::size_t> count(branch_count, 0);
+  std::size_t total = 0, floor = 0;
+  for (std::size_t b = 0; b < branch_count; ++b)
+    if (jointed[b]) {
+      count[b] = uncapped_joint_count(rest.branches[b].cvs.size(), options.cvs_per_joint);
+      total += count[b];
+      floor += topo.parent_index[b] < 0;
+    }
+  if (total <= limit) return count;
+  if (floor > limit)
+    throw InvalidParameter("glb: the tree needs " + std::to_string(floor) + " joints even with one a trunk (limit " +
+                           std::to_string(limit) + ")");
+  struct Step {
+    double cost;
+    float radius;
+    std::uint32_t branch;
+    bool operator>(const Step& o) const {
+      if (cost != o.cost) return cost > o.cost;
+      if (radius != o.radius) return radius > o.radius;
+      return branch > o.branch;
+    }
   };
-  std::size_t total = 0;
-  std::vector<std::uint32_t> thinnest_first;
+  std::vector<double> worst(branch_count, 0.0);  // the largest cost at the counts a branch has had
+  std::priority_queue<Step, std::vector<Step>, std::greater<Step>> steps;
+  auto push = [&](std::uint32_t b) {
+    const std::size_t lowest = topo.parent_index[b] < 0 ? 1 : 0;
+    if (count[b] <= lowest) return;
+    steps.push({std::max(worst[b], costs[b][count[b] - 1]), rest.branches[b].cvs.front().radius, b});
+  };
   for (std::uint32_t b = 0; b < branch_count; ++b)
     if (jointed[b]) {
-      mode[b] = Joints::Along;
-      total += along_count(b);
-      thinnest_first.push_back(b);
+      worst[b] = costs[b][count[b]];
+      push(b);
     }
-  // Cheapest first; at equal cost (e.g. a still shot), the thinnest.
-  const auto cheapest_first = [&](const std::vector<double>& cost) {
-    std::vector<std::uint32_t> order = thinnest_first;
-    std::stable_sort(order.begin(), order.end(), [&](std::uint32_t x, std::uint32_t y) {
-      if (cost[x] != cost[y]) return cost[x] < cost[y];
-      return rest.branches[x].cvs.front().radius < rest.branches[y].cvs.front().radius;
-    });
-    return order;
-  };
-  for (std::uint32_t b : cheapest_first(costs.base)) {
-    if (total <= limit) break;
-    total -= along_count(b) - 1;
-    mode[b] = Joints::Base;
+  while (total > limit) {
+    const Step s = steps.top();
+    steps.pop();
+    --count[s.branch];
+    --total;
+    worst[s.branch] = s.cost;
+    push(s.branch);
   }
-  for (std::uint32_t b : cheapest_first(costs.on_parent)) {
-    if (total <= limit) break;
-    if (topo.parent_index[b] < 0) continue;
-    total -= 1;
-    mode[b] = Joints::None;
-  }
-  if (total > limit)
-    throw InvalidParameter("glb: the tree needs " + std::to_string(total) + " joints even with one a trunk (limit " +
-                           std::to_string(limit) + ")");
-  return mode;
+  return count;
 }
 
 // The joints of every jointed branch, parents first, each chained to the one before it on
 // its branch and a branch's first joint to its parent's joint at or below parent_u.
 Skeleton build_skeleton(const Tree& rest, const std::vector<BranchCurve>& curves, const TreeTopology& topo,
-                        std::vector<Joints> mode, int stride) {
+                        const std::vector<std::size_t>& counts, int stride) {
   const std::size_t branch_count = rest.branches.size();
   Skeleton s;
-  s.mode = std::move(mode);
   s.first_joint.assign(branch_count, 0);
   s.joint_us.resize(branch_count);
   s.parent = topo.parent_index;
   s.parent_u.resize(branch_count);
   for (std::size_t b = 0; b < branch_count; ++b) s.parent_u[b] = rest.branches[b].parent_u;
   for (std::uint32_t b : topo.order) {
-    if (s.mode[b] == Joints::None) continue;
+    if (counts[b] == 0) continue;
     const BranchCurve& curve = curves[b];
-    std::vector<std::uint32_t> cvs = {0};
-    if (s.mode[b] == Joints::Along) {
-      for (std::size_t i = static_cast<std::size_t>(stride); i + 1 < curve.knots.size();
-           i += static_cast<std::size_t>(stride))
-        cvs.push_back(std::uint32_t(i));
-      cvs.push_back(static_cast<std::uint32_t>(curve.knots.size() - 1));
-    }
     int parent =
         topo.parent_index[b] < 0
             ? -1
             : static_cast<int>(s.span(static_cast<std::size_t>(topo.parent_index[b]), rest.branches[b].parent_u).lo);
     s.first_joint[b] = static_cast<std::uint32_t>(s.joints.size());
-    for (std::uint32_t cv : cvs) {
+    for (std::uint32_t cv : joint_cvs(curve.knots.size(), counts[b], stride)) {
       s.joints.push_back({b, curve.knots[cv], parent});
       s.joint_us[b].push_back(curve.knots[cv]);
       parent = static_cast<int>(s.joints.size() - 1);
@@ -278,8 +323,8 @@ Skeleton build_skeleton(const Tree& rest, const std::vector<BranchCurve>& curves
 void joint_globals(const Skeleton& s, const SkeletonCurves& skeleton, const FrameOptions& frames_options,
                    std::vector<glm::dmat4>& out) {
   out.resize(s.size());
-  tbb::parallel_for(std::size_t{0}, s.mode.size(), [&](std::size_t b) {
-    if (s.mode[b] == Joints::None) return;
+  tbb::parallel_for(std::size_t{0}, s.joint_us.size(), [&](std::size_t b) {
+    if (s.joint_us[b].empty()) return;
     const auto frames = branch_frames(skeleton, static_cast<std::uint32_t>(b), s.joint_us[b], frames_options);
     for (std::size_t k = 0; k < frames.size(); ++k) out[s.first_joint[b] + k] = frame_transform(frames[k]);
   });
@@ -670,22 +715,22 @@ SkinnedGlb make_skinned_glb(const SkinBinding& skin, const SkinRig& rig, const S
   const std::vector<std::uint8_t> jointed = jointed_branches(skin, topo, leaf_branch);
   std::size_t uncapped = 0;
   for (std::size_t b = 0; b < jointed.size(); ++b)
-    if (jointed[b]) uncapped += (rest.branches[b].cvs.size() - 2) / static_cast<std::size_t>(options.cvs_per_joint) + 2;
+    if (jointed[b]) uncapped += uncapped_joint_count(rest.branches[b].cvs.size(), options.cvs_per_joint);
   // The costs are only needed, and only worth the posing, when the cap bites.
-  const CapCosts costs = uncapped > options.max_joints ? cap_costs(rig, topo, animation, options)
-                                                       : CapCosts{std::vector<double>(rest.branches.size(), 0.0),
-                                                                  std::vector<double>(rest.branches.size(), 0.0)};
-  std::vector<Joints> mode = joint_modes(rest, topo, jointed, costs, options);
+  const std::vector<std::vector<double>> costs = uncapped > std::min<std::size_t>(options.max_joints, 65535)
+                                                     ? joint_count_costs(rig, topo, jointed, animation, options)
+                                                     : std::vector<std::vector<double>>{};
+  const std::vector<std::size_t> counts = joint_counts(rest, topo, jointed, costs, options);
   SkinnedGlbReport report;
-  for (std::size_t b = 0; b < mode.size(); ++b) {
+  for (std::size_t b = 0; b < counts.size(); ++b) {
     if (!jointed[b]) continue;
-    const std::size_t n = rest.branches[b].cvs.size();
-    report.joints_uncapped += (n - 2) / static_cast<std::size_t>(options.cvs_per_joint) + 2;
-    report.rigid_branches += mode[b] == Joints::Base;
-    report.branches_on_parent += mode[b] == Joints::None;
+    const std::size_t full = uncapped_joint_count(rest.branches[b].cvs.size(), options.cvs_per_joint);
+    report.joints_uncapped += full;
+    report.thinned_branches += counts[b] > 1 && counts[b] < full;
+    report.rigid_branches += counts[b] == 1 && full > 1;
+    report.branches_on_parent += counts[b] == 0;
   }
-  const Skeleton skeleton =
-      build_skeleton(rest, rig.rest_skeleton.curves, topo, std::move(mode), options.cvs_per_joint);
+  const Skeleton skeleton = build_skeleton(rest, rig.rest_skeleton.curves, topo, counts, options.cvs_per_joint);
   const RestTransforms at_rest = rest_transforms(skeleton, rig, options);
   const JointTracks tracks = joint_tracks(skeleton, rig, animation, options);
   const VertexJoints skinning = vertex_joints(skin, skeleton);

@@ -247,7 +247,7 @@ TEST(SkinGltf, AJointBudgetIsKeptAndWhatItCostsIsReported) {
   SkinnedGltfOptions uncapped;
   const SkinnedGlb full = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, uncapped);
   EXPECT_EQ(full.report.joints, full.report.joints_uncapped);
-  EXPECT_EQ(full.report.rigid_branches + full.report.branches_on_parent, 0u);
+  EXPECT_EQ(full.report.thinned_branches + full.report.rigid_branches + full.report.branches_on_parent, 0u);
   SkinnedGltfOptions capped;
   capped.max_joints = full.report.joints / 4;
   const SkinnedGlb glb = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, capped);
@@ -255,7 +255,7 @@ TEST(SkinGltf, AJointBudgetIsKeptAndWhatItCostsIsReported) {
   EXPECT_LE(glb.report.joints, capped.max_joints);
   EXPECT_EQ(model.skins.at(0).joints.size(), glb.report.joints);
   EXPECT_EQ(glb.report.joints_uncapped, full.report.joints);
-  EXPECT_GT(glb.report.rigid_branches + glb.report.branches_on_parent, 0u);
+  EXPECT_GT(glb.report.thinned_branches + glb.report.rigid_branches + glb.report.branches_on_parent, 0u);
   double worst = 0.0, sum = 0.0;
   std::size_t count = 0;
   for (std::size_t f = 0; f < s.poses.size(); ++f) {
@@ -317,9 +317,47 @@ TEST(SkinGltf, TheCapTakesTheJointsTheShotNeedsLeast) {
   SkinnedGltfOptions capped;
   capped.max_joints = full.report.joints - 1;
   const SkinnedGlb glb = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, capped);
-  EXPECT_EQ(glb.report.rigid_branches, 1u);
+  EXPECT_EQ(glb.report.thinned_branches + glb.report.rigid_branches, 1u);
+  EXPECT_EQ(glb.report.branches_on_parent, 0u);
+  const tinygltf::Model model = load(glb.bytes);
+  const std::string prefix = "branch" + std::to_string(s.tree.branches[thinnest].id) + "_j";
+  std::size_t kept = 0;
+  for (const tinygltf::Node& n : model.nodes) kept += n.name.rfind(prefix, 0) == 0;
+  EXPECT_EQ(kept, s.tree.branches[thinnest].cvs.size()) << "the bending branch keeps a joint at every CV";
   const float diagonal = bbox_diagonal(s.skin.mesh);
   EXPECT_LT(glb.report.max_error, full.report.max_error + 1e-5 * diagonal);
+}
+
+// Regression: a capped branch kept a joint at every CV or went rigid, nothing between, and
+// the tupelo's hero with twigs capped at 1,024 joints was 2.66 m off in a player. A bending
+// trunk of 8 CVs allowed 3 joints keeps 3, spread along it, and is far closer than rigid.
+TEST(SkinGltf, ACapThinsJointsAlongABendingBranchBeforeMakingItRigid) {
+  Scene s;
+  s.tree = make_test_tree(0, 0);
+  ASSERT_EQ(s.tree.branches.size(), 1u);
+  ASSERT_EQ(s.tree.branches[0].cvs.size(), 8u);
+  s.skin = bind_skin(skin_test_tubes(s.tree), s.tree).skin;
+  s.rig = make_skin_rig(s.skin, s.tree);
+  for (int f = 0; f < 4; ++f) {
+    s.poses.push_back(breeze(s.tree, 0.25f * float(f)));
+    s.times.push_back(f / 24.0);
+  }
+  SkinnedGltfOptions three, one;
+  three.max_joints = 3;
+  one.max_joints = 1;
+  const SkinnedGlb thinned = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, three);
+  const SkinnedGlb rigid = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, one);
+  EXPECT_EQ(thinned.report.joints, 3u);
+  EXPECT_EQ(thinned.report.thinned_branches, 1u);
+  EXPECT_EQ(thinned.report.rigid_branches, 0u);
+  EXPECT_EQ(rigid.report.rigid_branches, 1u);
+  const tinygltf::Model model = load(thinned.bytes);
+  ASSERT_EQ(model.skins.at(0).joints.size(), 3u);
+  // Spread from base to tip: the last joint sits at the tip's CV, not next to the base.
+  EXPECT_EQ(model.nodes.at(static_cast<std::size_t>(model.skins[0].joints[2])).name, "branch0_j2");
+  ASSERT_GT(rigid.report.max_error, 0.05) << "the trunk must bend for the test to mean anything";
+  EXPECT_LT(thinned.report.max_error, 0.25 * rigid.report.max_error);
+  EXPECT_LT(thinned.report.mean_error, 0.25 * rigid.report.mean_error);
 }
 
 TEST(SkinGltf, MismatchedPosesAndTimesAreRefused) {

@@ -5,11 +5,13 @@
 // Joints. One joint at every `cvs_per_joint`-th CV (and the last CV) of every branch that
 // holds vertices or leaves, and of their ancestors. Where that exceeds `max_joints` (glTF
 // readers take 16-bit joint indices, engines budget tens to hundreds a mesh, and baked
-// animation grows with joints × frames), branches get a single joint at their base (they
-// move rigidly with it), then none (they ride on their parent's joints at parent_u), until
-// the count fits: first those it costs least over the shot (the largest distance of their
-// posed CVs from where the base's, or the parent's, frame would carry them; at equal cost
-// the thinnest). SkinnedGlbReport says what was done and what it costs. A joint's global transform is
+// animation grows with joints × frames), joints are taken away one at a time, each time
+// the one the shot needs least: a branch's joints thin out (spread evenly from its base to
+// its tip), then it keeps one at its base (it moves rigidly), then none (it rides on its
+// parent's joints at parent_u). What a count costs a branch is the largest distance over
+// the shot of its posed CVs from where that many joints, blended as a player blends them,
+// carry them; at equal cost the thinnest goes first. SkinnedGlbReport says what was done
+// and what it costs. A joint's global transform is
 // the branch's rotation-minimising frame at the CV's parameter (curve_frames.h: the same frames the deformation uses)
 // turned from treekit's Z-up to glTF's Y-up; joints are chained along each branch and a branch's first joint hangs from
 // the parent's joint at or below parent_u, so the hierarchy is the tree's.
@@ -68,6 +70,7 @@ struct SkinnedAnimation {
 struct SkinnedGlbReport {
   std::size_t joints = 0;              // written
   std::size_t joints_uncapped = 0;     // with no budget: every jointed branch along its CVs
+  std::size_t thinned_branches = 0;    // fewer joints along them than uncapped, more than one
   std::size_t rigid_branches = 0;      // one joint at their base
   std::size_t branches_on_parent = 0;  // no joint: they ride on their parent's joints at parent_u
   // The bark as a glTF player shows it (linear blend of the joints' keyed transforms, as
