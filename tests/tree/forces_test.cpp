@@ -1,7 +1,10 @@
 #include "treekit/tree/forces.h"
 
+#include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <string>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -89,6 +92,31 @@ TEST(ForcesJson, RefusesBadInputNamingTheField) {
 TEST(Forces, NoWindNoBend) {
   const PoseRig rig = make_pose_rig(testing::make_test_tree());
   for (const glm::vec3& b : sample_bends(rig, ForceField{}, 1.5)) EXPECT_EQ(b, glm::vec3(0.0f));
+}
+
+// sample_bends visits branches by where their tips are (PoseRig::tip_order), for the
+// noise cache; the order must not change a single bend.
+TEST(Forces, TheOrderBranchesAreSampledInChangesNoBend) {
+  const PoseRig rig = make_pose_rig(testing::make_test_tree(8, 4));
+  std::vector<std::uint32_t> sorted = rig.tip_order;
+  std::sort(sorted.begin(), sorted.end());
+  std::vector<std::uint32_t> every(rig.branches.size());
+  std::iota(every.begin(), every.end(), 0u);
+  ASSERT_EQ(sorted, every) << "a permutation of the branches";
+  ASSERT_NE(rig.tip_order, every) << "the test tree's tips must not already be in storage order";
+  ForceField f;
+  f.wind = WindField{};
+  f.wind.speed = 7.0f;
+  f.wind.turbulence_length = 0.4f;  // cells smaller than the tree: the cache must switch often
+  PoseRig reversed = rig;
+  std::reverse(reversed.tip_order.begin(), reversed.tip_order.end());
+  PoseRig storage_order = rig;
+  storage_order.tip_order.clear();
+  for (double t : {0.0, 0.7, 3.1}) {
+    const auto bends = sample_bends(rig, f, t, SampleOptions{{}, 0, false});
+    EXPECT_EQ(bends, sample_bends(reversed, f, t, SampleOptions{{}, 0, false})) << t;
+    EXPECT_EQ(bends, sample_bends(storage_order, f, t, SampleOptions{{}, 0, false})) << t;
+  }
 }
 
 TEST(Forces, SteadyWindBendsDownwindAndGrowsWithSpeed) {
@@ -254,6 +282,28 @@ TEST(ValueNoise, DeterministicBoundedAndPeriodic) {
     const glm::vec3 w = value_noise(lat, {x + 10.0, 0.3 * x, 1.0, 0.11 * x + 3.0});
     EXPECT_LT(glm::length(v - w), 1e-5f);
   }
+}
+
+// The cache of recent cells must not change a value, whatever order the cells come in:
+// here points hop between more cells than it holds, back and forth, and repeat.
+TEST(ValueNoise, TheCellCacheGivesTheValuesOfNoCache) {
+  NoiseLattice lat;
+  lat.cell = {3.0, 3.0, 3.0, 1.5};
+  lat.period = {7, 0, 0, 0};
+  lat.seed = 9;
+  NoiseCellCache cache;
+  std::size_t distinct_cells = 0;
+  std::array<std::int64_t, 4> last{};
+  for (int i = 0; i < 2000; ++i) {
+    const double hop = double((i * 7919) % 37);  // 37 cells' worth of x, visited out of order
+    const std::array<double, 4> p = {1.1 * hop - 20.0, 0.05 * double(i % 11), 2.9 * double(i % 3), 0.002 * i};
+    std::array<std::int64_t, 4> cell{};
+    for (int a = 0; a < 4; ++a) cell[a] = static_cast<std::int64_t>(std::floor(p[a] / lat.cell[a]));
+    distinct_cells += cell != last;
+    last = cell;
+    ASSERT_EQ(value_noise(lat, p, &cache), value_noise(lat, p)) << "point " << i;
+  }
+  EXPECT_GT(distinct_cells, 1000u) << "the points must keep changing cell";
 }
 
 }  // namespace

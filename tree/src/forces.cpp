@@ -231,14 +231,17 @@ void sample_bends(const PoseRig& rig, const ForceField& field, double time, std:
     }
     bends[bi] = sanitize_bend(to_local * bend);
   };
+  // Visited by where their tips are, so the noise's cell cache mostly hits.
+  const bool by_tip = rig.tip_order.size() == nb;
+  auto branch_at = [&](std::size_t k) { return by_tip ? rig.tip_order[k] : k; };
   if (options.parallel && nb > 256) {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 128), [&](const tbb::blocked_range<std::size_t>& r) {
       WindSampler::Caches caches;
-      for (std::size_t i = r.begin(); i < r.end(); ++i) one(i, caches);
+      for (std::size_t k = r.begin(); k < r.end(); ++k) one(branch_at(k), caches);
     });
   } else {
     WindSampler::Caches caches;
-    for (std::size_t i = 0; i < nb; ++i) one(i, caches);
+    for (std::size_t k = 0; k < nb; ++k) one(branch_at(k), caches);
   }
 }
 

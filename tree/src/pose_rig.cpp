@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <limits>
+#include <utility>
 
 #include <glm/geometric.hpp>
 
@@ -67,6 +69,35 @@ Stencil curve_stencil(const BranchCurve& curve, float u) {
     st.derivative[j] = static_cast<float>(h > 0.0f ? dps / h : (pj1 - pj0));
   }
   return st;
+}
+
+// Spreads the low 10 bits of v to every third bit.
+std::uint32_t spread_bits(std::uint32_t v) {
+  v &= 0x3FFu;
+  v = (v | (v << 16)) & 0x030000FFu;
+  v = (v | (v << 8)) & 0x0300F00Fu;
+  v = (v | (v << 4)) & 0x030C30C3u;
+  v = (v | (v << 2)) & 0x09249249u;
+  return v;
+}
+
+std::vector<std::uint32_t> tip_order(const std::vector<BranchRig>& branches) {
+  constexpr float kCell = 0.5f;  // metres; the finest wind noise cell is a few metres
+  glm::vec3 lo(std::numeric_limits<float>::max());
+  for (const BranchRig& b : branches) lo = glm::min(lo, b.rest_tip);
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> keyed(branches.size());
+  for (std::size_t b = 0; b < branches.size(); ++b) {
+    std::uint32_t key = 0;
+    for (int a = 0; a < 3; ++a) {
+      const float cell = std::floor((branches[b].rest_tip[a] - lo[a]) / kCell);
+      key |= spread_bits(static_cast<std::uint32_t>(std::clamp(cell, 0.0f, 1023.0f))) << a;
+    }
+    keyed[b] = {key, static_cast<std::uint32_t>(b)};
+  }
+  std::sort(keyed.begin(), keyed.end());
+  std::vector<std::uint32_t> order(branches.size());
+  for (std::size_t k = 0; k < keyed.size(); ++k) order[k] = keyed[k].second;
+  return order;
 }
 
 }  // namespace
@@ -142,6 +173,7 @@ PoseRig make_pose_rig(const Tree& tree) {
     }
   }
   rig.generation_offsets.push_back(static_cast<std::uint32_t>(rig.order.size()));
+  rig.tip_order = tip_order(rig.branches);
   return rig;
 }
 

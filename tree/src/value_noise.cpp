@@ -1,5 +1,6 @@
 #include "treekit/tree/value_noise.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace treekit {
@@ -32,9 +33,18 @@ glm::vec3 value_noise(const NoiseLattice& lat, const std::array<double, 4>& p, N
     base[a] = static_cast<std::int64_t>(f);
     w[a] = fade(static_cast<float>(x - f));
   }
-  NoiseCellCache local;
-  NoiseCellCache& c = cache ? *cache : local;
-  if (!c.valid || c.cell != base) {
+  if (!cache) {
+    NoiseCellCache local;  // 2 kB: not cleared on every call that brings its own
+    return value_noise(lat, p, &local);
+  }
+  NoiseCellCache& cache_ref = *cache;
+  const NoiseCellCache::Cell* found = nullptr;
+  for (int e = 0; e < cache_ref.used && !found; ++e)
+    if (cache_ref.cells[e].cell == base) found = &cache_ref.cells[e];
+  if (!found) {
+    NoiseCellCache::Cell& fill = cache_ref.cells[cache_ref.next];
+    cache_ref.next = (cache_ref.next + 1) % NoiseCellCache::kCells;
+    cache_ref.used = std::min(cache_ref.used + 1, NoiseCellCache::kCells);
     // One hash per corner of the wrapped lattice indices.
     constexpr std::uint64_t kAxis[4] = {0x9E3779B97F4A7C15ull, 0xC2B2AE3D27D4EB4Full, 0x165667B19E3779F9ull,
                                         0xD6E8FEB86659FD93ull};
@@ -48,19 +58,25 @@ glm::vec3 value_noise(const NoiseLattice& lat, const std::array<double, 4>& p, N
         }
         h += static_cast<std::uint64_t>(i) * kAxis[a];
       }
-      c.corners[corner] = corner_values(mix64(h));
+      const glm::vec3 value = corner_values(mix64(h));
+      for (int channel = 0; channel < 3; ++channel) fill.corners[channel][corner] = value[channel];
     }
-    c.cell = base;
-    c.valid = true;
+    fill.cell = base;
+    found = &fill;
   }
-  // Multilinear blend of the corners with the faded weights, one axis at a time.
-  std::array<glm::vec3, 16> v = c.corners;
-  int n = 16;
-  for (int a = 0; a < 4; ++a) {
-    n /= 2;
-    for (int k = 0; k < n; ++k) v[k] = v[2 * k] + w[a] * (v[2 * k + 1] - v[2 * k]);
+  const NoiseCellCache::Cell& c = *found;
+  // Multilinear blend of the corners with the faded weights, one axis at a time (fixed
+  // trip counts, so the compiler unrolls and vectorises each step).
+  glm::vec3 out;
+  for (int channel = 0; channel < 3; ++channel) {
+    const std::array<float, 16>& v = c.corners[channel];
+    float v8[8], v4[4], v2[2];
+    for (int k = 0; k < 8; ++k) v8[k] = v[2 * k] + w[0] * (v[2 * k + 1] - v[2 * k]);
+    for (int k = 0; k < 4; ++k) v4[k] = v8[2 * k] + w[1] * (v8[2 * k + 1] - v8[2 * k]);
+    for (int k = 0; k < 2; ++k) v2[k] = v4[2 * k] + w[2] * (v4[2 * k + 1] - v4[2 * k]);
+    out[channel] = v2[0] + w[3] * (v2[1] - v2[0]);
   }
-  return v[0];
+  return out;
 }
 
 }  // namespace treekit

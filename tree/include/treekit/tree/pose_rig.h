@@ -38,9 +38,12 @@ struct PoseRig {
   std::vector<BranchRig> branches;                // tree storage order
   std::vector<std::uint32_t> order;               // branch indices, parents before children
   std::vector<std::uint32_t> generation_offsets;  // order[g_k .. g_{k+1}) share a hierarchy depth
-  std::vector<ControlVertex> rest_cvs;            // all branches' CVs, concatenated
-  std::vector<glm::vec3> directions;              // per CV: unit direction of the segment ending there
-  std::vector<float> lengths;                     // per CV: length of that segment (0 at a first CV)
+  // Branch indices by where their rest tips are (Morton order of half-metre cells), so that
+  // branches visited one after another mostly share a cell of the wind's noise.
+  std::vector<std::uint32_t> tip_order;
+  std::vector<ControlVertex> rest_cvs;  // all branches' CVs, concatenated
+  std::vector<glm::vec3> directions;    // per CV: unit direction of the segment ending there
+  std::vector<float> lengths;           // per CV: length of that segment (0 at a first CV)
 };
 
 // Precondition: a valid tree (validate.h). Throws InvalidTree on a broken hierarchy.

@@ -17,13 +17,20 @@ struct NoiseLattice {
   std::uint64_t seed = 0;
 };
 
-// The corner values of the last lattice cell looked up; consecutive samples that fall in
-// the same cell (the tips of neighbouring branches) skip the hashing. Results are the same
-// with or without it.
+// The corner values of the last few lattice cells looked up; samples that fall in one of
+// them (the tips of neighbouring branches) skip the hashing. Results are the same with or
+// without it.
 struct NoiseCellCache {
-  std::array<std::int64_t, 4> cell{};
-  bool valid = false;
-  std::array<glm::vec3, 16> corners{};
+  static constexpr int kCells = 8;
+  struct Cell {
+    std::array<std::int64_t, 4> cell{};
+    // The corners' three channels, each as its own array: blended channel by channel, the
+    // corners stay in registers (packed vec3 stores and reloads stalled the blend).
+    std::array<std::array<float, 16>, 3> corners{};
+  };
+  std::array<Cell, kCells> cells{};
+  int used = 0;  // entries filled, up to kCells
+  int next = 0;  // entry replaced next (round robin)
 };
 
 glm::vec3 value_noise(const NoiseLattice& lattice, const std::array<double, 4>& point, NoiseCellCache* cache = nullptr);
