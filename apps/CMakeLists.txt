@@ -1,5 +1,8 @@
 # `treekit` runs the commands that need only the tree and mesh libraries and hands the others
 # to `treekit-full` (apps/app.h), so light commands do not load OpenVDB, Embree or CGAL.
+# The page of `treekit view` carries a script bundled from viewer/ at build time.
+include(${PROJECT_SOURCE_DIR}/viewer/bundle.cmake)
+treekit_viewer_bundle(TREEKIT_VIEWER_BUNDLE_SOURCE)
 add_library(treekit_cli_light OBJECT
   app.cpp
   cmd_animate.cpp
@@ -11,9 +14,11 @@ add_library(treekit_cli_light OBJECT
   cmd_mesh.cpp
   cmd_pose.cpp
   cmd_species.cpp
+  cmd_view.cpp
   frame_range.cpp
   output_guard.cpp
   terminal.cpp
+  ${TREEKIT_VIEWER_BUNDLE_SOURCE}
 )
 target_link_libraries(treekit_cli_light PUBLIC treekit::tree treekit::mesh CLI11::CLI11 nlohmann_json::nlohmann_json)
 treekit_set_warnings(treekit_cli_light)

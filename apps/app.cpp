@@ -21,15 +21,16 @@ struct LightCommand {
   std::string_view name;
   bool allocates;
 };
-constexpr std::array<LightCommand, 9> kLightCommands{{{"grow", true},
-                                                      {"info", false},
-                                                      {"convert", true},
-                                                      {"species", false},
-                                                      {"pose", true},
-                                                      {"animate", true},
-                                                      {"mesh", true},
-                                                      {"forest", true},
-                                                      {"farm", false}}};
+constexpr std::array<LightCommand, 10> kLightCommands{{{"grow", true},
+                                                       {"info", false},
+                                                       {"convert", true},
+                                                       {"species", false},
+                                                       {"pose", true},
+                                                       {"animate", true},
+                                                       {"mesh", true},
+                                                       {"forest", true},
+                                                       {"farm", false},
+                                                       {"view", false}}};
 
 const LightCommand* light_command(std::string_view name) {
   for (const LightCommand& c : kLightCommands)
@@ -60,7 +61,8 @@ void configure_root(CLI::App& app) {
       "  treekit bind tupelo_hero.ply tupelo.tree -o tupelo.skin\n"
       "  treekit deform tupelo.skin tupelo.tree --forces data/forces/breeze.json --frames 0-47 -o sway.glb\n"
       "  treekit render tupelo.tree -o tupelo.png\n"
-      "  treekit lod tupelo.tree -o tupelo-lod.glb");
+      "  treekit lod tupelo.tree -o tupelo-lod.glb\n"
+      "  treekit view tupelo.glb -o tupelo.html");
 }
 
 void add_light_commands(CLI::App& app, TubeSearch mesh_verify) {
@@ -73,6 +75,7 @@ void add_light_commands(CLI::App& app, TubeSearch mesh_verify) {
   add_mesh_command(app, std::move(mesh_verify));
   add_forest_command(app);
   add_farm_command(app);
+  add_view_command(app);
 }
 
 bool runs_in_light_executable(int argc, char** argv) {

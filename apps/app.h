@@ -4,9 +4,9 @@
 // Start-up is paid per library: OpenVDB, Embree, CGAL's GMP, OpenMesh and their kin take
 // tens of milliseconds to load and initialise. So `treekit` itself holds only the commands
 // that need nothing but the tree and mesh libraries (grow, info, convert, species, pose,
-// animate, forest, and mesh without --verify), and hands every other command line, help and version
-// included, to `treekit-full` beside it (execv: same process, same arguments, same exit
-// status and signals).
+// animate, forest, farm, view, and mesh without --verify), and hands every other command
+// line, help and version included, to `treekit-full` beside it (execv: same process, same
+// arguments, same exit status and signals).
 
 #include <string_view>
 

@@ -39,5 +39,6 @@ void add_deform_command(CLI::App& app);
 void add_forest_command(CLI::App& app);
 void add_farm_command(CLI::App& app);
 void add_lod_command(CLI::App& app);
+void add_view_command(CLI::App& app);
 
 }  // namespace treekit::cli

@@ -20,6 +20,7 @@ packages=(
   slurm-wlm munge                   # treekit farm's test: a Slurm cluster of one on loopback
   strace                            # the reads_inside tests: no test reads outside the tree
   clang-format                      # the style test (scripts/format.sh --check)
+  chromium                          # the browser test of treekit view's page (headless, WebGL on SwiftShader)
 )
 
 # Node and npm run the Khronos glTF validator in the tests. They may come from another
@@ -47,4 +48,14 @@ validator_dir="$(cd "$(dirname "$0")/.." && pwd)/tests/gltf_validator"
 if command -v npm >/dev/null && [ ! -d "$validator_dir/node_modules/gltf-validator" ]; then
   (cd "$validator_dir" && npm install --no-audit --no-fund --silent) ||
     echo "bootstrap: could not install gltf-validator; its test will be skipped"
+fi
+
+# three.js and esbuild, which the build bundles into `treekit view`'s page, and puppeteer-core,
+# which drives Chromium in its browser test (viewer/node_modules, not in git; exactly the
+# versions of viewer/package-lock.json). Again when the lockfile is newer than the install.
+viewer_dir="$(cd "$(dirname "$0")/.." && pwd)/viewer"
+if command -v npm >/dev/null && { [ ! -f "$viewer_dir/node_modules/.package-lock.json" ] ||
+  [ "$viewer_dir/package-lock.json" -nt "$viewer_dir/node_modules/.package-lock.json" ]; }; then
+  (cd "$viewer_dir" && npm ci --no-audit --no-fund --silent) ||
+    echo "bootstrap: could not install viewer/node_modules; treekit view will say so and its tests will be skipped"
 fi

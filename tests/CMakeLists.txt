@@ -101,10 +101,28 @@ treekit_add_test_suite(fillet_tests
 # are linked only to read back and prove what the commands write.
 treekit_add_test_suite(cli_tests
   SOURCES cli/cli_test.cpp cli/farm_cli_test.cpp cli/forest_cli_test.cpp cli/hardening_test.cpp cli/interrupt_test.cpp cli/mesh_cli_test.cpp
-          cli/safe_output_test.cpp cli/stems_cli_test.cpp
+          cli/safe_output_test.cpp cli/stems_cli_test.cpp cli/view_cli_test.cpp
   LIBS treekit::fillet treekit::meshops treekit::skin nlohmann_json::nlohmann_json
   SERIAL "Interrupt.*:SafeOutput.TheWatchdogEndsAStageThatDoesNotStop")
 add_dependencies(cli_tests treekit)
+if(TREEKIT_VIEWER_BUNDLED)
+  set(_viewer_bundled 1)
+else()
+  set(_viewer_bundled 0)
+endif()
+target_compile_definitions(cli_tests PRIVATE TREEKIT_VIEWER_BUNDLED=${_viewer_bundled})
+
+# The pages of `treekit view` in headless Chromium (viewer/test/browser_test.mjs, puppeteer-core
+# from viewer/node_modules); skipped, saying why, without Chromium, node or the viewer's
+# script. Not traced by reads_inside: the browser reads its own files in the home folder.
+treekit_add_test_suite(viewer_tests
+  SOURCES viewer/view_browser_test.cpp)
+target_compile_definitions(viewer_tests PRIVATE
+  TREEKIT_VIEWER_DIR="${PROJECT_SOURCE_DIR}/viewer"
+  TREEKIT_VIEWER_BUNDLED=${_viewer_bundled}
+  TREEKIT_VIEW_SCREENSHOTS="${CMAKE_CURRENT_BINARY_DIR}/view_screenshots"
+  TREEKIT_NODE="${TREEKIT_NODE_EXECUTABLE}")
+add_dependencies(viewer_tests treekit)
 
 # The renderer: determinism, silhouettes against analytic areas, posed against rest, and
 # the render command end to end; levels of detail and their impostor (the GLBs checked by
@@ -161,6 +179,13 @@ add_test(NAME light_commands_load_no_heavy_library
 add_test(NAME light_commands_load_no_heavy_library.mesh
   COMMAND sh -c "d=$(mktemp -d) || exit 1; \"$1\" grow --species quaking_aspen --seed 3 -o \"$d/t.tree\" >/dev/null && out=$(LD_DEBUG=files \"$1\" mesh \"$d/t.tree\" -o \"$d/t.glb\" 2>&1 >/dev/null); rc=$?; rm -rf \"$d\"; [ $rc -eq 0 ] || exit 1; if printf '%s' \"$out\" | grep -E 'treekit-full|libopenvdb|libembree|libgmp|libOpenMesh|libtinygltf'; then exit 1; fi; printf '%s' \"$out\" | grep -q 'libtbb'"
           sh "$<TARGET_FILE:treekit>")
+
+# `treekit view` reads a GLB and writes a page: it stays in `treekit` too.
+if(TREEKIT_VIEWER_BUNDLED)
+  add_test(NAME light_commands_load_no_heavy_library.view
+    COMMAND sh -c "d=$(mktemp -d) || exit 1; \"$1\" grow --species quaking_aspen --seed 3 --levels 2 -o \"$d/t.tree\" >/dev/null && \"$1\" mesh \"$d/t.tree\" -o \"$d/t.glb\" >/dev/null && out=$(LD_DEBUG=files \"$1\" view \"$d/t.glb\" -o \"$d/t.html\" 2>&1 >/dev/null); rc=$?; rm -rf \"$d\"; [ $rc -eq 0 ] || exit 1; if printf '%s' \"$out\" | grep -E 'treekit-full|libopenvdb|libembree|libgmp|libOpenMesh|libtinygltf'; then exit 1; fi; printf '%s' \"$out\" | grep -q 'libtbb'"
+            sh "$<TARGET_FILE:treekit>")
+endif()
 
 # treekit restarts the commands that build large arrays once, with malloc in huge pages
 # (apps/main.cpp): grow starts twice (libc initialised twice), info and a GLIBC_TUNABLES of the
