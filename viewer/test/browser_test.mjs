@@ -13,7 +13,7 @@
 // Screenshots go to DIR (anim-t0.png, anim-t1.png, lod-scene0.png, ...). Prints one line a
 // check and exits 1 when any failed.
 
-import { mkdirSync } from 'node:fs';
+import { mkdirSync, rmSync } from 'node:fs';
 import { join, resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import puppeteer from 'puppeteer-core';
@@ -52,11 +52,12 @@ function check(ok, what, detail = '') {
 }
 
 const started = Date.now();
+const profile = join(resolve(args.out), 'chromium-profile'); // removed at the end
 const browser = await puppeteer.launch({
   executablePath: args.chromium,
   headless: true,
   args: kChromiumFlags,
-  userDataDir: join(resolve(args.out), 'chromium-profile'),
+  userDataDir: profile,
   protocolTimeout: 60000,
 });
 
@@ -224,5 +225,6 @@ if (args.lod) {
 }
 
 await browser.close();
+rmSync(profile, { recursive: true, force: true });
 console.log(`${failures === 0 ? 'passed' : failures + ' failed'} in ${((Date.now() - started) / 1000).toFixed(1)} s`);
 process.exit(failures === 0 ? 0 : 1);
