@@ -26,6 +26,7 @@ treekit_add_test_suite(tree_tests
     tree/animation_quantize_test.cpp
     tree/animation_test.cpp
     tree/bend_test.cpp
+    tree/budget_test.cpp
     tree/curve_test.cpp
     tree/forces_test.cpp
     tree/farm_shot_test.cpp

@@ -13,6 +13,7 @@
 #include "treekit/mesh/tubes.h"
 #include "treekit/meshops/decimate.h"
 #include "treekit/meshops/mesh_repair.h"
+#include "treekit/tree/budget.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/stems.h"
 
@@ -31,6 +32,7 @@ void add_stage(std::vector<HeroStage>& stages, const HeroStage& stage) {
   for (HeroStage& s : stages)
     if (s.name == stage.name) {
       s.seconds += stage.seconds;
+      s.peak_bytes = std::max(s.peak_bytes, stage.peak_bytes);
       return;
     }
   stages.push_back(stage);
@@ -158,7 +160,8 @@ void decimate_clump(HeroMesh& all, std::size_t target_faces, double max_error, c
   all.hero = to_mesh(mesh);
   all.hero.normals = vertex_normals(all.hero);
   add_stage(summary.stages,
-            {"decimate", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()});
+            {"decimate", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
+             peak_resident_bytes()});
 }
 
 // Appends a stem's twigs (branch indices of the stem tree) to the clump's.

@@ -28,7 +28,8 @@ class StageClock {
   auto run(const char* name, F&& work) {
     const auto start = std::chrono::steady_clock::now();
     auto finish = [&] {
-      stages_.push_back({name, std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()});
+      stages_.push_back({name, std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
+                         peak_resident_bytes()});
     };
     if constexpr (std::is_void_v<decltype(work())>) {
       work();
@@ -372,10 +373,16 @@ namespace {
 
 std::string stage_times(const HeroMeshSummary& s) {
   std::string line;
+  // A stage's peak memory where it rose by a sixteenth or more over the last one shown.
+  std::uint64_t shown = 0;
   for (const HeroStage& st : s.stages) {
     char part[64];
     std::snprintf(part, sizeof part, " %s %.2f s", st.name.c_str(), st.seconds);
     line += part;
+    if (st.peak_bytes > shown + shown / 16) {
+      line += " (peak " + format_bytes(double(st.peak_bytes)) + ")";
+      shown = st.peak_bytes;
+    }
   }
   char total[48];
   std::snprintf(total, sizeof total, " · total %.2f s", s.total_seconds());

@@ -22,6 +22,7 @@
 #include "treekit/meshops/decimate.h"
 #include "treekit/meshops/disjoint_sets.h"
 #include "treekit/meshops/mesh_repair.h"
+#include "treekit/tree/budget.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/stems.h"
 
@@ -1549,7 +1550,7 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   summary.hero_min_radius = r_hero;
   auto stage_start = std::chrono::steady_clock::now();
   const auto stage = [&](const char* name) {
-    summary.stages.push_back({name, seconds_since(stage_start)});
+    summary.stages.push_back({name, seconds_since(stage_start), peak_resident_bytes()});
     stage_start = std::chrono::steady_clock::now();
   };
 

@@ -51,7 +51,10 @@ std::shared_ptr<HeroMeshObject> hero_object(const Tree& tree, LongCall& call, Ma
 void init_fillet(py::module_& m) {
   py::class_<HeroStage>(m, "HeroStage", "One stage of the hero mesh pipeline and its time.")
       .def_readonly("name", &HeroStage::name, "Stage name (shapes, fillets, voxelize, extract, clean, refine, ...).")
-      .def_readonly("seconds", &HeroStage::seconds, "Wall time, seconds.");
+      .def_readonly("seconds", &HeroStage::seconds, "Wall time, seconds.")
+      .def_readonly(
+          "peak_bytes", &HeroStage::peak_bytes,
+          "The process's peak resident memory when the stage ended, bytes (the stage where it rises set it).");
 
   py::class_<HeroMeshSummary>(m, "HeroMeshSummary", "What make_hero_mesh() did, stage by stage.")
       .def_readonly("voxel", &HeroMeshSummary::voxel, "Voxel size used, metres.")

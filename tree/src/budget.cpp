@@ -1,11 +1,13 @@
 #include "treekit/tree/budget.h"
 
 #include <algorithm>
+#include <atomic>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <string>
 
 #include <sys/resource.h>
 #include <unistd.h>
@@ -50,6 +52,37 @@ MemoryBudget compute_budget() {
 const MemoryBudget& memory_budget() {
   static const MemoryBudget budget = compute_budget();
   return budget;
+}
+
+namespace {
+
+std::uint64_t read_peak_resident_bytes() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line))
+    if (line.rfind("VmHWM:", 0) == 0) {
+      std::uint64_t kib = 0;
+      const char* first = line.c_str() + 6;
+      while (*first == ' ' || *first == '\t') ++first;
+      if (std::from_chars(first, line.c_str() + line.size(), kib).ec == std::errc()) return kib * 1024;
+    }
+  rusage usage{};
+  if (getrusage(RUSAGE_SELF, &usage) == 0 && usage.ru_maxrss > 0) return std::uint64_t(usage.ru_maxrss) * 1024;
+  return 0;
+}
+
+}  // namespace
+
+std::uint64_t peak_resident_bytes() {
+  // Linux updates the mark it reports lazily (the current size when it is higher, the
+  // stored mark otherwise, and the stored mark is not raised on every change), so a
+  // later read can be lower than an earlier one: keep the highest seen.
+  static std::atomic<std::uint64_t> highest{0};
+  const std::uint64_t now = read_peak_resident_bytes();
+  std::uint64_t seen = highest.load();
+  while (now > seen && !highest.compare_exchange_weak(seen, now)) {
+  }
+  return std::max(now, seen);
 }
 
 std::string format_bytes(double bytes) {

@@ -56,6 +56,9 @@ struct HeroMeshOptions {
 struct HeroStage {
   std::string name;
   double seconds = 0.0;
+  // The process's peak resident memory when the stage ended (budget.h): the stage where it
+  // rises is the one that set it.
+  std::uint64_t peak_bytes = 0;
 };
 
 struct HeroMeshSummary {

@@ -18,6 +18,10 @@ struct MemoryBudget {
 // Computed once. TREEKIT_MEMORY_BUDGET (bytes) overrides it, for tests and small machines.
 const MemoryBudget& memory_budget();
 
+// The process's peak resident memory so far, bytes (Linux VmHWM, else getrusage's
+// ru_maxrss; 0 where neither can be read), never less than an earlier call returned.
+std::uint64_t peak_resident_bytes();
+
 // "1.5 GiB", "512 MiB", "300 bytes".
 std::string format_bytes(double bytes);
 
