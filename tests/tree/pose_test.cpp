@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 #include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
 
 #include "test_trees.h"
 #include "treekit/tree/curve.h"
@@ -203,6 +204,35 @@ TEST(Pose, ColliderSpherePushesTouchedBranchesOut) {
   PosedFrame again;
   pose_with_bends(rig, frame.bends, again);
   EXPECT_EQ(posed_tree(tree, rig, again), posed);
+}
+
+// Without colliders the branches of a generation are posed four at a time, step by step
+// across them; with a collider (here one nowhere near the tree, so it changes no bend) one
+// at a time. The two must give the same floats: moderate bends, bends past the exact turn
+// limit, a turned base, no accumulation, some branches at rest among moving ones.
+TEST(Pose, FourBranchesAtATimeGiveTheFloatsOfOneAtATime) {
+  const Tree tree = testing::make_test_tree(7, 3);  // 29 branches: generations not multiples of four
+  const PoseRig rig = make_pose_rig(tree);
+  const Collider far_away{glm::vec3(1e4f), glm::vec3(1e4f + 1.0f), 0.5f};
+  for (unsigned seed = 0; seed < 12; ++seed) {
+    std::vector<glm::vec3> bends = random_bends(tree.branches.size(), seed < 6 ? 0.4f : 20.0f, seed);
+    if (seed % 3 == 0)
+      for (std::size_t b = 0; b < bends.size(); b += 2) bends[b] = glm::vec3(0.0f);
+    PoseOptions batched;
+    batched.parallel = false;
+    if (seed % 4 == 1) batched.base_rotation = glm::angleAxis(0.3f, glm::normalize(glm::vec3(1, 2, 0)));
+    if (seed % 4 == 2) batched.accumulate = false;
+    PoseOptions single = batched;
+    single.colliders = std::span(&far_away, 1);
+    PosedFrame a, b;
+    pose_with_bends(rig, bends, a, batched);
+    pose_with_bends(rig, bends, b, single);
+    ASSERT_EQ(a.cvs.size(), b.cvs.size());
+    EXPECT_EQ(std::memcmp(a.cvs.data(), b.cvs.data(), a.cvs.size() * sizeof(ControlVertex)), 0) << "seed " << seed;
+    EXPECT_EQ(a.orientation, b.orientation) << "seed " << seed;
+    EXPECT_EQ(a.bends, b.bends) << "seed " << seed;
+    EXPECT_EQ(a.moved, b.moved) << "seed " << seed;
+  }
 }
 
 TEST(Pose, IdenticalWithOneAndTwoThreads) {

@@ -153,6 +153,99 @@ void pose_branch(const PoseRig& rig, std::uint32_t bi, std::span<const glm::vec3
   f.moved[bi] = at_rest ? 0 : 1;
 }
 
+// pose_branch without colliders, for up to kLanes branches of one generation at once. Each
+// lane does pose_branch's operations on the same floats (bit-identical results), but step
+// by step across the lanes: the chain of dependent operations of a branch (stencil, square
+// root, rotation, matrix product, then CV after CV) is long and most branches have two or
+// three CVs, so one branch at a time leaves the processor waiting; four chains side by
+// side it overlaps.
+constexpr int kLanes = 4;
+
+void pose_lanes(const PoseRig& rig, const std::uint32_t* branch, int lanes, std::span<const glm::vec3> bends,
+                PosedFrame& f, const PoseOptions& o, const BendKernel& kernel) {
+  const BranchRig* b[kLanes];
+  glm::vec3 bend[kLanes], root[kLanes], derivative[kLanes], z[kLanes], w[kLanes];
+  glm::mat3 J[kLanes];
+  bool rotated[kLanes], parent_moved[kLanes], at_rest[kLanes];
+  for (int l = 0; l < lanes; ++l) {
+    b[l] = &rig.branches[branch[l]];
+    bend[l] = sanitize_bend(bends[branch[l]]);
+    J[l] = glm::mat3(1.0f);
+    rotated[l] = parent_moved[l] = false;
+    const BranchRig& r = *b[l];
+    if (r.parent < 0) {
+      root[l] = rig.rest_cvs[r.first_cv].position;
+      rotated[l] = !is_identity(o.base_rotation);
+      if (rotated[l]) J[l] = glm::mat3_cast(o.base_rotation);
+    } else if (f.moved[static_cast<std::size_t>(r.parent)] == 0) {
+      root[l] = rig.rest_cvs[r.first_cv].position;
+    } else {
+      parent_moved[l] = true;
+      glm::vec3 position(0.0f), d(0.0f);
+      for (std::uint32_t k = 0; k < r.attach_count; ++k) {
+        const glm::vec3 c = f.cvs[r.attach_first + k].position;
+        position += r.attach_position[k] * c;
+        d += r.attach_tangent[k] * c;
+      }
+      root[l] = position;
+      derivative[l] = d;
+    }
+  }
+  if (o.accumulate) {
+    for (int l = 0; l < lanes; ++l)
+      if (parent_moved[l]) z[l] = f.orientation[static_cast<std::size_t>(b[l]->parent)] * b[l]->rest_parent_tangent;
+    for (int l = 0; l < lanes; ++l)
+      if (parent_moved[l]) w[l] = safe_unit(derivative[l], z[l]);
+    for (int l = 0; l < lanes; ++l)
+      if (parent_moved[l]) {
+        J[l] = rotation_matrix_between(z[l], w[l]) * f.orientation[static_cast<std::size_t>(b[l]->parent)];
+        rotated[l] = true;
+      }
+  }
+
+  // bend_polyline, CV i of every lane before CV i + 1 of any.
+  const float c2 = kernel.cos2_exact_limit;
+  ControlVertex* out[kLanes];
+  glm::vec3 p[kLanes];
+  float inv[kLanes];
+  std::uint32_t longest = 0;
+  for (int l = 0; l < lanes; ++l) {
+    const BranchRig& r = *b[l];
+    out[l] = f.cvs.data() + r.first_cv;
+    at_rest[l] = !parent_moved[l] && !rotated[l] && bend[l] == glm::vec3(0.0f);
+    if (at_rest[l]) {
+      std::copy_n(rig.rest_cvs.begin() + r.first_cv, r.cv_count, out[l]);
+      continue;
+    }
+    if (r.cv_count == 0) continue;
+    out[l][0].position = root[l];
+    p[l] = root[l];
+    inv[l] = r.cv_count > 1 ? 1.0f / float(r.cv_count - 1) : 0.0f;
+    longest = std::max(longest, r.cv_count);
+  }
+  for (std::uint32_t i = 1; i < longest; ++i)
+    for (int l = 0; l < lanes; ++l) {
+      const BranchRig& r = *b[l];
+      if (at_rest[l] || i >= r.cv_count) continue;
+      const float wi = float(i) * inv[l];
+      const glm::vec3 s = J[l] * rig.directions[r.first_cv + i];
+      const glm::vec3 bi = (wi * wi) * bend[l];
+      const float axial = glm::dot(bi, s);
+      const glm::vec3 t = s + bi;
+      const float len2 = glm::dot(t, t);
+      const float one_plus = 1.0f + axial;
+      const glm::vec3 d = one_plus > 0.0f && one_plus * one_plus >= c2 * len2 ? t * (1.0f / std::sqrt(len2))
+                                                                              : bent_direction(s, bi, kernel.options);
+      p[l] += rig.lengths[r.first_cv + i] * d;
+      out[l][i].position = p[l];
+    }
+  for (int l = 0; l < lanes; ++l) {
+    f.orientation[branch[l]] = J[l];
+    f.bends[branch[l]] = bend[l];
+    f.moved[branch[l]] = at_rest[l] ? 0 : 1;
+  }
+}
+
 }  // namespace
 
 void pose_with_bends(const PoseRig& rig, std::span<const glm::vec3> bends, PosedFrame& f, const PoseOptions& o) {
@@ -169,6 +262,11 @@ void pose_with_bends(const PoseRig& rig, std::span<const glm::vec3> bends, Posed
   for (std::size_t g = 0; g + 1 < rig.generation_offsets.size(); ++g) {
     const std::uint32_t begin = rig.generation_offsets[g], end = rig.generation_offsets[g + 1];
     auto run = [&](std::uint32_t k0, std::uint32_t k1) {
+      if (o.colliders.empty()) {
+        for (std::uint32_t k = k0; k < k1; k += kLanes)
+          pose_lanes(rig, rig.order.data() + k, int(std::min<std::uint32_t>(kLanes, k1 - k)), bends, f, o, kernel);
+        return;
+      }
       for (std::uint32_t k = k0; k < k1; ++k) {
         const std::uint32_t bi = rig.order[k];
         pose_branch(rig, bi, bends, f, o, kernel, residuals.empty() ? unused : residuals[bi]);
