@@ -19,7 +19,7 @@ echo "== fillet $species: the hero mesh (voxelized union, large fillets), twigs 
 "$tk" fillet "out/$species.tree" -o "out/$species-hero.glb"
 "$tk" fillet "out/$species.tree" -o "out/$species-hero.ply" --no-twigs --leaves none
 "$tk" check "out/$species-hero.ply" --json > "out/$species-hero-check.json"
-echo "== whole-tree hero: a fillet at every junction of the branches from 6% of the trunk's base radius"
+echo "== whole-tree hero: a fillet at every junction of the branches from 3% of the trunk's base radius"
 "$tk" fillet "out/$species.tree" -o "out/$species-whole-hero.ply" --hero-min-radius 3% --leaves none
 "$tk" check "out/$species-whole-hero.ply" --json > "out/$species-whole-hero-check.json"
 "$tk" render "out/$species-whole-hero.ply" --tree "out/$species.tree" --focus-branch 1 --size 800x600 \
@@ -54,6 +54,10 @@ mkdir -p out/skinned
   -o "out/skinned/$species-%04d.ply"
 "$tk" check "out/skinned/$species-0002.ply"
 "$tk" deform "out/$species.skin" "out/$species.tree" --anim "out/$species.treeanim" -o "out/$species-sway.glb"
+echo "== view: the swaying GLB as one page that opens offline in a browser"
+# A treekit built without node and viewer/node_modules says why it cannot write the page.
+"$tk" view "out/$species-sway.glb" -o "out/$species-sway.html" --title "$species in the breeze" ||
+  echo "demo: no page written (see above); the rest of the demo goes on"
 
 echo "== a clump from an Arbaro file: 19 stems from one root (data/examples/soft_rush.xml)"
 "$tk" grow --params data/examples/soft_rush.xml --seed "$seed" -o out/soft_rush.tree
