@@ -234,11 +234,13 @@ std::vector<std::vector<double>> joint_count_costs(const SkinRig& rig, const Tre
 
 // Joints per branch within the budget. Every branch that holds vertices or leaves (or
 // whose descendants do) starts with its uncapped count; while that is too many, the step
-// (one joint fewer on one branch) that costs least over the shot is taken. A step costs the
-// branch's cost at its new count, or at a count it already had if that was higher; at equal
-// cost the thinner branch goes first (a still shot: the twigs), then the lower index.
-// Trunks keep one joint. Joints along a branch thin out before the branch goes rigid, and
-// go rigid before it rides on its parent, only as far as the shot allows.
+// (one joint fewer on one branch) that costs least over the shot is taken. A step costs
+// the largest error it leaves on the branch (its cost at its new count, or at a count it
+// already had if that was higher) and on what rides on it: a branch without joints is
+// carried where its parent is shown, so along a chain of riders the errors add up. At
+// equal cost the thinner branch goes first (a still shot: the twigs), then the lower
+// index. Trunks keep one joint. Joints along a branch thin out before the branch goes
+// rigid, and go rigid before it rides on its parent, only as far as the shot allows.
 std::vector<std::size_t> joint_counts(const Tree& rest, const TreeTopology& topo,
                                       const std::vector<std::uint8_t>& jointed,
                                       const std::vector<std::vector<double>>& costs,
@@ -261,31 +263,64 @@ std::vector<std::size_t> joint_counts(const Tree& rest, const TreeTopology& topo
     double cost;
     float radius;
     std::uint32_t branch;
+    std::size_t count;  // the branch's count when the step was costed: older entries are stale
     bool operator>(const Step& o) const {
       if (cost != o.cost) return cost > o.cost;
       if (radius != o.radius) return radius > o.radius;
       return branch > o.branch;
     }
   };
-  std::vector<double> worst(branch_count, 0.0);  // the largest cost at the counts a branch has had
+  const auto parent = [&](std::uint32_t b) { return static_cast<std::uint32_t>(topo.parent_index[b]); };
+  // own: the largest cost of a branch's CVs at the counts it has had (while it has joints).
+  // riders: the most that what rides on it (no joints, on it or on its riders) adds to its
+  // error: a rider is carried where its parent is shown, so their errors add up.
+  std::vector<double> own(branch_count, 0.0), riders(branch_count, 0.0);
+  const auto shown = [&](std::uint32_t b) {  // the error of b's CVs as carried now
+    double extra = 0.0;
+    for (; count[b] == 0; b = parent(b)) extra += costs[b][0];
+    return own[b] + extra;
+  };
+  // The largest error on the branch and on what rides on it once it has one joint fewer.
+  const auto step_cost = [&](std::uint32_t b) {
+    if (count[b] >= 2) return std::max(own[b], costs[b][count[b] - 1]) + riders[b];
+    return shown(parent(b)) + costs[b][0] + riders[b];
+  };
   std::priority_queue<Step, std::vector<Step>, std::greater<Step>> steps;
   auto push = [&](std::uint32_t b) {
     const std::size_t lowest = topo.parent_index[b] < 0 ? 1 : 0;
     if (count[b] <= lowest) return;
-    steps.push({std::max(worst[b], costs[b][count[b] - 1]), rest.branches[b].cvs.front().radius, b});
+    steps.push({step_cost(b), rest.branches[b].cvs.front().radius, b, count[b]});
   };
   for (std::uint32_t b = 0; b < branch_count; ++b)
     if (jointed[b]) {
-      worst[b] = costs[b][count[b]];
+      own[b] = costs[b][count[b]];
       push(b);
     }
+  // Lazy: what a step costs only grows as other steps are taken, so an entry whose cost
+  // has grown goes back with its new cost, and the cheapest up to date is taken.
   while (total > limit) {
-    const Step s = steps.top();
+    Step s = steps.top();
     steps.pop();
-    --count[s.branch];
+    if (s.count != count[s.branch]) continue;
+    if (const double now = step_cost(s.branch); now > s.cost) {
+      s.cost = now;
+      steps.push(s);
+      continue;
+    }
+    const std::uint32_t b = s.branch;
+    --count[b];
     --total;
-    worst[s.branch] = s.cost;
-    push(s.branch);
+    if (count[b] > 0) {
+      own[b] = std::max(own[b], costs[b][count[b]]);
+    } else {
+      double added = costs[b][0] + riders[b];
+      for (std::uint32_t p = parent(b);; p = parent(p)) {
+        riders[p] = std::max(riders[p], added);
+        if (count[p] > 0) break;
+        added = costs[p][0] + riders[p];
+      }
+    }
+    push(b);
   }
   return count;
 }

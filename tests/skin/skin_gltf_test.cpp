@@ -360,6 +360,47 @@ TEST(SkinGltf, ACapThinsJointsAlongABendingBranchBeforeMakingItRigid) {
   EXPECT_LT(thinned.report.mean_error, 0.25 * rigid.report.mean_error);
 }
 
+// Regression: a branch with no joint rides where its parent is shown, so riders on riders
+// add their errors up, and the cap made them ride by their own cost alone. Here a limb
+// and its twig each turn about as much as the other, another limb a half more than either;
+// with one joint to share among the three, the twig and its limb both riding costs about
+// the sum of their turns, so the cap keeps the twig's joint and lets the other limb ride.
+TEST(SkinGltf, TheCapCountsWhatRidesOnARider) {
+  Scene s;
+  Tree& t = s.tree;
+  Branch trunk;
+  trunk.id = 0;
+  trunk.cvs = make_curve_cvs({0, 0, 0}, {0, 0, 1}, 4.0f, 6, 0.2f, 0.05f);
+  t.branches.push_back(trunk);
+  t.branches.push_back(make_child(t, 0, 0.4f, {1, 0, 0.3f}, 2.0f, 5, 0.5f));   // limb
+  t.branches.push_back(make_child(t, 1, 0.8f, {0, 1, 0.3f}, 1.5f, 4, 0.5f));   // its twig
+  t.branches.push_back(make_child(t, 0, 0.7f, {-1, 0, 0.3f}, 2.0f, 5, 0.5f));  // the other limb
+  for (std::size_t b = 0; b < t.branches.size(); ++b) t.branches[b].id = std::uint32_t(b);
+  t.branches[1].parent = 0, t.branches[2].parent = 1, t.branches[3].parent = 0;
+  t.branches[1].level = 1, t.branches[2].level = 2, t.branches[3].level = 1;
+  s.skin = bind_skin(skin_test_tubes(t), t).skin;
+  s.rig = make_skin_rig(s.skin, t);
+  for (int f = 0; f < 4; ++f) {
+    const float a = 0.25f * float(f);
+    std::vector<glm::vec3> bends(t.branches.size(), glm::vec3(0.0f));
+    bends[1] = glm::vec3(0, 0, -1) * a;
+    bends[2] = glm::vec3(0, 0, -1) * (1.4f * a);
+    bends[3] = glm::vec3(0, 0, -1) * (1.5f * a);
+    s.poses.push_back(pose_with(t, bends));
+    s.times.push_back(f / 24.0);
+  }
+  SkinnedGltfOptions capped;
+  capped.max_joints = 2;  // the trunk's, and one more
+  const SkinnedGlb glb = make_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}, capped);
+  EXPECT_EQ(glb.report.joints, 2u);
+  EXPECT_EQ(glb.report.branches_on_parent, 2u);
+  const tinygltf::Model model = load(glb.bytes);
+  std::set<std::string> names;
+  for (int j : model.skins.at(0).joints) names.insert(model.nodes.at(static_cast<std::size_t>(j)).name);
+  // (Letting the twig and its limb both ride measured 1.40 m here, this 1.06 m.)
+  EXPECT_TRUE(names.count("branch2_j0")) << "the twig keeps the joint";
+}
+
 TEST(SkinGltf, MismatchedPosesAndTimesAreRefused) {
   const Scene s = make_scene();
   const std::vector<double> times = {0.0, 0.1};
