@@ -180,7 +180,31 @@ float resolve_voxel(const Tree& tree, const BranchUnionOptions& options) {
   return voxel;
 }
 
+namespace {
+
+// Intersected with the half-space above a trunk's base plane, the rim rounded over
+// base_rounding by a polynomial smooth maximum (a sharp rim folds the surface fitted to
+// it). Exact on the flat and on the wall away from the rim.
+float cut_at_base(const BranchShape& shape, glm::vec3 p, float d) {
+  if (!shape.flat_base) return d;
+  const float h = -glm::dot(p - shape.base_point, shape.base_normal);
+  const float k = shape.base_rounding;
+  const float blend = k > 0.0f ? std::max(k - std::abs(d - h), 0.0f) / k : 0.0f;
+  return std::max(d, h) + 0.25f * k * blend * blend;
+}
+
+// The lobed round cone's distance (below).
+float lobed_piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec3 p);
+
+}  // namespace
+
 float piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec3 p) {
+  return cut_at_base(shape, p, lobed_piece_distance(piece, shape, p));
+}
+
+namespace {
+
+float lobed_piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec3 p) {
   const float d = round_cone_distance(p, piece.a, piece.b, piece.ra, piece.rb);
   if (shape.lobes == 0 || shape.lobe_depth == 0.0f) return d;
   const glm::vec3 axis = piece.b - piece.a;
@@ -219,6 +243,8 @@ float piece_distance(const ShapePiece& piece, const BranchShape& shape, glm::vec
   const float slope = shape.lobe_depth * lobes * cos_l;
   return (d - offset) / std::sqrt(1.0f + slope * slope);
 }
+
+}  // namespace
 
 float shape_distance(const BranchUnion& shapes, std::uint32_t shape_index, glm::vec3 p) {
   const BranchShape& shape = shapes.shapes[shape_index];
@@ -270,6 +296,13 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
                                                       : cut_parameter(curve, options.cut_radius_voxels * voxel);
     shape.lobes = branch.lobes;
     shape.lobe_depth = branch.lobe_depth;
+    shape.flat_base = parent < 0;
+    if (shape.flat_base) {
+      const CurvePoint base = evaluate(curve, 0.0f);
+      shape.base_point = base.position;
+      shape.base_normal = base.tangent;
+      shape.base_rounding = 2.0f * voxel;
+    }
     shape.first_piece = static_cast<std::uint32_t>(result.pieces.size());
 
     std::vector<float> us{0.0f};
@@ -448,7 +481,11 @@ BrickIndex build_brick_index(const BranchUnion& shapes, const std::vector<Juncti
         for (int y = lo.y; y <= hi.y; ++y)
           for (int z = lo.z; z <= hi.z; ++z) {
             const glm::ivec3 brick(x, y, z);
-            const float d = round_cone_distance(brick_centre(brick, voxel), piece.a, piece.b, piece.ra, piece.rb);
+            // With a trunk's base cut (a lower bound too): bricks inside its round cap but
+            // on or below the cut are evaluated, not taken as inside.
+            const glm::vec3 centre = brick_centre(brick, voxel);
+            const float d =
+                cut_at_base(shape, centre, round_cone_distance(centre, piece.a, piece.b, piece.ra, piece.rb));
             if (d > margin) continue;
             out.push_back(
                 {brick_key(brick), static_cast<std::uint32_t>(pi), d < -margin ? RefKind::Interior : RefKind::Piece});

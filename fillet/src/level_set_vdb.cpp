@@ -37,7 +37,10 @@ openvdb::FloatGrid::Ptr to_grid(const SparseDistanceField& field, const Progress
     const auto& values = field.bricks[b];
     // OpenVDB's leaf layout is x-major too: offset = (x << 6) | (y << 3) | z.
     for (openvdb::Index i = 0; i < 512; ++i) {
-      const float v = values[i];
+      // A sample exactly on the surface (a trunk's flat base on a grid plane) is moved a
+      // ten-thousandth of a voxel outside: volumeToMesh would put vertices on the sample,
+      // and the triangles round it collapse.
+      const float v = values[i] == 0.0f ? 1e-4f * field.voxel : values[i];
       if (std::abs(v) < field.band)
         leaf->setValueOn(i, v);
       else

@@ -40,8 +40,14 @@ TEST(BranchSdf, ExactDistanceToATaperedTrunk) {
   const float expected = (0.3f - r) / std::sqrt(1.0f + slope * slope);
   EXPECT_NEAR(union_distance(u, {0.3f, 0.0f, 1.0f}), expected, 1e-4f);
   EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, 1.0f}), -r / std::sqrt(1.0f + slope * slope), 1e-3f);
-  // Below the base: the round cap, the sphere whose tangent cone is the tube.
-  EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, -0.5f}), 0.5f - 0.2f / std::sqrt(1.0f + slope * slope), 1e-5f);
+  // Regression: the trunk ended in the round cap of its first cone, a ball below the
+  // ground as wide as the base. It is cut flat by the plane through its first CV: below
+  // it the distance is the plane's, and just above it inside, too.
+  EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, -0.5f}), 0.5f, 1e-5f);
+  EXPECT_NEAR(union_distance(u, {0.05f, 0.0f, -0.01f}), 0.01f, 1e-5f);
+  EXPECT_NEAR(union_distance(u, {0.0f, 0.0f, 0.05f}), -0.05f, 1e-5f);
+  // A branch with a parent keeps its round cap; only trunks are cut.
+  EXPECT_TRUE(u.shapes[0].flat_base);
 }
 
 // keep_bricks: a patch's band limited to where it is needed gives the same distances

@@ -250,6 +250,25 @@ TEST(HeroMesh, ReportsEveryStage) {
   EXPECT_EQ(s.faces_before, s.faces_after);
 }
 
+// Regression: the hero's trunk ended in a ball below the ground, as wide as the flare (a
+// Blender render of the tupelo showed a bulb). It ends in a flat cut at its first CV, here
+// at z = 0 on an upright trunk: nothing below it but the extraction's fraction of a voxel,
+// and a disk of vertices on it as wide as the base.
+TEST(HeroMesh, TheTrunkEndsInAFlatCutAtItsBase) {
+  const Tree tree = test_tree();
+  const HeroMesh& h = hero();
+  const float voxel = h.summary.voxel, base_radius = tree.branches[0].cvs[0].radius;
+  float lowest = 1e9f, widest_on_base = 0.0f;
+  for (const glm::vec3& p : h.hero.positions) {
+    lowest = std::min(lowest, p.z);
+    if (std::abs(p.z) < 0.25f * voxel) widest_on_base = std::max(widest_on_base, glm::length(glm::vec2(p)));
+  }
+  EXPECT_GT(lowest, -0.5f * voxel);
+  EXPECT_GT(widest_on_base, base_radius - 3.0f * voxel) << "the flat reaches the rim, rounded over two voxels";
+  const MeshCheckReport r = check_mesh(h.hero);
+  EXPECT_TRUE(r.passed()) << to_text(r);
+}
+
 TEST(HeroMesh, SpeciesTreeAtCoarseVoxelsIsOneGenusZeroComponent) {
   GrowOptions grow;
   grow.leaves = false;

@@ -2,7 +2,7 @@
 // The signed distance of the union of branch shapes, rasterized into a sparse narrow band.
 //
 // Each branch that is thick enough is swept along its Hermite curve as a chain of round
-// cones (tapered capsules): the curve is split into pieces short enough that the chord
+// cones (tapered capsules), a trunk's cut flat at its base: the curve is split into pieces short enough that the chord
 // deviates from the curve by less than `chord_tolerance_voxels`, and each piece's distance
 // is exact (Quílez's round-cone distance) up to the lobes, which modulate the radius by
 // 1 + lobe_depth · sin(lobes · angle) in the branch's rotation-minimising frame (the frame
@@ -84,6 +84,13 @@ struct BranchShape {
   std::uint8_t lobes = 0;
   float lobe_depth = 0.0f;
   std::uint32_t first_piece = 0, piece_count = 0;
+  // A trunk (a branch with no parent in the tree) ends at its first CV in a flat cut, the
+  // plane through it across the curve: every piece of it is cut there, not only the first,
+  // whose round cap (and those of the short pieces after it) hung below the ground as a
+  // ball as wide as the root flare.
+  bool flat_base = false;
+  glm::vec3 base_point{0.0f}, base_normal{0.0f, 0.0f, 1.0f};  // the cut plane; the normal points up the trunk
+  float base_rounding = 0.0f;  // radius the rim is rounded over, metres (two voxels of the union)
 };
 
 struct BranchUnion {
