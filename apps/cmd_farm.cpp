@@ -347,7 +347,7 @@ void run_local(const FarmShot& shot, const fs::path& folder, const std::vector<s
 }
 
 // Submits the tasks as one Slurm job array; returns the job id.
-std::string submit_slurm(const FarmShot& shot, const fs::path& folder, const std::vector<std::int32_t>& tasks) {
+std::string submit_slurm(const fs::path& folder, const std::vector<std::int32_t>& tasks) {
   const std::optional<fs::path> sbatch = find_program("sbatch");
   if (!sbatch)
     throw InvalidParameter(
@@ -362,7 +362,9 @@ std::string submit_slurm(const FarmShot& shot, const fs::path& folder, const std
   wait_all(child, [&](std::size_t, int status) { result = status; });
   std::string text;
   try {
-    text = read_file_text(out, {.max_bytes = 1 << 20});
+    ReadFileOptions options;
+    options.max_bytes = 1 << 20;
+    text = read_file_text(out, options);
   } catch (const FileError&) {
   }
   std::error_code ec;
@@ -450,7 +452,7 @@ void run_submit(SubmitArgs args) {
                 tasks.size() == 1 ? "" : "s", threads, shot_file(folder).string().c_str());
     return;
   }
-  const std::string job = submit_slurm(shot, folder, tasks);
+  const std::string job = submit_slurm(folder, tasks);
   shot.job_ids.push_back(job);
   write_farm_shot(shot, shot_file(folder));
   std::printf("%s: Slurm job %s, %zu task%s (%s) of %d frames; status: treekit farm status %s\n", shot.output.c_str(),

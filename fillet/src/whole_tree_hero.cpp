@@ -823,7 +823,7 @@ class WindowFrame {
 
 // Angle of p about the ring's axis, in the ring's plane basis.
 struct RingAngle {
-  glm::vec3 centre, e1, e2;
+  glm::vec3 centre{0.0f}, e1{1.0f, 0.0f, 0.0f}, e2{0.0f, 1.0f, 0.0f};
   float operator()(glm::vec3 p) const {
     const glm::vec3 d = p - centre;
     return std::atan2(glm::dot(d, e2), glm::dot(d, e1));

@@ -299,7 +299,9 @@ TEST_F(SafeOutput, TheWatchdogEndsAStageThatDoesNotStop) {
     GTEST_SKIP() << "the mesh was read in less than 0.7 s: nothing here for the watchdog to stop";
   EXPECT_EQ(status, 128 + SIGINT);
   EXPECT_THAT(child.err(), HasSubstr("the current stage did not stop within 0.7 s, stopped at once"));
-  if (!testing::traced()) EXPECT_LT(seconds, 1.0);  // under strace the exit's file calls are slowed
+  if (!testing::traced()) {
+    EXPECT_LT(seconds, 1.0);  // under strace the exit's file calls are slowed
+  }
   EXPECT_EQ(changes(before, snapshot(dir_)), "");
 }
 

@@ -240,7 +240,9 @@ TEST(HeroMesh, ReportsEveryStage) {
   // Peak memory per stage: the process's, so it never falls from one stage to the next.
   for (std::size_t k = 0; k < s.stages.size(); ++k) {
     EXPECT_GT(s.stages[k].peak_bytes, 0u) << s.stages[k].name;
-    if (k > 0) EXPECT_GE(s.stages[k].peak_bytes, s.stages[k - 1].peak_bytes) << s.stages[k].name;
+    if (k > 0) {
+      EXPECT_GE(s.stages[k].peak_bytes, s.stages[k - 1].peak_bytes) << s.stages[k].name;
+    }
   }
   const std::string line = summary_line(s);
   EXPECT_NE(line.find("(peak "), std::string::npos) << line;

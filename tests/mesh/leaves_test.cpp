@@ -98,7 +98,9 @@ TEST(Leaves, MergedLeavesAreTheTransformedPrototypes) {
 
 TEST(Leaves, MaxLevelLeavesOutLeavesOfDeeperBranches) {
   const Tree tree = testing::make_test_tree(2, 2);
-  EXPECT_TRUE(leaf_instances(tree, {.max_level = 1}).empty());
+  LeafInstanceOptions options;
+  options.max_level = 1;
+  EXPECT_TRUE(leaf_instances(tree, options).empty());
 }
 
 TEST(Leaves, UserPrototypeIsReadFromAFile) {

@@ -197,7 +197,9 @@ TEST(Tubes, SteppedSidesHalveOnlyInStepsAndStayWithinTheTolerance) {
   for (std::size_t i = 0; i < rings.size(); ++i) {
     const auto [u, count] = rings[i];
     counts.insert(count);
-    if (i > 0) EXPECT_LE(count, rings[i - 1].second) << "at u = " << u;
+    if (i > 0) {
+      EXPECT_LE(count, rings[i - 1].second) << "at u = " << u;
+    }
     EXPECT_GE(count,
               ring_sides(evaluate(curve, u).radius, tree.branches[0].lobes, tree.branches[0].lobe_depth, options))
         << "at u = " << u;

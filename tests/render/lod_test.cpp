@@ -101,8 +101,9 @@ TEST(Lod, ScreenCoverageIsWhereTheNextLevelsErrorIsOnePixel) {
   o.screen_height = 2 * defaults.screen_height;
   const LodChain fine = make_lod_chain(testing::make_test_tree(8, 4), o);
   for (std::size_t i = 0; i + 1 < chain.levels.size(); ++i)
-    if (chain.scene.levels[i].screen_coverage < 1.0f)
+    if (chain.scene.levels[i].screen_coverage < 1.0f) {
       EXPECT_NEAR(fine.scene.levels[i].screen_coverage, 0.5f * chain.scene.levels[i].screen_coverage, 1e-5f) << i;
+    }
 }
 
 TEST(Lod, LargestDistanceIsThePointToTriangleDistance) {

@@ -251,7 +251,9 @@ TEST(Topology, OrdersParentsBeforeChildren) {
   std::vector<int> position(tree.branches.size());
   for (std::size_t k = 0; k < topo.order.size(); ++k) position[topo.order[k]] = int(k);
   for (std::size_t i = 0; i < tree.branches.size(); ++i)
-    if (topo.parent_index[i] >= 0) EXPECT_LT(position[topo.parent_index[i]], position[i]);
+    if (topo.parent_index[i] >= 0) {
+      EXPECT_LT(position[topo.parent_index[i]], position[i]);
+    }
 }
 
 }  // namespace

@@ -41,7 +41,9 @@ TEST(ClumpTree, FiveStemsRootedAtTheOriginTiltedOutwardAndTouching) {
   EXPECT_NO_THROW(validate(tree, "clump"));
   for (std::size_t i = 0; i < tree.branches.size(); ++i) {
     EXPECT_EQ(tree.branches[i].id, i);
-    if (tree.branches[i].parent != kNoParent) EXPECT_LT(std::size_t(tree.branches[i].parent), i);
+    if (tree.branches[i].parent != kNoParent) {
+      EXPECT_LT(std::size_t(tree.branches[i].parent), i);
+    }
   }
   const std::vector<std::uint32_t> roots = stem_roots(tree);
   ASSERT_EQ(roots.size(), 5u);

@@ -241,7 +241,9 @@ FarmShot farm_shot_from_json(std::string_view text, std::string_view source) {
 }
 
 FarmShot read_farm_shot(const fs::path& path) {
-  return farm_shot_from_json(read_file_text(path, {.max_bytes = kMaxSettingsFileBytes}), path.string());
+  ReadFileOptions options;
+  options.max_bytes = kMaxSettingsFileBytes;
+  return farm_shot_from_json(read_file_text(path, options), path.string());
 }
 
 void write_farm_shot(const FarmShot& shot, const fs::path& path) {
