@@ -70,11 +70,46 @@ TEST(Curve, ArcLengthOfStraightLineAndCircle) {
   EXPECT_NEAR(arc_length(quarter, 0.0f, 0.5f) + arc_length(quarter, 0.5f, 1.0f), arc_length(quarter), 1e-5f);
 }
 
-TEST(Curve, RadiusIsInterpolatedLinearlyAndNeverNegative) {
+TEST(Curve, AStraightTaperStaysStraightAndNeverNegative) {
   const std::vector<ControlVertex> cvs = {{{0, 0, 0}, 0.4f}, {{0, 0, 1}, 0.2f}, {{0, 0, 2}, 0.0f}};
   const BranchCurve c = make_curve(cvs);
   EXPECT_NEAR(evaluate(c, 0.25f).radius, 0.3f, 1e-6f);
+  EXPECT_NEAR(evaluate(c, 0.8f).radius, 0.08f, 1e-6f);
   for (int i = 0; i <= 100; ++i) EXPECT_GE(evaluate(c, float(i) / 100.0f).radius, 0.0f);
+}
+
+// Regression: the radius was linear between CVs, so a root flare (the radius falling fast
+// over the first CVs, then slowly) had a kink at every CV, a crease ring in every mesh.
+// It is C1 now, and monotone: between two CVs it stays between their radii.
+TEST(Curve, RadiusIsC1AndStaysBetweenItsCVs) {
+  const std::vector<ControlVertex> cvs = {{{0, 0, 0}, 0.6f},      {{0, 0, 0.15f}, 0.38f}, {{0, 0, 0.5f}, 0.3f},
+                                          {{0, 0, 1.5f}, 0.27f},  {{0, 0, 2.0f}, 0.27f},  {{0, 0.1f, 4.0f}, 0.1f},
+                                          {{0, 0.3f, 5.0f}, 0.0f}};
+  const BranchCurve c = make_curve(cvs);
+  // The slope just before and just after every interior CV: linear radii would jump there
+  // by the difference of the two secants; a tenth of it is left for the curvature over the
+  // finite differences.
+  const float h = 1e-4f;
+  const auto slope = [&](float u0, float u1) { return (evaluate(c, u1).radius - evaluate(c, u0).radius) / (u1 - u0); };
+  int kinks_tested = 0;
+  for (std::size_t i = 1; i + 1 < cvs.size(); ++i) {
+    const float k = c.knots[i];
+    const float secant_jump = std::abs((cvs[i + 1].radius - cvs[i].radius) / (c.knots[i + 1] - k) -
+                                       (cvs[i].radius - cvs[i - 1].radius) / (k - c.knots[i - 1]));
+    if (secant_jump < 0.05f) continue;
+    ++kinks_tested;
+    EXPECT_NEAR(slope(k - h, k), slope(k, k + h), 0.1f * secant_jump) << "a kink at CV " << i;
+  }
+  EXPECT_GE(kinks_tested, 4);
+  for (std::size_t i = 0; i + 1 < cvs.size(); ++i)
+    for (int j = 0; j <= 20; ++j) {
+      const float u = c.knots[i] + (c.knots[i + 1] - c.knots[i]) * float(j) / 20.0f;
+      const float r = evaluate(c, u).radius;
+      EXPECT_GE(r, std::min(cvs[i].radius, cvs[i + 1].radius) - 1e-6f) << u;
+      EXPECT_LE(r, std::max(cvs[i].radius, cvs[i + 1].radius) + 1e-6f) << u;
+    }
+  // Where the radius stops falling (CVs 3 and 4 equal) it is flat, not overshooting.
+  EXPECT_NEAR(evaluate(c, 0.5f * (c.knots[3] + c.knots[4])).radius, 0.27f, 1e-6f);
 }
 
 TEST(Frames, AreOrthonormalAndRightHanded) {

@@ -60,7 +60,14 @@ void expect_well_formed(const Tree& tree, const std::string& what) {
     const CurvePoint at = evaluate(curves[std::size_t(b.parent)], b.parent_u);
     const float scale = 1.0f + glm::length(at.position);
     ASSERT_LE(glm::length(b.cvs.front().position - at.position), 1e-5f * scale) << what << " branch " << i;
-    ASSERT_LE(b.cvs.front().radius, at.radius) << what << " branch " << i;
+    // Growth caps a child by its parent's radius straight between the CVs there (the
+    // meshes' radius is a C1 cubic through the same CVs, and may differ by rounding).
+    const BranchCurve& pc = curves[std::size_t(b.parent)];
+    const std::size_t seg = segment_at(pc, b.parent_u);
+    const float s = (b.parent_u - pc.knots[seg]) / (pc.knots[seg + 1] - pc.knots[seg]);
+    const float linear = pc.radii[seg] + std::clamp(s, 0.0f, 1.0f) * (pc.radii[seg + 1] - pc.radii[seg]);
+    ASSERT_LE(b.cvs.front().radius, linear) << what << " branch " << i;
+    ASSERT_LE(b.cvs.front().radius, at.radius * (1.0f + 1e-3f)) << what << " branch " << i;
     if (b.continues_parent) {
       ASSERT_EQ(b.parent_u, 1.0f);
       ASSERT_EQ(b.level, parent.level);

@@ -62,6 +62,38 @@ glm::vec3 safe_normalize(glm::vec3 v, glm::vec3 fallback) {
   return len > 1e-20f ? v / len : fallback;
 }
 
+// Slopes of the monotone piecewise cubic through (knots, radii), Fritsch–Carlson with
+// Fritsch–Butland's weights for uneven knots (as PCHIP): zero where the radius turns, a
+// weighted harmonic mean of the two secants elsewhere, and the three-point end formula
+// kept to the side of its secant. Linear radii give their own slope everywhere.
+std::vector<float> radius_slopes(const std::vector<float>& knots, const std::vector<float>& radii) {
+  const std::size_t n = radii.size();
+  std::vector<float> m(n, 0.0f);
+  std::vector<double> h(n - 1), delta(n - 1);
+  for (std::size_t i = 0; i + 1 < n; ++i) {
+    h[i] = double(knots[i + 1]) - double(knots[i]);
+    delta[i] = h[i] > 0.0 ? (double(radii[i + 1]) - double(radii[i])) / h[i] : 0.0;
+  }
+  if (n == 2) {
+    m[0] = m[1] = float(delta[0]);
+    return m;
+  }
+  for (std::size_t i = 1; i + 1 < n; ++i) {
+    if (delta[i - 1] * delta[i] <= 0.0) continue;
+    const double w1 = 2.0 * h[i] + h[i - 1], w2 = h[i] + 2.0 * h[i - 1];
+    m[i] = float((w1 + w2) / (w1 / delta[i - 1] + w2 / delta[i]));
+  }
+  const auto end_slope = [](double h0, double h1, double d0, double d1) {
+    const double s = h0 + h1 > 0.0 ? ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1) : d0;
+    if (s * d0 <= 0.0) return 0.0;
+    if (d0 * d1 < 0.0 && std::abs(s) > 3.0 * std::abs(d0)) return 3.0 * d0;
+    return s;
+  };
+  m[0] = float(end_slope(h[0], h[1], delta[0], delta[1]));
+  m[n - 1] = float(end_slope(h[n - 2], h[n - 3], delta[n - 2], delta[n - 3]));
+  return m;
+}
+
 }  // namespace
 
 BranchCurve make_curve(std::span<const ControlVertex> cvs) {
@@ -85,6 +117,7 @@ BranchCurve make_curve(std::span<const ControlVertex> cvs) {
   for (std::size_t i = 0; i < n; ++i) c.knots[i] = static_cast<float>(cumulative[i] * inv);
   c.knots[n - 1] = 1.0f;
 
+  c.radius_slopes = radius_slopes(c.knots, c.radii);
   auto secant = [&](std::size_t i) {  // dp/du over segment i
     const float h = c.knots[i + 1] - c.knots[i];
     return h > 0.0f ? (c.points[i + 1] - c.points[i]) / h : glm::vec3(0.0f);
@@ -131,7 +164,8 @@ SegmentEval eval_segment(const BranchCurve& c, std::size_t seg, float u) {
   e.position = b.h00 * p0 + b.h10 * m0 + b.h01 * p1 + b.h11 * m1;
   const glm::vec3 dps = b.d00 * p0 + b.d10 * m0 + b.d01 * p1 + b.d11 * m1;
   e.derivative = h > 0.0f ? dps / h : p1 - p0;
-  e.radius = c.radii[seg] + s * (c.radii[seg + 1] - c.radii[seg]);
+  e.radius = b.h00 * c.radii[seg] + b.h10 * (c.radius_slopes[seg] * h) + b.h01 * c.radii[seg + 1] +
+             b.h11 * (c.radius_slopes[seg + 1] * h);
   return e;
 }
 

@@ -37,6 +37,16 @@ constexpr std::size_t kMaxPiecesPerStem = 2048;
 constexpr int kMaxTaperSamples = 512;
 
 float radians(float degrees) { return degrees * (kPi / 180.0f); }
+
+// The radius at u straight between the CVs around it. Growth caps a child's radius by its
+// parent's there, as it always has: the curve's own radius (a C1 cubic, for the meshes)
+// would change what the parameters grow.
+float linear_radius(const BranchCurve& curve, float u) {
+  const std::size_t seg = segment_at(curve, u);
+  const float k0 = curve.knots[seg], h = curve.knots[seg + 1] - k0;
+  const float s = h > 0.0f ? std::clamp((u - k0) / h, 0.0f, 1.0f) : 0.0f;
+  return curve.radii[seg] + s * (curve.radii[seg + 1] - curve.radii[seg]);
+}
 float degrees(float radians) { return radians * (180.0f / kPi); }
 
 // ---- random numbers -------------------------------------------------------------------------
@@ -589,7 +599,7 @@ std::vector<StemSpec> place_children(const GrowContext& ctx, const StemSpec& spe
     c.offset = a.offset;
     c.parent_length = length;
     c.parent_radius = stem.radius;
-    c.radius_cap = f.radius;
+    c.radius_cap = linear_radius(stem.pieces[std::size_t(a.piece)].curve, a.u);
     c.seed = mix_seed(spec.seed, kChildSeedStream + std::uint64_t(i));
     c.parent_branch = a.piece;  // a piece index until the caller maps it to a branch
     c.parent_u = a.u;
@@ -841,7 +851,7 @@ void apply_vertical_scale(Tree& tree, glm::vec3 base, float z_scale) {
       const glm::vec3 shift = on_parent.position - b.cvs.front().position;
       for (ControlVertex& cv : b.cvs) cv.position += shift;
       b.cvs.front().position = on_parent.position;
-      b.cvs.front().radius = std::min(b.cvs.front().radius, on_parent.radius);
+      b.cvs.front().radius = std::min(b.cvs.front().radius, linear_radius(curves[std::size_t(b.parent)], b.parent_u));
     }
     curves[i] = make_curve(b.cvs);
   }

@@ -3,7 +3,8 @@
 // (u_i = length of the CV polyline up to CV i, divided by its total), so u is close to the
 // fraction of arc length, and a pose that keeps every segment length keeps every knot:
 // a child's parent_u names the same material point in the rest pose and in every frame.
-// Radius is interpolated linearly between CVs, so it never overshoots or turns negative.
+// Radius is a monotone cubic between CVs: C1 along the curve, never beyond its two CVs' and
+// never negative.
 
 #include <span>
 #include <vector>
@@ -20,6 +21,10 @@ struct BranchCurve {
   std::vector<glm::vec3> derivatives;  // dp/du at each CV
   std::vector<float> knots;            // u at each CV: 0 .. 1, strictly increasing
   std::vector<float> radii;
+  // dr/du at each CV: the radius is a monotone cubic between CVs (Fritsch–Carlson), C1
+  // along the curve, so a root flare has no crease ring at its CVs and no radius overshoots
+  // its two CVs' (a straight taper stays straight).
+  std::vector<float> radius_slopes;
   float polyline_length = 0.0f;  // sum of CV segment lengths
 };
 
