@@ -52,7 +52,10 @@ const char* const kSpecies[] = {"black_tupelo", "ca_black_oak", "quaking_aspen",
 
 // Seconds per stage and in all, and peak RSS so far.
 void count_stages(benchmark::State& state, const treekit::HeroMeshSummary& s) {
-  for (const treekit::HeroStage& st : s.stages) state.counters[st.name + "_s"] = st.seconds;
+  for (const treekit::HeroStage& st : s.stages) {
+    state.counters[st.name + "_s"] = st.seconds;
+    state.counters[st.name + "_peak_gib"] = double(st.peak_bytes) / (1024.0 * 1024.0 * 1024.0);
+  }
   state.counters["total_s"] = s.total_seconds();
   state.counters["peak_rss_gib"] = peak_rss_gib();
 }

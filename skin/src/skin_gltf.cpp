@@ -174,10 +174,15 @@ std::vector<std::vector<double>> joint_count_costs(const SkinRig& rig, const Tre
   std::vector<std::vector<double>> cost(n);
   // Per branch, the inverse rest frames at its CVs and at its attachment on its parent.
   std::vector<std::vector<glm::dmat4>> rest_inverse(n);
+  // Per branch, the joint CVs of each count (the same every frame).
+  std::vector<std::vector<std::vector<std::uint32_t>>> joint_sets(n);
   std::vector<glm::dmat4> rest_attach_inverse(n, glm::dmat4(1.0));
   tbb::parallel_for(std::size_t{0}, n, [&](std::size_t b) {
     if (!jointed[b]) return;
-    cost[b].assign(uncapped_joint_count(rest.branches[b].cvs.size(), options.cvs_per_joint) + 1, 0.0);
+    const std::size_t cv_count = rest.branches[b].cvs.size();
+    cost[b].assign(uncapped_joint_count(cv_count, options.cvs_per_joint) + 1, 0.0);
+    joint_sets[b].resize(cost[b].size());
+    for (std::size_t k = 1; k < cost[b].size(); ++k) joint_sets[b][k] = joint_cvs(cv_count, k, options.cvs_per_joint);
     const auto frames =
         branch_frames(rig.rest_skeleton, static_cast<std::uint32_t>(b), curves[b].knots, options.deform.frames);
     for (const CurveFrame& f : frames) rest_inverse[b].push_back(rigid_inverse(frame_matrix(f)));
@@ -212,7 +217,7 @@ std::vector<std::vector<double>> joint_count_costs(const SkinRig& rig, const Tre
           c[0] = std::max(c[0], glm::distance(posed_at(i), glm::dvec3(riding * rest_at(i))));
       }
       for (std::size_t k = 1; k < c.size(); ++k) {
-        const std::vector<std::uint32_t> at = joint_cvs(cv_count, k, options.cvs_per_joint);
+        const std::vector<std::uint32_t>& at = joint_sets[b][k];
         std::size_t seg = 0;
         for (std::size_t i = 0; i < cv_count; ++i) {
           while (seg + 1 < at.size() && at[seg + 1] <= i && seg + 2 < at.size()) ++seg;

@@ -69,19 +69,19 @@ glm::vec3 safe_normalize(glm::vec3 v, glm::vec3 fallback) {
 std::vector<float> radius_slopes(const std::vector<float>& knots, const std::vector<float>& radii) {
   const std::size_t n = radii.size();
   std::vector<float> m(n, 0.0f);
-  std::vector<double> h(n - 1), delta(n - 1);
-  for (std::size_t i = 0; i + 1 < n; ++i) {
-    h[i] = double(knots[i + 1]) - double(knots[i]);
-    delta[i] = h[i] > 0.0 ? (double(radii[i + 1]) - double(radii[i])) / h[i] : 0.0;
-  }
+  // Knot spacing and secant of segment i (no temporaries: make_curve is on the per-frame
+  // path of the skin and the tubes).
+  const auto h = [&](std::size_t i) { return double(knots[i + 1]) - double(knots[i]); };
+  const auto delta = [&](std::size_t i) { return h(i) > 0.0 ? (double(radii[i + 1]) - double(radii[i])) / h(i) : 0.0; };
   if (n == 2) {
-    m[0] = m[1] = float(delta[0]);
+    m[0] = m[1] = float(delta(0));
     return m;
   }
   for (std::size_t i = 1; i + 1 < n; ++i) {
-    if (delta[i - 1] * delta[i] <= 0.0) continue;
-    const double w1 = 2.0 * h[i] + h[i - 1], w2 = h[i] + 2.0 * h[i - 1];
-    m[i] = float((w1 + w2) / (w1 / delta[i - 1] + w2 / delta[i]));
+    const double d0 = delta(i - 1), d1 = delta(i);
+    if (d0 * d1 <= 0.0) continue;
+    const double w1 = 2.0 * h(i) + h(i - 1), w2 = h(i) + 2.0 * h(i - 1);
+    m[i] = float((w1 + w2) / (w1 / d0 + w2 / d1));
   }
   const auto end_slope = [](double h0, double h1, double d0, double d1) {
     const double s = h0 + h1 > 0.0 ? ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1) : d0;
@@ -89,8 +89,8 @@ std::vector<float> radius_slopes(const std::vector<float>& knots, const std::vec
     if (d0 * d1 < 0.0 && std::abs(s) > 3.0 * std::abs(d0)) return 3.0 * d0;
     return s;
   };
-  m[0] = float(end_slope(h[0], h[1], delta[0], delta[1]));
-  m[n - 1] = float(end_slope(h[n - 2], h[n - 3], delta[n - 2], delta[n - 3]));
+  m[0] = float(end_slope(h(0), h(1), delta(0), delta(1)));
+  m[n - 1] = float(end_slope(h(n - 2), h(n - 3), delta(n - 2), delta(n - 3)));
   return m;
 }
 
