@@ -1,6 +1,7 @@
 // treekit fillet: the hero mesh of a tree (voxelized branch union with junction fillets,
 // cleaned and decimated), with the thin branches as tubes and the leaves.
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -16,6 +17,7 @@
 #include "treekit/fillet/whole_tree_hero.h"
 #include "treekit/mesh/leaves.h"
 #include "treekit/mesh/mesh_io.h"
+#include "treekit/skin/bark_uvs.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/file_util.h"
 #include "treekit/tree/tree_io.h"
@@ -36,6 +38,8 @@ void add_fillet_command(CLI::App& app) {
     std::size_t max_faces = 0;
     ObjUp up = ObjUp::Y;
     bool obj_relative = true;
+    float texture_size = BarkUvOptions{}.texture_size;
+    bool no_uvs = false;
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
@@ -81,6 +85,12 @@ void add_fillet_command(CLI::App& app) {
   add_obj_up_write_option(*cmd, args->up);
   add_obj_indices_option(*cmd, args->obj_relative);
   cmd->add_flag("--no-twigs", args->no_twigs, "Leave out the branches too thin for the voxels");
+  auto* texture_size = cmd->add_option("--bark-texture-size", args->texture_size,
+                                       "Metres of bark one repeat of the bark texture covers, around and along (the "
+                                       "UVs of every branch's chart, bark_uvs.h)")
+                           ->check(CLI::PositiveNumber)
+                           ->capture_default_str();
+  cmd->add_flag("--no-uvs", args->no_uvs, "Write the bark without texture coordinates")->excludes(texture_size);
   auto* max_voxels =
       cmd->add_option("--max-voxels", args->max_voxels,
                       "Refuse voxel sizes needing more narrow-band voxels than this (default: from the memory budget, "
@@ -154,9 +164,27 @@ void add_fillet_command(CLI::App& app) {
     scene.bark_holders = hero_vertex_holders(tree, hero);
     scene.bark = std::move(hero.hero);
     if (!hero.twigs.empty()) {
-      // Tubes carry UVs the hero surface has none of: both go out with normals only.
+      // The twig tubes' own UVs are in their own units; the bark charts below map them with
+      // the hero surface, at one scale.
       hero.twigs.uvs.clear();
       append(scene.bark, hero.twigs);
+    }
+    std::string uv_summary;
+    if (!args->no_uvs) {
+      BarkUvOptions uv_options;
+      uv_options.texture_size = args->texture_size;
+      uv_options.bind.may_hold = holders_may_hold(tree, scene.bark_holders, scene.bark.positions.size());
+      uv_options.bind.progress = bar.progress();
+      const auto start = std::chrono::steady_clock::now();
+      BarkUvResult uvs = bark_uvs(scene.bark, tree, uv_options);
+      const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      scene.bark.corner_uvs = std::move(uvs.corner_uvs);
+      char line[160];
+      std::snprintf(line, sizeof line,
+                    " · bark UVs: %zu charts, density %.2f of the texture's, %.1f%% of the area within 2x, %.2f s",
+                    uvs.report.charts, double(uvs.report.density_median), 100.0 * double(uvs.report.area_within_2x),
+                    seconds);
+      uv_summary = line;
     }
     scene.bark_color = tree.style.bark_color;
     scene.leaf_color = tree.style.leaf_color;
@@ -188,7 +216,8 @@ void add_fillet_command(CLI::App& app) {
       leaves += scene.leaf_instances.empty()  ? " (merged)"
                 : scene.merged_leaves.empty() ? " (instanced)"
                                               : " (merged in the default scene, instanced in a second)";
-    std::printf("%s: %s%s\n", args->output.c_str(), summary_line(hero.summary).c_str(), leaves.c_str());
+    std::printf("%s: %s%s%s\n", args->output.c_str(), summary_line(hero.summary).c_str(), leaves.c_str(),
+                uv_summary.c_str());
   });
 }
 

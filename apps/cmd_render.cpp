@@ -44,6 +44,7 @@ struct Args {
   std::string forces;
   double time = 0.0;
   bool wireframe = false;
+  float bark_checker = 0.0f;  // squares a UV unit; 0: off
   std::optional<std::uint32_t> focus_branch;
   std::string tree;  // with a mesh input: the tree it was made from (for --focus-branch)
   bool no_leaves = false;
@@ -215,6 +216,7 @@ void run(const Args& a) {
 
   InputSceneOptions scene_options;
   scene_options.tree.leaves = !a.no_leaves;
+  scene_options.tree.continuous_bark_uvs = a.bark_checker > 0.0f;
   scene_options.tree.tubes.tolerance = a.tolerance > 0.0f ? a.tolerance : preview_tube_tolerance(camera, size.height);
   // A forest's trees get the detail their size on screen needs; a turntable moves the camera,
   // so it keeps full detail.
@@ -242,6 +244,7 @@ void run(const Args& a) {
   render_options.ground = !a.no_ground;
   render_options.transparent_background = a.transparent;
   render_options.wireframe = a.wireframe;
+  render_options.bark_checker = a.bark_checker;
   render_options.exposure = a.exposure;
 
   if (filmstrip) {
@@ -312,6 +315,10 @@ void add_render_command(CLI::App& app) {
       ->check(finite_in(-1e9, 1e9))
       ->capture_default_str();
   cmd->add_flag("--wireframe", args->wireframe, "Draw triangle edges over the bark or mesh");
+  cmd->add_option("--bark-checker", args->bark_checker,
+                  "Shade the bark (or mesh) with a checker of N squares per texture-coordinate unit, to see its "
+                  "UVs and their seams (leaves unchanged)")
+      ->check(finite_in(0.0, 1e6, true));
   cmd->add_option("--focus-branch", args->focus_branch, "Close-up of the junction where branch ID leaves its parent");
   cmd->add_option("--tree", args->tree, "With a mesh input and --focus-branch: the tree the mesh was made from");
   cmd->add_flag("--no-leaves", args->no_leaves, "Leave the leaves out");
@@ -344,6 +351,7 @@ void add_render_command(CLI::App& app) {
       "  treekit render tupelo.tree -o spin_%04d.png --turntable 36 --size 640x800\n"
       "  treekit render tupelo.tree -o gust.png --forces wind.json --filmstrip 0:3:8 --size 320x400\n"
       "  treekit render hero.obj -o fillet.png --wireframe --view side\n"
+      "  treekit render hero.ply -o hero_uvs.png --bark-checker 4\n"
       "  treekit render tupelo.tree -o junction.png --focus-branch 12 --wireframe --no-leaves\n"
       "  treekit render hero.ply --tree tupelo.tree --focus-branch 12 -o hero_junction.png");
   cmd->callback([args] {

@@ -3,7 +3,7 @@
 // baseline that reads and writes exactly the bytes deformation does (vertex groups and
 // further influences in, positions and normals out) with no arithmetic, measured in the same
 // run, and the four-lane kernel a CPU without AVX runs; plus the per-frame pose cost and the
-// bind time. Run with --benchmark_format=json.
+// bind time, and the bark UVs' (bark_uvs.h). Run with --benchmark_format=json.
 
 #include <algorithm>
 #include <chrono>
@@ -16,6 +16,7 @@
 #include <tbb/parallel_for.h>
 
 #include "treekit/mesh/tubes.h"
+#include "treekit/skin/bark_uvs.h"
 #include "treekit/skin/skin_bind.h"
 #include "treekit/skin/skin_deform.h"
 #include "treekit/tree/pose.h"
@@ -212,6 +213,23 @@ void BM_Bind(benchmark::State& state) {
       double(f.skin.influences.size() - f.skin.vertex_count()) / double(f.skin.vertex_count());
 }
 BENCHMARK(BM_Bind)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
+
+// Bark UVs of the same mesh: a binding of their own, then a chart per triangle, so the
+// difference from BM_Bind in one run is the charts' cost.
+void BM_BarkUvs(benchmark::State& state) {
+  const Fixture& f = fixture();
+  BarkUvReport report;
+  for (auto _ : state) {
+    BarkUvResult uvs = bark_uvs(f.skin.mesh, f.tree);
+    benchmark::DoNotOptimize(uvs.corner_uvs.data());
+    report = uvs.report;
+  }
+  state.counters["triangles"] = double(f.skin.mesh.triangles.size());
+  state.counters["charts"] = double(report.charts);
+  state.counters["density_median"] = double(report.density_median);
+  state.counters["area_within_2x"] = double(report.area_within_2x);
+}
+BENCHMARK(BM_BarkUvs)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

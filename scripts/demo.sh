@@ -24,6 +24,9 @@ echo "== whole-tree hero: a fillet at every junction of the branches from 3% of 
 "$tk" check "out/$species-whole-hero.ply" --json > "out/$species-whole-hero-check.json"
 "$tk" render "out/$species-whole-hero.ply" --tree "out/$species.tree" --focus-branch 1 --size 800x600 \
   -o "out/$species-whole-hero-junction.png"
+echo "== its bark texture coordinates: a checker of 4 squares a texture repeat (0.5 m) at the same junction"
+"$tk" render "out/$species-whole-hero.ply" --tree "out/$species.tree" --focus-branch 1 --size 800x600 \
+  --bark-checker 4 -o "out/$species-whole-hero-uvs.png"
 
 echo "== mesh $species: tubes stitched along chains, leaves merged (every importer) and instanced (engines)"
 "$tk" mesh "out/$species.tree" -o "out/$species.glb"

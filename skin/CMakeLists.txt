@@ -2,6 +2,7 @@
 # curves, and written as a skinned, animated glTF. No OpenMesh, no CGAL.
 treekit_add_library(skin
   SOURCES
+    src/bark_uvs.cpp
     src/skin_bind.cpp
     src/skin_deform.cpp
     src/skin_gltf.cpp

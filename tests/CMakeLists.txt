@@ -78,6 +78,7 @@ treekit_add_test_suite(meshops_tests
 # skinning tests pose hero meshes, which the fillet library makes.
 treekit_add_test_suite(skin_tests
   SOURCES
+    skin/bark_uvs_test.cpp
     skin/clump_skin_test.cpp
     skin/skin_bind_test.cpp
     skin/skin_deform_test.cpp

@@ -222,6 +222,8 @@ GlbMesh add_mesh(GlbLayout& layout, const std::string& name, const Mesh& mesh, c
   append_number(out.attributes, static_cast<std::size_t>(layout.accessor(positions, count, kFloat, "VEC3",
                                                                          position_bounds(mesh.positions, y_up))));
   // The attribute of each output vertex, the changed ones (in vertex order) walked alongside.
+  // No stored values (UVs of a mesh with corner UVs only): the unchanged vertices take zero,
+  // as the split planned them.
   const auto attribute = [&split, nv, count](const auto& stored, const auto& changed, const auto& copies,
                                              auto convert) {
     return [&split, &stored, &changed, &copies, convert, nv, count](const ByteSink& w) {
@@ -230,7 +232,7 @@ GlbMesh add_mesh(GlbLayout& layout, const std::string& name, const Mesh& mesh, c
       stream<T>(w, count, [&](std::size_t i) {
         if (i >= nv) return convert(copies[i - nv]);
         if (next < split.changed_vertices.size() && split.changed_vertices[next] == i) return convert(changed[next++]);
-        return convert(stored[i]);
+        return convert(stored.empty() ? T(0) : stored[i]);
       });
     };
   };
@@ -241,7 +243,9 @@ GlbMesh add_mesh(GlbLayout& layout, const std::string& name, const Mesh& mesh, c
                                            [axes](glm::vec3 n) { return unit_normal(axes(n)); }));
     append_number(out.attributes, static_cast<std::size_t>(layout.accessor(view, count, kFloat, "VEC3")));
   }
-  if (options.uvs && !mesh.uvs.empty()) {
+  // The bark's split says whether it has texture coordinates (per vertex, or per corner);
+  // the leaves are written unsplit, with their vertex UVs.
+  if (options.uvs && (split.uvs || !mesh.uvs.empty())) {
     out.attributes += ",\"TEXCOORD_0\":";
     const int view = layout.view(count * sizeof(glm::vec2), kArrayBuffer,
                                  attribute(mesh.uvs, split.changed_uvs, split.copy_uvs,

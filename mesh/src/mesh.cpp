@@ -1,5 +1,7 @@
 #include "treekit/mesh/mesh.h"
 
+#include "render_split.h"
+
 namespace treekit {
 
 void append(Mesh& mesh, const Mesh& other) {
@@ -7,6 +9,23 @@ void append(Mesh& mesh, const Mesh& other) {
   const auto offset = static_cast<std::uint32_t>(mesh.positions.size());
   const bool keep_normals = was_empty ? !other.normals.empty() : (!mesh.normals.empty() && !other.normals.empty());
   const bool keep_uvs = was_empty ? !other.uvs.empty() : (!mesh.uvs.empty() && !other.uvs.empty());
+  // Corner UVs when either has them and both have texture coordinates of some kind (the
+  // same rule as the other attributes, corner or vertex UVs both counting): the side with
+  // vertex UVs only gives its corners those, as the writers read them (across a tube's
+  // u = 0 seam, u + 1), so its texture looks as it did. Vertex UVs follow their own rule.
+  const auto has_texture = [](const Mesh& m) { return !m.uvs.empty() || !m.corner_uvs.empty(); };
+  const bool keep_corner_uvs =
+      was_empty ? !other.corner_uvs.empty()
+                : (has_texture(mesh) && has_texture(other) && (!mesh.corner_uvs.empty() || !other.corner_uvs.empty()));
+  if (keep_corner_uvs) {
+    if (mesh.corner_uvs.empty()) mesh.corner_uvs = detail::seam_corner_uvs(mesh);
+    const std::vector<glm::vec2> derived =
+        other.corner_uvs.empty() ? detail::seam_corner_uvs(other) : std::vector<glm::vec2>{};
+    const std::vector<glm::vec2>& added = other.corner_uvs.empty() ? derived : other.corner_uvs;
+    mesh.corner_uvs.insert(mesh.corner_uvs.end(), added.begin(), added.end());
+  } else {
+    mesh.corner_uvs.clear();
+  }
   mesh.positions.insert(mesh.positions.end(), other.positions.begin(), other.positions.end());
   if (keep_normals)
     mesh.normals.insert(mesh.normals.end(), other.normals.begin(), other.normals.end());

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <map>
 #include <numeric>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <tuple>
@@ -271,7 +272,8 @@ void triangle_corner_uvs(const Mesh& m, const std::vector<char>& is_pole, std::s
     }
 }
 
-CornerUvs corner_uvs(const Mesh& m, const std::vector<std::uint32_t>& poles) {
+// Per-vertex UVs as corners by the tube rules above (not for a mesh with corner_uvs).
+CornerUvs tube_corner_uvs(const Mesh& m, const std::vector<std::uint32_t>& poles) {
   const std::vector<char> is_pole = pole_flags(m, poles);
   CornerUvs c;
   c.uv.resize(3 * m.triangles.size());
@@ -279,6 +281,48 @@ CornerUvs corner_uvs(const Mesh& m, const std::vector<std::uint32_t>& poles) {
   for (std::size_t t = 0; t < m.triangles.size(); ++t)
     triangle_corner_uvs(m, is_pole, t, &c.uv[3 * t], &c.changed[3 * t]);
   return c;
+}
+
+// How far a UV read back may be from the value the tube rules give (OBJ writes UVs to 4
+// decimals: a stored value and one derived from two others each round by half a unit).
+constexpr float kReadUvTolerance = 1.5e-4f;
+
+// Whether corner UVs read from a file say no more than the vertex UVs do: each corner has
+// its vertex's UV, or differs in u alone as the tube writers make it differ (a whole turn
+// across the u = 0 seam, either way since an OBJ vertex takes its most used corner's; or,
+// at a pole, the mean u of the triangle's other corners). A tube file then reads as it
+// always has, per-vertex UVs only, and a mesh whose charts meet at seams keeps its corners.
+bool corner_uvs_follow_vertex_uvs(const Mesh& m, const std::vector<glm::vec2>& corners) {
+  const auto near = [](float a, float b) { return std::abs(a - b) <= kReadUvTolerance; };
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const glm::vec2 c = corners[3 * t + k], w = m.uvs[m.triangles[t][k]];
+      if (!near(c.y, w.y)) return false;
+      if (near(c.x, w.x) || near(c.x, w.x + 1.0f) || near(c.x, w.x - 1.0f)) continue;
+      const float others = 0.5f * (corners[3 * t + (k + 1) % 3].x + corners[3 * t + (k + 2) % 3].x);
+      if (!near(c.x, others)) return false;
+    }
+  return true;
+}
+
+// A mesh just read takes the corner UVs of its file unless its vertex UVs say it all.
+void keep_corner_uvs_that_tell_more(Mesh& m, std::vector<glm::vec2> corners) {
+  if (m.uvs.empty() || !corner_uvs_follow_vertex_uvs(m, corners)) m.corner_uvs = std::move(corners);
+}
+
+// Per vertex, the UV of its first corner ((0, 0) where no triangle uses it): the per-vertex
+// UVs of a mesh that has only corner UVs, for a format that wants them too.
+std::vector<glm::vec2> first_corner_uvs(const Mesh& m) {
+  std::vector<glm::vec2> out(m.positions.size(), glm::vec2(0.0f));
+  std::vector<char> seen(m.positions.size(), 0);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t v = m.triangles[t][k];
+      if (seen[v]) continue;
+      seen[v] = 1;
+      out[v] = m.corner_uvs[3 * t + k];
+    }
+  return out;
 }
 
 // Normals per triangle corner: the vertex normal where it serves the face, else (a tip
@@ -383,9 +427,14 @@ Mesh select_triangles(const Mesh& m, const std::vector<char>& keep, bool value) 
     if (!m.normals.empty()) out.normals.push_back(m.normals[v]);
     if (!m.uvs.empty()) out.uvs.push_back(m.uvs[v]);
   }
+  std::vector<glm::vec2> corners;
   for (std::size_t t = 0; t < m.triangles.size(); ++t)
-    if (bool(keep[t]) == value)
+    if (bool(keep[t]) == value) {
       out.triangles.emplace_back(index[m.triangles[t][0]], index[m.triangles[t][1]], index[m.triangles[t][2]]);
+      if (!m.corner_uvs.empty()) corners.insert(corners.end(), &m.corner_uvs[3 * t], &m.corner_uvs[3 * t] + 3);
+    }
+  // A part whose own corners agree with its vertex UVs (the leaves of a hero's file) needs none.
+  if (!m.corner_uvs.empty()) keep_corner_uvs_that_tell_more(out, std::move(corners));
   return out;
 }
 
@@ -424,6 +473,7 @@ Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions
   std::vector<std::int64_t> corner_t, corner_n;
   bool leaf_object = false, leaf_group = false, leaf_material = false;
   std::vector<std::pair<std::uint32_t, std::int64_t>> uv_corners, normal_corners;  // (vertex, index) per corner
+  std::vector<std::int64_t> triangle_uv_index;  // per triangle corner (the fan's): index into uvs, or -1
   const std::string_view first_line = std::string_view(text).substr(0, text.find('\n'));
   const bool z_up =
       options.obj_up == ObjUp::Z || (options.obj_up == ObjUp::Auto && first_line.starts_with("# treekit") &&
@@ -481,6 +531,7 @@ Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions
       }
       for (std::size_t k = 1; k + 1 < corner_v.size(); ++k) {
         mesh.triangles.emplace_back(corner_v[0], corner_v[k], corner_v[k + 1]);
+        triangle_uv_index.insert(triangle_uv_index.end(), {corner_t[0], corner_t[k], corner_t[k + 1]});
         if (leaf) leaf->push_back(leaf_object || leaf_group || leaf_material);
       }
     } else if (key == "o") {
@@ -519,6 +570,13 @@ Mesh read_obj_triangles(const std::filesystem::path& path, const MeshReadOptions
     mesh.uvs.resize(mesh.positions.size(), glm::vec2(0.0f));
     for (std::size_t v = 0; v < mesh.positions.size(); ++v)
       if (uv_of[v] >= 0) mesh.uvs[v] = uvs[static_cast<std::size_t>(uv_of[v])];
+    // Corners whose UVs the vertices cannot give (a seam between charts) keep their own; a
+    // corner with no UV index takes its vertex's.
+    std::vector<glm::vec2> corners(triangle_uv_index.size());
+    for (std::size_t c = 0; c < corners.size(); ++c)
+      corners[c] = triangle_uv_index[c] >= 0 ? uvs[static_cast<std::size_t>(triangle_uv_index[c])]
+                                             : mesh.uvs[mesh.triangles[c / 3][c % 3]];
+    keep_corner_uvs_that_tell_more(mesh, std::move(corners));
   }
   if (!z_up) {
     for (glm::vec3& p : mesh.positions) p = y_up_to_z_up(p);
@@ -689,6 +747,11 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
   PlyBody body(std::string_view(text).substr(body_start), format, path, line_number + 2);
   Mesh mesh;
   bool have_vertices = false;
+  // Per triangle corner, from the first face element with a texcoord list on (the corners
+  // before it, and of faces without texcoord values, take their vertices' UVs).
+  bool have_texcoord = false;
+  std::vector<glm::vec2> corner_uvs;
+  const auto vertex_uv = [&mesh](std::uint32_t v) { return mesh.uvs.empty() ? glm::vec2(0.0f) : mesh.uvs[v]; };
   for (const PlyElement& e : elements) {
     // Refuse counts the data cannot hold before allocating for them.
     std::size_t min_bytes = 0;
@@ -765,13 +828,23 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
           list = static_cast<int>(k);
       if (list < 0) fail(path, 0, "face element has no vertex_indices list");
       int leaf_property = -1;  // treekit's mark of a leaf face
-      for (std::size_t k = 0; k < e.properties.size(); ++k)
+      int texcoord = -1;       // u v per face corner, as MeshLab and treekit write them
+      for (std::size_t k = 0; k < e.properties.size(); ++k) {
         if (!e.properties[k].is_list && e.properties[k].name == "leaf") leaf_property = static_cast<int>(k);
+        if (e.properties[k].is_list && e.properties[k].name == "texcoord") texcoord = static_cast<int>(k);
+      }
       mesh.triangles.reserve(e.count);
+      if (texcoord >= 0 && !have_texcoord) {
+        have_texcoord = true;
+        for (const glm::uvec3& t : mesh.triangles)
+          corner_uvs.insert(corner_uvs.end(), {vertex_uv(t[0]), vertex_uv(t[1]), vertex_uv(t[2])});
+      }
       std::vector<std::uint32_t> corners;
+      std::vector<glm::vec2> face_uvs;  // this face's texcoord values
       for (std::size_t f = 0; f < e.count; ++f) {
         const std::size_t first_triangle = mesh.triangles.size();
         bool is_leaf = false;
+        face_uvs.clear();
         for (std::size_t k = 0; k < e.properties.size(); ++k) {
           const PlyProperty& p = e.properties[k];
           if (!p.is_list) {
@@ -780,6 +853,17 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
             continue;
           }
           const double n = body.read(p.count_type);
+          if (static_cast<int>(k) == texcoord) {
+            if (!(n >= 0 && n <= 2e6 && n == std::floor(n / 2) * 2))  // NaN too (a float count type)
+              fail(path, body.line(), "face " + std::to_string(f) + " has " + index_text(n) + " texcoord values");
+            for (double j = 0; j < n; j += 2) {
+              const double u = body.read(p.type), v = body.read(p.type);
+              if (!std::isfinite(u) || !std::isfinite(v) || std::abs(u) > 3.0e38 || std::abs(v) > 3.0e38)
+                fail(path, body.line(), "face " + std::to_string(f) + " has a non-finite texcoord");
+              face_uvs.emplace_back(u, v);
+            }
+            continue;
+          }
           if (static_cast<int>(k) != list) {
             for (double j = 0; j < n; ++j) body.read(p.type);
             continue;
@@ -798,6 +882,16 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
           }
           for (std::size_t j = 1; j + 1 < corners.size(); ++j)
             mesh.triangles.emplace_back(corners[0], corners[j], corners[j + 1]);
+        }
+        if (have_texcoord) {
+          // The corners follow the fan.
+          if (!face_uvs.empty() && face_uvs.size() != corners.size())
+            fail(path, body.line(),
+                 "face " + std::to_string(f) + " has " + std::to_string(face_uvs.size()) + " texcoord pairs for " +
+                     std::to_string(corners.size()) + " vertices");
+          const auto uv = [&](std::size_t j) { return face_uvs.empty() ? vertex_uv(corners[j]) : face_uvs[j]; };
+          for (std::size_t j = 1; j + 1 < corners.size(); ++j)
+            corner_uvs.insert(corner_uvs.end(), {uv(0), uv(j), uv(j + 1)});
         }
         if (leaf) leaf->resize(mesh.triangles.size(), 0);
         if (leaf && is_leaf) std::fill(leaf->begin() + std::ptrdiff_t(first_triangle), leaf->end(), 1);
@@ -818,6 +912,7 @@ Mesh read_ply_with_holders(const std::filesystem::path& path, VertexHolders* hol
     }
   }
   if (!have_vertices) fail(path, 0, "PLY file has no vertex element");
+  if (have_texcoord) keep_corner_uvs_that_tell_more(mesh, std::move(corner_uvs));
   return mesh;
 }
 
@@ -829,11 +924,14 @@ namespace detail {
 
 RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>& poles,
                               const std::vector<char>& faceted) {
+  check_corner_uvs(mesh, "render split");
   RenderSplit plan;
-  plan.uvs = !mesh.uvs.empty();
+  const bool own_corner_uvs = !mesh.corner_uvs.empty();
+  plan.uvs = !mesh.uvs.empty() || own_corner_uvs;
   plan.normals = !mesh.normals.empty();
   const bool uvs = plan.uvs, normals = plan.normals;
-  const std::vector<char> is_pole = uvs ? pole_flags(mesh, poles) : std::vector<char>{};
+  const std::vector<char> is_pole = uvs && !own_corner_uvs ? pole_flags(mesh, poles) : std::vector<char>{};
+  const auto stored_uv = [&mesh](std::uint32_t v) { return mesh.uvs.empty() ? glm::vec2(0.0f) : mesh.uvs[v]; };
   const std::size_t nv = mesh.positions.size();
   // Each vertex keeps its index, with the UV and normal of its first corner; a later corner
   // that needs others gets a copy appended (one per distinct pair). So no vertex is left
@@ -846,7 +944,7 @@ RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>
   std::vector<std::uint32_t> first_copy(nv, kNone), next_copy;  // next_copy[copy - nv]
   const auto uv_of = [&](std::uint32_t v) -> glm::vec2 {
     if (v >= nv) return plan.copy_uvs[v - nv];
-    return claim[v] == kNone ? mesh.uvs[v] : plan.changed_uvs[claim[v]];
+    return claim[v] == kNone ? stored_uv(v) : plan.changed_uvs[claim[v]];
   };
   const auto normal_of = [&](std::uint32_t v) -> glm::vec3 {
     if (v >= nv) return plan.copy_normals[v - nv];
@@ -857,7 +955,10 @@ RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>
     glm::vec2 corner_uv[3]{};
     glm::vec3 corner_n[3]{};
     char flags[3];
-    if (uvs) triangle_corner_uvs(mesh, is_pole, t, corner_uv, flags);
+    if (own_corner_uvs)
+      std::copy_n(&mesh.corner_uvs[3 * t], 3, corner_uv);
+    else if (uvs)
+      triangle_corner_uvs(mesh, is_pole, t, corner_uv, flags);
     if (normals) triangle_corner_normals(mesh, t, corner_n, flags, is_faceted(faceted, t));
     for (int k = 0; k < 3; ++k) {
       const std::uint32_t v = mesh.triangles[t][k];
@@ -901,14 +1002,27 @@ RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>
   return plan;
 }
 
+void check_corner_uvs(const Mesh& mesh, const char* who) {
+  if (!mesh.corner_uvs.empty() && mesh.corner_uvs.size() != 3 * mesh.triangles.size())
+    throw std::logic_error(std::string(who) + ": " + std::to_string(mesh.corner_uvs.size()) + " corner UVs for " +
+                           std::to_string(mesh.triangles.size()) + " triangles (three a triangle, or none)");
+}
+
+std::vector<glm::vec2> seam_corner_uvs(const Mesh& mesh) { return tube_corner_uvs(mesh, {}).uv; }
+
 }  // namespace detail
 
 RenderMesh split_for_render(const Mesh& mesh, const std::vector<std::uint32_t>& poles,
                             const std::vector<char>& faceted) {
   const detail::RenderSplit plan = detail::plan_render_split(mesh, poles, faceted);
   RenderMesh out;
-  out.mesh = mesh;
+  // Every attribute but the corner UVs, which become the split vertices' UVs.
+  out.mesh.positions = mesh.positions;
+  out.mesh.normals = mesh.normals;
+  out.mesh.uvs = mesh.uvs;
+  out.mesh.triangles = mesh.triangles;
   const std::size_t nv = mesh.positions.size();
+  if (plan.uvs) out.mesh.uvs.resize(nv, glm::vec2(0.0f));
   for (std::size_t i = 0; i < plan.changed_vertices.size(); ++i) {
     if (plan.uvs) out.mesh.uvs[plan.changed_vertices[i]] = plan.changed_uvs[i];
     if (plan.normals) out.mesh.normals[plan.changed_vertices[i]] = plan.changed_normals[i];
@@ -993,9 +1107,11 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
                     mtl.filename().string() + "\n";
   // Corner attributes per object: one normal and one UV per vertex, plus one for each corner
   // that needs its own (a tip cone's apex, a flat-shaded face; the u = 0 seam), so positions
-  // stay shared, shading is right and UVs are continuous.
+  // stay shared, shading is right and UVs are continuous. A mesh's own corner UVs are the
+  // corners' texture coordinates as they are (the encoder writes each distinct value once).
   auto object = [&](const char* name, const Mesh& m, const std::vector<std::uint32_t>& poles,
                     const std::vector<char>& faceted) {
+    detail::check_corner_uvs(m, "obj");
     detail::ObjObject o;
     o.name = name;
     o.mesh = &m;
@@ -1005,9 +1121,16 @@ void write_obj(const std::filesystem::path& path, const MeshScene& scene, const 
       o.triangle_normals = corner_indices(m, corners.changed, corners.normal, o.normals,
                                           [](std::uint32_t, glm::vec3 n) { return std::tuple(0u, n.x, n.y, n.z); });
     }
-    if (options.uvs && !m.uvs.empty()) {
+    if (options.uvs && !m.corner_uvs.empty()) {
+      o.uvs = m.corner_uvs;
+      o.triangle_uvs.resize(m.triangles.size());
+      for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+        const auto c = static_cast<std::uint32_t>(3 * t);
+        o.triangle_uvs[t] = glm::uvec3(c, c + 1, c + 2);
+      }
+    } else if (options.uvs && !m.uvs.empty()) {
       o.uvs = m.uvs;
-      const CornerUvs corners = corner_uvs(m, poles);
+      const CornerUvs corners = tube_corner_uvs(m, poles);
       o.triangle_uvs = corner_indices(m, corners.changed, corners.uv, o.uvs,
                                       [](std::uint32_t v, glm::vec2 uv) { return std::tuple(v, uv.x, uv.y, 0.0f); });
     }
@@ -1053,9 +1176,12 @@ void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, c
   if (!holders.empty() && holders.branch.size() != mesh.positions.size())
     throw InvalidParameter(path.string() + ": " + std::to_string(holders.branch.size()) + " vertex holders for " +
                            std::to_string(mesh.positions.size()) + " vertices");
+  detail::check_corner_uvs(mesh, "ply");
+  detail::check_corner_uvs(leaves, "ply");
   const bool has_leaves = !leaves.empty();
   const bool normals = options.normals && !mesh.normals.empty() && (!has_leaves || !leaves.normals.empty());
-  const bool uvs = options.uvs && !mesh.uvs.empty() && (!has_leaves || !leaves.uvs.empty());
+  const auto has_uvs = [](const Mesh& m) { return !m.uvs.empty() || !m.corner_uvs.empty(); };
+  const bool uvs = options.uvs && has_uvs(mesh) && (!has_leaves || has_uvs(leaves));
   const std::size_t vertices = mesh.positions.size() + (has_leaves ? leaves.positions.size() : 0);
   const std::size_t faces = mesh.triangles.size() + (has_leaves ? leaves.triangles.size() : 0);
   std::string out = "ply\nformat binary_little_endian 1.0\ncomment treekit " + options.description +
@@ -1071,28 +1197,38 @@ void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, c
   if (!holders.empty())
     out += "element hero_branch " + std::to_string(holders.hero_branches.size()) + "\nproperty uint id\n";
   out += "end_header\n";
-  const CornerUvs corners = uvs ? corner_uvs(mesh, poles) : CornerUvs{};
+  // The faces' texcoord are the texture coordinates: a mesh's own corner UVs, or its vertex
+  // UVs by the tube rules. The vertices' s t, for readers of per-vertex UVs only, are the
+  // mesh's UVs, or where it has only corner UVs the first corner's of each vertex.
+  const auto vertex_uvs_of = [uvs](const Mesh& m) {
+    return uvs && m.uvs.empty() ? first_corner_uvs(m) : std::vector<glm::vec2>{};
+  };
+  const std::vector<glm::vec2> bark_first_corner = vertex_uvs_of(mesh), leaf_first_corner = vertex_uvs_of(leaves);
+  const std::vector<glm::vec2>& bark_vertex_uvs = mesh.uvs.empty() ? bark_first_corner : mesh.uvs;
+  const std::vector<glm::vec2>& leaf_vertex_uvs = leaves.uvs.empty() ? leaf_first_corner : leaves.uvs;
+  const CornerUvs derived = uvs && mesh.corner_uvs.empty() ? tube_corner_uvs(mesh, poles) : CornerUvs{};
+  const std::vector<glm::vec2>& bark_corner_uvs = mesh.corner_uvs.empty() ? derived.uv : mesh.corner_uvs;
   out.reserve(out.size() + vertices * 32 + faces * (uvs ? 39 : 14));
-  const auto put_vertices = [&](const Mesh& m, bool leaf_part) {
+  const auto put_vertices = [&](const Mesh& m, const std::vector<glm::vec2>& vertex_uvs, bool leaf_part) {
     for (std::size_t v = 0; v < m.positions.size(); ++v) {
       for (int k = 0; k < 3; ++k) put(out, m.positions[v][k]);
       if (normals)
         for (int k = 0; k < 3; ++k) put(out, m.normals[v][k]);
       if (uvs)
-        for (int k = 0; k < 2; ++k) put(out, m.uvs[v][k]);
+        for (int k = 0; k < 2; ++k) put(out, vertex_uvs[v][k]);
       if (!holders.empty()) put(out, leaf_part ? VertexHolders::kLeaf : holders.branch[v]);
     }
   };
-  put_vertices(mesh, false);
-  if (has_leaves) put_vertices(leaves, true);
+  put_vertices(mesh, bark_vertex_uvs, false);
+  if (has_leaves) put_vertices(leaves, leaf_vertex_uvs, true);
   for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
     put(out, std::uint8_t{3});
     for (int k = 0; k < 3; ++k) put(out, static_cast<std::int32_t>(mesh.triangles[f][k]));
     if (uvs) {
       put(out, std::uint8_t{6});
       for (int k = 0; k < 3; ++k) {
-        put(out, corners.uv[3 * f + k].x);
-        put(out, corners.uv[3 * f + k].y);
+        put(out, bark_corner_uvs[3 * f + k].x);
+        put(out, bark_corner_uvs[3 * f + k].y);
       }
     }
     if (has_leaves) put(out, std::uint8_t{0});
@@ -1104,8 +1240,10 @@ void write_ply_with_poles(const std::filesystem::path& path, const Mesh& mesh, c
     if (uvs) {
       put(out, std::uint8_t{6});
       for (int k = 0; k < 3; ++k) {
-        put(out, leaves.uvs[leaves.triangles[f][k]].x);
-        put(out, leaves.uvs[leaves.triangles[f][k]].y);
+        const glm::vec2 uv =
+            leaves.corner_uvs.empty() ? leaf_vertex_uvs[leaves.triangles[f][k]] : leaves.corner_uvs[3 * f + k];
+        put(out, uv.x);
+        put(out, uv.y);
       }
     }
     put(out, std::uint8_t{1});

@@ -4,6 +4,9 @@
 // change (to those of their first corner), the copies appended after them, and the
 // triangle corners that move to a copy. Each list is short next to the mesh (a seam, cap
 // rims, apices). Internal to the mesh library.
+//
+// A mesh with corner UVs (Mesh::corner_uvs) is split where they differ, as they are: the
+// u = 0 seam and pole rules are for per-vertex UVs only.
 
 #include <cstdint>
 #include <utility>
@@ -17,7 +20,9 @@
 namespace treekit::detail {
 
 struct RenderSplit {
-  bool uvs = false, normals = false;  // what the input has, and so the output
+  // What the input has, and so the output: uvs also when it has only corner UVs (the
+  // unchanged vertices' UVs are then (0, 0), Mesh::uvs being empty).
+  bool uvs = false, normals = false;
   // Input vertices that take their first corner's attributes, in increasing order.
   std::vector<std::uint32_t> changed_vertices;
   std::vector<glm::vec2> changed_uvs;      // per changed vertex (when uvs)
@@ -34,5 +39,14 @@ struct RenderSplit {
 // empty or short: smooth.
 RenderSplit plan_render_split(const Mesh& mesh, const std::vector<std::uint32_t>& poles,
                               const std::vector<char>& faceted = {});
+
+// Throws std::logic_error naming `who` unless the corner UVs are empty or three per triangle:
+// every maker of a Mesh keeps them so (mesh.h), so a mismatch is a bug, not bad input.
+void check_corner_uvs(const Mesh& mesh, const char* who);
+
+// Per-vertex UVs as corners, the way the writers read them (`poles` as plain vertices):
+// across the u = 0 seam of a tube a corner takes u + 1, so each triangle interpolates
+// continuously. Three per triangle.
+std::vector<glm::vec2> seam_corner_uvs(const Mesh& mesh);
 
 }  // namespace treekit::detail

@@ -13,6 +13,8 @@
 #include "common.h"
 #include "treekit/fillet/hero_mesh.h"
 #include "treekit/fillet/whole_tree_hero.h"
+#include "treekit/skin/bark_uvs.h"
+#include "treekit/skin/skin_bind.h"
 #include "treekit/tree/errors.h"
 
 namespace treekit::python {
@@ -35,13 +37,17 @@ std::shared_ptr<HeroMeshObject> hero_object(const Tree& tree, LongCall& call, Ma
     out->twig_branch = std::move(hero.twig_branch);
     out->hero = std::move(hero.hero);
     out->twigs = std::move(hero.twigs);
-    // As the fillet command writes it: tubes carry UVs the hero surface has none of.
+    // As the fillet command writes it by default: hero surface and twigs in one bark,
+    // textured by the bark charts at the default scale (the tubes' own UVs left out).
     out->combined = out->hero;
     if (!out->twigs.empty()) {
       Mesh twig_copy = out->twigs;
       twig_copy.uvs.clear();
       append(out->combined, twig_copy);
     }
+    BarkUvOptions uv_options;
+    uv_options.bind.may_hold = holders_may_hold(tree, out->holders, out->combined.positions.size());
+    out->combined.corner_uvs = bark_uvs(out->combined, tree, uv_options).corner_uvs;
     return 0;
   });
   out->bark_color = tree.style.bark_color;
@@ -119,7 +125,8 @@ void init_fillet(py::module_& m) {
           "The twig tubes: closed pieces (a Mesh sharing this object's memory).")
       .def_property_readonly(
           "mesh", [](const std::shared_ptr<HeroMeshObject>& self) { return member_ptr(self, self->combined); },
-          "Hero surface then twigs in one Mesh, as the fillet command writes it (twigs without UVs).")
+          "Hero surface then twigs in one Mesh, as the fillet command writes it (bark UVs per triangle corner, "
+          "bark_uvs.h, at the default 0.5 m a texture repeat).")
       .def_property_readonly(
           "twig_branch",
           [](py::object self) { return vector_view(self, self.cast<const HeroMeshObject&>().twig_branch); },

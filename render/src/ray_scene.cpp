@@ -44,6 +44,13 @@ void check_mesh(const Mesh& mesh, const char* what, std::size_t index) {
   if (!mesh.normals.empty() && mesh.normals.size() != n)
     throw InvalidParameter(std::string(what) + " " + std::to_string(index) + ": " +
                            std::to_string(mesh.normals.size()) + " normals for " + std::to_string(n) + " positions");
+  if (!mesh.uvs.empty() && mesh.uvs.size() != n)
+    throw InvalidParameter(std::string(what) + " " + std::to_string(index) + ": " + std::to_string(mesh.uvs.size()) +
+                           " UVs for " + std::to_string(n) + " positions");
+  if (!mesh.corner_uvs.empty() && mesh.corner_uvs.size() != 3 * mesh.triangles.size())
+    throw InvalidParameter(std::string(what) + " " + std::to_string(index) + ": " +
+                           std::to_string(mesh.corner_uvs.size()) + " corner UVs for " +
+                           std::to_string(mesh.triangles.size()) + " triangles");
 }
 
 }  // namespace

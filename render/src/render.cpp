@@ -166,6 +166,32 @@ struct CameraRays {
   float footprint(float t) const { return ortho ? pixel_angle : pixel_angle * t; }
 };
 
+// Every other square of RenderOptions::bark_checker: dark enough to read under any light.
+constexpr float kCheckerDark = 0.45f;
+
+// The texture coordinates at barycentrics (bu, bv) of triangle t (as Embree gives them: the
+// weights of its second and third corners), from its corner UVs or else its vertex UVs;
+// false where the mesh has neither.
+bool surface_uv(const Mesh& m, std::uint32_t t, float bu, float bv, glm::vec2& uv) {
+  const float bw = 1.0f - bu - bv;
+  if (!m.corner_uvs.empty()) {
+    uv = bw * m.corner_uvs[3 * std::size_t{t}] + bu * m.corner_uvs[3 * std::size_t{t} + 1] +
+         bv * m.corner_uvs[3 * std::size_t{t} + 2];
+    return true;
+  }
+  if (m.uvs.empty()) return false;
+  const glm::uvec3 tri = m.triangles[t];
+  uv = bw * m.uvs[tri.x] + bu * m.uvs[tri.y] + bv * m.uvs[tri.z];
+  return true;
+}
+
+// 1 or kCheckerDark: the square of a checker with `squares` a unit that `uv` falls in.
+float checker(glm::vec2 uv, float squares) {
+  // In doubles, and by fmod rather than an integer cast, so no UV is too large for it.
+  const double sum = std::floor(double(uv.x) * squares) + std::floor(double(uv.y) * squares);
+  return std::fmod(sum, 2.0) == 0.0 ? 1.0f : kCheckerDark;
+}
+
 struct Lighting {
   glm::vec3 sun_dir;
   float sun_cos_max;
@@ -288,6 +314,9 @@ class Tracer {
       hit.albedo = glm::clamp(material->color * brightness + glm::vec3(0.6f, 0.35f, -0.2f) * warmth * material->color.y,
                               0.0f, 1.0f);
     }
+    glm::vec2 uv;
+    if (o_.bark_checker > 0.0f && material->bark && surface_uv(*mesh, rh.hit.primID, bu, bv, uv))
+      hit.albedo *= checker(uv, o_.bark_checker);
     if (o_.wireframe && material->wireframe) {
       // Distance to the edge opposite vertex i = barycentric_i × the triangle's height there,
       // in the prototype's frame for an instance (a shared tree: placements scale uniformly).

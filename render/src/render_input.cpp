@@ -165,7 +165,13 @@ RenderScene input_scene(const RenderInput& input, const ForceField* forces, doub
                         const InputSceneOptions& options) {
   RenderScene scene;
   if (input.kind == RenderInputKind::Mesh) {
-    scene.meshes.push_back({input.mesh, options.mesh_material});
+    // A mesh file is bark (a hero, tubes; its leaf cards too, read with it). Its vertex
+    // UVs, without corner UVs, are a tube's: split at the seam when asked, as for trees.
+    SceneMesh mesh{input.mesh, options.mesh_material};
+    mesh.material.bark = true;
+    if (options.tree.continuous_bark_uvs && mesh.mesh.corner_uvs.empty() && !mesh.mesh.uvs.empty())
+      mesh.mesh = split_for_render(mesh.mesh).mesh;
+    scene.meshes.push_back(std::move(mesh));
     return scene;
   }
   const LoadedForest& forest = input.trees;

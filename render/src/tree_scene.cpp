@@ -59,11 +59,12 @@ void add_tree(RenderScene& scene, const Tree& tree, std::span<const LeafTransfor
   TubeMesh tubes = make_tubes(tree, options.tubes);
   // Levels the tree's style does not smooth (Arbaro's Smooth) are shaded flat, as the mesh
   // files write them: each faceted triangle's corners get their own vertex and its normal.
-  if (const std::vector<char> faceted = faceted_triangles(tree, tubes); !faceted.empty())
+  if (const std::vector<char> faceted = faceted_triangles(tree, tubes); !faceted.empty() || options.continuous_bark_uvs)
     tubes.mesh = split_for_render(tubes.mesh, tubes.poles, faceted).mesh;
   SceneMesh bark;
   bark.mesh = is_identity(placement) ? std::move(tubes.mesh) : transformed(std::move(tubes.mesh), placement);
   bark.material.color = srgb_to_linear(tree.style.bark_color);
+  bark.material.bark = true;
   scene.meshes.push_back(std::move(bark));
 
   if (!options.leaves || leaves.empty()) return;

@@ -455,8 +455,10 @@ void deform_skin(const SkinRig& rig, const SkinPose& pose, std::span<glm::vec3> 
 Mesh deformed_mesh(const SkinBinding& skin, const SkinRig& rig, const SkinPose& pose,
                    const SkinDeformOptions& options) {
   Mesh mesh;
+  // Posing moves the vertices and leaves the triangles, so the texture stays where it was.
   mesh.triangles = skin.mesh.triangles;
   mesh.uvs = skin.mesh.uvs;
+  mesh.corner_uvs = skin.mesh.corner_uvs;
   mesh.positions.resize(skin.mesh.positions.size());
   if (!skin.mesh.normals.empty()) mesh.normals.resize(skin.mesh.normals.size());
   deform_skin(rig, pose, mesh.positions, mesh.normals, options);

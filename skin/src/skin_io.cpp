@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
 #include <string>
 
 #include "treekit/tree/errors.h"
@@ -16,7 +17,9 @@ static_assert(std::endian::native == std::endian::little, ".skin I/O assumes a l
 
 constexpr std::array<unsigned char, 8> kMagic = {0x89, 'T', 'K', 'S', '\r', '\n', 0x1a, '\n'};
 constexpr std::size_t kHeaderBytes = 56;
-constexpr std::uint32_t kFlagNormals = 1, kFlagUvs = 2;
+// Corner UVs (Mesh::corner_uvs) came later: a file without the flag reads as it always has.
+constexpr std::uint32_t kFlagNormals = 1, kFlagUvs = 2, kFlagCornerUvs = 4;
+constexpr std::size_t kCornerUvBytes = 3 * sizeof(glm::vec2);  // a triangle's
 constexpr std::size_t kInfluenceBytes = 24;
 
 struct Header {
@@ -82,15 +85,21 @@ std::vector<std::byte> encode_skin(const SkinBinding& skin) {
   const bool normals = !skin.mesh.normals.empty(), uvs = !skin.mesh.uvs.empty();
   if ((normals && skin.mesh.normals.size() != v) || (uvs && skin.mesh.uvs.size() != v))
     throw InvalidParameter("encode_skin: normals or UVs do not match the vertex count");
+  const bool corner_uvs = !skin.mesh.corner_uvs.empty();
+  const std::size_t triangles = skin.mesh.triangles.size();
+  if (corner_uvs && skin.mesh.corner_uvs.size() != 3 * triangles)  // every Mesh maker keeps them so
+    throw std::logic_error("encode_skin: " + std::to_string(skin.mesh.corner_uvs.size()) + " corner UVs for " +
+                           std::to_string(triangles) + " triangles");
 
   std::vector<std::byte> payload;
-  payload.reserve(v * (12 + (normals ? 12 : 0) + (uvs ? 8 : 0) + 1) + skin.mesh.triangles.size() * 12 +
-                  skin.influences.size() * kInfluenceBytes);
+  payload.reserve(v * (12 + (normals ? 12 : 0) + (uvs ? 8 : 0) + 1) +
+                  triangles * (12 + (corner_uvs ? kCornerUvBytes : 0)) + skin.influences.size() * kInfluenceBytes);
   Writer w(payload);
   w.put_bytes(skin.mesh.positions.data(), v * sizeof(glm::vec3));
   if (normals) w.put_bytes(skin.mesh.normals.data(), v * sizeof(glm::vec3));
   if (uvs) w.put_bytes(skin.mesh.uvs.data(), v * sizeof(glm::vec2));
-  w.put_bytes(skin.mesh.triangles.data(), skin.mesh.triangles.size() * sizeof(glm::uvec3));
+  w.put_bytes(skin.mesh.triangles.data(), triangles * sizeof(glm::uvec3));
+  if (corner_uvs) w.put_bytes(skin.mesh.corner_uvs.data(), triangles * kCornerUvBytes);
   for (std::size_t i = 0; i < v; ++i) {
     const std::uint32_t n = skin.influence_offsets[i + 1] - skin.influence_offsets[i];
     if (n < 1 || n > kMaxSkinInfluences)
@@ -111,7 +120,7 @@ std::vector<std::byte> encode_skin(const SkinBinding& skin) {
   Writer h(out);
   h.put_bytes(kMagic.data(), kMagic.size());
   h.put(kSkinFileVersion);
-  h.put(std::uint32_t((normals ? kFlagNormals : 0) | (uvs ? kFlagUvs : 0)));
+  h.put(std::uint32_t((normals ? kFlagNormals : 0) | (uvs ? kFlagUvs : 0) | (corner_uvs ? kFlagCornerUvs : 0)));
   h.put(skin.tree_checksum);
   h.put(skin.branch_count);
   h.put(static_cast<std::uint32_t>(v));
@@ -137,7 +146,7 @@ SkinBinding decode_skin(std::span<const std::byte> bytes, std::string_view sourc
     r.fail("version " + std::to_string(hd.version) + " is not supported (expected " + std::to_string(kSkinFileVersion) +
            ")");
   hd.flags = r.get<std::uint32_t>("flags");
-  if (hd.flags & ~(kFlagNormals | kFlagUvs)) r.fail("unknown flags " + std::to_string(hd.flags));
+  if (hd.flags & ~(kFlagNormals | kFlagUvs | kFlagCornerUvs)) r.fail("unknown flags " + std::to_string(hd.flags));
   hd.tree_checksum = r.get<std::uint32_t>("tree checksum");
   hd.branch_count = r.get<std::uint32_t>("branch count");
   hd.vertex_count = r.get<std::uint32_t>("vertex count");
@@ -151,11 +160,11 @@ SkinBinding decode_skin(std::span<const std::byte> bytes, std::string_view sourc
   if (hd.payload_bytes != bytes.size() - kHeaderBytes)
     r.fail("payload size " + std::to_string(hd.payload_bytes) + " does not match the file (" +
            std::to_string(bytes.size() - kHeaderBytes) + " bytes after the header)");
-  const bool normals = hd.flags & kFlagNormals, uvs = hd.flags & kFlagUvs;
+  const bool normals = hd.flags & kFlagNormals, uvs = hd.flags & kFlagUvs, corner_uvs = hd.flags & kFlagCornerUvs;
   // 64-bit arithmetic on 32-bit counts cannot overflow.
   const std::uint64_t v = hd.vertex_count;
   const std::uint64_t expected = v * (12 + (normals ? 12 : 0) + (uvs ? 8 : 0) + 1) +
-                                 std::uint64_t{hd.triangle_count} * 12 +
+                                 std::uint64_t{hd.triangle_count} * (12 + (corner_uvs ? kCornerUvBytes : 0)) +
                                  std::uint64_t{hd.influence_count} * kInfluenceBytes;
   if (expected != hd.payload_bytes)
     r.fail("counts (" + std::to_string(hd.vertex_count) + " vertices, " + std::to_string(hd.triangle_count) +
@@ -180,6 +189,10 @@ SkinBinding decode_skin(std::span<const std::byte> bytes, std::string_view sourc
   }
   skin.mesh.triangles.resize(hd.triangle_count);
   r.take(skin.mesh.triangles.data(), skin.mesh.triangles.size() * sizeof(glm::uvec3), "triangles");
+  if (corner_uvs) {
+    skin.mesh.corner_uvs.resize(3 * std::size_t{hd.triangle_count});
+    r.take(skin.mesh.corner_uvs.data(), std::size_t{hd.triangle_count} * kCornerUvBytes, "corner uvs");
+  }
   for (std::size_t t = 0; t < skin.mesh.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k)
       if (skin.mesh.triangles[t][k] >= hd.vertex_count)

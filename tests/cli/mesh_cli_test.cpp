@@ -240,6 +240,20 @@ TEST_F(MeshCli, WholeTreeHeroBindsAndDeformsInABreeze) {
   ASSERT_EQ(deform.status, 0) << deform.out;
   const CommandResult posed = treekit("check " + path("posed_0012.ply"));
   EXPECT_EQ(posed.status, 0) << posed.out;
+  // The bark's texture coordinates (bark_uvs.h) go from fillet through bind and deform:
+  // positions shared, one UV per triangle corner, the same at rest and posed.
+  const Mesh rest_bark = read_mesh(path("hero.ply"));
+  ASSERT_EQ(rest_bark.corner_uvs.size(), 3 * rest_bark.triangles.size());
+  EXPECT_NE(fillet.out.find("bark UVs"), std::string::npos) << fillet.out;
+  EXPECT_EQ(read_skin(path("hero.skin")).mesh.corner_uvs, rest_bark.corner_uvs);
+  EXPECT_EQ(read_mesh_parts(path("posed_0012.ply")).bark.corner_uvs, rest_bark.corner_uvs);  // leaves apart
+  ASSERT_EQ(
+      treekit("fillet " + path("t.tree") + " -o " + path("bare.ply") + " --hero-min-radius 0.03 --leaves none --no-uvs")
+          .status,
+      0);
+  const Mesh bare = read_mesh(path("bare.ply"));
+  EXPECT_TRUE(bare.corner_uvs.empty());
+  EXPECT_EQ(bare.positions, rest_bark.positions);
   // A limit above the trunk is a clear error, and nothing is written.
   const CommandResult none =
       treekit("fillet " + path("t.tree") + " -o " + path("none.ply") + " --hero-min-radius 2 --leaves none");

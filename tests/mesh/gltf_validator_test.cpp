@@ -95,5 +95,21 @@ TEST(GltfValidator, GlbWithShaderWindDataHasNoErrorsOrWarnings) {
   EXPECT_NE(bytes.find("\"_PIVOT\""), std::string::npos) << "the wind attributes were not written";
 }
 
+// Bark charts meeting along seams (Mesh::corner_uvs): the GLB splits the vertices there
+// and stays valid. Each triangle's corners get its own shift, so every vertex is a seam.
+TEST(GltfValidator, GlbWithCornerUvsHasNoErrorsOrWarnings) {
+  MeshScene scene = scene_with_leaves(testing::make_test_tree(3, 2));
+  Mesh& bark = scene.bark;
+  bark.corner_uvs.resize(3 * bark.triangles.size());
+  for (std::size_t t = 0; t < bark.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      bark.corner_uvs[3 * t + k] = bark.uvs[bark.triangles[t][k]] + glm::vec2(0.5f * float(t % 3), 0.0f);
+  bark.uvs.clear();
+  const std::string report = validate(scene, "corners");
+  if (report.empty()) GTEST_SKIP() << "node, npm or gltf-validator not available";
+  EXPECT_NE(report.find("\"errors\": 0"), std::string::npos) << report;
+  EXPECT_NE(report.find("\"warnings\": 0"), std::string::npos) << report;
+}
+
 }  // namespace
 }  // namespace treekit

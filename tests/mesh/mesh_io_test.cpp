@@ -7,7 +7,9 @@
 #include <fstream>
 #include <initializer_list>
 #include <random>
+#include <set>
 #include <sstream>
+#include <stdexcept>
 
 #include <glm/geometric.hpp>
 
@@ -695,6 +697,194 @@ TEST_F(MeshIo, FacetedTrianglesAreFlatShadedAndTheRestKeepTheirNormals) {
   }
   EXPECT_EQ(face, tubes.mesh.triangles.size());
   EXPECT_EQ(checked, 3 * flat);
+}
+
+// ---------------------------------------------------------------- corner UVs
+
+// Two triangles sharing the edge 0-2 of a unit square, each mapped in a chart of its own:
+// the shared vertices' UVs differ between the faces (in u and v), as at a seam between
+// bark charts, and no vertex UVs (corner UVs are the texture coordinates).
+Mesh two_charts() {
+  Mesh m;
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  m.normals.assign(4, glm::vec3(0, 0, 1));
+  m.triangles = {{0, 1, 2}, {0, 2, 3}};
+  m.corner_uvs = {{0.0f, 0.0f}, {0.5f, 0.0f}, {0.5f, 0.5f}, {0.6f, 0.1f}, {0.9f, 0.6f}, {0.6f, 0.6f}};
+  return m;
+}
+
+TEST_F(MeshIo, CornerUvsRoundTripThroughObjAndPlyWithTheVerticesShared) {
+  const Mesh m = two_charts();
+  for (const char* name : {"c.obj", "c.ply"}) {
+    SCOPED_TRACE(name);
+    write_mesh(path(name), m);
+    const Mesh back = read_mesh(path(name));
+    EXPECT_EQ(back.positions, m.positions) << "no vertex split at the seam";
+    EXPECT_EQ(back.triangles, m.triangles);
+    EXPECT_EQ(back.corner_uvs, m.corner_uvs);
+    ASSERT_EQ(back.uvs.size(), m.positions.size()) << "vertex UVs too, for readers of those only";
+  }
+  // PLY's s t are each vertex's first corner's; a mesh with vertex UVs of its own keeps them.
+  EXPECT_EQ(read_mesh(path("c.ply")).uvs,
+            (std::vector<glm::vec2>{m.corner_uvs[0], m.corner_uvs[1], m.corner_uvs[2], m.corner_uvs[5]}));
+  Mesh both = m;
+  both.uvs = {{0.1f, 0.2f}, {0.3f, 0.4f}, {0.5f, 0.6f}, {0.7f, 0.8f}};
+  write_mesh(path("both.ply"), both);
+  EXPECT_EQ(read_mesh(path("both.ply")), both);
+  // OBJ rounded to 4 decimals, and read back again through read_mesh_parts.
+  MeshWriteOptions compact;
+  compact.obj_precision = 1e-3f;
+  write_mesh(path("r.obj"), m, compact);
+  const Mesh rounded = read_mesh_parts(path("r.obj")).bark;
+  ASSERT_EQ(rounded.corner_uvs.size(), m.corner_uvs.size());
+  for (std::size_t c = 0; c < m.corner_uvs.size(); ++c)
+    EXPECT_LT(glm::distance(rounded.corner_uvs[c], m.corner_uvs[c]), 1e-4f) << "corner " << c;
+  // Left out with the UVs.
+  MeshWriteOptions no_uvs;
+  no_uvs.uvs = false;
+  for (const char* name : {"n.obj", "n.ply"}) {
+    write_mesh(path(name), m, no_uvs);
+    const Mesh back = read_mesh(path(name));
+    EXPECT_TRUE(back.uvs.empty() && back.corner_uvs.empty()) << name;
+  }
+}
+
+// The tube writers give seam and pole corners UVs of their own; those follow from the
+// vertex UVs, so a tube file reads back as it always has: vertex UVs, no corner UVs.
+TEST_F(MeshIo, TubeFilesReadBackWithVertexUvsAlone) {
+  const TubeMesh tubes = test_tubes();
+  MeshScene scene;
+  scene.bark = tubes.mesh;
+  scene.bark_uv_poles = tubes.poles;
+  for (const float precision : {0.0f, 1e-3f}) {
+    MeshWriteOptions o;
+    o.obj_precision = precision;
+    write_scene(path("t.obj"), scene, o);
+    const Mesh back = read_mesh(path("t.obj"));
+    ASSERT_EQ(back.uvs.size(), tubes.mesh.uvs.size());
+    EXPECT_TRUE(back.corner_uvs.empty()) << "precision " << precision;
+  }
+  write_scene(path("t.ply"), scene);
+  EXPECT_TRUE(read_mesh(path("t.ply")).corner_uvs.empty());
+  // The seam made the OBJ give corners UVs of their own, else this proves nothing.
+  const testing::ReferenceObj obj = testing::read_reference_obj(path("t.obj"));
+  std::set<std::pair<int, int>> vertex_uv;
+  for (const auto& c : obj.fan_triangles())
+    for (int k = 0; k < 3; ++k) vertex_uv.emplace(c[k].v, c[k].vt);
+  EXPECT_GT(vertex_uv.size(), tubes.mesh.positions.size());
+}
+
+TEST_F(MeshIo, PlyTexcoordListsAreReadAsCornerUvsAlongTheFan) {
+  write_text("q.ply",
+             "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+             "element face 2\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\n"
+             "end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 8 0 0 1 0 1 1 0 1\n3 0 2 3 0\n");
+  const Mesh m = read_mesh(path("q.ply"));
+  ASSERT_EQ(m.triangles, (std::vector<glm::uvec3>{{0, 1, 2}, {0, 2, 3}, {0, 2, 3}}));
+  EXPECT_TRUE(m.uvs.empty());
+  // The quad's fan, then a face without texcoord values: its vertices' UVs (none: zero).
+  EXPECT_EQ(m.corner_uvs, (std::vector<glm::vec2>{{0, 0}, {1, 0}, {1, 1}, {0, 0}, {1, 1}, {0, 1}, {}, {}, {}}));
+  write_text("bad.ply",
+             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+             "element face 1\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\n"
+             "end_header\n0 0 0\n1 0 0\n1 1 0\n3 0 1 2 4 0 0 1 0\n");
+  EXPECT_NE(error_reading("bad.ply").find("texcoord"), std::string::npos) << error_reading("bad.ply");
+}
+
+// A fan round vertex 0 whose corners take two UVs (0, 0 twice and 0.5, 0.5), vertex 2 one
+// (its two corners agree) and vertex 3 two.
+Mesh corner_uv_fan() {
+  Mesh m;
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {-1, 1, 0}};
+  m.normals.assign(5, glm::vec3(0, 0, 1));
+  m.triangles = {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}};
+  m.corner_uvs = {{0.0f, 0.0f}, {0.1f, 0.0f}, {0.1f, 0.1f}, {0.0f, 0.0f}, {0.1f, 0.1f},
+                  {0.0f, 0.1f}, {0.5f, 0.5f}, {0.5f, 0.6f}, {0.4f, 0.6f}};
+  return m;
+}
+
+TEST_F(MeshIo, RenderSplitGivesEachDistinctCornerUvItsOwnVertex) {
+  const Mesh m = corner_uv_fan();
+  const RenderMesh split = split_for_render(m);
+  EXPECT_TRUE(split.mesh.corner_uvs.empty());
+  ASSERT_EQ(split.mesh.positions.size(), 7u);  // vertices 0 and 3 once more each
+  ASSERT_EQ(split.mesh.uvs.size(), 7u);
+  EXPECT_EQ(std::count(split.source.begin(), split.source.end(), 0u), 2);
+  EXPECT_EQ(std::count(split.source.begin(), split.source.end(), 2u), 1);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t v = split.mesh.triangles[t][k];
+      EXPECT_EQ(split.mesh.uvs[v], m.corner_uvs[3 * t + k]) << "triangle " << t << " corner " << k;
+      EXPECT_EQ(split.source[v], m.triangles[t][k]);
+      EXPECT_EQ(split.mesh.positions[v], m.positions[m.triangles[t][k]]);
+    }
+}
+
+TEST_F(MeshIo, GlbSplitsVerticesWhereCornerUvsDiffer) {
+  MeshScene scene;
+  scene.bark = corner_uv_fan();
+  const std::vector<std::byte> bytes = encode_glb(scene);
+  const std::vector<std::byte> reference = gltf::encode_glb_with_tinygltf(scene);
+  tinygltf::TinyGLTF loader;
+  tinygltf::Model got, want;
+  std::string err, warn;
+  ASSERT_TRUE(loader.LoadBinaryFromMemory(&got, &err, &warn, reinterpret_cast<const unsigned char*>(bytes.data()),
+                                          static_cast<unsigned>(bytes.size())))
+      << err;
+  ASSERT_TRUE(loader.LoadBinaryFromMemory(&want, &err, &warn, reinterpret_cast<const unsigned char*>(reference.data()),
+                                          static_cast<unsigned>(reference.size())))
+      << err;
+  EXPECT_TRUE(got.buffers.at(0).data == want.buffers.at(0).data) << "the streamed and the tinygltf GLB differ";
+  const tinygltf::Primitive& bark = got.meshes.at(0).primitives.at(0);
+  ASSERT_TRUE(bark.attributes.count("TEXCOORD_0"));
+  const auto data = [&](int accessor) {
+    const tinygltf::Accessor& a = got.accessors[static_cast<std::size_t>(accessor)];
+    const tinygltf::BufferView& v = got.bufferViews[static_cast<std::size_t>(a.bufferView)];
+    return got.buffers[0].data.data() + v.byteOffset + a.byteOffset;
+  };
+  EXPECT_EQ(got.accessors[static_cast<std::size_t>(bark.attributes.at("TEXCOORD_0"))].count, 7u);
+  const auto* uv = reinterpret_cast<const glm::vec2*>(data(bark.attributes.at("TEXCOORD_0")));
+  const auto* index = reinterpret_cast<const std::uint32_t*>(data(bark.indices));
+  for (std::size_t c = 0; c < scene.bark.corner_uvs.size(); ++c) {
+    const glm::vec2 want_uv = scene.bark.corner_uvs[c];
+    EXPECT_EQ(uv[index[c]], glm::vec2(want_uv.x, 1.0f - want_uv.y)) << "corner " << c;  // glTF's v runs down
+  }
+}
+
+TEST_F(MeshIo, CornerUvsThatAreNotThreeATriangleAreABug) {
+  Mesh m = two_charts();
+  m.corner_uvs.pop_back();
+  for (const char* name : {"x.obj", "x.ply", "x.glb"})
+    EXPECT_THROW(write_mesh(path(name), m), std::logic_error) << name;
+  EXPECT_THROW(split_for_render(m), std::logic_error);
+  EXPECT_FALSE(fs::exists(path("x.obj")) || fs::exists(path("x.ply")) || fs::exists(path("x.glb")));
+}
+
+// Appending keeps corner UVs when both meshes have UVs: the side with vertex UVs only gives
+// its corners those, a whole turn added across the u = 0 seam as the writers do.
+TEST_F(MeshIo, AppendKeepsCornerUvsTurningVertexUvsIntoCorners) {
+  Mesh tube = two_charts();
+  tube.corner_uvs.clear();
+  tube.uvs = {{0.9f, 0.0f}, {0.1f, 0.0f}, {0.1f, 0.5f}, {0.9f, 0.5f}};
+  Mesh joined = tube;
+  append(joined, two_charts());
+  EXPECT_EQ(joined.positions.size(), 8u);
+  EXPECT_TRUE(joined.uvs.empty()) << "the hero has no vertex UVs";
+  const float turned = 0.1f + 1.0f;
+  std::vector<glm::vec2> want = {{0.9f, 0.0f}, {turned, 0.0f}, {turned, 0.5f},
+                                 {0.9f, 0.0f}, {turned, 0.5f}, {0.9f, 0.5f}};
+  const Mesh hero_side = two_charts();
+  want.insert(want.end(), hero_side.corner_uvs.begin(), hero_side.corner_uvs.end());
+  EXPECT_EQ(joined.corner_uvs, want);
+  // Without UVs on one side there are none.
+  Mesh bare = two_charts();
+  bare.corner_uvs.clear();
+  Mesh hero = two_charts();
+  append(hero, bare);
+  EXPECT_TRUE(hero.corner_uvs.empty());
+  Mesh empty;
+  append(empty, two_charts());
+  EXPECT_EQ(empty.corner_uvs, two_charts().corner_uvs);
 }
 
 }  // namespace

@@ -148,5 +148,21 @@ TEST_F(RenderCli, FocusBranchOnAMeshUsesItsTree) {
   }
 }
 
+// --bark-checker paints the bark's UVs on trees and on mesh files; leaves, sky and ground
+// stay as they were.
+TEST_F(RenderCli, BarkCheckerChangesTheBarkOfTreesAndMeshes) {
+  ASSERT_EQ(run_treekit("mesh " + path("t.tree") + " -o " + path("m.ply")).exit_code, 0);
+  const std::string common = " --size 48x48 --samples 1 --view front";
+  for (const std::string input : {"t.tree", "m.ply"}) {
+    ASSERT_EQ(run_treekit("render " + path(input) + " -o " + path("plain.png") + common).exit_code, 0) << input;
+    const auto r = run_treekit("render " + path(input) + " -o " + path("checker.png") + common + " --bark-checker 4");
+    ASSERT_EQ(r.exit_code, 0) << input << ": " << r.err;
+    EXPECT_NE(slurp(path("plain.png")), slurp(path("checker.png"))) << input;
+  }
+  const auto bad = run_treekit("render " + path("t.tree") + " -o " + path("x.png") + common + " --bark-checker 0");
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_FALSE(std::filesystem::exists(path("x.png")));
+}
+
 }  // namespace
 }  // namespace treekit

@@ -253,5 +253,76 @@ TEST(Render, RefusesMeshesWithBadIndices) {
   EXPECT_THROW(RayScene{std::move(scene)}, InvalidParameter);
 }
 
+// A unit square in the plane z = 0 mapped onto [0, 1]² by its corner UVs; its vertex UVs
+// are all zero, so only the corner UVs can draw a checker on it.
+RenderScene uv_square(bool bark, bool corner_uvs = true) {
+  SceneMesh m;
+  m.mesh.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  m.mesh.triangles = {{0, 1, 2}, {0, 2, 3}};
+  if (corner_uvs) {
+    m.mesh.uvs.assign(4, glm::vec2(0.0f));
+    m.mesh.corner_uvs = {{0, 0}, {1, 0}, {1, 1}, {0, 0}, {1, 1}, {0, 1}};
+  } else {
+    m.mesh.uvs = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+  }
+  m.material.color = glm::vec3(0.5f);
+  m.material.bark = bark;
+  RenderScene scene;
+  scene.meshes.push_back(std::move(m));
+  return scene;
+}
+
+// The square seen from straight above, filling the middle of an unlit 100 × 100 picture
+// (pixels 10 .. 89 each way).
+Image render_uv_square(const RenderScene& square, float checker) {
+  Camera camera;
+  camera.projection = Projection::Orthographic;
+  camera.position = {0.5f, 0.5f, 5.0f};
+  camera.target = {0.5f, 0.5f, 0.0f};
+  camera.up = {0.0f, 1.0f, 0.0f};
+  camera.ortho_height = 1.25f;
+  RenderOptions options;
+  options.width = options.height = 100;
+  options.samples = 1;
+  options.unlit = true;
+  options.ground = false;
+  options.bark_checker = checker;
+  return render(RayScene(square), camera, options);
+}
+
+// Brightness changes along row or column `line` of the square's pixels (inside its border).
+int changes_along(const Image& image, int line, bool row) {
+  int changes = 0;
+  for (int i = 13; i < 87; ++i) {
+    const std::uint8_t a = row ? image.at(i, line)[0] : image.at(line, i)[0];
+    const std::uint8_t b = row ? image.at(i + 1, line)[0] : image.at(line, i + 1)[0];
+    changes += a != b;
+  }
+  return changes;
+}
+
+TEST(Render, BarkCheckerShowsTheTextureCoordinates) {
+  // Four squares a UV unit: four squares along each row and column of the square, three
+  // changes each way, the dark ones at 0.45 of the light albedo.
+  const Image checker = render_uv_square(uv_square(true), 4.0f);
+  EXPECT_EQ(changes_along(checker, 30, true) + changes_along(checker, 70, false), 6);
+  const int a = checker.at(20, 20)[0], b = checker.at(40, 20)[0];  // neighbouring squares
+  EXPECT_LT(std::min(a, b), 0.8 * std::max(a, b)) << a << " next to " << b;
+  // Corner UVs win over vertex UVs (zero here); vertex UVs serve a mesh without corner ones.
+  const Image from_vertices = render_uv_square(uv_square(true, false), 4.0f);
+  EXPECT_EQ(changes_along(from_vertices, 30, true) + changes_along(from_vertices, 70, false), 6);
+  // Off, or on a surface that is not bark (leaves), the square is uniform.
+  for (const Image& plain : {render_uv_square(uv_square(true), 0.0f), render_uv_square(uv_square(false), 4.0f)}) {
+    EXPECT_EQ(changes_along(plain, 30, true) + changes_along(plain, 70, false), 0);
+    EXPECT_EQ(plain.at(20, 20)[0], plain.at(40, 20)[0]);
+  }
+}
+
+TEST(Render, CornerUvsThatDoNotFitTheMeshAreRefused) {
+  RenderScene scene = uv_square(true);
+  scene.meshes[0].mesh.corner_uvs.pop_back();
+  EXPECT_THROW(RayScene{std::move(scene)}, InvalidParameter);
+}
+
 }  // namespace
 }  // namespace treekit

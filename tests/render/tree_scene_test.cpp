@@ -196,5 +196,30 @@ TEST(TreeScene, EstimatedTrianglesBoundTheSceneClosely) {
   }
 }
 
+// For RenderOptions::bark_checker the bark's vertices split at the tubes' u = 0 seam, so
+// no triangle's UVs span the texture the wrong way round; by default they stay shared.
+TEST(TreeScene, ContinuousBarkUvsSplitTheTubesAtTheirSeam) {
+  const Tree tree = testing::make_test_tree();
+  TreeSceneOptions options;
+  options.tubes.tolerance = 0.01f;
+  options.leaves = false;
+  const auto widest_u_span = [](const Mesh& m) {
+    float widest = 0.0f;
+    for (const glm::uvec3& t : m.triangles)
+      widest = std::max(widest, std::max({m.uvs[t[0]].x, m.uvs[t[1]].x, m.uvs[t[2]].x}) -
+                                    std::min({m.uvs[t[0]].x, m.uvs[t[1]].x, m.uvs[t[2]].x}));
+    return widest;
+  };
+  const RenderScene shared = tree_scene(tree, options);
+  ASSERT_EQ(shared.meshes.size(), 1u);
+  EXPECT_TRUE(shared.meshes[0].material.bark);
+  EXPECT_EQ(shared.meshes[0].mesh.positions.size(), make_tubes(tree, options.tubes).mesh.positions.size());
+  EXPECT_GT(widest_u_span(shared.meshes[0].mesh), 0.5f);
+  options.continuous_bark_uvs = true;
+  const RenderScene split = tree_scene(tree, options);
+  EXPECT_GT(split.meshes[0].mesh.positions.size(), shared.meshes[0].mesh.positions.size());
+  EXPECT_LE(widest_u_span(split.meshes[0].mesh), 0.5f);
+}
+
 }  // namespace
 }  // namespace treekit

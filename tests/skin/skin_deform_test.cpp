@@ -218,5 +218,17 @@ TEST(SkinDeform, DualQuaternionsApplyTheirRigidMotion) {
   EXPECT_LT(glm::length(transform_direction(q, p) - glm::vec3(r * glm::dvec3(p))), 1e-5f);
 }
 
+// Posing moves vertices, not triangles: a hero's bark charts stay where they were.
+TEST(SkinDeform, PosedMeshesKeepTheirTextureCoordinates) {
+  Bound b = bind_test_tree();
+  b.skin.mesh.corner_uvs.resize(3 * b.skin.mesh.triangles.size());
+  for (std::size_t c = 0; c < b.skin.mesh.corner_uvs.size(); ++c)
+    b.skin.mesh.corner_uvs[c] = glm::vec2(float(c % 5), float(c / 3) * 1e-3f);
+  const Mesh posed = deformed_mesh(b.skin, b.rig, make_skin_pose(b.rig, breeze(b.tree, 0.3f, 0.5f)));
+  EXPECT_NE(posed.positions, b.skin.mesh.positions);
+  EXPECT_EQ(posed.corner_uvs, b.skin.mesh.corner_uvs);
+  EXPECT_EQ(posed.uvs, b.skin.mesh.uvs);
+}
+
 }  // namespace
 }  // namespace treekit

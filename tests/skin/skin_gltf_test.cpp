@@ -432,5 +432,28 @@ TEST(SkinGltf, PassesTheKhronosValidator) {
   EXPECT_NE(report.find("\"warnings\": 0"), std::string::npos) << report;
 }
 
+// A bound hero's bark charts are corner UVs only: the bark's vertices split where they
+// differ, and TEXCOORD_0 gives every corner its own (glTF's v running down).
+TEST(SkinGltf, CornerUvsAreTheBarksTextureCoordinates) {
+  Scene s = make_scene();
+  s.skin.mesh.uvs.clear();
+  s.skin.mesh.corner_uvs.resize(3 * s.skin.mesh.triangles.size());
+  for (std::size_t c = 0; c < s.skin.mesh.corner_uvs.size(); ++c)
+    s.skin.mesh.corner_uvs[c] = glm::vec2(float((c / 3) % 16) / 16.0f, float(c % 3) / 4.0f);
+  const tinygltf::Model model = load(encode_skinned_glb(s.skin, s.rig, {s.poses, s.times}, Mesh{}));
+  const auto& prim = model.meshes.at(0).primitives.at(0);
+  ASSERT_TRUE(prim.attributes.count("TEXCOORD_0"));
+  std::size_t uv_count = 0, index_count = 0;
+  const glm::vec2* uv = accessor_data<glm::vec2>(model, prim.attributes.at("TEXCOORD_0"), uv_count);
+  const std::uint32_t* index = accessor_data<std::uint32_t>(model, prim.indices, index_count);
+  ASSERT_EQ(index_count, s.skin.mesh.corner_uvs.size());
+  EXPECT_GT(uv_count, s.skin.mesh.positions.size());
+  for (std::size_t c = 0; c < index_count; ++c) {
+    ASSERT_LT(index[c], uv_count);
+    const glm::vec2 want = s.skin.mesh.corner_uvs[c];
+    ASSERT_EQ(uv[index[c]], glm::vec2(want.x, 1.0f - want.y)) << "corner " << c;
+  }
+}
+
 }  // namespace
 }  // namespace treekit

@@ -4,6 +4,7 @@
 
 #include <cstring>
 #include <filesystem>
+#include <stdexcept>
 
 #include "skin_fixtures.h"
 #include "treekit/tree/errors.h"
@@ -87,6 +88,38 @@ TEST(SkinIo, AnInfluenceNamingAMissingBranchIsRefused) {
   SkinBinding skin = test_skin();
   skin.influences[3].branch = skin.branch_count + 2;
   EXPECT_THROW(decode_skin(encode_skin(skin), "x.skin"), FileError);
+}
+
+// A bound hero keeps its bark charts: corner UVs are flag 4, three UVs a triangle after the
+// triangles; a binding without them is laid out as before (flags 1 | 2 for a tube mesh).
+TEST(SkinIo, CornerUvsRoundTripAndAFileWithoutThemIsAsBefore) {
+  const SkinBinding plain = test_skin();
+  const auto plain_bytes = encode_skin(plain);
+  const auto flags = [](const std::vector<std::byte>& bytes) {
+    std::uint32_t f = 0;
+    std::memcpy(&f, bytes.data() + 12, 4);
+    return f;
+  };
+  EXPECT_EQ(flags(plain_bytes), 3u);
+  SkinBinding hero = plain;
+  hero.mesh.uvs.clear();
+  hero.mesh.corner_uvs.resize(3 * hero.mesh.triangles.size());
+  for (std::size_t c = 0; c < hero.mesh.corner_uvs.size(); ++c)
+    hero.mesh.corner_uvs[c] = glm::vec2(float(c % 7) * 0.125f, float(c / 3) * 1e-3f);
+  const auto bytes = encode_skin(hero);
+  EXPECT_EQ(flags(bytes), 1u | 4u);
+  EXPECT_EQ(bytes.size(), plain_bytes.size() - 8 * hero.mesh.positions.size() + 24 * hero.mesh.triangles.size());
+  EXPECT_TRUE(same(decode_skin(bytes), hero));
+  EXPECT_EQ(encode_skin(decode_skin(bytes)), bytes);
+  // The payload size must agree with the flag either way.
+  auto unflagged = bytes;
+  put_u32(unflagged, 12, 1u);
+  EXPECT_THROW(decode_skin(unflagged, "x.skin"), FileError);
+  auto claimed = plain_bytes;
+  put_u32(claimed, 12, 3u | 4u);
+  EXPECT_THROW(decode_skin(claimed, "x.skin"), FileError);
+  hero.mesh.corner_uvs.pop_back();
+  EXPECT_THROW(encode_skin(hero), std::logic_error);
 }
 
 }  // namespace

@@ -14,6 +14,12 @@ struct Mesh {
   std::vector<glm::vec3> normals;     // empty, or one per position
   std::vector<glm::vec2> uvs;         // empty, or one per position
   std::vector<glm::uvec3> triangles;  // counter-clockwise seen from outside
+  // Empty, or three per triangle (corner c of triangle t at 3t + c): texture coordinates
+  // that may differ between the triangles of one vertex, so positions stay shared (the
+  // surface stays watertight by index) across UV seams between charts. Where present they
+  // are the texture coordinates (writers and renderers prefer them to `uvs`); an operation
+  // that changes `triangles` must rebuild or clear them.
+  std::vector<glm::vec2> corner_uvs;
 
   bool empty() const { return triangles.empty(); }
   friend bool operator==(const Mesh&, const Mesh&) = default;
@@ -41,7 +47,8 @@ struct MeshParts {
 };
 
 // Appends `other` to `mesh`, offsetting its indices. Attributes are kept only when both
-// meshes have them (or `mesh` was empty).
+// meshes have them (or `mesh` was empty); corner UVs when either has them and the other has
+// UVs of either kind (vertex UVs become corners as the writers read them).
 void append(Mesh& mesh, const Mesh& other);
 
 }  // namespace treekit

@@ -7,7 +7,12 @@
 // data, unknown PLY formats. OBJ normals and UVs are indexed per corner; a vertex takes
 // those of its first corner. PLY: ascii, binary_little_endian and binary_big_endian;
 // vertex properties x y z [nx ny nz] [s t | u v | texture_u texture_v] of any scalar
-// type; faces as a list property vertex_indices or vertex_index; other elements skipped.
+// type; faces as a list property vertex_indices or vertex_index, and a texcoord list (u v
+// per corner, as MeshLab writes it); other elements skipped. Corner UVs (OBJ's vt per
+// corner, PLY's texcoord) become Mesh::corner_uvs only where the vertex UVs cannot give
+// them, so a hero whose bark charts meet at seams keeps its vertices shared, while a tube
+// file, whose corners differ only by the writers' seam and pole rules, reads as it always
+// has (vertex UVs alone).
 //
 // Axes. treekit works in metres, Z up. OBJ's convention is Y up, so OBJ files are written
 // Y up by default ((x, y, z) -> (x, z, -y)) and say so in their first line; a reader
@@ -21,7 +26,11 @@
 // skip the property). read_mesh_parts() tells the two apart again: OBJ triangles under an
 // object, group or material named "leaves" or "leaf" (any case), PLY faces with leaf ≠ 0.
 //
-// Writers are atomic (temporary file, then rename). OBJ keeps positions shared and gives
+// Writers are atomic (temporary file, then rename). A mesh's corner_uvs are written as
+// they are, without the seam and pole rules below, so they come back on reading (OBJ: the
+// corners index them; PLY: the faces' texcoord, and each vertex's s t its first corner's
+// when the mesh has no vertex UVs; GLB: split per corner); a list that is not three a
+// triangle is a bug (std::logic_error). OBJ keeps positions shared and gives
 // corners their own texture coordinates across a UV seam (the tube seam at u = 0) and
 // their own normals where the vertex normal cannot serve the face (split_for_render), so
 // the file stays watertight. It is written compactly: each connected piece (a tube, a leaf)
@@ -135,9 +144,11 @@ void write_glb(const std::filesystem::path& path, const MeshScene& scene, const 
 std::vector<std::byte> encode_glb(const MeshScene& scene, const MeshWriteOptions& options = {});
 
 // A render mesh: vertices duplicated where a corner needs its own UV or normal.
-//  - UVs interpolate continuously: corners of triangles that span the u = 0 seam get u + 1,
-//    and each pole (a vertex with no angle around, e.g. a cap centre) gets, per triangle,
-//    the mean u of the triangle's other corners.
+//  - A mesh's corner_uvs are taken as they are: a vertex is split into one per distinct UV
+//    of its corners, and the result has per-vertex UVs and no corner UVs (what a GPU
+//    format holds). Otherwise vertex UVs interpolate continuously: corners of triangles
+//    that span the u = 0 seam get u + 1, and each pole (a vertex with no angle around,
+//    e.g. a cap centre) gets, per triangle, the mean u of the triangle's other corners.
 //  - A corner whose vertex normal is missing, zero or more than 70 degrees off its face
 //    (the apex of a tip cone: its normal along the axis is nearly perpendicular to every
 //    face around it) gets the normalised mean of the triangle's other two vertex normals,

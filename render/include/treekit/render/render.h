@@ -70,6 +70,12 @@ struct RenderOptions {
   float wire_width_pixels = 1.0f;
   glm::vec3 wire_color{0.02f, 0.05f, 0.12f};
 
+  // Bark (Material::bark) as a checker of this many squares a texture-coordinate unit, every
+  // other square darkened, to see where its UVs put a texture and where their seams run;
+  // 0: off. The UVs are the hit's, interpolated from the triangle's corner UVs (or its
+  // vertex UVs: split tubes at their seam first, TreeSceneOptions::continuous_bark_uvs).
+  float bark_checker = 0.0f;
+
   float exposure = 1.0f;
   const Progress* progress = nullptr;
 };

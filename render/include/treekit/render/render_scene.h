@@ -23,10 +23,13 @@ struct Material {
   float instance_variation = 0.0f;
   // Draw triangle edges on this surface when RenderOptions::wireframe is set.
   bool wireframe = true;
+  // Bark: RenderOptions::bark_checker shows its texture coordinates.
+  bool bark = false;
 };
 
 // A mesh in world coordinates. Normals are used for shading when present (one per
-// position); otherwise faces are shaded flat.
+// position); otherwise faces are shaded flat. Texture coordinates (corner UVs, else vertex
+// UVs) only for RenderOptions::bark_checker.
 struct SceneMesh {
   Mesh mesh;
   Material material;

@@ -21,6 +21,10 @@ struct TreeSceneOptions {
   Mesh leaf_prototype;  // empty: the style's leaf shape (make_leaf_prototype)
   float leaf_translucency = 0.4f;
   float leaf_variation = 0.15f;
+  // Bark vertices split where the tubes' UV seam (u = 0) and poles need their own UVs
+  // (split_for_render), so the UVs interpolate as the mesh files write them: for
+  // RenderOptions::bark_checker. Off, a triangle across the seam spans the whole texture.
+  bool continuous_bark_uvs = false;
 };
 
 // A tube tolerance for pictures: a third of the world size of a pixel at the target of
