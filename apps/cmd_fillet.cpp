@@ -43,7 +43,9 @@ void add_fillet_command(CLI::App& app) {
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
-      "fillet", "Hero mesh: the branch union voxelized with large fillets at junctions, cleaned and decimated");
+      "fillet",
+      "Hero mesh: the branch union voxelized with large fillets at junctions, cleaned and decimated (one grid from "
+      "the trunk, or with --hero-min-radius a grid per junction of the whole tree)");
   cmd->add_option("input", args->input, "Tree file (.tree or .tree.json)")->required();
   cmd->add_option("-o,--output", args->output, "Mesh file (.ply, .obj with NAME.mtl beside it, or .glb)")->required();
   auto* voxel = cmd->add_option("--voxel", args->shape.voxel, "Voxel size in metres")->check(CLI::PositiveNumber);
@@ -63,8 +65,10 @@ void add_fillet_command(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->excludes(faces);
   cmd->add_option("--hero-min-radius", args->hero_min_radius,
-                  "Whole-tree hero: fillet every junction of the branches with at least this base radius, in "
-                  "metres or as a percentage of the trunk's base radius (6%)");
+                  "Whole-tree hero: fillet every junction of the branches with at least this base "
+                  "radius, in metres or as a percentage of the trunk's base radius (6%), refused "
+                  "over --max-faces; or auto: from 1.5%, raised until the hero fits --max-faces "
+                  "(the summary says to what)");
   cmd->add_option("--window-rings", args->window_rings,
                   "Whole-tree hero: rings of the tubes at most this many child radii apart round each junction, "
                   "so a window of a parent is about as tall as its child needs and the windows of limbs one above "
@@ -73,8 +77,9 @@ void add_fillet_command(CLI::App& app) {
       ->needs("--hero-min-radius")
       ->capture_default_str();
   cmd->add_option("--max-faces", args->max_faces,
-                  "Faces the hero surface may have before decimation, estimated up front (default 8M): a voxel "
-                  "from the trunk is coarsened to fit, a --voxel or whole-tree hero over it is refused");
+                  "Faces the hero surface may have before decimation, estimated up front (default 6M for the "
+                  "whole-tree hero, 8M for the one grid): a voxel from the trunk or --hero-min-radius auto is "
+                  "coarsened to fit, a --voxel or a --hero-min-radius limit over it is refused");
   auto* vdb = cmd->add_option("--vdb", args->vdb, "Also write the narrow-band level set (.vdb)");
   cmd->add_option("--leaves", args->leaves,
                   "GLB leaves: both (merged in the default scene, which every importer shows, instanced in a "
@@ -130,24 +135,28 @@ void add_fillet_command(CLI::App& app) {
     HeroMesh hero;
     if (!args->hero_min_radius.empty()) {
       WholeTreeHeroOptions whole;
-      const std::string& text = args->hero_min_radius;
-      const bool percent = text.back() == '%';
-      std::size_t used = 0;
-      float value = 0.0f;
-      try {
-        value = std::stof(text.substr(0, text.size() - (percent ? 1 : 0)), &used);
-      } catch (const std::exception&) {
-        used = 0;
+      // The default limit gives way to the budget; one the user chose is refused over it.
+      whole.coarsen_to_budget = args->hero_min_radius == "auto";
+      if (!whole.coarsen_to_budget) {
+        const std::string& text = args->hero_min_radius;
+        const bool percent = text.back() == '%';
+        std::size_t used = 0;
+        float value = 0.0f;
+        try {
+          value = std::stof(text.substr(0, text.size() - (percent ? 1 : 0)), &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (used == 0 || used != text.size() - (percent ? 1 : 0) || !(value > 0.0f) || !std::isfinite(value) ||
+            (percent && value > 100.0f))
+          throw InvalidParameter("fillet: --hero-min-radius " + printable(text) +
+                                 ": expected a positive number of metres, a percentage up to 100% of the trunk's "
+                                 "base radius, or auto");
+        if (percent)
+          whole.min_radius_fraction = value / 100.0f;
+        else
+          whole.min_radius = value;
       }
-      if (used == 0 || used != text.size() - (percent ? 1 : 0) || !(value > 0.0f) || !std::isfinite(value) ||
-          (percent && value > 100.0f))
-        throw InvalidParameter("fillet: --hero-min-radius " + printable(text) +
-                               ": expected a positive number of metres, or a percentage up to 100% of the trunk's "
-                               "base radius");
-      if (percent)
-        whole.min_radius_fraction = value / 100.0f;
-      else
-        whole.min_radius = value;
       whole.fillet.fillet = args->fillet;
       whole.window_ring_spacing = args->window_rings;
       whole.max_faces = args->max_faces;

@@ -282,8 +282,23 @@ void whole_tree_hero_window_rings(benchmark::State& state) {
   count_check(state, hero.hero);
 }
 
+// Black tupelo at --hero-min-radius auto: from 1.5% (just under 1 cm), the limit raised
+// until the estimate fits the default budget (6M faces). The refused limits' shapes, tubes
+// and spans are in the time (the stage "budget").
+void whole_tree_hero_auto(benchmark::State& state) {
+  const treekit::Tree& tree = species_tree("black_tupelo");
+  treekit::WholeTreeHeroOptions options;
+  options.coarsen_to_budget = true;
+  const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
+  const treekit::HeroMeshSummary& s = hero.summary;
+  count_whole_tree(state, s);
+  state.counters["raised_from_m"] = s.coarsened_from_min_radius;
+  count_check(state, hero.hero);
+}
+
 }  // namespace
 
+BENCHMARK(whole_tree_hero_auto)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK(whole_tree_hero)
     ->Arg(6)
     ->Arg(4)

@@ -19,8 +19,8 @@ echo "== fillet $species: the hero mesh (voxelized union, large fillets), twigs 
 "$tk" fillet "out/$species.tree" -o "out/$species-hero.glb"
 "$tk" fillet "out/$species.tree" -o "out/$species-hero.ply" --no-twigs --leaves none
 "$tk" check "out/$species-hero.ply" --json > "out/$species-hero-check.json"
-echo "== whole-tree hero: a fillet at every junction of the branches from 3% of the trunk's base radius"
-"$tk" fillet "out/$species.tree" -o "out/$species-whole-hero.ply" --hero-min-radius 3% --leaves none
+echo "== whole-tree hero: a fillet at every junction of the branches from 1.5% of the trunk's base radius, raised to fit the face budget"
+"$tk" fillet "out/$species.tree" -o "out/$species-whole-hero.ply" --hero-min-radius auto --leaves none
 "$tk" check "out/$species-whole-hero.ply" --json > "out/$species-whole-hero-check.json"
 "$tk" render "out/$species-whole-hero.ply" --tree "out/$species.tree" --focus-branch 1 --size 800x600 \
   -o "out/$species-whole-hero-junction.png"

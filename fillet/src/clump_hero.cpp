@@ -282,7 +282,9 @@ HeroMesh clump_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opt
                     "fillet: the clump's hero surfaces reach the budget of %.2fM faces (--max-faces) after %zu of "
                     "its %zu stems; raise --hero-min-radius or the budget",
                     double(budget) / 1e6, k, stems.size());
-      throw InvalidParameter(buf);
+      // The estimate: the faces so far, spread over every stem still to come.
+      throw HeroOverBudget(
+          buf, double(all.summary.faces_before) * double(stems.size()) / double(std::max<std::size_t>(k, 1)), budget);
     }
     per_stem.max_faces = budget - all.summary.faces_before;
     HeroMesh part = single_stem_whole_tree_hero(stem.tree, per_stem);

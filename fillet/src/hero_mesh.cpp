@@ -406,6 +406,12 @@ std::string whole_tree_summary_line(const HeroMeshSummary& s) {
                 double(s.finest_voxel), double(s.coarsest_voxel), count(double(s.faces_before)).c_str(),
                 count(double(s.tube_faces)).c_str(), count(double(s.faces_after)).c_str());
   std::string line = head;
+  if (s.coarsened_from_min_radius > 0.0f) {
+    char part[160];
+    std::snprintf(part, sizeof part, " · limit raised from %.3g m to keep within the face budget (--max-faces)",
+                  double(s.coarsened_from_min_radius));
+    line += part;
+  }
   std::string tubes;
   const auto add = [&](std::size_t n, const char* why) {
     if (n) tubes += (tubes.empty() ? "" : ", ") + std::to_string(n) + " " + why;

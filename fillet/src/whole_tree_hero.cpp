@@ -1752,7 +1752,7 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
                   "tubes), over the budget of %.2fM (--max-faces); raise --hero-min-radius or the budget",
                   estimate / 1e6, patch_faces / 1e6, clusters.size(), double(tubes.mesh.triangles.size()) / 1e6,
                   double(max_faces) / 1e6);
-    throw InvalidParameter(buf);
+    throw HeroOverBudget(buf, estimate, max_faces);
   }
 
   // 4-5. Patches, in parallel, each on its own grid.
@@ -1898,8 +1898,36 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
 }  // namespace detail
 
 HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options) {
-  return stem_roots(tree).size() > 1 ? detail::clump_whole_tree_hero(tree, options)
-                                     : detail::single_stem_whole_tree_hero(tree, options);
+  const bool clump = stem_roots(tree).size() > 1;
+  const auto make = [&](const WholeTreeHeroOptions& o) {
+    return clump ? detail::clump_whole_tree_hero(tree, o) : detail::single_stem_whole_tree_hero(tree, o);
+  };
+  if (!options.coarsen_to_budget) return make(options);
+  // The budget is checked before the patches, the costly part: a refused limit costs only
+  // the shapes, tubes and spans of that limit.
+  const float asked = hero_min_radius(tree, options);
+  WholeTreeHeroOptions attempt = options;
+  attempt.min_radius = asked;
+  const auto start = std::chrono::steady_clock::now();
+  std::uint64_t refused_peak = 0;
+  for (int round = 0;; ++round) {
+    const auto round_start = std::chrono::steady_clock::now();
+    try {
+      HeroMesh hero = make(attempt);
+      if (round > 0) {
+        hero.summary.coarsened_from_min_radius = asked;
+        // The limits refused on the way count in the total, first.
+        const double refused = std::chrono::duration<double>(round_start - start).count();
+        hero.summary.stages.insert(hero.summary.stages.begin(), {"budget", refused, refused_peak});
+      }
+      return hero;
+    } catch (const HeroOverBudget& over) {
+      refused_peak = peak_resident_bytes();
+      if (round == 12) throw;
+      const double ratio = over.estimated_faces / double(std::max<std::size_t>(over.max_faces, 1));
+      attempt.min_radius *= float(std::max(1.1, std::pow(ratio, 2.0 / 3.0)));
+    }
+  }
 }
 
 }  // namespace treekit

@@ -83,6 +83,8 @@ void init_fillet(py::module_& m) {
       .def_readonly("faces_after", &HeroMeshSummary::faces_after, "Triangles after decimation.")
       .def_readonly("decimation_error", &HeroMeshSummary::decimation_error, "Measured decimation error, metres.")
       .def_readonly("twig_faces", &HeroMeshSummary::twig_faces, "Triangles of the twig tubes.")
+      .def_readonly("coarsened_from_min_radius", &HeroMeshSummary::coarsened_from_min_radius,
+                    "The whole-tree hero's limit before it was raised to fit the face budget, metres (0: not raised).")
       .def_readonly("hero_min_radius", &HeroMeshSummary::hero_min_radius,
                     "Whole-tree hero: the base radius limit in metres (0 for the uniform grid).")
       .def_readonly("eligible_junctions", &HeroMeshSummary::eligible_junctions,
@@ -158,7 +160,8 @@ void init_fillet(py::module_& m) {
   m.def(
       "make_whole_tree_hero",
       [](const Tree& tree, float min_radius, float min_radius_fraction, float fillet, float window_rings,
-         std::size_t max_faces, std::size_t target_faces, double max_error, bool twigs, py::object progress) {
+         std::size_t max_faces, bool coarsen_to_budget, std::size_t target_faces, double max_error, bool twigs,
+         py::object progress) {
         require(std::isfinite(min_radius) && min_radius >= 0.0f, "min_radius",
                 "is not a non-negative number of metres (0: from min_radius_fraction)", min_radius);
         require(min_radius_fraction > 0.0f && min_radius_fraction <= 1.0f, "min_radius_fraction", "is outside (0, 1]",
@@ -175,6 +178,7 @@ void init_fillet(py::module_& m) {
         options.fillet.fillet = fillet;
         options.window_ring_spacing = window_rings;
         options.max_faces = max_faces;
+        options.coarsen_to_budget = coarsen_to_budget;
         options.target_faces = target_faces;
         options.max_error = max_error;
         options.twigs = twigs;
@@ -184,14 +188,15 @@ void init_fillet(py::module_& m) {
       py::arg("tree"), py::kw_only(), py::arg("min_radius") = whole.min_radius,
       py::arg("min_radius_fraction") = whole.min_radius_fraction, py::arg("fillet") = whole.fillet.fillet,
       py::arg("window_rings") = whole.window_ring_spacing, py::arg("max_faces") = whole.max_faces,
-      py::arg("target_faces") = whole.target_faces, py::arg("max_error") = whole.max_error,
-      py::arg("twigs") = whole.twigs, py::arg("progress") = py::none(),
+      py::arg("coarsen_to_budget") = whole.coarsen_to_budget, py::arg("target_faces") = whole.target_faces,
+      py::arg("max_error") = whole.max_error, py::arg("twigs") = whole.twigs, py::arg("progress") = py::none(),
       "The whole-tree hero (HeroMesh), as `treekit fillet --hero-min-radius` makes it: every branch whose base "
       "radius is at least min_radius metres (0: min_radius_fraction of the trunk's base radius) is on one closed "
       "surface, each junction filleted on a grid of its own and zipped to swept tubes; the summary counts the "
       "junctions filleted and those left as tubes, with why. window_rings: the tubes' rings at most this many "
       "child radii apart round each junction (0: the tolerance alone places them), as --window-rings. "
-      "max_faces: refuse an estimate above it (0: 8M). "
+      "max_faces: refuse an estimate above it (0: 6M), or with coarsen_to_budget raise the limit until it fits "
+      "(as `treekit fillet` does with its default limit). "
       "Runs without the GIL; Ctrl-C raises treekit.Cancelled.");
 
   const HeroMeshOptions defaults;

@@ -5,9 +5,9 @@
 #include <cmath>
 #include <numbers>
 
-#include <glm/geometric.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <glm/geometric.hpp>
 
 #include "treekit/tree/curve.h"
 #include "treekit/tree/errors.h"
@@ -58,7 +58,8 @@ BranchCharts branch_charts(const Tree& rest) {
     const BranchCurve& parent = c.curves[std::size_t(p)];
     const float pu = std::clamp(rest.branches[b].parent_u, 0.0f, 1.0f);
     const std::size_t seg = segment_at(parent, pu);
-    c.v_start[b] = c.v_start[std::size_t(p)] + c.knot_arc[std::size_t(p)][seg] + arc_length(parent, parent.knots[seg], pu);
+    c.v_start[b] =
+        c.v_start[std::size_t(p)] + c.knot_arc[std::size_t(p)][seg] + arc_length(parent, parent.knots[seg], pu);
   }
   return c;
 }

@@ -182,6 +182,33 @@ TEST_F(MeshCli, BindHeroUsesOnlyTheVoxelizedBranches) {
   EXPECT_GT(twigs_on_tubes, 0u);
 }
 
+// `--hero-min-radius auto` fillets every junction from 1.5% of the trunk's base radius,
+// the limit raised (and said so) until the hero fits --max-faces; a limit given is refused
+// over it instead.
+TEST_F(MeshCli, AnAutomaticHeroLimitIsRaisedToFitTheBudget) {
+  write_tree(testing::make_test_tree(6, 3), path("t.tree"));
+  const CommandResult whole =
+      treekit("fillet " + path("t.tree") + " -o " + path("whole.ply") + " --hero-min-radius auto --leaves none");
+  ASSERT_EQ(whole.status, 0) << whole.out;
+  EXPECT_NE(whole.out.find("junctions filleted"), std::string::npos) << whole.out;
+  EXPECT_EQ(whole.out.find("limit raised"), std::string::npos) << whole.out;
+  const CommandResult asked =
+      treekit("fillet " + path("t.tree") + " -o " + path("asked.ply") + " --hero-min-radius 1.5% --leaves none");
+  ASSERT_EQ(asked.status, 0) << asked.out;
+  EXPECT_EQ(read_file_text(path("asked.ply")), read_file_text(path("whole.ply")));
+  const CommandResult small = treekit("fillet " + path("t.tree") + " -o " + path("small.ply") +
+                                      " --hero-min-radius auto --leaves none --no-twigs --max-faces 40000");
+  ASSERT_EQ(small.status, 0) << small.out;
+  EXPECT_NE(small.out.find("limit raised from"), std::string::npos) << small.out;
+  EXPECT_LE(read_mesh(path("small.ply")).triangles.size(), 40000u);
+  EXPECT_EQ(treekit("check " + path("small.ply")).status, 0);
+  const CommandResult refused = treekit("fillet " + path("t.tree") + " -o " + path("refused.ply") +
+                                        " --hero-min-radius 1.5% --leaves none --max-faces 40000");
+  EXPECT_EQ(refused.status, 1);
+  EXPECT_NE(refused.out.find("--max-faces"), std::string::npos) << refused.out;
+  EXPECT_FALSE(fs::exists(path("refused.ply")));
+}
+
 // Regression: `fillet` with default options wrote the hero, the twigs and the merged leaf
 // cards into one mesh, and `check` then failed it (the leaf cards are open; the twig tubes
 // continuing a voxelized branch were open at their buried rim).

@@ -252,6 +252,36 @@ TEST(WholeTreeHero, RefusesABudgetUpFrontWithTheFigure) {
   }
 }
 
+// The default limit gives way to the budget: raised until the hero fits, and said so; the
+// same limit asked for is refused with the figures instead.
+TEST(WholeTreeHero, ALimitOverTheBudgetIsRaisedUntilTheHeroFits) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  const std::size_t full = hero().summary.faces_before;
+  WholeTreeHeroOptions options = options_at(kMinRadius);
+  options.max_faces = full / 2;
+  try {
+    make_whole_tree_hero(tree, options);
+    FAIL() << "no error";
+  } catch (const HeroOverBudget& e) {
+    EXPECT_GT(e.estimated_faces, double(options.max_faces));
+    EXPECT_EQ(e.max_faces, options.max_faces);
+  }
+  options.coarsen_to_budget = true;
+  const HeroMesh raised = make_whole_tree_hero(tree, options);
+  EXPECT_EQ(raised.summary.coarsened_from_min_radius, kMinRadius);
+  EXPECT_GT(raised.summary.hero_min_radius, kMinRadius);
+  EXPECT_LE(raised.summary.faces_before, options.max_faces);
+  EXPECT_LT(raised.summary.shapes, hero().summary.shapes);
+  EXPECT_TRUE(check_mesh(raised.hero).passed()) << summary_line(raised.summary);
+  EXPECT_NE(summary_line(raised.summary).find("limit raised from 0.03 m"), std::string::npos)
+      << summary_line(raised.summary);
+  // Within the budget nothing is raised.
+  options.max_faces = 2 * full;
+  const HeroMesh kept = make_whole_tree_hero(tree, options);
+  EXPECT_EQ(kept.summary.coarsened_from_min_radius, 0.0f);
+  EXPECT_EQ(kept.hero, hero().hero);
+}
+
 TEST(WholeTreeHero, RefusesAWindowRingSpacingThatIsNotANonNegativeNumber) {
   for (const float bad : {-0.5f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
     WholeTreeHeroOptions options = options_at(kMinRadius);

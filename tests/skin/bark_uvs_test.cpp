@@ -108,7 +108,8 @@ TEST(BarkUvs, ACylinderAndItsFlatBaseAreMappedAtTheTexturesScale) {
   std::size_t side = 0;
   for (std::size_t t = 0; t < tubes.mesh.triangles.size(); ++t) {
     const glm::uvec3 tri = tubes.mesh.triangles[t];
-    const glm::vec3 a = tubes.mesh.positions[tri[0]], b = tubes.mesh.positions[tri[1]], c = tubes.mesh.positions[tri[2]];
+    const glm::vec3 a = tubes.mesh.positions[tri[0]], b = tubes.mesh.positions[tri[1]],
+                    c = tubes.mesh.positions[tri[2]];
     const float density = std::sqrt(uv_area(uvs.corner_uvs, t) / triangle_area(a, b, c)) * options.texture_size;
     const bool base_cap = a.z < 1e-4f && b.z < 1e-4f && c.z < 1e-4f;
     const bool tip_cap = a.z > 2.0f - 1e-4f && b.z > 2.0f - 1e-4f && c.z > 2.0f - 1e-4f;

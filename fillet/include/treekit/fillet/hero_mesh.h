@@ -108,6 +108,9 @@ struct HeroMeshSummary {
   // trunk gave before it was coarsened to fit (0: not coarsened).
   std::uint64_t estimated_faces = 0;
   float coarsened_from_voxel = 0.0f;
+  // The whole-tree hero's limit before it was raised to fit the budget
+  // (WholeTreeHeroOptions::coarsen_to_budget; 0: not raised), metres.
+  float coarsened_from_min_radius = 0.0f;
   std::vector<HeroStage> stages;
   double total_seconds() const;
 };

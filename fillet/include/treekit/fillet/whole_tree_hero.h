@@ -48,6 +48,7 @@
 
 #include "treekit/fillet/fillet.h"
 #include "treekit/fillet/hero_mesh.h"
+#include "treekit/tree/errors.h"
 #include "treekit/tree/progress.h"
 #include "treekit/tree/tree.h"
 
@@ -89,8 +90,15 @@ struct WholeTreeHeroOptions {
   float band_voxels = 3.0f;
   // Patches are fitted to the exact filleted union: chords within this many voxels.
   float chord_tolerance_voxels = 0.02f;
-  // Faces the hero surface may have before decimation, estimated up front; 0: 8M.
+  // Faces the hero surface may have before decimation, estimated up front; 0: 6M.
   std::size_t max_faces = 0;
+  // Over max_faces: false refuses (HeroOverBudget, with the figure); true raises the limit
+  // until the estimate fits, each time by the estimate's ratio to the budget to the power
+  // 2/3 and at least 10% (the tupelo's faces grow as its limit to the power -1.65, and the
+  // estimate runs about 20% high, so one step usually lands under the budget), and the
+  // summary says from what (coarsened_from_min_radius). Only the shapes, tubes and spans of
+  // a refused limit are made: the budget is checked before the patches.
+  bool coarsen_to_budget = false;
   // Decimation after assembly, as HeroMeshOptions.
   std::size_t target_faces = 0;
   double max_error = 0.0;
@@ -101,7 +109,16 @@ struct WholeTreeHeroOptions {
 };
 
 // Default of WholeTreeHeroOptions::max_faces.
-inline constexpr std::size_t kDefaultHeroMaxFaces = 8'000'000;
+inline constexpr std::size_t kDefaultHeroMaxFaces = 6'000'000;
+
+// The face budget refused: the message has the figures, and so do the members.
+class HeroOverBudget : public InvalidParameter {
+ public:
+  HeroOverBudget(const std::string& message, double estimated_faces, std::size_t max_faces)
+      : InvalidParameter(message), estimated_faces(estimated_faces), max_faces(max_faces) {}
+  double estimated_faces;
+  std::size_t max_faces;
+};
 
 // The base radius limit `options` give for `tree`.
 float hero_min_radius(const Tree& tree, const WholeTreeHeroOptions& options = {});
