@@ -100,10 +100,10 @@ TEST_P(SkinHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
 }
 
 // The whole-tree hero likewise: a fillet at every junction from 6% of the trunk's base
-// radius, bound by the branches on it. Not yet the quaking aspen (from 6%) nor the weeping
-// willow (from 1.5%): in this breeze their posed hero surfaces cross themselves (the
-// aspen's in 120 pairs of triangles, the willow's in 177, its volume 5% up), which tubes,
-// as separate pieces, may do without harm.
+// radius, bound by the branches on it. Not yet the quaking aspen nor the weeping willow:
+// in this breeze their posed hero surfaces cross themselves (the aspen's in 120 pairs of
+// triangles; the willow's in 20, every pair on one hanging limb's own surface, not between
+// branches or at a junction).
 class SkinWholeTreeHero : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(SkinWholeTreeHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
