@@ -426,6 +426,7 @@ std::string whole_tree_summary_line(const HeroMeshSummary& s) {
   if (s.detached_components) line += " · " + std::to_string(s.detached_components) + " pieces apart";
   line += clump_part(s);
   if (s.refine_smoothed) line += " · " + std::to_string(s.refine_smoothed) + " vertices relaxed to untangle";
+  if (s.fit_dropped) line += " · fit to the union dropped (it crossed the surface where relaxing could not undo it)";
   if (s.refine_rejected) line += " · self-intersections left";
   if (s.decimation_error > 0.0) {
     char e[48];

@@ -1900,7 +1900,20 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
 HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options) {
   const bool clump = stem_roots(tree).size() > 1;
   const auto make = [&](const WholeTreeHeroOptions& o) {
-    return clump ? detail::clump_whole_tree_hero(tree, o) : detail::single_stem_whole_tree_hero(tree, o);
+    HeroMesh hero = clump ? detail::clump_whole_tree_hero(tree, o) : detail::single_stem_whole_tree_hero(tree, o);
+    if (hero.summary.refine_rejected == 0 || !(o.chord_tolerance_voxels > 0.0f)) return hero;
+    // The fit of a patch to the exact union can cross another sheet of it where limbs crowd
+    // (the quaking aspen's patches of whole cross-sections), and relaxing does not always
+    // undo it; the surface as extracted keeps clear. Made again without the fit, the time
+    // of the first try counted as a stage of its own.
+    WholeTreeHeroOptions unfitted = o;
+    unfitted.chord_tolerance_voxels = 0.0f;
+    const double fitted_seconds = hero.summary.total_seconds();
+    HeroMesh again =
+        clump ? detail::clump_whole_tree_hero(tree, unfitted) : detail::single_stem_whole_tree_hero(tree, unfitted);
+    again.summary.fit_dropped = true;
+    again.summary.stages.insert(again.summary.stages.begin(), {"fitted", fitted_seconds, peak_resident_bytes()});
+    return again;
   };
   if (!options.coarsen_to_budget) return make(options);
   // The budget is checked before the patches, the costly part: a refused limit costs only

@@ -83,6 +83,8 @@ void init_fillet(py::module_& m) {
       .def_readonly("faces_after", &HeroMeshSummary::faces_after, "Triangles after decimation.")
       .def_readonly("decimation_error", &HeroMeshSummary::decimation_error, "Measured decimation error, metres.")
       .def_readonly("twig_faces", &HeroMeshSummary::twig_faces, "Triangles of the twig tubes.")
+      .def_readonly("fit_dropped", &HeroMeshSummary::fit_dropped,
+                    "The whole-tree hero was made again without its fit, which crossed the surface.")
       .def_readonly("coarsened_from_min_radius", &HeroMeshSummary::coarsened_from_min_radius,
                     "The whole-tree hero's limit before it was raised to fit the face budget, metres (0: not raised).")
       .def_readonly("hero_min_radius", &HeroMeshSummary::hero_min_radius,

@@ -239,6 +239,24 @@ TEST(WholeTreeHero, TheWeepingWillowFromTheDefaultLimitIsOneClosedSurface) {
   EXPECT_TRUE(report.passed()) << summary_line(h.summary);
 }
 
+// Regression: the quaking aspen's hero from 2.5 cm (its 35 junctions in one patch of whole
+// cross-sections round its thin trunk) crossed itself where the fit to the union jumped
+// onto another sheet, and relaxing did not undo it; check failed.
+TEST(WholeTreeHero, TheQuakingAspenFromTwoAndAHalfCentimetresDoesNotCrossItself) {
+  GrowOptions grow;
+  grow.seed = 1;
+  grow.leaves = false;
+  const Tree tree = grow_tree(bundled_species_params("quaking_aspen"), grow);
+  WholeTreeHeroOptions options = options_at(0.025f);
+  options.twigs = false;
+  const HeroMesh h = make_whole_tree_hero(tree, options);
+  EXPECT_EQ(h.summary.junctions, h.summary.eligible_junctions) << summary_line(h.summary);
+  EXPECT_EQ(h.summary.refine_rejected, 0u) << summary_line(h.summary);
+  const MeshCheckReport report = check_mesh(h.hero);
+  ASSERT_EQ(report.components.size(), 1u);
+  EXPECT_TRUE(report.passed()) << summary_line(h.summary) << "\n" << to_text(report);
+}
+
 TEST(WholeTreeHero, RefusesABudgetUpFrontWithTheFigure) {
   WholeTreeHeroOptions options = options_at(kMinRadius);
   options.max_faces = 1000;

@@ -82,6 +82,9 @@ struct HeroMeshSummary {
   // Refinements that were checked (CGAL) and refused for self-intersecting; after two the
   // surface stays as extracted.
   std::size_t refine_rejected = 0;
+  // The whole-tree hero: the fit of its patches left self-intersections that relaxing did
+  // not undo, so the surface is as extracted (within half a voxel of the union).
+  bool fit_dropped = false;
   // Vertices relaxed towards their neighbours because the fit crossed the surface there
   // (smooth_where_intersecting).
   std::size_t refine_smoothed = 0;

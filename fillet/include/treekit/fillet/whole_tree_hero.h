@@ -37,6 +37,11 @@
 //    two share one loop of vertices and the surface is closed without a gap or a
 //    T-junction.
 //
+// Where the fit of a patch crosses another sheet of the surface (limbs crowding a thin
+// trunk) and relaxing the vertices round it does not undo that, the hero is made again
+// without the fit, as extracted (HeroMeshSummary::fit_dropped): a closed surface half a
+// voxel from the union rather than a closer one that crosses itself.
+//
 // A junction whose span cannot be found (the child hugs its parent, or the span would reach
 // the parent's base) or whose cluster does not close into matching loops keeps its child as
 // a tube with a buried base; it is counted, and the hero is the largest closed component.
