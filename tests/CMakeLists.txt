@@ -12,6 +12,11 @@ function(treekit_add_test_suite name)
     TREEKIT_REFERENCE_DIR="${TREEKIT_REFERENCE_DIR}"
     TREEKIT_CLI="$<TARGET_FILE:treekit>")
   treekit_set_warnings(${name})
+  # GCC 12 at -O3 reports null dereferences inside libstdc++ (streambuf, strings, vectors)
+  # inlined into test bodies, and in gtest's matchers: false positives the libraries keep.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${name} PRIVATE -Wno-null-dereference)
+  endif()
   if(ARG_SERIAL)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${ARG_SERIAL}" PROPERTIES TIMEOUT 600)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER "${ARG_SERIAL}" TEST_LIST ${name}_SERIAL_TESTS

@@ -1897,6 +1897,16 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
 
 }  // namespace detail
 
+namespace {
+
+// Work done before the stages listed (a try that was redone), first in the list.
+void prepend_stage(HeroMeshSummary& summary, HeroStage stage) {
+  summary.stages.push_back(std::move(stage));
+  std::rotate(summary.stages.begin(), summary.stages.end() - 1, summary.stages.end());
+}
+
+}  // namespace
+
 HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options) {
   const bool clump = stem_roots(tree).size() > 1;
   const auto make = [&](const WholeTreeHeroOptions& o) {
@@ -1912,7 +1922,7 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
     HeroMesh again =
         clump ? detail::clump_whole_tree_hero(tree, unfitted) : detail::single_stem_whole_tree_hero(tree, unfitted);
     again.summary.fit_dropped = true;
-    again.summary.stages.insert(again.summary.stages.begin(), {"fitted", fitted_seconds, peak_resident_bytes()});
+    prepend_stage(again.summary, {"fitted", fitted_seconds, peak_resident_bytes()});
     return again;
   };
   if (!options.coarsen_to_budget) return make(options);
@@ -1931,7 +1941,7 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
         hero.summary.coarsened_from_min_radius = asked;
         // The limits refused on the way count in the total, first.
         const double refused = std::chrono::duration<double>(round_start - start).count();
-        hero.summary.stages.insert(hero.summary.stages.begin(), {"budget", refused, refused_peak});
+        prepend_stage(hero.summary, {"budget", refused, refused_peak});
       }
       return hero;
     } catch (const HeroOverBudget& over) {

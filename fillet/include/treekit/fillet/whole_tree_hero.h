@@ -119,8 +119,8 @@ inline constexpr std::size_t kDefaultHeroMaxFaces = 6'000'000;
 // The face budget refused: the message has the figures, and so do the members.
 class HeroOverBudget : public InvalidParameter {
  public:
-  HeroOverBudget(const std::string& message, double estimated_faces, std::size_t max_faces)
-      : InvalidParameter(message), estimated_faces(estimated_faces), max_faces(max_faces) {}
+  HeroOverBudget(const std::string& message, double estimate, std::size_t budget)
+      : InvalidParameter(message), estimated_faces(estimate), max_faces(budget) {}
   double estimated_faces;
   std::size_t max_faces;
 };
