@@ -18,10 +18,13 @@ namespace {
 constexpr float kTwoPi = 2.0f * std::numbers::pi_v<float>;
 
 // Where a corner sits in a branch's chart: the curve parameter and the offset from the
-// curve point in the rest frame there (normal, binormal, tangent), as a skin influence has.
+// curve point in the rest frame there (normal, binormal, tangent), as a skin influence has,
+// with the arc length from the branch's base and the radius at u.
 struct ChartPoint {
   float u = 0.0f;
   glm::vec3 offset{0.0f};
+  float arc = 0.0f;
+  float radius = 0.0f;
 };
 
 struct BranchCharts {
@@ -97,6 +100,8 @@ ChartPoint project_onto(const BranchCharts& c, const FrameOptions& frames, std::
   }
   ChartPoint p;
   p.u = 0.5f * (lo + hi);
+  p.arc = arc_to(c, b, p.u);
+  p.radius = evaluate(curve, p.u).radius;
   const float us[1] = {p.u};
   const CurveFrame f = rotation_minimising_frames(curve, us, c.initial_normals[b], frames)[0];
   const glm::vec3 d = x - f.position;
@@ -111,8 +116,10 @@ struct TriangleChart {
   int projected = 0;
 };
 
-TriangleChart map_triangle(const Mesh& mesh, const SkinBinding& skin, const BranchCharts& charts,
-                           const BarkUvOptions& options, std::size_t t) {
+// `along` holds, per influence of `skin`, the arc length to its u and the radius there: a
+// vertex is a corner of about six triangles, each of which would compute them again.
+TriangleChart map_triangle(const Mesh& mesh, const SkinBinding& skin, const std::vector<glm::vec2>& along,
+                           const BranchCharts& charts, const BarkUvOptions& options, std::size_t t) {
   const glm::uvec3 tri = mesh.triangles[t];
   // The branch that holds the three corners most.
   std::array<std::uint32_t, 3 * kMaxSkinInfluences> branches{};
@@ -138,7 +145,7 @@ TriangleChart map_triangle(const Mesh& mesh, const SkinBinding& skin, const Bran
     bool found = false;
     for (std::uint32_t i = skin.influence_offsets[tri[k]]; i < skin.influence_offsets[tri[k] + 1]; ++i)
       if (skin.influences[i].branch == b) {
-        at[k] = {skin.influences[i].u, skin.influences[i].offset};
+        at[k] = {skin.influences[i].u, skin.influences[i].offset, along[i].x, along[i].y};
         found = true;
         break;
       }
@@ -165,7 +172,7 @@ TriangleChart map_triangle(const Mesh& mesh, const SkinBinding& skin, const Bran
   std::array<bool, 3> pole{};
   int poles = 0;
   for (int k = 0; k < 3; ++k) {
-    radius[k] = evaluate(charts.curves[b], at[k].u).radius;
+    radius[k] = at[k].radius;
     const float rho = std::hypot(at[k].offset.x, at[k].offset.y);
     pole[k] = !(rho > 1e-5f * std::max(radius[k], 1e-4f));
     poles += pole[k];
@@ -192,8 +199,7 @@ TriangleChart map_triangle(const Mesh& mesh, const SkinBinding& skin, const Bran
       if (pole[k]) angle[k] = sum / float(3 - poles);
   }
   for (int k = 0; k < 3; ++k) {
-    const float along = charts.v_start[b] + arc_to(charts, b, at[k].u) + at[k].offset.z;
-    out.uv[k] = glm::vec2(angle[k] * radius[k], along) * scale;
+    out.uv[k] = glm::vec2(angle[k] * radius[k], charts.v_start[b] + at[k].arc + at[k].offset.z) * scale;
   }
   return out;
 }
@@ -244,6 +250,14 @@ BarkUvResult bark_uvs(const Mesh& mesh, const Tree& rest, const BarkUvOptions& o
   positions.triangles = mesh.triangles;
   const SkinBinding skin = bind_skin(std::move(positions), rest, options.bind).skin;
   const BranchCharts charts = branch_charts(rest);
+  std::vector<glm::vec2> along(skin.influences.size());
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, along.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i) {
+          const SkinInfluence& inf = skin.influences[i];
+          along[i] = {arc_to(charts, inf.branch, inf.u), evaluate(charts.curves[inf.branch], inf.u).radius};
+        }
+      });
 
   const std::size_t triangles = mesh.triangles.size();
   BarkUvResult result;
@@ -253,7 +267,7 @@ BarkUvResult bark_uvs(const Mesh& mesh, const Tree& rest, const BarkUvOptions& o
   std::vector<int> projected(triangles);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, triangles, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t t = r.begin(); t < r.end(); ++t) {
-      const TriangleChart c = map_triangle(mesh, skin, charts, options, t);
+      const TriangleChart c = map_triangle(mesh, skin, along, charts, options, t);
       for (int k = 0; k < 3; ++k) result.corner_uvs[3 * t + k] = c.uv[k];
       chart[t] = c.branch;
       base[t] = c.base;
