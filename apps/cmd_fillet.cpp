@@ -35,6 +35,7 @@ void add_fillet_command(CLI::App& app) {
     bool no_twigs = false;
     std::string hero_min_radius;
     float window_rings = WholeTreeHeroOptions{}.window_ring_spacing;
+    float patch_tolerance = WholeTreeHeroOptions{}.patch_tolerance_voxels;
     std::size_t max_faces = 0;
     ObjUp up = ObjUp::Y;
     bool obj_relative = true;
@@ -74,6 +75,12 @@ void add_fillet_command(CLI::App& app) {
                   "so a window of a parent is about as tall as its child needs and the windows of limbs one above "
                   "the other stay apart (0: the tolerance alone places the rings)")
       ->check(CLI::NonNegativeNumber)
+      ->needs("--hero-min-radius")
+      ->capture_default_str();
+  cmd->add_option("--patch-tolerance", args->patch_tolerance,
+                  "Whole-tree hero: decimate each junction patch inside its cuts as far as this many of its voxels "
+                  "from the surface and a normal cone of 6 degrees allow (0: the patches as extracted and fitted)")
+      ->check(CLI::Range(0.0f, 0.5f))
       ->needs("--hero-min-radius")
       ->capture_default_str();
   cmd->add_option("--max-faces", args->max_faces,
@@ -159,6 +166,7 @@ void add_fillet_command(CLI::App& app) {
       }
       whole.fillet.fillet = args->fillet;
       whole.window_ring_spacing = args->window_rings;
+      whole.patch_tolerance_voxels = args->patch_tolerance;
       whole.max_faces = args->max_faces;
       whole.target_faces = args->target_faces;
       whole.max_error = args->max_error;

@@ -282,6 +282,23 @@ void whole_tree_hero_window_rings(benchmark::State& state) {
   count_check(state, hero.hero);
 }
 
+// Black tupelo at --hero-min-radius 2 cm (first argument) with its patches as extracted
+// and fitted (second argument 0, what the whole-tree hero did before) or each decimated
+// inside its cuts at the default tolerance and normal cone (1): faces, seconds, the check.
+void whole_tree_hero_patch_decimation(benchmark::State& state) {
+  const treekit::Tree& tree = species_tree("black_tupelo");
+  treekit::WholeTreeHeroOptions options;
+  options.min_radius = float(state.range(0)) / 100.0f;
+  if (!state.range(1)) options.patch_tolerance_voxels = 0.0f;
+  options.max_faces = 40'000'000;
+  const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
+  const treekit::HeroMeshSummary& s = hero.summary;
+  count_whole_tree(state, s);
+  state.counters["patch_faces_extracted"] = double(s.patch_faces_extracted);
+  state.counters["patch_faces"] = double(s.patch_faces);
+  count_check(state, hero.hero);
+}
+
 // Black tupelo at --hero-min-radius auto: from 1.5% (just under 1 cm), the limit raised
 // until the estimate fits the default budget (6M faces). The refused limits' shapes, tubes
 // and spans are in the time (the stage "budget").
@@ -311,6 +328,12 @@ BENCHMARK(whole_tree_hero)
 BENCHMARK(whole_tree_hero_window_rings)
     ->Args({4, 0})
     ->Args({4, 1})
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK(whole_tree_hero_patch_decimation)
+    ->Args({2, 0})
+    ->Args({2, 1})
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();

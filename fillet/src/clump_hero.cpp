@@ -83,6 +83,8 @@ void add_summary(HeroMeshSummary& all, const HeroMeshSummary& part) {
   all.patches += part.patches;
   all.window_junctions += part.window_junctions;
   all.tube_faces += part.tube_faces;
+  all.patch_faces_extracted += part.patch_faces_extracted;
+  all.patch_faces += part.patch_faces;
   all.detached_components += part.detached_components;
   all.peak_patch_voxels = std::max(all.peak_patch_voxels, part.peak_patch_voxels);
   for (const HeroStage& s : part.stages) add_stage(all.stages, s);

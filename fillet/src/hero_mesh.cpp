@@ -406,6 +406,9 @@ std::string whole_tree_summary_line(const HeroMeshSummary& s) {
                 double(s.finest_voxel), double(s.coarsest_voxel), count(double(s.faces_before)).c_str(),
                 count(double(s.tube_faces)).c_str(), count(double(s.faces_after)).c_str());
   std::string line = head;
+  if (s.patch_faces != s.patch_faces_extracted)
+    line += " · patches decimated inside their cuts " + count(double(s.patch_faces_extracted)) + " → " +
+            count(double(s.patch_faces)) + " faces";
   if (s.coarsened_from_min_radius > 0.0f) {
     char part[160];
     std::snprintf(part, sizeof part, " · limit raised from %.3g m to keep within the face budget (--max-faces)",

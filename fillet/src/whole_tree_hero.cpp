@@ -156,6 +156,7 @@ struct Patch {
   std::vector<std::uint32_t> removed_tube_triangles;  // spans' insides and the ring bands replaced
   std::vector<glm::uvec3> tube_fans;                  // same encoding
   std::size_t band_voxels = 0;
+  std::size_t extracted_faces = 0, faces = 0;  // before and after decimating inside the cuts
 };
 
 float pieces_distance(const BranchUnion& u, const std::vector<std::uint32_t>& pieces, glm::vec3 p) {
@@ -1068,6 +1069,17 @@ class PatchBuilder {
     for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
       if (keep[t]) kept.push_back(mesh.triangles[t]);
     mesh.triangles = std::move(kept);
+    patch.extracted_faces = mesh.triangles.size();
+    if (options_.patch_tolerance_voxels > 0.0f) {
+      DecimateOptions simplify;
+      simplify.max_error = double(options_.patch_tolerance_voxels * voxel);
+      simplify.max_normal_cone_degrees = options_.patch_normal_cone_degrees;
+      simplify.keep_boundary = true;  // the cut loops are zipped to the tubes as they are
+      simplify.max_attempts = 3;
+      simplify.retry_shrink = 0.5;
+      decimate_keeping_indices(mesh, simplify);
+    }
+    patch.faces = mesh.triangles.size();
 
     // Boundary loops: one per boundary, on its cuts.
     std::unordered_map<std::uint32_t, std::uint32_t> next;  // boundary edge a -> b
@@ -1743,6 +1755,9 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
     }
     patch_faces += 2.2 * area / (double(c.voxel) * double(c.voxel));
   }
+  // What a patch keeps of its faces after its own decimation, measured: the black tupelo's
+  // 28% from 1 cm and 30% from 2 cm at the default tolerance and cone.
+  if (options.patch_tolerance_voxels > 0.0f) patch_faces *= 0.3;
   const std::size_t max_faces = options.max_faces ? options.max_faces : kDefaultHeroMaxFaces;
   const double estimate = patch_faces + double(tubes.mesh.triangles.size());
   if (estimate > double(max_faces)) {
@@ -1783,6 +1798,8 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
                                     junctions[j].partner.window && span.lo <= junctions[j].partner.lo &&
                                     span.hi >= junctions[j].partner.hi;
     summary.active_voxels += patches[i].band_voxels;
+    summary.patch_faces_extracted += patches[i].extracted_faces;
+    summary.patch_faces += patches[i].faces;
     summary.finest_voxel = std::min(summary.finest_voxel, clusters[i].voxel);
     summary.coarsest_voxel = std::max(summary.coarsest_voxel, clusters[i].voxel);
   }

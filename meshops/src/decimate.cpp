@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -13,6 +14,7 @@
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
 #include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
 #include <OpenMesh/Tools/Decimater/ModHausdorffT.hh>
+#include <OpenMesh/Tools/Decimater/ModNormalDeviationT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 
@@ -60,13 +62,26 @@ void run_decimater(TriMesh& mesh, const DecimateOptions& options, double hausdor
   Decimater decimater(mesh);
   OpenMesh::Decimater::ModQuadricT<TriMesh>::Handle quadric;
   OpenMesh::Decimater::ModNormalFlippingT<TriMesh>::Handle flipping;
+  OpenMesh::Decimater::ModNormalDeviationT<TriMesh>::Handle cone;
   OpenMesh::Decimater::ModAspectRatioT<TriMesh>::Handle aspect;
   OpenMesh::Decimater::ModHausdorffT<TriMesh>::Handle hausdorff;
+  if (options.keep_boundary)
+    for (auto v : mesh.vertices())
+      if (mesh.is_boundary(v)) {
+        mesh.status(v).set_locked(true);
+        for (auto n : mesh.vv_range(v)) mesh.status(n).set_locked(true);
+      }
   decimater.add(quadric);
-  decimater.add(flipping);
-  decimater.add(aspect);
   decimater.module(quadric).unset_max_err();
-  decimater.module(flipping).set_max_normal_deviation(options.max_normal_deviation_degrees);
+  if (options.max_normal_cone_degrees > 0.0f) {
+    decimater.add(cone);
+    decimater.module(cone).set_normal_deviation(options.max_normal_cone_degrees);
+    decimater.module(cone).set_binary(true);
+  } else {
+    decimater.add(flipping);
+    decimater.module(flipping).set_max_normal_deviation(options.max_normal_deviation_degrees);
+  }
+  decimater.add(aspect);
   decimater.module(aspect).set_aspect_ratio(options.max_aspect_ratio);
   decimater.module(aspect).set_binary(true);
   if (hausdorff_bound > 0.0) {
@@ -75,7 +90,38 @@ void run_decimater(TriMesh& mesh, const DecimateOptions& options, double hausdor
   }
   decimater.initialize();
   decimater.decimate_to_faces(0, options.target_faces);
-  mesh.garbage_collection();
+}
+
+void request_status(TriMesh& mesh) {
+  if (!mesh.has_face_status()) mesh.request_face_status();
+  if (!mesh.has_edge_status()) mesh.request_edge_status();
+  if (!mesh.has_vertex_status()) mesh.request_vertex_status();
+  if (!mesh.has_face_normals()) mesh.request_face_normals();
+  mesh.update_face_normals();
+}
+
+// The faces OpenMesh kept (no garbage collection: by the original vertex indices), with
+// only the vertices they use (what surface_distance samples) or with all of `positions`.
+Mesh kept_faces(const TriMesh& mesh, const std::vector<glm::vec3>& positions, bool compact) {
+  Mesh out;
+  std::vector<std::uint32_t> remap(positions.size(), UINT32_MAX);
+  out.triangles.reserve(mesh.n_faces());
+  for (auto f : mesh.faces()) {
+    glm::uvec3 t;
+    int i = 0;
+    for (auto v : mesh.fv_range(f)) {
+      const auto index = static_cast<std::uint32_t>(v.idx());
+      std::uint32_t& r = remap[index];
+      if (compact && r == UINT32_MAX) {
+        r = static_cast<std::uint32_t>(out.positions.size());
+        out.positions.push_back(positions[index]);
+      }
+      t[i++] = compact ? r : index;
+    }
+    out.triangles.push_back(t);
+  }
+  if (!compact) out.positions = positions;
+  return out;
 }
 
 }  // namespace
@@ -108,11 +154,7 @@ DecimateReport decimate(TriMesh& mesh, const DecimateOptions& options) {
   report.faces_before = mesh.n_faces();
   report.faces_after = mesh.n_faces();
   if (options.target_faces == 0 && options.max_error <= 0.0) return report;
-  if (!mesh.has_face_status()) mesh.request_face_status();
-  if (!mesh.has_edge_status()) mesh.request_edge_status();
-  if (!mesh.has_vertex_status()) mesh.request_vertex_status();
-  if (!mesh.has_face_normals()) mesh.request_face_normals();
-  mesh.update_face_normals();
+  request_status(mesh);
 
   const Mesh original = to_mesh(mesh);
   const TriMesh pristine = mesh;
@@ -128,6 +170,7 @@ DecimateReport decimate(TriMesh& mesh, const DecimateOptions& options) {
     report_progress(options.progress, "decimate", double(attempt - 1) / attempts);
     if (attempt > 1) mesh = pristine;
     run_decimater(mesh, options, guard);
+    mesh.garbage_collection();
     report.attempts = attempt;
     report.faces_after = mesh.n_faces();
     throw_if_cancelled(options.progress);
@@ -147,6 +190,40 @@ DecimateReport decimate(TriMesh& mesh, const DecimateOptions& options) {
   }
   report_progress(options.progress, "decimate", 1.0);
   return report;
+}
+
+DecimateReport decimate_keeping_indices(Mesh& mesh, const DecimateOptions& options) {
+  DecimateReport report;
+  report.faces_before = report.faces_after = mesh.triangles.size();
+  if (options.target_faces == 0 && options.max_error <= 0.0) return report;
+  TriMesh pristine = to_trimesh(mesh);
+  if (pristine.n_faces() != mesh.triangles.size()) return report;  // not a manifold OpenMesh takes
+  request_status(pristine);
+  const Mesh original = kept_faces(pristine, mesh.positions, true);
+  const int attempts = std::max(1, options.max_attempts);
+  const bool cone = options.max_normal_cone_degrees > 0.0f;
+  DecimateOptions attempt_options = options;
+  double guard = options.target_faces > 0 || cone ? 0.0 : options.max_error;
+  for (int attempt = 1; attempt <= attempts; ++attempt) {
+    throw_if_cancelled(options.progress);
+    TriMesh work = pristine;
+    run_decimater(work, attempt_options, guard);
+    report.attempts = attempt;
+    const SurfaceDistance d = surface_distance(original, kept_faces(work, mesh.positions, true));
+    if (options.max_error <= 0.0 || d.max <= options.max_error) {
+      Mesh decimated = kept_faces(work, mesh.positions, false);
+      report.faces_after = decimated.triangles.size();
+      report.max_error = d.max;
+      report.mean_error = d.mean;
+      mesh.triangles = std::move(decimated.triangles);
+      return report;
+    }
+    if (cone)  // a narrower cone keeps the faces smaller, at no cost per collapse
+      attempt_options.max_normal_cone_degrees *= float(options.retry_shrink);
+    else
+      guard = guard > 0.0 ? guard * options.retry_shrink : options.max_error;
+  }
+  return report;  // out of attempts: left undecimated rather than over the bound
 }
 
 }  // namespace treekit

@@ -104,6 +104,10 @@ void init_fillet(py::module_& m) {
       .def_readonly("window_junctions", &HeroMeshSummary::window_junctions,
                     "Whole-tree hero: junctions filleted in a window of their parent's tube.")
       .def_readonly("tube_faces", &HeroMeshSummary::tube_faces, "Whole-tree hero: faces of the tube spans.")
+      .def_readonly("patch_faces_extracted", &HeroMeshSummary::patch_faces_extracted,
+                    "Whole-tree hero: junction patches' faces as extracted and fitted.")
+      .def_readonly("patch_faces", &HeroMeshSummary::patch_faces,
+                    "Whole-tree hero: junction patches' faces after decimating each inside its cuts.")
       .def_readonly("refined_splits", &HeroMeshSummary::refined_splits, "Edges split to fit the exact surface.")
       .def_readonly("refine_max_move", &HeroMeshSummary::refine_max_move, "Largest vertex projection, metres.")
       .def_readonly("stems", &HeroMeshSummary::stems,

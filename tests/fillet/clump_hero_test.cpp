@@ -217,7 +217,8 @@ TEST(ClumpHero, WholeTreeHeroSharesTheFaceBudget) {
   const Tree tree = testing::make_clump_tree();
   WholeTreeHeroOptions o;
   o.min_radius_fraction = 0.25f;
-  o.max_faces = 60000;  // enough for a stem or two, not for five
+  o.patch_tolerance_voxels = 0.0f;  // the patches as extracted: the figure below is theirs
+  o.max_faces = 60000;              // enough for a stem or two, not for five
   try {
     make_whole_tree_hero(tree, o);
     FAIL() << "expected the budget to be refused";

@@ -152,6 +152,60 @@ TEST(WholeTreeHero, MovesWithTheTree) {
   EXPECT_LT(glm::length(hi1 - (hi0 + offset)), 0.01f);
 }
 
+// Away from the junctions (where the fillets add material on purpose) the surface is the
+// union of the branch shapes: tubes within their tolerance, patches within the fit and their
+// own decimation's bound. Face centroids are measured, not vertices: neither a tube's rings
+// nor a decimated patch's surviving vertices leave the surface, the faces between do.
+TEST(WholeTreeHero, AwayFromTheJunctionsTheSurfaceIsWithinHalfAVoxelOfTheUnion) {
+  const HeroMesh& h = hero();
+  const BranchUnion& shapes = h.shapes;
+  struct Near {
+    glm::vec3 centre;
+    float reach;
+  };
+  std::vector<Near> junctions;
+  for (std::uint32_t s = 0; s < shapes.shapes.size(); ++s) {
+    const BranchShape& shape = shapes.shapes[s];
+    if (shape.parent_shape < 0) continue;
+    const ShapePiece& base = shapes.pieces[shape.first_piece];
+    const float parent_radius =
+        std::max(0.0f, -shape_distance(shapes, static_cast<std::uint32_t>(shape.parent_shape), base.a));
+    junctions.push_back({base.a, 2.0f * parent_radius + 4.0f * base.ra});
+  }
+  const float bound = 0.5f * h.summary.finest_voxel;  // the finest patch's: the strictest
+  std::size_t measured = 0, worst_face = 0;
+  float worst = 0.0f;
+  for (std::size_t t = 0; t < h.hero.triangles.size(); ++t) {
+    const glm::uvec3& f = h.hero.triangles[t];
+    const glm::vec3 c = (h.hero.positions[f.x] + h.hero.positions[f.y] + h.hero.positions[f.z]) / 3.0f;
+    if (std::any_of(junctions.begin(), junctions.end(),
+                    [&](const Near& j) { return glm::length(c - j.centre) < j.reach; }))
+      continue;
+    const float d = std::abs(union_distance(shapes, c));
+    if (d > worst) worst = d, worst_face = t;
+    ++measured;
+  }
+  EXPECT_GT(measured, 2000u);
+  EXPECT_LE(worst, bound) << "face " << worst_face << " of " << h.hero.triangles.size();
+}
+
+// A patch's voxel resolves its child's collar; the side of the parent round it needs far
+// fewer faces. Each patch is decimated inside its cut loops, which stay as they are.
+TEST(WholeTreeHero, PatchesAreDecimatedInsideTheirCutsAndStillJoinTheTubes) {
+  WholeTreeHeroOptions plain = options_at(kMinRadius);
+  plain.patch_tolerance_voxels = 0.0f;
+  const HeroMesh undecimated = make_whole_tree_hero(testing::make_test_tree(6, 3), plain);
+  const HeroMeshSummary& s = hero().summary;
+  EXPECT_EQ(undecimated.summary.patch_faces, undecimated.summary.patch_faces_extracted);
+  EXPECT_EQ(s.patch_faces_extracted, undecimated.summary.patch_faces_extracted);
+  EXPECT_LT(2 * s.patch_faces, s.patch_faces_extracted) << summary_line(s);
+  EXPECT_EQ(s.junctions, undecimated.summary.junctions);
+  EXPECT_LT(hero().hero.triangles.size(), undecimated.hero.triangles.size());
+  // Zipped as before: still one closed surface (the checks of the first test).
+  EXPECT_EQ(check_mesh(hero().hero).components.size(), 1u);
+  EXPECT_NEAR(signed_volume(hero().hero), signed_volume(undecimated.hero), 2e-3 * signed_volume(undecimated.hero));
+}
+
 TEST(WholeTreeHero, IsDeterministic) {
   const HeroMesh again = make_whole_tree_hero(testing::make_test_tree(6, 3), options_at(kMinRadius));
   EXPECT_EQ(again.hero.positions, hero().hero.positions);

@@ -1,7 +1,9 @@
 #include "treekit/meshops/decimate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
+#include <set>
 
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
@@ -77,6 +79,113 @@ TEST(Decimate, DistancesToSurface) {
   const std::vector<double> d = distances_to_surface(ball, {{0, 0, 0}, {4, 0, 0}});
   EXPECT_NEAR(d[0], 0.5, 0.01);
   EXPECT_NEAR(d[1], 2.0, 1e-6);
+}
+
+// Directed edges used by one triangle only: the boundary loops, as vertex indices.
+std::set<std::pair<std::uint32_t, std::uint32_t>> border_edges(const Mesh& m) {
+  std::map<std::pair<std::uint32_t, std::uint32_t>, int> directed;
+  for (const glm::uvec3& t : m.triangles)
+    for (int c = 0; c < 3; ++c) ++directed[{t[c], t[(c + 1) % 3]}];
+  std::set<std::pair<std::uint32_t, std::uint32_t>> border;
+  for (const auto& [edge, n] : directed)
+    if (!directed.count({edge.second, edge.first})) border.insert(edge);
+  return border;
+}
+
+// Largest angle between the normals of two triangles sharing an edge, degrees.
+double max_dihedral(const Mesh& m) {
+  std::map<std::pair<std::uint32_t, std::uint32_t>, glm::vec3> normal_of_edge;
+  double worst = 0.0;
+  for (const glm::uvec3& t : m.triangles) {
+    const glm::vec3 n =
+        glm::normalize(glm::cross(m.positions[t.y] - m.positions[t.x], m.positions[t.z] - m.positions[t.x]));
+    for (int c = 0; c < 3; ++c) {
+      const auto twin = normal_of_edge.find({t[(c + 1) % 3], t[c]});
+      if (twin != normal_of_edge.end())
+        worst = std::max(worst, double(std::acos(std::clamp(glm::dot(n, twin->second), -1.0f, 1.0f))) * 180.0 / M_PI);
+      normal_of_edge[{t[c], t[(c + 1) % 3]}] = n;
+    }
+  }
+  return worst;
+}
+
+// The mesh with only the vertices its triangles use.
+Mesh compacted(const Mesh& m) {
+  Mesh out;
+  std::map<std::uint32_t, std::uint32_t> remap;
+  for (glm::uvec3 t : m.triangles) {
+    for (int c = 0; c < 3; ++c) {
+      auto [it, added] = remap.emplace(t[c], static_cast<std::uint32_t>(out.positions.size()));
+      if (added) out.positions.push_back(m.positions[t[c]]);
+      t[c] = it->second;
+    }
+    out.triangles.push_back(t);
+  }
+  return out;
+}
+
+// A piece of a larger surface, as the whole-tree hero's patches are before they are zipped
+// to the tubes: the ellipsoid's lower part, open at z = 0.2, and a vertex no triangle uses.
+TEST(DecimateKeepingIndices, AnOpenPieceKeepsItsBorderAndEveryVertexIndex) {
+  Mesh piece = ellipsoid(6);
+  std::erase_if(piece.triangles, [&](const glm::uvec3& t) {
+    return std::max({piece.positions[t.x].z, piece.positions[t.y].z, piece.positions[t.z].z}) > 0.2f;
+  });
+  piece.positions.push_back({9.0f, 9.0f, 9.0f});
+  const Mesh before = piece;
+  const auto border = border_edges(before);
+  ASSERT_GT(border.size(), 50u);
+  DecimateOptions options;
+  options.max_error = 0.01;
+  options.max_normal_cone_degrees = 10.0f;
+  options.keep_boundary = true;
+  const DecimateReport r = decimate_keeping_indices(piece, options);
+  EXPECT_LT(r.faces_after, r.faces_before / 2);
+  EXPECT_EQ(r.faces_after, piece.triangles.size());
+  EXPECT_EQ(piece.positions, before.positions);  // nothing moved, nothing compacted
+  EXPECT_EQ(border_edges(piece), border);
+  for (const glm::uvec3& t : piece.triangles) {
+    int on_border = 0;
+    for (int c = 0; c < 3; ++c) on_border += border.count({t[c], t[(c + 1) % 3]}) ? 1 : 0;
+    EXPECT_LE(on_border, 1) << "a corner of the loop as one triangle";
+  }
+  EXPECT_LE(r.max_error, options.max_error);
+  EXPECT_LE(surface_distance(compacted(before), compacted(piece)).max, options.max_error);
+  // Still outward: every face normal points away from the centre.
+  for (const glm::uvec3& t : piece.triangles) {
+    const glm::vec3 a = piece.positions[t.x], b = piece.positions[t.y], c = piece.positions[t.z];
+    EXPECT_GT(glm::dot(glm::cross(b - a, c - a), a + b + c), 0.0f);
+  }
+}
+
+// A distance bound alone lets a collapse tilt a face as far as the error allows, so the
+// faces of a curved surface meet at angles that grow as sqrt(error / radius); the cone
+// bounds every face's turn from the faces it stands for.
+TEST(DecimateKeepingIndices, TheNormalConeBoundsTheDihedralAngles) {
+  const Mesh original = ellipsoid(6);
+  const double before = max_dihedral(original);
+  Mesh free = original, coned = original;
+  DecimateOptions options;
+  options.max_error = 0.05;
+  decimate_keeping_indices(free, options);
+  options.max_normal_cone_degrees = 5.0f;
+  decimate_keeping_indices(coned, options);
+  EXPECT_LT(coned.triangles.size(), original.triangles.size() / 2);
+  EXPECT_LE(max_dihedral(coned), before + 2.0 * 5.0);
+  EXPECT_GT(max_dihedral(free), before + 2.0 * 5.0);
+}
+
+TEST(DecimateKeepingIndices, AMeshOpenMeshCannotTakeIsLeftAsItIs) {
+  // Three triangles on one edge: not a manifold.
+  Mesh fin;
+  fin.positions = {{0, 0, 0}, {1, 0, 0}, {0.5f, 1, 0}, {0.5f, -1, 0}, {0.5f, 0, 1}};
+  fin.triangles = {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}};
+  const Mesh before = fin;
+  DecimateOptions options;
+  options.max_error = 1.0;
+  const DecimateReport r = decimate_keeping_indices(fin, options);
+  EXPECT_EQ(r.faces_after, r.faces_before);
+  EXPECT_EQ(fin.triangles, before.triangles);
 }
 
 }  // namespace

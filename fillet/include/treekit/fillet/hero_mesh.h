@@ -100,6 +100,9 @@ struct HeroMeshSummary {
   std::size_t patches = 0;       // junction clusters meshed
   std::size_t window_junctions = 0;  // of the junctions filleted, those meshed in a window of their parent
   float finest_voxel = 0.0f, coarsest_voxel = 0.0f;
+  // Junction patches' faces as extracted and fitted, and after decimating each inside its
+  // cut loops (WholeTreeHeroOptions::patch_tolerance_voxels), before they are zipped.
+  std::size_t patch_faces_extracted = 0, patch_faces = 0;
   std::size_t tube_faces = 0;           // faces of the tube spans on the hero surface
   std::size_t detached_components = 0;  // closed pieces not joined to the trunk (with the twigs)
   std::size_t peak_patch_voxels = 0;    // largest local grid, voxels in its band

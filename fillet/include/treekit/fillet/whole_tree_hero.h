@@ -95,7 +95,16 @@ struct WholeTreeHeroOptions {
   float band_voxels = 3.0f;
   // Patches are fitted to the exact filleted union: chords within this many voxels.
   float chord_tolerance_voxels = 0.02f;
-  // Faces the hero surface may have before decimation, estimated up front; 0: 6M.
+  // Each patch is then decimated inside its cut loops, which stay as they are, as far as
+  // patch_tolerance_voxels of its voxel from the fitted surface and a normal cone of
+  // patch_normal_cone_degrees allow (decimate_keeping_indices): a voxel fine enough for a
+  // child's collar is far finer than the side of the parent round it needs. The cone keeps
+  // the dihedral angles near the tubes' (the tupelo from 2 cm: p99 12.1 degrees, against
+  // 21 with a flip test of 8 degrees alone). 0: the patches as extracted and fitted.
+  float patch_tolerance_voxels = 0.25f;
+  float patch_normal_cone_degrees = 6.0f;
+  // Faces the hero surface may have before decimation (the patches' own decimation
+  // counted), estimated up front; 0: 6M.
   std::size_t max_faces = 0;
   // Over max_faces: false refuses (HeroOverBudget, with the figure); true raises the limit
   // until the estimate fits, each time by the estimate's ratio to the budget to the power

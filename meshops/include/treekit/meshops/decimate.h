@@ -28,6 +28,15 @@ struct DecimateOptions {
   // `max_attempts` times (then the mesh is left undecimated).
   double retry_shrink = 0.6;
   int max_attempts = 6;
+  // ModNormalDeviationT: largest angle between a face's normal and those of the original
+  // faces it stands for (0: unbounded). It bounds the dihedral angles decimation makes on
+  // a curved surface (a distance bound alone lets them grow as sqrt(error / radius)), and
+  // takes the place of the flip test, which it implies.
+  float max_normal_cone_degrees = 0.0f;
+  // No boundary vertex is removed, nor any vertex next to one (all locked): every boundary
+  // loop stays as it is, and no triangle comes to have two of its edges (a corner of a loop
+  // as one triangle, which a seam along the loop cannot be fanned into).
+  bool keep_boundary = false;
   const Progress* progress = nullptr;
 };
 
@@ -43,6 +52,14 @@ struct DecimateReport {
 
 // Decimates `mesh` in place (garbage collected afterwards).
 DecimateReport decimate(TriMesh& mesh, const DecimateOptions& options = {});
+
+// Decimates the triangles of `mesh` in place, keeping the index of every vertex: collapses
+// only take vertices out of the triangles, and positions are neither moved nor compacted,
+// so data kept per vertex beside the mesh stays valid. With a normal cone, ModHausdorffT
+// (by far the costliest module) is not used: the cone keeps a smooth surface close, the
+// measured error decides whether a try is kept, and each retry narrows the cone by
+// retry_shrink. A mesh OpenMesh cannot take as a manifold is left as it is.
+DecimateReport decimate_keeping_indices(Mesh& mesh, const DecimateOptions& options = {});
 
 struct SurfaceDistance {
   double max = 0.0;
