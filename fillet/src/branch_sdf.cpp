@@ -107,9 +107,18 @@ void split_span(const BranchCurve& curve, float u0, float u1, float tolerance, f
 // those contacts are joined through the parent and close no loop. Anywhere else a contact
 // (within min_gap_voxels: closer than the band resolves, or than wind keeps apart) is a
 // handle.
-bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::int32_t parent_shape, float voxel,
-                          float min_gap, const Progress* progress) {
-  if (shape.piece_count == 0) return false;
+// A contact of a new shape with an accepted one: the arc length along the new shape
+// where it is first found (its pieces in order), and the extent of the junction zone.
+struct Contact {
+  bool found = false;
+  float arc = 0.0f;       // from the shape's base
+  float junction = 0.0f;  // contacts with related shapes within this arc belong to the junction
+};
+
+Contact first_contact(const BranchUnion& u, const BranchShape& shape, std::int32_t parent_shape, float voxel,
+                      float min_gap, bool whole_base_contact, const Progress* progress) {
+  Contact contact;
+  if (shape.piece_count == 0) return contact;
   const ShapePiece& first = u.pieces[shape.first_piece];
   const glm::vec3 base = first.a;
   float parent_radius = 0.0f;
@@ -117,7 +126,28 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
     parent_radius = std::max(0.0f, -shape_distance(u, static_cast<std::uint32_t>(parent_shape), base));
   const float own_radius = first.ra;
   // Arc length from the base within which contacts belong to the junction.
-  const float junction = 2.0f * parent_radius + 3.0f * own_radius + 2.0f * voxel;
+  float junction = 2.0f * parent_radius + 3.0f * own_radius + 2.0f * voxel;
+  if (whole_base_contact && parent_shape >= 0) {
+    // A child leaving its parent at a shallow angle stays in contact with it further out:
+    // as long as that contact runs on unbroken from the base it is one region, no loop.
+    const BranchShape& parent = u.shapes[static_cast<std::size_t>(parent_shape)];
+    float along = 0.0f;
+    for (std::uint32_t i = 0; i < shape.piece_count; ++i) {
+      throw_if_cancelled(progress);
+      const ShapePiece& p = u.pieces[shape.first_piece + i];
+      const float rp = std::max(p.ra, p.rb) * (1.0f + shape.lobe_depth);
+      bool touching = false;
+      for (std::uint32_t j = 0; j < parent.piece_count && !touching; ++j) {
+        const ShapePiece& q = u.pieces[parent.first_piece + j];
+        const float rq = std::max(q.ra, q.rb) * (1.0f + parent.lobe_depth);
+        touching = segment_closest_points(p.a, p.b, q.a, q.b).distance < rp + rq + min_gap;
+      }
+      if (!touching) break;
+      along += glm::length(p.b - p.a);
+    }
+    junction = std::max(junction, along);
+  }
+  contact.junction = junction;
   glm::vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
   for (std::uint32_t i = 0; i < shape.piece_count; ++i) {
     const ShapePiece& p = u.pieces[shape.first_piece + i];
@@ -148,14 +178,17 @@ bool crosses_other_shapes(const BranchUnion& u, const BranchShape& shape, std::i
         const float d = c.distance, s = c.s;
         const float rp = std::max(p.ra, p.rb) * (1.0f + shape.lobe_depth);
         if (d < rp + rq + min_gap) {
-          const bool near_base = along + s * length <= junction;
-          if (!(related && near_base)) return true;
+          const float arc = along + s * length;
+          if (!(related && arc <= junction) && (!contact.found || arc < contact.arc)) {
+            contact.found = true;
+            contact.arc = arc;
+          }
         }
         along += length;
       }
     }
   }
-  return false;
+  return contact;
 }
 
 }  // namespace
@@ -305,49 +338,88 @@ BranchUnion make_branch_union(const Tree& tree, const BranchUnionOptions& option
     }
     shape.first_piece = static_cast<std::uint32_t>(result.pieces.size());
 
-    std::vector<float> us{0.0f};
-    for (std::size_t s = 0; s + 1 < curve.knots.size() && curve.knots[s] < shape.cut_u; ++s)
-      split_span(curve, curve.knots[s], std::min(curve.knots[s + 1], shape.cut_u), tolerance, max_length, us);
+    // The pieces from the base to shape.cut_u, in the frame the tubes use (a continuation
+    // carries its parent's normal at u = 1 on); returns the frame at the end.
+    const auto sweep = [&]() {
+      std::vector<float> us{0.0f};
+      for (std::size_t s = 0; s + 1 < curve.knots.size() && curve.knots[s] < shape.cut_u; ++s)
+        split_span(curve, curve.knots[s], std::min(curve.knots[s + 1], shape.cut_u), tolerance, max_length, us);
 
-    // The frame the tubes use (a continuation carries its parent's normal at u = 1 on).
-    const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial_normals[bi]);
-    for (std::size_t i = 0; i + 1 < frames.size(); ++i) {
-      ShapePiece piece;
-      piece.a = frames[i].position;
-      piece.b = frames[i + 1].position;
-      // The hull of two spheres is wider than the cone through their radii by
-      // sqrt(1 + slope²); shrink both so the cross-section radius is the branch's.
-      const float length = glm::length(frames[i + 1].position - frames[i].position);
-      const float slope = length > 0.0f ? (frames[i].radius - frames[i + 1].radius) / length : 0.0f;
-      const float hull = 1.0f / std::sqrt(1.0f + slope * slope);
-      piece.ra = frames[i].radius * hull;
-      piece.rb = frames[i + 1].radius * hull;
-      piece.normal_a = frames[i].normal;
-      piece.normal_b = frames[i + 1].normal;
-      piece.ua = frames[i].u;
-      piece.ub = frames[i + 1].u;
-      piece.branch = bi;
-      const float slant =
-          std::sqrt(glm::dot(piece.b - piece.a, piece.b - piece.a) + (piece.ra - piece.rb) * (piece.ra - piece.rb));
-      result.lateral_area += double(kPi) * double(piece.ra + piece.rb) * double(slant);
-      result.pieces.push_back(piece);
-    }
-    shape.piece_count = static_cast<std::uint32_t>(result.pieces.size()) - shape.first_piece;
-    if (parent_shape >= 0 && !branch.continues_parent && options.min_emergence_radii > 0.0f &&
-        shape_distance(result, static_cast<std::uint32_t>(parent_shape), frames.back().position) <
-            options.min_emergence_radii * branch.cvs.front().radius) {
+      const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial_normals[bi]);
+      for (std::size_t i = 0; i + 1 < frames.size(); ++i) {
+        ShapePiece piece;
+        piece.a = frames[i].position;
+        piece.b = frames[i + 1].position;
+        // The hull of two spheres is wider than the cone through their radii by
+        // sqrt(1 + slope²); shrink both so the cross-section radius is the branch's.
+        const float length = glm::length(frames[i + 1].position - frames[i].position);
+        const float slope = length > 0.0f ? (frames[i].radius - frames[i + 1].radius) / length : 0.0f;
+        const float hull = 1.0f / std::sqrt(1.0f + slope * slope);
+        piece.ra = frames[i].radius * hull;
+        piece.rb = frames[i + 1].radius * hull;
+        piece.normal_a = frames[i].normal;
+        piece.normal_b = frames[i + 1].normal;
+        piece.ua = frames[i].u;
+        piece.ub = frames[i + 1].u;
+        piece.branch = bi;
+        const float slant =
+            std::sqrt(glm::dot(piece.b - piece.a, piece.b - piece.a) + (piece.ra - piece.rb) * (piece.ra - piece.rb));
+        result.lateral_area += double(kPi) * double(piece.ra + piece.rb) * double(slant);
+        result.pieces.push_back(piece);
+      }
+      shape.piece_count = static_cast<std::uint32_t>(result.pieces.size()) - shape.first_piece;
+      return frames.back();
+    };
+    const double area_before = result.lateral_area;
+    CurveFrame end = sweep();
+    const auto stub = [&](const CurveFrame& e) {
+      return parent_shape >= 0 && !branch.continues_parent && options.min_emergence_radii > 0.0f &&
+             shape_distance(result, static_cast<std::uint32_t>(parent_shape), e.position) <
+                 options.min_emergence_radii * branch.cvs.front().radius;
+    };
+    if (stub(end)) {
       result.pieces.resize(pieces_before);
       ++result.stub_branches;
       continue;
     }
-    if (options.avoid_crossings &&
-        crosses_other_shapes(result, shape, parent_shape, voxel, options.min_gap_voxels * voxel, options.progress)) {
-      // Its union with what is already there would close a loop (a handle): a tube instead.
-      result.pieces.resize(pieces_before);
-      ++result.crossing_branches;
-      continue;
+    if (options.avoid_crossings) {
+      const float min_gap = options.min_gap_voxels * voxel;
+      Contact contact =
+          first_contact(result, shape, parent_shape, voxel, min_gap, options.cut_before_crossings, options.progress);
+      // Cut short before the contact, its round cap clear of what it touched (the rest, and
+      // what hangs from it, tubes), while the cut leaves the shape beyond its junction.
+      for (int round = 0; contact.found && options.cut_before_crossings && round < 8; ++round) {
+        const ShapePiece& first = result.pieces[shape.first_piece];
+        const float keep = contact.arc - (2.0f * std::max(first.ra, first.rb) + 2.0f * min_gap);
+        if (!(keep > contact.junction)) break;
+        float along = 0.0f, cut_u = shape.cut_u;
+        for (std::uint32_t i = 0; i < shape.piece_count; ++i) {
+          const ShapePiece& p = result.pieces[shape.first_piece + i];
+          const float length = glm::length(p.b - p.a);
+          if (along + length >= keep) {
+            cut_u = p.ua + (length > 0.0f ? (keep - along) / length : 0.0f) * (p.ub - p.ua);
+            break;
+          }
+          along += length;
+        }
+        if (!(cut_u < shape.cut_u)) break;
+        result.pieces.resize(pieces_before);
+        result.lateral_area = area_before;
+        shape.cut_u = cut_u;
+        end = sweep();
+        if (stub(end)) break;
+        contact =
+            first_contact(result, shape, parent_shape, voxel, min_gap, options.cut_before_crossings, options.progress);
+        if (!contact.found) ++result.cut_branches;
+      }
+      if (contact.found || stub(end)) {
+        // Its union with what is already there would close a loop (a handle): a tube instead.
+        result.pieces.resize(pieces_before);
+        ++result.crossing_branches;
+        continue;
+      }
     }
-    const float tip_r = frames.back().radius;
+    const float tip_r = end.radius;
     result.lateral_area += 2.0 * double(kPi) * double(tip_r) * double(tip_r);  // round tip cap
     result.shape_of_branch[bi] = static_cast<std::int32_t>(result.shapes.size());
     result.shapes.push_back(shape);

@@ -85,6 +85,7 @@ void add_summary(HeroMeshSummary& all, const HeroMeshSummary& part) {
   all.tube_faces += part.tube_faces;
   all.patch_faces_extracted += part.patch_faces_extracted;
   all.patch_faces += part.patch_faces;
+  all.cut_branches += part.cut_branches;
   all.detached_components += part.detached_components;
   all.peak_patch_voxels = std::max(all.peak_patch_voxels, part.peak_patch_voxels);
   for (const HeroStage& s : part.stages) add_stage(all.stages, s);
@@ -113,6 +114,7 @@ void add_shapes(HeroMesh& all, const HeroMesh& part, const std::vector<std::uint
   u.lateral_area += part.shapes.lateral_area;
   u.crossing_branches += part.shapes.crossing_branches;
   u.stub_branches += part.shapes.stub_branches;
+  u.cut_branches += part.shapes.cut_branches;
   for (JunctionFillet f : part.fillets) {
     f.child_shape += shape0;
     f.parent_shape += shape0;

@@ -17,6 +17,7 @@
 #include "treekit/meshops/mesh_check.h"
 #include "treekit/tree/budget.h"
 #include "treekit/tree/stems.h"
+#include "twig_tubes.h"
 
 namespace treekit {
 namespace {
@@ -44,6 +45,27 @@ class StageClock {
  private:
   std::vector<HeroStage>& stages_;
 };
+
+std::string count(double n) {
+  char buf[32];
+  if (n >= 1e6)
+    std::snprintf(buf, sizeof buf, "%.2fM", n / 1e6);
+  else if (n >= 1e4)
+    std::snprintf(buf, sizeof buf, "%.0fk", n / 1e3);
+  else
+    std::snprintf(buf, sizeof buf, "%.0f", n);
+  return buf;
+}
+
+}  // namespace
+
+double HeroMeshSummary::total_seconds() const {
+  double t = 0.0;
+  for (const HeroStage& s : stages) t += s.seconds;
+  return t;
+}
+
+namespace detail {
 
 // Closes the loops that `rim` (boundary edges a -> b, as their one triangle runs them)
 // chains, each with a fan around the loop's centroid wound b -> a, so the piece stays
@@ -90,11 +112,11 @@ void cap_rims(Mesh& mesh, std::vector<std::uint32_t>& vertex_branch,
 // The tube triangles outside the voxelized parts: everything of a branch that is not a
 // shape, and of a shape only what lies beyond its cut (the rim at the cut, where the shape's
 // round tip cap covers it, is capped).
-Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptions& options,
+Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, float tolerance, const Progress* progress,
                 std::vector<std::uint32_t>& vertex_branch) {
   TubeOptions tube_options;
-  tube_options.tolerance = options.tube_tolerance;
-  tube_options.progress = options.progress;
+  tube_options.tolerance = tolerance;
+  tube_options.progress = progress;
   tube_options.branch_filter = [&](const Branch& branch) {
     const std::int32_t bi = find_branch(tree, branch.id);
     if (bi < 0) return false;
@@ -134,27 +156,6 @@ Mesh twig_tubes(const Tree& tree, const BranchUnion& shapes, const HeroMeshOptio
   cap_rims(out, vertex_branch, rim);
   return out;
 }
-
-std::string count(double n) {
-  char buf[32];
-  if (n >= 1e6)
-    std::snprintf(buf, sizeof buf, "%.2fM", n / 1e6);
-  else if (n >= 1e4)
-    std::snprintf(buf, sizeof buf, "%.0fk", n / 1e3);
-  else
-    std::snprintf(buf, sizeof buf, "%.0f", n);
-  return buf;
-}
-
-}  // namespace
-
-double HeroMeshSummary::total_seconds() const {
-  double t = 0.0;
-  for (const HeroStage& s : stages) t += s.seconds;
-  return t;
-}
-
-namespace detail {
 
 void decimate_hero(TriMesh& mesh, std::size_t target_faces, double max_error, const Progress* progress,
                    HeroMeshSummary& summary) {
@@ -312,7 +313,9 @@ HeroMesh single_stem_hero_mesh(const Tree& tree, const HeroMeshOptions& options)
   throw_if_cancelled(progress);
 
   if (options.twigs) {
-    result.twigs = clock.run("twigs", [&] { return twig_tubes(tree, result.shapes, options, result.twig_branch); });
+    result.twigs = clock.run("twigs", [&] {
+      return twig_tubes(tree, result.shapes, options.tube_tolerance, options.progress, result.twig_branch);
+    });
     summary.twig_faces = result.twigs.triangles.size();
   }
   return result;
@@ -424,6 +427,7 @@ std::string whole_tree_summary_line(const HeroMeshSummary& s) {
   add(s.thin_junctions, "too thin for their patch");
   add(s.unjoined_junctions, ("patch not joined (" + s.unjoined_reasons + ")").c_str());
   add(s.crossing_branches, "cross another branch");
+  if (s.cut_branches) line += " · " + std::to_string(s.cut_branches) + " cut short before a crossing (the rest tubes)";
   add(s.stub_branches, "stubs");
   if (!tubes.empty()) line += " · left as tubes: " + tubes;
   if (s.detached_components) line += " · " + std::to_string(s.detached_components) + " pieces apart";

@@ -25,6 +25,7 @@
 #include "treekit/tree/budget.h"
 #include "treekit/tree/errors.h"
 #include "treekit/tree/stems.h"
+#include "twig_tubes.h"
 
 namespace treekit {
 namespace {
@@ -1572,6 +1573,7 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   shape_options.voxel = 0.5f * r_hero;
   shape_options.min_radius_voxels = 2.0f;
   shape_options.cut_radius_voxels = 0.0f;
+  shape_options.cut_before_crossings = true;
   shape_options.progress = progress;
   try {
     result.shapes = make_branch_union(tree, shape_options);
@@ -1584,6 +1586,7 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   summary.shapes = shapes.shapes.size();
   summary.crossing_branches = shapes.crossing_branches;
   summary.stub_branches = shapes.stub_branches;
+  summary.cut_branches = shapes.cut_branches;
   stage("shapes");
   throw_if_cancelled(progress);
 
@@ -1631,6 +1634,11 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   tube_options.branch_filter = [&](const Branch& branch) {
     const std::int32_t bi = find_branch(tree, branch.id);
     return bi >= 0 && shapes.shape_of_branch[static_cast<std::size_t>(bi)] >= 0;
+  };
+  // A limb cut short before a crossing ends at its cut, round.
+  tube_options.end_parameter = [&](std::uint32_t branch) {
+    const std::int32_t s = shapes.shape_of_branch[branch];
+    return s >= 0 ? shapes.shapes[static_cast<std::size_t>(s)].cut_u : 1.0f;
   };
   const TubeMesh tubes = make_tubes(tree, tube_options);
   std::vector<std::uint32_t> chain_of_branch(tree.branches.size(), UINT32_MAX), position(tree.branches.size(), 0);
@@ -1732,12 +1740,19 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   for (const Junction& j : junctions) summary.thin_junctions += j.status == Junction::Status::Thin;
   stage("spans");
 
-  // Budget, up front: tube faces are known, patch faces estimated from their spans' area.
-  double patch_faces = 0.0;
+  // Budget, up front: tube faces are known, and so are those the patches replace (their
+  // spans' quads); patch faces are estimated from their spans' area.
+  double patch_faces = 0.0, replaced_tube_faces = 0.0;
   for (const Cluster& c : clusters) {
     double area = 0.0;
     for (const Span& span : c.spans) {
       const Chain& chain = chains[span.chain];
+      if (span.window) {
+        replaced_tube_faces += 2.0 * double(span.quads.size());
+      } else {
+        for (int r = std::max(span.lo, 0); r < std::min(span.hi, int(chain.rings.size()) - 1); ++r)
+          replaced_tube_faces += 2.0 * double(chain.rings[std::size_t(r)].count);
+      }
       const auto band_area = [&](int r) {
         const TubeRing& a = chain.rings[std::size_t(r)];
         const TubeRing& b = chain.rings[std::size_t(r + 1)];
@@ -1755,18 +1770,22 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
     }
     patch_faces += 2.2 * area / (double(c.voxel) * double(c.voxel));
   }
-  // What a patch keeps of its faces after its own decimation, measured: the black tupelo's
-  // 28% from 1 cm and 30% from 2 cm at the default tolerance and cone.
-  if (options.patch_tolerance_voxels > 0.0f) patch_faces *= 0.3;
+  // What a patch keeps of its faces after its own decimation, measured at the default
+  // tolerance and cone: 28 to 33% of the black tupelo's from 1 to 3 cm, more on a small tree
+  // whose patches are mostly collar. Taken high, so the estimate rarely falls short (when it
+  // does, coarsen_to_budget raises the limit again after the build).
+  if (options.patch_tolerance_voxels > 0.0f) patch_faces *= 0.4;
   const std::size_t max_faces = options.max_faces ? options.max_faces : kDefaultHeroMaxFaces;
-  const double estimate = patch_faces + double(tubes.mesh.triangles.size());
+  // Only patches that close replace their tubes' faces; a few do not (29 of the tupelo's 258
+  // from 1 cm), so the estimate stays a little high.
+  const double tube_faces = std::max(0.0, double(tubes.mesh.triangles.size()) - replaced_tube_faces);
+  const double estimate = patch_faces + tube_faces;
   if (estimate > double(max_faces)) {
     char buf[320];
     std::snprintf(buf, sizeof buf,
                   "fillet: the hero surface would have about %.2fM faces (%.2fM in %zu junction patches, %.2fM in "
                   "tubes), over the budget of %.2fM (--max-faces); raise --hero-min-radius or the budget",
-                  estimate / 1e6, patch_faces / 1e6, clusters.size(), double(tubes.mesh.triangles.size()) / 1e6,
-                  double(max_faces) / 1e6);
+                  estimate / 1e6, patch_faces / 1e6, clusters.size(), tube_faces / 1e6, double(max_faces) / 1e6);
     throw HeroOverBudget(buf, estimate, max_faces);
   }
 
@@ -1889,16 +1908,8 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   summary.tube_faces = tubes.mesh.triangles.size();
 
   if (options.twigs) {
-    TubeOptions twig_options;
-    twig_options.tolerance = options.twig_tolerance;
-    twig_options.progress = progress;
-    twig_options.branch_filter = [&](const Branch& branch) {
-      const std::int32_t bi = find_branch(tree, branch.id);
-      return bi >= 0 && shapes.shape_of_branch[static_cast<std::size_t>(bi)] < 0;
-    };
-    TubeMesh twigs = make_tubes(tree, twig_options);
-    result.twigs = std::move(twigs.mesh);
-    result.twig_branch = std::move(twigs.vertex_branch);
+    // Branches thinner than the limit, and the rest of the limbs cut short before a crossing.
+    result.twigs = twig_tubes(tree, shapes, options.twig_tolerance, progress, result.twig_branch);
     result.twigs.normals.clear();
     result.twigs.uvs.clear();
     stage("twigs");
@@ -1954,6 +1965,14 @@ HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& opti
     const auto round_start = std::chrono::steady_clock::now();
     try {
       HeroMesh hero = make(attempt);
+      // The estimate is an estimate: a hero built over the budget is raised again too.
+      const std::size_t budget = options.max_faces ? options.max_faces : kDefaultHeroMaxFaces;
+      if (hero.summary.faces_before > budget && round < 12) {
+        refused_peak = peak_resident_bytes();
+        const double ratio = double(hero.summary.faces_before) / double(budget);
+        attempt.min_radius *= float(std::max(1.1, std::pow(ratio, 2.0 / 3.0)));
+        continue;
+      }
       if (round > 0) {
         hero.summary.coarsened_from_min_radius = asked;
         // The limits refused on the way count in the total, first.

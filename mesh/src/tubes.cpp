@@ -102,8 +102,15 @@ std::vector<Ring> chain_rings(const Tree& tree, const std::vector<std::uint32_t>
     std::function<float(glm::vec3, float)> spacing;
     if (options.max_ring_spacing)
       spacing = [&, index = chain[k]](glm::vec3 p, float radius) { return options.max_ring_spacing(index, p, radius); };
-    const std::vector<float> us =
+    std::vector<float> us =
         ring_parameters(curve, lobe_scale(branch.lobes, branch.lobe_depth), options.tolerance, spacing);
+    if (options.end_parameter) {
+      const float end = options.end_parameter(chain[k]);
+      if (end > 0.0f && end < 1.0f) {
+        std::erase_if(us, [end](float u) { return u >= end; });
+        us.push_back(end);
+      }
+    }
     const std::vector<CurveFrame> frames = rotation_minimising_frames(curve, us, initial_normals[chain[k]]);
     const float base_arc = rings.empty() ? 0.0f : rings.back().arc;
     for (std::size_t q = 0; q < frames.size(); ++q) {

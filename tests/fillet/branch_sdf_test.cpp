@@ -165,20 +165,7 @@ TEST(BranchSdf, ThinPartsAndThinBranchesStayOut) {
 TEST(BranchSdf, ABranchCrossingAnotherStaysATube) {
   // Two branches leaving the trunk on opposite sides; the second bends back across the
   // first: voxelizing both would close a loop, so the second stays a tube.
-  Tree tree;
-  Branch trunk;
-  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 3.0f, 4, 0.2f, 0.15f);
-  tree.branches.push_back(trunk);
-  tree.branches.push_back(testing::make_child(tree, 0, 0.5f, {1, 0, 0.2f}, 1.5f, 4, 0.4f));
-  for (Branch& b : tree.branches) b.cvs.back().radius = 0.05f;
-  // Out along x below the first branch, then straight up through it.
-  Branch crossing = testing::make_child(tree, 0, 0.3f, {1, 0, 0}, 1.5f, 4, 0.4f);
-  const glm::vec3 start = crossing.cvs.front().position;
-  crossing.cvs = {{start, 0.07f},
-                  {start + glm::vec3(0.6f, 0, 0), 0.07f},
-                  {start + glm::vec3(0.6f, 0, 0.7f), 0.06f},
-                  {start + glm::vec3(0.6f, 0, 1.3f), 0.05f}};
-  tree.branches.push_back(crossing);
+  const Tree tree = testing::make_crossing_limbs_tree();
   BranchUnionOptions options;
   options.voxel = 0.02f;
   const BranchUnion u = make_branch_union(tree, options);
@@ -187,6 +174,53 @@ TEST(BranchSdf, ABranchCrossingAnotherStaysATube) {
   EXPECT_EQ(u.shape_of_branch[2], -1);
   options.avoid_crossings = false;
   EXPECT_EQ(make_branch_union(tree, options).shape_of_branch[2], 2);
+}
+
+// The whole-tree hero's choice: a limb whose contact with another lies far out along it is
+// voxelized up to a cut before the contact, the rest a tube.
+TEST(BranchSdf, ABranchCrossingAnotherFarFromItsBaseIsCutShortBeforeIt) {
+  const Tree tree = testing::make_crossing_limbs_tree();
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  options.cut_radius_voxels = 0.0f;  // whole branches, as the whole-tree hero sweeps them
+  options.cut_before_crossings = true;
+  const BranchUnion u = make_branch_union(tree, options);
+  EXPECT_EQ(u.crossing_branches, 0u);
+  EXPECT_EQ(u.cut_branches, 1u);
+  ASSERT_GE(u.shape_of_branch[2], 0);
+  const BranchShape& cut = u.shapes[static_cast<std::size_t>(u.shape_of_branch[2])];
+  EXPECT_LT(cut.cut_u, 0.9f);
+  EXPECT_GT(cut.cut_u, 0.2f);  // past its junction with the trunk
+  // The cut shape keeps clear of the branch it crossed.
+  const std::uint32_t other = static_cast<std::uint32_t>(u.shape_of_branch[1]);
+  for (std::uint32_t i = 0; i < cut.piece_count; ++i) {
+    const ShapePiece& p = u.pieces[cut.first_piece + i];
+    for (float t : {0.0f, 0.5f, 1.0f}) {
+      const glm::vec3 q = p.a + t * (p.b - p.a);
+      EXPECT_GT(shape_distance(u, other, q), p.ra + p.rb) << "piece " << i;
+    }
+  }
+}
+
+// A child leaving its parent at a shallow angle stays in contact with it well past the
+// first two parent radii: one region of contact from its base, no loop.
+TEST(BranchSdf, AChildLeavingItsParentAtAShallowAngleIsNoCrossing) {
+  Tree tree;
+  Branch trunk;
+  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 3.0f, 4, 0.2f, 0.15f);
+  tree.branches.push_back(trunk);
+  tree.branches.push_back(testing::make_child(tree, 0, 0.3f, {0.35f, 0, 1}, 2.0f, 5, 0.4f));
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  options.cut_radius_voxels = 0.0f;
+  options.min_emergence_radii = 0.0f;
+  EXPECT_EQ(make_branch_union(tree, options).crossing_branches, 1u);  // the contact past 2R + 3r
+  options.cut_before_crossings = true;
+  const BranchUnion u = make_branch_union(tree, options);
+  EXPECT_EQ(u.crossing_branches, 0u);
+  EXPECT_EQ(u.cut_branches, 0u);
+  ASSERT_GE(u.shape_of_branch[1], 0);
+  EXPECT_FLOAT_EQ(u.shapes[static_cast<std::size_t>(u.shape_of_branch[1])].cut_u, 1.0f);
 }
 
 // Regression: on the weeping willow a branch ran alongside the limb it hangs from at 1.7

@@ -206,6 +206,24 @@ TEST(WholeTreeHero, PatchesAreDecimatedInsideTheirCutsAndStillJoinTheTubes) {
   EXPECT_NEAR(signed_volume(hero().hero), signed_volume(undecimated.hero), 2e-3 * signed_volume(undecimated.hero));
 }
 
+// A limb crossing another far from its base is on the hero up to a cut before the contact,
+// filleted at its junction; the rest of it is a twig tube (it was all a tube).
+TEST(WholeTreeHero, ALimbCrossingAnotherIsOnTheHeroUpToACutBeforeTheContact) {
+  const Tree tree = testing::make_crossing_limbs_tree();
+  WholeTreeHeroOptions options = options_at(0.04f);
+  const HeroMesh h = make_whole_tree_hero(tree, options);
+  EXPECT_EQ(h.summary.cut_branches, 1u) << summary_line(h.summary);
+  EXPECT_EQ(h.summary.crossing_branches, 0u);
+  EXPECT_EQ(h.summary.eligible_junctions, 2u);
+  EXPECT_EQ(h.summary.junctions, 2u) << summary_line(h.summary);
+  const MeshCheckReport report = check_mesh(h.hero);
+  ASSERT_EQ(report.components.size(), 1u);
+  EXPECT_TRUE(report.passed()) << to_text(report);
+  const std::size_t rest = std::size_t(std::count(h.twig_branch.begin(), h.twig_branch.end(), 2u));
+  EXPECT_GT(rest, 0u);  // the part beyond the cut
+  EXPECT_TRUE(check_mesh(h.twigs).passed());
+}
+
 TEST(WholeTreeHero, IsDeterministic) {
   const HeroMesh again = make_whole_tree_hero(testing::make_test_tree(6, 3), options_at(kMinRadius));
   EXPECT_EQ(again.hero.positions, hero().hero.positions);
@@ -286,8 +304,11 @@ TEST(WholeTreeHero, LimbsOneAboveTheOtherOnAStraightTrunkKeepWindowsOfTheirOwn) 
 TEST(WholeTreeHero, TheWeepingWillowFromTheDefaultLimitIsOneClosedSurface) {
   const Tree tree = grow_tree(bundled_species_params("weeping_willow"));
   const HeroMesh h = make_whole_tree_hero(tree);
-  EXPECT_GE(h.summary.eligible_junctions, 1u);
-  EXPECT_EQ(h.summary.junctions, h.summary.eligible_junctions) << summary_line(h.summary);
+  // Its hanging limbs leave the trunk at shallow angles: a contact with the parent that runs
+  // on from the base is junction, not a crossing, so they are on the hero too (1 junction
+  // before). One of them runs along its parent and stays a tube, counted.
+  EXPECT_GE(h.summary.eligible_junctions, 10u);
+  EXPECT_EQ(h.summary.junctions + h.summary.hugging_junctions, h.summary.eligible_junctions) << summary_line(h.summary);
   const MeshCheckReport report = check_mesh(h.hero);
   ASSERT_EQ(report.components.size(), 1u);
   EXPECT_TRUE(report.passed()) << summary_line(h.summary);

@@ -81,6 +81,27 @@ TEST(Tubes, EveryTubeOfATestTreeIsAClosedOutwardManifold) {
   EXPECT_EQ(report.isolated_vertices, 0u);
 }
 
+// The whole-tree hero ends a limb cut short before a crossing at its cut, round.
+TEST(Tubes, ATubeEndsWhereItsEndParameterSaysWithItsTipCapThere) {
+  const Tree tree = make_test_tree(6, 3);
+  TubeOptions options = coarse();
+  options.end_parameter = [](std::uint32_t branch) { return branch == 1 ? 0.6f : 1.0f; };
+  const TubeMesh tubes = make_tubes(tree, options);
+  expect_valid_pieces(tubes);
+  const BranchCurve curve = make_curve(tree.branches[1].cvs);
+  const CurvePoint cut = evaluate(curve, 0.6f);
+  float farthest = 0.0f, last_u = 0.0f;
+  for (std::size_t v = 0; v < tubes.mesh.positions.size(); ++v) {
+    if (tubes.vertex_branch[v] != 1) continue;
+    last_u = std::max(last_u, tubes.vertex_u[v]);
+    farthest = std::max(farthest, glm::dot(tubes.mesh.positions[v] - cut.position, cut.tangent));
+  }
+  EXPECT_FLOAT_EQ(last_u, 0.6f);
+  // Nothing beyond the cut but the rounded cap, one radius deep.
+  EXPECT_LE(farthest, cut.radius * 1.01f);
+  EXPECT_GT(farthest, cut.radius * 0.9f);
+}
+
 TEST(Tubes, StitchedChainIsOneWatertightPieceSharingItsJointRings) {
   const Tree tree = make_chain_tree(3);
   validate(tree);

@@ -135,6 +135,26 @@ inline Tree make_thick_trunk_tree(float trunk_radius, float limb_radius) {
   return make_stacked_limbs_tree(trunk_radius, limb_radius, 4, 0.15f, 2.4f);
 }
 
+// A trunk with two limbs: the first (branch 1) leaves at half height; the second (branch 2)
+// leaves below it, runs out 0.6 m along x and then straight up through the first, about
+// a metre from its own base.
+inline Tree make_crossing_limbs_tree() {
+  Tree tree;
+  Branch trunk;
+  trunk.cvs = make_curve_cvs({0, 0, 0}, {0, 0, 1}, 3.0f, 4, 0.2f, 0.15f);
+  tree.branches.push_back(trunk);
+  tree.branches.push_back(make_child(tree, 0, 0.5f, {1, 0, 0.2f}, 1.5f, 4, 0.4f));
+  for (Branch& b : tree.branches) b.cvs.back().radius = 0.05f;
+  Branch crossing = make_child(tree, 0, 0.3f, {1, 0, 0}, 1.5f, 4, 0.4f);
+  const glm::vec3 start = crossing.cvs.front().position;
+  crossing.cvs = {{start, 0.07f},
+                  {start + glm::vec3(0.6f, 0, 0), 0.07f},
+                  {start + glm::vec3(0.6f, 0, 0.7f), 0.06f},
+                  {start + glm::vec3(0.6f, 0, 1.3f), 0.05f}};
+  tree.branches.push_back(crossing);
+  return tree;
+}
+
 // A clump: several stems (level-0 roots) side by side, as rushes, grasses or a multi-stem
 // shrub grow. Stem k stands on a circle of `base_spread` about the origin at z = 0, tilted
 // outward by min_tilt..max_tilt degrees (spread over the stems) towards its own azimuth,

@@ -53,6 +53,14 @@ struct BranchUnionOptions {
   // (crossing another branch, or falling back onto its parent) would close a loop in the
   // union, a handle: it stays a tube instead, with everything hanging from it.
   bool avoid_crossings = true;
+  // Where the contact lies beyond the junction zone, the branch is instead cut short before
+  // it (its round cap two radii and two gaps back) and voxelized up to there; the rest of it,
+  // and everything hanging from that rest, stay tubes. The whole-tree hero's choice: most
+  // crossings are far out along a limb, where its tip meets another's. With it, a child's
+  // contact with its parent that runs on unbroken from its base (a child leaving at a
+  // shallow angle) is all junction, not only its first 2 parent radii + 3 own radii: one
+  // region of contact closes no loop.
+  bool cut_before_crossings = false;
   // Closer than this many voxels counts as touching: a gap narrower than about two voxels
   // is below what the band resolves (a crevice that folds the extracted surface), and
   // under wind the two sides move apart differently and meet.
@@ -101,6 +109,7 @@ struct BranchUnion {
   double lateral_area = 0.0;                  // surface area of the voxelized sweeps, m²
   std::size_t crossing_branches = 0;          // thick enough, but left as tubes (avoid_crossings)
   std::size_t stub_branches = 0;              // thick enough, but too short outside their parent
+  std::size_t cut_branches = 0;               // cut short before a crossing (cut_before_crossings)
 };
 
 // Throws InvalidParameter for a non-positive voxel size and InvalidTree when no branch

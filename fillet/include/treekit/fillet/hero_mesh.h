@@ -66,6 +66,7 @@ struct HeroMeshSummary {
   std::size_t shapes = 0;             // branches voxelized
   std::size_t crossing_branches = 0;  // thick enough but crossing another: tubes
   std::size_t stub_branches = 0;      // thick enough but too short outside the parent: tubes
+  std::size_t cut_branches = 0;       // whole-tree hero: cut short before a crossing, the rest tubes
   std::size_t junctions = 0;          // junctions filleted
   std::size_t limited_fillets = 0;    // fillets reduced to keep clear of a neighbour
   std::uint64_t estimated_voxels = 0;

@@ -76,6 +76,10 @@ struct TubeOptions {
   // Branches for which this returns false are left out (a continuation of a left-out
   // branch then starts a chain of its own). Empty: every branch.
   std::function<bool(const Branch& branch)> branch_filter;
+  // When set, the tube of branch `branch` (an index) ends at this parameter, below 1, with
+  // its tip cap there (a chain then ends with that branch: leave its continuations out
+  // with branch_filter). The whole-tree hero ends a limb cut short before a crossing so.
+  std::function<float(std::uint32_t branch)> end_parameter;
   // Branches whose largest radius is below this many metres are left out.
   float min_radius = 0.0f;
   const Progress* progress = nullptr;
