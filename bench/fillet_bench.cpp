@@ -209,6 +209,25 @@ treekit::HeroMesh time_whole_tree_hero(benchmark::State& state, const treekit::T
   return hero;
 }
 
+// The measure of coverage: of the branches with a base radius of 1 cm or more (the
+// trunk aside), how many are on the hero surface (a shape), and how many junctions are not
+// filleted (left as tubes although shapes).
+void count_one_centimetre_coverage(benchmark::State& state, const treekit::Tree& tree, const treekit::HeroMesh& hero) {
+  std::size_t thick = 0, on_hero = 0;
+  for (std::size_t b = 0; b < tree.branches.size(); ++b) {
+    const treekit::Branch& branch = tree.branches[b];
+    if (branch.parent == treekit::kNoParent || branch.cvs.empty() || branch.cvs.front().radius < 0.01f) continue;
+    ++thick;
+    on_hero += hero.shapes.shape_of_branch[b] >= 0 ? 1 : 0;
+  }
+  state.counters["branches_1cm"] = double(thick);
+  state.counters["branches_1cm_on_hero"] = double(on_hero);
+  const treekit::HeroMeshSummary& s = hero.summary;
+  state.counters["junctions_not_filleted"] = double(s.eligible_junctions - s.junctions);
+  state.counters["cut_before_crossing"] = double(s.cut_branches);
+  state.counters["crossing_tubes"] = double(s.crossing_branches);
+}
+
 // The counters every whole-tree hero benchmark of a species shows.
 void count_whole_tree(benchmark::State& state, const treekit::HeroMeshSummary& s) {
   state.counters["hero_min_radius_m"] = s.hero_min_radius;
@@ -235,6 +254,7 @@ void whole_tree_hero(benchmark::State& state) {
   const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
   const treekit::HeroMeshSummary& s = hero.summary;
   count_whole_tree(state, s);
+  count_one_centimetre_coverage(state, tree, hero);
   state.counters["hero_branches"] = double(s.shapes);
   state.counters["finest_voxel_m"] = s.finest_voxel;
   count_check(state, hero.hero);
@@ -309,6 +329,7 @@ void whole_tree_hero_auto(benchmark::State& state) {
   const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
   const treekit::HeroMeshSummary& s = hero.summary;
   count_whole_tree(state, s);
+  count_one_centimetre_coverage(state, tree, hero);
   state.counters["raised_from_m"] = s.coarsened_from_min_radius;
   count_check(state, hero.hero);
 }

@@ -69,6 +69,8 @@ void init_fillet(py::module_& m) {
                     "Branches thick enough but crossing another: left as tubes.")
       .def_readonly("stub_branches", &HeroMeshSummary::stub_branches,
                     "Branches thick enough but too short outside their parent: left as tubes.")
+      .def_readonly("cut_branches", &HeroMeshSummary::cut_branches,
+                    "Whole-tree hero: limbs cut short before a crossing, the rest tubes.")
       .def_readonly("junctions", &HeroMeshSummary::junctions, "Junctions filleted.")
       .def_readonly("limited_fillets", &HeroMeshSummary::limited_fillets,
                     "Fillets reduced to keep clear of a neighbour.")
