@@ -182,6 +182,7 @@ Contact first_contact(const BranchUnion& u, const BranchShape& shape, std::int32
           if (!(related && arc <= junction) && (!contact.found || arc < contact.arc)) {
             contact.found = true;
             contact.arc = arc;
+            if (!whole_base_contact) return contact;  // whether, not where: the uniform grid's question
           }
         }
         along += length;
