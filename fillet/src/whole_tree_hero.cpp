@@ -1559,6 +1559,12 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
                            std::to_string(options.voxels_per_radius));
   if (options.tube_sides < 3 || options.tube_sides > 96)
     throw InvalidParameter("fillet: tube sides must be in 3..96, got " + std::to_string(options.tube_sides));
+  if (!(options.patch_tolerance_voxels >= 0.0f) || !std::isfinite(options.patch_tolerance_voxels) ||
+      !(options.patch_normal_cone_degrees > 0.0f) || !(options.patch_normal_cone_degrees <= 180.0f))
+    throw InvalidParameter(
+        "fillet: the patch tolerance must be a non-negative number of voxels and its normal cone "
+        "in (0, 180] degrees, got " +
+        std::to_string(options.patch_tolerance_voxels) + " and " + std::to_string(options.patch_normal_cone_degrees));
   const float r_hero = hero_min_radius(tree, options);
   summary.hero_min_radius = r_hero;
   auto stage_start = std::chrono::steady_clock::now();

@@ -375,6 +375,17 @@ TEST(WholeTreeHero, ALimitOverTheBudgetIsRaisedUntilTheHeroFits) {
   EXPECT_EQ(kept.hero, hero().hero);
 }
 
+TEST(WholeTreeHero, RefusesAPatchToleranceOrConeThatIsNotANumberInRange) {
+  for (const float bad : {-0.5f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    WholeTreeHeroOptions options = options_at(kMinRadius);
+    options.patch_tolerance_voxels = bad;
+    EXPECT_THROW(make_whole_tree_hero(testing::make_test_tree(6, 3), options), InvalidParameter) << bad;
+    options = options_at(kMinRadius);
+    options.patch_normal_cone_degrees = bad;
+    EXPECT_THROW(make_whole_tree_hero(testing::make_test_tree(6, 3), options), InvalidParameter) << bad;
+  }
+}
+
 TEST(WholeTreeHero, RefusesAWindowRingSpacingThatIsNotANonNegativeNumber) {
   for (const float bad : {-0.5f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
     WholeTreeHeroOptions options = options_at(kMinRadius);
