@@ -69,6 +69,8 @@ void add_summary(HeroMeshSummary& all, const HeroMeshSummary& part) {
   all.refine_max_move = std::max(all.refine_max_move, part.refine_max_move);
   all.refine_rejected += part.refine_rejected;
   all.refine_smoothed += part.refine_smoothed;
+  all.unfitted_patches += part.unfitted_patches;
+  all.fit_dropped = all.fit_dropped || part.fit_dropped;
   all.eligible_junctions += part.eligible_junctions;
   all.hugging_junctions += part.hugging_junctions;
   all.base_junctions += part.base_junctions;

@@ -264,9 +264,9 @@ HeroMesh single_stem_hero_mesh(const Tree& tree, const HeroMeshOptions& options)
       const RefineReport r = refine_to_surface(candidate, distance, refine);
       UntangleOptions untangle;
       untangle.progress = progress;
-      bool clean = false;
-      const std::size_t smoothed = smooth_where_intersecting(candidate, &clean, untangle);
-      if (!clean) {
+      const UntangleReport untangled = smooth_where_intersecting(candidate, untangle);
+      const std::size_t smoothed = untangled.smoothed;
+      if (!untangled.clean) {
         ++summary.refine_rejected;
         continue;
       }
@@ -433,7 +433,12 @@ std::string whole_tree_summary_line(const HeroMeshSummary& s) {
   if (s.detached_components) line += " · " + std::to_string(s.detached_components) + " pieces apart";
   line += clump_part(s);
   if (s.refine_smoothed) line += " · " + std::to_string(s.refine_smoothed) + " vertices relaxed to untangle";
-  if (s.fit_dropped) line += " · fit to the union dropped (it crossed the surface where relaxing could not undo it)";
+  if (s.fit_dropped)
+    line += " · fit to the union dropped (it crossed the surface where relaxing could not undo it)";
+  else if (s.unfitted_patches)
+    line += " · " + std::to_string(s.unfitted_patches) +
+            " patches made again without the fit to the union (it crossed the surface where relaxing could not undo "
+            "it)";
   if (s.refine_rejected) line += " · self-intersections left";
   if (s.decimation_error > 0.0) {
     char e[48];

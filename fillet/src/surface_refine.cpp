@@ -247,9 +247,9 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
   return report;
 }
 
-std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const UntangleOptions& options) {
-  std::size_t smoothed = 0;
-  *clean = false;
+UntangleReport smooth_where_intersecting(TriMesh& mesh, const UntangleOptions& options) {
+  UntangleReport report;
+  std::size_t& smoothed = report.smoothed;
   std::vector<char> touched(mesh.n_vertices(), 0);
   // The whole surface is searched once; after that only round what the last round moved.
   std::vector<char> moved;
@@ -259,8 +259,8 @@ std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const Untangle
                                   : pairs_near(flat, moved, options.progress);
     throw_if_cancelled(options.progress);
     if (pairs.empty()) {
-      *clean = true;
-      return smoothed;
+      report.clean = true;
+      return report;
     }
     std::vector<TriMesh::VertexHandle> front;
     std::vector<char> in(mesh.n_vertices(), 0);
@@ -308,8 +308,15 @@ std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const Untangle
       }
     }
   }
-  *clean = pairs_near(to_mesh(mesh), moved, options.progress).empty();
-  return smoothed;
+  const Mesh flat = to_mesh(mesh);
+  const auto left = pairs_near(flat, moved, options.progress);
+  report.clean = left.empty();
+  for (const auto& pair : left)
+    for (std::uint32_t t : pair) {
+      const glm::uvec3& tri = flat.triangles[t];
+      report.tangled.push_back((flat.positions[tri.x] + flat.positions[tri.y] + flat.positions[tri.z]) / 3.0f);
+    }
+  return report;
 }
 
 }  // namespace treekit

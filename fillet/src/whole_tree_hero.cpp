@@ -1799,108 +1799,165 @@ HeroMesh single_stem_whole_tree_hero(const Tree& tree, const WholeTreeHeroOption
   report_progress(progress, "patches", 0.0);
   PatchBuilder builder(tree, shapes, chains, tubes, vertex_s, edge_triangles, chain_of_branch, options);
   std::vector<Patch> patches(clusters.size());
-  std::atomic<std::size_t> done{0};
-  tbb::parallel_for(std::size_t{0}, clusters.size(), [&](std::size_t i) {
-    if (cancel_requested(progress)) return;
-    patches[i] = builder.build(clusters[i], junctions);
-    report_progress(progress, "patches", double(++done) / double(clusters.size()));
-  });
-  throw_if_cancelled(progress);
-  summary.finest_voxel = std::numeric_limits<float>::max();
-  for (std::size_t i = 0; i < clusters.size(); ++i) {
-    summary.peak_patch_voxels = std::max(summary.peak_patch_voxels, patches[i].band_voxels);
-    if (!patches[i].ok) {
-      if (summary.unjoined_reasons.find(patches[i].failure) == std::string::npos)
-        summary.unjoined_reasons += std::string(summary.unjoined_reasons.empty() ? "" : "; ") + patches[i].failure;
-      summary.unjoined_junctions += clusters[i].junctions.size();
-      continue;
-    }
-    ++summary.patches;
-    summary.junctions += clusters[i].junctions.size();
-    for (std::uint32_t j : clusters[i].junctions)
-      for (const Span& span : clusters[i].spans)
-        summary.window_junctions += span.window && span.chain == junctions[j].partner_chain &&
-                                    junctions[j].partner.window && span.lo <= junctions[j].partner.lo &&
-                                    span.hi >= junctions[j].partner.hi;
-    summary.active_voxels += patches[i].band_voxels;
-    summary.patch_faces_extracted += patches[i].extracted_faces;
-    summary.patch_faces += patches[i].faces;
-    summary.finest_voxel = std::min(summary.finest_voxel, clusters[i].voxel);
-    summary.coarsest_voxel = std::max(summary.coarsest_voxel, clusters[i].voxel);
-  }
-  if (summary.patches == 0) summary.finest_voxel = 0.0f;
-  stage("patches");
-  throw_if_cancelled(progress);
-
-  // Assembly: the tubes without what the patches replaced, then the patches.
-  std::vector<char> removed(tubes.mesh.triangles.size(), 0);
-  for (const Patch& p : patches)
-    if (p.ok)
-      for (std::uint32_t t : p.removed_tube_triangles) removed[t] = 1;
-  Mesh all;
-  all.positions = tubes.mesh.positions;
-  std::vector<std::uint32_t> vertex_branch = tubes.vertex_branch;
-  for (std::uint32_t t = 0; t < tubes.mesh.triangles.size(); ++t)
-    if (!removed[t]) all.triangles.push_back(tubes.mesh.triangles[t]);
-  for (const Patch& p : patches) {
-    if (!p.ok) continue;
-    const auto offset = std::uint32_t(all.positions.size());
-    const auto global = [&](std::uint32_t v) { return (v & kTubeVertex) ? (v & ~kTubeVertex) : offset + v; };
-    all.positions.insert(all.positions.end(), p.positions.begin(), p.positions.end());
-    vertex_branch.insert(vertex_branch.end(), p.branch.begin(), p.branch.end());
-    for (const glm::uvec3& t : p.triangles) all.triangles.emplace_back(global(t.x), global(t.y), global(t.z));
-    for (const glm::uvec3& t : p.tube_fans) all.triangles.emplace_back(global(t.x), global(t.y), global(t.z));
-  }
-  // The hero is the component of the trunk (the largest); the others (children whose
-  // junction was not joined, with what hangs from them) go with the twigs.
-  Mesh hero, detached;
-  std::vector<std::uint32_t> detached_branch;
-  {
-    DisjointSets sets(all.positions.size());
-    for (const glm::uvec3& t : all.triangles) sets.unite(t.x, t.y), sets.unite(t.y, t.z);
-    std::unordered_map<std::uint32_t, std::size_t> size;
-    for (const glm::uvec3& t : all.triangles) ++size[sets.find(t.x)];
-    std::uint32_t largest = 0;
-    std::size_t most = 0;
-    for (const auto& [root, n] : size)
-      if (n > most || (n == most && root < largest)) most = n, largest = root;
-    summary.detached_components = size.empty() ? 0 : size.size() - 1;
-    std::vector<std::uint32_t> remap(all.positions.size(), UINT32_MAX);
-    for (const glm::uvec3& t : all.triangles) {
-      const bool on_hero = sets.find(t.x) == largest;
-      Mesh& out = on_hero ? hero : detached;
-      glm::uvec3 n;
-      for (int c = 0; c < 3; ++c) {
-        std::uint32_t& r = remap[t[c]];
-        if (r == UINT32_MAX) {
-          r = std::uint32_t(out.positions.size());
-          out.positions.push_back(all.positions[t[c]]);
-          if (!on_hero) detached_branch.push_back(vertex_branch[t[c]]);
-        }
-        n[c] = r;
+  const auto build_patches = [&](const PatchBuilder& with, const std::vector<std::size_t>& which) {
+    std::atomic<std::size_t> done{0};
+    tbb::parallel_for(std::size_t{0}, which.size(), [&](std::size_t k) {
+      if (cancel_requested(progress)) return;
+      patches[which[k]] = with.build(clusters[which[k]], junctions);
+      report_progress(progress, "patches", double(++done) / double(which.size()));
+    });
+    throw_if_cancelled(progress);
+  };
+  std::vector<std::size_t> every(clusters.size());
+  std::iota(every.begin(), every.end(), std::size_t{0});
+  build_patches(builder, every);
+  const auto tally_patches = [&] {
+    summary.peak_patch_voxels = summary.patches = summary.junctions = summary.window_junctions = 0;
+    summary.unjoined_junctions = summary.active_voxels = summary.patch_faces_extracted = summary.patch_faces = 0;
+    summary.unjoined_reasons.clear();
+    summary.finest_voxel = std::numeric_limits<float>::max();
+    summary.coarsest_voxel = 0.0f;
+    for (std::size_t i = 0; i < clusters.size(); ++i) {
+      summary.peak_patch_voxels = std::max(summary.peak_patch_voxels, patches[i].band_voxels);
+      if (!patches[i].ok) {
+        if (summary.unjoined_reasons.find(patches[i].failure) == std::string::npos)
+          summary.unjoined_reasons += std::string(summary.unjoined_reasons.empty() ? "" : "; ") + patches[i].failure;
+        summary.unjoined_junctions += clusters[i].junctions.size();
+        continue;
       }
-      out.triangles.push_back(n);
+      ++summary.patches;
+      summary.junctions += clusters[i].junctions.size();
+      for (std::uint32_t j : clusters[i].junctions)
+        for (const Span& span : clusters[i].spans)
+          summary.window_junctions += span.window && span.chain == junctions[j].partner_chain &&
+                                      junctions[j].partner.window && span.lo <= junctions[j].partner.lo &&
+                                      span.hi >= junctions[j].partner.hi;
+      summary.active_voxels += patches[i].band_voxels;
+      summary.patch_faces_extracted += patches[i].extracted_faces;
+      summary.patch_faces += patches[i].faces;
+      summary.finest_voxel = std::min(summary.finest_voxel, clusters[i].voxel);
+      summary.coarsest_voxel = std::max(summary.coarsest_voxel, clusters[i].voxel);
     }
-  }
-  Mesh().positions.swap(all.positions);
-  stage("assemble");
+    if (summary.patches == 0) summary.finest_voxel = 0.0f;
+  };
+  tally_patches();
+  stage("patches");
 
-  RepairOptions repair;
-  repair.progress = progress;
-  RepairResult cleaned = repair_mesh(hero, repair);
-  summary.repair = cleaned.report;
-  {
-    // Where a patch's fit or a zip folded a few triangles through each other (exact
-    // predicates find them), the vertices around are relaxed.
+  // Assembly: the tubes without what the patches replaced, then the patches; the hero is the
+  // component of the trunk (the largest); the others (children whose junction was not
+  // joined, with what hangs from them) go with the twigs. Then cleaned, and relaxed where a
+  // patch's fit or a zip folded a few triangles through each other (exact predicates find
+  // them).
+  struct Assembly {
+    RepairResult cleaned;
+    Mesh detached;
+    std::vector<std::uint32_t> detached_branch;
+    std::size_t detached_components = 0;
+    UntangleReport untangled;
+  };
+  const auto assemble = [&](const char* assemble_stage, const char* clean_stage) {
+    Assembly out;
+    std::vector<char> removed(tubes.mesh.triangles.size(), 0);
+    for (const Patch& p : patches)
+      if (p.ok)
+        for (std::uint32_t t : p.removed_tube_triangles) removed[t] = 1;
+    Mesh all;
+    all.positions = tubes.mesh.positions;
+    std::vector<std::uint32_t> vertex_branch = tubes.vertex_branch;
+    for (std::uint32_t t = 0; t < tubes.mesh.triangles.size(); ++t)
+      if (!removed[t]) all.triangles.push_back(tubes.mesh.triangles[t]);
+    for (const Patch& p : patches) {
+      if (!p.ok) continue;
+      const auto offset = std::uint32_t(all.positions.size());
+      const auto global = [&](std::uint32_t v) { return (v & kTubeVertex) ? (v & ~kTubeVertex) : offset + v; };
+      all.positions.insert(all.positions.end(), p.positions.begin(), p.positions.end());
+      vertex_branch.insert(vertex_branch.end(), p.branch.begin(), p.branch.end());
+      for (const glm::uvec3& t : p.triangles) all.triangles.emplace_back(global(t.x), global(t.y), global(t.z));
+      for (const glm::uvec3& t : p.tube_fans) all.triangles.emplace_back(global(t.x), global(t.y), global(t.z));
+    }
+    Mesh hero;
+    {
+      DisjointSets sets(all.positions.size());
+      for (const glm::uvec3& t : all.triangles) sets.unite(t.x, t.y), sets.unite(t.y, t.z);
+      std::unordered_map<std::uint32_t, std::size_t> size;
+      for (const glm::uvec3& t : all.triangles) ++size[sets.find(t.x)];
+      std::uint32_t largest = 0;
+      std::size_t most = 0;
+      for (const auto& [root, n] : size)
+        if (n > most || (n == most && root < largest)) most = n, largest = root;
+      out.detached_components = size.empty() ? 0 : size.size() - 1;
+      std::vector<std::uint32_t> remap(all.positions.size(), UINT32_MAX);
+      for (const glm::uvec3& t : all.triangles) {
+        const bool on_hero = sets.find(t.x) == largest;
+        Mesh& piece = on_hero ? hero : out.detached;
+        glm::uvec3 n;
+        for (int c = 0; c < 3; ++c) {
+          std::uint32_t& r = remap[t[c]];
+          if (r == UINT32_MAX) {
+            r = std::uint32_t(piece.positions.size());
+            piece.positions.push_back(all.positions[t[c]]);
+            if (!on_hero) out.detached_branch.push_back(vertex_branch[t[c]]);
+          }
+          n[c] = r;
+        }
+        piece.triangles.push_back(n);
+      }
+    }
+    Mesh().positions.swap(all.positions);
+    stage(assemble_stage);
+    RepairOptions repair;
+    repair.progress = progress;
+    out.cleaned = repair_mesh(hero, repair);
     UntangleOptions untangle;
     untangle.progress = progress;
-    bool clean = false;
-    summary.refine_smoothed = smooth_where_intersecting(cleaned.mesh, &clean, untangle);
-    summary.refine_rejected = clean ? 0 : 1;
+    out.untangled = smooth_where_intersecting(out.cleaned.mesh, untangle);
+    stage(clean_stage);
+    throw_if_cancelled(progress);
+    return out;
+  };
+  Assembly assembly = assemble("assemble", "clean");
+  if (!assembly.untangled.clean && options.chord_tolerance_voxels > 0.0f) {
+    // The fit of a patch to the exact union can cross another sheet of it where limbs crowd
+    // (the quaking aspen's patches of whole cross-sections) and relaxing does not always undo
+    // it; the surface as extracted keeps clear. The patches round the crossings left are made
+    // again without the fit and, if that is not enough, every patch is.
+    WholeTreeHeroOptions unfitted_options = options;
+    unfitted_options.chord_tolerance_voxels = 0.0f;
+    const PatchBuilder unfitted(tree, shapes, chains, tubes, vertex_s, edge_triangles, chain_of_branch,
+                                unfitted_options);
+    std::vector<std::size_t> near;
+    for (std::size_t i = 0; i < clusters.size(); ++i) {
+      if (!patches[i].ok || patches[i].positions.empty()) continue;
+      glm::vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
+      for (const glm::vec3& q : patches[i].positions) lo = glm::min(lo, q), hi = glm::max(hi, q);
+      const glm::vec3 margin(2.0f * clusters[i].voxel);
+      for (const glm::vec3& c : assembly.untangled.tangled)
+        if (glm::all(glm::greaterThanEqual(c, lo - margin)) && glm::all(glm::lessThanEqual(c, hi + margin))) {
+          near.push_back(i);
+          break;
+        }
+    }
+    for (const bool all_patches : {false, true}) {
+      const std::vector<std::size_t>& which = all_patches ? every : near;
+      if (which.empty()) continue;
+      build_patches(unfitted, which);
+      tally_patches();
+      summary.unfitted_patches = which.size();
+      summary.fit_dropped = all_patches;
+      stage("patches unfitted");
+      assembly = Assembly{};  // freed before the next is made, for the peak
+      assembly = assemble("assemble again", "clean again");
+      if (assembly.untangled.clean) break;
+    }
   }
+  RepairResult& cleaned = assembly.cleaned;
+  Mesh& detached = assembly.detached;
+  std::vector<std::uint32_t>& detached_branch = assembly.detached_branch;
+  summary.detached_components = assembly.detached_components;
+  summary.repair = cleaned.report;
+  summary.refine_smoothed = assembly.untangled.smoothed;
+  summary.refine_rejected = assembly.untangled.clean ? 0 : 1;
   summary.faces_before = cleaned.mesh.n_faces();
-  stage("clean");
-  throw_if_cancelled(progress);
   DecimateOptions d;
   d.target_faces = options.target_faces;
   d.max_error = options.max_error;
@@ -1944,20 +2001,7 @@ void prepend_stage(HeroMeshSummary& summary, HeroStage stage) {
 HeroMesh make_whole_tree_hero(const Tree& tree, const WholeTreeHeroOptions& options) {
   const bool clump = stem_roots(tree).size() > 1;
   const auto make = [&](const WholeTreeHeroOptions& o) {
-    HeroMesh hero = clump ? detail::clump_whole_tree_hero(tree, o) : detail::single_stem_whole_tree_hero(tree, o);
-    if (hero.summary.refine_rejected == 0 || !(o.chord_tolerance_voxels > 0.0f)) return hero;
-    // The fit of a patch to the exact union can cross another sheet of it where limbs crowd
-    // (the quaking aspen's patches of whole cross-sections), and relaxing does not always
-    // undo it; the surface as extracted keeps clear. Made again without the fit, the time
-    // of the first try counted as a stage of its own.
-    WholeTreeHeroOptions unfitted = o;
-    unfitted.chord_tolerance_voxels = 0.0f;
-    const double fitted_seconds = hero.summary.total_seconds();
-    HeroMesh again =
-        clump ? detail::clump_whole_tree_hero(tree, unfitted) : detail::single_stem_whole_tree_hero(tree, unfitted);
-    again.summary.fit_dropped = true;
-    prepend_stage(again.summary, {"fitted", fitted_seconds, peak_resident_bytes()});
-    return again;
+    return clump ? detail::clump_whole_tree_hero(tree, o) : detail::single_stem_whole_tree_hero(tree, o);
   };
   if (!options.coarsen_to_budget) return make(options);
   // The budget is checked before the patches, the costly part: a refused limit costs only

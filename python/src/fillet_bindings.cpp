@@ -86,7 +86,9 @@ void init_fillet(py::module_& m) {
       .def_readonly("decimation_error", &HeroMeshSummary::decimation_error, "Measured decimation error, metres.")
       .def_readonly("twig_faces", &HeroMeshSummary::twig_faces, "Triangles of the twig tubes.")
       .def_readonly("fit_dropped", &HeroMeshSummary::fit_dropped,
-                    "The whole-tree hero was made again without its fit, which crossed the surface.")
+                    "Every patch of the whole-tree hero was made again without its fit, which crossed the surface.")
+      .def_readonly("unfitted_patches", &HeroMeshSummary::unfitted_patches,
+                    "Whole-tree hero: patches made again without their fit, which crossed the surface.")
       .def_readonly("coarsened_from_min_radius", &HeroMeshSummary::coarsened_from_min_radius,
                     "The whole-tree hero's limit before it was raised to fit the face budget, metres (0: not raised).")
       .def_readonly("hero_min_radius", &HeroMeshSummary::hero_min_radius,

@@ -1,6 +1,9 @@
 #include "treekit/fillet/surface_refine.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
@@ -43,17 +46,20 @@ TEST(SurfaceRefine, ProjectsOntoTheSurfaceAndSplitsUntilChordsAreClose) {
 TEST(SurfaceRefine, UntanglingRelaxesOnlyWhereTheSurfaceCrossesItself) {
   const Mesh round = make_sphere(3);
   TriMesh mesh = to_trimesh(round);
-  bool clean = false;
-  EXPECT_EQ(smooth_where_intersecting(mesh, &clean), 0u);
-  EXPECT_TRUE(clean);
+  const UntangleReport untouched = smooth_where_intersecting(mesh);
+  EXPECT_EQ(untouched.smoothed, 0u);
+  EXPECT_TRUE(untouched.clean);
+  EXPECT_TRUE(untouched.tangled.empty());
 
   // Push one vertex through the sphere and out of the far side: a spike crossing the surface.
   const TriMesh::VertexHandle poked(0);
   const auto p = mesh.point(poked);
   mesh.set_point(poked, -1.3f * p);
   ASSERT_FALSE(self_intersecting_pairs(to_mesh(mesh)).empty());
-  const std::size_t moved = smooth_where_intersecting(mesh, &clean);
-  EXPECT_TRUE(clean);
+  const UntangleReport untangled = smooth_where_intersecting(mesh);
+  const std::size_t moved = untangled.smoothed;
+  EXPECT_TRUE(untangled.clean);
+  EXPECT_TRUE(untangled.tangled.empty());
   EXPECT_TRUE(self_intersecting_pairs(to_mesh(mesh)).empty());
   EXPECT_GT(moved, 0u);
   EXPECT_LT(moved, mesh.n_vertices() / 2);  // local: most of the sphere is untouched
@@ -77,12 +83,30 @@ TEST(SurfaceRefine, UntanglingTellsCleanAsASearchOfTheWholeSurfaceDoes) {
   for (const glm::uvec3& t : other.triangles) two.triangles.push_back(t + glm::uvec3(offset));
   TriMesh mesh = to_trimesh(two);
   ASSERT_FALSE(self_intersecting_pairs(to_mesh(mesh)).empty());
-  bool clean = true;
   UntangleOptions options;
   options.max_rounds = 2;
-  EXPECT_GT(smooth_where_intersecting(mesh, &clean, options), 0u);
-  EXPECT_EQ(clean, self_intersecting_pairs(to_mesh(mesh)).empty());
-  EXPECT_FALSE(clean);
+  const UntangleReport untangled = smooth_where_intersecting(mesh, options);
+  EXPECT_GT(untangled.smoothed, 0u);
+  const auto left = self_intersecting_pairs(to_mesh(mesh));
+  EXPECT_EQ(untangled.clean, left.empty());
+  EXPECT_FALSE(untangled.clean);
+  // Where the crossings are left: the centroids of the triangles a whole search finds, all
+  // near the plane where the two spheres meet (x = 0.6), not anywhere else.
+  const Mesh flat = to_mesh(mesh);
+  std::vector<std::array<float, 3>> expected, reported;
+  for (const auto& pair : left)
+    for (std::uint32_t t : pair) {
+      const glm::uvec3& tri = flat.triangles[t];
+      const glm::vec3 c = (flat.positions[tri.x] + flat.positions[tri.y] + flat.positions[tri.z]) / 3.0f;
+      expected.push_back({c.x, c.y, c.z});
+    }
+  for (const glm::vec3& c : untangled.tangled) {
+    reported.push_back({c.x, c.y, c.z});
+    EXPECT_NEAR(c.x, 0.6f, 0.2f);
+  }
+  std::sort(expected.begin(), expected.end());
+  std::sort(reported.begin(), reported.end());
+  EXPECT_EQ(reported, expected);
 }
 
 }  // namespace

@@ -327,6 +327,13 @@ TEST(WholeTreeHero, TheQuakingAspenFromTwoAndAHalfCentimetresDoesNotCrossItself)
   const HeroMesh h = make_whole_tree_hero(tree, options);
   EXPECT_EQ(h.summary.junctions, h.summary.eligible_junctions) << summary_line(h.summary);
   EXPECT_EQ(h.summary.refine_rejected, 0u) << summary_line(h.summary);
+  // Only the patch round the crossing is made again without its fit (here the one patch),
+  // not the whole hero; the time it took is a stage of its own.
+  EXPECT_EQ(h.summary.unfitted_patches, 1u) << summary_line(h.summary);
+  EXPECT_FALSE(h.summary.fit_dropped) << summary_line(h.summary);
+  EXPECT_NE(std::find_if(h.summary.stages.begin(), h.summary.stages.end(),
+                         [](const HeroStage& s) { return s.name == "patches unfitted"; }),
+            h.summary.stages.end());
   const MeshCheckReport report = check_mesh(h.hero);
   ASSERT_EQ(report.components.size(), 1u);
   EXPECT_TRUE(report.passed()) << summary_line(h.summary) << "\n" << to_text(report);

@@ -83,9 +83,12 @@ struct HeroMeshSummary {
   // Refinements that were checked (CGAL) and refused for self-intersecting; after two the
   // surface stays as extracted.
   std::size_t refine_rejected = 0;
-  // The whole-tree hero: the fit of its patches left self-intersections that relaxing did
-  // not undo, so the surface is as extracted (within half a voxel of the union).
-  bool fit_dropped = false;
+  // The whole-tree hero: the fit of some patches left self-intersections that relaxing did
+  // not undo, so those patches (the ones round the crossings, or failing that every one) were
+  // made again as extracted (within half a voxel of the union).
+  std::size_t unfitted_patches = 0;
+  bool fit_dropped = false;  // every patch was made again
+
   // Vertices relaxed towards their neighbours because the fit crossed the surface there
   // (smooth_where_intersecting).
   std::size_t refine_smoothed = 0;

@@ -9,6 +9,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <vector>
 
 #include <glm/vec3.hpp>
 
@@ -49,8 +50,9 @@ RefineReport refine_to_surface(TriMesh& mesh, const std::function<float(glm::vec
 // fold or cross the surface there (a few tiny triangles, where needles from splitting meet
 // a crevice). This finds the intersecting triangles (exact predicates) and relaxes the
 // vertices within `rings` edges of them towards their neighbours' centroid, one ring wider
-// each round, up to `max_rounds` rounds. Returns how many vertices moved; `*clean` tells
-// whether the mesh is now free of self-intersections. Putting the vertices back where the
+// each round, up to `max_rounds` rounds. The report says how many vertices moved, whether the
+// mesh is now free of self-intersections and, when not, where the crossings left are (so a
+// caller can remake just the part that made them). Putting the vertices back where the
 // extraction left them does not work: the step to the fitted surface around the region
 // crosses it in turn.
 struct UntangleOptions {
@@ -59,6 +61,11 @@ struct UntangleOptions {
   int smoothing_steps = 3;
   const Progress* progress = nullptr;
 };
-std::size_t smooth_where_intersecting(TriMesh& mesh, bool* clean, const UntangleOptions& options = {});
+struct UntangleReport {
+  std::size_t smoothed = 0;        // vertices moved
+  bool clean = false;              // no self-intersection left
+  std::vector<glm::vec3> tangled;  // centroids of the triangles still crossing another
+};
+UntangleReport smooth_where_intersecting(TriMesh& mesh, const UntangleOptions& options = {});
 
 }  // namespace treekit

@@ -38,9 +38,10 @@
 //    T-junction.
 //
 // Where the fit of a patch crosses another sheet of the surface (limbs crowding a thin
-// trunk) and relaxing the vertices round it does not undo that, the hero is made again
-// without the fit, as extracted (HeroMeshSummary::fit_dropped): a closed surface half a
-// voxel from the union rather than a closer one that crosses itself.
+// trunk) and relaxing the vertices round it does not undo that, the patches round the
+// crossings left are made again without the fit, as extracted, and, if that is not enough,
+// every patch is (HeroMeshSummary::unfitted_patches, fit_dropped): a closed surface half a
+// voxel from the union there rather than a closer one that crosses itself.
 //
 // A junction whose span cannot be found (the child hugs its parent, or the span would reach
 // the parent's base) or whose cluster does not close into matching loops keeps its child as
