@@ -1341,7 +1341,10 @@ class PatchBuilder {
     return keep_bricks(index, [&](std::size_t brick, glm::vec3 lo, glm::vec3 hi) {
       for (std::uint32_t e = index.offsets[brick]; e < index.offsets[brick + 1]; ++e) {
         const std::uint32_t entry = index.entries[e];
-        if (entry & BrickIndex::kFilletEntry) continue;
+        // A fillet's bricks stay: in the crease of a thick child its surface stands farther
+        // from both pieces (and from the window's samples on the parent) than a band, and a
+        // brick left out there leaves a hole in the patch, inside its cut loops.
+        if (entry & BrickIndex::kFilletEntry) return true;
         if (!windowed[chain_of_branch_[local.pieces[entry].branch]]) return true;
       }
       for (const glm::vec3& q : samples) {
@@ -1362,7 +1365,14 @@ class PatchBuilder {
     // the child's surface, two voxels (at most half a ring spacing) back from its end ring.
     const Chain& child = chains_[seed_junction.child_chain];
     glm::vec3 seed = global_.pieces[child.pieces.front()].a;
-    if (windowed) {
+    if (windowed && seed_junction.child.hi >= int(child.rings.size())) {
+      // The child is in the patch to its tip (no ring of it stands clear, or it has none but
+      // its base and tip): its tip is on its surface, and it is the patch's.
+      const ShapePiece& last = global_.pieces[child.pieces.back()];
+      const glm::vec3 axis = last.b - last.a;
+      const float length = glm::length(axis);
+      seed = last.b + (length > 0.0f ? last.rb / length : 0.0f) * axis;
+    } else if (windowed) {
       const int end = std::clamp(seed_junction.child.hi, 1, int(child.rings.size()) - 1);
       const TubeRing& ring = child.rings[std::size_t(end)];
       const glm::vec3 back = ring.centre - child.rings[std::size_t(end - 1)].centre;

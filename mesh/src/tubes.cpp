@@ -58,7 +58,9 @@ float segment_parameter(const BranchCurve& curve, std::size_t s, int n) {
 
 // Splits the fractions [n0, n1] of segment s until the outer fibre of the tube deviates
 // from its chord by at most `tolerance` (the curve's own sagitta plus the radius's share
-// of the bend) and the chord is no longer than `spacing` asks at its middle.
+// of the bend) and the chord is no longer than `spacing` asks at its middle or either end
+// (a zone of close rings round a child's base can hold one end of a long segment and not
+// its middle).
 void refine(const BranchCurve& curve, std::size_t s, int n0, int n1, const CurvePoint& p0, const CurvePoint& p1,
             float radius_scale, float tolerance, const std::function<float(glm::vec3, float)>& spacing,
             std::vector<float>& out) {
@@ -68,7 +70,9 @@ void refine(const BranchCurve& curve, std::size_t s, int n0, int n1, const Curve
   const float half_bend = 0.5f * std::acos(std::clamp(glm::dot(p0.tangent, p1.tangent), -1.0f, 1.0f));
   const float radius = std::max({p0.radius, pm.radius, p1.radius}) * radius_scale;
   const float deviation = sagitta + radius * (1.0f - std::cos(half_bend));
-  const bool too_long = spacing && glm::length(p1.position - p0.position) > spacing(pm.position, pm.radius);
+  const bool too_long = spacing && glm::length(p1.position - p0.position) >
+                                       std::min({spacing(p0.position, p0.radius), spacing(pm.position, pm.radius),
+                                                 spacing(p1.position, p1.radius)});
   if (n1 - n0 > 1 && (deviation > tolerance || too_long)) {
     refine(curve, s, n0, nm, p0, pm, radius_scale, tolerance, spacing, out);
     refine(curve, s, nm, n1, pm, p1, radius_scale, tolerance, spacing, out);

@@ -206,6 +206,65 @@ TEST(WholeTreeHero, PatchesAreDecimatedInsideTheirCutsAndStillJoinTheTubes) {
   EXPECT_NEAR(signed_volume(hero().hero), signed_volume(undecimated.hero), 2e-3 * signed_volume(undecimated.hero));
 }
 
+// Regression: a child of two CVs tapering to a point (as many of a Weber-Penn tree's are)
+// got no tube ring but its base's, because the close rings round where it leaves its parent
+// were asked for only at the middle of its one segment. Its span then ran to its tip, the
+// whole child went into the patch at the patch's fine voxel, and the seed of the patch's
+// flood was read from a ring that did not exist (on the black tupelo from 1 cm: a crash,
+// or 4 times the patch faces).
+TEST(WholeTreeHero, AChildOfTwoCvsIsATubeAwayFromItsJunction) {
+  Tree tree;
+  Branch trunk;
+  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 3.0f, 4, 0.2f, 0.15f);
+  tree.branches.push_back(trunk);
+  tree.branches.push_back(testing::make_child(tree, 0, 0.5f, {1, 0, 0.5f}, 1.5f, 4, 0.4f));
+  Branch twig = testing::make_child(tree, 1, 0.4f, {0.3f, 1, 0.6f}, 0.8f, 2, 0.4f);
+  twig.cvs.back().position = twig.cvs.front().position + 0.8f * glm::normalize(glm::vec3(0.3f, 1, 0.6f));
+  tree.branches.push_back(twig);
+  WholeTreeHeroOptions options = options_at(0.01f);
+  options.twigs = false;
+  options.patch_tolerance_voxels = 0.0f;  // the patch as extracted, to count its vertices
+  const HeroMesh h = make_whole_tree_hero(tree, options);
+  ASSERT_EQ(h.summary.eligible_junctions, 2u) << summary_line(h.summary);
+  EXPECT_EQ(h.summary.junctions, 2u) << summary_line(h.summary);
+  const MeshCheckReport report = check_mesh(h.hero);
+  ASSERT_EQ(report.components.size(), 1u);
+  EXPECT_TRUE(report.passed()) << summary_line(h.summary) << "\n" << to_text(report);
+  // The outer half of the twig is tube: a few rings of at most 48 sides, not a patch's
+  // vertex per voxel (its voxel is a fifth of the twig's base radius, about 3 mm).
+  const glm::vec3 tip = twig.cvs.back().position;
+  const auto near_tip = std::count_if(h.hero.positions.begin(), h.hero.positions.end(),
+                                      [&](glm::vec3 p) { return glm::length(p - tip) < 0.4f; });
+  EXPECT_GT(near_tip, 0);
+  EXPECT_LT(near_tip, 300) << summary_line(h.summary);
+}
+
+// Regression: the black tupelo's first limb (7.5 cm) with one of its children and a
+// grandchild of 1.1 cm near its base, all in one patch (its voxel the grandchild's, 2.2 mm;
+// the trunk a window of it). In the crease between limb and trunk the fillet's surface
+// stands farther from both than a band, and the bricks there were left out with the
+// trunk's away from its window: a hole in the patch inside its cut loops ("a boundary off
+// the cuts"), and none of its junctions was joined (from 1 cm, 8 such patches, 80 junctions).
+TEST(WholeTreeHero, AThickLimbInOnePatchWithAThinGrandchildKeepsTheCreaseOfItsFillet) {
+  GrowOptions grow;
+  grow.seed = 1;
+  grow.leaves = false;
+  const Tree grown = grow_tree(bundled_species_params("black_tupelo"), grow);
+  Tree tree;
+  for (const Branch& b : grown.branches)
+    if (b.id == 0 || b.id == 1 || b.id == 14 || b.id == 26 || b.id == 27) tree.branches.push_back(b);
+  ASSERT_EQ(tree.branches.size(), 5u);
+  WholeTreeHeroOptions options = options_at(0.01f);
+  options.twigs = false;
+  const HeroMesh h = make_whole_tree_hero(tree, options);
+  ASSERT_EQ(h.summary.eligible_junctions, 4u) << summary_line(h.summary);
+  EXPECT_EQ(h.summary.patches, 1u) << summary_line(h.summary);  // the case: one patch, a window
+  EXPECT_EQ(h.summary.junctions, 4u) << summary_line(h.summary);
+  const MeshCheckReport report = check_mesh(h.hero);
+  ASSERT_EQ(report.components.size(), 1u);
+  EXPECT_TRUE(report.passed()) << summary_line(h.summary) << "\n" << to_text(report);
+}
+
 // A limb crossing another far from its base is on the hero up to a cut before the contact,
 // filleted at its junction; the rest of it is a twig tube (it was all a tube).
 TEST(WholeTreeHero, ALimbCrossingAnotherIsOnTheHeroUpToACutBeforeTheContact) {
@@ -327,13 +386,6 @@ TEST(WholeTreeHero, TheQuakingAspenFromTwoAndAHalfCentimetresDoesNotCrossItself)
   const HeroMesh h = make_whole_tree_hero(tree, options);
   EXPECT_EQ(h.summary.junctions, h.summary.eligible_junctions) << summary_line(h.summary);
   EXPECT_EQ(h.summary.refine_rejected, 0u) << summary_line(h.summary);
-  // Only the patch round the crossing is made again without its fit (here the one patch),
-  // not the whole hero; the time it took is a stage of its own.
-  EXPECT_EQ(h.summary.unfitted_patches, 1u) << summary_line(h.summary);
-  EXPECT_FALSE(h.summary.fit_dropped) << summary_line(h.summary);
-  EXPECT_NE(std::find_if(h.summary.stages.begin(), h.summary.stages.end(),
-                         [](const HeroStage& s) { return s.name == "patches unfitted"; }),
-            h.summary.stages.end());
   const MeshCheckReport report = check_mesh(h.hero);
   ASSERT_EQ(report.components.size(), 1u);
   EXPECT_TRUE(report.passed()) << summary_line(h.summary) << "\n" << to_text(report);

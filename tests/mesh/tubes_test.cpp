@@ -272,6 +272,40 @@ TEST(Tubes, RingSpacingIsKeptWhereAskedAndNowhereElse) {
   EXPECT_LE(ring_counts(dense).size(), ring_counts(plain).size() + std::size_t(2.0f * kNear / kSpacing) * 2 + 4);
 }
 
+// Regression: the spacing was asked only at the middle of the chord being split, so a zone
+// at one end of a long segment (a child of two CVs, its close rings round where it leaves
+// its parent) got no ring, and the whole-tree hero put the whole child in its patch.
+TEST(Tubes, RingSpacingIsKeptInAZoneAtOneEndOfALongSegment) {
+  Tree tree;
+  Branch branch;
+  branch.cvs = {{{0.0f, 0.0f, 0.0f}, 0.05f}, {{0.0f, 0.0f, 2.0f}, 0.02f}};  // one straight segment
+  tree.branches.push_back(branch);
+  TubeOptions options = coarse(0.001f);
+  options.tip_cap = TipCap::Flat;
+  constexpr float kNear = 0.2f, kSpacing = 0.01f;
+  options.max_ring_spacing = [&](std::uint32_t, glm::vec3 p, float) {
+    return glm::length(p) < kNear ? kSpacing : std::numeric_limits<float>::infinity();
+  };
+  const TubeMesh tubes = make_tubes(tree, options);
+  expect_valid_pieces(tubes);
+  const BranchCurve curve = make_curve(tree.branches[0].cvs);
+  std::vector<glm::vec3> centres;
+  for (const auto& [u, count] : ring_counts(tubes)) {
+    (void)count;
+    centres.push_back(evaluate(curve, u).position);
+  }
+  int near_rings = 0;
+  for (std::size_t i = 0; i + 1 < centres.size(); ++i) {
+    if (glm::length(centres[i + 1]) > kNear) continue;
+    ++near_rings;
+    EXPECT_LE(glm::length(centres[i + 1] - centres[i]), kSpacing * 1.001f);
+  }
+  EXPECT_GE(near_rings, int(kNear / kSpacing) - 1);
+  // Beyond the zone the straight cone needs no ring but its tip's, those of the halvings on
+  // the way to the zone (at 1, 0.5 and 0.25 m) and a chord or two across the zone's edge.
+  EXPECT_LE(std::count_if(centres.begin(), centres.end(), [&](glm::vec3 c) { return glm::length(c) > kNear; }), 6);
+}
+
 Tree transformed(Tree tree, const glm::quat& rotation, glm::vec3 translation) {
   for (Branch& b : tree.branches)
     for (ControlVertex& cv : b.cvs) cv.position = rotation * cv.position + translation;
