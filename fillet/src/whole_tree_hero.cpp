@@ -1117,6 +1117,19 @@ class PatchBuilder {
     }
     for (const auto& loop : loop_of)
       if (loop.size() < 3) return failed("a cut without its loop");
+    {
+      // The patch must be a sphere with one hole per cut loop (Euler characteristic 2 minus
+      // the loops): zipped to the tubes of a tree of chains it then adds no handle. Where
+      // two of its branches touch each other beyond their junctions it has a handle of its
+      // own, and the hero would have genus 1.
+      std::unordered_map<std::uint32_t, char> used;
+      for (const glm::uvec3& t : mesh.triangles)
+        for (int c = 0; c < 3; ++c) used.emplace(t[c], 1);
+      const auto faces = std::int64_t(mesh.triangles.size());
+      const std::int64_t edges = (3 * faces + std::int64_t(next.size())) / 2;
+      const std::int64_t euler = std::int64_t(used.size()) - edges + faces;
+      if (euler != 2 - std::int64_t(loop_of.size())) return failed("a handle (two of its branches touch)");
+    }
 
     // Tube triangles inside the spans go.
     std::vector<char> removed_tube(tubes_.mesh.triangles.size(), 0);
