@@ -265,6 +265,32 @@ TEST(WholeTreeHero, AThickLimbInOnePatchWithAThinGrandchildKeepsTheCreaseOfItsFi
   EXPECT_TRUE(report.passed()) << summary_line(h.summary) << "\n" << to_text(report);
 }
 
+// Regression: on the black tupelo from 1 cm a limb's child and grandchild, in one patch with
+// the limb's own junction, touch beyond their junctions: zipped in, the patch gave the hero a
+// handle (genus 1, check passing). A patch that is not a sphere with one hole per cut loop is
+// refused; its junctions stay tubes, counted with the reason.
+TEST(WholeTreeHero, APatchWithAHandleIsRefusedAndTheHeroKeepsGenusZero) {
+  GrowOptions grow;
+  grow.seed = 1;
+  grow.leaves = false;
+  const Tree grown = grow_tree(bundled_species_params("black_tupelo"), grow);
+  Tree tree;
+  for (const Branch& b : grown.branches)
+    if (b.id == 0 || b.id == 2609 || b.id == 2622 || b.id == 2623) tree.branches.push_back(b);
+  ASSERT_EQ(tree.branches.size(), 4u);
+  WholeTreeHeroOptions options = options_at(0.01f);
+  options.twigs = false;
+  const HeroMesh h = make_whole_tree_hero(tree, options);
+  ASSERT_EQ(h.summary.eligible_junctions, 3u) << summary_line(h.summary);
+  EXPECT_NE(h.summary.unjoined_reasons.find("a handle"), std::string::npos) << summary_line(h.summary);
+  EXPECT_EQ(h.summary.junctions + h.summary.unjoined_junctions, 3u) << summary_line(h.summary);
+  EXPECT_GE(h.summary.junctions, 1u) << summary_line(h.summary);
+  const MeshCheckReport report = check_mesh(h.hero);
+  ASSERT_EQ(report.components.size(), 1u);
+  EXPECT_EQ(report.components.front().genus, 0) << summary_line(h.summary);
+  EXPECT_TRUE(report.passed()) << summary_line(h.summary) << "\n" << to_text(report);
+}
+
 // A limb crossing another far from its base is on the hero up to a cut before the contact,
 // filleted at its junction; the rest of it is a twig tube (it was all a tube).
 TEST(WholeTreeHero, ALimbCrossingAnotherIsOnTheHeroUpToACutBeforeTheContact) {
