@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <initializer_list>
 #include <limits>
 #include <string>
 
@@ -206,6 +208,19 @@ TEST(WholeTreeHero, PatchesAreDecimatedInsideTheirCutsAndStillJoinTheTubes) {
   EXPECT_NEAR(signed_volume(hero().hero), signed_volume(undecimated.hero), 2e-3 * signed_volume(undecimated.hero));
 }
 
+// The black tupelo (seed 1, the demo's) cut down to the branches with these ids: a junction
+// that went wrong on the whole tree, in seconds.
+Tree tupelo_branches(std::initializer_list<std::uint32_t> ids) {
+  GrowOptions grow;
+  grow.seed = 1;
+  grow.leaves = false;
+  const Tree grown = grow_tree(bundled_species_params("black_tupelo"), grow);
+  Tree tree;
+  for (const Branch& b : grown.branches)
+    if (std::find(ids.begin(), ids.end(), b.id) != ids.end()) tree.branches.push_back(b);
+  return tree;
+}
+
 // Regression: a child of two CVs tapering to a point (as many of a Weber-Penn tree's are)
 // got no tube ring but its base's, because the close rings round where it leaves its parent
 // were asked for only at the middle of its one segment. Its span then ran to its tip, the
@@ -246,13 +261,7 @@ TEST(WholeTreeHero, AChildOfTwoCvsIsATubeAwayFromItsJunction) {
 // trunk's away from its window: a hole in the patch inside its cut loops ("a boundary off
 // the cuts"), and none of its junctions was joined (from 1 cm, 8 such patches, 80 junctions).
 TEST(WholeTreeHero, AThickLimbInOnePatchWithAThinGrandchildKeepsTheCreaseOfItsFillet) {
-  GrowOptions grow;
-  grow.seed = 1;
-  grow.leaves = false;
-  const Tree grown = grow_tree(bundled_species_params("black_tupelo"), grow);
-  Tree tree;
-  for (const Branch& b : grown.branches)
-    if (b.id == 0 || b.id == 1 || b.id == 14 || b.id == 26 || b.id == 27) tree.branches.push_back(b);
+  const Tree tree = tupelo_branches({0, 1, 14, 26, 27});
   ASSERT_EQ(tree.branches.size(), 5u);
   WholeTreeHeroOptions options = options_at(0.01f);
   options.twigs = false;
@@ -270,13 +279,7 @@ TEST(WholeTreeHero, AThickLimbInOnePatchWithAThinGrandchildKeepsTheCreaseOfItsFi
 // handle (genus 1, check passing). A patch that is not a sphere with one hole per cut loop is
 // refused; its junctions stay tubes, counted with the reason.
 TEST(WholeTreeHero, APatchWithAHandleIsRefusedAndTheHeroKeepsGenusZero) {
-  GrowOptions grow;
-  grow.seed = 1;
-  grow.leaves = false;
-  const Tree grown = grow_tree(bundled_species_params("black_tupelo"), grow);
-  Tree tree;
-  for (const Branch& b : grown.branches)
-    if (b.id == 0 || b.id == 2609 || b.id == 2622 || b.id == 2623) tree.branches.push_back(b);
+  const Tree tree = tupelo_branches({0, 2609, 2622, 2623});
   ASSERT_EQ(tree.branches.size(), 4u);
   WholeTreeHeroOptions options = options_at(0.01f);
   options.twigs = false;
