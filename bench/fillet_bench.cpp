@@ -234,6 +234,8 @@ void count_whole_tree(benchmark::State& state, const treekit::HeroMeshSummary& s
   state.counters["junctions_eligible"] = double(s.eligible_junctions);
   state.counters["junctions_filleted"] = double(s.junctions);
   state.counters["patches"] = double(s.patches);
+  state.counters["patches_unfitted"] = double(s.unfitted_patches);  // their fit crossed the surface
+  state.counters["fit_dropped"] = s.fit_dropped ? 1.0 : 0.0;
   state.counters["faces"] = double(s.faces_before);
   state.counters["tube_faces"] = double(s.tube_faces);
 }
