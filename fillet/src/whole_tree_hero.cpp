@@ -1122,12 +1122,14 @@ class PatchBuilder {
       // the loops): zipped to the tubes of a tree of chains it then adds no handle. Where
       // two of its branches touch each other beyond their junctions it has a handle of its
       // own, and the hero would have genus 1.
-      std::unordered_map<std::uint32_t, char> used;
+      std::vector<char> used(mesh.positions.size(), 0);
+      std::int64_t vertices = 0;
       for (const glm::uvec3& t : mesh.triangles)
-        for (int c = 0; c < 3; ++c) used.emplace(t[c], 1);
+        for (int c = 0; c < 3; ++c)
+          if (!used[t[c]]) used[t[c]] = 1, ++vertices;
       const auto faces = std::int64_t(mesh.triangles.size());
       const std::int64_t edges = (3 * faces + std::int64_t(next.size())) / 2;
-      const std::int64_t euler = std::int64_t(used.size()) - edges + faces;
+      const std::int64_t euler = vertices - edges + faces;
       if (euler != 2 - std::int64_t(loop_of.size())) return failed("a handle (two of its branches touch)");
     }
 
