@@ -234,6 +234,7 @@ TEST(WholeTreeHero, AChildOfTwoCvsIsATubeAwayFromItsJunction) {
   tree.branches.push_back(trunk);
   tree.branches.push_back(testing::make_child(tree, 0, 0.5f, {1, 0, 0.5f}, 1.5f, 4, 0.4f));
   Branch twig = testing::make_child(tree, 1, 0.4f, {0.3f, 1, 0.6f}, 0.8f, 2, 0.4f);
+  // make_child bends a twig up towards its tip; straight, its one segment needs no ring.
   twig.cvs.back().position = twig.cvs.front().position + 0.8f * glm::normalize(glm::vec3(0.3f, 1, 0.6f));
   tree.branches.push_back(twig);
   WholeTreeHeroOptions options = options_at(0.01f);
