@@ -11,6 +11,7 @@
 #include "commands.h"
 #include "terminal.h"
 #include "treekit/tree/errors.h"
+#include "treekit/tree/file_util.h"
 
 namespace treekit::cli {
 namespace {
@@ -92,8 +93,24 @@ bool allocates_large_arrays(std::string_view command) {
   return c && c->allocates;
 }
 
-int run(CLI::App& app, int argc, char** argv) {
-  install_signal_handlers();
+namespace {
+int report_interruption() {
+  std::fprintf(stderr, "treekit: interrupted; no output was written\n");
+  interruption_reported();
+  return 130;
+}
+
+// After a signal no output is committed any more (set_output_cancel_flag), and a failure
+// is most often the interruption's own doing: a worker finding its staged file removed.
+// It is reported as the interruption it is.
+int report_failure(const std::string& message) {
+  if (interrupt_flag().load() && !committing_outputs()) return report_interruption();
+  // Messages carry file names and text read from files: never raw to the terminal.
+  std::fprintf(stderr, "treekit: error: %s\n", printable(message, 2000).c_str());
+  return 1;
+}
+
+int parse_and_run(CLI::App& app, int argc, char** argv) {
   // CLI11 answers --help before it notices an unknown subcommand, so "treekit grwo --help"
   // would print the root help and succeed; the first word must name a command.
   if (argc > 1 && argv[1][0] != '-') {
@@ -122,21 +139,19 @@ int run(CLI::App& app, int argc, char** argv) {
   } catch (const HandOver&) {
     return kHandOver;
   } catch (const Cancelled&) {
-    std::fprintf(stderr, "treekit: interrupted; no output was written\n");
-    interruption_reported();
-    return 130;
-  } catch (const Error& e) {
-    // Messages carry file names and text read from files: never raw to the terminal.
-    std::fprintf(stderr, "treekit: error: %s\n", printable(e.what(), 2000).c_str());
-    return 1;
+    return report_interruption();
   } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "treekit: error: out of memory\n");
-    return 1;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "treekit: error: %s\n", printable(e.what(), 2000).c_str());
-    return 1;
+    return report_failure("out of memory");
+  } catch (const std::exception& e) {  // Error and the rest
+    return report_failure(e.what());
   }
   return 0;
+}
+}  // namespace
+
+int run(CLI::App& app, int argc, char** argv) {
+  install_signal_handlers();
+  return exit_status(parse_and_run(app, argc, argv));
 }
 
 }  // namespace treekit::cli

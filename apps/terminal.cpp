@@ -13,6 +13,10 @@ namespace {
 std::atomic<bool> g_interrupted{false};
 std::atomic<bool> g_reported{false};
 volatile std::sig_atomic_t g_first_signal = 0;
+// Set by a handler that is ending the process, before it starts removing temporaries: from
+// then on the work may fail on files pulled from under it, and no other thread may exit
+// with that failure before the handler's own _exit.
+volatile std::sig_atomic_t g_stopping_at_once = 0;
 // Made before the handlers are installed and only armed by them: timer_settime is
 // async-signal-safe, timer_create is not.
 timer_t g_watchdog{};
@@ -44,6 +48,7 @@ extern "C" void on_signal(int sig) {
     arm_watchdog(kWatchdogNanoseconds);
     return;
   }
+  g_stopping_at_once = 1;
   remove_live_temporaries();
   write_stderr("treekit: interrupted again; stopped at once, no output was written\n");
   ::_exit(128 + sig);
@@ -57,6 +62,7 @@ extern "C" void on_signal(int sig) {
 // short would skip the cleanup of what worker threads wrote last into a staging folder.
 extern "C" void on_watchdog(int) {
   if (!g_interrupted.load() || committing_outputs() || g_reported.load()) return;
+  g_stopping_at_once = 1;
   remove_live_temporaries();
   write_stderr(
       "treekit: interrupted; the current stage did not stop within 0.7 s, stopped at once, no output was written\n");
@@ -94,6 +100,11 @@ const std::atomic<bool>& interrupt_flag() {
 void install_signal_handlers() { (void)interrupt_flag(); }
 
 void interruption_reported() { g_reported = true; }
+
+int exit_status(int status) {
+  while (g_stopping_at_once != 0) ::pause();  // the handler's _exit ends every thread
+  return status;
+}
 
 ProgressBar::ProgressBar() : tty_(::isatty(STDERR_FILENO) != 0) {
   progress_.cancel = &interrupt_flag();

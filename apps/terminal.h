@@ -23,6 +23,11 @@ const std::atomic<bool>& interrupt_flag();
 // watchdog stands down so that the exit cleans up everything the work staged.
 void interruption_reported();
 
+// The status to exit with: `status`, unless a handler is already ending the process (a
+// second signal, or the watchdog), in which case this never returns, so that the exit is
+// the handler's own and not a failure it caused by removing the staged files.
+int exit_status(int status);
+
 // Installs the handlers above, and ignores SIGXFSZ so that a file size limit (ulimit -f)
 // makes a write fail with an error instead of killing the process with its temporary left.
 void install_signal_handlers();

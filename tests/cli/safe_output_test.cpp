@@ -355,6 +355,30 @@ TEST_F(SafeOutput, ASecondSignalStopsAtOnceAndLeavesNothing) {
   }
 }
 
+// Regression: a second signal's handler removes the staging folder while worker threads
+// still write into it, and a worker's "cannot create a temporary file" reached the user as
+// an error with status 1, its exit racing the handler's. A failure once a signal has come is
+// the interruption's doing and is reported as the interruption. Here the folder is removed
+// while the process is stopped, and the signal is pending when it goes on.
+TEST_F(SafeOutput, AStagedFileRemovedAfterTheSignalIsReportedAsTheInterruption) {
+  write_forest("big.forest.json", 3000);
+  const auto before = snapshot(dir_);
+  Child child({"pose", path("big.forest.json"), "--forces", path("f.json"), "--time", "1", "-o", path("p.forest.json")},
+              err_file());
+  ASSERT_TRUE(when(child, [&] { return regular_files_under(dir_) >= before.size() + 20; }));
+  child.signal(SIGSTOP);
+  int removed = 0;
+  for (const auto& e : fs::directory_iterator(dir_))
+    if (e.path().filename().string().rfind(".tk-", 0) == 0 && e.is_directory()) removed += fs::remove_all(e.path()) > 0;
+  child.signal(SIGINT);
+  child.signal(SIGCONT);
+  EXPECT_EQ(child.wait(), 130);
+  ASSERT_EQ(removed, 1) << "the forest was posed before it could be stopped";
+  EXPECT_THAT(child.err(), HasSubstr("interrupted; no output was written"));
+  EXPECT_THAT(child.err(), Not(HasSubstr("error")));
+  EXPECT_EQ(changes(before, snapshot(dir_)), "");
+}
+
 // SIGKILL cannot be caught: what is left is one hidden staging folder, not thousands of
 // temporaries among the user's files.
 TEST_F(SafeOutput, SigkillOfAForestPoseLeavesAtMostOneHiddenFolder) {
