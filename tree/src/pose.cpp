@@ -10,6 +10,8 @@
 #include <glm/gtc/quaternion.hpp>
 #include <glm/mat3x3.hpp>
 
+#include "simd4.h"
+
 namespace treekit {
 namespace {
 
@@ -161,6 +163,7 @@ void pose_branch(const PoseRig& rig, std::uint32_t bi, std::span<const glm::vec3
 // side it overlaps.
 constexpr int kLanes = 4;
 
+#if !defined(TREEKIT_HAVE_SIMD4)
 void pose_lanes(const PoseRig& rig, const std::uint32_t* branch, int lanes, std::span<const glm::vec3> bends,
                 PosedFrame& f, const PoseOptions& o, const BendKernel& kernel) {
   const BranchRig* b[kLanes];
@@ -245,6 +248,185 @@ void pose_lanes(const PoseRig& rig, const std::uint32_t* branch, int lanes, std:
     f.moved[branch[l]] = at_rest[l] ? 0 : 1;
   }
 }
+
+#endif
+
+#if defined(TREEKIT_HAVE_SIMD4)
+// pose_lanes on SSE2: the lanes side by side in registers, each doing the scalar code's
+// operations on the same floats in the same order (simd4.h), so the results are the same
+// bits as pose_branch's. The rare lanes that leave the fast formulas (a rotation of more
+// than about 172°, a segment turned past the exact limit) take the scalar function.
+void pose_lanes(const PoseRig& rig, const std::uint32_t* branch, int lanes, std::span<const glm::vec3> bends,
+                PosedFrame& f, const PoseOptions& o, const BendKernel& kernel) {
+  using namespace simd4;
+  static const glm::mat3 kIdentity(1.0f);
+  static const glm::vec4 kNoSegment(0.0f, 0.0f, 1.0f, 0.0f);
+  const BranchRig* b[kLanes];
+  alignas(16) float bend_x[kLanes] = {}, bend_y[kLanes] = {}, bend_z[kLanes] = {};
+  alignas(16) float inv[kLanes] = {};
+  const glm::mat3* parent_J[kLanes];
+  glm::vec3 bend_of[kLanes];
+  int parent_moved = 0, base_turned = 0, lane_bits = 0;
+  const glm::mat3 base = is_identity(o.base_rotation) ? kIdentity : glm::mat3_cast(o.base_rotation);
+  for (int l = 0; l < kLanes; ++l) parent_J[l] = &kIdentity;
+  for (int l = 0; l < lanes; ++l) {
+    lane_bits |= 1 << l;
+    const BranchRig& r = rig.branches[branch[l]];
+    b[l] = &r;
+    bend_of[l] = sanitize_bend(bends[branch[l]]);
+    bend_x[l] = bend_of[l].x, bend_y[l] = bend_of[l].y, bend_z[l] = bend_of[l].z;
+    if (r.parent < 0) {
+      if (!is_identity(o.base_rotation)) base_turned |= 1 << l;
+    } else if (f.moved[static_cast<std::size_t>(r.parent)] != 0) {
+      parent_moved |= 1 << l;
+      parent_J[l] = &f.orientation[static_cast<std::size_t>(r.parent)];
+    }
+    inv[l] = r.cv_count > 1 ? 1.0f / float(r.cv_count - 1) : 0.0f;
+  }
+  for (int l = lanes; l < kLanes; ++l) b[l] = b[0];
+
+  // The attachment, point and derivative of the parent curve at parent_u, as the sum of
+  // its (at most four) CVs by their weights. A lane past its count, or whose parent is at
+  // rest, adds zero times zero, which leaves its sums as they are.
+  static const float kZero4[4] = {};
+  V3 root, derivative{splat(0.0f), splat(0.0f), splat(0.0f)};
+  {
+    const float* rest[kLanes];
+    for (int l = 0; l < kLanes; ++l) rest[l] = &rig.rest_cvs[b[l]->first_cv].position.x;
+    F4 k[4];
+    gather4(rest, k);
+    root = {k[0], k[1], k[2]};
+  }
+  if (parent_moved) {
+    const float* wp[kLanes];
+    const float* wt[kLanes];
+    std::uint32_t most = 0;
+    for (int l = 0; l < kLanes; ++l) {
+      const bool on = parent_moved & (1 << l);
+      wp[l] = on ? b[l]->attach_position.data() : kZero4;
+      wt[l] = on ? b[l]->attach_tangent.data() : kZero4;
+      if (on) most = std::max(most, b[l]->attach_count);
+    }
+    F4 weight[4], slope[4];
+    gather4(wp, weight);
+    gather4(wt, slope);
+    V3 position{splat(0.0f), splat(0.0f), splat(0.0f)};
+    for (std::uint32_t j = 0; j < most; ++j) {
+      const float* cv[kLanes];
+      for (int l = 0; l < kLanes; ++l)
+        cv[l] =
+            (parent_moved & (1 << l)) && j < b[l]->attach_count ? &f.cvs[b[l]->attach_first + j].position.x : kZero4;
+      F4 c[4];
+      gather4(cv, c);
+      const V3 point{c[0], c[1], c[2]};
+      position = position + weight[j] * point;
+      derivative = derivative + slope[j] * point;
+    }
+    root = parent_moved == 0xf ? position : select(lanes_set(parent_moved), position, root);
+  }
+
+  // J: the base rotation for a trunk, R(z, w) Jp for a child of a moved parent (with
+  // accumulation), the identity otherwise.
+  M3 J = from(kIdentity);
+  if (base_turned) J = select(lanes_set(base_turned), from(base), J);
+  const int accumulated = o.accumulate ? parent_moved : 0;
+  if (accumulated) {
+    const M3 Jp = gather(parent_J);
+    const glm::vec3* t[kLanes];
+    for (int l = 0; l < kLanes; ++l) t[l] = &b[l]->rest_parent_tangent;
+    const V3 z = Jp * gather(t);
+    const F4 len2 = dot(derivative, derivative);
+    const V3 w = select(_mm_cmpgt_ps(len2, splat(1e-30f)), derivative / sqrt(len2), z);
+    // rotation_matrix_between(z, w)
+    const F4 c = dot(z, w);
+    const V3 v = cross(z, w);
+    const F4 k = splat(1.0f) / (splat(1.0f) + c);
+    const F4 kx = k * v.x, ky = k * v.y, kz = k * v.z;
+    M3 R;
+    R.m[0][0] = c + kx * v.x, R.m[0][1] = kx * v.y + v.z, R.m[0][2] = kx * v.z - v.y;
+    R.m[1][0] = kx * v.y - v.z, R.m[1][1] = c + ky * v.y, R.m[1][2] = ky * v.z + v.x;
+    R.m[2][0] = kx * v.z + v.y, R.m[2][1] = ky * v.z - v.x, R.m[2][2] = c + kz * v.z;
+    M3 turned = R * Jp;
+    const int far = bits(_mm_cmplt_ps(c, splat(-0.99f))) & accumulated;
+    if (far) {
+      glm::mat3 fixed[kLanes];
+      for (int l = 0; l < kLanes; ++l) fixed[l] = lane(turned, l);
+      for (int l = 0; l < kLanes; ++l)
+        if (far & (1 << l)) fixed[l] = rotation_matrix_between(lane(z, l), lane(w, l)) * *parent_J[l];
+      const glm::mat3* read[kLanes] = {&fixed[0], &fixed[1], &fixed[2], &fixed[3]};
+      turned = gather(read);
+    }
+    J = accumulated == 0xf ? turned : select(lanes_set(accumulated), turned, J);
+  }
+  const int rotated = base_turned | accumulated;
+
+  // bend_polyline, CV i of every lane at once.
+  int moving = 0;
+  std::uint32_t longest = 0;
+  ControlVertex* out[kLanes];
+  for (int l = 0; l < lanes; ++l) {
+    const BranchRig& r = *b[l];
+    out[l] = f.cvs.data() + r.first_cv;
+    const bool at_rest = !(parent_moved & (1 << l)) && !(rotated & (1 << l)) && bend_of[l] == glm::vec3(0.0f);
+    if (at_rest) {
+      std::copy_n(rig.rest_cvs.begin() + r.first_cv, r.cv_count, out[l]);
+      continue;
+    }
+    moving |= 1 << l;
+    if (r.cv_count == 0) continue;
+    out[l][0].position = lane(root, l);
+    longest = std::max(longest, r.cv_count);
+  }
+  if (moving) {
+    const V3 bend{_mm_load_ps(bend_x), _mm_load_ps(bend_y), _mm_load_ps(bend_z)};
+    const F4 inverse = _mm_load_ps(inv), c2 = splat(kernel.cos2_exact_limit), one = splat(1.0f), zero = splat(0.0f);
+    V3 p = root;
+    const glm::vec4* segment[kLanes];
+    glm::vec3* position[kLanes];
+    for (std::uint32_t i = 1; i < longest; ++i) {
+      int active = 0;
+      for (int l = 0; l < kLanes; ++l) {
+        const bool on = (moving & (1 << l)) && i < b[l]->cv_count;
+        active |= on ? 1 << l : 0;
+        segment[l] = on ? &rig.segments[b[l]->first_cv + i] : &kNoSegment;
+        position[l] = on ? &out[l][i].position : nullptr;
+      }
+      V3 dir;
+      F4 length;
+      gather(segment, dir, length);
+      const F4 wi = splat(float(i)) * inverse;
+      const V3 s = J * dir;
+      const V3 bi = (wi * wi) * bend;
+      const F4 axial = dot(bi, s);
+      const V3 t = s + bi;
+      const F4 len2 = dot(t, t);
+      const F4 one_plus = one + axial;
+      const F4 fast = _mm_and_ps(_mm_cmpgt_ps(one_plus, zero), _mm_cmpge_ps(one_plus * one_plus, c2 * len2));
+      V3 d = (one / sqrt(len2)) * t;
+      const int slow = ~bits(fast) & active;
+      if (slow) {
+        alignas(16) float dx[kLanes], dy[kLanes], dz[kLanes];
+        _mm_store_ps(dx, d.x), _mm_store_ps(dy, d.y), _mm_store_ps(dz, d.z);
+        for (int l = 0; l < kLanes; ++l)
+          if (slow & (1 << l)) {
+            const glm::vec3 e = bent_direction(lane(s, l), lane(bi, l), kernel.options);
+            dx[l] = e.x, dy[l] = e.y, dz[l] = e.z;
+          }
+        d = {_mm_load_ps(dx), _mm_load_ps(dy), _mm_load_ps(dz)};
+      }
+      p = p + length * d;
+      scatter(p, position, active);
+    }
+  }
+  glm::mat3* orientation[kLanes];
+  for (int l = 0; l < kLanes; ++l) orientation[l] = l < lanes ? &f.orientation[branch[l]] : nullptr;
+  scatter(J, orientation, lane_bits);
+  for (int l = 0; l < lanes; ++l) {
+    f.bends[branch[l]] = bend_of[l];
+    f.moved[branch[l]] = (moving & (1 << l)) ? 1 : 0;
+  }
+}
+#endif
 
 }  // namespace
 

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <glm/vec3.hpp>
+#include <glm/vec4.hpp>
 
 #include "treekit/tree/tree.h"
 
@@ -44,6 +45,7 @@ struct PoseRig {
   std::vector<ControlVertex> rest_cvs;  // all branches' CVs, concatenated
   std::vector<glm::vec3> directions;    // per CV: unit direction of the segment ending there
   std::vector<float> lengths;           // per CV: length of that segment (0 at a first CV)
+  std::vector<glm::vec4> segments;      // per CV: direction (xyz) and length (w) together, for 16-byte loads
 };
 
 // Precondition: a valid tree (validate.h). Throws InvalidTree on a broken hierarchy.
