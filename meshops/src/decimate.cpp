@@ -53,18 +53,68 @@ std::vector<double> distances(const Mesh& to, const std::vector<glm::vec3>& samp
 // Distances from every sample of `from` to the surface of `to`, in pre-sized slots.
 std::vector<double> one_sided(const Mesh& from, const Mesh& to) { return distances(to, samples_of(from)); }
 
+// Debian's libOpenMeshCore is built with its assertions on, and each property lookup in
+// it (status() among them) then builds and compares type-name strings. The decimater
+// tests every candidate collapse, again each time a neighbour changes, with three of its
+// functions: a quarter of a whole-tree hero's time (perf, black tupelo at auto). This mesh
+// answers them here, where a lookup is an array read, with the same tests (OpenMesh's
+// link condition and boundary rules), so the decimation is the same.
+class DecimationMesh : public TriMesh {
+ public:
+  explicit DecimationMesh(const TriMesh& mesh) : TriMesh(mesh) {}
+
+  using TriMesh::valence;
+  unsigned int valence(VertexHandle v) const {
+    unsigned int n = 0;
+    for (auto h = cvoh_iter(v); h.is_valid(); ++h) ++n;
+    return n;
+  }
+
+  HalfedgeHandle find_halfedge(VertexHandle from, VertexHandle to) const {
+    for (auto h = cvoh_iter(from); h.is_valid(); ++h)
+      if (to_vertex_handle(*h) == to) return *h;
+    return HalfedgeHandle();
+  }
+
+  // Whether collapsing v0v1 (v0 into v1) keeps the mesh a manifold: neither end nor the
+  // edge deleted; neither triangle beside it has both its other edges on a boundary; the
+  // vertices across those triangles (vl, vr) differ; v0 and v1 have no common neighbour
+  // but vl and vr; and an edge joining two boundary vertices is itself a boundary edge.
+  bool is_collapse_ok(HalfedgeHandle v0v1) {
+    if (status(edge_handle(v0v1)).deleted()) return false;
+    const HalfedgeHandle v1v0 = opposite_halfedge_handle(v0v1);
+    const VertexHandle v0 = to_vertex_handle(v1v0), v1 = to_vertex_handle(v0v1);
+    if (status(v0).deleted() || status(v1).deleted()) return false;
+    auto across = [&](HalfedgeHandle h, VertexHandle& apex) {
+      if (is_boundary(h)) return true;
+      const HalfedgeHandle h1 = next_halfedge_handle(h), h2 = next_halfedge_handle(h1);
+      apex = to_vertex_handle(h1);
+      return !(is_boundary(opposite_halfedge_handle(h1)) && is_boundary(opposite_halfedge_handle(h2)));
+    };
+    VertexHandle vl, vr;
+    if (!across(v0v1, vl) || !across(v1v0, vr)) return false;
+    if (vl == vr) return false;
+    for (auto a = cvv_iter(v0); a.is_valid(); ++a) {
+      if (*a == vl || *a == vr) continue;
+      for (auto b = cvv_iter(v1); b.is_valid(); ++b)
+        if (*a == *b) return false;
+    }
+    return !(is_boundary(v0) && is_boundary(v1) && !is_boundary(v0v1) && !is_boundary(v1v0));
+  }
+};
+
 // One decimation run. The quadric (area-weighted, so not a distance) orders the
 // collapses; normal flipping and aspect ratio veto; with hausdorff_bound > 0,
 // ModHausdorffT vetoes collapses that would move the surface farther than that from the
 // original points it keeps per face.
-void run_decimater(TriMesh& mesh, const DecimateOptions& options, double hausdorff_bound) {
-  using Decimater = OpenMesh::Decimater::DecimaterT<TriMesh>;
+void run_decimater(DecimationMesh& mesh, const DecimateOptions& options, double hausdorff_bound) {
+  using Decimater = OpenMesh::Decimater::DecimaterT<DecimationMesh>;
   Decimater decimater(mesh);
-  OpenMesh::Decimater::ModQuadricT<TriMesh>::Handle quadric;
-  OpenMesh::Decimater::ModNormalFlippingT<TriMesh>::Handle flipping;
-  OpenMesh::Decimater::ModNormalDeviationT<TriMesh>::Handle cone;
-  OpenMesh::Decimater::ModAspectRatioT<TriMesh>::Handle aspect;
-  OpenMesh::Decimater::ModHausdorffT<TriMesh>::Handle hausdorff;
+  OpenMesh::Decimater::ModQuadricT<DecimationMesh>::Handle quadric;
+  OpenMesh::Decimater::ModNormalFlippingT<DecimationMesh>::Handle flipping;
+  OpenMesh::Decimater::ModNormalDeviationT<DecimationMesh>::Handle cone;
+  OpenMesh::Decimater::ModAspectRatioT<DecimationMesh>::Handle aspect;
+  OpenMesh::Decimater::ModHausdorffT<DecimationMesh>::Handle hausdorff;
   if (options.keep_boundary)
     for (auto v : mesh.vertices())
       if (mesh.is_boundary(v)) {
@@ -168,9 +218,10 @@ DecimateReport decimate(TriMesh& mesh, const DecimateOptions& options) {
   for (int attempt = 1; attempt <= attempts && !accepted; ++attempt) {
     throw_if_cancelled(options.progress);
     report_progress(options.progress, "decimate", double(attempt - 1) / attempts);
-    if (attempt > 1) mesh = pristine;
-    run_decimater(mesh, options, guard);
-    mesh.garbage_collection();
+    DecimationMesh work(pristine);
+    run_decimater(work, options, guard);
+    work.garbage_collection();
+    mesh = static_cast<const TriMesh&>(work);
     report.attempts = attempt;
     report.faces_after = mesh.n_faces();
     throw_if_cancelled(options.progress);
@@ -206,7 +257,7 @@ DecimateReport decimate_keeping_indices(Mesh& mesh, const DecimateOptions& optio
   double guard = options.target_faces > 0 || cone ? 0.0 : options.max_error;
   for (int attempt = 1; attempt <= attempts; ++attempt) {
     throw_if_cancelled(options.progress);
-    TriMesh work = pristine;
+    DecimationMesh work(pristine);
     run_decimater(work, attempt_options, guard);
     report.attempts = attempt;
     const SurfaceDistance d = surface_distance(original, kept_faces(work, mesh.positions, true));

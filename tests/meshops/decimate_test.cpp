@@ -6,6 +6,10 @@
 #include <set>
 
 #include <gtest/gtest.h>
+#include <OpenMesh/Tools/Decimater/DecimaterT.hh>
+#include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
+#include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
+#include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 #include <glm/geometric.hpp>
 
 namespace treekit {
@@ -36,6 +40,25 @@ Mesh ellipsoid(int levels) {
   return m;
 }
 
+// An n × n grid of squares, two triangles each, without the squares above the diagonal: a
+// staircase border. Slightly domed so that no collapse is free.
+Mesh staircase_sheet(int n) {
+  Mesh m;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) {
+      const float x = float(i) / float(n), y = float(j) / float(n);
+      m.positions.push_back({x, y, 0.05f * (x * (1 - x) + y * (1 - y))});
+    }
+  auto at = [&](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      if (i + j > n) continue;
+      m.triangles.push_back({at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+      if (i + j < n) m.triangles.push_back({at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+    }
+  return m;
+}
+
 long euler_characteristic(const TriMesh& m) { return long(m.n_vertices()) - long(m.n_edges()) + long(m.n_faces()); }
 
 TEST(Decimate, ReachesTheFaceTargetAndMeasuresItsError) {
@@ -51,6 +74,62 @@ TEST(Decimate, ReachesTheFaceTargetAndMeasuresItsError) {
   const SurfaceDistance d = surface_distance(original, to_mesh(mesh));
   EXPECT_NEAR(r.max_error, d.max, 1e-9);
   EXPECT_GT(r.max_error, 0.0);
+}
+
+// The decimater's test of a collapse is answered in treekit (Debian's OpenMesh library
+// makes its own slow, see decimate.cpp); the collapses must stay OpenMesh's own. Here the
+// same decimation as OpenMesh's stock mesh, on an open mesh (a cap cut off, single
+// triangles punched out; a gently curved sheet with a staircase edge, whose corners are
+// triangles with two boundary edges) and a closed one, taken down far enough that the link condition
+// decides many collapses (the boundary rules are implied there by the decimater's own
+// test that a boundary vertex is collapsed along its boundary only).
+TEST(Decimate, TheCollapsesAreThoseOfOpenMeshsOwnTest) {
+  for (int shape : {0, 1, 2}) {
+    const bool open = shape > 0;
+    Mesh original = shape == 2 ? staircase_sheet(48) : ellipsoid(4);
+    if (shape == 1) {
+      std::vector<glm::uvec3> kept;
+      for (std::size_t t = 0; t < original.triangles.size(); ++t) {
+        const glm::uvec3 f = original.triangles[t];
+        const glm::vec3 c = (original.positions[f.x] + original.positions[f.y] + original.positions[f.z]) / 3.0f;
+        if (c.x > 1.5f || t % 97 == 0) continue;
+        kept.push_back(f);
+      }
+      original.triangles = std::move(kept);
+    }
+    for (std::size_t target : {std::size_t{200}, std::size_t{12}}) {
+      TriMesh mesh = repair_mesh(original).mesh;
+      DecimateOptions options;
+      options.target_faces = target;
+      decimate(mesh, options);
+
+      TriMesh stock = repair_mesh(original).mesh;
+      stock.request_face_status();
+      stock.request_edge_status();
+      stock.request_vertex_status();
+      stock.request_face_normals();
+      stock.update_face_normals();
+      OpenMesh::Decimater::DecimaterT<TriMesh> decimater(stock);
+      OpenMesh::Decimater::ModQuadricT<TriMesh>::Handle quadric;
+      OpenMesh::Decimater::ModNormalFlippingT<TriMesh>::Handle flipping;
+      OpenMesh::Decimater::ModAspectRatioT<TriMesh>::Handle aspect;
+      decimater.add(quadric);
+      decimater.module(quadric).unset_max_err();
+      decimater.add(flipping);
+      decimater.module(flipping).set_max_normal_deviation(options.max_normal_deviation_degrees);
+      decimater.add(aspect);
+      decimater.module(aspect).set_aspect_ratio(options.max_aspect_ratio);
+      decimater.module(aspect).set_binary(true);
+      decimater.initialize();
+      decimater.decimate_to_faces(0, target);
+      stock.garbage_collection();
+
+      const Mesh ours = to_mesh(mesh), theirs = to_mesh(stock);
+      EXPECT_LT(theirs.triangles.size(), original.triangles.size() / 4) << "shape " << shape << ", target " << target;
+      EXPECT_EQ(ours.triangles, theirs.triangles) << "shape " << shape << ", target " << target;
+      EXPECT_EQ(ours.positions, theirs.positions) << "shape " << shape << ", target " << target;
+    }
+  }
 }
 
 TEST(Decimate, KeepsTheMeasuredErrorWithinTheBound) {
