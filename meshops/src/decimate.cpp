@@ -11,10 +11,10 @@
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Simple_cartesian.h>
 #include <tbb/parallel_for.h>
+#include <OpenMesh/Core/Geometry/NormalConeT.hh>
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
 #include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
 #include <OpenMesh/Tools/Decimater/ModHausdorffT.hh>
-#include <OpenMesh/Tools/Decimater/ModNormalDeviationT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 
@@ -103,6 +103,107 @@ class DecimationMesh : public TriMesh {
   }
 };
 
+// ModNormalDeviationT's veto, deciding every collapse as it does, at a fraction of the
+// cost. That module keeps per face the cone of the original normals it stands for, and for
+// a collapse merges each moved face's new normal into a copy of its cone: an arc cosine,
+// three sines and a division per face, a fifth of a whole-tree hero's patch time. Only the
+// merged angle matters to a veto, and for a single normal it is (max(a, c) + a) / 2, with a
+// the cone's angle and c the angle between its axis and the normal; below the limit h when
+// c < 2h - a. So each face also keeps cos(2h - a), and a normal whose cosine with the axis
+// is clearly above it (legal) or below it (illegal) is decided at once; only those within
+// 1e-5 of it, and the two faces that also take in a collapsed face's cone, are merged as
+// the module merges them. The cones themselves are merged exactly as there.
+template <class MeshT>
+class ModNormalConeT : public OpenMesh::Decimater::ModBaseT<MeshT> {
+ public:
+  DECIMATING_MODULE(ModNormalConeT, MeshT, NormalCone);
+  using Normal = typename Mesh::Normal;
+  using Cone = OpenMesh::NormalConeT<Normal>;
+
+  explicit ModNormalConeT(MeshT& mesh) : Base(mesh, true), mesh_(Base::mesh()) {
+    mesh_.add_property(cones_);
+    mesh_.add_property(room_);
+    mesh_.request_face_normals();
+  }
+  ~ModNormalConeT() override {
+    mesh_.remove_property(cones_);
+    mesh_.remove_property(room_);
+    mesh_.release_face_normals();
+  }
+
+  // The largest angle between a face's normal and those of the faces it stands for
+  // (degrees), as ModNormalDeviationT::set_normal_deviation.
+  void set_normal_deviation(float degrees) {
+    deviation_ = degrees / 180.0f * float(M_PI);
+    limit_ = 0.5f * deviation_;  // the cones' half-angle
+  }
+
+  void initialize() override {
+    for (auto f : mesh_.faces()) set_cone(f, Cone(mesh_.normal(f)));
+  }
+
+  float collapse_priority(const CollapseInfo& ci) override {
+    mesh_.set_point(ci.v0, ci.p1);  // as if collapsed
+    typename Mesh::FaceHandle fhl, fhr;
+    if (ci.v0vl.is_valid()) fhl = mesh_.face_handle(ci.v0vl);
+    if (ci.vrv0.is_valid()) fhr = mesh_.face_handle(ci.vrv0);
+    bool legal = true;
+    for (auto f : mesh_.vf_range(ci.v0)) {
+      if (f == ci.fl || f == ci.fr) continue;
+      const Normal n = mesh_.calc_face_normal(f);
+      const Cone& cone = mesh_.property(cones_, f);
+      if (f != fhl && f != fhr) {
+        const float c = OpenMesh::dot(cone.center_normal(), n);
+        const float room = mesh_.property(room_, f);
+        if (cone.angle() < limit_ && std::abs(c) < 0.99999f && std::abs(c - room) > 1e-5f) {
+          if (c < room) legal = false;
+          if (!legal) break;
+          continue;
+        }
+      }
+      Cone merged = cone;
+      merged.merge(Cone(n));
+      if (f == fhl) merged.merge(mesh_.property(cones_, ci.fl));
+      if (f == fhr) merged.merge(mesh_.property(cones_, ci.fr));
+      if (!(merged.angle() < limit_)) {
+        legal = false;
+        break;
+      }
+    }
+    mesh_.set_point(ci.v0, ci.p0);
+    return legal ? 0.0f : float(Base::ILLEGAL_COLLAPSE);
+  }
+
+  void postprocess_collapse(const CollapseInfo& ci) override {
+    for (auto f : mesh_.vf_range(ci.v1)) {
+      Cone cone = mesh_.property(cones_, f);
+      cone.merge(Cone(mesh_.normal(f)));
+      set_cone(f, cone);
+    }
+    auto take_in = [&](typename Mesh::HalfedgeHandle h, typename Mesh::FaceHandle collapsed) {
+      if (!h.is_valid()) return;
+      const auto f = mesh_.face_handle(mesh_.opposite_halfedge_handle(h));
+      if (!f.is_valid()) return;
+      Cone cone = mesh_.property(cones_, f);
+      cone.merge(mesh_.property(cones_, collapsed));
+      set_cone(f, cone);
+    };
+    take_in(ci.vlv1, ci.fl);
+    take_in(ci.v1vr, ci.fr);
+  }
+
+ private:
+  void set_cone(typename Mesh::FaceHandle f, const Cone& cone) {
+    mesh_.property(cones_, f) = cone;
+    mesh_.property(room_, f) = float(std::cos(std::clamp(2.0 * double(limit_) - double(cone.angle()), 0.0, M_PI)));
+  }
+
+  Mesh& mesh_;
+  float deviation_ = float(M_PI), limit_ = 0.5f * float(M_PI);
+  OpenMesh::FPropHandleT<Cone> cones_;
+  OpenMesh::FPropHandleT<float> room_;
+};
+
 // One decimation run. The quadric (area-weighted, so not a distance) orders the
 // collapses; normal flipping and aspect ratio veto; with hausdorff_bound > 0,
 // ModHausdorffT vetoes collapses that would move the surface farther than that from the
@@ -112,7 +213,7 @@ void run_decimater(DecimationMesh& mesh, const DecimateOptions& options, double 
   Decimater decimater(mesh);
   OpenMesh::Decimater::ModQuadricT<DecimationMesh>::Handle quadric;
   OpenMesh::Decimater::ModNormalFlippingT<DecimationMesh>::Handle flipping;
-  OpenMesh::Decimater::ModNormalDeviationT<DecimationMesh>::Handle cone;
+  ModNormalConeT<DecimationMesh>::Handle cone;
   OpenMesh::Decimater::ModAspectRatioT<DecimationMesh>::Handle aspect;
   OpenMesh::Decimater::ModHausdorffT<DecimationMesh>::Handle hausdorff;
   if (options.keep_boundary)

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
 #include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
+#include <OpenMesh/Tools/Decimater/ModNormalDeviationT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 #include <glm/geometric.hpp>
@@ -240,6 +241,63 @@ TEST(DecimateKeepingIndices, AnOpenPieceKeepsItsBorderAndEveryVertexIndex) {
 // A distance bound alone lets a collapse tilt a face as far as the error allows, so the
 // faces of a curved surface meet at angles that grow as sqrt(error / radius); the cone
 // bounds every face's turn from the faces it stands for.
+// The normal cone's veto is decided in treekit without the trigonometry of OpenMesh's
+// ModNormalDeviationT (decimate.cpp); it must veto exactly what that module vetoes. Here
+// the same decimation as the stock module's, cone after cone, on a closed mesh and on an
+// open piece whose border is kept.
+TEST(DecimateKeepingIndices, TheNormalConeVetoesWhatOpenMeshsModuleVetoes) {
+  Mesh open = ellipsoid(5);
+  std::erase_if(open.triangles, [&](const glm::uvec3& t) {
+    return std::max({open.positions[t.x].z, open.positions[t.y].z, open.positions[t.z].z}) > 0.2f;
+  });
+  for (const bool keep_boundary : {false, true})
+    for (const float degrees : {1.0f, 6.0f, 25.0f, 170.0f}) {
+      Mesh ours = keep_boundary ? open : ellipsoid(5);
+      const Mesh before = ours;
+      DecimateOptions options;
+      options.max_error = 10.0;  // the first try is kept
+      options.max_normal_cone_degrees = degrees;
+      options.keep_boundary = keep_boundary;
+      decimate_keeping_indices(ours, options);
+
+      TriMesh stock = to_trimesh(before);
+      stock.request_face_status();
+      stock.request_edge_status();
+      stock.request_vertex_status();
+      stock.request_face_normals();
+      stock.update_face_normals();
+      if (keep_boundary)
+        for (auto v : stock.vertices())
+          if (stock.is_boundary(v)) {
+            stock.status(v).set_locked(true);
+            for (auto n : stock.vv_range(v)) stock.status(n).set_locked(true);
+          }
+      OpenMesh::Decimater::DecimaterT<TriMesh> decimater(stock);
+      OpenMesh::Decimater::ModQuadricT<TriMesh>::Handle quadric;
+      OpenMesh::Decimater::ModNormalDeviationT<TriMesh>::Handle cone;
+      OpenMesh::Decimater::ModAspectRatioT<TriMesh>::Handle aspect;
+      decimater.add(quadric);
+      decimater.module(quadric).unset_max_err();
+      decimater.add(cone);
+      decimater.module(cone).set_normal_deviation(degrees);
+      decimater.module(cone).set_binary(true);
+      decimater.add(aspect);
+      decimater.module(aspect).set_aspect_ratio(options.max_aspect_ratio);
+      decimater.module(aspect).set_binary(true);
+      decimater.initialize();
+      decimater.decimate_to_faces(0, 0);
+      std::vector<glm::uvec3> theirs;
+      for (auto f : stock.faces()) {
+        glm::uvec3 t;
+        int i = 0;
+        for (auto v : stock.fv_range(f)) t[i++] = static_cast<std::uint32_t>(v.idx());
+        theirs.push_back(t);
+      }
+      EXPECT_LT(theirs.size(), before.triangles.size()) << degrees;
+      EXPECT_EQ(ours.triangles, theirs) << (keep_boundary ? "open" : "closed") << ", cone " << degrees << " degrees";
+    }
+}
+
 TEST(DecimateKeepingIndices, TheNormalConeBoundsTheDihedralAngles) {
   const Mesh original = ellipsoid(6);
   const double before = max_dihedral(original);

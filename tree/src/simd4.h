@@ -158,8 +158,8 @@ inline M3 from(const glm::mat3& a) {
 
 inline int bits(F4 mask) { return _mm_movemask_ps(mask); }
 inline F4 lanes_set(int mask_bits) {
-  return _mm_castsi128_ps(_mm_setr_epi32(mask_bits & 1 ? -1 : 0, mask_bits & 2 ? -1 : 0, mask_bits & 4 ? -1 : 0,
-                                         mask_bits & 8 ? -1 : 0));
+  return _mm_castsi128_ps(
+      _mm_setr_epi32(mask_bits & 1 ? -1 : 0, mask_bits & 2 ? -1 : 0, mask_bits & 4 ? -1 : 0, mask_bits & 8 ? -1 : 0));
 }
 
 }  // namespace treekit::simd4
