@@ -94,10 +94,13 @@ class DecimationMesh : public TriMesh {
     VertexHandle vl, vr;
     if (!across(v0v1, vl) || !across(v1v0, vr)) return false;
     if (vl == vr) return false;
+    // v1's neighbours gathered once (a circulator step costs several lookups).
+    thread_local std::vector<int> ring;
+    ring.clear();
+    for (auto b = cvv_iter(v1); b.is_valid(); ++b) ring.push_back(b->idx());
     for (auto a = cvv_iter(v0); a.is_valid(); ++a) {
       if (*a == vl || *a == vr) continue;
-      for (auto b = cvv_iter(v1); b.is_valid(); ++b)
-        if (*a == *b) return false;
+      if (std::find(ring.begin(), ring.end(), a->idx()) != ring.end()) return false;
     }
     return !(is_boundary(v0) && is_boundary(v1) && !is_boundary(v0v1) && !is_boundary(v1v0));
   }

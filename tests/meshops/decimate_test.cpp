@@ -60,6 +60,30 @@ Mesh staircase_sheet(int n) {
   return m;
 }
 
+// A latitude-longitude sphere: its poles have `around` neighbours each, more than the
+// collapse test gathers on the stack.
+Mesh uv_sphere(int around, int rows) {
+  Mesh m;
+  m.positions.push_back({0.0f, 0.0f, 1.0f});
+  for (int j = 1; j < rows; ++j)
+    for (int i = 0; i < around; ++i) {
+      const float theta = float(M_PI) * float(j) / float(rows), phi = 2.0f * float(M_PI) * float(i) / float(around);
+      m.positions.push_back({std::sin(theta) * std::cos(phi), 1.3f * std::sin(theta) * std::sin(phi), std::cos(theta)});
+    }
+  m.positions.push_back({0.0f, 0.0f, -1.0f});
+  const auto south = static_cast<std::uint32_t>(m.positions.size() - 1);
+  auto at = [&](int i, int j) { return static_cast<std::uint32_t>(1 + (j - 1) * around + (i % around)); };
+  for (int i = 0; i < around; ++i) {
+    m.triangles.push_back({0, at(i, 1), at(i + 1, 1)});
+    m.triangles.push_back({south, at(i + 1, rows - 1), at(i, rows - 1)});
+    for (int j = 1; j + 1 < rows; ++j) {
+      m.triangles.push_back({at(i, j), at(i, j + 1), at(i + 1, j + 1)});
+      m.triangles.push_back({at(i, j), at(i + 1, j + 1), at(i + 1, j)});
+    }
+  }
+  return m;
+}
+
 long euler_characteristic(const TriMesh& m) { return long(m.n_vertices()) - long(m.n_edges()) + long(m.n_faces()); }
 
 TEST(Decimate, ReachesTheFaceTargetAndMeasuresItsError) {
@@ -85,9 +109,8 @@ TEST(Decimate, ReachesTheFaceTargetAndMeasuresItsError) {
 // decides many collapses (the boundary rules are implied there by the decimater's own
 // test that a boundary vertex is collapsed along its boundary only).
 TEST(Decimate, TheCollapsesAreThoseOfOpenMeshsOwnTest) {
-  for (int shape : {0, 1, 2}) {
-    const bool open = shape > 0;
-    Mesh original = shape == 2 ? staircase_sheet(48) : ellipsoid(4);
+  for (int shape : {0, 1, 2, 3}) {
+    Mesh original = shape == 2 ? staircase_sheet(48) : shape == 3 ? uv_sphere(48, 24) : ellipsoid(4);
     if (shape == 1) {
       std::vector<glm::uvec3> kept;
       for (std::size_t t = 0; t < original.triangles.size(); ++t) {
