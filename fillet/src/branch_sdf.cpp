@@ -690,16 +690,35 @@ SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<Junct
         if (index.interior[bi]) continue;        // every voxel is deeper than the band inside some piece
         const glm::ivec3 origin = brick_of_key(index.keys[bi]) * kBrickSize;
         auto& brick = values[bi];
-        bool any = false;
+        // brick_distance at every voxel, entry by entry over the voxels rather than voxel by
+        // voxel over the entries: the same minima taken in the same order, with a piece's
+        // constants and its shape looked up once a brick.
+        std::array<glm::vec3, 512> points;
         for (int x = 0; x < kBrickSize; ++x)
           for (int y = 0; y < kBrickSize; ++y)
-            for (int z = 0; z < kBrickSize; ++z) {
-              const glm::vec3 p = glm::vec3(origin + glm::ivec3(x, y, z)) * voxel;
-              float d = brick_distance(shapes, fillets, index, bi, p);
-              if (std::abs(d) < nudge) d = d < 0.0f ? -nudge : nudge;
-              any = any || std::abs(d) < band;
-              brick[static_cast<std::size_t>((x * kBrickSize + y) * kBrickSize + z)] = d;
-            }
+            for (int z = 0; z < kBrickSize; ++z)
+              points[static_cast<std::size_t>((x * kBrickSize + y) * kBrickSize + z)] =
+                  glm::vec3(origin + glm::ivec3(x, y, z)) * voxel;
+        brick.fill(index.band);
+        for (std::uint32_t e = index.offsets[bi]; e < index.offsets[bi + 1]; ++e) {
+          const std::uint32_t entry = index.entries[e];
+          if (entry & BrickIndex::kFilletEntry) {
+            const JunctionFillet& fillet = fillets[entry & ~BrickIndex::kFilletEntry];
+            for (std::size_t v = 0; v < points.size(); ++v)
+              brick[v] = std::min(brick[v], fillet_distance(shapes, fillet, points[v]));
+          } else {
+            const ShapePiece& piece = shapes.pieces[entry];
+            const BranchShape& shape = shapes.shapes[static_cast<std::size_t>(shapes.shape_of_branch[piece.branch])];
+            for (std::size_t v = 0; v < points.size(); ++v)
+              brick[v] = std::min(brick[v], piece_distance(piece, shape, points[v]));
+          }
+        }
+        bool any = false;
+        for (float& d : brick) {
+          d = std::clamp(d, -band, band);
+          if (std::abs(d) < nudge) d = d < 0.0f ? -nudge : nudge;
+          any = any || std::abs(d) < band;
+        }
         keep[bi] = any ? 1 : 0;
       }
     });

@@ -345,6 +345,32 @@ TEST(BranchSdf, BandMatchesTheAnalyticUnionAndIsSparse) {
   EXPECT_LT(double(field.active_voxels()), 2.0 * estimate);
 }
 
+// The rasterizer evaluates a brick entry by entry over its voxels; the fit evaluates one
+// point at a time (indexed_distance). Both must give the same float at every voxel, fillets
+// and all, or the fitted surface would not be the one extracted.
+TEST(BranchSdf, EveryVoxelHoldsTheIndexedDistanceOfItsCentre) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  const BranchUnion u = make_branch_union(tree, options);
+  const std::vector<JunctionFillet> fillets = make_junction_fillets(u);
+  ASSERT_FALSE(fillets.empty());
+  const BrickIndex index = build_brick_index(u, fillets);
+  const SparseDistanceField field = rasterize(u, fillets, index);
+  ASSERT_FALSE(field.bricks.empty());
+  const float nudge = 1e-3f * field.voxel;
+  std::size_t near_fillets = 0;
+  for (std::size_t b = 0; b < field.bricks.size(); ++b)
+    for (int i = 0; i < 512; ++i) {
+      const glm::vec3 p = glm::vec3(field.brick_origins[b] + glm::ivec3(i / 64, (i / 8) % 8, i % 8)) * field.voxel;
+      float expected = indexed_distance(u, fillets, index, p);
+      if (std::abs(expected) < nudge) expected = expected < 0.0f ? -nudge : nudge;
+      ASSERT_EQ(field.bricks[b][static_cast<std::size_t>(i)], expected) << "brick " << b << ", voxel " << i;
+      for (const JunctionFillet& f : fillets) near_fillets += glm::length(p - f.centre) < f.reach ? 1 : 0;
+    }
+  EXPECT_GT(near_fillets, 1000u);
+}
+
 TEST(BranchSdf, DeterministicForAnyThreadCount) {
   const Tree tree = testing::make_test_tree(6, 3);
   BranchUnionOptions options;
