@@ -661,6 +661,16 @@ float indexed_distance(const BranchUnion& shapes, const std::vector<JunctionFill
   return brick_distance(shapes, fillets, index, brick, p);
 }
 
+std::span<const std::uint32_t> brick_entries(const BrickIndex& index, glm::vec3 p) {
+  const std::uint64_t key = brick_key(brick_containing(p, index.voxel));
+  const auto it = std::lower_bound(index.keys.begin(), index.keys.end(), key);
+  if (it == index.keys.end() || *it != key) return {};
+  const std::size_t brick = static_cast<std::size_t>(it - index.keys.begin());
+  if (index.interior[brick]) return {};
+  return std::span<const std::uint32_t>(index.entries)
+      .subspan(index.offsets[brick], index.offsets[brick + 1] - index.offsets[brick]);
+}
+
 SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
                               const RasterizeOptions& options) {
   check_voxel_budget(shapes, options);

@@ -1224,15 +1224,31 @@ class PatchBuilder {
         if (remap[t[c]] == UINT32_MAX) return failed("a fan vertex off the patch");
         t[c] = remap[t[c]];
       }
+    // Each vertex's branch: that of the piece nearest to it, the first of the pieces in
+    // order on a tie. Its brick lists, in order, every piece within the band less the
+    // brick's diagonal of it (two voxels at least); a vertex nearer than half the band to
+    // one of them has its nearest piece among them. The others look at every piece (in a
+    // patch of whole cross-sections, hundreds).
     patch.branch.resize(patch.positions.size());
-    for (std::size_t v = 0; v < patch.positions.size(); ++v) {
+    const auto distance_to = [&](const ShapePiece& piece, glm::vec3 p) {
+      return std::abs(
+          piece_distance(piece, local.shapes[static_cast<std::size_t>(local.shape_of_branch[piece.branch])], p));
+    };
+    tbb::parallel_for(std::size_t{0}, patch.positions.size(), [&](std::size_t v) {
+      const glm::vec3 p = patch.positions[v];
       float best = std::numeric_limits<float>::max();
+      for (const std::uint32_t entry : brick_entries(index, p)) {
+        if (entry & BrickIndex::kFilletEntry) continue;
+        const float d = distance_to(local.pieces[entry], p);
+        if (d < best) best = d, patch.branch[v] = local.pieces[entry].branch;
+      }
+      if (best < 0.5f * index.band) return;
+      best = std::numeric_limits<float>::max();
       for (const ShapePiece& piece : local.pieces) {
-        const float d = std::abs(piece_distance(
-            piece, local.shapes[static_cast<std::size_t>(local.shape_of_branch[piece.branch])], patch.positions[v]));
+        const float d = distance_to(piece, p);
         if (d < best) best = d, patch.branch[v] = piece.branch;
       }
-    }
+    });
     patch.ok = true;
     return patch;
   }

@@ -24,6 +24,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <vector>
 
 #include <glm/vec3.hpp>
@@ -193,6 +194,11 @@ BrickIndex keep_bricks(const BrickIndex& index,
 // +band where no brick is indexed).
 float indexed_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, const BrickIndex& index,
                        glm::vec3 p);
+
+// The entries of the brick holding `p` (pieces in increasing order, and fillets flagged
+// kFilletEntry), or none when the index has no such brick or it is interior. A piece not
+// listed is farther than the band less the brick's diagonal from every point of it.
+std::span<const std::uint32_t> brick_entries(const BrickIndex& index, glm::vec3 p);
 
 // Throws InvalidParameter when the estimate exceeds max_voxels (naming the figure).
 SparseDistanceField rasterize(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets,
