@@ -263,7 +263,7 @@ void pose_lanes(const PoseRig& rig, const std::uint32_t* branch, int lanes, std:
   static const glm::vec4 kNoSegment(0.0f, 0.0f, 1.0f, 0.0f);
   const BranchRig* b[kLanes];
   alignas(16) float bend_x[kLanes] = {}, bend_y[kLanes] = {}, bend_z[kLanes] = {};
-  alignas(16) float inv[kLanes] = {};
+  alignas(16) float segments[kLanes] = {};  // CVs - 1
   const glm::mat3* parent_J[kLanes];
   glm::vec3 bend_of[kLanes];
   int parent_moved = 0, base_turned = 0, lane_bits = 0;
@@ -281,7 +281,7 @@ void pose_lanes(const PoseRig& rig, const std::uint32_t* branch, int lanes, std:
       parent_moved |= 1 << l;
       parent_J[l] = &f.orientation[static_cast<std::size_t>(r.parent)];
     }
-    inv[l] = r.cv_count > 1 ? 1.0f / float(r.cv_count - 1) : 0.0f;
+    segments[l] = r.cv_count > 1 ? float(r.cv_count - 1) : 0.0f;
   }
   for (int l = lanes; l < kLanes; ++l) b[l] = b[0];
 
@@ -379,7 +379,9 @@ void pose_lanes(const PoseRig& rig, const std::uint32_t* branch, int lanes, std:
   }
   if (moving) {
     const V3 bend{_mm_load_ps(bend_x), _mm_load_ps(bend_y), _mm_load_ps(bend_z)};
-    const F4 inverse = _mm_load_ps(inv), c2 = splat(kernel.cos2_exact_limit), one = splat(1.0f), zero = splat(0.0f);
+    const F4 one = splat(1.0f), zero = splat(0.0f), c2 = splat(kernel.cos2_exact_limit);
+    const F4 count = _mm_load_ps(segments);  // 1 / (CVs - 1), 0 for a single CV: one division for four
+    const F4 inverse = select(_mm_cmpgt_ps(count, zero), one / count, zero);
     V3 p = root;
     const glm::vec4* segment[kLanes];
     glm::vec3* position[kLanes];
