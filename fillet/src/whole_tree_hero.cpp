@@ -569,8 +569,14 @@ using CutField = std::function<int(glm::vec3 p, float& h, glm::vec3& dir)>;
 // of it are moved onto it first. Marks the vertices on it with `boundary`.
 void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, float snap) {
   const std::size_t n0 = mesh.positions.size();
-  std::vector<float> h(n0, 0.0f);
-  std::vector<char> defined(n0, 0);
+  // A patch is cut at every ring round it, hundreds of times where its branches are in
+  // whole cross-sections: the arrays are the thread's, kept from one cut to the next, not
+  // fresh pages each time (a quarter of the aspen's cutting was the kernel's page faults).
+  thread_local std::vector<float> h;
+  thread_local std::vector<char> defined;
+  thread_local std::vector<glm::uvec3> out;
+  h.assign(n0, 0.0f);
+  defined.assign(n0, 0);
   for (std::size_t v = 0; v < n0; ++v) {
     glm::vec3& p = mesh.positions[v];
     glm::vec3 dir;
@@ -600,7 +606,7 @@ void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, 
     }
     return it->second;
   };
-  std::vector<glm::uvec3> out;
+  out.clear();
   out.reserve(mesh.triangles.size() + mesh.triangles.size() / 8);
   for (const glm::uvec3& t : mesh.triangles) {
     std::uint32_t poly[6];
@@ -629,7 +635,7 @@ void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, 
       for (int i = 1; i + 1 < m; ++i) out.emplace_back(part[0], part[i], part[i + 1]);
     }
   }
-  mesh.triangles = std::move(out);
+  mesh.triangles.swap(out);  // the old triangles' storage is the next cut's
 }
 
 // A window of a chain's tube in the coordinates the cut uses: sigma, the ring index

@@ -84,6 +84,15 @@ Mesh uv_sphere(int around, int rows) {
   return m;
 }
 
+// What OpenMesh's Decimater needs of a mesh: status flags and face normals.
+void with_decimation_status(TriMesh& mesh) {
+  mesh.request_face_status();
+  mesh.request_edge_status();
+  mesh.request_vertex_status();
+  mesh.request_face_normals();
+  mesh.update_face_normals();
+}
+
 long euler_characteristic(const TriMesh& m) { return long(m.n_vertices()) - long(m.n_edges()) + long(m.n_faces()); }
 
 TEST(Decimate, ReachesTheFaceTargetAndMeasuresItsError) {
@@ -128,11 +137,7 @@ TEST(Decimate, TheCollapsesAreThoseOfOpenMeshsOwnTest) {
       decimate(mesh, options);
 
       TriMesh stock = repair_mesh(original).mesh;
-      stock.request_face_status();
-      stock.request_edge_status();
-      stock.request_vertex_status();
-      stock.request_face_normals();
-      stock.update_face_normals();
+      with_decimation_status(stock);
       OpenMesh::Decimater::DecimaterT<TriMesh> decimater(stock);
       OpenMesh::Decimater::ModQuadricT<TriMesh>::Handle quadric;
       OpenMesh::Decimater::ModNormalFlippingT<TriMesh>::Handle flipping;
@@ -284,11 +289,7 @@ TEST(DecimateKeepingIndices, TheNormalConeVetoesWhatOpenMeshsModuleVetoes) {
       decimate_keeping_indices(ours, options);
 
       TriMesh stock = to_trimesh(before);
-      stock.request_face_status();
-      stock.request_edge_status();
-      stock.request_vertex_status();
-      stock.request_face_normals();
-      stock.update_face_normals();
+      with_decimation_status(stock);
       if (keep_boundary)
         for (auto v : stock.vertices())
           if (stock.is_boundary(v)) {
