@@ -567,8 +567,20 @@ using CutField = std::function<int(glm::vec3 p, float& h, glm::vec3& dir)>;
 
 // Splits `mesh` along the zero set of `field` where it is defined; vertices within `snap`
 // of it are moved onto it first. Marks the vertices on it with `boundary`.
-void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, float snap) {
+// Where a cut can cut: a ball outside of which `field` is never kCutHere. Vertices farther
+// from it than two of the longest edges the cut can meet are not asked (no triangle of
+// theirs is cut), which keeps the hundreds of ring cuts of a patch in whole cross-sections from
+// evaluating every vertex each.
+struct CutReach {
+  glm::vec3 centre{0.0f};
+  float radius = std::numeric_limits<float>::infinity();
+};
+
+void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, float snap, const CutReach& reach = {},
+              float longest_edge = 0.0f) {
   const std::size_t n0 = mesh.positions.size();
+  const float asked = reach.radius + 2.0f * longest_edge + snap;
+  const float asked2 = std::isfinite(asked) ? asked * asked : std::numeric_limits<float>::infinity();
   // A patch is cut at every ring round it, hundreds of times where its branches are in
   // whole cross-sections: the arrays are the thread's, kept from one cut to the next, not
   // fresh pages each time (a quarter of the aspen's cutting was the kernel's page faults).
@@ -579,6 +591,8 @@ void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, 
   defined.assign(n0, 0);
   for (std::size_t v = 0; v < n0; ++v) {
     glm::vec3& p = mesh.positions[v];
+    const glm::vec3 off = p - reach.centre;
+    if (glm::dot(off, off) > asked2) continue;
     glm::vec3 dir;
     const int where = field(p, h[v], dir);
     if (!where) continue;
@@ -1025,6 +1039,15 @@ class PatchBuilder {
     std::vector<Boundary> boundaries;
     CutMarks marks{std::vector<int>(mesh.positions.size(), -1)};
     const float snap = 0.2f * voxel;
+    // A cut's new edges lie in the triangles it splits, no longer than their longest, and a
+    // snap moves a vertex by less than `snap`: the extracted mesh's longest edge and two
+    // voxels bound every edge a ring cut meets (a window's cut, whose reach is not a ball,
+    // asks every vertex).
+    float longest_edge = 0.0f;
+    for (const glm::uvec3& t : mesh.triangles)
+      for (int c = 0; c < 3; ++c)
+        longest_edge = std::max(longest_edge, glm::length(mesh.positions[t[c]] - mesh.positions[t[(c + 1) % 3]]));
+    longest_edge += 2.0f * voxel;
     std::size_t next_frame = 0;
     for (const Span& span : cluster.spans) {
       const Chain& chain = chains_[span.chain];
@@ -1066,7 +1089,7 @@ class PatchBuilder {
           dir = normal;
           return glm::length(d - h * normal) <= disk ? kCutHere : kCutSign;
         };
-        split_at(mesh, marks, plane, id, snap);
+        split_at(mesh, marks, plane, id, snap, CutReach{centre, disk}, longest_edge);
       }
     }
 
