@@ -587,6 +587,9 @@ void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, 
   thread_local std::vector<float> h;
   thread_local std::vector<char> defined;
   thread_local std::vector<glm::uvec3> out;
+  // Each cut adds vertices: room for many more, or every cut would reallocate.
+  if (h.capacity() < n0) h.reserve(2 * n0);
+  if (defined.capacity() < n0) defined.reserve(2 * n0);
   h.assign(n0, 0.0f);
   defined.assign(n0, 0);
   for (std::size_t v = 0; v < n0; ++v) {
@@ -621,7 +624,7 @@ void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, 
     return it->second;
   };
   out.clear();
-  out.reserve(mesh.triangles.size() + mesh.triangles.size() / 8);
+  if (out.capacity() < mesh.triangles.size() + mesh.triangles.size() / 8) out.reserve(2 * mesh.triangles.size());
   for (const glm::uvec3& t : mesh.triangles) {
     std::uint32_t poly[6];
     float sign[6];
