@@ -137,8 +137,7 @@ class ModNormalConeT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   // The largest angle between a face's normal and those of the faces it stands for
   // (degrees), as ModNormalDeviationT::set_normal_deviation.
   void set_normal_deviation(float degrees) {
-    deviation_ = degrees / 180.0f * float(M_PI);
-    limit_ = 0.5f * deviation_;  // the cones' half-angle
+    limit_ = 0.5f * (degrees / 180.0f * float(M_PI));  // the cones' half-angle, as the module's
   }
 
   void initialize() override {
@@ -202,7 +201,7 @@ class ModNormalConeT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   }
 
   Mesh& mesh_;
-  float deviation_ = float(M_PI), limit_ = 0.5f * float(M_PI);
+  float limit_ = 0.5f * float(M_PI);
   OpenMesh::FPropHandleT<Cone> cones_;
   OpenMesh::FPropHandleT<float> room_;
 };
