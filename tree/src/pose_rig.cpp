@@ -175,12 +175,6 @@ PoseRig make_pose_rig(const Tree& tree) {
   rig.generation_offsets.push_back(static_cast<std::uint32_t>(rig.order.size()));
   rig.segments.resize(ncv);
   for (std::size_t k = 0; k < ncv; ++k) rig.segments[k] = glm::vec4(rig.directions[k], rig.lengths[k]);
-  // Within a generation, branches of equal CV counts side by side: the posing loop takes
-  // them four at a time, CV by CV, and a short branch beside a long one idles its lane.
-  for (std::size_t g = 0; g + 1 < rig.generation_offsets.size(); ++g)
-    std::stable_sort(
-        rig.order.begin() + rig.generation_offsets[g], rig.order.begin() + rig.generation_offsets[g + 1],
-        [&](std::uint32_t a, std::uint32_t b) { return rig.branches[a].cv_count > rig.branches[b].cv_count; });
   rig.tip_order = tip_order(rig.branches);
   return rig;
 }
