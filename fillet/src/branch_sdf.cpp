@@ -651,22 +651,30 @@ float brick_distance(const BranchUnion& shapes, const std::vector<JunctionFillet
 
 }  // namespace
 
-float indexed_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, const BrickIndex& index,
-                       glm::vec3 p) {
+namespace {
+
+constexpr std::size_t kNoBrick = std::numeric_limits<std::size_t>::max();
+
+// The position in `index` of the brick holding p, or kNoBrick.
+std::size_t brick_at(const BrickIndex& index, glm::vec3 p) {
   const std::uint64_t key = brick_key(brick_containing(p, index.voxel));
   const auto it = std::lower_bound(index.keys.begin(), index.keys.end(), key);
-  if (it == index.keys.end() || *it != key) return index.band;
-  const std::size_t brick = static_cast<std::size_t>(it - index.keys.begin());
+  return it == index.keys.end() || *it != key ? kNoBrick : static_cast<std::size_t>(it - index.keys.begin());
+}
+
+}  // namespace
+
+float indexed_distance(const BranchUnion& shapes, const std::vector<JunctionFillet>& fillets, const BrickIndex& index,
+                       glm::vec3 p) {
+  const std::size_t brick = brick_at(index, p);
+  if (brick == kNoBrick) return index.band;
   if (index.interior[brick]) return -index.band;
   return brick_distance(shapes, fillets, index, brick, p);
 }
 
 std::span<const std::uint32_t> brick_entries(const BrickIndex& index, glm::vec3 p) {
-  const std::uint64_t key = brick_key(brick_containing(p, index.voxel));
-  const auto it = std::lower_bound(index.keys.begin(), index.keys.end(), key);
-  if (it == index.keys.end() || *it != key) return {};
-  const std::size_t brick = static_cast<std::size_t>(it - index.keys.begin());
-  if (index.interior[brick]) return {};
+  const std::size_t brick = brick_at(index, p);
+  if (brick == kNoBrick || index.interior[brick]) return {};
   return std::span<const std::uint32_t>(index.entries)
       .subspan(index.offsets[brick], index.offsets[brick + 1] - index.offsets[brick]);
 }

@@ -371,6 +371,43 @@ TEST(BranchSdf, EveryVoxelHoldsTheIndexedDistanceOfItsCentre) {
   EXPECT_GT(near_fillets, 1000u);
 }
 
+// A patch vertex's branch is looked up among the pieces its brick lists (brick_entries):
+// wherever the nearest piece of all is within half the band, it is among them, and the
+// first of the listed ones as near is the first of all.
+TEST(BranchSdf, ABricksEntriesHoldTheNearestPieceWithinHalfTheBand) {
+  const Tree tree = testing::make_test_tree(6, 3);
+  BranchUnionOptions options;
+  options.voxel = 0.02f;
+  const BranchUnion u = make_branch_union(tree, options);
+  const BrickIndex index = build_brick_index(u, make_junction_fillets(u));
+  const auto distance = [&](const ShapePiece& piece, glm::vec3 p) {
+    return std::abs(piece_distance(piece, u.shapes[static_cast<std::size_t>(u.shape_of_branch[piece.branch])], p));
+  };
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> jitter(-1.0f, 1.0f);
+  std::size_t checked = 0;
+  for (const ShapePiece& on : u.pieces)
+    for (int k = 0; k < 40; ++k) {
+      // Points round the piece's surface, some inside it and some out.
+      const glm::vec3 axis = glm::mix(on.a, on.b, 0.5f * (jitter(rng) + 1.0f));
+      const glm::vec3 off = glm::normalize(glm::vec3(jitter(rng), jitter(rng), jitter(rng)) + glm::vec3(0, 0, 1e-3f));
+      const glm::vec3 p = axis + off * (on.ra * (1.0f + 0.3f * jitter(rng)));
+      std::size_t nearest = 0;
+      for (std::size_t i = 1; i < u.pieces.size(); ++i)
+        if (distance(u.pieces[i], p) < distance(u.pieces[nearest], p)) nearest = i;
+      if (distance(u.pieces[nearest], p) >= 0.5f * index.band) continue;
+      float best = std::numeric_limits<float>::max();
+      std::uint32_t chosen = UINT32_MAX;
+      for (const std::uint32_t entry : brick_entries(index, p)) {
+        if (entry & BrickIndex::kFilletEntry) continue;
+        if (const float d = distance(u.pieces[entry], p); d < best) best = d, chosen = entry;
+      }
+      ASSERT_EQ(chosen, nearest) << "piece " << &on - u.pieces.data() << ", point " << k;
+      ++checked;
+    }
+  EXPECT_GT(checked, 200u);
+}
+
 TEST(BranchSdf, DeterministicForAnyThreadCount) {
   const Tree tree = testing::make_test_tree(6, 3);
   BranchUnionOptions options;
