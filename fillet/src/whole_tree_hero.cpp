@@ -1110,6 +1110,7 @@ class PatchBuilder {
       simplify.keep_boundary = true;  // the cut loops are zipped to the tubes as they are
       simplify.max_attempts = 3;
       simplify.retry_shrink = 0.5;
+      simplify.piece_faces = options_.patch_piece_faces;
       decimate_keeping_indices(mesh, simplify);
     }
     patch.faces = mesh.triangles.size();

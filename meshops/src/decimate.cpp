@@ -1,9 +1,11 @@
 #include "treekit/meshops/decimate.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <unordered_map>
 #include <vector>
 
 #include <CGAL/AABB_traits.h>
@@ -17,6 +19,7 @@
 #include <OpenMesh/Tools/Decimater/ModHausdorffT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
+#include <glm/common.hpp>
 
 namespace treekit {
 namespace {
@@ -210,7 +213,8 @@ class ModNormalConeT : public OpenMesh::Decimater::ModBaseT<MeshT> {
 // collapses; normal flipping and aspect ratio veto; with hausdorff_bound > 0,
 // ModHausdorffT vetoes collapses that would move the surface farther than that from the
 // original points it keeps per face.
-void run_decimater(DecimationMesh& mesh, const DecimateOptions& options, double hausdorff_bound) {
+void run_decimater(DecimationMesh& mesh, const DecimateOptions& options, double hausdorff_bound,
+                   const std::vector<char>* locked = nullptr) {
   using Decimater = OpenMesh::Decimater::DecimaterT<DecimationMesh>;
   Decimater decimater(mesh);
   OpenMesh::Decimater::ModQuadricT<DecimationMesh>::Handle quadric;
@@ -218,6 +222,9 @@ void run_decimater(DecimationMesh& mesh, const DecimateOptions& options, double 
   ModNormalConeT<DecimationMesh>::Handle cone;
   OpenMesh::Decimater::ModAspectRatioT<DecimationMesh>::Handle aspect;
   OpenMesh::Decimater::ModHausdorffT<DecimationMesh>::Handle hausdorff;
+  if (locked)
+    for (auto v : mesh.vertices())
+      if ((*locked)[std::size_t(v.idx())]) mesh.status(v).set_locked(true);
   if (options.keep_boundary)
     for (auto v : mesh.vertices())
       if (mesh.is_boundary(v)) {
@@ -253,28 +260,53 @@ void request_status(TriMesh& mesh) {
   mesh.update_face_normals();
 }
 
-// The faces OpenMesh kept (no garbage collection: by the original vertex indices), with
-// only the vertices they use (what surface_distance samples) or with all of `positions`.
-Mesh kept_faces(const TriMesh& mesh, const std::vector<glm::vec3>& positions, bool compact) {
+// The faces OpenMesh kept of the first `own_faces` (no garbage collection: the faces keep
+// their indices, and so do the vertices), over all of `positions`.
+Mesh kept_faces(const TriMesh& mesh, const std::vector<glm::vec3>& positions, std::size_t own_faces) {
   Mesh out;
-  std::vector<std::uint32_t> remap(positions.size(), UINT32_MAX);
-  out.triangles.reserve(mesh.n_faces());
+  out.triangles.reserve(std::min<std::size_t>(mesh.n_faces(), own_faces));
   for (auto f : mesh.faces()) {
+    if (std::size_t(f.idx()) >= own_faces) continue;
     glm::uvec3 t;
     int i = 0;
-    for (auto v : mesh.fv_range(f)) {
-      const auto index = static_cast<std::uint32_t>(v.idx());
-      std::uint32_t& r = remap[index];
-      if (compact && r == UINT32_MAX) {
-        r = static_cast<std::uint32_t>(out.positions.size());
-        out.positions.push_back(positions[index]);
-      }
-      t[i++] = compact ? r : index;
-    }
+    for (auto v : mesh.fv_range(f)) t[i++] = static_cast<std::uint32_t>(v.idx());
     out.triangles.push_back(t);
   }
-  if (!compact) out.positions = positions;
+  out.positions = positions;
   return out;
+}
+
+// surface_distance of a decimation that kept its vertex indices (both meshes over the same
+// positions): a vertex still in the decimated mesh is on both surfaces, so its samples are
+// zeros, not queries (most of the decimated mesh's, a third of the original's).
+SurfaceDistance kept_surface_distance(const Mesh& original, const Mesh& decimated) {
+  SurfaceDistance result;
+  if (original.triangles.empty() || decimated.triangles.empty()) return result;
+  std::vector<char> in_original(original.positions.size(), 0), in_decimated(original.positions.size(), 0);
+  for (const glm::uvec3& t : original.triangles) in_original[t.x] = in_original[t.y] = in_original[t.z] = 1;
+  for (const glm::uvec3& t : decimated.triangles) in_decimated[t.x] = in_decimated[t.y] = in_decimated[t.z] = 1;
+  std::size_t zeros = 0;
+  std::vector<glm::vec3> from_original;
+  for (std::size_t v = 0; v < original.positions.size(); ++v) {
+    zeros += in_decimated[v] + (in_original[v] && in_decimated[v]);
+    if (in_original[v] && !in_decimated[v]) from_original.push_back(original.positions[v]);
+  }
+  const auto centroids = [](const Mesh& m, std::vector<glm::vec3>& out) {
+    for (const glm::uvec3& t : m.triangles)
+      out.push_back((m.positions[t.x] + m.positions[t.y] + m.positions[t.z]) / 3.0f);
+  };
+  centroids(original, from_original);
+  std::vector<glm::vec3> from_decimated;
+  from_decimated.reserve(decimated.triangles.size());
+  centroids(decimated, from_decimated);
+  double sum = 0.0;
+  for (const std::vector<double>& side : {distances(decimated, from_original), distances(original, from_decimated)})
+    for (double d : side) {
+      result.max = std::max(result.max, d);
+      sum += d;
+    }
+  result.mean = sum / double(zeros + from_original.size() + from_decimated.size());
+  return result;
 }
 
 }  // namespace
@@ -346,14 +378,22 @@ DecimateReport decimate(TriMesh& mesh, const DecimateOptions& options) {
   return report;
 }
 
-DecimateReport decimate_keeping_indices(Mesh& mesh, const DecimateOptions& options) {
+namespace {
+
+// The whole of `mesh` at once; `locked` vertices (by index, or none) are neither removed
+// nor moved. Only the first `own_faces` triangles are measured and kept in `mesh`; the
+// others are context (a piece's neighbours), whose vertices must be locked.
+DecimateReport decimate_whole_keeping_indices(Mesh& mesh, const DecimateOptions& options,
+                                              const std::vector<char>* locked, std::size_t own_faces) {
+  own_faces = std::min(own_faces, mesh.triangles.size());
   DecimateReport report;
-  report.faces_before = report.faces_after = mesh.triangles.size();
-  if (options.target_faces == 0 && options.max_error <= 0.0) return report;
+  report.faces_before = report.faces_after = own_faces;
+  const auto own_only = [&] { mesh.triangles.resize(own_faces); };
+  if (options.target_faces == 0 && options.max_error <= 0.0) return own_only(), report;
   TriMesh pristine = to_trimesh(mesh);
-  if (pristine.n_faces() != mesh.triangles.size()) return report;  // not a manifold OpenMesh takes
+  if (pristine.n_faces() != mesh.triangles.size()) return own_only(), report;  // not a manifold OpenMesh takes
   request_status(pristine);
-  const Mesh original = kept_faces(pristine, mesh.positions, true);
+  const Mesh original = kept_faces(pristine, mesh.positions, own_faces);
   const int attempts = std::max(1, options.max_attempts);
   const bool cone = options.max_normal_cone_degrees > 0.0f;
   DecimateOptions attempt_options = options;
@@ -361,11 +401,11 @@ DecimateReport decimate_keeping_indices(Mesh& mesh, const DecimateOptions& optio
   for (int attempt = 1; attempt <= attempts; ++attempt) {
     throw_if_cancelled(options.progress);
     DecimationMesh work(pristine);
-    run_decimater(work, attempt_options, guard);
+    run_decimater(work, attempt_options, guard, locked);
     report.attempts = attempt;
-    const SurfaceDistance d = surface_distance(original, kept_faces(work, mesh.positions, true));
+    Mesh decimated = kept_faces(work, mesh.positions, own_faces);
+    const SurfaceDistance d = kept_surface_distance(original, decimated);
     if (options.max_error <= 0.0 || d.max <= options.max_error) {
-      Mesh decimated = kept_faces(work, mesh.positions, false);
       report.faces_after = decimated.triangles.size();
       report.max_error = d.max;
       report.mean_error = d.mean;
@@ -378,6 +418,152 @@ DecimateReport decimate_keeping_indices(Mesh& mesh, const DecimateOptions& optio
       guard = guard > 0.0 ? guard * options.retry_shrink : options.max_error;
   }
   return report;  // out of attempts: left undecimated rather than over the bound
+}
+
+// Faces into pieces of at most `piece_faces`, by halving the longest side of their
+// centroids' box at the median (ties by index): a partition that depends on the mesh alone.
+std::vector<std::vector<std::uint32_t>> spatial_pieces(const Mesh& mesh, std::size_t piece_faces) {
+  std::vector<glm::vec3> centroid(mesh.triangles.size());
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const glm::uvec3& f = mesh.triangles[t];
+    centroid[t] = (mesh.positions[f.x] + mesh.positions[f.y] + mesh.positions[f.z]) / 3.0f;
+  }
+  std::vector<std::uint32_t> order(mesh.triangles.size());
+  for (std::uint32_t t = 0; t < order.size(); ++t) order[t] = t;
+  std::vector<std::vector<std::uint32_t>> pieces;
+  std::vector<std::pair<std::size_t, std::size_t>> stack{{0, order.size()}};
+  while (!stack.empty()) {
+    const auto [begin, end] = stack.back();
+    stack.pop_back();
+    if (end - begin <= piece_faces) {
+      pieces.emplace_back(order.begin() + std::ptrdiff_t(begin), order.begin() + std::ptrdiff_t(end));
+      continue;
+    }
+    glm::vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
+    for (std::size_t i = begin; i < end; ++i)
+      lo = glm::min(lo, centroid[order[i]]), hi = glm::max(hi, centroid[order[i]]);
+    const glm::vec3 size = hi - lo;
+    const int axis = size.x >= size.y && size.x >= size.z ? 0 : (size.y >= size.z ? 1 : 2);
+    const std::size_t mid = begin + (end - begin) / 2;
+    std::nth_element(order.begin() + std::ptrdiff_t(begin), order.begin() + std::ptrdiff_t(mid),
+                     order.begin() + std::ptrdiff_t(end), [&](std::uint32_t a, std::uint32_t b) {
+                       const float ca = centroid[a][axis], cb = centroid[b][axis];
+                       return ca < cb || (ca == cb && a < b);
+                     });
+    // The far half first onto the stack, so pieces come out in order from the low end.
+    stack.emplace_back(mid, end);
+    stack.emplace_back(begin, mid);
+  }
+  return pieces;
+}
+
+// Decimates each piece on its own, in parallel. The vertices on the seams between pieces
+// are locked, and each piece is decimated with the triangles of its neighbours round them
+// (all of their vertices locked, none kept), so that OpenMesh's link condition sees every
+// edge at a seam vertex: a collapse then only changes triangles of its own piece, and never
+// makes an edge another piece already has. A seam is then one row of vertices as they were.
+// Each piece's error is measured against its own undecimated triangles, which bounds the
+// whole mesh's.
+DecimateReport decimate_in_pieces(Mesh& mesh, const DecimateOptions& options) {
+  const std::vector<std::vector<std::uint32_t>> pieces = spatial_pieces(mesh, options.piece_faces);
+  constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max(), kSeam = kNone - 1;
+  std::vector<std::uint32_t> piece_of_vertex(mesh.positions.size(), kNone);
+  for (std::uint32_t p = 0; p < pieces.size(); ++p)
+    for (std::uint32_t t : pieces[p])
+      for (int c = 0; c < 3; ++c) {
+        std::uint32_t& owner = piece_of_vertex[mesh.triangles[t][c]];
+        owner = owner == kNone || owner == p ? p : kSeam;
+      }
+  // The triangles round each seam vertex.
+  std::vector<std::uint32_t> first(mesh.positions.size() + 1, 0), around;
+  for (const glm::uvec3& t : mesh.triangles)
+    for (int c = 0; c < 3; ++c) first[t[c] + 1] += piece_of_vertex[t[c]] == kSeam;
+  for (std::size_t v = 0; v < mesh.positions.size(); ++v) first[v + 1] += first[v];
+  around.resize(first.back());
+  {
+    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
+    for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t)
+      for (int c = 0; c < 3; ++c)
+        if (piece_of_vertex[mesh.triangles[t][c]] == kSeam) around[fill[mesh.triangles[t][c]]++] = t;
+  }
+  std::vector<std::uint32_t> piece_of_face(mesh.triangles.size());
+  for (std::uint32_t p = 0; p < pieces.size(); ++p)
+    for (std::uint32_t t : pieces[p]) piece_of_face[t] = p;
+
+  struct Result {
+    std::vector<glm::uvec3> triangles;
+    DecimateReport report;
+  };
+  std::vector<Result> results(pieces.size());
+  std::atomic<bool> cancelled{false};
+  tbb::parallel_for(std::size_t{0}, pieces.size(), [&](std::size_t p) {
+    if (cancelled || cancel_requested(options.progress)) {
+      cancelled = true;
+      return;
+    }
+    // The piece's triangles, then its neighbours' round its seam vertices.
+    std::vector<std::uint32_t> faces = pieces[p];
+    const std::size_t own = faces.size();
+    std::vector<std::uint32_t> context;
+    for (std::size_t i = 0; i < own; ++i)
+      for (int c = 0; c < 3; ++c) {
+        const std::uint32_t v = mesh.triangles[faces[i]][c];
+        if (piece_of_vertex[v] != kSeam) continue;
+        for (std::uint32_t k = first[v]; k < first[v + 1]; ++k)
+          if (piece_of_face[around[k]] != p) context.push_back(around[k]);
+      }
+    std::sort(context.begin(), context.end());
+    context.erase(std::unique(context.begin(), context.end()), context.end());
+    faces.insert(faces.end(), context.begin(), context.end());
+    Mesh local;
+    std::vector<std::uint32_t> global_of;
+    std::vector<char> local_locked;
+    std::unordered_map<std::uint32_t, std::uint32_t> local_of;
+    local_of.reserve(faces.size());
+    local.triangles.reserve(faces.size());
+    for (std::size_t i = 0; i < faces.size(); ++i) {
+      glm::uvec3 t;
+      for (int c = 0; c < 3; ++c) {
+        const std::uint32_t v = mesh.triangles[faces[i]][c];
+        auto [it, added] = local_of.emplace(v, std::uint32_t(local.positions.size()));
+        if (added) {
+          local.positions.push_back(mesh.positions[v]);
+          global_of.push_back(v);
+          local_locked.push_back(piece_of_vertex[v] != p);  // a seam's, or only a neighbour's
+        }
+        t[c] = it->second;
+      }
+      local.triangles.push_back(t);
+    }
+    Result& result = results[p];
+    result.report = decimate_whole_keeping_indices(local, options, &local_locked, own);
+    result.triangles.reserve(local.triangles.size());
+    for (const glm::uvec3& t : local.triangles)
+      result.triangles.emplace_back(global_of[t.x], global_of[t.y], global_of[t.z]);
+  });
+  if (cancelled) throw_if_cancelled(options.progress);
+
+  DecimateReport report;
+  report.faces_before = mesh.triangles.size();
+  double weighted = 0.0;
+  mesh.triangles.clear();
+  for (const Result& r : results) {
+    mesh.triangles.insert(mesh.triangles.end(), r.triangles.begin(), r.triangles.end());
+    report.max_error = std::max(report.max_error, r.report.max_error);
+    weighted += r.report.mean_error * double(r.report.faces_before);
+    report.attempts = std::max(report.attempts, r.report.attempts);
+  }
+  report.faces_after = mesh.triangles.size();
+  report.mean_error = report.faces_before ? weighted / double(report.faces_before) : 0.0;
+  return report;
+}
+
+}  // namespace
+
+DecimateReport decimate_keeping_indices(Mesh& mesh, const DecimateOptions& options) {
+  if (options.piece_faces > 0 && mesh.triangles.size() > options.piece_faces && options.target_faces == 0)
+    return decimate_in_pieces(mesh, options);
+  return decimate_whole_keeping_indices(mesh, options, nullptr, mesh.triangles.size());
 }
 
 }  // namespace treekit

@@ -6,6 +6,7 @@
 #include <set>
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
 #include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalDeviationT.hh>
@@ -347,6 +348,129 @@ TEST(DecimateKeepingIndices, AMeshOpenMeshCannotTakeIsLeftAsItIs) {
   const DecimateReport r = decimate_keeping_indices(fin, options);
   EXPECT_EQ(r.faces_after, r.faces_before);
   EXPECT_EQ(fin.triangles, before.triangles);
+}
+
+// The error a decimation reports is the two-sided surface_distance to the undecimated
+// mesh, though the vertices it kept are not queried (they lie on both surfaces).
+TEST(DecimateKeepingIndices, TheReportedErrorIsTheSurfaceDistance) {
+  for (const double bound : {0.002, 0.01, 0.05}) {
+    Mesh mesh = ellipsoid(5);
+    const Mesh before = mesh;
+    DecimateOptions options;
+    options.max_error = bound;
+    options.max_normal_cone_degrees = 8.0f;
+    const DecimateReport r = decimate_keeping_indices(mesh, options);
+    ASSERT_LT(r.faces_after, r.faces_before);
+    const SurfaceDistance d = surface_distance(compacted(before), compacted(mesh));
+    EXPECT_NEAR(r.max_error, d.max, 1e-9 * d.max) << bound;
+    EXPECT_NEAR(r.mean_error, d.mean, 1e-6 * d.mean) << bound;
+  }
+}
+
+// Every directed edge has its twin, once: a closed, consistently oriented 2-manifold.
+bool closed_manifold(const Mesh& m) {
+  std::map<std::pair<std::uint32_t, std::uint32_t>, int> directed;
+  for (const glm::uvec3& t : m.triangles)
+    for (int c = 0; c < 3; ++c) ++directed[{t[c], t[(c + 1) % 3]}];
+  for (const auto& [edge, n] : directed) {
+    const auto twin = directed.find({edge.second, edge.first});
+    if (n != 1 || twin == directed.end() || twin->second != 1) return false;
+  }
+  return true;
+}
+
+long euler_characteristic(const Mesh& m) {
+  std::set<std::uint32_t> vertices;
+  std::set<std::pair<std::uint32_t, std::uint32_t>> edges;
+  for (const glm::uvec3& t : m.triangles)
+    for (int c = 0; c < 3; ++c) {
+      vertices.insert(t[c]);
+      edges.insert(std::minmax(t[c], t[(c + 1) % 3]));
+    }
+  return long(vertices.size()) - long(edges.size()) + long(m.triangles.size());
+}
+
+DecimateOptions in_pieces(std::size_t piece_faces) {
+  DecimateOptions options;
+  options.max_error = 0.01;
+  options.max_normal_cone_degrees = 6.0f;
+  options.piece_faces = piece_faces;
+  return options;
+}
+
+// A large mesh decimated piece by piece (4 pieces of the ellipsoid's 131k faces): still
+// one closed sphere over the same vertex indices, within the bound, and decimated about as
+// far as at once.
+TEST(DecimateKeepingIndices, InPiecesAClosedSurfaceStaysAClosedSphereWithinTheBound) {
+  const Mesh before = ellipsoid(7);
+  Mesh whole = before, pieces = before;
+  const DecimateReport at_once = decimate_keeping_indices(whole, in_pieces(0));
+  const DecimateReport r = decimate_keeping_indices(pieces, in_pieces(before.triangles.size() / 4));
+  EXPECT_EQ(r.faces_before, before.triangles.size());
+  EXPECT_EQ(r.faces_after, pieces.triangles.size());
+  EXPECT_LT(r.faces_after, before.triangles.size() / 4);
+  EXPECT_LT(double(r.faces_after), 1.5 * double(at_once.faces_after));  // the seams stay as they were
+  EXPECT_EQ(pieces.positions, before.positions);
+  EXPECT_TRUE(closed_manifold(pieces));
+  EXPECT_EQ(euler_characteristic(pieces), 2);
+  EXPECT_LE(r.max_error, 0.01);
+  EXPECT_LE(surface_distance(compacted(before), compacted(pieces)).max, 0.01);
+  EXPECT_NE(pieces.triangles, whole.triangles);  // it was cut into pieces
+}
+
+// Many small pieces, the surface turned every way so that the seams run every way across
+// it: whatever the seams, the pieces still meet in one closed 2-manifold.
+TEST(DecimateKeepingIndices, InPiecesSeamsRunningEveryWayStillMeet) {
+  const Mesh sphere = ellipsoid(6);
+  for (int turn = 0; turn < 12; ++turn) {
+    Mesh mesh = sphere;
+    const float a = 0.37f * float(turn), b = 0.23f * float(turn * turn);
+    for (glm::vec3& p : mesh.positions) {
+      p = {std::cos(a) * p.x - std::sin(a) * p.y, std::sin(a) * p.x + std::cos(a) * p.y, p.z};
+      p = {p.x, std::cos(b) * p.y - std::sin(b) * p.z, std::sin(b) * p.y + std::cos(b) * p.z};
+    }
+    DecimateOptions options = in_pieces(sphere.triangles.size() / 48);
+    options.max_normal_cone_degrees = 20.0f;
+    options.max_error = 0.05;
+    const DecimateReport r = decimate_keeping_indices(mesh, options);
+    ASSERT_LT(r.faces_after, r.faces_before / 2) << turn;
+    EXPECT_TRUE(closed_manifold(mesh)) << "turn " << turn;
+    EXPECT_EQ(euler_characteristic(mesh), 2) << "turn " << turn;
+  }
+}
+
+TEST(DecimateKeepingIndices, InPiecesTheResultDoesNotDependOnTheThreadCount) {
+  const Mesh before = ellipsoid(6);
+  Mesh one = before, two = before;
+  {
+    const tbb::global_control single(tbb::global_control::max_allowed_parallelism, 1);
+    decimate_keeping_indices(one, in_pieces(before.triangles.size() / 8));
+  }
+  decimate_keeping_indices(two, in_pieces(before.triangles.size() / 8));
+  ASSERT_LT(one.triangles.size(), before.triangles.size() / 2);
+  EXPECT_EQ(one.triangles, two.triangles);
+}
+
+// Pieces of an open piece: its border is kept as at once (with no triangle on two of its
+// edges), and so is every seam between pieces, so the pieces still meet.
+TEST(DecimateKeepingIndices, InPiecesAnOpenPieceKeepsItsBorder) {
+  Mesh piece = ellipsoid(7);
+  std::erase_if(piece.triangles, [&](const glm::uvec3& t) {
+    return std::max({piece.positions[t.x].z, piece.positions[t.y].z, piece.positions[t.z].z}) > 0.2f;
+  });
+  const Mesh before = piece;
+  const auto border = border_edges(before);
+  DecimateOptions options = in_pieces(before.triangles.size() / 10);
+  options.keep_boundary = true;
+  const DecimateReport r = decimate_keeping_indices(piece, options);
+  EXPECT_LT(r.faces_after, r.faces_before / 3);
+  EXPECT_EQ(border_edges(piece), border);
+  for (const glm::uvec3& t : piece.triangles) {
+    int on_border = 0;
+    for (int c = 0; c < 3; ++c) on_border += border.count({t[c], t[(c + 1) % 3]}) ? 1 : 0;
+    EXPECT_LE(on_border, 1);
+  }
+  EXPECT_LE(surface_distance(compacted(before), compacted(piece)).max, options.max_error);
 }
 
 }  // namespace

@@ -104,6 +104,13 @@ struct WholeTreeHeroOptions {
   // 21 with a flip test of 8 degrees alone). 0: the patches as extracted and fitted.
   float patch_tolerance_voxels = 0.25f;
   float patch_normal_cone_degrees = 6.0f;
+  // A patch of more faces than this is decimated in pieces of at most this many, in
+  // parallel, each retried on its own when its error is over the bound (DecimateOptions::
+  // piece_faces). At auto the aspen's thin trunk crowded with limbs is one patch of whole
+  // cross-sections, 10.6M faces as extracted: decimated whole, on one thread and retried
+  // with a narrower cone everywhere when one place was over, it took 426 s and kept 4.6M
+  // faces; in pieces the whole patch stage takes 216 s. 0: every patch whole.
+  std::size_t patch_piece_faces = 100'000;
   // Faces the hero surface may have before decimation (the patches' own decimation
   // counted), estimated up front; 0: 6M.
   std::size_t max_faces = 0;
