@@ -565,37 +565,89 @@ struct CutMarks {
 constexpr int kCutSign = 1, kCutHere = 2;
 using CutField = std::function<int(glm::vec3 p, float& h, glm::vec3& dir)>;
 
+// Where the cuts of one patch find what they may cut: cells listing the vertices in them and
+// the triangles whose first vertex is in them, kept up to date as the cuts split triangles
+// and add vertices. A ring's cut then visits the cells round its ring, not the whole patch:
+// the aspen's trunk crowded with limbs is one patch of whole cross-sections with hundreds
+// of ring cuts, each of which passed over all of its 10M triangles.
+class CutIndex {
+ public:
+  CutIndex(const Mesh& mesh, float cell) : cell_(cell) {
+    for (std::uint32_t v = 0; v < mesh.positions.size(); ++v) add_vertex(v, mesh.positions[v]);
+    for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) add_triangle(t, mesh.positions[mesh.triangles[t].x]);
+  }
+  void add_vertex(std::uint32_t v, glm::vec3 p) { cells_[key(cell_of(p))].vertices.push_back(v); }
+  void add_triangle(std::uint32_t t, glm::vec3 first) { cells_[key(cell_of(first))].triangles.push_back(t); }
+  bool same_cell(glm::vec3 a, glm::vec3 b) const { return cell_of(a) == cell_of(b); }
+  // The vertices and triangles (sorted, once each) listed in the cells that meet the cube of
+  // half-side r round c.
+  void near(glm::vec3 c, float r, std::vector<std::uint32_t>& vertices, std::vector<std::uint32_t>& triangles) const {
+    vertices.clear();
+    triangles.clear();
+    const glm::ivec3 lo = cell_of(c - glm::vec3(r)), hi = cell_of(c + glm::vec3(r));
+    for (int x = lo.x; x <= hi.x; ++x)
+      for (int y = lo.y; y <= hi.y; ++y)
+        for (int z = lo.z; z <= hi.z; ++z) {
+          const auto it = cells_.find(key({x, y, z}));
+          if (it == cells_.end()) continue;
+          vertices.insert(vertices.end(), it->second.vertices.begin(), it->second.vertices.end());
+          triangles.insert(triangles.end(), it->second.triangles.begin(), it->second.triangles.end());
+        }
+    std::sort(vertices.begin(), vertices.end());
+    std::sort(triangles.begin(), triangles.end());
+    triangles.erase(std::unique(triangles.begin(), triangles.end()), triangles.end());
+  }
+
+ private:
+  struct Cell {
+    std::vector<std::uint32_t> vertices, triangles;
+  };
+  glm::ivec3 cell_of(glm::vec3 p) const { return glm::ivec3(glm::floor(p / cell_)); }
+  static std::uint64_t key(glm::ivec3 c) {
+    const auto part = [](int i) { return std::uint64_t(std::uint32_t(i + (1 << 20)) & 0x1fffffu); };
+    return (part(c.x) << 42) | (part(c.y) << 21) | part(c.z);
+  }
+  float cell_;
+  std::unordered_map<std::uint64_t, Cell> cells_;
+};
+
 // Splits `mesh` along the zero set of `field` where it is defined; vertices within `snap`
-// of it are moved onto it first. Marks the vertices on it with `boundary`.
-// Where a cut can cut: a ball outside of which `field` is never kCutHere. Vertices farther
-// from it than two of the longest edges the cut can meet are not asked (no triangle of
-// theirs is cut), which keeps the hundreds of ring cuts of a patch in whole cross-sections from
-// evaluating every vertex each.
+// of it are moved onto it first. Marks the vertices on it with `boundary`. A triangle that
+// is split keeps its index for its first part; the others are added at the end.
+// Where a cut can cut: a ball outside of which `field` is never kCutHere. A triangle it
+// cuts has every vertex within two of the longest edges it can meet of that ball, so only
+// the index's cells there are visited (a cut without a reach visits everything).
 struct CutReach {
   glm::vec3 centre{0.0f};
   float radius = std::numeric_limits<float>::infinity();
 };
 
-void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, float snap, const CutReach& reach = {},
-              float longest_edge = 0.0f) {
+void split_at(Mesh& mesh, CutMarks& marks, CutIndex& index, const CutField& field, int boundary, float snap,
+              const CutReach& reach = {}, float longest_edge = 0.0f) {
   const std::size_t n0 = mesh.positions.size();
   const float asked = reach.radius + 2.0f * longest_edge + snap;
-  const float asked2 = std::isfinite(asked) ? asked * asked : std::numeric_limits<float>::infinity();
-  // A patch is cut at every ring round it, hundreds of times where its branches are in
-  // whole cross-sections: the arrays are the thread's, kept from one cut to the next, not
-  // fresh pages each time (a quarter of the aspen's cutting was the kernel's page faults).
+  const bool everywhere = !std::isfinite(asked);
+  const float asked2 = everywhere ? std::numeric_limits<float>::infinity() : asked * asked;
+  // The thread's arrays, kept from one cut to the next (fresh pages each time were a quarter
+  // of the aspen's cutting).
+  thread_local std::vector<std::uint32_t> vertices, triangles;
   thread_local std::vector<float> h;
   thread_local std::vector<char> defined;
-  thread_local std::vector<glm::uvec3> out;
-  // Each cut adds vertices: room for many more, or every cut would reallocate.
-  if (h.capacity() < n0) h.reserve(2 * n0);
-  if (defined.capacity() < n0) defined.reserve(2 * n0);
-  h.assign(n0, 0.0f);
-  defined.assign(n0, 0);
-  for (std::size_t v = 0; v < n0; ++v) {
+  if (everywhere) {
+    vertices.resize(n0);
+    std::iota(vertices.begin(), vertices.end(), 0u);
+    triangles.resize(mesh.triangles.size());
+    std::iota(triangles.begin(), triangles.end(), 0u);
+  } else {
+    // Vertices earlier cuts snapped may be listed in the cell next to theirs.
+    index.near(reach.centre, asked + 4.0f * snap, vertices, triangles);
+  }
+  if (h.size() < n0) h.resize(std::max(n0, 2 * h.size()), 0.0f);
+  if (defined.size() < n0) defined.resize(std::max(n0, 2 * defined.size()), 0);
+  for (const std::uint32_t v : vertices) {
     glm::vec3& p = mesh.positions[v];
     const glm::vec3 off = p - reach.centre;
-    if (glm::dot(off, off) > asked2) continue;
+    if (!everywhere && glm::dot(off, off) > asked2) continue;
     glm::vec3 dir;
     const int where = field(p, h[v], dir);
     if (!where) continue;
@@ -620,12 +672,12 @@ void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, 
       mesh.positions.push_back(q - hq * dir);
       // On the cuts both ends are on (a corner of a window).
       marks.boundary.push_back(boundary);
+      index.add_vertex(it->second, mesh.positions.back());
     }
     return it->second;
   };
-  out.clear();
-  if (out.capacity() < mesh.triangles.size() + mesh.triangles.size() / 8) out.reserve(2 * mesh.triangles.size());
-  for (const glm::uvec3& t : mesh.triangles) {
+  for (const std::uint32_t slot : triangles) {
+    const glm::uvec3 t = mesh.triangles[slot];
     std::uint32_t poly[6];
     float sign[6];
     int n = 0;
@@ -639,20 +691,30 @@ void split_at(Mesh& mesh, CutMarks& marks, const CutField& field, int boundary, 
           sign[n++] = 0.0f;
         }
     }
-    if (n == 3) {
-      out.push_back(t);
-      continue;
-    }
+    if (n == 3) continue;
     // Two parts, each convex, split at the zero vertices.
+    bool first = true;
     for (const float part_side : {-1.0f, 1.0f}) {
       std::uint32_t part[6];
       int m = 0;
       for (int i = 0; i < n; ++i)
         if (sign[i] == 0.0f || (sign[i] < 0.0f) == (part_side < 0.0f)) part[m++] = poly[i];
-      for (int i = 1; i + 1 < m; ++i) out.emplace_back(part[0], part[i], part[i + 1]);
+      for (int i = 1; i + 1 < m; ++i) {
+        const glm::uvec3 piece(part[0], part[i], part[i + 1]);
+        if (first) {
+          first = false;
+          mesh.triangles[slot] = piece;
+          if (!index.same_cell(mesh.positions[piece.x], mesh.positions[t.x]))
+            index.add_triangle(slot, mesh.positions[piece.x]);
+        } else {
+          index.add_triangle(std::uint32_t(mesh.triangles.size()), mesh.positions[piece.x]);
+          mesh.triangles.push_back(piece);
+        }
+      }
     }
   }
-  mesh.triangles.swap(out);  // the old triangles' storage is the next cut's
+  // Clean for the next cut: only what this one asked.
+  for (const std::uint32_t v : vertices) defined[v] = 0, h[v] = 0.0f;
 }
 
 // A window of a chain's tube in the coordinates the cut uses: sigma, the ring index
@@ -1051,6 +1113,7 @@ class PatchBuilder {
       for (int c = 0; c < 3; ++c)
         longest_edge = std::max(longest_edge, glm::length(mesh.positions[t[c]] - mesh.positions[t[(c + 1) % 3]]));
     longest_edge += 2.0f * voxel;
+    CutIndex cut_index(mesh, std::max(4.0f * voxel, longest_edge));
     std::size_t next_frame = 0;
     for (const Span& span : cluster.spans) {
       const Chain& chain = chains_[span.chain];
@@ -1067,7 +1130,7 @@ class PatchBuilder {
         }
         const int id = int(boundaries.size());
         boundaries.push_back(std::move(b));
-        split_at(mesh, marks, frame.field(kWindowCutReachVoxels * voxel), id, snap);
+        split_at(mesh, marks, cut_index, frame.field(kWindowCutReachVoxels * voxel), id, snap);
         continue;
       }
       for (const int ring_index : {span.lo, span.hi}) {
@@ -1092,7 +1155,7 @@ class PatchBuilder {
           dir = normal;
           return glm::length(d - h * normal) <= disk ? kCutHere : kCutSign;
         };
-        split_at(mesh, marks, plane, id, snap, CutReach{centre, disk}, longest_edge);
+        split_at(mesh, marks, cut_index, plane, id, snap, CutReach{centre, disk}, longest_edge);
       }
     }
 
