@@ -336,9 +336,27 @@ void whole_tree_hero_auto(benchmark::State& state) {
   count_check(state, hero.hero);
 }
 
+// Every reference species at --hero-min-radius auto (as whole_tree_hero_auto), in the order
+// of kSpecies. The peak RSS counter is the process's so far: run one species alone
+// (--benchmark_filter=whole_tree_hero_species_auto/2) for its own.
+void whole_tree_hero_species_auto(benchmark::State& state) {
+  const char* species = kSpecies[state.range(0)];
+  state.SetLabel(species);
+  const treekit::Tree& tree = species_tree(species);
+  treekit::WholeTreeHeroOptions options;
+  options.coarsen_to_budget = true;
+  const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
+  const treekit::HeroMeshSummary& s = hero.summary;
+  count_whole_tree(state, s);
+  count_one_centimetre_coverage(state, tree, hero);
+  state.counters["raised_from_m"] = s.coarsened_from_min_radius;
+  count_check(state, hero.hero);
+}
+
 }  // namespace
 
 BENCHMARK(whole_tree_hero_auto)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(whole_tree_hero_species_auto)->DenseRange(0, 3)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK(whole_tree_hero)
     ->Arg(6)
     ->Arg(4)
