@@ -233,6 +233,11 @@ void run_decimater(DecimationMesh& mesh, const DecimateOptions& options, double 
       }
   decimater.add(quadric);
   decimater.module(quadric).unset_max_err();
+  // The binary modules veto in the order they were added: the aspect ratio's test is the
+  // cheaper, so the cone is only evaluated for collapses it lets through (the same veto).
+  decimater.add(aspect);
+  decimater.module(aspect).set_aspect_ratio(options.max_aspect_ratio);
+  decimater.module(aspect).set_binary(true);
   if (options.max_normal_cone_degrees > 0.0f) {
     decimater.add(cone);
     decimater.module(cone).set_normal_deviation(options.max_normal_cone_degrees);
@@ -241,9 +246,6 @@ void run_decimater(DecimationMesh& mesh, const DecimateOptions& options, double 
     decimater.add(flipping);
     decimater.module(flipping).set_max_normal_deviation(options.max_normal_deviation_degrees);
   }
-  decimater.add(aspect);
-  decimater.module(aspect).set_aspect_ratio(options.max_aspect_ratio);
-  decimater.module(aspect).set_binary(true);
   if (hausdorff_bound > 0.0) {
     decimater.add(hausdorff);
     decimater.module(hausdorff).set_tolerance(static_cast<float>(hausdorff_bound));
