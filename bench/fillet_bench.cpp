@@ -324,8 +324,8 @@ void whole_tree_hero_patch_decimation(benchmark::State& state) {
 // Black tupelo at --hero-min-radius auto: from 1.5% (just under 1 cm), the limit raised
 // until the estimate fits the default budget (6M faces). The refused limits' shapes, tubes
 // and spans are in the time (the stage "budget").
-void whole_tree_hero_auto(benchmark::State& state) {
-  const treekit::Tree& tree = species_tree("black_tupelo");
+void whole_tree_hero_auto_of(benchmark::State& state, const char* species) {
+  const treekit::Tree& tree = species_tree(species);
   treekit::WholeTreeHeroOptions options;
   options.coarsen_to_budget = true;
   const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
@@ -336,21 +336,15 @@ void whole_tree_hero_auto(benchmark::State& state) {
   count_check(state, hero.hero);
 }
 
+void whole_tree_hero_auto(benchmark::State& state) { whole_tree_hero_auto_of(state, "black_tupelo"); }
+
 // Every reference species at --hero-min-radius auto (as whole_tree_hero_auto), in the order
 // of kSpecies. The peak RSS counter is the process's so far: run one species alone
 // (--benchmark_filter=whole_tree_hero_species_auto/2) for its own.
 void whole_tree_hero_species_auto(benchmark::State& state) {
   const char* species = kSpecies[state.range(0)];
   state.SetLabel(species);
-  const treekit::Tree& tree = species_tree(species);
-  treekit::WholeTreeHeroOptions options;
-  options.coarsen_to_budget = true;
-  const treekit::HeroMesh hero = time_whole_tree_hero(state, tree, options);
-  const treekit::HeroMeshSummary& s = hero.summary;
-  count_whole_tree(state, s);
-  count_one_centimetre_coverage(state, tree, hero);
-  state.counters["raised_from_m"] = s.coarsened_from_min_radius;
-  count_check(state, hero.hero);
+  whole_tree_hero_auto_of(state, species);
 }
 
 }  // namespace
