@@ -38,11 +38,11 @@ struct DecimateOptions {
   // as one triangle, which a seam along the loop cannot be fanned into).
   bool keep_boundary = false;
   // decimate_keeping_indices without a face target: a mesh of more faces than this is
-  // decimated in spatial pieces of at most this many, in parallel, each piece's seams kept
-  // as a kept boundary is (so a strip two vertices wide along them stays as it was), its
-  // error measured against its own undecimated faces (a bound on the whole mesh's). The
-  // pieces follow from the mesh alone: the result does not depend on the thread count.
-  // 0: the whole mesh at once.
+  // decimated in spatial pieces of at most this many, in parallel, each retried on its own:
+  // the vertices on the seams between pieces stay (one row of vertices as they were), and
+  // each piece's error is measured against its own undecimated faces (a bound on the whole
+  // mesh's). The pieces follow from the mesh alone: the result does not depend on the
+  // thread count. 0: the whole mesh at once.
   std::size_t piece_faces = 0;
   const Progress* progress = nullptr;
 };
