@@ -93,11 +93,13 @@ CONF
 export SLURM_CONF="$work/slurm.conf"
 slurmctld -i
 slurmd
+# The state as a string, not piped into grep -q: under pipefail a grep that has matched and
+# gone can fail the pipeline with sinfo's SIGPIPE.
 for _ in $(seq 100); do
-  sinfo -h -o %T 2>/dev/null | grep -q idle && break
+  [[ $(sinfo -h -o %T 2>/dev/null || true) == *idle* ]] && break
   sleep 0.2
 done
-sinfo -h -o %T | grep -q idle || fail "the node did not come up"
+[[ $(sinfo -h -o %T) == *idle* ]] || fail "the node did not come up"
 
 cd "$work"
 "$treekit" grow --species quaking_aspen --seed 2 -o aspen.tree >/dev/null

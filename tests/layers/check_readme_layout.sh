@@ -9,11 +9,13 @@ table=$(sed -n '/^## Layout/,/^## /p' README.md | grep '^| `')
 listed=$(printf '%s\n' "$table" | cut -d'|' -f2 | grep -o '`[^`]*/`' | tr -d '`/' | sort -u)
 folders=$(git ls-files | grep / | cut -d/ -f1 | grep -v '^\.' | sort -u)  # hidden ones (.ci) aside
 status=0
+# Here-strings, not pipes: under pipefail, `printf | grep -q` fails when grep has matched
+# and gone before printf wrote its last line (SIGPIPE), which a loaded machine makes happen.
 for f in $folders; do
-  printf '%s\n' "$listed" | grep -qx "$f" || { echo "README layout table: folder $f/ is missing"; status=1; }
+  grep -qx "$f" <<< "$listed" || { echo "README layout table: folder $f/ is missing"; status=1; }
 done
 for f in $listed; do
-  printf '%s\n' "$folders" | grep -qx "$f" || { echo "README layout table: $f/ is not a folder of the repository"; status=1; }
+  grep -qx "$f" <<< "$folders" || { echo "README layout table: $f/ is not a folder of the repository"; status=1; }
 done
 while IFS='|' read -r _ folder library _; do
   library=$(printf '%s' "$library" | tr -d ' `')
