@@ -39,11 +39,12 @@ std::vector<glm::vec3> samples_of(const Mesh& mesh) {
   return s;
 }
 
-std::vector<double> distances(const Mesh& to, const std::vector<glm::vec3>& samples) {
+std::vector<double> distances(const std::vector<glm::vec3>& positions, const std::vector<glm::uvec3>& to,
+                              const std::vector<glm::vec3>& samples) {
   std::vector<Triangle> triangles;
-  triangles.reserve(to.triangles.size());
-  for (const glm::uvec3& t : to.triangles)
-    triangles.emplace_back(to_point(to.positions[t.x]), to_point(to.positions[t.y]), to_point(to.positions[t.z]));
+  triangles.reserve(to.size());
+  for (const glm::uvec3& t : to)
+    triangles.emplace_back(to_point(positions[t.x]), to_point(positions[t.y]), to_point(positions[t.z]));
   AabbTree tree(triangles.begin(), triangles.end());
   tree.accelerate_distance_queries();
   std::vector<double> d(samples.size(), 0.0);
@@ -54,6 +55,10 @@ std::vector<double> distances(const Mesh& to, const std::vector<glm::vec3>& samp
 }
 
 // Distances from every sample of `from` to the surface of `to`, in pre-sized slots.
+std::vector<double> distances(const Mesh& to, const std::vector<glm::vec3>& samples) {
+  return distances(to.positions, to.triangles, samples);
+}
+
 std::vector<double> one_sided(const Mesh& from, const Mesh& to) { return distances(to, samples_of(from)); }
 
 // Debian's libOpenMeshCore is built with its assertions on, and each property lookup in
@@ -263,46 +268,46 @@ void request_status(TriMesh& mesh) {
 }
 
 // The faces OpenMesh kept of the first `own_faces` (no garbage collection: the faces keep
-// their indices, and so do the vertices), over all of `positions`.
-Mesh kept_faces(const TriMesh& mesh, const std::vector<glm::vec3>& positions, std::size_t own_faces) {
-  Mesh out;
-  out.triangles.reserve(std::min<std::size_t>(mesh.n_faces(), own_faces));
+// their indices, and so do the vertices).
+std::vector<glm::uvec3> kept_faces(const TriMesh& mesh, std::size_t own_faces) {
+  std::vector<glm::uvec3> out;
+  out.reserve(std::min<std::size_t>(mesh.n_faces(), own_faces));
   for (auto f : mesh.faces()) {
     if (std::size_t(f.idx()) >= own_faces) continue;
     glm::uvec3 t;
     int i = 0;
     for (auto v : mesh.fv_range(f)) t[i++] = static_cast<std::uint32_t>(v.idx());
-    out.triangles.push_back(t);
+    out.push_back(t);
   }
-  out.positions = positions;
   return out;
 }
 
-// surface_distance of a decimation that kept its vertex indices (both meshes over the same
-// positions): a vertex still in the decimated mesh is on both surfaces, so its samples are
-// zeros, not queries (most of the decimated mesh's, a third of the original's).
-SurfaceDistance kept_surface_distance(const Mesh& original, const Mesh& decimated) {
+// surface_distance of a decimation that kept its vertex indices (both over `positions`): a
+// vertex still in the decimated mesh is on both surfaces, so its samples are zeros, not
+// queries (most of the decimated mesh's, a third of the original's).
+SurfaceDistance kept_surface_distance(const std::vector<glm::vec3>& positions, const std::vector<glm::uvec3>& original,
+                                      const std::vector<glm::uvec3>& decimated) {
   SurfaceDistance result;
-  if (original.triangles.empty() || decimated.triangles.empty()) return result;
-  std::vector<char> in_original(original.positions.size(), 0), in_decimated(original.positions.size(), 0);
-  for (const glm::uvec3& t : original.triangles) in_original[t.x] = in_original[t.y] = in_original[t.z] = 1;
-  for (const glm::uvec3& t : decimated.triangles) in_decimated[t.x] = in_decimated[t.y] = in_decimated[t.z] = 1;
+  if (original.empty() || decimated.empty()) return result;
+  std::vector<char> in_original(positions.size(), 0), in_decimated(positions.size(), 0);
+  for (const glm::uvec3& t : original) in_original[t.x] = in_original[t.y] = in_original[t.z] = 1;
+  for (const glm::uvec3& t : decimated) in_decimated[t.x] = in_decimated[t.y] = in_decimated[t.z] = 1;
   std::size_t zeros = 0;
   std::vector<glm::vec3> from_original;
-  for (std::size_t v = 0; v < original.positions.size(); ++v) {
+  for (std::size_t v = 0; v < positions.size(); ++v) {
     zeros += in_decimated[v] + (in_original[v] && in_decimated[v]);
-    if (in_original[v] && !in_decimated[v]) from_original.push_back(original.positions[v]);
+    if (in_original[v] && !in_decimated[v]) from_original.push_back(positions[v]);
   }
-  const auto centroids = [](const Mesh& m, std::vector<glm::vec3>& out) {
-    for (const glm::uvec3& t : m.triangles)
-      out.push_back((m.positions[t.x] + m.positions[t.y] + m.positions[t.z]) / 3.0f);
+  const auto centroids = [&](const std::vector<glm::uvec3>& triangles, std::vector<glm::vec3>& out) {
+    for (const glm::uvec3& t : triangles) out.push_back((positions[t.x] + positions[t.y] + positions[t.z]) / 3.0f);
   };
   centroids(original, from_original);
   std::vector<glm::vec3> from_decimated;
-  from_decimated.reserve(decimated.triangles.size());
+  from_decimated.reserve(decimated.size());
   centroids(decimated, from_decimated);
   double sum = 0.0;
-  for (const std::vector<double>& side : {distances(decimated, from_original), distances(original, from_decimated)})
+  for (const std::vector<double>& side :
+       {distances(positions, decimated, from_original), distances(positions, original, from_decimated)})
     for (double d : side) {
       result.max = std::max(result.max, d);
       sum += d;
@@ -395,7 +400,7 @@ DecimateReport decimate_whole_keeping_indices(Mesh& mesh, const DecimateOptions&
   TriMesh pristine = to_trimesh(mesh);
   if (pristine.n_faces() != mesh.triangles.size()) return own_only(), report;  // not a manifold OpenMesh takes
   request_status(pristine);
-  const Mesh original = kept_faces(pristine, mesh.positions, own_faces);
+  const std::vector<glm::uvec3> original = kept_faces(pristine, own_faces);
   const int attempts = std::max(1, options.max_attempts);
   const bool cone = options.max_normal_cone_degrees > 0.0f;
   DecimateOptions attempt_options = options;
@@ -405,13 +410,13 @@ DecimateReport decimate_whole_keeping_indices(Mesh& mesh, const DecimateOptions&
     DecimationMesh work(pristine);
     run_decimater(work, attempt_options, guard, locked);
     report.attempts = attempt;
-    Mesh decimated = kept_faces(work, mesh.positions, own_faces);
-    const SurfaceDistance d = kept_surface_distance(original, decimated);
+    std::vector<glm::uvec3> decimated = kept_faces(work, own_faces);
+    const SurfaceDistance d = kept_surface_distance(mesh.positions, original, decimated);
     if (options.max_error <= 0.0 || d.max <= options.max_error) {
-      report.faces_after = decimated.triangles.size();
+      report.faces_after = decimated.size();
       report.max_error = d.max;
       report.mean_error = d.mean;
-      mesh.triangles = std::move(decimated.triangles);
+      mesh.triangles = std::move(decimated);
       return report;
     }
     if (cone)  // a narrower cone keeps the faces smaller, at no cost per collapse
