@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include "skin_fixtures.h"
 #include "treekit/fillet/hero_mesh.h"
@@ -14,6 +15,8 @@
 #include "treekit/meshops/mesh_check.h"
 #include "treekit/skin/skin_bind.h"
 #include "treekit/skin/skin_deform.h"
+#include "treekit/tree/forces.h"
+#include "treekit/tree/pose.h"
 #include "treekit/tree/species_params.h"
 #include "treekit/tree/weber_penn.h"
 
@@ -29,11 +32,40 @@ glm::dvec3 patch_centre(const Mesh& mesh, const std::vector<std::uint32_t>& tria
   return c / double(3 * triangles.size());
 }
 
+// The test breeze at two phases: every branch bent along +x and a little sideways, each by
+// its own amount, so that siblings and a parent and its child bend apart.
+std::vector<Tree> test_breeze_poses(const Tree& tree) {
+  return {testing::breeze(tree, 0.15f, 0.0f), testing::breeze(tree, 0.15f, 2.5f)};
+}
+
+// The bundled breeze (data/forces/breeze.json: 5 m/s with gusts, turbulence and sway) at a
+// few times across a gust.
+std::vector<Tree> bundled_breeze_poses(const Tree& tree) {
+  const ForceField breeze = forces_from_json(R"({"format": "treekit-forces", "version": 1, "seed": 1,
+    "wind": {"direction": [1.0, 0.35, 0.0], "speed": 5.0, "gust_strength": 0.4, "gust_length": 25.0,
+             "gust_width": 40.0, "gust_time": 8.0, "turbulence": 0.25, "turbulence_length": 3.0,
+             "turbulence_time": 1.5, "sway": 0.35, "damping_ratio": 0.15}})");
+  std::vector<Tree> poses;
+  for (double t : {0.7, 2.1, 3.5, 4.9}) poses.push_back(pose(tree, breeze, t).posed);
+  return poses;
+}
+
+// The mean distance the branch tips move from rest over the poses: a pose that leaves the
+// tree still would pass every check below.
+double mean_tip_travel(const Tree& tree, const std::vector<Tree>& poses) {
+  double sum = 0.0;
+  for (const Tree& posed : poses)
+    for (std::size_t b = 0; b < tree.branches.size(); ++b)
+      sum += glm::length(posed.branches[b].cvs.back().position - tree.branches[b].cvs.back().position);
+  return sum / double(poses.size() * tree.branches.size());
+}
+
 // Binds `made` (a hero surface of `tree` with its shapes) by the branches it voxelized,
-// poses it in a breeze at two phases, and checks every frame: closed, manifold, one
-// component free of self-intersections, the volume kept, and round each junction (up to
-// 40) the volume within 3% of rest.
-void expect_breeze_keeps_the_hero(const std::string& species, const Tree& tree, const HeroMesh& made) {
+// deforms it to each pose, and checks every frame: closed, manifold, one component free of
+// self-intersections, the volume kept, and round each junction (up to 40) the volume within
+// 3% of rest.
+void expect_breeze_keeps_the_hero(const std::string& species, const Tree& tree, const HeroMesh& made,
+                                  const std::vector<Tree>& poses) {
   const Mesh& hero = made.hero;
   ASSERT_TRUE(check_mesh(hero).passed()) << species;
   // Only the branches the hero voxelized carry it (BindOptions::may_hold).
@@ -65,8 +97,7 @@ void expect_breeze_keeps_the_hero(const std::string& species, const Tree& tree, 
   }
   ASSERT_GE(junctions.size(), 1u) << species;
 
-  for (float phase : {0.0f, 2.5f}) {
-    const Tree posed = testing::breeze(tree, 0.15f, phase);
+  for (const Tree& posed : poses) {
     const Mesh mesh = deformed_mesh(skin, rig, make_skin_pose(rig, posed));
     const MeshCheckReport report = check_mesh(mesh);
     EXPECT_TRUE(report.passed()) << species << ": " << to_text(report);
@@ -96,24 +127,45 @@ TEST_P(SkinHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
   // as extracted (no fit): a test, not a render.
   hero_options.chord_tolerance_voxels = 0.0f;
   hero_options.twigs = false;
-  expect_breeze_keeps_the_hero(GetParam(), tree, make_hero_mesh(tree, hero_options));
+  expect_breeze_keeps_the_hero(GetParam(), tree, make_hero_mesh(tree, hero_options), test_breeze_poses(tree));
 }
 
 // The whole-tree hero likewise: a fillet at every junction from 6% of the trunk's base
-// radius, bound by the branches on it. Not yet the quaking aspen nor the weeping willow:
-// in this breeze their posed hero surfaces cross themselves (the aspen's in 120 pairs of
-// triangles; the willow's in 20, every pair on one hanging limb's own surface, not between
-// branches or at a junction).
+// radius, bound by the branches on it.
+HeroMesh whole_tree_hero_from_six_percent(const Tree& tree) {
+  WholeTreeHeroOptions options;
+  options.min_radius_fraction = 0.06f;
+  options.twigs = false;
+  HeroMesh made = make_whole_tree_hero(tree, options);
+  EXPECT_GE(made.summary.junctions, 1u) << summary_line(made.summary);
+  return made;
+}
+
+// In the bundled breeze, all four species. The tips move 0.1 to 0.7 m on average there; at
+// 8 m/s the quaking aspen's posed branches start to pass through each other (two limbs 4 cm
+// apart at rest), as its tubes do: posing does not keep branches apart.
+class SkinWholeTreeHeroInTheBundledBreeze : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(SkinWholeTreeHeroInTheBundledBreeze, FramesStayClosedManifoldAndKeepJunctionVolume) {
+  const Tree tree = test_species_tree(GetParam());
+  const std::vector<Tree> poses = bundled_breeze_poses(tree);
+  EXPECT_GT(mean_tip_travel(tree, poses), 0.05);
+  expect_breeze_keeps_the_hero(GetParam(), tree, whole_tree_hero_from_six_percent(tree), poses);
+}
+
+INSTANTIATE_TEST_SUITE_P(ReferenceSpecies, SkinWholeTreeHeroInTheBundledBreeze,
+                         ::testing::Values("black_tupelo", "ca_black_oak", "quaking_aspen", "weeping_willow"));
+
+// And in the test breeze, which bends a parent and its child apart far more (on the weeping
+// willow the tips move 2.3 m on average): the black tupelo and the CA black oak. Not the
+// quaking aspen nor the weeping willow, whose posed hero surfaces cross themselves there:
+// the aspen's where two limbs pass through each other, the willow's where the two limbs of
+// a fork 33° apart close the gap between them beyond the fillet of their crotch.
 class SkinWholeTreeHero : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(SkinWholeTreeHero, BreezeFramesStayClosedManifoldAndKeepJunctionVolume) {
   const Tree tree = test_species_tree(GetParam());
-  WholeTreeHeroOptions options;
-  options.min_radius_fraction = 0.06f;
-  options.twigs = false;
-  const HeroMesh made = make_whole_tree_hero(tree, options);
-  ASSERT_GE(made.summary.junctions, 1u) << summary_line(made.summary);
-  expect_breeze_keeps_the_hero(GetParam(), tree, made);
+  expect_breeze_keeps_the_hero(GetParam(), tree, whole_tree_hero_from_six_percent(tree), test_breeze_poses(tree));
 }
 
 INSTANTIATE_TEST_SUITE_P(ReferenceSpecies, SkinWholeTreeHero, ::testing::Values("black_tupelo", "ca_black_oak"));
