@@ -129,8 +129,6 @@ struct BranchInfo {
   bool is_child = false;
   std::uint32_t stem = 0;  // index of its stem (stems.h)
   glm::vec3 base{0.0f}, base_tangent{0.0f, 0.0f, 1.0f};
-  std::int32_t parent = -1;  // index
-  float base_radius = 0.0f;
 };
 
 struct Candidate {
@@ -213,14 +211,10 @@ void sample_curves(const Tree& rest, std::vector<BranchCurve>& curves, std::vect
     float rmax = 0.0f;
     for (const ControlVertex& cv : rest.branches[b].cvs) rmax = std::max(rmax, cv.radius);
     const CurvePoint base = evaluate(curves[b], 0.0f);
-    info[b] = {rmax, rest.branches[b].parent != kNoParent, 0, base.position, base.tangent, -1, base.radius};
+    info[b] = {rmax, rest.branches[b].parent != kNoParent, 0, base.position, base.tangent};
   });
-  const TreeTopology topo = build_topology(rest);
-  const std::vector<std::uint32_t> stem = stem_of_branch(rest, topo);
-  for (std::size_t b = 0; b < branch_count; ++b) {
-    info[b].stem = stem[b];
-    info[b].parent = topo.parent_index[b];
-  }
+  const std::vector<std::uint32_t> stem = stem_of_branch(rest, build_topology(rest));
+  for (std::size_t b = 0; b < branch_count; ++b) info[b].stem = stem[b];
 }
 
 // Pieces of every curve, each with the box a vertex it may hold can lie in.
@@ -365,10 +359,9 @@ void far_influence(const BranchSampling& s, const BindOptions& options, std::siz
 }
 
 // Weights of the candidates reaching x: the primary (nearest tube surface, ties to the
-// thinner branch) fully, the others fading over `blend` radii of surface distance, a
-// child branch fading out below its base, and a branch that is neither the primary's
-// parent nor its child fading out away from both their bases; the largest
-// `max_influences` kept, normalised, in branch order.
+// thinner branch) fully, the others fading over `blend` radii of surface distance, and a
+// child branch fading out below its base; the largest `max_influences` kept, normalised,
+// in branch order.
 // The candidate whose tube surface is nearest (ties: the thinner branch).
 std::size_t primary_candidate(const std::vector<Candidate>& candidates) {
   std::size_t primary = 0;
@@ -390,17 +383,6 @@ void blend_candidates(const std::vector<BranchInfo>& info, const BindOptions& op
     if (info[c.branch].is_child) {
       const float axial = glm::dot(x - info[c.branch].base, info[c.branch].base_tangent);
       w *= smoothstep01(1.0f + axial / width);
-    }
-    const BranchInfo &ci = info[c.branch], &pi = info[prim.branch];
-    const bool adjacent =
-        c.branch == prim.branch || ci.parent == std::int32_t(prim.branch) || pi.parent == std::int32_t(c.branch);
-    if (!adjacent && w > 0.0f) {
-      // Two siblings (or cousins) share bark only where their collars meet, round their
-      // bases. Farther out, where one merely runs close beside the other, each sways on its
-      // own, and a vertex blended between them would be dragged across the gap and fold.
-      const float zone = 2.0f * (ci.base_radius + pi.base_radius);
-      const float near = std::min(glm::length(x - ci.base), glm::length(x - pi.base));
-      w *= 1.0f - smoothstep01((near - zone) / std::max(zone, 1e-6f));
     }
     c.weight = w;
   }

@@ -226,51 +226,5 @@ TEST(SkinBind, OnlyTheBranchesAllowedHoldAVertex) {
                           [](const SkinInfluence& i) { return i.branch != 0; }));
 }
 
-// Regression: on the black tupelo's whole-tree hero, a limb's bark 1 cm from a sibling that
-// leaves the same parent half a metre farther up was blended with it, and folded where the
-// two swayed apart in the bundled breeze (40 pairs of crossing triangles). Two siblings
-// share bark only round their bases.
-TEST(SkinBind, SiblingsRunningCloseFarFromTheirBasesDoNotBlend) {
-  Tree tree;
-  Branch trunk;
-  trunk.cvs = testing::make_curve_cvs({0, 0, 0}, {0, 0, 1}, 4.0f, 6, 0.2f, 0.15f);
-  tree.branches.push_back(trunk);
-  const BranchCurve trunk_curve = make_curve(tree.branches[0].cvs);
-  const auto sibling = [&](float u, glm::vec3 end, float radius) {
-    Branch b;
-    b.id = static_cast<std::uint32_t>(tree.branches.size());
-    b.parent = 0;
-    b.parent_u = u;
-    b.level = 1;
-    const glm::vec3 base = evaluate_position(trunk_curve, u);
-    b.cvs = testing::make_curve_cvs(base, end - base, glm::length(end - base), 5, radius, radius);
-    b.cvs.front().position = base;
-    tree.branches.push_back(b);
-  };
-  // The first runs out level at 1 m; the second leaves 0.4 m above it and comes down to
-  // end 5 mm above its bark, 1.2 m out.
-  const float u_first = 0.25f, r_first = 0.03f, r_second = 0.02f;
-  sibling(u_first, {2.0f, 0.0f, 1.0f}, r_first);
-  sibling(0.35f, {1.2f, 0.0f, 1.0f + r_first + r_second + 0.005f}, r_second);
-  TubeOptions o;
-  o.tolerance = 0.002f;
-  o.junctions = TubeOptions::Junctions::Overlap;
-  const TubeMesh tubes = make_tubes(tree, o);
-  const BindResult r = bind_skin(tubes.mesh, tree);
-  std::size_t near_the_other = 0;
-  for (std::size_t v = 0; v < tubes.mesh.positions.size(); ++v) {
-    const glm::vec3 p = tubes.mesh.positions[v];
-    const std::uint32_t own = tubes.vertex_branch[v];
-    if ((own != 1 && own != 2) || p.x < 0.8f) continue;
-    const std::uint32_t other = own == 1 ? 2u : 1u;
-    const float to_other = glm::distance(p, glm::vec3(1.2f, 0.0f, 1.0f + r_first + r_second + 0.005f));
-    if (to_other < 0.04f) ++near_the_other;
-    for (std::uint32_t k = r.skin.influence_offsets[v]; k < r.skin.influence_offsets[v + 1]; ++k)
-      ASSERT_NE(r.skin.influences[k].branch, other)
-          << "vertex " << v << " of branch " << own << " blended with its sibling";
-  }
-  EXPECT_GE(near_the_other, 10u);  // the vertices by the gap were looked at
-}
-
 }  // namespace
 }  // namespace treekit

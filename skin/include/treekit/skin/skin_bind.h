@@ -17,10 +17,7 @@
 // so away from junctions one branch carries the vertex alone, and across a fillet the
 // parent's weight falls and the child's rises smoothly over `blend` child radii: the collar
 // follows both and neither tears nor collapses. A child never influences vertices behind
-// the plane of its base (it fades out over the same width). A branch that is neither the
-// primary's parent nor its child (a sibling, a cousin) blends only round the bases of the
-// two, where their collars meet (fading out from 2 to 4 times the sum of their base
-// radii): farther out one merely runs close beside the other, and each sways on its own. At most `max_influences`
+// the plane of its base (it fades out over the same width). At most `max_influences`
 // weights are kept (the largest; ties by branch index) and normalised.
 //
 // Clumps (several stems, stems.h). Stems sway apart, and they touch at the root or cross: a
