@@ -57,6 +57,7 @@ treekit_add_test_suite(mesh_tests
     mesh/gltf_validator_test.cpp
     mesh/leaves_test.cpp
     mesh/mesh_io_test.cpp
+    mesh/mesh_test.cpp
     mesh/obj_compact_test.cpp
     mesh/species_tubes_test.cpp
     mesh/tube_structure_test.cpp

@@ -1519,15 +1519,7 @@ class PatchBuilder {
       if (d < best) best = d, start = t;
     }
     // The triangles round each vertex (a triangle across edge ab is round a and has b).
-    std::vector<std::uint32_t> first(mesh.positions.size() + 1, 0), around(3 * mesh.triangles.size());
-    for (const glm::uvec3& t : mesh.triangles)
-      for (int c = 0; c < 3; ++c) ++first[t[c] + 1];
-    for (std::size_t v = 0; v < mesh.positions.size(); ++v) first[v + 1] += first[v];
-    {
-      std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
-      for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t)
-        for (int c = 0; c < 3; ++c) around[fill[mesh.triangles[t][c]]++] = t;
-    }
+    const VertexTriangles round = vertex_triangles(mesh);
     std::vector<std::uint32_t> stack{std::uint32_t(start)};
     keep[start] = 1;
     while (!stack.empty()) {
@@ -1536,8 +1528,8 @@ class PatchBuilder {
       for (int c = 0; c < 3; ++c) {
         const std::uint32_t a = mesh.triangles[t][c], b = mesh.triangles[t][(c + 1) % 3];
         if (marks.along(a, b)) continue;  // a cut loop
-        for (std::uint32_t k = first[a]; k < first[a + 1]; ++k) {
-          const std::uint32_t o = around[k];
+        for (std::uint32_t k = round.offsets[a]; k < round.offsets[a + 1]; ++k) {
+          const std::uint32_t o = round.triangles[k];
           const glm::uvec3& u = mesh.triangles[o];
           if (!keep[o] && (u.x == b || u.y == b || u.z == b)) keep[o] = 1, stack.push_back(o);
         }

@@ -39,4 +39,17 @@ void append(Mesh& mesh, const Mesh& other) {
   for (const glm::uvec3& t : other.triangles) mesh.triangles.push_back(t + glm::uvec3(offset));
 }
 
+VertexTriangles vertex_triangles(const Mesh& mesh) {
+  VertexTriangles out;
+  out.offsets.assign(mesh.positions.size() + 1, 0);
+  for (const glm::uvec3& t : mesh.triangles)
+    for (int c = 0; c < 3; ++c) ++out.offsets[t[c] + 1];
+  for (std::size_t v = 0; v < mesh.positions.size(); ++v) out.offsets[v + 1] += out.offsets[v];
+  out.triangles.resize(out.offsets.back());
+  std::vector<std::uint32_t> fill(out.offsets.begin(), out.offsets.end() - 1);
+  for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t)
+    for (int c = 0; c < 3; ++c) out.triangles[fill[mesh.triangles[t][c]]++] = t;
+  return out;
+}
+
 }  // namespace treekit

@@ -54,11 +54,11 @@ std::vector<double> distances(const std::vector<glm::vec3>& positions, const std
   return d;
 }
 
-// Distances from every sample of `from` to the surface of `to`, in pre-sized slots.
 std::vector<double> distances(const Mesh& to, const std::vector<glm::vec3>& samples) {
   return distances(to.positions, to.triangles, samples);
 }
 
+// Distances from every sample of `from` to the surface of `to`, in pre-sized slots.
 std::vector<double> one_sided(const Mesh& from, const Mesh& to) { return distances(to, samples_of(from)); }
 
 // Debian's libOpenMeshCore is built with its assertions on, and each property lookup in
@@ -481,18 +481,7 @@ DecimateReport decimate_in_pieces(Mesh& mesh, const DecimateOptions& options) {
         std::uint32_t& owner = piece_of_vertex[mesh.triangles[t][c]];
         owner = owner == kNone || owner == p ? p : kSeam;
       }
-  // The triangles round each seam vertex.
-  std::vector<std::uint32_t> first(mesh.positions.size() + 1, 0), around;
-  for (const glm::uvec3& t : mesh.triangles)
-    for (int c = 0; c < 3; ++c) first[t[c] + 1] += piece_of_vertex[t[c]] == kSeam;
-  for (std::size_t v = 0; v < mesh.positions.size(); ++v) first[v + 1] += first[v];
-  around.resize(first.back());
-  {
-    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
-    for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t)
-      for (int c = 0; c < 3; ++c)
-        if (piece_of_vertex[mesh.triangles[t][c]] == kSeam) around[fill[mesh.triangles[t][c]]++] = t;
-  }
+  const VertexTriangles round = vertex_triangles(mesh);
   std::vector<std::uint32_t> piece_of_face(mesh.triangles.size());
   for (std::uint32_t p = 0; p < pieces.size(); ++p)
     for (std::uint32_t t : pieces[p]) piece_of_face[t] = p;
@@ -516,8 +505,8 @@ DecimateReport decimate_in_pieces(Mesh& mesh, const DecimateOptions& options) {
       for (int c = 0; c < 3; ++c) {
         const std::uint32_t v = mesh.triangles[faces[i]][c];
         if (piece_of_vertex[v] != kSeam) continue;
-        for (std::uint32_t k = first[v]; k < first[v + 1]; ++k)
-          if (piece_of_face[around[k]] != p) context.push_back(around[k]);
+        for (std::uint32_t k = round.offsets[v]; k < round.offsets[v + 1]; ++k)
+          if (piece_of_face[round.triangles[k]] != p) context.push_back(round.triangles[k]);
       }
     std::sort(context.begin(), context.end());
     context.erase(std::unique(context.begin(), context.end()), context.end());

@@ -151,16 +151,9 @@ MeshCheckReport check_mesh(const Mesh& mesh, const MeshCheckOptions& options) {
 
   // Vertex manifoldness: the triangles around a vertex, joined across the edges they
   // share there, must form a single fan.
-  std::vector<std::uint32_t> offsets(nv + 1, 0);
-  for (const glm::uvec3& t : mesh.triangles)
-    for (int k = 0; k < 3; ++k) ++offsets[t[k] + 1];
-  std::partial_sum(offsets.begin(), offsets.end(), offsets.begin());
-  std::vector<std::uint32_t> incident(offsets.back());
-  {
-    std::vector<std::uint32_t> fill(offsets.begin(), offsets.end() - 1);
-    for (std::size_t t = 0; t < nt; ++t)
-      for (int k = 0; k < 3; ++k) incident[fill[mesh.triangles[t][k]]++] = static_cast<std::uint32_t>(t);
-  }
+  const VertexTriangles round = vertex_triangles(mesh);
+  const std::vector<std::uint32_t>& offsets = round.offsets;
+  const std::vector<std::uint32_t>& incident = round.triangles;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> spokes;  // (other vertex, local triangle)
   DisjointSets fan_sets;  // the triangles around one vertex, joined across shared edges
   throw_if_cancelled(options.progress);

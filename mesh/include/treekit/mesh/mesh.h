@@ -51,4 +51,11 @@ struct MeshParts {
 // UVs of either kind (vertex UVs become corners as the writers read them).
 void append(Mesh& mesh, const Mesh& other);
 
+// The triangles round each vertex, in index order: those of vertex v are
+// triangles[offsets[v] .. offsets[v + 1]) (a triangle with a vertex twice is listed twice).
+struct VertexTriangles {
+  std::vector<std::uint32_t> offsets, triangles;
+};
+VertexTriangles vertex_triangles(const Mesh& mesh);
+
 }  // namespace treekit
